@@ -1,0 +1,295 @@
+"""One searcher's process: decode, call the brain, encode.
+
+The loop of DESIGN's lockstep: on ``sense(k)`` the controller also waits for ``share(k-1)`` from each
+live teammate (none in comms mode ``none``: a robot then knows no teammate), runs one
+:meth:`controller.brain.Brain.step`, and publishes ``share(k)``, ``cloud(k)`` and ``cmd(k)``, in that
+order. Its inputs at tick k are exactly ``sense(k)`` and the teammates' ``share(k-1)`` whatever the
+timing, which is what makes a lockstep run deterministic. A final ``clock`` ends the process.
+
+The map comes from the simulator's ``map`` queryable, not from a file, so a controller can run on
+another machine with only the config. Malformed messages are counted, logged and dropped.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import sys
+import time
+
+import numpy as np
+
+from controller.brain import Brain, Detection, Observation, Scan, Teammate
+from controller.params import BrainParams
+from fleet import wire
+from fleet.bus import AliveEvent, Inbox, Message, ZenohBus
+from fleet.config import ConfigError, FleetConfig, load_config
+from fleet.grid import Grid
+from fleet.keys import Keys
+from fleet.maps import downsample, free_space
+from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK, StopFlag, base_parser, run_main, setup_logging
+from fleet.proto import fleet_pb2 as pb
+from fleet.seeds import Stream, rng_for
+
+MAP_TIMEOUT_S = 60.0
+
+
+def brain_params(cfg: FleetConfig, robot_id: str) -> BrainParams:
+    """The brain's parameters from the fleet config (the one place the two schemas meet)."""
+    c = cfg.controller
+    robot = next(r for r in cfg.robots if r.id == robot_id)
+    return BrainParams(
+        particles=c.particles,
+        force_subset=c.force_subset,
+        sigma_m=c.sigma_m,
+        lookahead_m=c.lookahead_m,
+        prior_speed_mps=c.prior_speed_mps,
+        sigma1_ratio=c.sigma1_ratio,
+        sigma2_ratio=c.sigma2_ratio,
+        heading_noise_rad=math.radians(c.heading_noise_deg),
+        obs_noise_m=c.obs_noise_m,
+        inertia_weight=c.inertia_weight,
+        priority=robot.priority,
+        comm_mode=cfg.comms.mode,
+        max_speed_mps=c.max_speed_mps,
+        robot_radius_m=c.robot_radius_m,
+    )
+
+
+class ControllerNode:
+    def __init__(self, cfg: FleetConfig, robot_id: str, keys: Keys, bus: ZenohBus, log: logging.Logger, stop: StopFlag) -> None:
+        self.cfg = cfg
+        self.robot_id = robot_id
+        self.index = cfg.robot_ids.index(robot_id)
+        self.keys = keys
+        self.bus = bus
+        self.log = log
+        self.stop = stop
+        self.params = brain_params(cfg, robot_id)
+        self.teammate_ids = [r for r in cfg.robot_ids if r != robot_id] if cfg.comms.mode != "none" else []
+        self.priority = {r.id: r.priority for r in cfg.robots}
+        self.inbox = Inbox()
+        # Teammates count as live from the start (the simulator starts tick 0 only once every controller is
+        # up); one leaves the wait set only when its liveliness token is seen to go away.
+        self.alive: set[str] = {f"controller/{r}" for r in self.teammate_ids}
+        self.senses: dict[int, pb.SensorFrame] = {}
+        self.shares: dict[tuple[int, str], pb.Share] = {}
+        self.malformed = 0
+        self.brain: Brain | None = None
+        self.grid: Grid | None = None
+        self.laser = cfg.sensors.laser
+        self.fid = cfg.sensors.fiducial
+
+    def declare(self) -> None:
+        self.bus.subscribe(self.keys.sense(self.robot_id), self.inbox)
+        self.bus.subscribe(self.keys.clock, self.inbox)
+        for rid in self.teammate_ids:
+            self.bus.subscribe(self.keys.share(rid), self.inbox)
+        self.bus.watch_alive(self.keys.alive_all(), self.inbox)
+
+    def fetch_map(self) -> Grid | None:
+        """Wait for the simulator's liveliness token, then query its map."""
+        deadline = time.monotonic() + MAP_TIMEOUT_S
+        while not self.stop and time.monotonic() < deadline:
+            if "simserver/sim" not in self.alive:
+                item = self.inbox.get(0.25)
+                if isinstance(item, AliveEvent):
+                    self._note_alive(item)
+                continue
+            payload = self.bus.query(self.keys.map, timeout_s=5.0)
+            if payload is None:
+                self.log.error("the simulator is up but did not answer the map query")
+                return None
+            try:
+                return downsample(wire.decode_map(payload), self.cfg.map.cell_m)
+            except wire.WireError as exc:
+                self.log.error("the simulator's map does not decode: %s", exc)
+                return None
+        if not self.stop:
+            self.log.error("no simulator within %.0f s", MAP_TIMEOUT_S)
+        return None
+
+    def _note_alive(self, ev: AliveEvent) -> None:
+        parsed = self.keys.parse_alive(ev.key)
+        if parsed is None:
+            return
+        name = "/".join(parsed)
+        if ev.alive:
+            self.alive.add(name)
+        elif name in self.alive:
+            self.alive.discard(name)
+            self.log.warning("%s went away", name)
+
+    def _take(self, msg: Message) -> bool:
+        """File one message; True when the run is over."""
+        rel = self.keys.relative(msg.key)
+        try:
+            if rel == "clock":
+                clock = wire.decode(pb.Clock, msg.payload)
+                return bool(clock.final)
+            if rel.endswith("/sense"):
+                sense = wire.decode(pb.SensorFrame, msg.payload)
+                if len(sense.scan.ranges_m) < 2:
+                    raise wire.WireError("scan has fewer than 2 beams")
+                self.senses[int(sense.tick)] = sense
+            elif rel.endswith("/share"):
+                share = wire.decode(pb.Share, msg.payload)
+                sender = self.keys.robot_of(msg.key)
+                if sender != share.robot_id or sender not in self.teammate_ids:
+                    raise wire.WireError(f"share on {rel} claims robot {share.robot_id!r}")
+                if len(share.particles_xy_m) % 2:
+                    raise wire.WireError("odd particle list")
+                self.shares[(int(share.tick), sender)] = share
+        except wire.WireError as exc:
+            self.malformed += 1
+            self.log.warning("dropped malformed message on %s: %s", rel, exc)
+        return False
+
+    def ready(self, tick: int) -> bool:
+        if tick not in self.senses:
+            return False
+        if tick == 0:
+            return True
+        live = [r for r in self.teammate_ids if f"controller/{r}" in self.alive]
+        return all((tick - 1, r) in self.shares for r in live)
+
+    def observation(self, s: pb.SensorFrame) -> Observation:
+        return Observation(
+            tick=int(s.tick),
+            dt_s=float(s.dt_s),
+            x_m=s.odom.x_m,
+            y_m=s.odom.y_m,
+            theta_rad=s.odom.theta_rad,
+            scan=Scan(
+                angle_min_rad=s.scan.angle_min_rad,
+                angle_increment_rad=s.scan.angle_increment_rad,
+                ranges_m=np.asarray(s.scan.ranges_m, dtype=np.float64),
+                range_max_m=s.scan.range_max_m,
+            ),
+            detections=tuple(
+                Detection(target_id=f.fiducial_id, range_m=f.range_m, bearing_rad=f.bearing_rad, heading_rad=f.heading_rad)
+                for f in s.fiducials
+            ),
+            fiducial_fov_rad=math.radians(self.fid.fov_deg),
+            fiducial_range_m=self.fid.range_max_m,
+        )
+
+    def teammates(self, tick: int) -> list[Teammate]:
+        out = []
+        for rid in self.teammate_ids:
+            share = self.shares.get((tick - 1, rid))
+            if share is None:
+                continue
+            particles = wire.unpack_xy(share.particles_xy_m).astype(np.float64) if share.particles_xy_m else None
+            out.append(
+                Teammate(
+                    robot_id=rid,
+                    x_m=share.pose.x_m,
+                    y_m=share.pose.y_m,
+                    theta_rad=share.pose.theta_rad,
+                    fov_rad=math.radians(self.fid.fov_deg),
+                    range_m=self.fid.range_max_m,
+                    priority=self.priority[rid],
+                    target_xy=(share.target_x_m, share.target_y_m) if share.target_seen else None,
+                    particles_xy=particles,
+                )
+            )
+        return out
+
+    def step(self, tick: int) -> None:
+        s = self.senses.pop(tick)
+        assert self.grid is not None
+        if self.brain is None:
+            free = free_space(self.grid, np.array([[s.odom.x_m, s.odom.y_m]]))
+            self.brain = Brain(self.grid, free, self.params, rng_for(self.cfg.sim.seed, Stream.CONTROLLER, self.index))
+        result = self.brain.step(self.observation(s), self.teammates(tick))
+        for key in [k for k in self.shares if k[0] < tick - 1]:
+            del self.shares[key]
+        stamp = int(s.stamp_ns)
+        if self.cfg.comms.mode != "none":
+            sh = result.share
+            self.bus.publish(
+                self.keys.share(self.robot_id),
+                wire.encode_share(
+                    tick=tick,
+                    stamp_ns=stamp,
+                    robot_id=self.robot_id,
+                    pose_xyt=(sh.x_m, sh.y_m, sh.theta_rad),
+                    target_xy=sh.target_xy,
+                    particles_xy=sh.particles_xy if self.cfg.comms.mode == "particles" else None,
+                ),
+            )
+        cloud = result.cloud_xy
+        cap = self.cfg.controller.cloud_max_points
+        if len(cloud) > cap:
+            cloud = cloud[np.linspace(0, len(cloud) - 1, cap).astype(np.int64)] if cap else cloud[:0]
+        m = result.metrics
+        self.bus.publish(
+            self.keys.cloud(self.robot_id),
+            wire.encode_cloud(
+                tick=tick,
+                stamp_ns=stamp,
+                robot_id=self.robot_id,
+                xy=cloud,
+                total_particles=len(result.cloud_xy),
+                live_particles=m.live_particles,
+                ess=m.ess,
+                entropy_nats=m.entropy_nats,
+                seen_fraction=m.seen_fraction,
+                force_xy=(m.force_x, m.force_y),
+                events=result.events,
+                linear_mps=result.linear_mps,
+                angular_radps=result.angular_radps,
+            ),
+        )
+        self.bus.publish(
+            self.keys.cmd(self.robot_id),
+            wire.encode_command(
+                tick=tick, stamp_ns=stamp, robot_id=self.robot_id, linear_mps=result.linear_mps, angular_radps=result.angular_radps
+            ),
+        )
+
+    def run(self) -> int:
+        self.declare()
+        self.grid = self.fetch_map()
+        if self.grid is None:
+            return EXIT_FAILED if not self.stop else EXIT_OK
+        self.bus.declare_alive(self.keys.alive("controller", self.robot_id))
+        self.log.info("up: planning grid %dx%d at %.2f m", self.grid.cols, self.grid.rows, self.grid.cell_m)
+        tick = 0
+        while not self.stop:
+            item = self.inbox.get(0.25)
+            if item is None:
+                continue
+            if isinstance(item, AliveEvent):
+                self._note_alive(item)
+            elif self._take(item):
+                self.log.info("run over at tick %d; malformed messages dropped: %d", tick, self.malformed)
+                return EXIT_OK
+            while self.ready(tick):
+                self.step(tick)
+                tick += 1
+        self.log.info("stopped at tick %d: %s", tick, self.stop.reason)
+        return EXIT_OK
+
+
+def main() -> int:
+    parser = base_parser("controller", "Searchfleet searcher: one robot's particle filter, field and planner")
+    parser.add_argument("--robot", required=True, help="robot id from the config")
+    args = parser.parse_args()
+    log = setup_logging(f"controller[{args.robot}]", args.log_level)
+    try:
+        cfg = load_config(args.config, check_map=False)
+    except ConfigError as exc:
+        print(exc, file=sys.stderr, flush=True)
+        return EXIT_CONFIG
+    if args.robot not in cfg.robot_ids:
+        print(f"{args.config}: robots: no robot {args.robot!r}; use one of {', '.join(cfg.robot_ids)}", file=sys.stderr)
+        return EXIT_CONFIG
+    stop = StopFlag().install()
+    with ZenohBus(args.connect) as bus:
+        return ControllerNode(cfg, args.robot, Keys(args.run_id), bus, log, stop).run()
+
+
+if __name__ == "__main__":
+    run_main(main)

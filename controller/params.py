@@ -1,0 +1,164 @@
+"""Every number the searcher's brain uses, in one frozen dataclass.
+
+The paper (Mottaghi & Vaughan) fixes only a few of them: the motion model's sigma2 = mu and
+sigma1 = mu / 3 (section 5), the searchers' 0.2 m/s (section 5.4) and the 15 cm grid (the planning grid
+is built by the caller). Everything else is a choice this module documents next to its default. The
+fleet config (``fleet.config.ControllerConfig``) feeds the figures it exposes; the rest keep these
+defaults.
+
+Units are in the names: ``_m`` metres, ``_mps`` metres per second, ``_rad`` radians, ``_s`` seconds.
+The local planner's figures keep Player's ``vfh`` driver's names and units (degrees, because its
+histogram is in whole degrees), with ``vfh_`` in front; their defaults are that driver's defaults.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+COMM_MODES = ("none", "pose", "particles")
+
+
+@dataclass(frozen=True, kw_only=True)
+class BrainParams:
+    """Parameters of :class:`controller.brain.Brain` (all keyword-only, all with defaults).
+
+    Particle filter (paper section 2.2):
+
+    - ``particles`` N_p. The paper gives no figure. 2000 covers a 70 m x 19 m floor at about one particle
+      per 0.5 m^2 and keeps a step well inside the 1 ms budget.
+    - ``force_subset`` N_s (section 3): particles drawn at random each tick for the forces. 200: the force
+      direction's sampling error is then a few degrees, and the paper says only "a small set".
+    - ``prior_speed_mps``: r_t / dt before the target has ever been seen. The target's top speed (0.3 m/s in
+      the paper's experiments) is the conservative choice: the cloud spreads as fast as the target can.
+    - ``min_speed_mps``: floor under the observed speed. The paper's model with an observed r_t = 0 (the
+      target stood still when last seen) would freeze the cloud for ever; 0.05 m/s lets it creep.
+    - ``speed_window_s``: r_t is the displacement between the first and last sighting in the current
+      unbroken run of sightings, at most this far back, per tick (section 2.2.1 "from successive
+      observations"). One second smooths fiducial noise at 10 Hz.
+    - ``sigma1_ratio``, ``sigma2_ratio``: sigma1 = ratio * mu below r_t, sigma2 = ratio * mu above (the
+      paper's experiments: 1/3 and 1). While the target is seen both sides use sigma2 (the paper:
+      "when the target is observed sigma1 would be equal to sigma2").
+    - ``heading_noise_rad``: standard deviation of the Gaussian added to each particle's heading every tick.
+      0.3 rad (17 degrees) per 0.1 s tick: headings decorrelate within about a second, so a lost target's
+      cloud fills a corridor junction in every direction rather than shooting straight on.
+    - ``obs_noise_m``: standard deviation of the positive-information Gaussian around a measured target
+      position (section 2.2.2, case 2). 0.3 m: the target's radius plus fiducial noise.
+    - ``obs_heading_noise_rad``: standard deviation of the Gaussian on a particle's heading against the
+      target's measured heading (own detections only: a teammate shares a position, not a heading). 0.5 rad.
+    - ``reseed_min_ess``: when positive information leaves fewer effective particles than this (the target
+      turned up where the cloud had almost nothing), the whole cloud is redrawn from the observation
+      Gaussian instead (factored sampling with a degenerate prior). 20.
+    - ``teammate_rays``: rays cast over a teammate's field of view to rebuild its unoccluded footprint
+      from its shared pose (section 2.2.2 case 1, DESIGN step 2). 181: one per degree over 180 degrees,
+      about a cell apart at 8 m on the 15 cm grid.
+    - ``target_fiducial_id``: only fiducials with this id are the target; ``None`` takes every detection.
+
+    Potential field and coordination (sections 3 and 4):
+
+    - ``sigma_m``: sigma of eq. 5, in metres of map distance. 3 m: a robot prefers particles within a few
+      metres but still feels a big cloud 10 m away (eq. 5 at 10 m is e^-5.6 of its peak).
+    - ``lookahead_m``: radius of the direction field's circle (section 3.2, Figure 7; "a few multiples of
+      robot radius"). 0.8 m, about three Pioneer radii.
+    - ``coordination_contrast``: kappa of the normalised eq. 7, ``F = exp(-(kappa (V - V_min) / (V_max -
+      V_min))^2)``. The paper's eq. 7 on raw V has no contrast at all (DESIGN: V spans ~0.2 at sigma = 2 m);
+      normalising by the spread over the subset fixes the range of the exponent to [0, kappa^2]. kappa = 2
+      gives the least desirable particle e^-4 (1.8 %) of the most desirable one's pull.
+    - ``inertia_weight``: lambda of section 6.2, the heading term added to the coherence-normalised force
+      (see :func:`controller.forces.steer`). 0.5: to turn the robot round, the cloud behind must pull at
+      least three times harder than the cloud ahead.
+    - ``priority``: w_i of eq. 6 for this robot. Eq. 6 uses teammates' priorities only; this one is what
+      the node shares (it reaches teammates as ``Teammate.priority``).
+    - ``comm_mode``: section 5.3: ``none`` (no teammate is known), ``pose`` (poses and observations),
+      ``particles`` (also the force subset).
+
+    Robot and local planner (section 3.2: Player's ``vfh`` driver, VFH+ of Ulrich & Borenstein 1998):
+
+    - ``max_speed_mps`` (Player ``max_speed``, 0.2 m/s, also the paper's searcher speed),
+      ``robot_radius_m`` (Player takes half the larger body dimension; 0.3 m covers the 0.511 x 0.4 m
+      Pioneer's half-diagonal, 0.32 m, better than Player's 0.256 m).
+    - ``vfh_*``: Player's defaults, named after Player's options: cell 0.1 m, window 61 cells, sector
+      5 degrees, safety distance 0.1 m at 0 and at 1 m/s, acceleration 0.2 m/s^2, turn rate 10 to 40
+      degrees/s (40 at 0 and at 1 m/s), weights desired 5 / current 3, free-space and obstacle cutoffs
+      2e6. ``None`` for the narrow/wide-opening speed limits means ``max_speed_mps`` (Player's default).
+    """
+
+    # --- particle filter (section 2.2)
+    particles: int = 2000
+    force_subset: int = 200
+    sigma_m: float = 3.0
+    lookahead_m: float = 0.8
+    prior_speed_mps: float = 0.3
+    min_speed_mps: float = 0.05
+    speed_window_s: float = 1.0
+    sigma1_ratio: float = 1.0 / 3.0
+    sigma2_ratio: float = 1.0
+    heading_noise_rad: float = 0.3
+    obs_noise_m: float = 0.3
+    obs_heading_noise_rad: float = 0.5
+    reseed_min_ess: float = 20.0
+    teammate_rays: int = 181
+    target_fiducial_id: int | None = None
+    # --- forces and coordination (sections 3, 4, 6.2)
+    coordination_contrast: float = 2.0
+    inertia_weight: float = 0.5
+    priority: float = 1.0
+    comm_mode: str = "pose"
+    # --- robot and VFH+ local planner (Player vfh driver defaults)
+    max_speed_mps: float = 0.2
+    robot_radius_m: float = 0.3
+    vfh_cell_size_m: float = 0.1
+    vfh_window_diameter: int = 61
+    vfh_sector_angle_deg: int = 5
+    vfh_safety_dist_0ms_m: float = 0.1
+    vfh_safety_dist_1ms_m: float = 0.1
+    vfh_max_speed_narrow_opening_mps: float | None = None
+    vfh_max_speed_wide_opening_mps: float | None = None
+    vfh_max_acceleration_mps2: float = 0.2
+    vfh_min_turnrate_degps: float = 10.0
+    vfh_max_turnrate_0ms_degps: float = 40.0
+    vfh_max_turnrate_1ms_degps: float = 40.0
+    vfh_min_turn_radius_safety_factor: float = 1.0
+    vfh_free_space_cutoff_0ms: float = 2_000_000.0
+    vfh_obs_cutoff_0ms: float = 2_000_000.0
+    vfh_free_space_cutoff_1ms: float = 2_000_000.0
+    vfh_obs_cutoff_1ms: float = 2_000_000.0
+    vfh_weight_desired_dir: float = 5.0
+    vfh_weight_current_dir: float = 3.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name in ("comm_mode", "target_fiducial_id") or value is None:
+                continue
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ValueError(f"BrainParams.{f.name} must be a number (got {value!r})")
+            if not math.isfinite(value):
+                raise ValueError(f"BrainParams.{f.name} must be finite (got {value!r})")
+            if value < 0:
+                raise ValueError(f"BrainParams.{f.name} must be >= 0 (got {value!r})")
+        if self.comm_mode not in COMM_MODES:
+            raise ValueError(f"BrainParams.comm_mode must be one of {', '.join(COMM_MODES)} (got {self.comm_mode!r})")
+        positive = (
+            "particles",
+            "force_subset",
+            "sigma_m",
+            "obs_noise_m",
+            "obs_heading_noise_rad",
+            "max_speed_mps",
+            "robot_radius_m",
+            "vfh_cell_size_m",
+            "vfh_sector_angle_deg",
+        )
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"BrainParams.{name} must be > 0 (got {getattr(self, name)!r})")
+        for name in ("particles", "force_subset", "teammate_rays", "vfh_window_diameter", "vfh_sector_angle_deg"):
+            if not isinstance(getattr(self, name), int):
+                raise ValueError(f"BrainParams.{name} must be an integer (got {getattr(self, name)!r})")
+        if 360 % self.vfh_sector_angle_deg:
+            raise ValueError(f"BrainParams.vfh_sector_angle_deg must divide 360 (got {self.vfh_sector_angle_deg})")
+        if self.vfh_window_diameter < 3 or self.vfh_window_diameter % 2 == 0:
+            raise ValueError(f"BrainParams.vfh_window_diameter must be odd and >= 3 (got {self.vfh_window_diameter})")
+        if self.teammate_rays < 2:
+            raise ValueError(f"BrainParams.teammate_rays must be >= 2 (got {self.teammate_rays})")

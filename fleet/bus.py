@@ -1,0 +1,332 @@
+"""The transport seam: a small pub/sub ``Bus`` with a zenoh implementation and an in-memory one.
+
+Every process of a fleet talks through a :class:`Bus`. :class:`ZenohBus` is the real one: a zenoh
+**client** session of the run's router (DESIGN: processes are clients, never peers), with
+
+- publishers declared once per key (``publish``), and a matching check (``matched``) so a sender can
+  wait until a subscriber is there instead of sleeping;
+- subscriptions that only copy ``(key, payload)`` into a thread-safe queue (:class:`Inbox`): no work runs
+  in a zenoh callback, so a slow consumer never blocks the session;
+- liveliness tokens (``declare_alive``) and a liveliness watch (``watch_alive``) that reports tokens
+  appearing and disappearing, which is how a crash is seen within the link lease (about 1 s);
+- a queryable and a query for the map.
+
+:class:`MemoryBus` implements the same interface inside one process, for tests of node logic that do
+not need a network. :func:`router_config` and :func:`client_config` are the only places zenoh is
+configured. Always close a bus (``with`` block): a zenoh session left open hangs the process at exit.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import json
+import queue
+import socket
+import threading
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+LEASE_MS = 1000  # link lease: a dead process is noticed within about a second
+KEEP_ALIVE = 4
+
+
+@dataclass(frozen=True)
+class Message:
+    key: str
+    payload: bytes
+
+
+@dataclass(frozen=True)
+class AliveEvent:
+    key: str
+    alive: bool
+
+
+class Inbox:
+    """A queue of :class:`Message` (or :class:`AliveEvent`) filled by subscriptions."""
+
+    def __init__(self) -> None:
+        self._q: queue.SimpleQueue[Any] = queue.SimpleQueue()
+
+    def put(self, item: Any) -> None:
+        self._q.put(item)
+
+    def get(self, timeout_s: float | None = None) -> Any | None:
+        """The next item, or None after ``timeout_s`` seconds (None: wait forever)."""
+        try:
+            return self._q.get(timeout=timeout_s)
+        except queue.Empty:
+            return None
+
+    def drain(self) -> Iterator[Any]:
+        while True:
+            try:
+                yield self._q.get_nowait()
+            except queue.Empty:
+                return
+
+
+class Bus(Protocol):
+    def publish(self, key: str, payload: bytes) -> None: ...
+    def matched(self, key: str) -> bool: ...
+    def subscribe(self, key_expr: str, inbox: Inbox) -> None: ...
+    def declare_alive(self, key: str) -> None: ...
+    def watch_alive(self, key_expr: str, inbox: Inbox) -> None: ...
+    def alive_now(self, key_expr: str, timeout_s: float = 2.0) -> set[str]: ...
+    def serve(self, key: str, reply: Callable[[], bytes]) -> None: ...
+    def query(self, key: str, timeout_s: float) -> bytes | None: ...
+    def close(self) -> None: ...
+
+
+def free_tcp_port(host: str = "127.0.0.1") -> int:
+    """A TCP port that was free a moment ago (for the embedded router)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
+
+
+def _common(conf: Any) -> None:
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("scouting/gossip/enabled", "false")
+    conf.insert_json5("transport/link/tx/lease", str(LEASE_MS))
+    conf.insert_json5("transport/link/tx/keep_alive", str(KEEP_ALIVE))
+    conf.insert_json5("timestamping/enabled", "false")
+
+
+def router_config(listen: str) -> Any:
+    """A zenoh router listening on ``listen`` (e.g. ``tcp/127.0.0.1:7447``), no scouting."""
+    import zenoh
+
+    conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps("router"))
+    conf.insert_json5("listen/endpoints", json.dumps([listen]))
+    conf.insert_json5("connect/endpoints", "[]")
+    _common(conf)
+    return conf
+
+
+def client_config(connect: str) -> Any:
+    """A zenoh client of the router at ``connect``."""
+    import zenoh
+
+    conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps("client"))
+    conf.insert_json5("connect/endpoints", json.dumps([connect]))
+    conf.insert_json5("listen/endpoints", "[]")
+    _common(conf)
+    return conf
+
+
+class ZenohBus:
+    """A :class:`Bus` over a zenoh client session."""
+
+    def __init__(self, connect: str) -> None:
+        import zenoh
+
+        self._zenoh = zenoh
+        self.session = zenoh.open(client_config(connect))
+        self._pubs: dict[str, Any] = {}
+        self._keep: list[Any] = []  # subscribers, tokens, queryables: undeclared with the session
+        self._lock = threading.Lock()
+
+    def __enter__(self) -> ZenohBus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _pub(self, key: str) -> Any:
+        pub = self._pubs.get(key)
+        if pub is None:
+            pub = self.session.declare_publisher(
+                key,
+                congestion_control=self._zenoh.CongestionControl.BLOCK,
+                reliability=self._zenoh.Reliability.RELIABLE,
+            )
+            self._pubs[key] = pub
+        return pub
+
+    def publish(self, key: str, payload: bytes) -> None:
+        self._pub(key).put(payload)
+
+    def matched(self, key: str) -> bool:
+        return bool(self._pub(key).matching_status.matching)
+
+    def subscribe(self, key_expr: str, inbox: Inbox) -> None:
+        def on_sample(sample: Any) -> None:
+            inbox.put(Message(str(sample.key_expr), sample.payload.to_bytes()))
+
+        self._keep.append(self.session.declare_subscriber(key_expr, on_sample))
+
+    def declare_alive(self, key: str) -> None:
+        self._keep.append(self.session.liveliness().declare_token(key))
+
+    def watch_alive(self, key_expr: str, inbox: Inbox) -> None:
+        put_kind = self._zenoh.SampleKind.PUT
+
+        def on_sample(sample: Any) -> None:
+            inbox.put(AliveEvent(str(sample.key_expr), sample.kind == put_kind))
+
+        self._keep.append(self.session.liveliness().declare_subscriber(key_expr, on_sample, history=True))
+
+    def alive_now(self, key_expr: str, timeout_s: float = 2.0) -> set[str]:
+        keys: set[str] = set()
+        for reply in self.session.liveliness().get(key_expr, timeout=timeout_s):
+            if reply.ok is not None:
+                keys.add(str(reply.ok.key_expr))
+        return keys
+
+    def serve(self, key: str, reply: Callable[[], bytes]) -> None:
+        def on_query(query: Any) -> None:
+            query.reply(key, reply())
+
+        self._keep.append(self.session.declare_queryable(key, on_query))
+
+    def query(self, key: str, timeout_s: float) -> bytes | None:
+        for r in self.session.get(key, timeout=timeout_s):
+            if r.ok is not None:
+                return bytes(r.ok.payload.to_bytes())
+        return None
+
+    def close(self) -> None:
+        with self._lock:
+            if self.session.is_closed():
+                return
+            for pub in self._pubs.values():
+                pub.undeclare()
+            for item in self._keep:
+                undeclare = getattr(item, "undeclare", None)
+                if undeclare is not None:
+                    undeclare()
+            self._pubs.clear()
+            self._keep.clear()
+            self.session.close()
+
+
+class EmbeddedRouter:
+    """A zenoh router inside this process, on 127.0.0.1 and a free port (the launcher's)."""
+
+    def __init__(self, host: str = "127.0.0.1", port: int | None = None) -> None:
+        import zenoh
+
+        last: Exception | None = None
+        for _ in range(5):
+            self.port = port or free_tcp_port(host)
+            self.endpoint = f"tcp/{host}:{self.port}"
+            try:
+                self.session = zenoh.open(router_config(self.endpoint))
+                return
+            except zenoh.ZError as exc:  # the port was taken between probe and bind
+                last = exc
+                if port:
+                    break
+        raise RuntimeError(f"cannot start a zenoh router on {host}: {last}")
+
+    def __enter__(self) -> EmbeddedRouter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if not self.session.is_closed():
+            self.session.close()
+
+
+class MemoryBus:
+    """An in-process :class:`Bus` for tests; several MemoryBus share one :class:`MemoryNetwork`."""
+
+    def __init__(self, network: MemoryNetwork) -> None:
+        self.net = network
+        self._tokens: list[str] = []
+        self.closed = False
+
+    def publish(self, key: str, payload: bytes) -> None:
+        self.net.deliver(Message(key, bytes(payload)))
+
+    def matched(self, key: str) -> bool:
+        return self.net.has_subscriber(key)
+
+    def subscribe(self, key_expr: str, inbox: Inbox) -> None:
+        self.net.add_sub(key_expr, inbox)
+
+    def declare_alive(self, key: str) -> None:
+        self._tokens.append(key)
+        self.net.set_alive(key, True)
+
+    def watch_alive(self, key_expr: str, inbox: Inbox) -> None:
+        self.net.add_watch(key_expr, inbox)
+
+    def alive_now(self, key_expr: str, timeout_s: float = 2.0) -> set[str]:
+        return {k for k in self.net.alive if _match(key_expr, k)}
+
+    def serve(self, key: str, reply: Callable[[], bytes]) -> None:
+        self.net.queryables[key] = reply
+
+    def query(self, key: str, timeout_s: float) -> bytes | None:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            fn = self.net.queryables.get(key)
+            if fn is not None:
+                return fn()
+            time.sleep(0.01)
+        return None
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            for key in self._tokens:
+                self.net.set_alive(key, False)
+
+    def __enter__(self) -> MemoryBus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _match(expr: str, key: str) -> bool:
+    """Zenoh-style match for the forms the project uses: ``*`` one chunk, ``**`` any tail."""
+    if expr.endswith("/**"):
+        return key.startswith(expr[:-3] + "/") or key == expr[:-3]
+    e, k = expr.split("/"), key.split("/")
+    return len(e) == len(k) and all(a == "*" or fnmatch.fnmatchcase(b, a) for a, b in zip(e, k, strict=True))
+
+
+class MemoryNetwork:
+    def __init__(self) -> None:
+        self.subs: list[tuple[str, Inbox]] = []
+        self.watches: list[tuple[str, Inbox]] = []
+        self.alive: set[str] = set()
+        self.queryables: dict[str, Callable[[], bytes]] = {}
+        self.lock = threading.Lock()
+
+    def add_sub(self, expr: str, inbox: Inbox) -> None:
+        with self.lock:
+            self.subs.append((expr, inbox))
+
+    def has_subscriber(self, key: str) -> bool:
+        with self.lock:
+            return any(_match(e, key) for e, _ in self.subs)
+
+    def deliver(self, msg: Message) -> None:
+        with self.lock:
+            targets = [inbox for e, inbox in self.subs if _match(e, msg.key)]
+        for inbox in targets:
+            inbox.put(msg)
+
+    def add_watch(self, expr: str, inbox: Inbox) -> None:
+        with self.lock:
+            self.watches.append((expr, inbox))
+            present = [k for k in self.alive if _match(expr, k)]
+        for k in present:
+            inbox.put(AliveEvent(k, True))
+
+    def set_alive(self, key: str, alive: bool) -> None:
+        with self.lock:
+            (self.alive.add if alive else self.alive.discard)(key)
+            targets = [inbox for e, inbox in self.watches if _match(e, key)]
+        for inbox in targets:
+            inbox.put(AliveEvent(key, alive))

@@ -1,0 +1,481 @@
+"""The fleet config: one YAML file describes a whole run.
+
+``load_config(path)`` reads and validates a file into a frozen :class:`FleetConfig`. Validation is strict
+so that a typo never silently becomes a default: unknown keys are rejected with a did-you-mean, wrong
+types and out-of-range values are rejected, and the map is loaded to check that every configured start
+pose lies in free space. Every failure is one :class:`ConfigError` whose text is a single line naming
+the file, the field and the fix, e.g.::
+
+    configs/demo.yaml: robots[0].start: (1.00, 2.00) is inside a wall of configs/maps/a1_figure8.yaml; move it to free space
+
+Sections (every figure the paper gives is the default; the paper's symbol is named in the field help):
+
+- ``map``: the ROS map_server YAML and the planning cell size (paper: 15 cm).
+- ``sim``: seed, step, time limit, lockstep or real time, the Pioneer-3DX body.
+- ``robots``: the searchers, each with an id, optional start pose (random when omitted) and priority w_i.
+- ``sensors``: SICK LMS-200 laser and fiducial finder (Stage defaults).
+- ``target``: the intruder's behaviour.
+- ``controller``: the searcher's brain (particle filter, potential field, local planner).
+- ``comms``: what teammates share (paper section 5.3: none, pose, particles).
+- ``logging``: where the MCAP goes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import types
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from fleet.keys import valid_chunk
+
+
+class ConfigError(ValueError):
+    """A config problem, as one line: ``FILE: FIELD: PROBLEM; FIX``."""
+
+    def __init__(self, file: str | Path, field_path: str, problem: str, fix: str) -> None:
+        self.file = str(file)
+        self.field_path = field_path
+        self.problem = problem
+        self.fix = fix
+        where = f"{self.file}: {field_path}: " if field_path else f"{self.file}: "
+        super().__init__(f"{where}{problem}; {fix}")
+
+
+def _f(
+    default: Any = dataclasses.MISSING,
+    *,
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+    choices: tuple[str, ...] | None = None,
+    help: str = "",
+    factory: Any = None,
+) -> Any:
+    meta = {"lo": lo, "hi": hi, "lo_open": lo_open, "choices": choices, "help": help}
+    if factory is not None:
+        return field(default_factory=factory, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True, kw_only=True)
+class PoseConfig:
+    x_m: float = _f(help="x in the map frame, metres")
+    y_m: float = _f(help="y in the map frame, metres")
+    theta_deg: float = _f(0.0, lo=-360.0, hi=360.0, help="heading, degrees counter-clockwise from +x")
+
+    @property
+    def theta_rad(self) -> float:
+        return math.radians(self.theta_deg)
+
+
+@dataclass(frozen=True, kw_only=True)
+class MapConfig:
+    path: str = _f(help="ROS map_server YAML, relative to the config file")
+    cell_m: float = _f(0.15, lo=0.01, hi=2.0, help="planning grid cell size (paper: 15 cm)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class BodyConfig:
+    """Pioneer-3DX as Stage's pioneer.inc models it."""
+
+    length_m: float = _f(0.511, lo=0.05, hi=5.0, lo_open=True)
+    width_m: float = _f(0.4, lo=0.05, hi=5.0, lo_open=True)
+    v_max_mps: float = _f(0.5, lo=0.0, hi=10.0, lo_open=True, help="linear velocity bound")
+    w_max_dps: float = _f(90.0, lo=0.0, hi=720.0, lo_open=True, help="angular velocity bound")
+    accel_mps2: float = _f(1.0, lo=0.0, hi=100.0, lo_open=True, help="linear acceleration limit")
+    alpha_dps2: float = _f(300.0, lo=0.0, hi=10000.0, lo_open=True, help="angular acceleration limit")
+    odom: str = _f("gps", choices=("gps", "odom"), help="gps: true pose; odom: integrated with error")
+    odom_error_frac: float = _f(0.03, lo=0.0, hi=1.0, help="odometry error fraction (odom only)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SimConfig:
+    seed: int = _f(1, lo=0, hi=2**63 - 1, help="run seed; every random draw derives from it")
+    dt_s: float = _f(0.1, lo=0.001, hi=1.0, help="simulation step (Stage interval_sim: 100 ms)")
+    duration_s: float = _f(120.0, lo=0.0, hi=1e6, lo_open=True, help="time limit of the run, sim seconds")
+    mode: str = _f(
+        "lockstep",
+        choices=("lockstep", "realtime"),
+        help="lockstep: deterministic, as fast as the CPUs allow; realtime: ticks on the wall clock",
+    )
+    realtime_factor: float = _f(1.0, lo=0.01, hi=1000.0, help="realtime only: sim seconds per wall second")
+    cmd_timeout_s: float = _f(
+        10.0, lo=0.01, hi=600.0, help="lockstep: wait this long for a cmd, then count it missed"
+    )
+    start_clearance_m: float = _f(0.5, lo=0.0, hi=10.0, help="random starts: minimum clearance")
+    body: BodyConfig = _f(factory=BodyConfig)
+
+
+@dataclass(frozen=True, kw_only=True)
+class RobotConfig:
+    id: str = _f(help="robot id: letters, digits, '_', '-', '.'")
+    start: PoseConfig | None = _f(None, help="start pose; omitted: random in reachable free space")
+    priority: float = _f(1.0, lo=0.0, hi=1e6, lo_open=True, help="w_i of the paper's eq. 6")
+
+
+@dataclass(frozen=True, kw_only=True)
+class LaserConfig:
+    """SICK LMS-200 as Stage's sick.inc models it."""
+
+    range_max_m: float = _f(8.0, lo=0.1, hi=100.0)
+    fov_deg: float = _f(180.0, lo=1.0, hi=360.0, help="field of view (paper B1: 120)")
+    samples: int = _f(180, lo=2, hi=4096, help="beams, spaced fov/(samples-1)")
+    noise_std_m: float = _f(0.0, lo=0.0, hi=1.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class FiducialConfig:
+    """Stage's fiducial finder (model_fiducial.cc defaults)."""
+
+    range_max_m: float = _f(8.0, lo=0.1, hi=100.0)
+    range_max_id_m: float = _f(5.0, lo=0.0, hi=100.0, help="ids are readable up to this range")
+    fov_deg: float = _f(180.0, lo=1.0, hi=360.0)
+    noise_range_m: float = _f(0.0, lo=0.0, hi=1.0)
+    noise_bearing_deg: float = _f(0.0, lo=0.0, hi=10.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorsConfig:
+    laser: LaserConfig = _f(factory=LaserConfig)
+    fiducial: FiducialConfig = _f(factory=FiducialConfig)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TargetConfig:
+    behaviour: str = _f(
+        "wander", choices=("wander", "evade", "waypoints", "none"), help="none: no target (the paper's A2)"
+    )
+    speed_mps: float = _f(0.3, lo=0.0, hi=5.0, help="paper: the target moves at 0.3 m/s")
+    goal_interval_s: float = _f(30.0, lo=0.1, hi=1e5, help="wander: a new goal after this long")
+    start: PoseConfig | None = _f(None, help="omitted: random in reachable free space")
+    waypoints: tuple[tuple[float, float], ...] = _f((), help="waypoints: [[x_m, y_m], ...]")
+    fiducial_id: int = _f(1, lo=0, hi=1_000_000)
+    radius_m: float = _f(0.2, lo=0.05, hi=2.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ControllerConfig:
+    """The searcher's brain. The paper gives none of these figures but sigma1/sigma2; see controller/."""
+
+    particles: int = _f(2000, lo=1, hi=1_000_000, help="N_p")
+    force_subset: int = _f(200, lo=1, hi=1_000_000, help="N_s, particles drawn for the forces")
+    sigma_m: float = _f(3.0, lo=0.01, hi=1000.0, help="sigma of eq. 5, metres of map distance")
+    lookahead_m: float = _f(0.8, lo=0.0, hi=100.0, help="direction-field circle (a few robot radii)")
+    prior_speed_mps: float = _f(0.3, lo=0.0, hi=10.0, help="r_t/dt before any observation")
+    sigma1_ratio: float = _f(1.0 / 3.0, lo=0.0, hi=10.0, help="sigma1 = ratio * mu (paper: 1/3)")
+    sigma2_ratio: float = _f(1.0, lo=0.0, hi=10.0, help="sigma2 = ratio * mu (paper: 1)")
+    heading_noise_deg: float = _f(17.0, lo=0.0, hi=180.0)
+    obs_noise_m: float = _f(0.3, lo=0.001, hi=100.0, help="Gaussian of positive information")
+    inertia_weight: float = _f(0.5, lo=0.0, hi=100.0, help="section 6.2 heading term")
+    max_speed_mps: float = _f(0.2, lo=0.0, hi=10.0, lo_open=True, help="paper: searchers move at 0.2 m/s")
+    robot_radius_m: float = _f(0.3, lo=0.01, hi=5.0)
+    cloud_max_points: int = _f(2000, lo=0, hi=1_000_000, help="cloud messages carry at most this many")
+
+
+@dataclass(frozen=True, kw_only=True)
+class CommsConfig:
+    mode: str = _f(
+        "pose",
+        choices=("none", "pose", "particles"),
+        help="paper 5.3: none, pose+observation, or also the force particles",
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class LoggingConfig:
+    dir: str = _f("logs", help="MCAP output folder, relative to the working directory")
+    chunk_s: float = _f(1.0, lo=0.01, hi=60.0, help="close an MCAP chunk at least this often (sim time)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class FleetConfig:
+    map: MapConfig = _f()
+    robots: tuple[RobotConfig, ...] = _f()
+    sim: SimConfig = _f(factory=SimConfig)
+    sensors: SensorsConfig = _f(factory=SensorsConfig)
+    target: TargetConfig = _f(factory=TargetConfig)
+    controller: ControllerConfig = _f(factory=ControllerConfig)
+    comms: CommsConfig = _f(factory=CommsConfig)
+    logging: LoggingConfig = _f(factory=LoggingConfig)
+    source: str = field(default="", metadata={"internal": True})
+
+    @property
+    def map_path(self) -> Path:
+        """The map YAML, resolved against the config file's folder."""
+        p = Path(self.map.path)
+        return p if p.is_absolute() else Path(self.source).resolve().parent / p
+
+    @property
+    def robot_ids(self) -> tuple[str, ...]:
+        return tuple(r.id for r in self.robots)
+
+    @property
+    def ticks(self) -> int:
+        """Number of ticks of the run: duration over dt, rounded."""
+        return max(1, round(self.sim.duration_s / self.sim.dt_s))
+
+
+# ---------------------------------------------------------------------------------------------------------
+# generic validation over the dataclasses above
+
+_TYPE_NAMES = {int: "an integer", float: "a number", str: "a string", bool: "true or false"}
+
+
+def _hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _describe(tp: Any) -> str:
+    if tp in _TYPE_NAMES:
+        return _TYPE_NAMES[tp]
+    if dataclasses.is_dataclass(tp):
+        return "a mapping"
+    origin = typing.get_origin(tp)
+    if origin is tuple:
+        return "a list"
+    return str(tp)
+
+
+class _Validator:
+    def __init__(self, file: str) -> None:
+        self.file = file
+
+    def fail(self, path: str, problem: str, fix: str) -> typing.NoReturn:
+        raise ConfigError(self.file, path, problem, fix)
+
+    def build(self, cls: type, data: Any, path: str) -> Any:
+        if not isinstance(data, Mapping):
+            self.fail(
+                path or "(top level)",
+                f"expected a mapping, got {type(data).__name__}",
+                f"write {path or 'the file'} as 'key: value' lines",
+            )
+        fields = {f.name: f for f in dataclasses.fields(cls) if not f.metadata.get("internal")}
+        for key in data:
+            if not isinstance(key, str) or key not in fields:
+                close = difflib.get_close_matches(str(key), list(fields), n=1)
+                hint = f"did you mean '{close[0]}'?" if close else f"known keys: {', '.join(fields)}"
+                self.fail(self.join(path, str(key)), "unknown key", hint)
+        hints = _hints(cls)
+        kwargs: dict[str, Any] = {}
+        for name, f in fields.items():
+            sub = self.join(path, name)
+            if name not in data:
+                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                    self.fail(
+                        sub, "missing", f"add '{name}:' ({f.metadata.get('help') or _describe(hints[name])})"
+                    )
+                continue
+            kwargs[name] = self.value(hints[name], data[name], sub, f.metadata)
+        return cls(**kwargs)
+
+    @staticmethod
+    def join(path: str, name: str) -> str:
+        return f"{path}.{name}" if path else name
+
+    def value(self, tp: Any, raw: Any, path: str, meta: Mapping[str, Any]) -> Any:
+        origin = typing.get_origin(tp)
+        if origin in (typing.Union, types.UnionType):
+            args = [a for a in typing.get_args(tp) if a is not type(None)]
+            if raw is None:
+                return None
+            return self.value(args[0], raw, path, meta)
+        if dataclasses.is_dataclass(tp):
+            return self.build(typing.cast(type, tp), raw, path)
+        if origin is tuple:
+            args = typing.get_args(tp)
+            if not isinstance(raw, list | tuple):
+                self.fail(
+                    path, f"expected a list, got {type(raw).__name__} {raw!r}", "write it as a YAML list"
+                )
+            if len(args) == 2 and args[1] is Ellipsis:
+                return tuple(self.value(args[0], item, f"{path}[{i}]", {}) for i, item in enumerate(raw))
+            if len(raw) != len(args):
+                self.fail(
+                    path,
+                    f"expected {len(args)} items, got {len(raw)}",
+                    f"write a list of {len(args)} numbers",
+                )
+            return tuple(
+                self.value(a, item, f"{path}[{i}]", {})
+                for i, (a, item) in enumerate(zip(args, raw, strict=True))
+            )
+        return self.scalar(tp, raw, path, meta)
+
+    def scalar(self, tp: Any, raw: Any, path: str, meta: Mapping[str, Any]) -> Any:
+        ok: bool
+        if tp is bool:
+            ok = isinstance(raw, bool)
+        elif tp is int:
+            ok = isinstance(raw, int) and not isinstance(raw, bool)
+        elif tp is float:
+            ok = isinstance(raw, int | float) and not isinstance(raw, bool)
+        elif tp is str:
+            ok = isinstance(raw, str)
+        else:  # pragma: no cover - schema bug
+            raise TypeError(f"unsupported config type {tp}")
+        if not ok:
+            self.fail(
+                path,
+                f"expected {_describe(tp)}, got {type(raw).__name__} {raw!r}",
+                f"write {_describe(tp)}" + (f" ({meta['help']})" if meta.get("help") else ""),
+            )
+        value = float(raw) if tp is float else raw
+        if tp is float and not math.isfinite(value):
+            self.fail(path, f"{raw!r} is not finite", "write a finite number")
+        choices = meta.get("choices")
+        if choices and value not in choices:
+            close = difflib.get_close_matches(str(value), list(choices), n=1)
+            hint = f"did you mean '{close[0]}'? " if close else ""
+            self.fail(
+                path,
+                f"{value!r} is not one of {', '.join(choices)}",
+                f"{hint}use one of {', '.join(choices)}",
+            )
+        lo, hi = meta.get("lo"), meta.get("hi")
+        if lo is not None and (value < lo or (meta.get("lo_open") and value == lo)):
+            rel = ">" if meta.get("lo_open") else ">="
+            self.fail(
+                path,
+                f"{value!r} is out of range",
+                f"use a value {rel} {lo:g}" + (f" and <= {hi:g}" if hi is not None else ""),
+            )
+        if hi is not None and value > hi:
+            self.fail(path, f"{value!r} is out of range", f"use a value <= {hi:g}")
+        return value
+
+
+def parse_config(data: Any, source: str | Path) -> FleetConfig:
+    """Validate already-parsed YAML; structural checks only (no map loading)."""
+    v = _Validator(str(source))
+    cfg: FleetConfig = v.build(FleetConfig, data, "")
+    cfg = dataclasses.replace(cfg, source=str(source))
+    if not cfg.robots:
+        v.fail("robots", "no robots", "list at least one robot, e.g. '- id: r1'")
+    seen: set[str] = set()
+    for i, robot in enumerate(cfg.robots):
+        if not valid_chunk(robot.id):
+            v.fail(
+                f"robots[{i}].id", f"{robot.id!r} is not a valid id", "use letters, digits, '_', '-' or '.'"
+            )
+        if robot.id in seen:
+            v.fail(f"robots[{i}].id", f"duplicate id {robot.id!r}", "give every robot its own id")
+        seen.add(robot.id)
+    if cfg.target.behaviour == "waypoints" and not cfg.target.waypoints:
+        v.fail(
+            "target.waypoints", "behaviour 'waypoints' needs waypoints", "add 'waypoints: [[x_m, y_m], ...]'"
+        )
+    if cfg.controller.force_subset > cfg.controller.particles:
+        v.fail(
+            "controller.force_subset",
+            f"{cfg.controller.force_subset} exceeds particles ({cfg.controller.particles})",
+            "use a subset no larger than controller.particles",
+        )
+    if cfg.sensors.fiducial.range_max_id_m > cfg.sensors.fiducial.range_max_m:
+        v.fail(
+            "sensors.fiducial.range_max_id_m",
+            "exceeds range_max_m",
+            "keep the id range within the detection range",
+        )
+    return cfg
+
+
+def check_against_map(cfg: FleetConfig) -> None:
+    """Load the map and check every configured pose; raises ConfigError."""
+    from fleet.maps import MapError, load_map
+
+    v = _Validator(cfg.source)
+    path = cfg.map_path
+    if not path.exists():
+        v.fail(
+            "map.path",
+            f"map file {path} does not exist",
+            "point map.path at a ROS map_server YAML (relative to the config file)",
+        )
+    try:
+        info = load_map(path)
+    except MapError as exc:
+        v.fail("map.path", f"cannot load the map: {exc}", "fix the map file or choose another map")
+    grid = info.grid
+    if cfg.map.cell_m < grid.cell_m - 1e-9:
+        v.fail(
+            "map.cell_m",
+            f"{cfg.map.cell_m:g} m is finer than the map's resolution {grid.cell_m:g} m",
+            f"use map.cell_m >= {grid.cell_m:g}",
+        )
+    poses: list[tuple[str, PoseConfig]] = [
+        (f"robots[{i}].start", r.start) for i, r in enumerate(cfg.robots) if r.start is not None
+    ]
+    if cfg.target.start is not None and cfg.target.behaviour != "none":
+        poses.append(("target.start", cfg.target.start))
+    for name, pose in poses:
+        if not bool(grid.is_free_xy(pose.x_m, pose.y_m)):
+            v.fail(
+                name,
+                f"({pose.x_m:.2f}, {pose.y_m:.2f}) is inside a wall of {cfg.map.path}"
+                if _inside(grid, pose)
+                else f"({pose.x_m:.2f}, {pose.y_m:.2f}) is outside the map {cfg.map.path}",
+                "move it to free space",
+            )
+    for i, (x, y) in enumerate(cfg.target.waypoints):
+        if not bool(grid.is_free_xy(x, y)):
+            v.fail(
+                f"target.waypoints[{i}]",
+                f"({x:.2f}, {y:.2f}) is not in free space of {cfg.map.path}",
+                "move it to free space",
+            )
+
+
+def _inside(grid: Any, pose: PoseConfig) -> bool:
+    row, col = grid.cell_of(pose.x_m, pose.y_m)
+    return bool(grid.inside(row, col))
+
+
+def load_config(path: str | Path, *, check_map: bool = True) -> FleetConfig:
+    """Read, validate and (by default) check a fleet config against its map. Raises ConfigError."""
+    p = Path(path)
+    if not p.exists():
+        raise ConfigError(p, "", "no such file", "check the path of the config file")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(p, "", f"cannot read it ({exc})", "make it a readable UTF-8 YAML file") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "somewhere"
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError(p, "", f"YAML syntax error at {where}: {problem}", "fix the YAML syntax") from None
+    cfg = parse_config(data if data is not None else {}, p)
+    if check_map:
+        check_against_map(cfg)
+    return cfg
+
+
+def to_dict(cfg: FleetConfig) -> dict[str, Any]:
+    """The resolved config as plain data (defaults filled in), e.g. for MCAP metadata."""
+    out = dataclasses.asdict(cfg)
+    out.pop("source", None)
+    return typing.cast(dict[str, Any], _plain(out))
+
+
+def _plain(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_plain(v) for v in obj]
+    return obj
+
+
+def dump_resolved(cfg: FleetConfig) -> str:
+    """The resolved config as canonical YAML (sorted keys), the form stored in every log."""
+    return yaml.safe_dump(to_dict(cfg), sort_keys=True, default_flow_style=False)

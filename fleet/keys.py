@@ -1,0 +1,109 @@
+"""The fleet's zenoh key space, built in one place.
+
+Every key of a run lives under ``fleet/<run_id>/`` so several runs can share one zenoh network
+(DESIGN, "Key space and messages"). Nobody else in the project writes a key string: processes ask a
+:class:`Keys` for the key they need, and the recorder names MCAP channels by :meth:`Keys.relative`.
+
+>>> k = Keys("demo")
+>>> k.sense("r1")
+'fleet/demo/robot/r1/sense'
+>>> k.relative("fleet/demo/robot/r1/sense")
+'robot/r1/sense'
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+_CHUNK = re.compile(r"^[A-Za-z0-9_.-]+$")
+ROLES = ("simserver", "controller", "recorder", "launcher", "bridge", "replay")
+
+
+def valid_chunk(name: str) -> bool:
+    """True if ``name`` can be one chunk of a key (no '/', no wildcards, no '$')."""
+    return bool(_CHUNK.match(name))
+
+
+@dataclass(frozen=True)
+class Keys:
+    """Key expressions of one run."""
+
+    run_id: str
+
+    def __post_init__(self) -> None:
+        if not valid_chunk(self.run_id):
+            raise ValueError(f"run id {self.run_id!r} must match [A-Za-z0-9_.-]+")
+
+    @property
+    def prefix(self) -> str:
+        return f"fleet/{self.run_id}"
+
+    def _robot(self, robot_id: str, leaf: str) -> str:
+        if not valid_chunk(robot_id):
+            raise ValueError(f"robot id {robot_id!r} must match [A-Za-z0-9_.-]+")
+        return f"{self.prefix}/robot/{robot_id}/{leaf}"
+
+    def sense(self, robot_id: str) -> str:
+        return self._robot(robot_id, "sense")
+
+    def cmd(self, robot_id: str) -> str:
+        return self._robot(robot_id, "cmd")
+
+    def share(self, robot_id: str) -> str:
+        return self._robot(robot_id, "share")
+
+    def cloud(self, robot_id: str) -> str:
+        return self._robot(robot_id, "cloud")
+
+    def all_shares(self) -> str:
+        return f"{self.prefix}/robot/*/share"
+
+    @property
+    def truth(self) -> str:
+        return f"{self.prefix}/truth"
+
+    @property
+    def clock(self) -> str:
+        return f"{self.prefix}/clock"
+
+    @property
+    def map(self) -> str:
+        return f"{self.prefix}/map"
+
+    @property
+    def everything(self) -> str:
+        """Every data key of the run (liveliness tokens are not data)."""
+        return f"{self.prefix}/**"
+
+    def alive(self, role: str, ident: str) -> str:
+        if role not in ROLES:
+            raise ValueError(f"unknown role {role!r}; one of {', '.join(ROLES)}")
+        if not valid_chunk(ident):
+            raise ValueError(f"process id {ident!r} must match [A-Za-z0-9_.-]+")
+        return f"{self.prefix}/alive/{role}/{ident}"
+
+    def alive_all(self, role: str | None = None) -> str:
+        return f"{self.prefix}/alive/{role}/*" if role else f"{self.prefix}/alive/*/*"
+
+    def parse_alive(self, key: str) -> tuple[str, str] | None:
+        """(role, id) of a liveliness key of this run, or None."""
+        parts = key.split("/")
+        if len(parts) == 5 and parts[:3] == ["fleet", self.run_id, "alive"]:
+            return parts[3], parts[4]
+        return None
+
+    def relative(self, key: str) -> str:
+        """The key without the run prefix: the MCAP channel name."""
+        head = self.prefix + "/"
+        if not key.startswith(head):
+            raise ValueError(f"key {key!r} is not under {head!r}")
+        return key[len(head) :]
+
+    def absolute(self, relative_key: str) -> str:
+        return f"{self.prefix}/{relative_key}"
+
+    def robot_of(self, key: str) -> str | None:
+        """The robot id in ``fleet/<run>/robot/<id>/...``, or None."""
+        parts = self.relative(key).split("/")
+        return parts[1] if len(parts) == 3 and parts[0] == "robot" else None

@@ -1,0 +1,311 @@
+"""``fleet run``: one command starts a whole fleet and reports on it.
+
+The launcher validates the config (a bad one exits 2 before any process starts), starts a zenoh
+router inside itself on 127.0.0.1 and a free port (or uses ``--connect ENDPOINT``), then the
+simulator, one controller per robot and the recorder, each its own OS process started with
+``subprocess`` and each a zenoh client of the router. It shows a progress bar over sim time (from
+the ``clock`` key) and, at the end, a summary read back from the MCAP the recorder wrote.
+
+Supervision: children run in their own sessions (process groups) so a Ctrl-C reaches the launcher
+alone, which then stops every child (SIGTERM, then SIGKILL) and leaves no process behind. A child
+that dies is reported by role, id and exit status within the poll period (0.1 s), the rest of the
+fleet is stopped (the recorder finishes its file) and the run exits 1. Each child's stderr goes to
+``logs/<run_id>/<role>-<id>.log``; the tail is printed when a child fails.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from fleet.bus import EmbeddedRouter, Inbox, Message, ZenohBus
+from fleet.config import ConfigError, FleetConfig, load_config
+from fleet.keys import Keys, valid_chunk
+from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK
+from fleet.proto import fleet_pb2 as pb
+
+POLL_S = 0.1
+STOP_GRACE_S = 5.0
+END_GRACE_S = 30.0
+
+
+@dataclass
+class Child:
+    role: str
+    ident: str
+    argv: list[str]
+    log_path: Path
+    proc: subprocess.Popen[bytes] | None = None
+    log_file: IO[bytes] | None = None
+    reported: bool = False
+
+    @property
+    def name(self) -> str:
+        return f"{self.role} {self.ident}" if self.role == "controller" else self.role
+
+    def start(self, env: dict[str, str]) -> None:
+        self.log_file = open(self.log_path, "wb")  # noqa: SIM115 - closed in close()
+        self.proc = subprocess.Popen(
+            self.argv, stdin=subprocess.DEVNULL, stdout=self.log_file, stderr=subprocess.STDOUT, env=env, start_new_session=True
+        )
+
+    def poll(self) -> int | None:
+        return None if self.proc is None else self.proc.poll()
+
+    def signal(self, sig: int) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, sig)
+            except ProcessLookupError:
+                pass
+
+    def close(self) -> None:
+        if self.log_file is not None:
+            self.log_file.close()
+            self.log_file = None
+
+    def tail(self, lines: int = 12) -> str:
+        try:
+            text = self.log_path.read_text(errors="replace").splitlines()
+        except OSError:
+            return ""
+        return "\n".join("    " + line for line in text[-lines:])
+
+
+def describe_status(code: int) -> str:
+    if code < 0:
+        try:
+            return f"exit status {code} ({signal.Signals(-code).name})"
+        except ValueError:
+            return f"exit status {code}"
+    return f"exit status {code}"
+
+
+@dataclass
+class RunResult:
+    code: int
+    run_id: str
+    mcap_path: Path
+    wall_s: float
+    failures: list[str] = field(default_factory=list)
+
+
+def default_run_id(cfg: FleetConfig) -> str:
+    stem = "".join(ch if valid_chunk(ch) else "-" for ch in Path(cfg.source).stem) or "run"
+    return f"{stem}-s{cfg.sim.seed}-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
+
+
+class Launcher:
+    def __init__(self, cfg: FleetConfig, config_path: Path, *, run_id: str | None, connect: str | None,
+                 progress: bool, out=sys.stdout, err=sys.stderr) -> None:
+        self.cfg = cfg
+        self.config_path = config_path.resolve()
+        self.run_id = run_id or default_run_id(cfg)
+        self.keys = Keys(self.run_id)
+        self.connect = connect
+        self.progress = progress
+        self.out = out
+        self.err = err
+        self.log_dir = Path(cfg.logging.dir)
+        self.mcap_path = self.log_dir / f"{self.run_id}.mcap"
+        self.children: list[Child] = []
+        self.interrupted = False
+
+    def say(self, text: str) -> None:
+        print(text, file=self.err, flush=True)
+
+    def make_children(self, endpoint: str) -> list[Child]:
+        proc_dir = self.log_dir / self.run_id
+        proc_dir.mkdir(parents=True, exist_ok=True)
+        common = ["--config", str(self.config_path), "--run-id", self.run_id, "--connect", endpoint]
+        py = sys.executable
+        kids = [Child("recorder", "rec", [py, "-m", "fleet.recorder", *common, "--out", str(self.mcap_path)], proc_dir / "recorder.log")]
+        for rid in self.cfg.robot_ids:
+            kids.append(Child("controller", rid, [py, "-m", "controller", *common, "--robot", rid], proc_dir / f"controller-{rid}.log"))
+        kids.append(Child("simserver", "sim", [py, "-m", "simserver", *common], proc_dir / "simserver.log"))
+        return kids
+
+    def stop_all(self) -> None:
+        for c in self.children:
+            c.signal(signal.SIGTERM)
+        deadline = time.monotonic() + STOP_GRACE_S
+        for c in self.children:
+            if c.proc is None:
+                continue
+            try:
+                c.proc.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                c.signal(signal.SIGKILL)
+                c.proc.wait()
+
+    def _on_sigint(self, _signum: int, _frame: object) -> None:
+        self.interrupted = True
+
+    def run(self) -> RunResult:
+        t0 = time.monotonic()
+        old_int = signal.signal(signal.SIGINT, self._on_sigint)
+        old_term = signal.signal(signal.SIGTERM, self._on_sigint)
+        router: EmbeddedRouter | None = None
+        try:
+            if self.connect is None:
+                router = EmbeddedRouter()
+                endpoint = router.endpoint
+            else:
+                endpoint = self.connect
+            env = dict(os.environ)
+            env.setdefault("PYTHONUNBUFFERED", "1")
+            with ZenohBus(endpoint) as bus:
+                bus.declare_alive(self.keys.alive("launcher", "main"))
+                clock_inbox = Inbox()
+                bus.subscribe(self.keys.clock, clock_inbox)
+                self.children = self.make_children(endpoint)
+                for c in self.children:
+                    c.start(env)
+                code, failures = self.supervise(clock_inbox)
+            wall_s = time.monotonic() - t0
+            return RunResult(code, self.run_id, self.mcap_path, wall_s, failures)
+        finally:
+            self.stop_all()
+            for c in self.children:
+                c.close()
+            if router is not None:
+                router.close()
+            signal.signal(signal.SIGINT, old_int)
+            signal.signal(signal.SIGTERM, old_term)
+
+    def supervise(self, clock_inbox: Inbox) -> tuple[int, list[str]]:
+        bar = self._bar()
+        self.final_seen = False
+        self.last_t = 0.0
+        sim_done_at: float | None = None
+        failures: list[str] = []
+        try:
+            while True:
+                bar = self._read_clock(clock_inbox, bar, 0.0)
+                if self.interrupted:
+                    self.say("\nlauncher: interrupted; stopping the fleet")
+                    self.stop_all()
+                    return 130, ["interrupted"]
+                for c in self.children:
+                    status = c.poll()
+                    if status is None or c.reported:
+                        continue
+                    c.reported = True
+                    if status == 0 and not self.final_seen:
+                        # it may have read the final clock a moment before this process did
+                        bar = self._read_clock(clock_inbox, bar, 1.0)
+                    if status != 0 or not self.final_seen:
+                        why = describe_status(status) if status != 0 else "exit status 0 before the run ended"
+                        failures.append(f"{c.name}: {why}")
+                        if bar is not None:
+                            bar.close()
+                            bar = None
+                        self.say(f"launcher: {c.name} died ({why}); stopping the fleet")
+                        tail = c.tail()
+                        if tail:
+                            self.say(f"  last lines of {c.log_path}:\n{tail}")
+                    elif c.role == "simserver":
+                        sim_done_at = time.monotonic()
+                if failures:
+                    self.stop_all()
+                    return EXIT_FAILED, failures
+                if all(c.poll() is not None for c in self.children):
+                    return EXIT_OK, []
+                if sim_done_at is not None and time.monotonic() - sim_done_at > END_GRACE_S:
+                    late = [c.name for c in self.children if c.poll() is None]
+                    self.say(f"launcher: {', '.join(late)} still running {END_GRACE_S:.0f} s after the run ended; stopping")
+                    self.stop_all()
+                    return EXIT_FAILED, [f"{n}: did not exit" for n in late]
+                time.sleep(POLL_S)
+        finally:
+            if bar is not None:
+                bar.close()
+
+    def _read_clock(self, inbox: Inbox, bar: Any, wait_s: float) -> Any:
+        """Advance the progress bar from queued clock messages; wait up to ``wait_s`` for the final one."""
+        deadline = time.monotonic() + wait_s
+        while True:
+            for item in inbox.drain():
+                if not isinstance(item, Message):
+                    continue
+                clock = pb.Clock()
+                try:
+                    clock.ParseFromString(item.payload)
+                except Exception:  # noqa: BLE001 - a bad clock message only stalls the bar
+                    continue
+                self.final_seen = self.final_seen or clock.final
+                t = clock.stamp_ns / 1e9
+                if bar is not None and t > self.last_t:
+                    bar.update(round(t - self.last_t, 3))
+                    self.last_t = t
+            if self.final_seen or time.monotonic() >= deadline:
+                return bar
+            item = inbox.get(max(0.0, deadline - time.monotonic()))
+            if item is not None:
+                inbox.put(item)
+
+    def _bar(self) -> Any:
+        if not self.progress:
+            return None
+        from tqdm import tqdm
+
+        return tqdm(total=round(self.cfg.ticks * self.cfg.sim.dt_s, 3), unit="sim s", desc=f"run {self.run_id}",
+                    file=self.err, dynamic_ncols=True, bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} sim s [{elapsed}<{remaining}]")
+
+
+def format_summary(cfg: FleetConfig, result: RunResult, summary: Any) -> str:
+    sim_s = summary.sim_s
+    rtf = sim_s / result.wall_s if result.wall_s > 0 else 0.0
+
+    def t(v: float | None) -> str:
+        return "never" if v is None else f"{v:.1f} s"
+
+    lines = [
+        f"run {result.run_id}",
+        f"  ticks            {summary.ticks}",
+        f"  sim time         {sim_s:.1f} s",
+        f"  wall time        {result.wall_s:.1f} s",
+        f"  real-time factor {rtf:.1f}x",
+        "  first target observation (sim time):",
+        *[f"    {rid:<14} {t(v)}" for rid, v in summary.first_seen_s.items()],
+        f"    {'team':<14} {t(summary.team_first_seen_s)}",
+        f"  missed commands  {summary.missed_commands}",
+        f"  messages         {summary.messages} on {len(summary.channels)} channels",
+        f"  log              {result.mcap_path}",
+        f"  wire digest      {summary.digest}",
+    ]
+    if summary.truncated:
+        lines.append("  (the log ends early: it was read up to its last complete chunk)")
+    return "\n".join(lines)
+
+
+def run_command(config: str, *, run_id: str | None, connect: str | None, progress: bool) -> int:
+    """The body of ``fleet run``: returns the exit code."""
+    from fleet.replay import summarize
+
+    try:
+        cfg = load_config(config)
+    except ConfigError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_CONFIG
+    if run_id is not None and not valid_chunk(run_id):
+        print(f"--run-id {run_id!r}: use letters, digits, '_', '-' or '.'", file=sys.stderr)
+        return EXIT_CONFIG
+    launcher = Launcher(cfg, Path(config), run_id=run_id, connect=connect, progress=progress)
+    result = launcher.run()
+    if result.mcap_path.exists():
+        try:
+            summary = summarize(result.mcap_path, cfg.robot_ids)
+            print(format_summary(cfg, result, summary), flush=True)
+        except Exception as exc:  # noqa: BLE001 - the run's own status matters more than the summary
+            print(f"launcher: cannot summarise {result.mcap_path}: {exc}", file=sys.stderr)
+    if result.code != EXIT_OK:
+        print(f"run {result.run_id} failed: {'; '.join(result.failures)}", file=sys.stderr)
+    return result.code

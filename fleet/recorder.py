@@ -1,0 +1,185 @@
+"""The recorder process: every wire message of a run, verbatim, into ``logs/<run_id>.mcap``.
+
+It subscribes to ``fleet/<run>/**`` and writes each payload unchanged on a channel named by the key
+relative to the run (``robot/r1/sense``), with the protobuf schema of its message and log time = the
+message's own sim time (``stamp_ns``), never the wall clock. The resolved config is stored as MCAP
+metadata ``fleet.config`` (and the run id, map and seed as ``fleet.run``).
+
+A chunk is closed at least every ``logging.chunk_s`` of sim time and flushed to disk, so a file cut
+short by SIGKILL stays readable up to its last complete chunk (mcap's NonSeekingReader). A payload that
+does not decode as its key's message is counted, logged and dropped.
+
+The run ends for the recorder when the simulator's final ``clock`` has arrived and every controller
+and the simulator have left (their liveliness tokens are gone, so everything they sent is in), or on
+SIGTERM; either way the file is finished properly.
+
+    python -m fleet.recorder --config C --run-id ID --connect EP --out logs/ID.mcap
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import time
+from pathlib import Path
+from typing import IO, Any
+
+from mcap.writer import CompressionType, Writer
+from mcap_protobuf.schema import build_file_descriptor_set
+
+from fleet import wire
+from fleet.bus import AliveEvent, Inbox, Message, ZenohBus
+from fleet.config import ConfigError, FleetConfig, dump_resolved, load_config
+from fleet.keys import Keys
+from fleet.proc import EXIT_CONFIG, EXIT_OK, StopFlag, base_parser, run_main, setup_logging
+from fleet.proto import fleet_pb2 as pb
+
+DRAIN_TIMEOUT_S = 10.0
+
+
+class McapLog:
+    """An MCAP file of protobuf channels with time-bounded chunks."""
+
+    def __init__(self, path: Path, chunk_ns: int) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.path = path
+        self.stream: IO[bytes] = open(path, "wb")  # noqa: SIM115 - closed in finish()
+        self.writer = Writer(self.stream, compression=CompressionType.ZSTD, chunk_size=64 * 1024 * 1024)
+        self.writer.start(profile="", library="searchfleet")
+        self.schemas: dict[str, int] = {}
+        self.channels: dict[str, int] = {}
+        self.chunk_ns = chunk_ns
+        self.chunk_started_ns: int | None = None
+        self.sequence = 0
+        self.finished = False
+
+    def schema_id(self, cls: Any) -> int:
+        name = cls.DESCRIPTOR.full_name
+        sid = self.schemas.get(name)
+        if sid is None:
+            fds = build_file_descriptor_set(cls)
+            sid = self.writer.register_schema(name=name, encoding="protobuf", data=fds.SerializeToString())
+            self.schemas[name] = sid
+        return sid
+
+    def channel_id(self, topic: str, cls: Any) -> int:
+        cid = self.channels.get(topic)
+        if cid is None:
+            cid = self.writer.register_channel(topic=topic, message_encoding="protobuf", schema_id=self.schema_id(cls))
+            self.channels[topic] = cid
+        return cid
+
+    def write(self, topic: str, cls: Any, payload: bytes, log_time_ns: int) -> None:
+        if self.chunk_started_ns is None:
+            self.chunk_started_ns = log_time_ns
+        elif log_time_ns - self.chunk_started_ns >= self.chunk_ns:
+            self.close_chunk()
+            self.chunk_started_ns = log_time_ns
+        cid = self.channel_id(topic, cls)
+        self.writer.add_message(channel_id=cid, log_time=log_time_ns, data=payload, publish_time=log_time_ns, sequence=self.sequence)
+        self.sequence += 1
+
+    def close_chunk(self) -> None:
+        # mcap's Writer closes chunks by size only; a run needs them closed by time, so that a killed
+        # recorder leaves a file readable to its last second. The writer offers no public call for it.
+        self.writer._Writer__finalize_chunk()  # type: ignore[attr-defined]
+        self.stream.flush()
+
+    def metadata(self, name: str, data: dict[str, str]) -> None:
+        self.writer.add_metadata(name, data)
+
+    def finish(self) -> None:
+        if not self.finished:
+            self.finished = True
+            self.writer.finish()
+            self.stream.close()
+
+
+class Recorder:
+    def __init__(self, cfg: FleetConfig, keys: Keys, bus: ZenohBus, out: Path, log: logging.Logger, stop: StopFlag) -> None:
+        self.cfg = cfg
+        self.keys = keys
+        self.bus = bus
+        self.log = log
+        self.stop = stop
+        self.inbox = Inbox()
+        self.mcap = McapLog(out, int(cfg.logging.chunk_s * 1e9))
+        self.mcap.metadata("fleet.config", {"yaml": dump_resolved(cfg), "source": str(cfg.source)})
+        self.mcap.metadata(
+            "fleet.run",
+            {"run_id": keys.run_id, "seed": str(cfg.sim.seed), "map": str(cfg.map.path), "robots": ",".join(cfg.robot_ids)},
+        )
+        self.malformed = 0
+        self.count = 0
+        self.final_seen = False
+        self.alive: set[str] = set()
+
+    def take(self, msg: Message) -> None:
+        try:
+            rel = self.keys.relative(msg.key)
+        except ValueError:
+            return
+        cls = wire.message_type_for(rel)
+        if cls is None:
+            return
+        try:
+            decoded = wire.decode(cls, msg.payload)
+        except wire.WireError as exc:
+            self.malformed += 1
+            self.log.warning("dropped malformed message on %s: %s", rel, exc)
+            return
+        self.mcap.write(rel, cls, msg.payload, int(decoded.stamp_ns))  # type: ignore[attr-defined]
+        self.count += 1
+        if isinstance(decoded, pb.Clock) and decoded.final:
+            self.final_seen = True
+
+    def senders_left(self) -> bool:
+        return not any(name.startswith(("controller/", "simserver/")) for name in self.alive)
+
+    def note_alive(self, ev: AliveEvent) -> None:
+        parsed = self.keys.parse_alive(ev.key)
+        if parsed is not None:
+            (self.alive.add if ev.alive else self.alive.discard)("/".join(parsed))
+
+    def run(self) -> int:
+        self.bus.subscribe(self.keys.everything, self.inbox)
+        self.bus.watch_alive(self.keys.alive_all(), self.inbox)
+        self.bus.declare_alive(self.keys.alive("recorder", "rec"))
+        drain_deadline: float | None = None
+        try:
+            while not self.stop:
+                item = self.inbox.get(0.25)
+                if isinstance(item, Message):
+                    self.take(item)
+                elif isinstance(item, AliveEvent):
+                    self.note_alive(item)
+                if self.final_seen:
+                    drain_deadline = drain_deadline or time.monotonic() + DRAIN_TIMEOUT_S
+                    if self.senders_left() or time.monotonic() > drain_deadline:
+                        break
+            for item in self.inbox.drain():
+                if isinstance(item, Message):
+                    self.take(item)
+        finally:
+            self.mcap.finish()
+        self.log.info("wrote %d messages to %s (%d malformed dropped)", self.count, self.mcap.path, self.malformed)
+        return EXIT_OK
+
+
+def main() -> int:
+    parser = base_parser("fleet.recorder", "Searchfleet recorder: every wire message of a run into MCAP")
+    parser.add_argument("--out", required=True, help="MCAP file to write")
+    args = parser.parse_args()
+    log = setup_logging("recorder", args.log_level)
+    try:
+        cfg = load_config(args.config, check_map=False)
+    except ConfigError as exc:
+        print(exc, file=sys.stderr, flush=True)
+        return EXIT_CONFIG
+    stop = StopFlag().install()
+    with ZenohBus(args.connect) as bus:
+        return Recorder(cfg, Keys(args.run_id), bus, Path(args.out), log, stop).run()
+
+
+if __name__ == "__main__":
+    run_main(main)

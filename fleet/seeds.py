@@ -1,0 +1,28 @@
+"""Random generators derived from the run seed, one per process and purpose (DESIGN, "Time").
+
+Every stochastic function in the project takes a ``numpy.random.Generator``; the generators come from
+here, so a run is a pure function of its config and seed. Streams never overlap: each is a child of
+the run's ``SeedSequence`` with its own spawn key.
+
+>>> a = rng_for(7, Stream.SIM_WORLD)
+>>> b = rng_for(7, Stream.SIM_WORLD)
+>>> bool(a.random() == b.random())
+True
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+import numpy as np
+
+
+class Stream(IntEnum):
+    SIM_WORLD = 0  # sensor noise, target behaviour
+    SIM_STARTS = 1  # random start poses
+    CONTROLLER = 2  # one per robot, indexed by the robot's position in the config
+
+
+def rng_for(seed: int, stream: Stream, index: int = 0) -> np.random.Generator:
+    """The generator of ``stream`` (and robot ``index``) for run ``seed``."""
+    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(stream), int(index))))

@@ -1,0 +1,356 @@
+"""Exact body geometry for the simulator: footprints against the native map, against each other, and
+against laser beams; and the collision-safe motion of every body over one tick.
+
+The walls themselves are fleet.grid's business (``cast_rays`` for beams, ``distance_transform_m`` for
+clearance); this module adds the bodies, which Stage's ray tracer also sees (paper section 5: Stage's
+Pioneer-3DX and SICK LMS-200; the beams of one robot hit the others and the target).
+
+Bodies are held as parallel arrays, one entry per body (searchers first, the target last):
+
+- ``pose[N, 3]``: ``x_m, y_m, theta_rad`` of the centre of rotation;
+- ``kind[N]``: ``RECT`` (a Pioneer: an oriented rectangle) or ``DISC`` (the target);
+- ``off[N]``: the footprint's centre lies ``off`` metres ahead of the pose along the heading;
+- ``hx[N], hy[N]``: half length and half width (a disc: its radius in both);
+- ``rad[N]``: circumscribed radius about the pose (no point of the footprint is farther).
+
+Footprint against the map, exactly: a footprint and a blocked cell (a closed square; outside the grid
+counts as blocked) collide when they overlap by more than ``EPS_M``, decided by the separating-axis
+test over the four axes of rectangle and square (a disc: distance to the square's nearest point). Only
+the cells under the footprint's bounding box are visited, and only near walls: the distance transform
+of the native map gives, for any point, a lower bound on its distance to the nearest blocked square
+(``edt - cell * sqrt 2``), and a footprint whose circumscribed circle clears that bound is free.
+
+Motion without tunnelling (:func:`move_bodies`): over a tick a body follows the arc of constant
+``(v, w)``; no point of it moves farther than ``D = |v| dt + |w| dt rad``. If the clearance bound at the
+start exceeds ``rad + D`` against the walls and every other body, the whole arc is free. Otherwise the
+arc is sampled so that no point moves more than a quarter cell between samples (a wall one pixel thin
+cannot be skipped), each sample tested exactly; at the first colliding sample the contact is bracketed
+and bisected, and the body stops at the last free fraction of the arc: at contact, never inside.
+Bodies move one after another in a fixed order against the others' current poses, so two bodies never
+overlap and the result is deterministic.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+RECT = 0
+DISC = 1
+EPS_M = 1e-9  # overlaps shallower than this count as touching, not colliding
+HIT_NONE = -1
+HIT_WALL = -2
+_BISECTIONS = 24
+
+
+@numba.njit(cache=True, inline="always")
+def _is_wall(blocked, r, c):
+    rows, cols = blocked.shape
+    return r < 0 or r >= rows or c < 0 or c >= cols or blocked[r, c]
+
+
+@numba.njit(cache=True)
+def footprint_hits_grid(blocked, cell_m, gox, goy, kind, off, hx, hy, x, y, th):
+    """True if the footprint at pose (x, y, th) overlaps a blocked cell (or leaves the grid)."""
+    c = math.cos(th)
+    s = math.sin(th)
+    cx = x + off * c
+    cy = y + off * s
+    h = 0.5 * cell_m
+    if kind == DISC:
+        ex = hx
+        ey = hx
+    else:
+        ex = abs(c) * hx + abs(s) * hy
+        ey = abs(s) * hx + abs(c) * hy
+    c0 = int(math.floor((cx - ex - gox) / cell_m))
+    c1 = int(math.floor((cx + ex - gox) / cell_m))
+    r0 = int(math.floor((cy - ey - goy) / cell_m))
+    r1 = int(math.floor((cy + ey - goy) / cell_m))
+    proj_h = h * (abs(c) + abs(s))
+    r2 = hx * hx
+    for r in range(r0, r1 + 1):
+        dy = goy + (r + 0.5) * cell_m - cy
+        if abs(dy) >= ey + h - EPS_M:
+            continue
+        for col in range(c0, c1 + 1):
+            if not _is_wall(blocked, r, col):
+                continue
+            dx = gox + (col + 0.5) * cell_m - cx
+            if abs(dx) >= ex + h - EPS_M:
+                continue
+            if kind == DISC:
+                qx = max(abs(dx) - h, 0.0)
+                qy = max(abs(dy) - h, 0.0)
+                if qx * qx + qy * qy < r2 - EPS_M:
+                    return True
+                continue
+            if abs(dx * c + dy * s) >= hx + proj_h - EPS_M:
+                continue
+            if abs(-dx * s + dy * c) >= hy + proj_h - EPS_M:
+                continue
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def _rect_disc(cx, cy, c, s, hx, hy, dx_c, dy_c, radius):
+    # disc centre in the rectangle's frame, then its distance to the nearest point of the rectangle
+    px = dx_c - cx
+    py = dy_c - cy
+    lx = px * c + py * s
+    ly = -px * s + py * c
+    qx = max(abs(lx) - hx, 0.0)
+    qy = max(abs(ly) - hy, 0.0)
+    return qx * qx + qy * qy < radius * radius - EPS_M
+
+
+@numba.njit(cache=True)
+def footprints_overlap(ka, offa, hxa, hya, xa, ya, tha, kb, offb, hxb, hyb, xb, yb, thb):
+    """True if two footprints overlap by more than EPS_M (separating axes for two rectangles)."""
+    ca = math.cos(tha)
+    sa = math.sin(tha)
+    cb = math.cos(thb)
+    sb = math.sin(thb)
+    ax = xa + offa * ca
+    ay = ya + offa * sa
+    bx = xb + offb * cb
+    by = yb + offb * sb
+    if ka == DISC and kb == DISC:
+        rr = hxa + hxb
+        return (bx - ax) ** 2 + (by - ay) ** 2 < rr * rr - EPS_M
+    if ka == DISC:
+        return _rect_disc(bx, by, cb, sb, hxb, hyb, ax, ay, hxa)
+    if kb == DISC:
+        return _rect_disc(ax, ay, ca, sa, hxa, hya, bx, by, hxb)
+    dx = bx - ax
+    dy = by - ay
+    for k in range(4):
+        if k == 0:
+            nx, ny = ca, sa
+        elif k == 1:
+            nx, ny = -sa, ca
+        elif k == 2:
+            nx, ny = cb, sb
+        else:
+            nx, ny = -sb, cb
+        ra = hxa * abs(ca * nx + sa * ny) + hya * abs(-sa * nx + ca * ny)
+        rb = hxb * abs(cb * nx + sb * ny) + hyb * abs(-sb * nx + cb * ny)
+        if abs(dx * nx + dy * ny) >= ra + rb - EPS_M:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def ray_footprint(px, py, dx, dy, kind, off, hx, hy, x, y, th):
+    """Distance along the unit ray (px, py) + t (dx, dy), t >= 0, to the footprint; inf for a miss."""
+    c = math.cos(th)
+    s = math.sin(th)
+    fx = px - (x + off * c)
+    fy = py - (y + off * s)
+    if kind == DISC:
+        b = fx * dx + fy * dy
+        q = fx * fx + fy * fy - hx * hx
+        disc = b * b - q
+        if disc < 0.0:
+            return math.inf
+        root = math.sqrt(disc)
+        if -b + root < 0.0:
+            return math.inf
+        return max(-b - root, 0.0)
+    # slab test in the rectangle's frame
+    lpx = fx * c + fy * s
+    lpy = -fx * s + fy * c
+    ldx = dx * c + dy * s
+    ldy = -dx * s + dy * c
+    tmin = -math.inf
+    tmax = math.inf
+    for k in range(2):
+        if k == 0:
+            p, d, h = lpx, ldx, hx
+        else:
+            p, d, h = lpy, ldy, hy
+        if abs(d) < 1e-15:
+            if abs(p) > h:
+                return math.inf
+        else:
+            t1 = (-h - p) / d
+            t2 = (h - p) / d
+            if t1 > t2:
+                t1, t2 = t2, t1
+            tmin = max(tmin, t1)
+            tmax = min(tmax, t2)
+    if tmax < max(tmin, 0.0):
+        return math.inf
+    return max(tmin, 0.0)
+
+
+@numba.njit(cache=True)
+def cast_bodies(ox, oy, angle, owner, ranges, hit, pose, kind, off, hx, hy, rad, present):
+    """Shorten each beam to the first body it meets before ``ranges[k]`` (in place; ``hit[k]`` = body).
+
+    Beam k starts at (ox[k], oy[k]) with map-frame ``angle[k]`` and ignores body ``owner[k]`` (the sensor's
+    own body; -1: none). Bodies with ``present`` False are ignored.
+    """
+    n_bodies = pose.shape[0]
+    for k in range(ox.size):
+        dx = math.cos(angle[k])
+        dy = math.sin(angle[k])
+        best = ranges[k]
+        for j in range(n_bodies):
+            if j == owner[k] or not present[j]:
+                continue
+            fx = pose[j, 0] - ox[k]
+            fy = pose[j, 1] - oy[k]
+            tc = fx * dx + fy * dy
+            if tc + rad[j] < 0.0 or tc - rad[j] > best:
+                continue
+            perp2 = fx * fx + fy * fy - tc * tc
+            if perp2 > rad[j] * rad[j]:
+                continue
+            t = ray_footprint(
+                ox[k], oy[k], dx, dy, kind[j], off[j], hx[j], hy[j], pose[j, 0], pose[j, 1], pose[j, 2]
+            )
+            if t < best:
+                best = t
+                hit[k] = j
+        ranges[k] = best
+
+
+@numba.njit(cache=True, inline="always")
+def _arc(x0, y0, th0, v, w, t):
+    if abs(w) < 1e-12:
+        return x0 + v * t * math.cos(th0), y0 + v * t * math.sin(th0), th0
+    th = th0 + w * t
+    k = v / w
+    return x0 + k * (math.sin(th) - math.sin(th0)), y0 - k * (math.cos(th) - math.cos(th0)), th
+
+
+@numba.njit(cache=True)
+def clearance_lb_at(clear_lb, cell_m, gox, goy, x, y):
+    """Lower bound on the distance from (x, y) to the nearest blocked square (0 outside the grid)."""
+    rows, cols = clear_lb.shape
+    c = int(math.floor((x - gox) / cell_m))
+    r = int(math.floor((y - goy) / cell_m))
+    if r < 0 or r >= rows or c < 0 or c >= cols:
+        return 0.0
+    return clear_lb[r, c]
+
+
+@numba.njit(cache=True)
+def _collides(i, x, y, th, blocked, clear_lb, cell_m, gox, goy, pose, kind, off, hx, hy, rad, present, reach):
+    """Obstacle hit by body i at pose (x, y, th): HIT_WALL, another body's index, or HIT_NONE."""
+    if clearance_lb_at(clear_lb, cell_m, gox, goy, x, y) <= rad[i]:
+        if footprint_hits_grid(blocked, cell_m, gox, goy, kind[i], off[i], hx[i], hy[i], x, y, th):
+            return HIT_WALL
+    for j in range(pose.shape[0]):
+        if j == i or not present[j] or not reach[j]:
+            continue
+        if (pose[j, 0] - x) ** 2 + (pose[j, 1] - y) ** 2 >= (rad[i] + rad[j]) ** 2:
+            continue
+        if footprints_overlap(
+            kind[i], off[i], hx[i], hy[i], x, y, th, kind[j], off[j], hx[j], hy[j], pose[j, 0], pose[j, 1], pose[j, 2]
+        ):
+            return j
+    return HIT_NONE
+
+
+@numba.njit(cache=True)
+def move_bodies(blocked, clear_lb, cell_m, gox, goy, pose, kind, off, hx, hy, rad, present, v, w, dt_s):
+    """Move every present body along its arc (v[i], w[i]) for dt_s, in index order, stopping at contact.
+
+    ``pose`` is updated in place. Returns ``(hit, fraction)``: per body the obstacle that stopped it
+    (HIT_WALL, a body index, or HIT_NONE) and the fraction of the arc travelled (1.0 when free).
+    """
+    n = pose.shape[0]
+    hit = np.full(n, HIT_NONE, np.int64)
+    frac = np.ones(n, np.float64)
+    reach = np.zeros(n, np.bool_)
+    step_m = 0.25 * cell_m
+    for i in range(n):
+        if not present[i] or (v[i] == 0.0 and w[i] == 0.0):
+            continue
+        x0 = pose[i, 0]
+        y0 = pose[i, 1]
+        th0 = pose[i, 2]
+        reach_m = abs(v[i]) * dt_s + abs(w[i]) * dt_s * rad[i]
+        # which other bodies could the swept footprint touch at all?
+        any_near = False
+        for j in range(n):
+            reach[j] = False
+            if j == i or not present[j]:
+                continue
+            lim = rad[i] + rad[j] + reach_m
+            if (pose[j, 0] - x0) ** 2 + (pose[j, 1] - y0) ** 2 < lim * lim:
+                reach[j] = True
+                any_near = True
+        near_wall = clearance_lb_at(clear_lb, cell_m, gox, goy, x0, y0) <= rad[i] + reach_m
+        if not near_wall and not any_near:
+            x1, y1, th1 = _arc(x0, y0, th0, v[i], w[i], dt_s)
+            pose[i, 0] = x1
+            pose[i, 1] = y1
+            pose[i, 2] = th1
+            continue
+        n_steps = max(1, int(math.ceil(reach_m / step_m)))
+        s_free = 0.0
+        s_hit = -1.0
+        who = HIT_NONE
+        for k in range(1, n_steps + 1):
+            s = k / n_steps
+            x, y, th = _arc(x0, y0, th0, v[i], w[i], s * dt_s)
+            who = _collides(i, x, y, th, blocked, clear_lb, cell_m, gox, goy, pose, kind, off, hx, hy, rad, present, reach)
+            if who != HIT_NONE:
+                s_hit = s
+                break
+            s_free = s
+        if s_hit > 0.0:
+            lo = s_free
+            hi = s_hit
+            for _ in range(_BISECTIONS):
+                mid = 0.5 * (lo + hi)
+                x, y, th = _arc(x0, y0, th0, v[i], w[i], mid * dt_s)
+                h = _collides(i, x, y, th, blocked, clear_lb, cell_m, gox, goy, pose, kind, off, hx, hy, rad, present, reach)
+                if h == HIT_NONE:
+                    lo = mid
+                else:
+                    hi = mid
+                    who = h
+            s_free = lo
+            hit[i] = who
+            frac[i] = s_free
+        x1, y1, th1 = _arc(x0, y0, th0, v[i], w[i], s_free * dt_s)
+        pose[i, 0] = x1
+        pose[i, 1] = y1
+        pose[i, 2] = th1
+    return hit, frac
+
+
+def clearance_lower_bound(edt_m: NDArray[np.float64], cell_m: float) -> NDArray[np.float64]:
+    """From fleet.grid.distance_transform_m (centre to nearest blocked centre): a lower bound, valid for
+    every point of a cell, on the distance to the nearest blocked square. The point is at most half a
+    diagonal from its cell's centre and the square's nearest point half a diagonal from its own."""
+    return np.ascontiguousarray(np.maximum(edt_m - cell_m * math.sqrt(2.0), 0.0))
+
+
+def footprint_collides(
+    blocked: NDArray[np.bool_],
+    cell_m: float,
+    origin_x_m: float,
+    origin_y_m: float,
+    kind: int,
+    off_m: float,
+    hx_m: float,
+    hy_m: float,
+    pose: tuple[float, float, float],
+) -> bool:
+    """Python entry to the exact footprint-vs-map test (tests and start-pose validation)."""
+    x, y, th = (float(v) for v in pose)
+    return bool(
+        footprint_hits_grid(
+            np.ascontiguousarray(blocked), float(cell_m), float(origin_x_m), float(origin_y_m),
+            int(kind), float(off_m), float(hx_m), float(hy_m), x, y, th,
+        )
+    )

@@ -1,0 +1,240 @@
+"""The simulator process: the world's clock and every robot's sensors, on the bus.
+
+A thin loop around :class:`simserver.world.World` (DESIGN, "Time: lockstep and real time"):
+
+lockstep (default)
+    wait until every controller and the recorder have declared their liveliness tokens and every
+    ``sense`` publisher has a matching subscriber; then for tick k = 0, 1, ...: publish ``truth(k)``,
+    ``sense(k)`` to each robot and ``clock(k)``; wait for ``cmd(k)`` from every live controller (a
+    generous timeout, counted and logged as a miss: the robot then holds still); integrate one ``dt``.
+    Nothing waits on the wall clock, so the run is deterministic.
+realtime
+    the same messages on a wall-clock timer (``sim.realtime_factor`` sim seconds per wall second);
+    each robot drives with the latest command that arrived, and a controller that has not answered the
+    previous tick is counted as behind, never waited for.
+
+After the last tick a final ``clock`` tells everyone the run is over. The ``map`` queryable serves the
+native occupancy grid as a foxglove.Grid so a remote controller needs no copy of the map file.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+from fleet import wire
+from fleet.bus import AliveEvent, Inbox, Message, ZenohBus
+from fleet.config import ConfigError, FleetConfig, load_config
+from fleet.keys import Keys
+from fleet.maps import load_map
+from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK, StopFlag, base_parser, run_main, setup_logging
+from fleet.proto import fleet_pb2 as pb
+from fleet.seeds import Stream, rng_for
+from simserver.setup import build_world
+
+STARTUP_TIMEOUT_S = 120.0
+
+
+class SimNode:
+    def __init__(self, cfg: FleetConfig, keys: Keys, bus: ZenohBus, log: logging.Logger, stop: StopFlag) -> None:
+        self.cfg = cfg
+        self.keys = keys
+        self.bus = bus
+        self.log = log
+        self.stop = stop
+        info = load_map(cfg.map_path)
+        self.map_payload = wire.encode_map(info.grid)
+        self.world = build_world(cfg, info.grid, rng_for(cfg.sim.seed, Stream.SIM_WORLD),
+                                 rng_for(cfg.sim.seed, Stream.SIM_STARTS))
+        self.robot_ids = cfg.robot_ids
+        self.inbox = Inbox()
+        self.alive: set[str] = set()
+        self.missed = dict.fromkeys(self.robot_ids, 0)
+        self.malformed = 0
+        self.pending_events: list[str] = []
+        self.last_tick = cfg.ticks - 1
+        self.latest_cmd: dict[str, tuple[float, float]] = {}
+        self.latest_cmd_tick: dict[str, int] = {}
+
+    # -- bus ----------------------------------------------------------------------------------------------
+    def declare(self) -> None:
+        for rid in self.robot_ids:
+            self.bus.subscribe(self.keys.cmd(rid), self.inbox)
+        self.bus.watch_alive(self.keys.alive_all(), self.inbox)
+        self.bus.serve(self.keys.map, lambda: self.map_payload)
+        self.bus.declare_alive(self.keys.alive("simserver", "sim"))
+
+    def _note_alive(self, ev: AliveEvent) -> None:
+        parsed = self.keys.parse_alive(ev.key)
+        if parsed is None:
+            return
+        name = "/".join(parsed)
+        if ev.alive:
+            self.alive.add(name)
+        elif name in self.alive:
+            self.alive.discard(name)
+            self.log.warning("%s went away", name)
+
+    def live_controllers(self) -> list[str]:
+        return [rid for rid in self.robot_ids if f"controller/{rid}" in self.alive]
+
+    def wait_for_fleet(self) -> bool:
+        """Block until every controller and the recorder are up and subscribed."""
+        needed = {f"controller/{rid}" for rid in self.robot_ids} | {"recorder/rec"}
+        deadline = time.monotonic() + STARTUP_TIMEOUT_S
+        while not self.stop:
+            if needed <= self.alive and all(self.bus.matched(self.keys.sense(r)) for r in self.robot_ids):
+                if self.bus.matched(self.keys.clock):
+                    self.log.info("fleet up: %s", ", ".join(sorted(self.alive)))
+                    return True
+            if time.monotonic() > deadline:
+                self.log.error("timed out waiting for %s", ", ".join(sorted(needed - self.alive)))
+                return False
+            item = self.inbox.get(0.05)
+            if isinstance(item, AliveEvent):
+                self._note_alive(item)
+            elif isinstance(item, Message):
+                self._take_cmd(item, -1)
+        return False
+
+    def _take_cmd(self, msg: Message, tick: int) -> str | None:
+        """Decode a command; returns its robot id if it is the one for ``tick``."""
+        try:
+            cmd = wire.decode(pb.Command, msg.payload)
+        except wire.WireError as exc:
+            self.malformed += 1
+            self.log.warning("dropped malformed command on %s: %s", msg.key, exc)
+            return None
+        rid = self.keys.robot_of(msg.key)
+        if rid not in self.missed or cmd.robot_id != rid:
+            self.malformed += 1
+            self.log.warning("dropped command with robot id %r on %s", cmd.robot_id, msg.key)
+            return None
+        if self.cfg.sim.mode == "realtime":
+            if cmd.tick >= self.latest_cmd_tick.get(rid, -1):
+                self.latest_cmd[rid] = (cmd.linear_mps, cmd.angular_radps)
+                self.latest_cmd_tick[rid] = int(cmd.tick)
+            return rid if cmd.tick == tick else None
+        if cmd.tick != tick:
+            self.log.warning("dropped command for tick %d from %s during tick %d", cmd.tick, rid, tick)
+            return None
+        self.latest_cmd[rid] = (cmd.linear_mps, cmd.angular_radps)
+        return rid
+
+    # -- ticks --------------------------------------------------------------------------------------------
+    def publish_tick(self) -> None:
+        w = self.world
+        tick, stamp = w.tick, w.time_ns
+        robots, target = w.truth()
+        senses = w.sense()
+        stalled = {s.robot_id: s.stalled for s in senses}
+        self.bus.publish(
+            self.keys.truth,
+            wire.encode_truth(
+                tick=tick,
+                stamp_ns=stamp,
+                robots=[(rid, (p.x_m, p.y_m, p.theta_rad), stalled[rid], self.missed[rid]) for rid, p in robots.items()],
+                target_xyt=None if target is None else (target.x_m, target.y_m, target.theta_rad),
+                events=self.pending_events,
+            ),
+        )
+        self.pending_events = []
+        for s in senses:
+            self.bus.publish(
+                self.keys.sense(s.robot_id),
+                wire.encode_sense(
+                    tick=tick,
+                    stamp_ns=stamp,
+                    robot_id=s.robot_id,
+                    dt_s=self.cfg.sim.dt_s,
+                    odom_xyt=(s.odom.x_m, s.odom.y_m, s.odom.theta_rad),
+                    angle_min_rad=s.angle_min_rad,
+                    angle_increment_rad=s.angle_increment_rad,
+                    range_max_m=self.cfg.sensors.laser.range_max_m,
+                    ranges_m=s.ranges_m,
+                    fiducials=[(f.fiducial_id, f.range_m, f.bearing_rad, f.heading_rad) for f in s.fiducials],
+                    stalled=s.stalled,
+                ),
+            )
+        self.bus.publish(self.keys.clock, wire.encode_clock(tick=tick, stamp_ns=stamp, last_tick=self.last_tick))
+
+    def collect_lockstep(self, tick: int) -> dict[str, tuple[float, float]]:
+        waiting = set(self.live_controllers())
+        got: dict[str, tuple[float, float]] = {}
+        deadline = time.monotonic() + self.cfg.sim.cmd_timeout_s
+        while waiting and not self.stop:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            item = self.inbox.get(min(left, 0.25))
+            if isinstance(item, AliveEvent):
+                self._note_alive(item)
+                waiting &= set(self.live_controllers())
+            elif isinstance(item, Message):
+                rid = self._take_cmd(item, tick)
+                if rid is not None and rid in waiting:
+                    waiting.discard(rid)
+                    got[rid] = self.latest_cmd[rid]
+        for rid in self.robot_ids:
+            if rid not in got:
+                self.missed[rid] += 1
+                line = f"missed command: {rid} sent no cmd for tick {tick}; it holds still"
+                self.pending_events.append(line)
+                self.log.warning(line)
+        return got
+
+    def collect_realtime(self, tick: int, until: float) -> dict[str, tuple[float, float]]:
+        while not self.stop:
+            left = until - time.monotonic()
+            if left <= 0:
+                break
+            item = self.inbox.get(left)
+            if isinstance(item, AliveEvent):
+                self._note_alive(item)
+            elif isinstance(item, Message):
+                self._take_cmd(item, tick)
+        for rid in self.robot_ids:
+            if self.latest_cmd_tick.get(rid, -1) < tick - 1:
+                self.missed[rid] += 1
+        return dict(self.latest_cmd)
+
+    def run(self) -> int:
+        self.declare()
+        if not self.wait_for_fleet():
+            return EXIT_FAILED if not self.stop else EXIT_OK
+        period_s = self.cfg.sim.dt_s / self.cfg.sim.realtime_factor
+        next_tick = time.monotonic()
+        for tick in range(self.cfg.ticks):
+            if self.stop:
+                self.log.info("stopping at tick %d: %s", tick, self.stop.reason)
+                return EXIT_OK
+            self.publish_tick()
+            if self.cfg.sim.mode == "lockstep":
+                cmds = self.collect_lockstep(tick)
+            else:
+                next_tick += period_s
+                cmds = self.collect_realtime(tick, next_tick)
+            for line in self.world.step(cmds):
+                self.pending_events.append(line)
+                self.log.info(line)
+        w = self.world
+        self.bus.publish(self.keys.clock, wire.encode_clock(tick=w.tick, stamp_ns=w.time_ns, last_tick=self.last_tick, final=True))
+        self.log.info("run over after %d ticks; missed commands %s; malformed %d", w.tick, self.missed, self.malformed)
+        return EXIT_OK
+
+
+def main() -> int:
+    args = base_parser("simserver", "Searchfleet simulator server").parse_args()
+    log = setup_logging("simserver", args.log_level)
+    try:
+        cfg = load_config(args.config)
+    except ConfigError as exc:
+        print(exc, flush=True, file=__import__("sys").stderr)
+        return EXIT_CONFIG
+    stop = StopFlag().install()
+    with ZenohBus(args.connect) as bus:
+        return SimNode(cfg, Keys(args.run_id), bus, log, stop).run()
+
+
+if __name__ == "__main__":
+    run_main(main)

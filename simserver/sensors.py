@@ -1,0 +1,160 @@
+"""The simulated SICK LMS-200 and Stage's fiducial finder, vectorized over every robot.
+
+Paper section 5: each searcher carries Stage's SICK LMS-200 (8 m, 180 deg, here 180 samples) and a
+"fiducialfinder" that detects the target. Walls come from fleet.grid's exact grid traversal
+(``cast_rays``, one implementation shared with the searchers' footprints); the bodies of the other
+robots and of the target are intersected analytically (:func:`simserver.geometry.cast_bodies`), and a
+beam reads the nearer of the two. All beams of all robots go through one ``cast_rays`` call and one
+compiled body pass.
+
+Laser (Stage ``model_ranger.cc``): beam ``i`` at ``theta - fov/2 + i fov/(samples-1)``; a miss reads
+``range_max_m``; the optional noise, on hits only, is Stage's ``noise [const prop angular]``: Gaussian
+``noise_std_m`` (Stage gives the variance), proportional ``range * noise_prop * U[-1, 1)``, and a
+beam-angle jitter of ``increment * noise_angle * U[-1, 1) / 2``; noisy ranges are clipped to
+``[0, range_max_m]``.
+
+Fiducial finder (Stage ``model_fiducial.cc``, ``AddModelIfVisible``): the target is a candidate if the
+distance between centres is at most ``range_max_m`` and its bearing within ``fov/2``; it is seen if a
+ray from the sensor towards its centre meets it before any wall or other body. The reading carries the
+centre-to-centre range, the bearing and the target's heading relative to the robot, and the target's id
+when the range is below ``range_max_id_m`` (``-1`` otherwise; Stage reports 0). Optional Gaussian noise
+on range, bearing and heading (Stage has none).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fleet.grid import Grid, cast_rays
+from simserver.geometry import HIT_NONE, cast_bodies
+from simserver.params import FiducialParams, LaserParams
+
+
+@dataclass(frozen=True, eq=False)
+class BodyArrays:
+    """The bodies of the world as :mod:`simserver.geometry` wants them (see there)."""
+
+    pose: NDArray[np.float64]
+    kind: NDArray[np.int64]
+    off: NDArray[np.float64]
+    hx: NDArray[np.float64]
+    hy: NDArray[np.float64]
+    rad: NDArray[np.float64]
+    present: NDArray[np.bool_]
+
+
+def wrap_angle(a: NDArray[np.float64] | float) -> NDArray[np.float64]:
+    """Angles to [-pi, pi)."""
+    return (np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def scan(
+    grid: Grid,
+    sensors: NDArray[np.int64],
+    bodies: BodyArrays,
+    laser: LaserParams,
+    rng: np.random.Generator,
+) -> NDArray[np.float64]:
+    """Laser ranges ``float64[len(sensors), samples]`` from the bodies with indices ``sensors``.
+
+    Each scan ignores its own body. Randomness (noise only) comes from ``rng``.
+    """
+    n_rob = int(sensors.size)
+    samples = laser.samples
+    if n_rob == 0:
+        return np.zeros((0, samples), np.float64)
+    pose = bodies.pose[sensors]
+    rel = laser.angle_min_rad + laser.angle_increment_rad * np.arange(samples, dtype=np.float64)
+    angle = (pose[:, 2:3] + rel[None, :]).reshape(-1)
+    if laser.noise_angle > 0.0:
+        angle = angle + laser.angle_increment_rad * laser.noise_angle * 0.5 * rng.uniform(-1.0, 1.0, angle.size)
+    ox = np.repeat(pose[:, 0], samples)
+    oy = np.repeat(pose[:, 1], samples)
+    ranges = cast_rays(grid, ox, oy, angle, laser.range_max_m)
+    owner = np.repeat(sensors.astype(np.int64), samples)
+    hit = np.full(ranges.size, HIT_NONE, np.int64)
+    cast_bodies(
+        ox, oy, angle, owner, ranges, hit, bodies.pose, bodies.kind, bodies.off, bodies.hx, bodies.hy,
+        bodies.rad, bodies.present,
+    )
+    if laser.noise_std_m > 0.0 or laser.noise_prop > 0.0:
+        hits = ranges < laser.range_max_m
+        noisy = ranges.copy()
+        if laser.noise_prop > 0.0:
+            noisy += ranges * laser.noise_prop * rng.uniform(-1.0, 1.0, ranges.size)
+        if laser.noise_std_m > 0.0:
+            noisy += rng.normal(0.0, laser.noise_std_m, ranges.size)
+        ranges = np.where(hits, np.clip(noisy, 0.0, laser.range_max_m), ranges)
+    return ranges.reshape(n_rob, samples)
+
+
+def sees(
+    grid: Grid,
+    observers: NDArray[np.int64],
+    target: int,
+    bodies: BodyArrays,
+    range_max_m: float,
+    fov_rad: float,
+) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64]]:
+    """Which observers see body ``target`` (Stage's fiducial rule): within range and FOV, and the ray
+    towards its centre meets it first. Returns ``(seen, range_m, bearing_rad)`` per observer, the range
+    between centres and the bearing relative to the observer's heading."""
+    pose = bodies.pose
+    obs = pose[observers]
+    dx = pose[target, 0] - obs[:, 0]
+    dy = pose[target, 1] - obs[:, 1]
+    dist = np.hypot(dx, dy)
+    world_bearing = np.arctan2(dy, dx)
+    bearing = wrap_angle(world_bearing - obs[:, 2])
+    cand = (dist <= range_max_m) & (np.abs(bearing) <= 0.5 * fov_rad + 1e-12) & bodies.present[target]
+    seen = np.zeros(observers.size, dtype=bool)
+    idx = np.flatnonzero(cand)
+    if idx.size:
+        ox = obs[idx, 0]
+        oy = obs[idx, 1]
+        ang = world_bearing[idx]
+        ranges = cast_rays(grid, ox, oy, ang, range_max_m)
+        hit = np.full(idx.size, HIT_NONE, np.int64)
+        cast_bodies(
+            ox, oy, ang, observers[idx].astype(np.int64), ranges, hit, bodies.pose, bodies.kind, bodies.off,
+            bodies.hx, bodies.hy, bodies.rad, bodies.present,
+        )
+        seen[idx] = hit == target
+    return seen, dist, bearing
+
+
+def fiducials(
+    grid: Grid,
+    sensors: NDArray[np.int64],
+    target: int,
+    fiducial_id: int,
+    bodies: BodyArrays,
+    params: FiducialParams,
+    rng: np.random.Generator,
+) -> list[tuple[int, float, float, float] | None]:
+    """Per sensor, ``(id, range_m, bearing_rad, heading_rad)`` of the target if seen, else None.
+
+    ``id`` is ``fiducial_id`` when the true range is below ``range_max_id_m``, else -1.
+    """
+    if sensors.size == 0 or target < 0:
+        return [None] * int(sensors.size)
+    seen, dist, bearing = sees(grid, sensors, target, bodies, params.range_max_m, params.fov_rad)
+    out: list[tuple[int, float, float, float] | None] = [None] * int(sensors.size)
+    heading = wrap_angle(bodies.pose[target, 2] - bodies.pose[sensors, 2])
+    for k in np.flatnonzero(seen):
+        fid = fiducial_id if dist[k] < params.range_max_id_m else -1
+        r = float(dist[k])
+        b = float(bearing[k])
+        h = float(heading[k])
+        if params.noise_range_m > 0.0:
+            r = max(0.0, r + float(rng.normal(0.0, params.noise_range_m)))
+        if params.noise_bearing_rad > 0.0:
+            b = float(wrap_angle(b + float(rng.normal(0.0, params.noise_bearing_rad))))
+        if params.noise_heading_rad > 0.0:
+            h = float(wrap_angle(h + float(rng.normal(0.0, params.noise_heading_rad))))
+        out[k] = (fid, r, b, h)
+    return out

@@ -1,0 +1,237 @@
+"""The target's behaviours: the paper's intruder and the issue's evader, scripted and absent targets.
+
+Paper section 5.3: "From a random start position, the intruder chooses a random location on the map
+as a goal point and heads toward that location while avoiding obstacles ... After a fixed interval of
+time, a new goal location is selected." (5.4: it moves at 0.3 m/s.) Here:
+
+- Planning grid: the native map eroded by the target's radius plus a clearance (a native cell is free
+  only if every point in it is at least ``radius_m + clearance_m`` from every wall square), reduced to
+  cells of about ``plan_cell_m`` with fleet.maps.downsample (a coarse cell is blocked if any native cell
+  in it is). Any point of a free planning cell is therefore at least that far from the walls, and so
+  is every point of a segment that :func:`fleet.grid.line_of_sight` passes on the planning grid.
+- Goal and path: a flood fill (fleet.grid.flood_fill, the paper's section 3.1 BFS) from the target's
+  planning cell; the goal is a uniformly random cell it reaches; the path descends the fill from the
+  goal back to the target. Following it, the target heads for the farthest path point (up to
+  ``_LOOKAHEAD_M`` ahead) in line of sight on the planning grid, so it cuts the BFS staircase into
+  straight runs that keep the clearance.
+- A new goal on arrival (within ``goal_tolerance_m``), after ``goal_interval_s``, or after being held
+  up by a body for ``stuck_s``.
+- Evade: while it sees searchers, every ``replan_interval_s`` its goal becomes the cell within
+  ``evade_horizon_m`` of its own map distance that maximises the map distance from the nearest seen
+  searcher (ties: the nearest such cell), i.e. it runs away along free space, around corners.
+- Waypoints: straight to each waypoint in turn, landing on it exactly (the speed is capped at the
+  remaining distance per tick); with ``waypoints_loop`` it starts over, else it stops at the last.
+
+Motion is a unicycle: turn towards the aim point at up to ``w_max_radps``, drive at
+``speed_mps * cos(heading error)`` when the error is under 45 degrees, else turn on the spot. The world
+moves the disc with the same exact, non-tunnelling collision test as the robots (simserver.geometry),
+so the planner's clearance is a preference and the collision test the guarantee.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from fleet.grid import Grid, flood_fill, line_of_sight
+from fleet.maps import downsample
+from simserver.params import TargetParams
+
+_LOOKAHEAD_M = 3.0
+_MAX_AIM_ERROR_RAD = math.radians(45.0)
+_WAYPOINT_TOL_M = 1e-3
+
+
+@numba.njit(cache=True)
+def _descend(dist: NDArray[np.int32], r: int, c: int) -> NDArray[np.int64]:
+    """Cells from (r, c) down the BFS field to its source (value 0), 4-connected, as int64[K, 2]."""
+    rows, cols = dist.shape
+    d = dist[r, c]
+    out = np.empty((d + 1, 2), np.int64)
+    out[0, 0] = r
+    out[0, 1] = c
+    for k in range(1, d + 1):
+        want = d - k
+        if r + 1 < rows and dist[r + 1, c] == want:
+            r += 1
+        elif r > 0 and dist[r - 1, c] == want:
+            r -= 1
+        elif c > 0 and dist[r, c - 1] == want:
+            c -= 1
+        else:
+            c += 1
+        out[k, 0] = r
+        out[k, 1] = c
+    return out
+
+
+def planning_grid(grid: Grid, clear_lb_m: NDArray[np.float64], need_m: float, plan_cell_m: float) -> Grid:
+    """The target's planning grid: native cells closer than ``need_m`` to a wall blocked, then reduced to
+    an integer multiple of the native cell near ``plan_cell_m`` (any blocked native cell blocks)."""
+    eroded = Grid(~(clear_lb_m >= need_m), grid.cell_m, grid.origin_x_m, grid.origin_y_m)
+    factor = max(1, round(plan_cell_m / grid.cell_m))
+    if factor == 1:
+        return eroded
+    return downsample(eroded, factor * grid.cell_m)
+
+
+class TargetMover:
+    """Decides the target's (v, w) each tick. Pure: the world owns the pose and moves the body."""
+
+    def __init__(
+        self,
+        grid: Grid,
+        clear_lb_m: NDArray[np.float64],
+        params: TargetParams,
+        dt_s: float,
+        rng: np.random.Generator,
+    ) -> None:
+        self.params = params
+        self.dt_s = float(dt_s)
+        self._rng = rng
+        self.goals_set = 0
+        self.goals_reached = 0
+        self.goal_xy: tuple[float, float] | None = None
+        self._path = np.zeros((0, 2), np.float64)
+        self._aim = -1
+        self._goal_time_s = 0.0
+        self._stuck_s = 0.0
+        self._last_replan_s = -math.inf
+        self._wp_index = 0
+        self.plan: Grid | None = None
+        if params.behaviour in ("wander", "evade"):
+            self.plan = planning_grid(grid, clear_lb_m, params.radius_m + params.clearance_m, params.plan_cell_m)
+            self._free_rc = np.argwhere(~self.plan.blocked)
+            if self._free_rc.size == 0:
+                raise ValueError(
+                    f"the map has no room for the target: no point is {params.radius_m + params.clearance_m} m "
+                    "from every wall (TargetParams.radius_m + clearance_m)"
+                )
+
+    # -- planning ---------------------------------------------------------------------------------
+
+    def _plan_cell(self, x_m: float, y_m: float) -> tuple[int, int]:
+        """The target's planning cell, or the nearest free one if the target stands in a blocked one."""
+        assert self.plan is not None
+        r, c = self.plan.cell_of(x_m, y_m)
+        r, c = int(r), int(c)
+        if bool(self.plan.inside(np.array(r), np.array(c))) and not self.plan.blocked[r, c]:
+            return r, c
+        d2 = (self._free_rc[:, 0] - r) ** 2 + (self._free_rc[:, 1] - c) ** 2
+        k = int(np.argmin(d2))
+        return int(self._free_rc[k, 0]), int(self._free_rc[k, 1])
+
+    def _set_path(self, dist: NDArray[np.int32], goal_rc: tuple[int, int], t_s: float) -> None:
+        assert self.plan is not None
+        cells = _descend(dist, goal_rc[0], goal_rc[1])[::-1]
+        x, y = self.plan.center_of(cells[:, 0], cells[:, 1])
+        self._path = np.stack([x, y], axis=1)
+        self._aim = 0
+        self.goal_xy = (float(x[-1]), float(y[-1]))
+        self.goals_set += 1
+        self._goal_time_s = t_s
+        self._stuck_s = 0.0
+
+    def _new_random_goal(self, x_m: float, y_m: float, t_s: float) -> None:
+        assert self.plan is not None
+        start = self._plan_cell(x_m, y_m)
+        dist = flood_fill(self.plan.blocked, start)
+        reach = np.flatnonzero(dist.ravel() >= 0)
+        goal = int(reach[self._rng.integers(reach.size)])
+        self._set_path(dist, divmod(goal, self.plan.cols), t_s)
+
+    def _evade_goal(self, x_m: float, y_m: float, seen_xy: NDArray[np.float64], t_s: float) -> None:
+        assert self.plan is not None
+        start = self._plan_cell(x_m, y_m)
+        dist = flood_fill(self.plan.blocked, start)
+        away = np.full(dist.shape, np.iinfo(np.int32).max, np.int64)
+        for sx, sy in seen_xy:
+            fill = flood_fill(self.plan.blocked, self._plan_cell(float(sx), float(sy)))
+            away = np.minimum(away, np.where(fill >= 0, fill, np.iinfo(np.int32).max))
+        horizon = self.params.evade_horizon_m / self.plan.cell_m
+        cand = np.flatnonzero(((dist >= 0) & (dist <= horizon)).ravel())
+        score = away.ravel()[cand]
+        best = cand[score == score.max()]
+        goal = int(best[np.argmin(dist.ravel()[best])])
+        self._set_path(dist, divmod(goal, self.plan.cols), t_s)
+        self._last_replan_s = t_s
+
+    def _update_aim(self, x_m: float, y_m: float) -> None:
+        """Aim at the farthest path point ahead that is in line of sight on the planning grid."""
+        assert self.plan is not None
+        n = self._path.shape[0]
+        ahead = int(_LOOKAHEAD_M / self.plan.cell_m)
+        lo = max(self._aim, 0)
+        idx = np.arange(lo, min(n, lo + ahead + 1))
+        ok = line_of_sight(self.plan, x_m, y_m, self._path[idx, 0], self._path[idx, 1])
+        if ok.any():
+            self._aim = int(idx[np.flatnonzero(ok)[-1]])
+        elif self._aim < 0:
+            self._aim = 0
+
+    # -- control ----------------------------------------------------------------------------------
+
+    def command(
+        self, pose: tuple[float, float, float], t_s: float, seen_xy: NDArray[np.float64]
+    ) -> tuple[float, float]:
+        """(v, w) for this tick from the target's true pose, the sim time and the searchers it sees."""
+        p = self.params
+        x, y, th = pose
+        if p.behaviour == "none":
+            return 0.0, 0.0
+        if p.behaviour == "waypoints":
+            return self._waypoint_command(x, y, th)
+        if self.goal_xy is None:
+            self._new_random_goal(x, y, t_s)
+        elif p.behaviour == "evade" and len(seen_xy) and t_s - self._last_replan_s >= p.replan_interval_s - 1e-9:
+            self._evade_goal(x, y, seen_xy, t_s)
+        else:
+            gx, gy = self.goal_xy
+            arrived = math.hypot(gx - x, gy - y) <= p.goal_tolerance_m
+            if arrived:
+                self.goals_reached += 1
+            if arrived or t_s - self._goal_time_s >= p.goal_interval_s - 1e-9 or self._stuck_s >= p.stuck_s:
+                self._new_random_goal(x, y, t_s)
+        ax, ay = self._path[self._aim] if self._aim >= 0 else self.goal_xy
+        if math.hypot(ax - x, ay - y) < 0.5 * _LOOKAHEAD_M or self._aim < 0:
+            self._update_aim(x, y)
+            ax, ay = self._path[self._aim]
+        return self._steer(x, y, th, float(ax), float(ay))
+
+    def _steer(self, x: float, y: float, th: float, ax: float, ay: float) -> tuple[float, float]:
+        p = self.params
+        dist = math.hypot(ax - x, ay - y)
+        if dist < 1e-9:
+            return 0.0, 0.0
+        err = (math.atan2(ay - y, ax - x) - th + math.pi) % (2.0 * math.pi) - math.pi
+        w = max(-p.w_max_radps, min(p.w_max_radps, err / self.dt_s))
+        if abs(err) >= _MAX_AIM_ERROR_RAD:
+            return 0.0, w
+        v = min(p.speed_mps * math.cos(err), dist / self.dt_s)
+        return v, w
+
+    def _waypoint_command(self, x: float, y: float, th: float) -> tuple[float, float]:
+        wps = self.params.waypoints
+        for _ in range(len(wps)):
+            if self._wp_index >= len(wps):
+                break
+            wx, wy = wps[self._wp_index]
+            if math.hypot(wx - x, wy - y) > _WAYPOINT_TOL_M:
+                break
+            self._wp_index += 1
+            self.goals_reached += 1
+            if self._wp_index == len(wps) and self.params.waypoints_loop:
+                self._wp_index = 0
+        if self._wp_index >= len(wps):
+            self.goal_xy = None
+            return 0.0, 0.0
+        gx, gy = wps[self._wp_index]
+        self.goal_xy = (float(gx), float(gy))
+        return self._steer(x, y, th, float(gx), float(gy))
+
+    def after_move(self, blocked: bool) -> None:
+        """Tell the mover whether its last move was cut short by an obstacle."""
+        self._stuck_s = self._stuck_s + self.dt_s if blocked else 0.0
