@@ -57,7 +57,9 @@ def brain_params(cfg: FleetConfig, robot_id: str) -> BrainParams:
 
 
 class ControllerNode:
-    def __init__(self, cfg: FleetConfig, robot_id: str, keys: Keys, bus: ZenohBus, log: logging.Logger, stop: StopFlag) -> None:
+    def __init__(
+        self, cfg: FleetConfig, robot_id: str, keys: Keys, bus: ZenohBus, log: logging.Logger, stop: StopFlag
+    ) -> None:
         self.cfg = cfg
         self.robot_id = robot_id
         self.index = cfg.robot_ids.index(robot_id)
@@ -167,7 +169,12 @@ class ControllerNode:
                 range_max_m=s.scan.range_max_m,
             ),
             detections=tuple(
-                Detection(target_id=f.fiducial_id, range_m=f.range_m, bearing_rad=f.bearing_rad, heading_rad=f.heading_rad)
+                Detection(
+                    target_id=f.fiducial_id,
+                    range_m=f.range_m,
+                    bearing_rad=f.bearing_rad,
+                    heading_rad=f.heading_rad,
+                )
                 for f in s.fiducials
             ),
             fiducial_fov_rad=math.radians(self.fid.fov_deg),
@@ -180,7 +187,9 @@ class ControllerNode:
             share = self.shares.get((tick - 1, rid))
             if share is None:
                 continue
-            particles = wire.unpack_xy(share.particles_xy_m).astype(np.float64) if share.particles_xy_m else None
+            particles = (
+                wire.unpack_xy(share.particles_xy_m).astype(np.float64) if share.particles_xy_m else None
+            )
             out.append(
                 Teammate(
                     robot_id=rid,
@@ -201,7 +210,9 @@ class ControllerNode:
         assert self.grid is not None
         if self.brain is None:
             free = free_space(self.grid, np.array([[s.odom.x_m, s.odom.y_m]]))
-            self.brain = Brain(self.grid, free, self.params, rng_for(self.cfg.sim.seed, Stream.CONTROLLER, self.index))
+            self.brain = Brain(
+                self.grid, free, self.params, rng_for(self.cfg.sim.seed, Stream.CONTROLLER, self.index)
+            )
         result = self.brain.step(self.observation(s), self.teammates(tick))
         for key in [k for k in self.shares if k[0] < tick - 1]:
             del self.shares[key]
@@ -245,7 +256,11 @@ class ControllerNode:
         self.bus.publish(
             self.keys.cmd(self.robot_id),
             wire.encode_command(
-                tick=tick, stamp_ns=stamp, robot_id=self.robot_id, linear_mps=result.linear_mps, angular_radps=result.angular_radps
+                tick=tick,
+                stamp_ns=stamp,
+                robot_id=self.robot_id,
+                linear_mps=result.linear_mps,
+                angular_radps=result.angular_radps,
             ),
         )
 
@@ -284,7 +299,10 @@ def main() -> int:
         print(exc, file=sys.stderr, flush=True)
         return EXIT_CONFIG
     if args.robot not in cfg.robot_ids:
-        print(f"{args.config}: robots: no robot {args.robot!r}; use one of {', '.join(cfg.robot_ids)}", file=sys.stderr)
+        print(
+            f"{args.config}: robots: no robot {args.robot!r}; use one of {', '.join(cfg.robot_ids)}",
+            file=sys.stderr,
+        )
         return EXIT_CONFIG
     stop = StopFlag().install()
     with ZenohBus(args.connect) as bus:

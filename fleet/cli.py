@@ -31,8 +31,10 @@ def _cmd_check(ns: argparse.Namespace) -> int:
     except ConfigError as exc:
         print(exc, file=sys.stderr)
         return EXIT_CONFIG
-    print(f"{ns.config}: ok ({len(cfg.robots)} robots, map {cfg.map.path}, {cfg.ticks} ticks of {cfg.sim.dt_s:g} s, "
-          f"mode {cfg.sim.mode}, comms {cfg.comms.mode})")
+    print(
+        f"{ns.config}: ok ({len(cfg.robots)} robots, map {cfg.map.path}, {cfg.ticks} ticks of {cfg.sim.dt_s:g} s, "
+        f"mode {cfg.sim.mode}, comms {cfg.comms.mode})"
+    )
     return EXIT_OK
 
 
@@ -44,15 +46,26 @@ def _cmd_bench(ns: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="fleet", description="Searchfleet: cooperative multi-robot search and tracking")
+    p = argparse.ArgumentParser(
+        prog="fleet", description="Searchfleet: cooperative multi-robot search and tracking"
+    )
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    run = sub.add_parser("run", help="start a router, the simulator, one controller per robot and a recorder",
-                         description="Run a fleet from one config; writes logs/<run_id>.mcap and prints a summary.")
+    run = sub.add_parser(
+        "run",
+        help="start a router, the simulator, one controller per robot and a recorder",
+        description="Run a fleet from one config; writes logs/<run_id>.mcap and prints a summary.",
+    )
     run.add_argument("config", help="fleet config YAML (e.g. configs/demo.yaml)")
-    run.add_argument("--connect", metavar="ENDPOINT", help="use an existing zenoh router (e.g. tcp/127.0.0.1:7447) "
-                     "instead of starting one inside the launcher")
-    run.add_argument("--run-id", help="run id (default: <config>-s<seed>-<date>-<pid>); keys live under fleet/<run-id>/")
+    run.add_argument(
+        "--connect",
+        metavar="ENDPOINT",
+        help="use an existing zenoh router (e.g. tcp/127.0.0.1:7447) "
+        "instead of starting one inside the launcher",
+    )
+    run.add_argument(
+        "--run-id", help="run id (default: <config>-s<seed>-<date>-<pid>); keys live under fleet/<run-id>/"
+    )
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.set_defaults(fn=_cmd_run)
 

@@ -291,22 +291,22 @@ class _Validator:
         if dataclasses.is_dataclass(tp):
             return self.build(typing.cast(type, tp), raw, path)
         if origin is tuple:
-            args = typing.get_args(tp)
+            items = typing.get_args(tp)
             if not isinstance(raw, list | tuple):
                 self.fail(
                     path, f"expected a list, got {type(raw).__name__} {raw!r}", "write it as a YAML list"
                 )
-            if len(args) == 2 and args[1] is Ellipsis:
-                return tuple(self.value(args[0], item, f"{path}[{i}]", {}) for i, item in enumerate(raw))
-            if len(raw) != len(args):
+            if len(items) == 2 and items[1] is Ellipsis:
+                return tuple(self.value(items[0], item, f"{path}[{i}]", {}) for i, item in enumerate(raw))
+            if len(raw) != len(items):
                 self.fail(
                     path,
-                    f"expected {len(args)} items, got {len(raw)}",
-                    f"write a list of {len(args)} numbers",
+                    f"expected {len(items)} items, got {len(raw)}",
+                    f"write a list of {len(items)} numbers",
                 )
             return tuple(
                 self.value(a, item, f"{path}[{i}]", {})
-                for i, (a, item) in enumerate(zip(args, raw, strict=True))
+                for i, (a, item) in enumerate(zip(items, raw, strict=True))
             )
         return self.scalar(tp, raw, path, meta)
 

@@ -15,6 +15,7 @@ fleet is stopped (the recorder finishes its file) and the run exits 1. Each chil
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
 import os
 import signal
@@ -53,7 +54,12 @@ class Child:
     def start(self, env: dict[str, str]) -> None:
         self.log_file = open(self.log_path, "wb")  # noqa: SIM115 - closed in close()
         self.proc = subprocess.Popen(
-            self.argv, stdin=subprocess.DEVNULL, stdout=self.log_file, stderr=subprocess.STDOUT, env=env, start_new_session=True
+            self.argv,
+            stdin=subprocess.DEVNULL,
+            stdout=self.log_file,
+            stderr=subprocess.STDOUT,
+            env=env,
+            start_new_session=True,
         )
 
     def poll(self) -> int | None:
@@ -61,10 +67,8 @@ class Child:
 
     def signal(self, sig: int) -> None:
         if self.proc is not None and self.proc.poll() is None:
-            try:
+            with contextlib.suppress(ProcessLookupError):
                 os.killpg(self.proc.pid, sig)
-            except ProcessLookupError:
-                pass
 
     def close(self) -> None:
         if self.log_file is not None:
@@ -103,8 +107,17 @@ def default_run_id(cfg: FleetConfig) -> str:
 
 
 class Launcher:
-    def __init__(self, cfg: FleetConfig, config_path: Path, *, run_id: str | None, connect: str | None,
-                 progress: bool, out=sys.stdout, err=sys.stderr) -> None:
+    def __init__(
+        self,
+        cfg: FleetConfig,
+        config_path: Path,
+        *,
+        run_id: str | None,
+        connect: str | None,
+        progress: bool,
+        out=sys.stdout,
+        err=sys.stderr,
+    ) -> None:
         self.cfg = cfg
         self.config_path = config_path.resolve()
         self.run_id = run_id or default_run_id(cfg)
@@ -126,9 +139,23 @@ class Launcher:
         proc_dir.mkdir(parents=True, exist_ok=True)
         common = ["--config", str(self.config_path), "--run-id", self.run_id, "--connect", endpoint]
         py = sys.executable
-        kids = [Child("recorder", "rec", [py, "-m", "fleet.recorder", *common, "--out", str(self.mcap_path)], proc_dir / "recorder.log")]
+        kids = [
+            Child(
+                "recorder",
+                "rec",
+                [py, "-m", "fleet.recorder", *common, "--out", str(self.mcap_path)],
+                proc_dir / "recorder.log",
+            )
+        ]
         for rid in self.cfg.robot_ids:
-            kids.append(Child("controller", rid, [py, "-m", "controller", *common, "--robot", rid], proc_dir / f"controller-{rid}.log"))
+            kids.append(
+                Child(
+                    "controller",
+                    rid,
+                    [py, "-m", "controller", *common, "--robot", rid],
+                    proc_dir / f"controller-{rid}.log",
+                )
+            )
         kids.append(Child("simserver", "sim", [py, "-m", "simserver", *common], proc_dir / "simserver.log"))
         return kids
 
@@ -220,7 +247,9 @@ class Launcher:
                     return EXIT_OK, []
                 if sim_done_at is not None and time.monotonic() - sim_done_at > END_GRACE_S:
                     late = [c.name for c in self.children if c.poll() is None]
-                    self.say(f"launcher: {', '.join(late)} still running {END_GRACE_S:.0f} s after the run ended; stopping")
+                    self.say(
+                        f"launcher: {', '.join(late)} still running {END_GRACE_S:.0f} s after the run ended; stopping"
+                    )
                     self.stop_all()
                     return EXIT_FAILED, [f"{n}: did not exit" for n in late]
                 time.sleep(POLL_S)
@@ -238,7 +267,7 @@ class Launcher:
                 clock = pb.Clock()
                 try:
                     clock.ParseFromString(item.payload)
-                except Exception:  # noqa: BLE001 - a bad clock message only stalls the bar
+                except Exception:
                     continue
                 self.final_seen = self.final_seen or clock.final
                 t = clock.stamp_ns / 1e9
@@ -256,8 +285,14 @@ class Launcher:
             return None
         from tqdm import tqdm
 
-        return tqdm(total=round(self.cfg.ticks * self.cfg.sim.dt_s, 3), unit="sim s", desc=f"run {self.run_id}",
-                    file=self.err, dynamic_ncols=True, bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} sim s [{elapsed}<{remaining}]")
+        return tqdm(
+            total=round(self.cfg.ticks * self.cfg.sim.dt_s, 3),
+            unit="sim s",
+            desc=f"run {self.run_id}",
+            file=self.err,
+            dynamic_ncols=True,
+            bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} sim s [{elapsed}<{remaining}]",
+        )
 
 
 def format_summary(cfg: FleetConfig, result: RunResult, summary: Any) -> str:
@@ -304,7 +339,7 @@ def run_command(config: str, *, run_id: str | None, connect: str | None, progres
         try:
             summary = summarize(result.mcap_path, cfg.robot_ids)
             print(format_summary(cfg, result, summary), flush=True)
-        except Exception as exc:  # noqa: BLE001 - the run's own status matters more than the summary
+        except Exception as exc:
             print(f"launcher: cannot summarise {result.mcap_path}: {exc}", file=sys.stderr)
     if result.code != EXIT_OK:
         print(f"run {result.run_id} failed: {'; '.join(result.failures)}", file=sys.stderr)

@@ -65,7 +65,9 @@ class McapLog:
     def channel_id(self, topic: str, cls: Any) -> int:
         cid = self.channels.get(topic)
         if cid is None:
-            cid = self.writer.register_channel(topic=topic, message_encoding="protobuf", schema_id=self.schema_id(cls))
+            cid = self.writer.register_channel(
+                topic=topic, message_encoding="protobuf", schema_id=self.schema_id(cls)
+            )
             self.channels[topic] = cid
         return cid
 
@@ -76,7 +78,13 @@ class McapLog:
             self.close_chunk()
             self.chunk_started_ns = log_time_ns
         cid = self.channel_id(topic, cls)
-        self.writer.add_message(channel_id=cid, log_time=log_time_ns, data=payload, publish_time=log_time_ns, sequence=self.sequence)
+        self.writer.add_message(
+            channel_id=cid,
+            log_time=log_time_ns,
+            data=payload,
+            publish_time=log_time_ns,
+            sequence=self.sequence,
+        )
         self.sequence += 1
 
     def close_chunk(self) -> None:
@@ -96,7 +104,9 @@ class McapLog:
 
 
 class Recorder:
-    def __init__(self, cfg: FleetConfig, keys: Keys, bus: ZenohBus, out: Path, log: logging.Logger, stop: StopFlag) -> None:
+    def __init__(
+        self, cfg: FleetConfig, keys: Keys, bus: ZenohBus, out: Path, log: logging.Logger, stop: StopFlag
+    ) -> None:
         self.cfg = cfg
         self.keys = keys
         self.bus = bus
@@ -107,7 +117,12 @@ class Recorder:
         self.mcap.metadata("fleet.config", {"yaml": dump_resolved(cfg), "source": str(cfg.source)})
         self.mcap.metadata(
             "fleet.run",
-            {"run_id": keys.run_id, "seed": str(cfg.sim.seed), "map": str(cfg.map.path), "robots": ",".join(cfg.robot_ids)},
+            {
+                "run_id": keys.run_id,
+                "seed": str(cfg.sim.seed),
+                "map": str(cfg.map.path),
+                "robots": ",".join(cfg.robot_ids),
+            },
         )
         self.malformed = 0
         self.count = 0
@@ -162,7 +177,9 @@ class Recorder:
                     self.take(item)
         finally:
             self.mcap.finish()
-        self.log.info("wrote %d messages to %s (%d malformed dropped)", self.count, self.mcap.path, self.malformed)
+        self.log.info(
+            "wrote %d messages to %s (%d malformed dropped)", self.count, self.mcap.path, self.malformed
+        )
         return EXIT_OK
 
 

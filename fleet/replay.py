@@ -1,7 +1,7 @@
 """Reading recorded runs: iterate an MCAP log, digest its wire content, summarise a run.
 
 ``iter_log(path)`` yields ``(channel, payload, log_time_ns)`` for every wire message in file order
-using mcap's non-seeking reader, so a file cut short by SIGKILL is read up to its last complete
+using mcap's streaming reader (no seeking, no summary needed), so a file cut short by SIGKILL is read up to its last complete
 chunk; :class:`LogReport` says whether the end was missing.
 
 ``wire_digest`` is the fingerprint the launcher prints: SHA-256 over channels in sorted order, each
@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from mcap.exceptions import McapError
-from mcap.reader import NonSeekingReader
+from mcap.stream_reader import StreamReader
 from mcap.records import Channel, Message, Metadata
 
 from fleet import wire
@@ -40,7 +40,7 @@ def iter_log(path: str | Path, report: LogReport | None = None) -> Iterator[tupl
     report = report if report is not None else LogReport()
     channels: dict[int, str] = {}
     with open(path, "rb") as f:
-        reader = NonSeekingReader(f, validate_crcs=True)
+        reader = StreamReader(f, validate_crcs=True)
         try:
             for record in reader.records:
                 if isinstance(record, Channel):

@@ -20,23 +20,93 @@ native occupancy grid as a foxglove.Grid so a remote controller needs no copy of
 from __future__ import annotations
 
 import logging
+import math
+import sys
 import time
+
+import numpy as np
 
 from fleet import wire
 from fleet.bus import AliveEvent, Inbox, Message, ZenohBus
-from fleet.config import ConfigError, FleetConfig, load_config
+from fleet.config import ConfigError, FleetConfig, PoseConfig, load_config
+from fleet.grid import Grid
 from fleet.keys import Keys
 from fleet.maps import load_map
 from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK, StopFlag, base_parser, run_main, setup_logging
 from fleet.proto import fleet_pb2 as pb
 from fleet.seeds import Stream, rng_for
-from simserver.setup import build_world
+from simserver.params import BodyParams, FiducialParams, LaserParams, TargetParams
+from simserver.world import Pose, World, random_poses
 
 STARTUP_TIMEOUT_S = 120.0
 
 
+def _pose(p: PoseConfig) -> Pose:
+    return Pose(p.x_m, p.y_m, p.theta_rad)
+
+
+def build_world(
+    cfg: FleetConfig, grid: Grid, rng_world: np.random.Generator, rng_starts: np.random.Generator
+) -> World:
+    """The simulated world of a config (the one place the config meets the simulator's parameters).
+
+    Robots and a target without a configured start get random poses in reachable free space, never
+    overlapping each other (``sim.start_clearance_m`` from walls), drawn from their own seed stream.
+    """
+    b, las, fid, tgt = cfg.sim.body, cfg.sensors.laser, cfg.sensors.fiducial, cfg.target
+    body = BodyParams(
+        length_m=b.length_m,
+        width_m=b.width_m,
+        v_max_mps=b.v_max_mps,
+        w_max_radps=math.radians(b.w_max_dps),
+        accel_mps2=b.accel_mps2,
+        alpha_radps2=math.radians(b.alpha_dps2),
+        odom=b.odom,
+        odom_error=(b.odom_error_frac, b.odom_error_frac, b.odom_error_frac),
+    )
+    laser = LaserParams(
+        range_max_m=las.range_max_m,
+        fov_rad=math.radians(las.fov_deg),
+        samples=las.samples,
+        noise_std_m=las.noise_std_m,
+    )
+    fiducial = FiducialParams(
+        range_max_m=fid.range_max_m,
+        range_max_id_m=fid.range_max_id_m,
+        fov_rad=math.radians(fid.fov_deg),
+        noise_range_m=fid.noise_range_m,
+        noise_bearing_rad=math.radians(fid.noise_bearing_deg),
+    )
+    target = TargetParams(
+        behaviour=tgt.behaviour,
+        speed_mps=tgt.speed_mps,
+        goal_interval_s=tgt.goal_interval_s,
+        radius_m=tgt.radius_m,
+        fiducial_id=tgt.fiducial_id,
+        waypoints=tgt.waypoints,
+    )
+    clearance = max(cfg.sim.start_clearance_m, body.radius_m)
+    fixed = [_pose(r.start) for r in cfg.robots if r.start is not None]
+    missing = [r.id for r in cfg.robots if r.start is None]
+    drawn = (
+        iter(random_poses(grid, None, len(missing), clearance, rng_starts, avoid=fixed))
+        if missing
+        else iter(())
+    )
+    robots = [(r.id, _pose(r.start) if r.start is not None else next(drawn)) for r in cfg.robots]
+    target_start: Pose | None = None
+    if tgt.behaviour != "none":
+        if tgt.start is not None:
+            target_start = _pose(tgt.start)
+        else:
+            target_start = random_poses(grid, None, 1, clearance, rng_starts, avoid=[p for _, p in robots])[0]
+    return World(grid, robots, target_start, body, laser, fiducial, target, cfg.sim.dt_s, rng_world)
+
+
 class SimNode:
-    def __init__(self, cfg: FleetConfig, keys: Keys, bus: ZenohBus, log: logging.Logger, stop: StopFlag) -> None:
+    def __init__(
+        self, cfg: FleetConfig, keys: Keys, bus: ZenohBus, log: logging.Logger, stop: StopFlag
+    ) -> None:
         self.cfg = cfg
         self.keys = keys
         self.bus = bus
@@ -44,8 +114,9 @@ class SimNode:
         self.stop = stop
         info = load_map(cfg.map_path)
         self.map_payload = wire.encode_map(info.grid)
-        self.world = build_world(cfg, info.grid, rng_for(cfg.sim.seed, Stream.SIM_WORLD),
-                                 rng_for(cfg.sim.seed, Stream.SIM_STARTS))
+        self.world = build_world(
+            cfg, info.grid, rng_for(cfg.sim.seed, Stream.SIM_WORLD), rng_for(cfg.sim.seed, Stream.SIM_STARTS)
+        )
         self.robot_ids = cfg.robot_ids
         self.inbox = Inbox()
         self.alive: set[str] = set()
@@ -83,10 +154,10 @@ class SimNode:
         needed = {f"controller/{rid}" for rid in self.robot_ids} | {"recorder/rec"}
         deadline = time.monotonic() + STARTUP_TIMEOUT_S
         while not self.stop:
-            if needed <= self.alive and all(self.bus.matched(self.keys.sense(r)) for r in self.robot_ids):
-                if self.bus.matched(self.keys.clock):
-                    self.log.info("fleet up: %s", ", ".join(sorted(self.alive)))
-                    return True
+            subscribed = all(self.bus.matched(self.keys.sense(r)) for r in self.robot_ids)
+            if needed <= self.alive and subscribed and self.bus.matched(self.keys.clock):
+                self.log.info("fleet up: %s", ", ".join(sorted(self.alive)))
+                return True
             if time.monotonic() > deadline:
                 self.log.error("timed out waiting for %s", ", ".join(sorted(needed - self.alive)))
                 return False
@@ -133,7 +204,10 @@ class SimNode:
             wire.encode_truth(
                 tick=tick,
                 stamp_ns=stamp,
-                robots=[(rid, (p.x_m, p.y_m, p.theta_rad), stalled[rid], self.missed[rid]) for rid, p in robots.items()],
+                robots=[
+                    (rid, (p.x_m, p.y_m, p.theta_rad), stalled[rid], self.missed[rid])
+                    for rid, p in robots.items()
+                ],
                 target_xyt=None if target is None else (target.x_m, target.y_m, target.theta_rad),
                 events=self.pending_events,
             ),
@@ -156,7 +230,9 @@ class SimNode:
                     stalled=s.stalled,
                 ),
             )
-        self.bus.publish(self.keys.clock, wire.encode_clock(tick=tick, stamp_ns=stamp, last_tick=self.last_tick))
+        self.bus.publish(
+            self.keys.clock, wire.encode_clock(tick=tick, stamp_ns=stamp, last_tick=self.last_tick)
+        )
 
     def collect_lockstep(self, tick: int) -> dict[str, tuple[float, float]]:
         waiting = set(self.live_controllers())
@@ -218,8 +294,13 @@ class SimNode:
                 self.pending_events.append(line)
                 self.log.info(line)
         w = self.world
-        self.bus.publish(self.keys.clock, wire.encode_clock(tick=w.tick, stamp_ns=w.time_ns, last_tick=self.last_tick, final=True))
-        self.log.info("run over after %d ticks; missed commands %s; malformed %d", w.tick, self.missed, self.malformed)
+        self.bus.publish(
+            self.keys.clock,
+            wire.encode_clock(tick=w.tick, stamp_ns=w.time_ns, last_tick=self.last_tick, final=True),
+        )
+        self.log.info(
+            "run over after %d ticks; missed commands %s; malformed %d", w.tick, self.missed, self.malformed
+        )
         return EXIT_OK
 
 
@@ -229,7 +310,7 @@ def main() -> int:
     try:
         cfg = load_config(args.config)
     except ConfigError as exc:
-        print(exc, flush=True, file=__import__("sys").stderr)
+        print(exc, flush=True, file=sys.stderr)
         return EXIT_CONFIG
     stop = StopFlag().install()
     with ZenohBus(args.connect) as bus:

@@ -19,5 +19,7 @@ def root() -> Path:
 @pytest.fixture
 def shared_maps() -> Path:
     if not SHARED_MAPS.is_dir():
-        pytest.fail(f"the real floorplans are missing: expected {SHARED_MAPS} (../shared beside the checkout)")
+        pytest.fail(
+            f"the real floorplans are missing: expected {SHARED_MAPS} (../shared beside the checkout)"
+        )
     return SHARED_MAPS

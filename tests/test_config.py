@@ -32,12 +32,18 @@ def test_demo_config_loads_with_paper_defaults(root):
     assert cfg.ticks == 1200
     assert cfg.controller.sigma1_ratio == pytest.approx(1 / 3) and cfg.controller.sigma2_ratio == 1.0
     assert cfg.controller.max_speed_mps == 0.2 and cfg.target.speed_mps == 0.3
-    assert cfg.sensors.laser.range_max_m == 8.0 and cfg.sensors.laser.fov_deg == 180 and cfg.sensors.laser.samples == 180
+    assert (
+        cfg.sensors.laser.range_max_m == 8.0
+        and cfg.sensors.laser.fov_deg == 180
+        and cfg.sensors.laser.samples == 180
+    )
     assert cfg.map_path.name == "a1_figure8.yaml" and cfg.map_path.exists()
 
 
 def test_unknown_key_has_did_you_mean(tmp_path):
-    err = error_of(write(tmp_path, f"map: {{path: {A1}}}\nrobots: [{{id: r1}}]\ncontroler: {{particles: 10}}\n"))
+    err = error_of(
+        write(tmp_path, f"map: {{path: {A1}}}\nrobots: [{{id: r1}}]\ncontroler: {{particles: 10}}\n")
+    )
     assert err.field_path == "controler"
     assert "did you mean 'controller'" in str(err)
 
@@ -48,7 +54,9 @@ def test_nested_unknown_key(tmp_path):
 
 
 def test_wrong_type(tmp_path):
-    err = error_of(write(tmp_path, f"map: {{path: {A1}}}\nrobots: [{{id: r1}}]\ncontroller: {{particles: many}}\n"))
+    err = error_of(
+        write(tmp_path, f"map: {{path: {A1}}}\nrobots: [{{id: r1}}]\ncontroller: {{particles: many}}\n")
+    )
     assert err.field_path == "controller.particles"
     assert "expected an integer" in str(err)
 
@@ -70,8 +78,14 @@ def test_missing_map_file(tmp_path):
 
 def test_start_inside_a_wall(tmp_path):
     # (0.05, 0.05) lies in the outer wall of the A1 map
-    err = error_of(write(tmp_path, f"map: {{path: {A1}}}\nrobots: [{{id: r1, start: {{x_m: 0.05, y_m: 0.05}}}}]\n"))
-    assert err.field_path == "robots[0].start" and "inside a wall" in str(err) and "move it to free space" in str(err)
+    err = error_of(
+        write(tmp_path, f"map: {{path: {A1}}}\nrobots: [{{id: r1, start: {{x_m: 0.05, y_m: 0.05}}}}]\n")
+    )
+    assert (
+        err.field_path == "robots[0].start"
+        and "inside a wall" in str(err)
+        and "move it to free space" in str(err)
+    )
 
 
 def test_missing_required_and_duplicates(tmp_path):

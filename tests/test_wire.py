@@ -11,14 +11,24 @@ from fleet.proto import fleet_pb2 as pb
 def test_sense_round_trip():
     ranges = np.array([1.0, 2.5, 8.0], dtype=np.float32)
     payload = wire.encode_sense(
-        tick=7, stamp_ns=700_000_000, robot_id="r1", dt_s=0.1, odom_xyt=(1.0, 2.0, 0.5),
-        angle_min_rad=-1.5, angle_increment_rad=1.5, range_max_m=8.0, ranges_m=ranges,
-        fiducials=[(1, 3.0, 0.25, -0.5)], stalled=True,
+        tick=7,
+        stamp_ns=700_000_000,
+        robot_id="r1",
+        dt_s=0.1,
+        odom_xyt=(1.0, 2.0, 0.5),
+        angle_min_rad=-1.5,
+        angle_increment_rad=1.5,
+        range_max_m=8.0,
+        ranges_m=ranges,
+        fiducials=[(1, 3.0, 0.25, -0.5)],
+        stalled=True,
     )
     msg = wire.decode(pb.SensorFrame, payload)
     assert (msg.tick, msg.stamp_ns, msg.robot_id, msg.dt_s) == (7, 700_000_000, "r1", 0.1)
     assert (msg.odom.x_m, msg.odom.y_m, msg.odom.theta_rad) == (1.0, 2.0, 0.5)
-    assert msg.scan.angle_min_rad == -1.5 and msg.scan.angle_increment_rad == 1.5 and msg.scan.range_max_m == 8.0
+    assert (
+        msg.scan.angle_min_rad == -1.5 and msg.scan.angle_increment_rad == 1.5 and msg.scan.range_max_m == 8.0
+    )
     np.testing.assert_array_equal(wire.scan_ranges(msg), ranges)
     f = msg.fiducials[0]
     assert (f.fiducial_id, f.range_m, f.bearing_rad, f.heading_rad) == (1, 3.0, 0.25, -0.5)
@@ -26,32 +36,72 @@ def test_sense_round_trip():
 
 
 def test_same_values_same_bytes():
-    kw = dict(tick=1, stamp_ns=2, robot_id="r1", pose_xyt=(0.1, 0.2, 0.3), target_xy=(4.0, 5.0),
-              particles_xy=np.array([[1.0, 2.0], [3.0, 4.0]]))
+    kw = dict(
+        tick=1,
+        stamp_ns=2,
+        robot_id="r1",
+        pose_xyt=(0.1, 0.2, 0.3),
+        target_xy=(4.0, 5.0),
+        particles_xy=np.array([[1.0, 2.0], [3.0, 4.0]]),
+    )
     assert wire.encode_share(**kw) == wire.encode_share(**kw)
 
 
 def test_share_round_trip_with_and_without_target():
-    payload = wire.encode_share(tick=3, stamp_ns=300, robot_id="r2", pose_xyt=(1.0, 2.0, 3.0), target_xy=(4.0, 5.0),
-                                particles_xy=np.array([[1.0, 2.0], [3.0, 4.0]]))
+    payload = wire.encode_share(
+        tick=3,
+        stamp_ns=300,
+        robot_id="r2",
+        pose_xyt=(1.0, 2.0, 3.0),
+        target_xy=(4.0, 5.0),
+        particles_xy=np.array([[1.0, 2.0], [3.0, 4.0]]),
+    )
     msg = wire.decode(pb.Share, payload)
     assert msg.target_seen and (msg.target_x_m, msg.target_y_m) == (4.0, 5.0)
     np.testing.assert_array_equal(wire.unpack_xy(msg.particles_xy_m), [[1.0, 2.0], [3.0, 4.0]])
-    bare = wire.decode(pb.Share, wire.encode_share(tick=3, stamp_ns=300, robot_id="r2", pose_xyt=(1.0, 2.0, 3.0),
-                                                   target_xy=None, particles_xy=None))
+    bare = wire.decode(
+        pb.Share,
+        wire.encode_share(
+            tick=3, stamp_ns=300, robot_id="r2", pose_xyt=(1.0, 2.0, 3.0), target_xy=None, particles_xy=None
+        ),
+    )
     assert not bare.target_seen and len(bare.particles_xy_m) == 0
 
 
 def test_cloud_command_truth_clock_round_trip():
-    c = wire.decode(pb.Cloud, wire.encode_cloud(tick=1, stamp_ns=100, robot_id="r1", xy=np.array([[0.5, 1.5]]),
-                                                 total_particles=10, live_particles=9, ess=8.5, entropy_nats=2.0,
-                                                 seen_fraction=0.25, force_xy=(0.1, -0.2), events=["map_cleared"]))
+    c = wire.decode(
+        pb.Cloud,
+        wire.encode_cloud(
+            tick=1,
+            stamp_ns=100,
+            robot_id="r1",
+            xy=np.array([[0.5, 1.5]]),
+            total_particles=10,
+            live_particles=9,
+            ess=8.5,
+            entropy_nats=2.0,
+            seen_fraction=0.25,
+            force_xy=(0.1, -0.2),
+            events=["map_cleared"],
+        ),
+    )
     assert c.total_particles == 10 and c.metrics.live_particles == 9 and c.metrics.ess == 8.5
     assert list(c.events) == ["map_cleared"] and list(c.xy_m) == [0.5, 1.5]
-    cmd = wire.decode(pb.Command, wire.encode_command(tick=4, stamp_ns=400, robot_id="r1", linear_mps=0.2, angular_radps=-0.1))
+    cmd = wire.decode(
+        pb.Command,
+        wire.encode_command(tick=4, stamp_ns=400, robot_id="r1", linear_mps=0.2, angular_radps=-0.1),
+    )
     assert (cmd.tick, cmd.linear_mps, cmd.angular_radps) == (4, 0.2, -0.1)
-    t = wire.decode(pb.Truth, wire.encode_truth(tick=2, stamp_ns=200, robots=[("r1", (1.0, 2.0, 0.0), False, 3)],
-                                                target_xyt=(5.0, 6.0, 1.0), events=["stall r1"]))
+    t = wire.decode(
+        pb.Truth,
+        wire.encode_truth(
+            tick=2,
+            stamp_ns=200,
+            robots=[("r1", (1.0, 2.0, 0.0), False, 3)],
+            target_xyt=(5.0, 6.0, 1.0),
+            events=["stall r1"],
+        ),
+    )
     assert t.target_present and t.target.x_m == 5.0 and t.robots[0].missed_commands == 3
     none = wire.decode(pb.Truth, wire.encode_truth(tick=2, stamp_ns=200, robots=[], target_xyt=None))
     assert not none.target_present

@@ -1,0 +1,239 @@
+"""The walking skeleton end to end: real processes over a real zenoh router, the MCAP read back.
+
+Each test runs ``fleet run`` as a user would (a subprocess of this test), on a short config written to
+a temporary folder, and checks what the run wrote and that it left no process behind.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fleet import wire
+from fleet.maps import load_map
+from fleet.proto import fleet_pb2 as pb
+from fleet.replay import LogReport, iter_log, summarize
+
+ROOT = Path(__file__).resolve().parents[1]
+A1 = ROOT / "configs" / "maps" / "a1_figure8.yaml"
+
+pytestmark = pytest.mark.integration
+
+
+def write_config(tmp_path: Path, *, seed: int = 1, duration_s: float = 8.0, extra: str = "") -> Path:
+    cfg = tmp_path / f"run-s{seed}.yaml"
+    cfg.write_text(
+        f"""
+map: {{path: {A1}, cell_m: 0.15}}
+sim: {{seed: {seed}, dt_s: 0.1, duration_s: {duration_s}, mode: lockstep}}
+robots:
+  - {{id: r1, start: {{x_m: 8.5, y_m: 1.1, theta_deg: 180}}}}
+  - {{id: r2, start: {{x_m: 11.5, y_m: 1.1, theta_deg: 0}}}}
+target: {{behaviour: wander, start: {{x_m: 10.0, y_m: 10.9, theta_deg: 0}}}}
+controller: {{particles: 1000, force_subset: 100}}
+comms: {{mode: pose}}
+logging: {{dir: {tmp_path / "logs"}}}
+{extra}
+"""
+    )
+    return cfg
+
+
+def fleet_cmd(*args: str) -> list[str]:
+    return [sys.executable, "-m", "fleet", *args]
+
+
+def processes_of(run_id: str) -> list[int]:
+    """PIDs of live processes whose command line names this run."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            cmdline = (entry / "cmdline").read_bytes().split(b"\0")
+            state = (entry / "stat").read_text().split(") ")[-1][0]
+        except OSError:
+            continue
+        if run_id.encode() in cmdline and state != "Z":
+            pids.append(int(entry.name))
+    return pids
+
+
+def run_fleet(cfg: Path, run_id: str, timeout_s: float = 240.0) -> subprocess.CompletedProcess[str]:
+    proc = subprocess.run(
+        fleet_cmd("run", str(cfg), "--run-id", run_id, "--no-progress"),
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+        cwd=ROOT,
+    )
+    assert processes_of(run_id) == [], f"processes left behind by {run_id}"
+    return proc
+
+
+def body_corners(x: float, y: float, th: float, length_m: float = 0.511, width_m: float = 0.4) -> np.ndarray:
+    hl, hw = length_m / 2, width_m / 2
+    local = np.array([[hl, hw], [hl, -hw], [-hl, hw], [-hl, -hw], [hl, 0], [-hl, 0], [0, hw], [0, -hw]])
+    c, s = np.cos(th), np.sin(th)
+    return np.column_stack([x + c * local[:, 0] - s * local[:, 1], y + s * local[:, 0] + c * local[:, 1]])
+
+
+def test_fleet_run_writes_a_complete_log(tmp_path):
+    cfg = write_config(tmp_path, duration_s=8.0)
+    proc = run_fleet(cfg, "it-basic")
+    assert proc.returncode == 0, proc.stderr
+    assert "wire digest" in proc.stdout and "real-time factor" in proc.stdout
+    log = tmp_path / "logs" / "it-basic.mcap"
+    report = LogReport()
+    messages = list(iter_log(log, report))
+    assert not report.truncated
+    assert {"fleet.config", "fleet.run"} <= set(report.metadata)
+    ticks = 80
+    by_channel: dict[str, list[tuple[bytes, int]]] = {}
+    for channel, payload, t_ns in messages:
+        by_channel.setdefault(channel, []).append((payload, t_ns))
+    for rid in ("r1", "r2"):
+        for leaf in ("sense", "cmd", "share", "cloud"):
+            assert f"robot/{rid}/{leaf}" in by_channel, f"no robot/{rid}/{leaf} channel"
+        cmd_ticks = [wire.decode(pb.Command, p).tick for p, _ in by_channel[f"robot/{rid}/cmd"]]
+        assert cmd_ticks == list(range(ticks)), f"{rid}: one cmd per tick"
+        # log time is sim time: tick k at k * dt
+        assert [t for _, t in by_channel[f"robot/{rid}/cmd"]] == [k * 100_000_000 for k in range(ticks)]
+    truths = [wire.decode(pb.Truth, p) for p, _ in by_channel["truth"]]
+    assert len(truths) == ticks
+    grid = load_map(A1).grid
+    first = {b.id: (b.pose.x_m, b.pose.y_m) for b in truths[0].robots}
+    last = {b.id: (b.pose.x_m, b.pose.y_m) for b in truths[-1].robots}
+    for rid in ("r1", "r2"):
+        moved = np.hypot(last[rid][0] - first[rid][0], last[rid][1] - first[rid][1])
+        assert moved > 0.3, f"{rid} moved only {moved:.2f} m in 8 s"
+    for t in truths:
+        for b in t.robots:
+            corners = body_corners(b.pose.x_m, b.pose.y_m, b.pose.theta_rad)
+            assert grid.is_free_xy(corners[:, 0], corners[:, 1]).all(), (
+                f"{b.id} inside a wall at tick {t.tick}"
+            )
+        assert t.target_present and grid.is_free_xy(t.target.x_m, t.target.y_m)
+    assert truths[-1].robots[0].missed_commands == 0
+
+
+def test_same_seed_same_digest_other_seed_differs(tmp_path):
+    a = run_fleet(
+        write_config(
+            tmp_path / "a" if (tmp_path / "a").mkdir() is None else tmp_path, seed=3, duration_s=5.0
+        ),
+        "it-det-a",
+    )
+    b_dir = tmp_path / "b"
+    b_dir.mkdir()
+    b = run_fleet(write_config(b_dir, seed=3, duration_s=5.0), "it-det-b")
+    c_dir = tmp_path / "c"
+    c_dir.mkdir()
+    c = run_fleet(write_config(c_dir, seed=4, duration_s=5.0), "it-det-c")
+    for p in (a, b, c):
+        assert p.returncode == 0, p.stderr
+    da = summarize(tmp_path / "a" / "logs" / "it-det-a.mcap", ["r1", "r2"]).digest
+    db = summarize(b_dir / "logs" / "it-det-b.mcap", ["r1", "r2"]).digest
+    dc = summarize(c_dir / "logs" / "it-det-c.mcap", ["r1", "r2"]).digest
+    assert da == db
+    assert da != dc
+    assert f"wire digest      {da}" in a.stdout
+
+
+def test_killed_controller_is_reported_and_nothing_is_left(tmp_path):
+    cfg = write_config(tmp_path, duration_s=600.0)
+    run_id = "it-kill"
+    proc = subprocess.Popen(
+        fleet_cmd("run", str(cfg), "--run-id", run_id, "--no-progress"),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+    )
+    lines: list[tuple[float, str]] = []
+
+    def read_stderr() -> None:
+        assert proc.stderr is not None
+        for line in proc.stderr:
+            lines.append((time.monotonic(), line))
+
+    reader = threading.Thread(target=read_stderr, daemon=True)
+    reader.start()
+    log = tmp_path / "logs" / run_id / "simserver.log"
+    mcap = tmp_path / "logs" / f"{run_id}.mcap"
+    deadline = time.monotonic() + 120
+    victim = None
+    while time.monotonic() < deadline:  # wait until the run is past its first closed chunks
+        if mcap.exists() and mcap.stat().st_size > 20_000 and log.exists() and "fleet up" in log.read_text():
+            victim = next(
+                (
+                    pid
+                    for pid in processes_of(run_id)
+                    if b"--robot\0r1" in Path(f"/proc/{pid}/cmdline").read_bytes()
+                ),
+                None,
+            )
+            if victim:
+                break
+        time.sleep(0.2)
+    assert victim, "the run never got going"
+    os.kill(victim, signal.SIGKILL)
+    killed_at = time.monotonic()
+    code = proc.wait(timeout=60)
+    reader.join(5)
+    assert code != 0
+    reported = [t for t, line in lines if "controller r1 died" in line and "SIGKILL" in line]
+    assert reported, "".join(line for _, line in lines)
+    assert reported[0] - killed_at < 2.0
+    assert processes_of(run_id) == []
+    report = LogReport()
+    msgs = list(iter_log(mcap, report))
+    cmds = [wire.decode(pb.Command, p).tick for ch, p, _ in msgs if ch == "robot/r1/cmd"]
+    assert len(cmds) > 10 and cmds == list(range(len(cmds)))
+
+
+BAD_CONFIGS = {
+    "unknown_key": (
+        "robots:\n  - {id: r1, strat: {x_m: 1, y_m: 1}}\n",
+        "robots[0].strat",
+        "did you mean 'start'",
+    ),
+    "wrong_type": (
+        "robots: [{id: r1}]\ncontroller: {particles: lots}\n",
+        "controller.particles",
+        "write an integer",
+    ),
+    "missing_map": (None, "map.path", "does not exist"),
+    "start_in_wall": (
+        "robots: [{id: r1, start: {x_m: 0.05, y_m: 5.0}}]\n",
+        "robots[0].start",
+        "inside a wall",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_CONFIGS))
+def test_bad_config_exits_2_with_one_line_and_starts_nothing(tmp_path, case):
+    body, field, fix = BAD_CONFIGS[case]
+    path = tmp_path / f"{case}.yaml"
+    if body is None:
+        path.write_text(
+            f"map: {{path: {tmp_path / 'missing.yaml'}}}\nrobots: [{{id: r1}}]\nlogging: {{dir: {tmp_path / 'logs'}}}\n"
+        )
+    else:
+        path.write_text(f"map: {{path: {A1}}}\nlogging: {{dir: {tmp_path / 'logs'}}}\n" + body)
+    run_id = f"it-bad-{case}".replace("_", "-")
+    proc = run_fleet(path, run_id, timeout_s=60)
+    assert proc.returncode == 2
+    err = proc.stderr.strip().splitlines()
+    assert len(err) == 1, proc.stderr
+    assert err[0].startswith(f"{path}: {field}: ") and fix in err[0]
+    assert not (tmp_path / "logs").exists(), "a process started or wrote logs"
