@@ -18,10 +18,12 @@ Public API::
 
     flood_fill(blocked, start_rc) -> int32[R, C]
     flood_fill_with_entry(blocked, start_rc, lookahead_cells) -> FloodFillEntry(dist, entry_row, entry_col)
+        (a named tuple of three int32[R, C]; its .entry property stacks the entries as int32[R, C, 2])
     reachable(blocked, seeds_rc) -> bool[R, C]
     distance_transform_m(blocked, cell_m) -> float64[R, C]
     cast_rays(grid, origin_x_m, origin_y_m, angle_rad, range_max_m) -> float64[N]
     cast_scan(grid, x_m, y_m, theta_rad, fov_rad, samples, range_max_m) -> float64[samples]
+    scan_angles_rad(theta_rad, fov_rad, samples) -> float64[samples]
     line_of_sight(grid, x0_m, y0_m, x1_m, y1_m) -> bool[N]
     warm_up() -> None
 
@@ -30,13 +32,18 @@ the first loads them from ``__pycache__`` instead of compiling); the public func
 wrappers that validate their inputs and raise ``ValueError`` with a message naming the argument.
 Call :func:`warm_up` once at process start so that the first real call is not the one that compiles.
 
-Measured on the 2-core development machine (numpy 2.4, numba 0.68, compiled, median of ``timeit``):
+Measured on the 2-core development machine (numpy 2.4, numba 0.68, compiled; best of 7 ``timeit`` runs,
+other work running; the benchmark is a throwaway script, never a unit test):
 
-- ``flood_fill`` of a 467 x 127 grid (70 m x 19 m at 0.15 m, 59,309 cells, open floor with walls):
-  MEASURED_FLOOD
-- ``flood_fill_with_entry`` on the same grid: MEASURED_ENTRY
-- ``cast_rays``, 720 rays of 8 m on a 0.05 m grid (400 x 400 box room): MEASURED_RAYS
-- ``line_of_sight``, 4000 segments of up to 8 m on the 0.15 m grid: MEASURED_LOS
+- ``flood_fill`` of a 467 x 127 grid (70 m x 19 m at 0.15 m, 59,309 cells; walls with doors, all
+  55,722 free cells reached, up to 678 steps): 0.28-0.30 ms (0.26 ms with no walls).
+- ``flood_fill_with_entry`` on the same grid: 0.66 ms. ``reachable``: 0.27 ms.
+  ``distance_transform_m`` (scipy): 2.1 ms.
+- ``cast_rays``, 720 rays of 8 m on a 0.05 m grid (all misses, so every ray walks its full ~200 cells):
+  0.24 ms; ``cast_scan`` of 180 beams: 0.07 ms.
+- ``line_of_sight``, 4000 segments of up to 8 m on the 0.15 m grid: 0.41 ms.
+- Process start: ``import fleet.grid`` 0.35-0.45 s, then ``warm_up()`` 0.2 s from numba's cache
+  (about 2-3 s the first time, when the kernels are compiled and cached).
 """
 
 from __future__ import annotations
@@ -79,7 +86,9 @@ class Grid:
 
         Computed once per Grid (a Grid is immutable), so casting rays costs no copy of the map.
         """
-        return np.ascontiguousarray(np.pad(self.blocked, 1, mode="constant", constant_values=True).reshape(-1))
+        return np.ascontiguousarray(
+            np.pad(self.blocked, 1, mode="constant", constant_values=True).reshape(-1)
+        )
 
     @property
     def rows(self) -> int:
@@ -146,7 +155,9 @@ class FloodFillEntry(NamedTuple):
 
 def _check_blocked(blocked: object, name: str = "blocked") -> NDArray[np.bool_]:
     if not isinstance(blocked, np.ndarray):
-        raise ValueError(f"{name} must be a numpy bool array of shape (rows, cols) (got {type(blocked).__name__})")
+        raise ValueError(
+            f"{name} must be a numpy bool array of shape (rows, cols) (got {type(blocked).__name__})"
+        )
     if blocked.ndim != 2:
         raise ValueError(f"{name} must be 2-D (rows, cols) (got shape {blocked.shape})")
     if blocked.dtype != np.bool_:
@@ -157,12 +168,12 @@ def _check_blocked(blocked: object, name: str = "blocked") -> NDArray[np.bool_]:
 
 
 def _check_cell(blocked: NDArray[np.bool_], rc: object, name: str) -> tuple[int, int]:
-    try:
-        r_raw, c_raw = rc  # type: ignore[misc]
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a (row, col) pair of ints (got {rc!r})") from None
-    if not all(isinstance(v, int | np.integer) and not isinstance(v, bool | np.bool_) for v in (r_raw, c_raw)):
+    pair = tuple(rc) if isinstance(rc, tuple | list) or (isinstance(rc, np.ndarray) and rc.ndim == 1) else ()
+    if len(pair) != 2 or not all(
+        isinstance(v, int | np.integer) and not isinstance(v, bool | np.bool_) for v in pair
+    ):
         raise ValueError(f"{name} must be a (row, col) pair of ints (got {rc!r})")
+    r_raw, c_raw = pair
     r, c = int(r_raw), int(c_raw)
     rows, cols = blocked.shape
     if not (0 <= r < rows and 0 <= c < cols):
@@ -172,7 +183,9 @@ def _check_cell(blocked: NDArray[np.bool_], rc: object, name: str) -> tuple[int,
     return r, c
 
 
-def _check_finite_scalar(value: object, name: str, *, positive: bool = False, allow_zero: bool = False) -> float:
+def _check_finite_scalar(
+    value: object, name: str, *, positive: bool = False, allow_zero: bool = False
+) -> float:
     if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.integer | np.floating):
         raise ValueError(f"{name} must be a number (got {value!r})")
     out = float(value)
@@ -184,7 +197,9 @@ def _check_finite_scalar(value: object, name: str, *, positive: bool = False, al
     return out
 
 
-def _float_arrays(names: Sequence[str], *values: ArrayLike) -> tuple[tuple[int, ...], list[NDArray[np.float64]]]:
+def _float_arrays(
+    names: Sequence[str], *values: ArrayLike
+) -> tuple[tuple[int, ...], list[NDArray[np.float64]]]:
     """Broadcast the arguments together; return the common shape and flat contiguous float64 copies."""
     arrays = []
     for name, value in zip(names, values, strict=True):
@@ -522,13 +537,16 @@ def cast_rays(
     The range is the exact distance from the origin to where the ray enters the first blocked cell or
     leaves the grid (outside counts as blocked), clipped at ``range_max_m``: a miss returns
     ``range_max_m``, as a SICK LMS-200 reports. A ray whose origin lies in a blocked cell or outside the
-    grid returns 0. The arguments broadcast together (e.g. one origin, many angles); all rays run in one
-    compiled call. Angles are in the map frame (counter-clockwise from +x, y up).
+    grid returns 0. The arguments broadcast together (e.g. one origin, many angles; the result has their
+    common shape, at least 1-D); all rays run in one compiled call. Angles are in the map frame
+    (counter-clockwise from +x, y up).
     """
     if not isinstance(grid, Grid):
         raise ValueError(f"grid must be a fleet.grid.Grid (got {type(grid).__name__})")
     range_max = _check_finite_scalar(range_max_m, "range_max_m", positive=True)
-    shape, (ox, oy, angle) = _float_arrays(("origin_x_m", "origin_y_m", "angle_rad"), origin_x_m, origin_y_m, angle_rad)
+    shape, (ox, oy, angle) = _float_arrays(
+        ("origin_x_m", "origin_y_m", "angle_rad"), origin_x_m, origin_y_m, angle_rad
+    )
     out = _cast_kernel(
         grid._padded_flat,
         grid.rows,
@@ -541,7 +559,7 @@ def cast_rays(
         angle,
         range_max,
     )
-    return out.reshape(shape)
+    return out.reshape(shape or (1,))
 
 
 def scan_angles_rad(theta_rad: float, fov_rad: float, samples: int) -> NDArray[np.float64]:
@@ -585,7 +603,8 @@ def line_of_sight(
     The segment's cells, start and end cells included, are those the same grid traversal as
     :func:`cast_rays` visits; a segment through a cell corner counts both side cells. An end point
     in a blocked cell or outside the grid gives False; a zero-length segment in a free cell gives True.
-    The arguments broadcast together (typically one origin and N end points).
+    The arguments broadcast together (typically one origin and N end points); the result has their
+    common shape, at least 1-D.
     """
     if not isinstance(grid, Grid):
         raise ValueError(f"grid must be a fleet.grid.Grid (got {type(grid).__name__})")
@@ -602,7 +621,7 @@ def line_of_sight(
         x1,
         y1,
     )
-    return out.reshape(shape)
+    return out.reshape(shape or (1,))
 
 
 def warm_up() -> None:
