@@ -30,6 +30,7 @@ from collections import deque
 import numpy as np
 from numpy.typing import NDArray
 
+from controller.kernels import advance_particles, settle_particles
 from fleet.grid import Grid, cast_rays
 
 
@@ -40,11 +41,13 @@ def sample_distances(
 
     Half of the draws (in expectation) come from G1 and lie at or below mu with scale sigma1, the rest
     from G2 at or above mu with scale sigma2; each half is a mirrored, i.e. folded, Gaussian, so
-    ``E|draw - mu| = sigma * sqrt(2 / pi)`` on each side.
+    ``E|draw - mu| = sigma * sqrt(2 / pi)`` on each side. One standard normal z per particle does both
+    jobs: the sign of z is the fair choice between G1 and G2 and is independent of |z|, so
+    ``mu + sigma2 z`` for z > 0 and ``mu + sigma1 z`` for z < 0 is exactly "pick G1 or G2 with
+    probability 1/2, then draw, mirroring a draw on the wrong side".
     """
-    z = np.abs(rng.standard_normal(n))
-    upper = rng.random(n) < 0.5
-    return np.where(upper, mu_m + sigma2_m * z, mu_m - sigma1_m * z)
+    z = rng.standard_normal(n)
+    return mu_m + np.where(z > 0.0, sigma2_m, sigma1_m) * z
 
 
 def predict(
@@ -58,30 +61,41 @@ def predict(
 
     ``particles`` is ``(N, 3)``: x_m, y_m, theta_rad, every one in a free cell of ``target_grid``.
     ``target_grid`` is the space the target can be in (blocked = not reachable free space). The heading
-    gets N(0, heading_noise_rad^2); the particle then travels ``distances_m`` (negative: backwards) along
-    it. The exact grid traversal of :func:`fleet.grid.cast_rays` finds where the segment first enters a
-    blocked cell; a blocked particle stops a hair (1e-6 cell) short of it, in the last free cell. A final
-    check puts back any particle that rounding would leave in a blocked cell, so the invariant "every
-    particle in a free cell, no segment through a wall" holds exactly.
+    gets N(0, heading_noise_rad^2) and is wrapped to [-pi, pi); the particle then travels
+    ``distances_m`` (negative: backwards) along it. A particle whose end point stays in its (free) cell
+    cannot have crossed anything; for the others the exact grid traversal of
+    :func:`fleet.grid.cast_rays` finds where the segment first enters a blocked cell, and a blocked
+    particle stops a hair (1e-6 cell) short of it, in the last free cell. A final check puts back any
+    particle that rounding would leave in a blocked cell, so the invariant "every particle in a free cell,
+    no segment through a wall" holds exactly. The arithmetic runs in ``controller.kernels``.
     """
     n = particles.shape[0]
-    out = np.empty_like(particles)
-    theta = particles[:, 2] + heading_noise_rad * rng.standard_normal(n)
-    theta = np.mod(theta + np.pi, 2.0 * np.pi) - np.pi
-    backwards = distances_m < 0.0
-    travel = np.abs(distances_m)
-    move_dir = np.where(backwards, theta + np.pi, theta)
-    longest = float(travel.max()) if n else 0.0
-    if longest > 0.0:
-        hit_m = cast_rays(target_grid, particles[:, 0], particles[:, 1], move_dir, longest)
-        eps_m = 1e-6 * target_grid.cell_m
-        travel = np.where(hit_m < travel, np.maximum(hit_m - eps_m, 0.0), travel)
-    out[:, 0] = particles[:, 0] + travel * np.cos(move_dir)
-    out[:, 1] = particles[:, 1] + travel * np.sin(move_dir)
-    out[:, 2] = theta
-    bad = ~target_grid.is_free_xy(out[:, 0], out[:, 1])
-    if bad.any():
-        out[bad, :2] = particles[bad, :2]
+    x = np.ascontiguousarray(particles[:, 0])
+    y = np.ascontiguousarray(particles[:, 1])
+    th = np.ascontiguousarray(particles[:, 2])
+    z_heading = rng.standard_normal(n)
+    out = np.empty((n, 3), dtype=np.float64)
+    move_dir = np.empty(n, dtype=np.float64)
+    travel = np.empty(n, dtype=np.float64)
+    g = target_grid
+    crossing = advance_particles(
+        x,
+        y,
+        th,
+        np.ascontiguousarray(distances_m, dtype=np.float64),
+        z_heading,
+        float(heading_noise_rad),
+        float(g.cell_m),
+        float(g.origin_x_m),
+        float(g.origin_y_m),
+        out,
+        move_dir,
+        travel,
+    )
+    idx = np.flatnonzero(crossing)
+    if idx.size:
+        hit_m = cast_rays(g, x[idx], y[idx], move_dir[idx], float(travel[idx].max()) + 1e-9)
+        settle_particles(x, y, out, idx, hit_m, move_dir, travel, g.blocked, float(g.cell_m), float(g.origin_x_m), float(g.origin_y_m))
     return out
 
 

@@ -80,7 +80,8 @@ class BrainParams:
     - ``vfh_*``: Player's defaults, named after Player's options: cell 0.1 m, window 61 cells, sector
       5 degrees, safety distance 0.1 m at 0 and at 1 m/s, acceleration 0.2 m/s^2, turn rate 10 to 40
       degrees/s (40 at 0 and at 1 m/s), weights desired 5 / current 3, free-space and obstacle cutoffs
-      2e6. ``None`` for the narrow/wide-opening speed limits means ``max_speed_mps`` (Player's default).
+      2e6, goal tolerance (``distance_epsilon``) 0.5 m. ``None`` for the narrow/wide-opening speed limits
+      means ``max_speed_mps`` (Player's default).
     """
 
     # --- particle filter (section 2.2)
@@ -125,6 +126,7 @@ class BrainParams:
     vfh_obs_cutoff_1ms: float = 2_000_000.0
     vfh_weight_desired_dir: float = 5.0
     vfh_weight_current_dir: float = 3.0
+    vfh_distance_epsilon_m: float = 0.5
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -14,7 +14,7 @@ Bodies are held as parallel arrays, one entry per body (searchers first, the tar
 - ``rad[N]``: circumscribed radius about the pose (no point of the footprint is farther).
 
 Footprint against the map, exactly: a footprint and a blocked cell (a closed square; outside the grid
-counts as blocked) collide when they overlap by more than ``EPS_M``, decided by the separating-axis
+counts as blocked) collide when they are closer than ``GAP_M`` (touching included), decided by the separating-axis
 test over the four axes of rectangle and square (a disc: distance to the square's nearest point). Only
 the cells under the footprint's bounding box are visited, and only near walls: the distance transform
 of the native map gives, for any point, a lower bound on its distance to the nearest blocked square
@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 
 RECT = 0
 DISC = 1
-EPS_M = 1e-9  # overlaps shallower than this count as touching, not colliding
+GAP_M = 1e-9  # bodies closer than this count as colliding: a stopped body keeps at least this gap
 HIT_NONE = -1
 HIT_WALL = -2
 _BISECTIONS = 24
@@ -66,31 +66,31 @@ def footprint_hits_grid(blocked, cell_m, gox, goy, kind, off, hx, hy, x, y, th):
     else:
         ex = abs(c) * hx + abs(s) * hy
         ey = abs(s) * hx + abs(c) * hy
-    c0 = int(math.floor((cx - ex - gox) / cell_m))
-    c1 = int(math.floor((cx + ex - gox) / cell_m))
-    r0 = int(math.floor((cy - ey - goy) / cell_m))
-    r1 = int(math.floor((cy + ey - goy) / cell_m))
+    c0 = math.floor((cx - ex - gox) / cell_m)
+    c1 = math.floor((cx + ex - gox) / cell_m)
+    r0 = math.floor((cy - ey - goy) / cell_m)
+    r1 = math.floor((cy + ey - goy) / cell_m)
     proj_h = h * (abs(c) + abs(s))
-    r2 = hx * hx
+    r2 = (hx + GAP_M) * (hx + GAP_M)
     for r in range(r0, r1 + 1):
         dy = goy + (r + 0.5) * cell_m - cy
-        if abs(dy) >= ey + h - EPS_M:
+        if abs(dy) >= ey + h + GAP_M:
             continue
         for col in range(c0, c1 + 1):
             if not _is_wall(blocked, r, col):
                 continue
             dx = gox + (col + 0.5) * cell_m - cx
-            if abs(dx) >= ex + h - EPS_M:
+            if abs(dx) >= ex + h + GAP_M:
                 continue
             if kind == DISC:
                 qx = max(abs(dx) - h, 0.0)
                 qy = max(abs(dy) - h, 0.0)
-                if qx * qx + qy * qy < r2 - EPS_M:
+                if qx * qx + qy * qy < r2:
                     return True
                 continue
-            if abs(dx * c + dy * s) >= hx + proj_h - EPS_M:
+            if abs(dx * c + dy * s) >= hx + proj_h + GAP_M:
                 continue
-            if abs(-dx * s + dy * c) >= hy + proj_h - EPS_M:
+            if abs(-dx * s + dy * c) >= hy + proj_h + GAP_M:
                 continue
             return True
     return False
@@ -105,12 +105,13 @@ def _rect_disc(cx, cy, c, s, hx, hy, dx_c, dy_c, radius):
     ly = -px * s + py * c
     qx = max(abs(lx) - hx, 0.0)
     qy = max(abs(ly) - hy, 0.0)
-    return qx * qx + qy * qy < radius * radius - EPS_M
+    rr = radius + GAP_M
+    return qx * qx + qy * qy < rr * rr
 
 
 @numba.njit(cache=True)
 def footprints_overlap(ka, offa, hxa, hya, xa, ya, tha, kb, offb, hxb, hyb, xb, yb, thb):
-    """True if two footprints overlap by more than EPS_M (separating axes for two rectangles)."""
+    """True if two footprints are closer than GAP_M (separating axes for two rectangles)."""
     ca = math.cos(tha)
     sa = math.sin(tha)
     cb = math.cos(thb)
@@ -120,8 +121,8 @@ def footprints_overlap(ka, offa, hxa, hya, xa, ya, tha, kb, offb, hxb, hyb, xb, 
     bx = xb + offb * cb
     by = yb + offb * sb
     if ka == DISC and kb == DISC:
-        rr = hxa + hxb
-        return (bx - ax) ** 2 + (by - ay) ** 2 < rr * rr - EPS_M
+        rr = hxa + hxb + GAP_M
+        return (bx - ax) ** 2 + (by - ay) ** 2 < rr * rr
     if ka == DISC:
         return _rect_disc(bx, by, cb, sb, hxb, hyb, ax, ay, hxa)
     if kb == DISC:
@@ -139,7 +140,7 @@ def footprints_overlap(ka, offa, hxa, hya, xa, ya, tha, kb, offb, hxb, hyb, xb, 
             nx, ny = -sb, cb
         ra = hxa * abs(ca * nx + sa * ny) + hya * abs(-sa * nx + ca * ny)
         rb = hxb * abs(cb * nx + sb * ny) + hyb * abs(-sb * nx + cb * ny)
-        if abs(dx * nx + dy * ny) >= ra + rb - EPS_M:
+        if abs(dx * nx + dy * ny) >= ra + rb + GAP_M:
             return False
     return True
 
@@ -233,8 +234,8 @@ def _arc(x0, y0, th0, v, w, t):
 def clearance_lb_at(clear_lb, cell_m, gox, goy, x, y):
     """Lower bound on the distance from (x, y) to the nearest blocked square (0 outside the grid)."""
     rows, cols = clear_lb.shape
-    c = int(math.floor((x - gox) / cell_m))
-    r = int(math.floor((y - goy) / cell_m))
+    c = math.floor((x - gox) / cell_m)
+    r = math.floor((y - goy) / cell_m)
     if r < 0 or r >= rows or c < 0 or c >= cols:
         return 0.0
     return clear_lb[r, c]
@@ -243,16 +244,29 @@ def clearance_lb_at(clear_lb, cell_m, gox, goy, x, y):
 @numba.njit(cache=True)
 def _collides(i, x, y, th, blocked, clear_lb, cell_m, gox, goy, pose, kind, off, hx, hy, rad, present, reach):
     """Obstacle hit by body i at pose (x, y, th): HIT_WALL, another body's index, or HIT_NONE."""
-    if clearance_lb_at(clear_lb, cell_m, gox, goy, x, y) <= rad[i]:
-        if footprint_hits_grid(blocked, cell_m, gox, goy, kind[i], off[i], hx[i], hy[i], x, y, th):
-            return HIT_WALL
+    near_wall = clearance_lb_at(clear_lb, cell_m, gox, goy, x, y) <= rad[i]
+    if near_wall and footprint_hits_grid(blocked, cell_m, gox, goy, kind[i], off[i], hx[i], hy[i], x, y, th):
+        return HIT_WALL
     for j in range(pose.shape[0]):
         if j == i or not present[j] or not reach[j]:
             continue
         if (pose[j, 0] - x) ** 2 + (pose[j, 1] - y) ** 2 >= (rad[i] + rad[j]) ** 2:
             continue
         if footprints_overlap(
-            kind[i], off[i], hx[i], hy[i], x, y, th, kind[j], off[j], hx[j], hy[j], pose[j, 0], pose[j, 1], pose[j, 2]
+            kind[i],
+            off[i],
+            hx[i],
+            hy[i],
+            x,
+            y,
+            th,
+            kind[j],
+            off[j],
+            hx[j],
+            hy[j],
+            pose[j, 0],
+            pose[j, 1],
+            pose[j, 2],
         ):
             return j
     return HIT_NONE
@@ -294,14 +308,16 @@ def move_bodies(blocked, clear_lb, cell_m, gox, goy, pose, kind, off, hx, hy, ra
             pose[i, 1] = y1
             pose[i, 2] = th1
             continue
-        n_steps = max(1, int(math.ceil(reach_m / step_m)))
+        n_steps = max(1, math.ceil(reach_m / step_m))
         s_free = 0.0
         s_hit = -1.0
         who = HIT_NONE
         for k in range(1, n_steps + 1):
             s = k / n_steps
             x, y, th = _arc(x0, y0, th0, v[i], w[i], s * dt_s)
-            who = _collides(i, x, y, th, blocked, clear_lb, cell_m, gox, goy, pose, kind, off, hx, hy, rad, present, reach)
+            who = _collides(
+                i, x, y, th, blocked, clear_lb, cell_m, gox, goy, pose, kind, off, hx, hy, rad, present, reach
+            )
             if who != HIT_NONE:
                 s_hit = s
                 break
@@ -312,7 +328,25 @@ def move_bodies(blocked, clear_lb, cell_m, gox, goy, pose, kind, off, hx, hy, ra
             for _ in range(_BISECTIONS):
                 mid = 0.5 * (lo + hi)
                 x, y, th = _arc(x0, y0, th0, v[i], w[i], mid * dt_s)
-                h = _collides(i, x, y, th, blocked, clear_lb, cell_m, gox, goy, pose, kind, off, hx, hy, rad, present, reach)
+                h = _collides(
+                    i,
+                    x,
+                    y,
+                    th,
+                    blocked,
+                    clear_lb,
+                    cell_m,
+                    gox,
+                    goy,
+                    pose,
+                    kind,
+                    off,
+                    hx,
+                    hy,
+                    rad,
+                    present,
+                    reach,
+                )
                 if h == HIT_NONE:
                     lo = mid
                 else:
@@ -350,7 +384,16 @@ def footprint_collides(
     x, y, th = (float(v) for v in pose)
     return bool(
         footprint_hits_grid(
-            np.ascontiguousarray(blocked), float(cell_m), float(origin_x_m), float(origin_y_m),
-            int(kind), float(off_m), float(hx_m), float(hy_m), x, y, th,
+            np.ascontiguousarray(blocked),
+            float(cell_m),
+            float(origin_x_m),
+            float(origin_y_m),
+            int(kind),
+            float(off_m),
+            float(hx_m),
+            float(hy_m),
+            x,
+            y,
+            th,
         )
     )

@@ -191,7 +191,11 @@ class TargetParams:
             "replan_interval_s",
         )
         _check_positive(self, "speed_mps", "clearance_m", allow_zero=True)
-        if isinstance(self.fiducial_id, bool) or not isinstance(self.fiducial_id, int) or self.fiducial_id < 0:
+        if (
+            isinstance(self.fiducial_id, bool)
+            or not isinstance(self.fiducial_id, int)
+            or self.fiducial_id < 0
+        ):
             raise ValueError(f"TargetParams.fiducial_id must be an int >= 0 (got {self.fiducial_id!r})")
         for i, p in enumerate(self.waypoints):
             if len(p) != 2 or not all(math.isfinite(v) for v in p):

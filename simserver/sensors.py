@@ -52,44 +52,110 @@ def wrap_angle(a: NDArray[np.float64] | float) -> NDArray[np.float64]:
     return (np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def scan(
+def observe(
     grid: Grid,
     sensors: NDArray[np.int64],
+    target: int,
+    fiducial_id: int,
     bodies: BodyArrays,
     laser: LaserParams,
-    rng: np.random.Generator,
-) -> NDArray[np.float64]:
-    """Laser ranges ``float64[len(sensors), samples]`` from the bodies with indices ``sensors``.
+    fiducial: FiducialParams,
+    rng_laser: np.random.Generator,
+    rng_fiducial: np.random.Generator,
+) -> tuple[NDArray[np.float64], list[tuple[int, float, float, float] | None]]:
+    """Laser scans and fiducial detections of the bodies with indices ``sensors``, in one ray pass.
 
-    Each scan ignores its own body. Randomness (noise only) comes from ``rng``.
+    Returns ``ranges float64[len(sensors), samples]`` and, per sensor, ``(id, range_m, bearing_rad,
+    heading_rad)`` of the target (body ``target``; -1: no target) if seen, else None; ``id`` is
+    ``fiducial_id`` when the true range is below ``range_max_id_m``, else -1. Each sensor ignores its own
+    body. Every beam and every sensor's ray towards the target go through one ``cast_rays`` call and one
+    :func:`~simserver.geometry.cast_bodies` call. Randomness (noise only) from the two generators.
     """
     n_rob = int(sensors.size)
     samples = laser.samples
     if n_rob == 0:
-        return np.zeros((0, samples), np.float64)
+        return np.zeros((0, samples), np.float64), []
     pose = bodies.pose[sensors]
     rel = laser.angle_min_rad + laser.angle_increment_rad * np.arange(samples, dtype=np.float64)
     angle = (pose[:, 2:3] + rel[None, :]).reshape(-1)
     if laser.noise_angle > 0.0:
-        angle = angle + laser.angle_increment_rad * laser.noise_angle * 0.5 * rng.uniform(-1.0, 1.0, angle.size)
+        angle = angle + laser.angle_increment_rad * laser.noise_angle * 0.5 * rng_laser.uniform(
+            -1.0, 1.0, angle.size
+        )
     ox = np.repeat(pose[:, 0], samples)
     oy = np.repeat(pose[:, 1], samples)
-    ranges = cast_rays(grid, ox, oy, angle, laser.range_max_m)
     owner = np.repeat(sensors.astype(np.int64), samples)
+    n_beams = angle.size
+    cast_max = laser.range_max_m
+    if target >= 0:
+        # one more ray per sensor: towards the target's centre (Stage's fiducial ray trace)
+        dx = bodies.pose[target, 0] - pose[:, 0]
+        dy = bodies.pose[target, 1] - pose[:, 1]
+        dist = np.hypot(dx, dy)
+        world_bearing = np.arctan2(dy, dx)
+        ox = np.concatenate([ox, pose[:, 0]])
+        oy = np.concatenate([oy, pose[:, 1]])
+        angle = np.concatenate([angle, world_bearing])
+        owner = np.concatenate([owner, sensors.astype(np.int64)])
+        cast_max = max(cast_max, fiducial.range_max_m)
+    ranges = cast_rays(grid, ox, oy, angle, cast_max)
+    np.minimum(ranges[:n_beams], laser.range_max_m, out=ranges[:n_beams])
     hit = np.full(ranges.size, HIT_NONE, np.int64)
     cast_bodies(
-        ox, oy, angle, owner, ranges, hit, bodies.pose, bodies.kind, bodies.off, bodies.hx, bodies.hy,
-        bodies.rad, bodies.present,
+        ox,
+        oy,
+        angle,
+        owner,
+        ranges,
+        hit,
+        bodies.pose,
+        bodies.kind,
+        bodies.off,
+        bodies.hx,
+        bodies.hy,
+        bodies.rad,
+        bodies.present,
     )
+    beams = ranges[:n_beams]
     if laser.noise_std_m > 0.0 or laser.noise_prop > 0.0:
-        hits = ranges < laser.range_max_m
-        noisy = ranges.copy()
+        hits = beams < laser.range_max_m
+        noisy = beams.copy()
         if laser.noise_prop > 0.0:
-            noisy += ranges * laser.noise_prop * rng.uniform(-1.0, 1.0, ranges.size)
+            noisy += beams * laser.noise_prop * rng_laser.uniform(-1.0, 1.0, n_beams)
         if laser.noise_std_m > 0.0:
-            noisy += rng.normal(0.0, laser.noise_std_m, ranges.size)
-        ranges = np.where(hits, np.clip(noisy, 0.0, laser.range_max_m), ranges)
-    return ranges.reshape(n_rob, samples)
+            noisy += rng_laser.normal(0.0, laser.noise_std_m, n_beams)
+        beams = np.where(hits, np.clip(noisy, 0.0, laser.range_max_m), beams)
+    readings: list[tuple[int, float, float, float] | None] = [None] * n_rob
+    if target >= 0:
+        bearing = wrap_angle(world_bearing - pose[:, 2])
+        seen = (
+            (dist <= fiducial.range_max_m)
+            & (np.abs(bearing) <= 0.5 * fiducial.fov_rad + 1e-12)
+            & (hit[n_beams:] == target)
+        )
+        heading = wrap_angle(bodies.pose[target, 2] - pose[:, 2])
+        for k in np.flatnonzero(seen):
+            readings[k] = _reading(
+                fiducial_id if dist[k] < fiducial.range_max_id_m else -1,
+                float(dist[k]),
+                float(bearing[k]),
+                float(heading[k]),
+                fiducial,
+                rng_fiducial,
+            )
+    return beams.reshape(n_rob, samples), readings
+
+
+def _reading(
+    fid: int, r: float, b: float, h: float, params: FiducialParams, rng: np.random.Generator
+) -> tuple[int, float, float, float]:
+    if params.noise_range_m > 0.0:
+        r = max(0.0, r + float(rng.normal(0.0, params.noise_range_m)))
+    if params.noise_bearing_rad > 0.0:
+        b = float(wrap_angle(b + float(rng.normal(0.0, params.noise_bearing_rad))))
+    if params.noise_heading_rad > 0.0:
+        h = float(wrap_angle(h + float(rng.normal(0.0, params.noise_heading_rad))))
+    return fid, r, b, h
 
 
 def sees(
@@ -120,41 +186,19 @@ def sees(
         ranges = cast_rays(grid, ox, oy, ang, range_max_m)
         hit = np.full(idx.size, HIT_NONE, np.int64)
         cast_bodies(
-            ox, oy, ang, observers[idx].astype(np.int64), ranges, hit, bodies.pose, bodies.kind, bodies.off,
-            bodies.hx, bodies.hy, bodies.rad, bodies.present,
+            ox,
+            oy,
+            ang,
+            observers[idx].astype(np.int64),
+            ranges,
+            hit,
+            bodies.pose,
+            bodies.kind,
+            bodies.off,
+            bodies.hx,
+            bodies.hy,
+            bodies.rad,
+            bodies.present,
         )
         seen[idx] = hit == target
     return seen, dist, bearing
-
-
-def fiducials(
-    grid: Grid,
-    sensors: NDArray[np.int64],
-    target: int,
-    fiducial_id: int,
-    bodies: BodyArrays,
-    params: FiducialParams,
-    rng: np.random.Generator,
-) -> list[tuple[int, float, float, float] | None]:
-    """Per sensor, ``(id, range_m, bearing_rad, heading_rad)`` of the target if seen, else None.
-
-    ``id`` is ``fiducial_id`` when the true range is below ``range_max_id_m``, else -1.
-    """
-    if sensors.size == 0 or target < 0:
-        return [None] * int(sensors.size)
-    seen, dist, bearing = sees(grid, sensors, target, bodies, params.range_max_m, params.fov_rad)
-    out: list[tuple[int, float, float, float] | None] = [None] * int(sensors.size)
-    heading = wrap_angle(bodies.pose[target, 2] - bodies.pose[sensors, 2])
-    for k in np.flatnonzero(seen):
-        fid = fiducial_id if dist[k] < params.range_max_id_m else -1
-        r = float(dist[k])
-        b = float(bearing[k])
-        h = float(heading[k])
-        if params.noise_range_m > 0.0:
-            r = max(0.0, r + float(rng.normal(0.0, params.noise_range_m)))
-        if params.noise_bearing_rad > 0.0:
-            b = float(wrap_angle(b + float(rng.normal(0.0, params.noise_bearing_rad))))
-        if params.noise_heading_rad > 0.0:
-            h = float(wrap_angle(h + float(rng.normal(0.0, params.noise_heading_rad))))
-        out[k] = (fid, r, b, h)
-    return out

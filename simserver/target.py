@@ -19,11 +19,13 @@ time, a new goal location is selected." (5.4: it moves at 0.3 m/s.) Here:
 - Evade: while it sees searchers, every ``replan_interval_s`` its goal becomes the cell within
   ``evade_horizon_m`` of its own map distance that maximises the map distance from the nearest seen
   searcher (ties: the nearest such cell), i.e. it runs away along free space, around corners.
-- Waypoints: straight to each waypoint in turn, landing on it exactly (the speed is capped at the
-  remaining distance per tick); with ``waypoints_loop`` it starts over, else it stops at the last.
+- Waypoints: turn on the spot to face the next waypoint, then straight to it, landing on it exactly
+  (the speed is capped at the remaining distance per tick); with ``waypoints_loop`` it starts over,
+  else it stops at the last. Scripted motion is exact, for demos and hand-computed tests.
 
 Motion is a unicycle: turn towards the aim point at up to ``w_max_radps``, drive at
-``speed_mps * cos(heading error)`` when the error is under 45 degrees, else turn on the spot. The world
+``speed_mps * cos(heading error)`` when the error is under 45 degrees (waypoints: once aligned), else
+turn on the spot. The world
 moves the disc with the same exact, non-tunnelling collision test as the robots (simserver.geometry),
 so the planner's clearance is a preference and the collision test the guarantee.
 """
@@ -43,12 +45,13 @@ from simserver.params import TargetParams
 _LOOKAHEAD_M = 3.0
 _MAX_AIM_ERROR_RAD = math.radians(45.0)
 _WAYPOINT_TOL_M = 1e-3
+_WAYPOINT_ALIGN_RAD = 1e-6
 
 
 @numba.njit(cache=True)
 def _descend(dist: NDArray[np.int32], r: int, c: int) -> NDArray[np.int64]:
     """Cells from (r, c) down the BFS field to its source (value 0), 4-connected, as int64[K, 2]."""
-    rows, cols = dist.shape
+    rows, _cols = dist.shape
     d = dist[r, c]
     out = np.empty((d + 1, 2), np.int64)
     out[0, 0] = r
@@ -103,7 +106,9 @@ class TargetMover:
         self._wp_index = 0
         self.plan: Grid | None = None
         if params.behaviour in ("wander", "evade"):
-            self.plan = planning_grid(grid, clear_lb_m, params.radius_m + params.clearance_m, params.plan_cell_m)
+            self.plan = planning_grid(
+                grid, clear_lb_m, params.radius_m + params.clearance_m, params.plan_cell_m
+            )
             self._free_rc = np.argwhere(~self.plan.blocked)
             if self._free_rc.size == 0:
                 raise ValueError(
@@ -186,7 +191,11 @@ class TargetMover:
             return self._waypoint_command(x, y, th)
         if self.goal_xy is None:
             self._new_random_goal(x, y, t_s)
-        elif p.behaviour == "evade" and len(seen_xy) and t_s - self._last_replan_s >= p.replan_interval_s - 1e-9:
+        elif (
+            p.behaviour == "evade"
+            and len(seen_xy)
+            and t_s - self._last_replan_s >= p.replan_interval_s - 1e-9
+        ):
             self._evade_goal(x, y, seen_xy, t_s)
         else:
             gx, gy = self.goal_xy
@@ -201,14 +210,16 @@ class TargetMover:
             ax, ay = self._path[self._aim]
         return self._steer(x, y, th, float(ax), float(ay))
 
-    def _steer(self, x: float, y: float, th: float, ax: float, ay: float) -> tuple[float, float]:
+    def _steer(
+        self, x: float, y: float, th: float, ax: float, ay: float, max_err_rad: float = _MAX_AIM_ERROR_RAD
+    ) -> tuple[float, float]:
         p = self.params
         dist = math.hypot(ax - x, ay - y)
         if dist < 1e-9:
             return 0.0, 0.0
         err = (math.atan2(ay - y, ax - x) - th + math.pi) % (2.0 * math.pi) - math.pi
         w = max(-p.w_max_radps, min(p.w_max_radps, err / self.dt_s))
-        if abs(err) >= _MAX_AIM_ERROR_RAD:
+        if abs(err) >= max_err_rad:
             return 0.0, w
         v = min(p.speed_mps * math.cos(err), dist / self.dt_s)
         return v, w
@@ -230,7 +241,7 @@ class TargetMover:
             return 0.0, 0.0
         gx, gy = wps[self._wp_index]
         self.goal_xy = (float(gx), float(gy))
-        return self._steer(x, y, th, float(gx), float(gy))
+        return self._steer(x, y, th, float(gx), float(gy), _WAYPOINT_ALIGN_RAD)
 
     def after_move(self, blocked: bool) -> None:
         """Tell the mover whether its last move was cut short by an obstacle."""

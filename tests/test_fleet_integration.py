@@ -126,26 +126,16 @@ def test_fleet_run_writes_a_complete_log(tmp_path):
 
 
 def test_same_seed_same_digest_other_seed_differs(tmp_path):
-    a = run_fleet(
-        write_config(
-            tmp_path / "a" if (tmp_path / "a").mkdir() is None else tmp_path, seed=3, duration_s=5.0
-        ),
-        "it-det-a",
-    )
-    b_dir = tmp_path / "b"
-    b_dir.mkdir()
-    b = run_fleet(write_config(b_dir, seed=3, duration_s=5.0), "it-det-b")
-    c_dir = tmp_path / "c"
-    c_dir.mkdir()
-    c = run_fleet(write_config(c_dir, seed=4, duration_s=5.0), "it-det-c")
-    for p in (a, b, c):
-        assert p.returncode == 0, p.stderr
-    da = summarize(tmp_path / "a" / "logs" / "it-det-a.mcap", ["r1", "r2"]).digest
-    db = summarize(b_dir / "logs" / "it-det-b.mcap", ["r1", "r2"]).digest
-    dc = summarize(c_dir / "logs" / "it-det-c.mcap", ["r1", "r2"]).digest
-    assert da == db
-    assert da != dc
-    assert f"wire digest      {da}" in a.stdout
+    digests = {}
+    for name, seed in (("a", 3), ("b", 3), ("c", 4)):
+        folder = tmp_path / name
+        folder.mkdir()
+        proc = run_fleet(write_config(folder, seed=seed, duration_s=5.0), f"it-det-{name}")
+        assert proc.returncode == 0, proc.stderr
+        digests[name] = summarize(folder / "logs" / f"it-det-{name}.mcap", ["r1", "r2"]).digest
+        assert f"wire digest      {digests[name]}" in proc.stdout
+    assert digests["a"] == digests["b"]
+    assert digests["a"] != digests["c"]
 
 
 def test_killed_controller_is_reported_and_nothing_is_left(tmp_path):
@@ -153,7 +143,7 @@ def test_killed_controller_is_reported_and_nothing_is_left(tmp_path):
     run_id = "it-kill"
     proc = subprocess.Popen(
         fleet_cmd("run", str(cfg), "--run-id", run_id, "--no-progress"),
-        stdout=subprocess.PIPE,
+        stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
         cwd=ROOT,
@@ -189,6 +179,8 @@ def test_killed_controller_is_reported_and_nothing_is_left(tmp_path):
     killed_at = time.monotonic()
     code = proc.wait(timeout=60)
     reader.join(5)
+    assert proc.stderr is not None
+    proc.stderr.close()
     assert code != 0
     reported = [t for t, line in lines if "controller r1 died" in line and "SIGKILL" in line]
     assert reported, "".join(line for _, line in lines)

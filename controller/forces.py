@@ -1,0 +1,144 @@
+"""Step 6 of the brain: the potential field, paper sections 3.2, 4 and 6.2.
+
+Every tick a random subset of N_s particles (section 3: the update runs on all particles, the forces on
+a subset, which is an unbiased sample of the cloud) pulls on the robot. Each particle's pull has a
+magnitude and the direction of the field of section 3.2 (``controller.fields``).
+
+One robot, eq. 5: a particle at map distance Delta pulls with the Gaussian
+``F = exp(-Delta^2 / (2 sigma^2)) / (sigma sqrt(2 pi))``: near particles first, but a dense far cloud
+can outweigh a few near ones.
+
+Several robots, eqs. 6 to 8 (section 4). Particle n's value for robot j sums over the teammates i:
+``-w_i F_nj`` where robot j is nearer (Delta_i > Delta_j), ``+w_i F_ni`` where teammate i is at least as
+near. The more negative V, the more the particle is j's to visit: each robot takes the particles nearer
+to it than to any teammate, in *map* distance (Figure 9), and a cloud between two robots is approached
+from both sides (Figure 8b). Eq. 7 turns V into a positive magnitude, ``F_n,j = exp(-(V - V_min)^2)``,
+and eq. 8 sums the vectors.
+
+Eq. 7 as printed is not scale-free (DESIGN): V is a sum of eq. 5 values, at most 1/(sigma sqrt(2 pi))
+each, so with sigma = 3 m V spans about +-0.13 and every exp(-(V - V_min)^2) lies within 2 % of 1: each
+robot would feel the whole cloud, uncoordinated. :func:`eq7_magnitudes` therefore normalises V by its
+spread over the subset before the exponential:
+``F_n,j = exp(-(kappa (V_n - V_min) / (V_max - V_min))^2)``, with kappa = ``coordination_contrast``.
+The exponent then spans [0, kappa^2] whatever sigma and the units, the most desirable particle keeps
+pull 1 and the least desirable e^-kappa^2. (If all V are equal, all magnitudes are 1.)
+
+Section 6.2 (and the end of 3.2) against oscillation: "a strongly weighted vector in the direction of the
+robot's current heading" is added to the force. :func:`steer` adds ``inertia_weight`` times the unit
+heading to the *coherence* of the force, ``F_tot / sum_n |F_n|`` (a vector of length at most 1: 1 when
+every particle pulls the same way, near 0 when two clouds balance). The sum is scale-free, and it damps
+exactly Figure 16's case: between two clouds of nearly equal pull the heading wins and the robot
+finishes the cloud it was heading for instead of turning back and forth.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+SQRT_2PI = float(np.sqrt(2.0 * np.pi))
+
+
+def eq5_force(distance_m: NDArray[np.float64], sigma_m: float) -> NDArray[np.float64]:
+    """Eq. 5: the Gaussian force magnitude at map distance ``distance_m`` (0 where infinite)."""
+    d = np.asarray(distance_m, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        out = np.exp(-0.5 * (d / sigma_m) ** 2) / (sigma_m * SQRT_2PI)
+    return np.where(np.isfinite(d), out, 0.0)
+
+
+def eq6_values(
+    own_distance_m: NDArray[np.float64],
+    mate_distances_m: NDArray[np.float64],
+    mate_priorities: NDArray[np.float64],
+    sigma_m: float,
+) -> NDArray[np.float64]:
+    """Eq. 6: V_n,j for the n particles, robot j (own) against the k teammates.
+
+    ``mate_distances_m`` is (k, n): Delta_i of each particle from teammate i; ``mate_priorities`` the w_i.
+    """
+    f_own = eq5_force(own_distance_m, sigma_m)
+    v = np.zeros_like(f_own)
+    for i in range(mate_distances_m.shape[0]):
+        d_i = mate_distances_m[i]
+        w_i = float(mate_priorities[i])
+        v += np.where(d_i > own_distance_m, -w_i * f_own, w_i * eq5_force(d_i, sigma_m))
+    return v
+
+
+def eq7_magnitudes(values: NDArray[np.float64], contrast: float) -> NDArray[np.float64]:
+    """Eq. 7 normalised by the spread of V: ``exp(-(contrast (V - V_min) / (V_max - V_min))^2)``."""
+    if values.size == 0:
+        return values.copy()
+    v_min = float(values.min())
+    spread = float(values.max()) - v_min
+    if not spread > 0:
+        return np.ones_like(values)
+    z = contrast * (values - v_min) / spread
+    return np.exp(-z * z)
+
+
+@dataclass(frozen=True)
+class Force:
+    """The summed pull on the robot (eq. 8) and its coherence ``total / sum of magnitudes``."""
+
+    total_xy: tuple[float, float]
+    coherence_xy: tuple[float, float]
+
+
+def single_robot_force(
+    distance_m: NDArray[np.float64], directions: NDArray[np.float64], sigma_m: float
+) -> Force:
+    """Eq. 5 forces summed (eq. 8 with eq. 5 magnitudes): the one-robot case.
+
+    The coherence is computed relative to the nearest particle, so it stays defined when every eq. 5
+    magnitude underflows (a cloud hundreds of sigmas away still has a direction).
+    """
+    finite = np.isfinite(distance_m)
+    if not finite.any():
+        return Force((0.0, 0.0), (0.0, 0.0))
+    d = distance_m[finite]
+    u = directions[finite]
+    d_min = float(d.min())
+    rel = np.exp(-0.5 * (d * d - d_min * d_min) / (sigma_m * sigma_m))
+    s = rel @ u
+    scale = float(np.exp(-0.5 * (d_min / sigma_m) ** 2) / (sigma_m * SQRT_2PI))
+    coherence = s / rel.sum()
+    return Force((float(s[0] * scale), float(s[1] * scale)), (float(coherence[0]), float(coherence[1])))
+
+
+def coordinated_force(
+    own_distance_m: NDArray[np.float64],
+    directions: NDArray[np.float64],
+    mate_distances_m: NDArray[np.float64],
+    mate_priorities: NDArray[np.float64],
+    sigma_m: float,
+    contrast: float,
+) -> Force:
+    """Eqs. 6, 7 (normalised) and 8: the pull on this robot in the presence of its teammates.
+
+    Particles this robot cannot reach (infinite own distance) are left out.
+    """
+    ok = np.isfinite(own_distance_m)
+    if not ok.any():
+        return Force((0.0, 0.0), (0.0, 0.0))
+    v = eq6_values(own_distance_m[ok], mate_distances_m[:, ok], mate_priorities, sigma_m)
+    mag = eq7_magnitudes(v, contrast)
+    s = mag @ directions[ok]
+    total = float(mag.sum())
+    return Force((float(s[0]), float(s[1])), (float(s[0] / total), float(s[1] / total)))
+
+
+def steer(force: Force, heading_rad: float, inertia_weight: float) -> tuple[float, float]:
+    """Section 6.2: unit steering direction = coherence + inertia_weight * heading, normalised.
+
+    With no pull at all the robot keeps its heading.
+    """
+    sx = force.coherence_xy[0] + inertia_weight * float(np.cos(heading_rad))
+    sy = force.coherence_xy[1] + inertia_weight * float(np.sin(heading_rad))
+    norm = float(np.hypot(sx, sy))
+    if norm < 1e-12:
+        return float(np.cos(heading_rad)), float(np.sin(heading_rad))
+    return sx / norm, sy / norm

@@ -1,0 +1,82 @@
+"""Step 4 of the brain: resampling, and respawning when the cloud is wiped out.
+
+After reweighting (section 2.2.2) the cloud is a weighted sample; resampling turns it back into an
+equally weighted one, so that every particle that survives keeps pulling on the robot in section 3 and
+every eliminated one is gone. :func:`systematic_resample` is the low-variance scheme: one uniform draw
+u ~ U[0, 1/N), pointers u + k/N, each particle taken as often as pointers fall in its share of the
+cumulative weight; particle i is copied floor(N w_i) or ceil(N w_i) times, so the expected count is
+exactly N w_i and a zero-weight particle is never taken. Vectorised as one ``searchsorted``.
+
+The brain resamples every tick whose weights are not all equal (negative information always leaves 0/1
+weights, so this is cheap, and a cleared particle must not survive to attract the robot); the metrics
+report the effective sample size before resampling.
+
+If every particle has been eliminated, the target is not anywhere the cloud thought it could be: the
+searchers have cleared the map (the paper's A2 run with no target). :func:`uniform_particles` respawns
+the cloud over free space, excluding what is seen right now, and the brain reports ``map_cleared``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+def normalise_log_weights(log_w: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Weights summing to 1 from log-weights (``-inf`` = eliminated); all zeros if all are ``-inf``."""
+    top = np.max(log_w) if log_w.size else -np.inf
+    if not np.isfinite(top):
+        return np.zeros_like(log_w)
+    w = np.exp(log_w - top)
+    return w / w.sum()
+
+
+def effective_sample_size(weights: NDArray[np.float64]) -> float:
+    """ESS = 1 / sum(w_i^2) for normalised weights; 0 for all-zero weights."""
+    s = float(np.dot(weights, weights))
+    return 1.0 / s if s > 0 else 0.0
+
+
+def systematic_resample(weights: NDArray[np.float64], rng: np.random.Generator) -> NDArray[np.int64]:
+    """N indices by systematic resampling of N weights (need not be normalised; not all zero)."""
+    n = weights.size
+    c = np.cumsum(weights, dtype=np.float64)
+    c /= c[-1]
+    u = (rng.random() + np.arange(n)) / n
+    idx = np.searchsorted(c, u, side="right")
+    return np.minimum(idx, n - 1)
+
+
+def uniform_particles(
+    free_rows: NDArray[np.int64],
+    free_cols: NDArray[np.int64],
+    cell_m: float,
+    origin_x_m: float,
+    origin_y_m: float,
+    n: int,
+    rng: np.random.Generator,
+    exclude: Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.bool_]] | None = None,
+    rounds: int = 8,
+) -> NDArray[np.float64]:
+    """n particles uniform over the given free cells (uniform within a cell), uniform heading.
+
+    ``exclude(x, y) -> bool`` marks positions to avoid (the current sensor footprints); rejected draws are
+    redrawn up to ``rounds`` times, then kept (a footprint covering everything must not hang the brain).
+    """
+    out = np.empty((n, 3), dtype=np.float64)
+    todo = np.arange(n)
+    for _ in range(rounds):
+        k = rng.integers(0, free_rows.size, size=todo.size)
+        # offsets kept 1e-6 cell inside the cell, so rounding never lands a particle in a neighbour
+        out[todo, 0] = origin_x_m + (free_cols[k] + 1e-6 + (1 - 2e-6) * rng.random(todo.size)) * cell_m
+        out[todo, 1] = origin_y_m + (free_rows[k] + 1e-6 + (1 - 2e-6) * rng.random(todo.size)) * cell_m
+        if exclude is None:
+            todo = todo[:0]
+            break
+        todo = todo[exclude(out[todo, 0], out[todo, 1])]
+        if todo.size == 0:
+            break
+    out[:, 2] = rng.uniform(-np.pi, np.pi, size=n)
+    return out

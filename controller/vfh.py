@@ -1,0 +1,291 @@
+"""Step 7 of the brain: the local planner, VFH+ as Player's ``vfh`` driver runs it (paper section 3.2).
+
+The paper steers with "the well-known VFH implementation that is provided with the Player robot server"
+(Ulrich & Borenstein's VFH+): the potential field gives a direction, VFH+ turns it into wheel commands
+that avoid what the laser sees. :class:`VFHPlanner` follows Player's ``vfh_algorithm.cc`` step by step,
+in Player's own frame: angles in degrees, 0 = right, 90 = straight ahead, 180 = left, and a laser
+profile of 361 half-degree bins over the front half-plane.
+
+1. Cells. A square window of ``vfh_window_diameter`` cells of ``vfh_cell_size_m`` (61 x 0.1 m) around
+   the robot; only its front half is used (the laser sees nothing behind). A cell is an obstacle when it
+   lies at or beyond the laser range in its direction (``dist + cell/2 > range``); its magnitude is
+   ``(a - d)^4 / 1e8`` with d in mm and a the window's radius (Player hard-codes a = 3000 mm, the
+   radius of the default window). If an obstacle cell lies within the robot radius plus the safety
+   distance, the robot is told to stop at once and turn on the spot: nothing moves it towards an
+   obstacle inside the safety distance.
+2. Primary polar histogram: each obstacle cell adds its magnitude to every 5-degree sector overlapped by
+   the cell enlarged by the angle ``asin((robot radius + safety) / d)``.
+3. Binary histogram with hysteresis: blocked above the obstacle cutoff, free below the free-space
+   cutoff, unchanged in between (both 2e6 by default).
+4. Masked histogram (the "+" of VFH+): the robot's dynamics. Its minimum turning radius at the current
+   speed (speed over the maximum turn rate) puts a blocked circle on each side; obstacle cells inside
+   them limit how far right (phi_right) and left (phi_left) the robot can still head. Everything outside
+   [phi_right, phi_left], the whole rear half-plane included, is blocked.
+5. Direction: if the front half is all free, head for the goal. Otherwise every opening (run of free
+   sectors) of at least 10 degrees gives candidates: a narrow one (< 80 degrees) its centre; a wide one
+   its centre, 40 degrees in from each border, and the goal direction if it lies between those two.
+   The candidate with the least ``5 |goal - c| + 3 |previous - c|`` wins; none: stop and turn on the spot.
+6. Speed: up by ``max_acceleration * dt`` a tick, to the candidate's speed limit; down instead when the
+   goal lies inside a blocked turning circle (it cannot be reached at this speed). Turn rate: full right
+   for directions in (270, 360), full left in (180, 270), else ``(picked - 90) / 75`` of the maximum.
+
+Deviations, all deliberate and small: Player turns on the spot always to the left; here it turns towards
+the goal side. Player reads the laser assuming exactly 180 degrees at its native spacing; here each
+half-degree bin takes the nearest beam of whatever scan arrives (bins beyond the scan's span take its edge
+beam), and a beam at the scan's maximum range counts as no return. Player's ``6.28`` for 2 pi in its
+angle table is 2 pi here. The goal is the point ``lookahead`` metres along the force direction (the paper:
+"we apply the normalized total force to the robot to find its next target position"); since that goal
+moves with the robot, the driver's "within twice distance_epsilon of the goal: half speed" hack and its
+stop-at-goal case are left out (they would halve the speed for ever).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from controller.kernels import vfh_histogram
+from controller.params import BrainParams
+
+N_BINS = 361  # Player's half-degree laser profile over the front half-plane
+
+
+def scan_to_bins(
+    angle_min_rad: float, angle_increment_rad: float, ranges_m: NDArray[np.floating], range_max_m: float
+) -> NDArray[np.float64]:
+    """Player's 361-bin laser profile: bin b looks at ``b/2 - 90`` degrees from ahead (left positive).
+
+    Each bin takes the nearest beam (edge beams beyond the scan's span). Readings at or beyond the
+    scan's maximum range, and non-finite ones, are "no return": ``inf``.
+    """
+    r = np.asarray(ranges_m, dtype=np.float64)
+    n = r.size
+    rel = np.radians(np.arange(N_BINS) * 0.5 - 90.0)
+    if n >= 2 and angle_increment_rad > 0:
+        idx = np.clip(np.rint((rel - angle_min_rad) / angle_increment_rad).astype(np.int64), 0, n - 1)
+    else:
+        idx = np.zeros(N_BINS, dtype=np.int64)
+    out = r[idx]
+    return np.where(np.isfinite(out) & (out < range_max_m), out, np.inf)
+
+
+def delta_angle(a1: float, a2: float) -> float:
+    """Player's ``Delta_Angle``: a2 - a1 wrapped into [-180, 180] degrees."""
+    diff = a2 - a1
+    if diff > 180.0:
+        diff -= 360.0
+    elif diff < -180.0:
+        diff += 360.0
+    return diff
+
+
+class VFHPlanner:
+    """Player's VFH+ with its state (last binary histogram, last picked direction, last chosen speed)."""
+
+    def __init__(self, params: BrainParams) -> None:
+        p = params
+        self.p = p
+        self.cell_m = p.vfh_cell_size_m
+        self.sector_deg = int(p.vfh_sector_angle_deg)
+        self.hist_size = 360 // self.sector_deg
+        self.robot_radius_m = p.robot_radius_m
+        self.max_speed_mps = p.max_speed_mps
+        self.narrow_speed_mps = min(p.max_speed_mps, p.vfh_max_speed_narrow_opening_mps or p.max_speed_mps)
+        self.wide_speed_mps = min(p.max_speed_mps, p.vfh_max_speed_wide_opening_mps or p.max_speed_mps)
+        w = int(p.vfh_window_diameter)
+        c = w // 2
+        # front half of the window, Player's y in [0, ceil(w/2)): forward offset >= 0
+        xs, ys = np.meshgrid(np.arange(w), np.arange((w + 1) // 2), indexing="xy")
+        right = (xs - c).ravel() * self.cell_m
+        fwd = (c - ys).ravel() * self.cell_m
+        centre = (right == 0) & (fwd == 0)
+        self._right_m = right[~centre]
+        self._fwd_m = fwd[~centre]
+        self._dist_m = np.hypot(self._right_m, self._fwd_m)
+        self._dir_deg = np.degrees(np.arctan2(self._fwd_m, self._right_m))  # 0 right, 90 ahead, 180 left
+        self._bin = np.rint(self._dir_deg * 2.0).astype(np.int64)
+        a_mm = c * self.cell_m * 1000.0
+        self._base_mag = (a_mm - self._dist_m * 1000.0) ** 4 / 1e8
+        # Player: one table when the safety distance does not depend on speed, else 20
+        self._n_tables = 1 if p.vfh_safety_dist_0ms_m == p.vfh_safety_dist_1ms_m else 20
+        self._tables = [self._sector_table(self._table_speed(k)) for k in range(self._n_tables)]
+        self._sector_angles = np.arange(self.hist_size) * self.sector_deg
+        self._hist = np.zeros(self.hist_size)
+        self._behind = np.zeros(self._dist_m.size, dtype=bool)
+        self.last_binary = np.ones(self.hist_size, dtype=bool)
+        self.last_picked_deg = 90.0
+        self.last_speed_mps = 0.0
+        self.blocked_circle_radius_m = 0.0
+
+    # --- speed-dependent figures (Player: linear in speed between the 0 m/s and 1 m/s values)
+    def _table_speed(self, k: int) -> float:
+        return (k + 1) / self._n_tables * self.max_speed_mps
+
+    def safety_dist_m(self, speed_mps: float) -> float:
+        p = self.p
+        return max(0.0, p.vfh_safety_dist_0ms_m + speed_mps * (p.vfh_safety_dist_1ms_m - p.vfh_safety_dist_0ms_m))
+
+    def max_turnrate_degps(self, speed_mps: float) -> float:
+        p = self.p
+        return max(
+            0.0, p.vfh_max_turnrate_0ms_degps - speed_mps * (p.vfh_max_turnrate_0ms_degps - p.vfh_max_turnrate_1ms_degps)
+        )
+
+    def _cutoffs(self, speed_mps: float) -> tuple[float, float]:
+        p = self.p
+        low = p.vfh_free_space_cutoff_0ms - speed_mps * (p.vfh_free_space_cutoff_0ms - p.vfh_free_space_cutoff_1ms)
+        high = p.vfh_obs_cutoff_0ms - speed_mps * (p.vfh_obs_cutoff_0ms - p.vfh_obs_cutoff_1ms)
+        return low, high
+
+    def min_turning_radius_m(self, speed_mps: float) -> float:
+        turn = math.radians(self.max_turnrate_degps(speed_mps))
+        if speed_mps <= 0:
+            return 0.0
+        if turn <= 0:
+            return math.inf
+        return speed_mps / turn * self.p.vfh_min_turn_radius_safety_factor
+
+    def _sector_table(self, speed_mps: float) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """Per cell, the sectors ``lo .. hi`` (modulo the histogram) that the enlarged cell overlaps.
+
+        Player's Cell_Sector: sector i spans [i s, (i + 1) s] degrees and is counted when it meets the
+        closed interval ``direction +- asin((robot radius + safety) / d)``. Cells within that radius get
+        no sector (``lo > hi``), as the arcsin is undefined there in Player too.
+        """
+        r = self.robot_radius_m + self.safety_dist_m(speed_mps)
+        with np.errstate(invalid="ignore"):
+            enlarge = np.degrees(np.arcsin(r / self._dist_m))
+        s = float(self.sector_deg)
+        ok = np.isfinite(enlarge)
+        lo = np.where(ok, np.ceil((self._dir_deg - enlarge) / s - 1.0), 0).astype(np.int64)
+        hi = np.where(ok, np.floor((self._dir_deg + enlarge) / s), -1).astype(np.int64)
+        return lo, hi
+
+    # --- one update
+    def step(
+        self,
+        bins_m: NDArray[np.float64],
+        desired_deg: float,
+        goal_distance_m: float,
+        goal_tolerance_m: float,
+        current_speed_mps: float,
+        dt_s: float,
+    ) -> tuple[float, float]:
+        """(linear m/s, angular rad/s) towards ``desired_deg`` (Player's frame) given the laser profile."""
+        desired = desired_deg % 360.0
+        speed = max(current_speed_mps, 0.0, self.last_speed_mps)
+        r = self.robot_radius_m + self.safety_dist_m(speed)
+        k = min(int(speed / self.max_speed_mps * self._n_tables), self._n_tables - 1)
+        lo, hi = self._tables[k]
+        hist = self._hist
+        behind = self._behind
+        emergency = vfh_histogram(
+            self._dist_m, self._bin, self._base_mag, lo, hi, bins_m, 0.5 * self.cell_m, r, self.hist_size, hist, behind
+        )
+        if emergency:
+            # something inside the safety distance: brake hard and turn on the spot
+            picked = self.last_picked_deg
+            max_speed_for_picked = 0.0
+        else:
+            low, high = self._cutoffs(speed)
+            binary = np.where(hist > high, True, np.where(hist < low, False, self.last_binary))
+            self.last_binary = binary
+            masked = self._mask(binary, behind, speed)
+            picked, max_speed_for_picked = self._select(masked, desired)
+        self.last_picked_deg = picked
+
+        if dt_s > 0.3 or dt_s < 0:
+            incr = 0.01  # Player: first update, or a long gap: a small step, not a burst
+        else:
+            incr = self.p.vfh_max_acceleration_mps2 * dt_s
+        if self._cant_turn_to_goal(desired, goal_distance_m, goal_tolerance_m):
+            incr = -incr
+        chosen = min(self.last_speed_mps + incr, max_speed_for_picked)
+        max_turn = self.max_turnrate_degps(speed)
+        if chosen <= 0:
+            chosen = 0.0
+            turn = max_turn if delta_angle(90.0, desired) >= 0 else -max_turn
+        elif 270.0 < picked < 360.0:
+            turn = -max_turn
+        elif 180.0 < picked < 270.0:
+            turn = max_turn
+        else:
+            turn = float(np.clip((picked - 90.0) / 75.0 * max_turn, -max_turn, max_turn))
+        self.last_speed_mps = chosen
+        return chosen, math.radians(turn)
+
+    def _mask(self, binary: NDArray[np.bool_], behind: NDArray[np.bool_], speed: float) -> NDArray[np.bool_]:
+        """Player's Build_Masked_Polar_Histogram: True = blocked."""
+        r_min = self.min_turning_radius_m(speed)
+        bcr = r_min + self.robot_radius_m + self.safety_dist_m(speed)
+        self.blocked_circle_radius_m = bcr
+        phi_right, phi_left = 0.0, 180.0
+        occ = behind
+        right_side = occ & (self._dir_deg < 90.0)
+        left_side = occ & (self._dir_deg >= 90.0)
+        in_right = right_side & (np.hypot(self._right_m - r_min, self._fwd_m) < bcr)
+        in_left = left_side & (np.hypot(self._right_m + r_min, self._fwd_m) < bcr)
+        if in_right.any():
+            phi_right = float(self._dir_deg[in_right].max())
+        if in_left.any():
+            phi_left = float(self._dir_deg[in_left].min())
+        a = self._sector_angles
+        allowed = (a >= phi_right) & (a <= phi_left)
+        return binary | ~allowed
+
+    def _select(self, masked: NDArray[np.bool_], desired: float) -> tuple[float, float]:
+        """Player's Select_Direction and Select_Candidate_Angle: (picked degrees, its speed limit)."""
+        n = self.hist_size
+        front = np.flatnonzero(masked[: n // 2])
+        if front.size == 0:
+            return desired, self.max_speed_mps
+        start = int(front[0])
+        borders: list[tuple[int, int]] = []
+        left = True
+        first = 0
+        for i in range(start, start + n + 1):
+            blocked = bool(masked[i % n])
+            if not blocked and left:
+                first = (i % n) * self.sector_deg
+                left = False
+            if blocked and not left:
+                second = ((i % n) - 1) * self.sector_deg
+                if second < 0:
+                    second += 360
+                borders.append((first, second))
+                left = True
+        cands: list[tuple[float, float]] = []
+        for first, second in borders:
+            width = abs(delta_angle(first, second))
+            if width < 10:
+                continue
+            centre = first + (second - first) / 2.0
+            if width < 80:
+                cands.append((centre, self.narrow_speed_mps))
+                continue
+            cands.append((centre, self.max_speed_mps))
+            a1 = float((first + 40) % 360)
+            a2 = float(second - 40 + (360 if second - 40 < 0 else 0))
+            cands.append((a1, self.wide_speed_mps))
+            cands.append((a2, self.wide_speed_mps))
+            if delta_angle(desired, a1) < 0 and delta_angle(desired, a2) > 0:
+                cands.append((desired, self.wide_speed_mps))
+        if not cands:
+            return self.last_picked_deg, 0.0
+        u1, u2 = self.p.vfh_weight_desired_dir, self.p.vfh_weight_current_dir
+        best = min(
+            cands,
+            key=lambda c: u1 * abs(delta_angle(desired, c[0])) + u2 * abs(delta_angle(self.last_picked_deg, c[0])),
+        )
+        return best
+
+    def _cant_turn_to_goal(self, desired: float, goal_distance_m: float, tolerance_m: float) -> bool:
+        """Player's Cant_Turn_To_Goal: the goal lies inside a turning circle we are too fast for."""
+        bcr = self.blocked_circle_radius_m
+        gx = goal_distance_m * math.cos(math.radians(desired))
+        gy = goal_distance_m * math.sin(math.radians(desired))
+        if math.hypot(gx - bcr, gy) + tolerance_m < bcr:
+            return True
+        return math.hypot(-gx - bcr, gy) + tolerance_m < bcr

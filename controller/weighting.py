@@ -1,0 +1,192 @@
+"""Steps 2 and 3 of the brain: reweighting, paper section 2.2.2.
+
+Case 1, negative information (Figure 5a). The sensor's visibility area S is a circular sector centred on
+the robot, from theta - F/2 to theta + F/2, of radius the sensor range. A particle inside S whose line
+to the robot meets no obstacle cannot be the target (it was not detected), so its weight becomes zero.
+A :class:`Footprint` is that area with its occlusion, stored as a polar range profile: a fan of beams
+(start angle, increment, range per beam, relative to the heading). A point is seen when it lies within
+the field of view and the range, and nearer than the beams at its bearing (the shorter of the two
+beams either side of it, so a point is never counted seen through the gap between beams).
+
+- Own footprint (:func:`own_footprint`): the profile *is* the laser scan, which also sees other robots
+  and the target itself; where the target sensor's field of view is wider than the laser's (the paper's
+  B1 narrows the laser to 120 degrees), the missing bearings are ray cast on the map.
+- A teammate's footprint (:func:`teammate_footprint`): rebuilt from its shared pose by casting
+  ``BrainParams.teammate_rays`` rays over its field of view on the map (DESIGN step 2).
+
+Case 2, positive information (Figure 5b): the target was detected, by this robot or a teammate, and the
+particles are reweighted by factored sampling (Isard & Blake) with a Gaussian around the measured
+target position (:func:`observation_log_likelihood`); an own detection also measures the target's heading.
+While there is a detection this tick only case 2 applies: the footprint then contains the target, and
+zeroing particles next to it would fight the Gaussian (the paper lists the two cases as alternatives).
+
+Weights are handled as log-weights (``-inf`` for an eliminated particle) so that a sharp Gaussian far
+from the cloud degrades to "all equally unlikely" rather than underflowing to zero.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from controller.kernels import footprint_hits
+from fleet.grid import Grid, cast_rays
+
+
+@dataclass(frozen=True)
+class Footprint:
+    """The unoccluded sensor area of one robot this tick (section 2.2.2 case 1), as a range profile.
+
+    Beam k points at ``theta_rad + angle_min_rad + k * angle_increment_rad`` (map frame) and sees up to
+    ``ranges_m[k]``; the sensor itself sees within ``half_fov_rad`` of the heading and ``range_m``.
+    """
+
+    x_m: float
+    y_m: float
+    theta_rad: float
+    half_fov_rad: float
+    range_m: float
+    angle_min_rad: float
+    angle_increment_rad: float
+    ranges_m: NDArray[np.float64]
+
+
+def _clean_ranges(ranges_m: NDArray[np.floating], range_max_m: float) -> NDArray[np.float64]:
+    r = np.asarray(ranges_m, dtype=np.float64)
+    # a miss reads range_max (or inf); NaN means no reading: treat as seeing nothing
+    return np.where(np.isnan(r), 0.0, np.minimum(r, range_max_m))
+
+
+def own_footprint(
+    grid: Grid,
+    x_m: float,
+    y_m: float,
+    theta_rad: float,
+    angle_min_rad: float,
+    angle_increment_rad: float,
+    ranges_m: NDArray[np.floating],
+    range_max_m: float,
+    fov_rad: float,
+    sensor_range_m: float,
+) -> Footprint:
+    """This robot's footprint from its own laser scan, extended by map ray casts outside the scan's span.
+
+    The scan is in the robot frame (beam 0 at ``angle_min_rad`` from the heading). Bearings of the target
+    sensor's field of view that the scan does not cover are ray cast on ``grid`` at the scan's spacing.
+    """
+    ranges = _clean_ranges(ranges_m, range_max_m)
+    n = ranges.size
+    inc = float(angle_increment_rad)
+    half = 0.5 * float(fov_rad)
+    if n >= 2 and inc > 0:
+        k_lo = int(np.floor((-half - angle_min_rad) / inc + 1e-9))
+        k_hi = int(np.ceil((half - angle_min_rad) / inc - 1e-9))
+    else:
+        k_lo, k_hi = 0, max(n - 1, 0)
+    if k_lo < 0 or k_hi > n - 1:
+        ks = np.arange(min(k_lo, 0), max(k_hi, n - 1) + 1)
+        outside = (ks < 0) | (ks > n - 1)
+        full = np.empty(ks.size, dtype=np.float64)
+        full[~outside] = ranges
+        angles = theta_rad + angle_min_rad + ks[outside] * inc
+        full[outside] = cast_rays(grid, x_m, y_m, angles, min(sensor_range_m, range_max_m))
+        ranges = full
+        angle_min_rad = angle_min_rad + ks[0] * inc
+    return Footprint(
+        x_m=float(x_m),
+        y_m=float(y_m),
+        theta_rad=float(theta_rad),
+        half_fov_rad=half,
+        range_m=float(sensor_range_m),
+        angle_min_rad=float(angle_min_rad),
+        angle_increment_rad=inc,
+        ranges_m=ranges,
+    )
+
+
+def teammate_footprint(
+    grid: Grid, x_m: float, y_m: float, theta_rad: float, fov_rad: float, range_m: float, rays: int
+) -> Footprint:
+    """A teammate's footprint from its shared pose: ``rays`` rays cast on the map across its field of view."""
+    inc = float(fov_rad) / (rays - 1)
+    rel = -0.5 * float(fov_rad) + inc * np.arange(rays)
+    ranges = cast_rays(grid, float(x_m), float(y_m), theta_rad + rel, float(range_m))
+    return Footprint(
+        x_m=float(x_m),
+        y_m=float(y_m),
+        theta_rad=float(theta_rad),
+        half_fov_rad=0.5 * float(fov_rad),
+        range_m=float(range_m),
+        angle_min_rad=float(rel[0]),
+        angle_increment_rad=inc,
+        ranges_m=ranges,
+    )
+
+
+def seen_by_any(
+    footprints: list[Footprint], x_m: NDArray[np.float64], y_m: NDArray[np.float64]
+) -> NDArray[np.bool_]:
+    """True where a point lies inside any of the footprints: in the field of view, in range, before the beams.
+
+    One compiled pass over the points (``controller.kernels.footprint_hits``); a point out of a
+    footprint's range costs one squared-distance test.
+    """
+    x = np.ascontiguousarray(x_m, dtype=np.float64).reshape(-1)
+    y = np.ascontiguousarray(y_m, dtype=np.float64).reshape(-1)
+    if not footprints:
+        return np.zeros(x.shape, dtype=bool)
+    k = len(footprints)
+    nb = np.array([fp.ranges_m.size for fp in footprints], dtype=np.int64)
+    ranges = np.zeros((k, max(int(nb.max()), 1)), dtype=np.float64)
+    for i, fp in enumerate(footprints):
+        ranges[i, : nb[i]] = fp.ranges_m
+    out = footprint_hits(
+        x,
+        y,
+        np.array([fp.x_m for fp in footprints]),
+        np.array([fp.y_m for fp in footprints]),
+        np.array([fp.theta_rad for fp in footprints]),
+        np.array([fp.half_fov_rad for fp in footprints]),
+        np.array([fp.range_m for fp in footprints]),
+        np.array([fp.angle_min_rad for fp in footprints]),
+        np.array([fp.angle_increment_rad for fp in footprints]),
+        ranges,
+        nb,
+    )
+    return out.reshape(np.shape(x_m))
+
+
+def seen_by(fp: Footprint, x_m: NDArray[np.float64], y_m: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """True where a point lies inside the footprint (:func:`seen_by_any` of one footprint)."""
+    return seen_by_any([fp], x_m, y_m)
+
+
+def detection_xy(
+    x_m: float, y_m: float, theta_rad: float, range_m: float, bearing_rad: float
+) -> tuple[float, float]:
+    """Map-frame position of a detection at ``range_m`` and ``bearing_rad`` (robot frame) from the pose."""
+    a = theta_rad + bearing_rad
+    return x_m + range_m * float(np.cos(a)), y_m + range_m * float(np.sin(a))
+
+
+def observation_log_likelihood(
+    particles: NDArray[np.float64],
+    target_xy: tuple[float, float],
+    noise_m: float,
+    target_heading_rad: float | None = None,
+    heading_noise_rad: float = 1.0,
+) -> NDArray[np.float64]:
+    """log p(z | x) up to a constant: the positive-information Gaussian of section 2.2.2, case 2.
+
+    Isotropic in position with standard deviation ``noise_m``; with a measured heading also a Gaussian in
+    the wrapped heading difference.
+    """
+    dx = particles[:, 0] - target_xy[0]
+    dy = particles[:, 1] - target_xy[1]
+    out = -0.5 * (dx * dx + dy * dy) / (noise_m * noise_m)
+    if target_heading_rad is not None:
+        dth = np.mod(particles[:, 2] - target_heading_rad + np.pi, 2.0 * np.pi) - np.pi
+        out -= 0.5 * dth * dth / (heading_noise_rad * heading_noise_rad)
+    return out

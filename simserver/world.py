@@ -1,0 +1,465 @@
+"""The simulated world: Pioneer-3DX searchers, the target, their sensors, one tick at a time.
+
+This is the pure core of the simulator server (DESIGN, "The simulator"; paper section 5): no clock, no
+network. ``simserver/node.py`` owns the loop and calls, for tick k::
+
+    frames = world.sense()           # what every robot perceives at tick k
+    ...                              # publish, collect each robot's (v, w) for tick k
+    events = world.step(commands)    # integrate dt_s; log the returned lines
+    robots, target = world.truth()   # ground truth at tick k + 1
+
+Bodies (order of motion: the robots as given, then the target; each moves against the others' current
+poses, see simserver.geometry):
+
+- commanded ``(v, w)`` clamped to ``+-v_max_mps`` / ``+-w_max_radps`` (a non-finite command holds still
+  and is reported), then reached at most at ``accel_mps2`` / ``alpha_radps2``: the velocity used over a
+  tick moves from the previous one by at most ``accel * dt``. A missing command means ``(0, 0)`` (the
+  robot holds still, decelerating at the limit).
+- the body follows the arc of that velocity; a wall or another body stops it at contact, the tick's
+  velocity then drops to zero (Stage: "if the model hits an obstacle, its velocity will be set to zero")
+  and the robot reports ``stalled`` until a tick in which it moves freely. The onset of a stall, and every
+  collision with another body, is returned by :meth:`World.step` as a log line.
+- odometry ``gps`` reports the true pose (pioneer.inc: ``localization "gps"``, ``localization_origin [0 0
+  0 0]``); ``odom`` integrates the achieved motion with Stage's error model: per robot and axis one
+  fraction drawn at start in ``[-E/2, E/2]`` scales every increment, in the map frame from the true start.
+
+Randomness: the passed ``rng`` is split (``Generator.spawn``) into independent streams for the target, the
+laser, the fiducials and the odometry, so switching one noise source on does not change the others.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.ndimage
+from numpy.typing import NDArray
+
+from fleet.grid import Grid, distance_transform_m, reachable
+from simserver.geometry import (
+    DISC,
+    HIT_NONE,
+    HIT_WALL,
+    RECT,
+    clearance_lower_bound,
+    footprint_hits_grid,
+    footprints_overlap,
+    move_bodies,
+)
+from simserver.params import BodyParams, FiducialParams, LaserParams, TargetParams
+from simserver.sensors import BodyArrays, observe, sees, wrap_angle
+from simserver.target import TargetMover
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A pose in the map frame: metres, radians counter-clockwise from +x."""
+
+    x_m: float
+    y_m: float
+    theta_rad: float
+
+
+@dataclass(frozen=True)
+class FiducialReading:
+    """One fiducial detection. ``fiducial_id`` is -1 when the target is beyond ``range_max_id_m``.
+    ``bearing_rad`` is relative to the robot's heading; ``heading_rad`` is the target's heading relative
+    to the robot's."""
+
+    fiducial_id: int
+    range_m: float
+    bearing_rad: float
+    heading_rad: float
+
+
+@dataclass(frozen=True)
+class RobotSense:
+    """What one robot perceives at a tick. Beam i of ``ranges_m`` points at
+    ``angle_min_rad + i * angle_increment_rad`` relative to the robot's heading."""
+
+    robot_id: str
+    odom: Pose
+    ranges_m: NDArray[np.float64]
+    angle_min_rad: float
+    angle_increment_rad: float
+    fiducials: tuple[FiducialReading, ...]
+    stalled: bool
+
+
+@dataclass(frozen=True)
+class TargetStatus:
+    """The target's plan, for the truth stream and for tests."""
+
+    goal_xy: tuple[float, float] | None
+    goals_set: int
+    goals_reached: int
+    stalled: bool
+
+
+class World:
+    """Searchers, target and map; :meth:`sense` and :meth:`step` advance it one tick at a time."""
+
+    def __init__(
+        self,
+        grid: Grid,
+        robots: Sequence[tuple[str, Pose]],
+        target_start: Pose | None,
+        body: BodyParams,
+        laser: LaserParams,
+        fiducial: FiducialParams,
+        target: TargetParams,
+        dt_s: float,
+        rng: np.random.Generator,
+    ) -> None:
+        if not (isinstance(dt_s, int | float) and math.isfinite(dt_s) and dt_s > 0):
+            raise ValueError(f"dt_s must be a positive number of seconds (got {dt_s!r})")
+        ids = [rid for rid, _ in robots]
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"robot ids must be unique (got {ids})")
+        if target.behaviour != "none" and target_start is None:
+            raise ValueError(f"target behaviour {target.behaviour!r} needs a target_start pose")
+        self.grid = grid
+        self.body = body
+        self.laser = laser
+        self.fiducial = fiducial
+        self.target_params = target
+        self.dt_s = float(dt_s)
+        self.dt_ns = round(self.dt_s * 1e9)
+        self.tick = 0
+        self.time_ns = 0
+        self.robot_ids: tuple[str, ...] = tuple(ids)
+        self._index = {rid: i for i, rid in enumerate(ids)}
+        rng_target, rng_laser, rng_fid, rng_odom = rng.spawn(4)
+        self._rng_laser = rng_laser
+        self._rng_fid = rng_fid
+
+        self._blocked = np.ascontiguousarray(grid.blocked, dtype=bool)
+        self._clear_lb = clearance_lower_bound(distance_transform_m(self._blocked, grid.cell_m), grid.cell_m)
+
+        n_rob = len(ids)
+        self._has_target = target.behaviour != "none" and target_start is not None
+        n = n_rob + (1 if self._has_target else 0)
+        self._target_index = n_rob if self._has_target else -1
+        pose = np.zeros((n, 3), np.float64)
+        for i, (_, p) in enumerate(robots):
+            pose[i] = (p.x_m, p.y_m, p.theta_rad)
+        kind = np.full(n, RECT, np.int64)
+        off = np.full(n, body.offset_x_m)
+        hx = np.full(n, body.half_length_m)
+        hy = np.full(n, body.half_width_m)
+        rad = np.full(n, body.radius_m)
+        if self._has_target:
+            assert target_start is not None
+            t = self._target_index
+            pose[t] = (target_start.x_m, target_start.y_m, target_start.theta_rad)
+            kind[t] = DISC
+            off[t] = 0.0
+            hx[t] = hy[t] = rad[t] = target.radius_m
+        if not np.all(np.isfinite(pose)):
+            raise ValueError("start poses must be finite")
+        pose[:, 2] = wrap_angle(pose[:, 2])
+        self._bodies = BodyArrays(pose, kind, off, hx, hy, rad, np.ones(n, dtype=bool))
+        self._names = [f"robot {rid}" for rid in ids] + (["the target"] if self._has_target else [])
+        self._check_start()
+
+        self._sensors = np.arange(n_rob, dtype=np.int64)
+        self._vel = np.zeros((n_rob, 2), np.float64)
+        self._vw_max = np.array([body.v_max_mps, body.w_max_radps])
+        self._dvw_max = np.array([body.accel_mps2, body.alpha_radps2]) * self.dt_s
+        self._stalled = np.zeros(n, dtype=bool)
+        self._last_hit = np.full(n, HIT_NONE, np.int64)
+        self._odom = pose[:n_rob].copy()
+        self._odom_err = np.zeros((n_rob, 3), np.float64)
+        if body.odom == "odom":
+            e = np.asarray(body.odom_error, np.float64)
+            self._odom_err = rng_odom.uniform(-0.5, 0.5, (n_rob, 3)) * e[None, :]
+        self._mover = (
+            TargetMover(grid, self._clear_lb, target, self.dt_s, rng_target) if self._has_target else None
+        )
+
+    def _check_start(self) -> None:
+        b = self._bodies
+        g = self.grid
+        for i in range(b.pose.shape[0]):
+            x, y, th = b.pose[i]
+            if footprint_hits_grid(
+                self._blocked,
+                g.cell_m,
+                g.origin_x_m,
+                g.origin_y_m,
+                b.kind[i],
+                b.off[i],
+                b.hx[i],
+                b.hy[i],
+                x,
+                y,
+                th,
+            ):
+                raise ValueError(
+                    f"{self._names[i]} starts at ({x:.3f}, {y:.3f}) overlapping a wall or off the map"
+                )
+            for j in range(i):
+                if footprints_overlap(
+                    b.kind[i],
+                    b.off[i],
+                    b.hx[i],
+                    b.hy[i],
+                    x,
+                    y,
+                    th,
+                    b.kind[j],
+                    b.off[j],
+                    b.hx[j],
+                    b.hy[j],
+                    b.pose[j, 0],
+                    b.pose[j, 1],
+                    b.pose[j, 2],
+                ):
+                    raise ValueError(f"{self._names[i]} and {self._names[j]} start overlapping")
+
+    # -- sensing ----------------------------------------------------------------------------------
+
+    def sense(self) -> list[RobotSense]:
+        """Every robot's odometry, laser scan and fiducial detections at the current tick."""
+        ranges, fids = observe(
+            self.grid,
+            self._sensors,
+            self._target_index,
+            self.target_params.fiducial_id,
+            self._bodies,
+            self.laser,
+            self.fiducial,
+            self._rng_laser,
+            self._rng_fid,
+        )
+        odom = self._bodies.pose if self.body.odom == "gps" else self._odom
+        out = []
+        for i, rid in enumerate(self.robot_ids):
+            f = fids[i]
+            out.append(
+                RobotSense(
+                    robot_id=rid,
+                    odom=Pose(float(odom[i, 0]), float(odom[i, 1]), float(odom[i, 2])),
+                    ranges_m=ranges[i],
+                    angle_min_rad=self.laser.angle_min_rad,
+                    angle_increment_rad=self.laser.angle_increment_rad,
+                    fiducials=() if f is None else (FiducialReading(*f),),
+                    stalled=bool(self._stalled[i]),
+                )
+            )
+        return out
+
+    # -- dynamics ---------------------------------------------------------------------------------
+
+    def step(self, commands: Mapping[str, tuple[float, float]]) -> list[str]:
+        """Apply each robot's (v_mps, w_radps), move the target, advance one ``dt_s``; return log lines."""
+        events: list[str] = []
+        stamp = f"t={self.time_ns / 1e9:.3f}s tick {self.tick}"
+        body = self.body
+        n_rob = len(self.robot_ids)
+        cmd = np.zeros((n_rob, 2), np.float64)
+        for rid, vw in commands.items():
+            i = self._index.get(rid)
+            if i is None:
+                events.append(f"{stamp}: command for unknown robot {rid!r} ignored")
+                continue
+            try:
+                v, w = float(vw[0]), float(vw[1])
+            except (TypeError, ValueError, IndexError):
+                events.append(f"{stamp}: robot {rid}: command {vw!r} is not a (v, w) pair; holding still")
+                continue
+            if not (math.isfinite(v) and math.isfinite(w)):
+                events.append(f"{stamp}: robot {rid}: command ({v}, {w}) is not finite; holding still")
+                continue
+            cmd[i] = (v, w)
+        # velocity bounds, then acceleration bounds (Stage's velocity_bounds / acceleration_bounds)
+        vel = self._vel
+        np.minimum(np.maximum(cmd, -self._vw_max), self._vw_max, out=cmd)
+        vel += np.minimum(np.maximum(cmd - vel, -self._dvw_max), self._dvw_max)
+
+        b = self._bodies
+        n = b.pose.shape[0]
+        v = np.zeros(n, np.float64)
+        w = np.zeros(n, np.float64)
+        v[:n_rob] = vel[:, 0]
+        w[:n_rob] = vel[:, 1]
+        t = self._target_index
+        if self._mover is not None:
+            seen_xy = self._seen_by_target() if self.target_params.behaviour == "evade" else np.zeros((0, 2))
+            tp = b.pose[t]
+            v[t], w[t] = self._mover.command(
+                (float(tp[0]), float(tp[1]), float(tp[2])), self.time_ns / 1e9, seen_xy
+            )
+
+        start = b.pose[:n_rob].copy()
+        g = self.grid
+        hit, frac = move_bodies(
+            self._blocked,
+            self._clear_lb,
+            g.cell_m,
+            g.origin_x_m,
+            g.origin_y_m,
+            b.pose,
+            b.kind,
+            b.off,
+            b.hx,
+            b.hy,
+            b.rad,
+            b.present,
+            v,
+            w,
+            self.dt_s,
+        )
+        b.pose[:, 2] = wrap_angle(b.pose[:, 2])
+
+        for i in np.flatnonzero((hit != HIT_NONE) | self._stalled):
+            h = int(hit[i])
+            if h != HIT_NONE and h != self._last_hit[i]:
+                x, y = b.pose[i, 0], b.pose[i, 1]
+                what = "a wall" if h == HIT_WALL else self._names[h]
+                verb = "stalled against" if h == HIT_WALL else "collided with"
+                events.append(f"{stamp}: {self._names[i]} {verb} {what} at ({x:.2f}, {y:.2f})")
+            self._stalled[i] = h != HIT_NONE
+        self._last_hit = hit
+        if n_rob:
+            vel[self._stalled[:n_rob]] = 0.0
+        if self._mover is not None:
+            self._mover.after_move(bool(self._stalled[t]))
+        if body.odom == "odom" and n_rob:
+            self._integrate_odom(start, vel, frac[:n_rob], v[:n_rob], w[:n_rob])
+
+        self.tick += 1
+        self.time_ns = self.tick * self.dt_ns
+        return events
+
+    def _integrate_odom(
+        self,
+        start: NDArray[np.float64],
+        vel: NDArray[np.float64],
+        frac: NDArray[np.float64],
+        v: NDArray[np.float64],
+        w: NDArray[np.float64],
+    ) -> None:
+        # Stage's ModelPosition::Update (LOCALIZATION_ODOM): heading first, then x along the new heading
+        err = self._odom_err
+        ds = v * frac * self.dt_s * (1.0 + err[:, 0])
+        dth = w * frac * self.dt_s * (1.0 + err[:, 2])
+        o = self._odom
+        o[:, 2] = wrap_angle(o[:, 2] + dth)
+        o[:, 0] += ds * np.cos(o[:, 2])
+        o[:, 1] += ds * np.sin(o[:, 2])
+
+    def _seen_by_target(self) -> NDArray[np.float64]:
+        """Centres of the searchers the target sees (all round, within sight range, unoccluded)."""
+        t = self._target_index
+        n_rob = len(self.robot_ids)
+        if n_rob == 0:
+            return np.zeros((0, 2))
+        seen = np.zeros(n_rob, dtype=bool)
+        observer = np.array([t], np.int64)
+        for j in range(n_rob):
+            ok, _, _ = sees(
+                self.grid, observer, j, self._bodies, self.target_params.sight_range_m, 2.0 * math.pi
+            )
+            seen[j] = ok[0]
+        return self._bodies.pose[:n_rob][seen, :2].copy()
+
+    # -- ground truth -----------------------------------------------------------------------------
+
+    def truth(self) -> tuple[dict[str, Pose], Pose | None]:
+        """True poses of every robot and of the target (None when there is none)."""
+        p = self._bodies.pose
+        robots = {
+            rid: Pose(float(p[i, 0]), float(p[i, 1]), float(p[i, 2])) for i, rid in enumerate(self.robot_ids)
+        }
+        target = None
+        if self._has_target:
+            t = self._target_index
+            target = Pose(float(p[t, 0]), float(p[t, 1]), float(p[t, 2]))
+        return robots, target
+
+    def target_status(self) -> TargetStatus | None:
+        """The target's current goal and counters (None when there is no target)."""
+        if self._mover is None:
+            return None
+        m = self._mover
+        return TargetStatus(m.goal_xy, m.goals_set, m.goals_reached, bool(self._stalled[self._target_index]))
+
+    def velocities(self) -> dict[str, tuple[float, float]]:
+        """The (v, w) each robot moved with over the last tick (zero after a stall)."""
+        return {rid: (float(self._vel[i, 0]), float(self._vel[i, 1])) for i, rid in enumerate(self.robot_ids)}
+
+
+def random_poses(
+    grid: Grid,
+    free_mask: NDArray[np.bool_] | None,
+    n: int,
+    clearance_m: float,
+    rng: np.random.Generator,
+    avoid: Sequence[Pose] = (),
+) -> list[Pose]:
+    """``n`` random poses in reachable free space, each at least ``clearance_m`` from every wall and at
+    least ``2 * clearance_m`` from each other and from the ``avoid`` poses.
+
+    With ``clearance_m`` at least the largest body's circumscribed radius (a Pioneer:
+    ``BodyParams().radius_m``, 0.361 m) bodies placed there neither touch a wall nor each other. The
+    poses lie in one 4-connected region of the cells with that clearance (so a body of that radius can
+    drive between them): the one holding the first ``avoid`` pose that lies in it, else the largest.
+    ``free_mask`` (bool[rows, cols], e.g. the free space connected to the searchers) restricts the cells
+    further; None allows every free cell. Headings are uniform. ``ValueError`` if they do not fit.
+    """
+    if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+        raise ValueError(f"n must be an int >= 0 (got {n!r})")
+    if not (math.isfinite(clearance_m) and clearance_m >= 0):
+        raise ValueError(f"clearance_m must be >= 0 (got {clearance_m!r})")
+    blocked = np.ascontiguousarray(grid.blocked, dtype=bool)
+    ok = clearance_lower_bound(distance_transform_m(blocked, grid.cell_m), grid.cell_m) >= clearance_m
+    ok &= ~blocked
+    if free_mask is not None:
+        free_mask = np.asarray(free_mask, dtype=bool)
+        if free_mask.shape != blocked.shape:
+            raise ValueError(f"free_mask must have the grid's shape {blocked.shape} (got {free_mask.shape})")
+        ok &= free_mask
+    if n == 0:
+        return []
+    if not ok.any():
+        raise ValueError(f"no free cell has {clearance_m} m clearance; lower clearance_m")
+    region = None
+    for p in avoid:
+        r, c = grid.cell_of(p.x_m, p.y_m)
+        r, c = int(r), int(c)
+        if 0 <= r < grid.rows and 0 <= c < grid.cols and ok[r, c]:
+            region = reachable(~ok, [(r, c)])
+            break
+    if region is None:
+        region = _largest_region(ok)
+    cells = np.argwhere(region)
+    placed = [(p.x_m, p.y_m) for p in avoid]
+    out: list[Pose] = []
+    min_d2 = (2.0 * clearance_m) ** 2
+    for _ in range(200 * n + 1000):
+        if len(out) == n:
+            break
+        r, c = cells[rng.integers(cells.shape[0])]
+        x = grid.origin_x_m + (c + rng.uniform()) * grid.cell_m
+        y = grid.origin_y_m + (r + rng.uniform()) * grid.cell_m
+        if any((x - px) ** 2 + (y - py) ** 2 < min_d2 for px, py in placed):
+            continue
+        th = rng.uniform(-math.pi, math.pi)
+        placed.append((x, y))
+        out.append(Pose(float(x), float(y), float(th)))
+    if len(out) < n:
+        raise ValueError(
+            f"could not place {n} poses {2 * clearance_m} m apart in the free space; fewer or smaller"
+        )
+    return out
+
+
+def _largest_region(ok: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """The largest 4-connected region of ``ok`` (ties: the lowest label, i.e. first in row-major order)."""
+    labels, count = scipy.ndimage.label(ok)
+    sizes = np.bincount(labels.ravel(), minlength=count + 1)
+    sizes[0] = 0
+    return labels == int(np.argmax(sizes))

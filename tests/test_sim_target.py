@@ -1,0 +1,167 @@
+"""The target's behaviours (simserver.target via World): scripted waypoints, none, the paper's random-goal
+wanderer on every real floorplan, and the evader."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fleet.grid import Grid
+from fleet.maps import load_map
+from simserver.params import BodyParams, FiducialParams, LaserParams, TargetParams
+from simserver.world import Pose, World, random_poses
+
+MAPS = Path(__file__).resolve().parents[2] / "shared" / "maps"
+
+
+def world_of(grid, robots, target, params, rng_seed=0, dt_s=0.1):
+    return World(
+        grid,
+        robots,
+        target,
+        BodyParams(),
+        LaserParams(),
+        FiducialParams(),
+        params,
+        dt_s,
+        np.random.default_rng(rng_seed),
+    )
+
+
+def box(rows, cols, cell_m):
+    blocked = np.zeros((rows, cols), dtype=bool)
+    blocked[0, :] = blocked[-1, :] = True
+    blocked[:, 0] = blocked[:, -1] = True
+    return blocked
+
+
+def disc_clearance_m(blocked: np.ndarray, cell_m: float, x: float, y: float, reach_m: float) -> float:
+    """Distance from (x, y) to the nearest blocked square within reach_m (brute force; inf if none)."""
+    r0, c0 = int(y // cell_m), int(x // cell_m)
+    k = math.ceil(reach_m / cell_m) + 1
+    rows, cols = blocked.shape
+    rr, cc = np.mgrid[r0 - k : r0 + k + 1, c0 - k : c0 + k + 1]
+    inside = (rr >= 0) & (rr < rows) & (cc >= 0) & (cc < cols)
+    wall = np.ones(rr.shape, dtype=bool)
+    wall[inside] = blocked[rr[inside], cc[inside]]
+    if not wall.any():
+        return math.inf
+    lo_x, lo_y = cc[wall] * cell_m, rr[wall] * cell_m
+    dx = np.maximum(np.maximum(lo_x - x, x - (lo_x + cell_m)), 0.0)
+    dy = np.maximum(np.maximum(lo_y - y, y - (lo_y + cell_m)), 0.0)
+    return float(np.sqrt(dx * dx + dy * dy).min())
+
+
+def test_waypoints_are_followed_exactly():
+    grid = Grid(box(100, 100, 0.05), 0.05)
+    params = TargetParams(behaviour="waypoints", waypoints=((3.0, 1.0), (3.0, 3.0)), speed_mps=0.3)
+    world = world_of(grid, [], Pose(1.0, 1.0, 0.0), params)
+    # 2 m at 0.3 m/s: 66 ticks of 0.03 m, then the last 0.02 m (the speed is capped to land on the point)
+    for _ in range(67):
+        world.step({})
+    _, t = world.truth()
+    assert (t.x_m, t.y_m, t.theta_rad) == pytest.approx((3.0, 1.0, 0.0), abs=1e-9)
+    # turn on the spot to face (3, 3): 90 deg at 90 deg/s is 10 ticks of 9 deg
+    for _ in range(10):
+        world.step({})
+    _, t = world.truth()
+    assert (t.x_m, t.y_m, t.theta_rad) == pytest.approx((3.0, 1.0, math.pi / 2), abs=1e-9)
+    for _ in range(67):
+        world.step({})
+    _, t = world.truth()
+    assert (t.x_m, t.y_m) == pytest.approx((3.0, 3.0), abs=1e-9)
+    assert world.target_status().goals_reached == 1
+    for _ in range(5):  # the last waypoint: it stays
+        world.step({})
+    assert world.truth()[1] == t
+    assert world.target_status().goals_reached == 2
+
+
+def test_no_target():
+    grid = Grid(box(100, 100, 0.05), 0.05)
+    world = world_of(grid, [("r1", Pose(2.5, 2.5, 0.0))], None, TargetParams(behaviour="none"))
+    world.step({"r1": (0.2, 0.0)})
+    assert world.truth()[1] is None
+    assert world.target_status() is None
+    assert world.sense()[0].fiducials == ()
+    with pytest.raises(ValueError, match="target_start"):
+        world_of(grid, [("r1", Pose(2.5, 2.5, 0.0))], None, TargetParams(behaviour="wander"))
+
+
+def test_a_new_goal_after_the_interval_or_on_arrival():
+    # a long corridor: most goals are farther than 5 s of travel, so the interval decides
+    grid = Grid(box(40, 800, 0.05), 0.05)  # 40 m x 2 m
+    params = TargetParams(goal_interval_s=5.0)
+    world = world_of(grid, [], Pose(20.0, 1.0, 0.0), params, rng_seed=3)
+    changes = []  # (tick at which the new goal was chosen, goals reached by then)
+    goal = None
+    for tick in range(600):  # 60 s
+        world.step({})
+        s = world.target_status()
+        if s.goal_xy != goal:
+            changes.append((tick, s.goals_reached))
+            goal = s.goal_xy
+    by_interval = 0
+    for (t0, n0), (t1, n1) in itertools.pairwise(changes):
+        if n1 == n0:  # not reached: replaced exactly goal_interval_s = 50 ticks after it was set
+            assert t1 - t0 == 50
+            by_interval += 1
+        else:
+            assert n1 == n0 + 1 and t1 - t0 <= 50
+    assert by_interval >= 5
+    assert world.target_status().goals_set == len(changes)
+
+
+@pytest.mark.parametrize("name", ["cave", "autolab", "hospital_section"])
+def test_wanderer_never_enters_a_wall_and_keeps_reaching_goals(name):
+    # the paper's intruder with its defaults (0.3 m/s, a new goal every 30 s), on the native-resolution map
+    grid = load_map(MAPS / f"{name}.yaml").grid
+    params = TargetParams()
+    rng = np.random.default_rng(11)
+    (start,) = random_poses(grid, None, 1, params.radius_m + params.clearance_m + 0.1, rng)
+    world = World(grid, [], start, BodyParams(), LaserParams(), FiducialParams(), params, 0.1, rng)
+    min_clear = math.inf
+    squares = set()
+    reached_at = []
+    for tick in range(10_000):
+        world.step({})
+        _, t = world.truth()
+        min_clear = min(
+            min_clear, disc_clearance_m(grid.blocked, grid.cell_m, t.x_m, t.y_m, params.radius_m + 0.05)
+        )
+        squares.add((int(t.x_m), int(t.y_m)))
+        n = world.target_status().goals_reached
+        if n > len(reached_at):
+            reached_at.append(tick)
+    status = world.target_status()
+    assert min_clear >= params.radius_m  # the disc never overlapped a wall pixel of the native map
+    # 1000 s: one goal at the start and at least one per 30 s; many reached, and still reached late on
+    assert status.goals_set >= 1000 // 30
+    assert status.goals_reached >= 8
+    assert sum(t >= 5_000 for t in reached_at) >= 3
+    assert len(squares) >= 40  # it gets around: distinct 1 m squares visited
+
+
+def test_evader_runs_away_from_a_searcher_it_sees():
+    grid = Grid(box(40, 800, 0.05), 0.05)  # 40 m x 2 m corridor
+    params = TargetParams(behaviour="evade", goal_interval_s=1000.0)
+    world = world_of(grid, [("r1", Pose(5.0, 1.0, 0.0))], Pose(10.0, 1.0, 0.0), params, rng_seed=5)
+    for _ in range(100):  # 10 s; the searcher stands still, 5 m away
+        world.step({})
+    _, t = world.truth()
+    # it sees the searcher and keeps heading for the cell within 5 m of path farthest from it
+    assert t.x_m > 12.0
+    for _ in range(200):
+        world.step({})
+    _, t = world.truth()
+    assert t.x_m > 5.0 + params.sight_range_m  # it ran until the searcher was out of sight
+    # the searcher gives chase at 0.2 m/s: after another 60 s the target is still ahead and in the far half
+    for _ in range(600):
+        world.step({"r1": (0.2, 0.0)})
+    robots, t = world.truth()
+    assert robots["r1"].x_m > 15.0
+    assert t.x_m > robots["r1"].x_m + 1.0 and t.x_m > 25.0
