@@ -229,3 +229,34 @@ def test_bad_config_exits_2_with_one_line_and_starts_nothing(tmp_path, case):
     assert len(err) == 1, proc.stderr
     assert err[0].startswith(f"{path}: {field}: ") and fix in err[0]
     assert not (tmp_path / "logs").exists(), "a process started or wrote logs"
+
+
+def test_run_against_an_existing_router(tmp_path):
+    from fleet.bus import EmbeddedRouter
+
+    with EmbeddedRouter() as router:
+        cfg = write_config(tmp_path, duration_s=3.0)
+        proc = subprocess.run(
+            fleet_cmd(
+                "run", str(cfg), "--run-id", "it-connect", "--no-progress", "--connect", router.endpoint
+            ),
+            capture_output=True,
+            text=True,
+            timeout=240,
+            cwd=ROOT,
+        )
+    assert proc.returncode == 0, proc.stderr
+    assert processes_of("it-connect") == []
+    assert summarize(tmp_path / "logs" / "it-connect.mcap", ["r1", "r2"]).ticks == 30
+
+
+def test_chunks_close_every_sim_second(tmp_path):
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    proc = run_fleet(write_config(tmp_path, duration_s=4.0), "it-chunks")
+    assert proc.returncode == 0, proc.stderr
+    with open(tmp_path / "logs" / "it-chunks.mcap", "rb") as f:
+        chunks = [r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)]
+    assert len(chunks) >= 4
+    assert all(c.message_end_time - c.message_start_time < 1_000_000_000 for c in chunks)
