@@ -81,6 +81,7 @@ class ControllerNode:
         self.grid: Grid | None = None
         self.laser = cfg.sensors.laser
         self.fid = cfg.sensors.fiducial
+        self.step_wall_s = 0.0  # wall time spent in step(): decode, brain, encode, publish
 
     def declare(self) -> None:
         self.bus.subscribe(self.keys.sense(self.robot_id), self.inbox)
@@ -279,10 +280,17 @@ class ControllerNode:
             if isinstance(item, AliveEvent):
                 self._note_alive(item)
             elif self._take(item):
-                self.log.info("run over at tick %d; malformed messages dropped: %d", tick, self.malformed)
+                self.log.info(
+                    "run over at tick %d; malformed messages dropped: %d; %.2f ms a step",
+                    tick,
+                    self.malformed,
+                    1e3 * self.step_wall_s / max(1, tick),
+                )
                 return EXIT_OK
             while self.ready(tick):
+                t0 = time.perf_counter()
                 self.step(tick)
+                self.step_wall_s += time.perf_counter() - t0
                 tick += 1
         self.log.info("stopped at tick %d: %s", tick, self.stop.reason)
         return EXIT_OK

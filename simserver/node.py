@@ -126,6 +126,7 @@ class SimNode:
         self.last_tick = cfg.ticks - 1
         self.latest_cmd: dict[str, tuple[float, float]] = {}
         self.latest_cmd_tick: dict[str, int] = {}
+        self.wall_s = {"publish": 0.0, "wait": 0.0, "step": 0.0}  # where the wall time of ticks goes
 
     # -- bus ----------------------------------------------------------------------------------------------
     def declare(self) -> None:
@@ -284,15 +285,22 @@ class SimNode:
             if self.stop:
                 self.log.info("stopping at tick %d: %s", tick, self.stop.reason)
                 return EXIT_OK
+            t0 = time.perf_counter()
             self.publish_tick()
+            t1 = time.perf_counter()
             if self.cfg.sim.mode == "lockstep":
                 cmds = self.collect_lockstep(tick)
             else:
                 next_tick += period_s
                 cmds = self.collect_realtime(tick, next_tick)
+            t2 = time.perf_counter()
             for line in self.world.step(cmds):
                 self.pending_events.append(line)
                 self.log.info(line)
+            t3 = time.perf_counter()
+            self.wall_s["publish"] += t1 - t0
+            self.wall_s["wait"] += t2 - t1
+            self.wall_s["step"] += t3 - t2
         w = self.world
         self.bus.publish(
             self.keys.clock,
@@ -300,6 +308,11 @@ class SimNode:
         )
         self.log.info(
             "run over after %d ticks; missed commands %s; malformed %d", w.tick, self.missed, self.malformed
+        )
+        per_tick = {k: f"{1e3 * v / max(1, w.tick):.2f} ms" for k, v in self.wall_s.items()}
+        self.log.info(
+            "wall time per tick: sense+publish %(publish)s, waiting for commands %(wait)s, step %(step)s",
+            per_tick,
         )
         return EXIT_OK
 
