@@ -90,10 +90,16 @@ class BodyConfig:
     width_m: float = _f(0.4, lo=0.05, hi=5.0, lo_open=True)
     v_max_mps: float = _f(0.5, lo=0.0, hi=10.0, lo_open=True, help="linear velocity bound")
     w_max_dps: float = _f(90.0, lo=0.0, hi=720.0, lo_open=True, help="angular velocity bound")
-    accel_mps2: float = _f(1.0, lo=0.0, hi=100.0, lo_open=True, help="linear acceleration limit")
-    alpha_dps2: float = _f(300.0, lo=0.0, hi=10000.0, lo_open=True, help="angular acceleration limit")
+    accel_mps2: float = _f(
+        0.5, lo=0.0, hi=100.0, lo_open=True, help="linear acceleration limit (pioneer.inc)"
+    )
+    alpha_dps2: float = _f(
+        90.0, lo=0.0, hi=10000.0, lo_open=True, help="angular acceleration limit (pioneer.inc)"
+    )
     odom: str = _f("gps", choices=("gps", "odom"), help="gps: true pose; odom: integrated with error")
-    odom_error_frac: float = _f(0.03, lo=0.0, hi=1.0, help="odometry error fraction (odom only)")
+    odom_error: tuple[float, float, float] = _f(
+        (0.03, 0.03, 0.05), help="odom only: error fractions of x, y, theta (Stage's odom_error)"
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -128,7 +134,9 @@ class LaserConfig:
     range_max_m: float = _f(8.0, lo=0.1, hi=100.0)
     fov_deg: float = _f(180.0, lo=1.0, hi=360.0, help="field of view (paper B1: 120)")
     samples: int = _f(180, lo=2, hi=4096, help="beams, spaced fov/(samples-1)")
-    noise_std_m: float = _f(0.0, lo=0.0, hi=1.0)
+    noise_std_m: float = _f(0.0, lo=0.0, hi=1.0, help="Stage ranger noise: constant part")
+    noise_prop: float = _f(0.0, lo=0.0, hi=1.0, help="Stage ranger noise: proportional to range")
+    noise_angle_deg: float = _f(0.0, lo=0.0, hi=10.0, help="Stage ranger noise: beam angle")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -140,6 +148,7 @@ class FiducialConfig:
     fov_deg: float = _f(180.0, lo=1.0, hi=360.0)
     noise_range_m: float = _f(0.0, lo=0.0, hi=1.0)
     noise_bearing_deg: float = _f(0.0, lo=0.0, hi=10.0)
+    noise_heading_deg: float = _f(0.0, lo=0.0, hi=180.0)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -159,6 +168,8 @@ class TargetConfig:
     waypoints: tuple[tuple[float, float], ...] = _f((), help="waypoints: [[x_m, y_m], ...]")
     fiducial_id: int = _f(1, lo=0, hi=1_000_000)
     radius_m: float = _f(0.2, lo=0.05, hi=2.0)
+    sight_range_m: float = _f(8.0, lo=0.0, hi=100.0, help="evade: sees searchers this far")
+    evade_horizon_m: float = _f(5.0, lo=0.1, hi=100.0, help="evade: how far ahead it plans its escape")
 
 
 @dataclass(frozen=True, kw_only=True)

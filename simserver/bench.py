@@ -8,7 +8,8 @@ faster than Stage at every team size. Usage::
     rows = bench_sim(grid, (1, 4, 16, 40), seconds_sim=60.0, rng=np.random.default_rng(0), map_name="hospital_section")
     # [{"sim": {"map": "hospital_section", "robots": 4, "beams": 720, "rtf_median": ...}}, ...]
 
-or ``python -m simserver.bench [MAP.yaml] [--seconds S]`` for the JSON lines. Each team starts at random
+or ``python -m simserver.bench [MAP.yaml] [--seconds S] [--json]`` (a Markdown table beside Stage's
+figures, or one JSON object per line). Each team starts at random
 poses (0.5 m clearance, the target wandering among them), every robot driven by a trivial reactive
 wanderer computed from its own scan *outside* the timed region, so the timing holds bodies, collisions,
 scans, fiducials and the target, and nothing else. The run is cut into ``chunks`` equal slices; the
@@ -109,6 +110,25 @@ def bench_sim(
     return rows
 
 
+STAGE_RTF = {1: 460.0, 4: 150.0, 40: 15.0}  # DESIGN: Stage 4.3 headless, laser Pioneers, hospital_section
+
+
+def table(rows: Sequence[dict[str, dict[str, object]]]) -> str:
+    """The rows as a Markdown table beside Stage's figures (for the README)."""
+    lines = [
+        "| map | robots | beams/tick | rtf median | rtf min..max | Stage 4.3 |",
+        "| --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for row in rows:
+        r = row["sim"]
+        stage = STAGE_RTF.get(int(r["robots"]))  # type: ignore[call-overload]
+        lines.append(
+            f"| {r['map']} | {r['robots']} | {r['beams']} | {r['rtf_median']}x | {r['rtf_min']}..{r['rtf_max']}x"
+            f" | {f'{stage:.0f}x' if stage else '-'} |"
+        )
+    return "\n".join(lines)
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     from fleet.maps import load_map
 
@@ -118,12 +138,17 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--seconds", type=float, default=60.0, help="simulated seconds per team size")
     ap.add_argument("--robots", type=int, nargs="+", default=[1, 4, 16, 40])
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", action="store_true", help="one JSON object per line instead of a table")
     args = ap.parse_args(argv)
     info = load_map(args.map)
-    for row in bench_sim(
+    rows = bench_sim(
         info.grid, args.robots, args.seconds, np.random.default_rng(args.seed), map_name=Path(args.map).stem
-    ):
-        print(json.dumps(row))
+    )
+    if args.json:
+        for row in rows:
+            print(json.dumps(row))
+    else:
+        print(table(rows))
 
 
 if __name__ == "__main__":

@@ -14,18 +14,21 @@ Bodies are held as parallel arrays, one entry per body (searchers first, the tar
 - ``rad[N]``: circumscribed radius about the pose (no point of the footprint is farther).
 
 Footprint against the map, exactly: a footprint and a blocked cell (a closed square; outside the grid
-counts as blocked) collide when they are closer than ``GAP_M`` (touching included), decided by the separating-axis
-test over the four axes of rectangle and square (a disc: distance to the square's nearest point). Only
-the cells under the footprint's bounding box are visited, and only near walls: the distance transform
-of the native map gives, for any point, a lower bound on its distance to the nearest blocked square
-(``edt - cell * sqrt 2``), and a footprint whose circumscribed circle clears that bound is free.
+counts as blocked) collide when they are closer than ``GAP_M`` (1 nm; touching counts), decided by the
+separating-axis test over the four axes of rectangle and square (a disc: distance to the square's
+nearest point). Only the cells under the footprint's bounding box are visited, and only near walls: the
+distance transform of the native map gives, for any point, a lower bound on its distance to the nearest
+blocked square (``edt - cell * sqrt 2``), and a footprint whose circumscribed circle clears that bound is
+free. Footprints against each other: separating axes for two rectangles, nearest point for a rectangle
+and a disc. Beams against footprints: the slab test in the rectangle's frame, the quadratic for a disc.
 
 Motion without tunnelling (:func:`move_bodies`): over a tick a body follows the arc of constant
 ``(v, w)``; no point of it moves farther than ``D = |v| dt + |w| dt rad``. If the clearance bound at the
 start exceeds ``rad + D`` against the walls and every other body, the whole arc is free. Otherwise the
 arc is sampled so that no point moves more than a quarter cell between samples (a wall one pixel thin
-cannot be skipped), each sample tested exactly; at the first colliding sample the contact is bracketed
-and bisected, and the body stops at the last free fraction of the arc: at contact, never inside.
+cannot be skipped, whatever the speed or dt), each sample tested exactly; at the first colliding sample
+the contact is bracketed and bisected (24 halvings), and the body stops at the last free fraction of the
+arc: at contact, never inside.
 Bodies move one after another in a fixed order against the others' current poses, so two bodies never
 overlap and the result is deterministic.
 """
@@ -194,16 +197,42 @@ def cast_bodies(ox, oy, angle, owner, ranges, hit, pose, kind, off, hx, hy, rad,
     """Shorten each beam to the first body it meets before ``ranges[k]`` (in place; ``hit[k]`` = body).
 
     Beam k starts at (ox[k], oy[k]) with map-frame ``angle[k]`` and ignores body ``owner[k]`` (the sensor's
-    own body; -1: none). Bodies with ``present`` False are ignored.
+    own body; -1: none). Bodies with ``present`` False are ignored. Consecutive beams from one origin
+    (a scan) share one list of the bodies their ranges can reach at all.
     """
     n_bodies = pose.shape[0]
+    cand = np.empty(n_bodies, np.int64)
+    n_cand = 0
+    last_x = math.nan
+    last_y = math.nan
+    last_owner = -3
+    reach = 0.0
     for k in range(ox.size):
+        if ox[k] != last_x or oy[k] != last_y or owner[k] != last_owner or ranges[k] > reach:
+            last_x = ox[k]
+            last_y = oy[k]
+            last_owner = owner[k]
+            # the farthest beam of this scan bounds the reach of all of them
+            reach = ranges[k]
+            m = k + 1
+            while m < ox.size and ox[m] == last_x and oy[m] == last_y and owner[m] == last_owner:
+                reach = max(reach, ranges[m])
+                m += 1
+            n_cand = 0
+            for j in range(n_bodies):
+                if j == last_owner or not present[j]:
+                    continue
+                lim = reach + rad[j]
+                if (pose[j, 0] - last_x) ** 2 + (pose[j, 1] - last_y) ** 2 <= lim * lim:
+                    cand[n_cand] = j
+                    n_cand += 1
+        if n_cand == 0:
+            continue
         dx = math.cos(angle[k])
         dy = math.sin(angle[k])
         best = ranges[k]
-        for j in range(n_bodies):
-            if j == owner[k] or not present[j]:
-                continue
+        for q in range(n_cand):
+            j = cand[q]
             fx = pose[j, 0] - ox[k]
             fy = pose[j, 1] - oy[k]
             tc = fx * dx + fy * dy

@@ -36,7 +36,7 @@ from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK, StopFlag, base_parser,
 from fleet.proto import fleet_pb2 as pb
 from fleet.seeds import Stream, rng_for
 from simserver.params import BodyParams, FiducialParams, LaserParams, TargetParams
-from simserver.world import Pose, World, random_poses
+from simserver.world import Pose, World, random_poses, warm_up
 
 STARTUP_TIMEOUT_S = 120.0
 
@@ -62,13 +62,15 @@ def build_world(
         accel_mps2=b.accel_mps2,
         alpha_radps2=math.radians(b.alpha_dps2),
         odom=b.odom,
-        odom_error=(b.odom_error_frac, b.odom_error_frac, b.odom_error_frac),
+        odom_error=b.odom_error,
     )
     laser = LaserParams(
         range_max_m=las.range_max_m,
         fov_rad=math.radians(las.fov_deg),
         samples=las.samples,
         noise_std_m=las.noise_std_m,
+        noise_prop=las.noise_prop,
+        noise_angle=math.radians(las.noise_angle_deg),
     )
     fiducial = FiducialParams(
         range_max_m=fid.range_max_m,
@@ -76,6 +78,7 @@ def build_world(
         fov_rad=math.radians(fid.fov_deg),
         noise_range_m=fid.noise_range_m,
         noise_bearing_rad=math.radians(fid.noise_bearing_deg),
+        noise_heading_rad=math.radians(fid.noise_heading_deg),
     )
     target = TargetParams(
         behaviour=tgt.behaviour,
@@ -84,6 +87,8 @@ def build_world(
         radius_m=tgt.radius_m,
         fiducial_id=tgt.fiducial_id,
         waypoints=tgt.waypoints,
+        sight_range_m=tgt.sight_range_m,
+        evade_horizon_m=tgt.evade_horizon_m,
     )
     clearance = max(cfg.sim.start_clearance_m, body.radius_m)
     fixed = [_pose(r.start) for r in cfg.robots if r.start is not None]
@@ -326,6 +331,7 @@ def main() -> int:
         print(exc, flush=True, file=sys.stderr)
         return EXIT_CONFIG
     stop = StopFlag().install()
+    warm_up()  # compile or load the kernels before the first tick, not during it
     with ZenohBus(args.connect) as bus:
         return SimNode(cfg, Keys(args.run_id), bus, log, stop).run()
 

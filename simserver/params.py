@@ -155,8 +155,9 @@ class TargetParams:
     - ``waypoints``: straight to each point in turn (``waypoints_loop``: start over), then holds still.
     - ``none``: no target (the paper's A2).
 
-    Paths are planned on a grid of ``plan_cell_m`` cells in which a cell is free only if every point
-    in it is at least ``radius_m + clearance_m`` from a wall of the native map.
+    Paths are planned on a grid of about ``plan_cell_m`` (a whole number of native cells) in which a
+    cell is free only if every point in it is at least ``radius_m + clearance_m`` from a wall of the
+    native map.
     """
 
     behaviour: str = "wander"

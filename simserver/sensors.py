@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -52,6 +53,49 @@ def wrap_angle(a: NDArray[np.float64] | float) -> NDArray[np.float64]:
     return (np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi
 
 
+@numba.njit(cache=True)
+def _rays(pose, sensors, rel, target):
+    """The rays of one sense pass: every beam of every sensor (beam-major per sensor), then, when there is
+    a target, one ray per sensor towards its centre. Also, per sensor, the target's centre-to-centre range,
+    bearing relative to the sensor's heading and heading relative to the sensor's, in [-pi, pi)."""
+    n_rob = sensors.size
+    samples = rel.size
+    n_beams = n_rob * samples
+    n = n_beams + (n_rob if target >= 0 else 0)
+    ox = np.empty(n, np.float64)
+    oy = np.empty(n, np.float64)
+    angle = np.empty(n, np.float64)
+    owner = np.empty(n, np.int64)
+    dist = np.zeros(n_rob, np.float64)
+    bearing = np.zeros(n_rob, np.float64)
+    heading = np.zeros(n_rob, np.float64)
+    two_pi = 2.0 * math.pi
+    for i in range(n_rob):
+        s = sensors[i]
+        x = pose[s, 0]
+        y = pose[s, 1]
+        th = pose[s, 2]
+        for k in range(samples):
+            j = i * samples + k
+            ox[j] = x
+            oy[j] = y
+            angle[j] = th + rel[k]
+            owner[j] = s
+        if target >= 0:
+            dx = pose[target, 0] - x
+            dy = pose[target, 1] - y
+            world_bearing = math.atan2(dy, dx)
+            j = n_beams + i
+            ox[j] = x
+            oy[j] = y
+            angle[j] = world_bearing
+            owner[j] = s
+            dist[i] = math.hypot(dx, dy)
+            bearing[i] = (world_bearing - th + math.pi) % two_pi - math.pi
+            heading[i] = (pose[target, 2] - th + math.pi) % two_pi - math.pi
+    return ox, oy, angle, owner, dist, bearing, heading
+
+
 def observe(
     grid: Grid,
     sensors: NDArray[np.int64],
@@ -75,29 +119,13 @@ def observe(
     samples = laser.samples
     if n_rob == 0:
         return np.zeros((0, samples), np.float64), []
-    pose = bodies.pose[sensors]
     rel = laser.angle_min_rad + laser.angle_increment_rad * np.arange(samples, dtype=np.float64)
-    angle = (pose[:, 2:3] + rel[None, :]).reshape(-1)
+    ox, oy, angle, owner, dist, bearing, heading = _rays(bodies.pose, sensors, rel, target)
+    n_beams = n_rob * samples
     if laser.noise_angle > 0.0:
-        angle = angle + laser.angle_increment_rad * laser.noise_angle * 0.5 * rng_laser.uniform(
-            -1.0, 1.0, angle.size
-        )
-    ox = np.repeat(pose[:, 0], samples)
-    oy = np.repeat(pose[:, 1], samples)
-    owner = np.repeat(sensors.astype(np.int64), samples)
-    n_beams = angle.size
-    cast_max = laser.range_max_m
-    if target >= 0:
-        # one more ray per sensor: towards the target's centre (Stage's fiducial ray trace)
-        dx = bodies.pose[target, 0] - pose[:, 0]
-        dy = bodies.pose[target, 1] - pose[:, 1]
-        dist = np.hypot(dx, dy)
-        world_bearing = np.arctan2(dy, dx)
-        ox = np.concatenate([ox, pose[:, 0]])
-        oy = np.concatenate([oy, pose[:, 1]])
-        angle = np.concatenate([angle, world_bearing])
-        owner = np.concatenate([owner, sensors.astype(np.int64)])
-        cast_max = max(cast_max, fiducial.range_max_m)
+        jitter = laser.angle_increment_rad * laser.noise_angle * 0.5
+        angle[:n_beams] += jitter * rng_laser.uniform(-1.0, 1.0, n_beams)
+    cast_max = max(laser.range_max_m, fiducial.range_max_m) if target >= 0 else laser.range_max_m
     ranges = cast_rays(grid, ox, oy, angle, cast_max)
     np.minimum(ranges[:n_beams], laser.range_max_m, out=ranges[:n_beams])
     hit = np.full(ranges.size, HIT_NONE, np.int64)
@@ -127,13 +155,8 @@ def observe(
         beams = np.where(hits, np.clip(noisy, 0.0, laser.range_max_m), beams)
     readings: list[tuple[int, float, float, float] | None] = [None] * n_rob
     if target >= 0:
-        bearing = wrap_angle(world_bearing - pose[:, 2])
-        seen = (
-            (dist <= fiducial.range_max_m)
-            & (np.abs(bearing) <= 0.5 * fiducial.fov_rad + 1e-12)
-            & (hit[n_beams:] == target)
-        )
-        heading = wrap_angle(bodies.pose[target, 2] - pose[:, 2])
+        seen = (dist <= fiducial.range_max_m) & (np.abs(bearing) <= 0.5 * fiducial.fov_rad + 1e-12)
+        seen &= hit[n_beams:] == target
         for k in np.flatnonzero(seen):
             readings[k] = _reading(
                 fiducial_id if dist[k] < fiducial.range_max_id_m else -1,
@@ -161,27 +184,25 @@ def _reading(
 def sees(
     grid: Grid,
     observers: NDArray[np.int64],
-    target: int,
+    targets: NDArray[np.int64],
     bodies: BodyArrays,
     range_max_m: float,
     fov_rad: float,
-) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64]]:
-    """Which observers see body ``target`` (Stage's fiducial rule): within range and FOV, and the ray
-    towards its centre meets it first. Returns ``(seen, range_m, bearing_rad)`` per observer, the range
-    between centres and the bearing relative to the observer's heading."""
+) -> NDArray[np.bool_]:
+    """Whether body ``observers[k]`` sees body ``targets[k]``, by Stage's fiducial rule: the centres at most
+    ``range_max_m`` apart, the bearing within ``fov/2`` of the observer's heading, and the ray from the
+    observer towards the other's centre meeting it before any wall or other body. One ray per pair."""
     pose = bodies.pose
-    obs = pose[observers]
-    dx = pose[target, 0] - obs[:, 0]
-    dy = pose[target, 1] - obs[:, 1]
-    dist = np.hypot(dx, dy)
+    dx = pose[targets, 0] - pose[observers, 0]
+    dy = pose[targets, 1] - pose[observers, 1]
     world_bearing = np.arctan2(dy, dx)
-    bearing = wrap_angle(world_bearing - obs[:, 2])
-    cand = (dist <= range_max_m) & (np.abs(bearing) <= 0.5 * fov_rad + 1e-12) & bodies.present[target]
+    bearing = wrap_angle(world_bearing - pose[observers, 2])
+    cand = (np.hypot(dx, dy) <= range_max_m) & (np.abs(bearing) <= 0.5 * fov_rad + 1e-12)
     seen = np.zeros(observers.size, dtype=bool)
     idx = np.flatnonzero(cand)
     if idx.size:
-        ox = obs[idx, 0]
-        oy = obs[idx, 1]
+        ox = pose[observers[idx], 0]
+        oy = pose[observers[idx], 1]
         ang = world_bearing[idx]
         ranges = cast_rays(grid, ox, oy, ang, range_max_m)
         hit = np.full(idx.size, HIT_NONE, np.int64)
@@ -200,5 +221,5 @@ def sees(
             bodies.rad,
             bodies.present,
         )
-        seen[idx] = hit == target
-    return seen, dist, bearing
+        seen[idx] = hit == targets[idx]
+    return seen

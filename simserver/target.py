@@ -9,11 +9,12 @@ time, a new goal location is selected." (5.4: it moves at 0.3 m/s.) Here:
   cells of about ``plan_cell_m`` with fleet.maps.downsample (a coarse cell is blocked if any native cell
   in it is). Any point of a free planning cell is therefore at least that far from the walls, and so
   is every point of a segment that :func:`fleet.grid.line_of_sight` passes on the planning grid.
-- Goal and path: a flood fill (fleet.grid.flood_fill, the paper's section 3.1 BFS) from the target's
-  planning cell; the goal is a uniformly random cell it reaches; the path descends the fill from the
-  goal back to the target. Following it, the target heads for the farthest path point (up to
-  ``_LOOKAHEAD_M`` ahead) in line of sight on the planning grid, so it cuts the BFS staircase into
-  straight runs that keep the clearance.
+- Goal and path: the goal is a uniformly random planning cell of the region the target stands in
+  (fleet.grid.reachable); a flood fill from the goal (fleet.grid.flood_fill, the paper's section 3.1
+  BFS) is descended from the target's cell. Following it, the target heads for the farthest path point
+  (up to ``_LOOKAHEAD_M`` ahead) in line of sight on the planning grid, so it cuts the BFS staircase
+  into straight runs that keep the clearance; pushed off its path (by a robot), it descends the same
+  fill again from where it stands.
 - A new goal on arrival (within ``goal_tolerance_m``), after ``goal_interval_s``, or after being held
   up by a body for ``stuck_s``.
 - Evade: while it sees searchers, every ``replan_interval_s`` its goal becomes the cell within
@@ -38,7 +39,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from fleet.grid import Grid, flood_fill, line_of_sight
+from fleet.grid import Grid, flood_fill, line_of_sight, reachable
 from fleet.maps import downsample
 from simserver.params import TargetParams
 
@@ -99,11 +100,15 @@ class TargetMover:
         self.goals_reached = 0
         self.goal_xy: tuple[float, float] | None = None
         self._path = np.zeros((0, 2), np.float64)
-        self._aim = -1
+        self._aim = 0
         self._goal_time_s = 0.0
         self._stuck_s = 0.0
+        self._blocked = False
         self._last_replan_s = -math.inf
         self._wp_index = 0
+        self._fill: NDArray[np.int32] | None = None
+        self._region: NDArray[np.bool_] | None = None
+        self._region_cells = np.zeros(0, np.int64)
         self.plan: Grid | None = None
         if params.behaviour in ("wander", "evade"):
             self.plan = planning_grid(
@@ -129,53 +134,65 @@ class TargetMover:
         k = int(np.argmin(d2))
         return int(self._free_rc[k, 0]), int(self._free_rc[k, 1])
 
-    def _set_path(self, dist: NDArray[np.int32], goal_rc: tuple[int, int], t_s: float) -> None:
+    def _set_path(self, cells: NDArray[np.int64]) -> None:
         assert self.plan is not None
-        cells = _descend(dist, goal_rc[0], goal_rc[1])[::-1]
         x, y = self.plan.center_of(cells[:, 0], cells[:, 1])
         self._path = np.stack([x, y], axis=1)
         self._aim = 0
-        self.goal_xy = (float(x[-1]), float(y[-1]))
+
+    def _go_to(self, goal_rc: tuple[int, int], start_rc: tuple[int, int], t_s: float) -> None:
+        """Flood fill from the goal (section 3.1) and descend it from the target's cell."""
+        assert self.plan is not None
+        self._fill = flood_fill(self.plan.blocked, goal_rc)
+        self._set_path(_descend(self._fill, start_rc[0], start_rc[1]))
+        self.goal_xy = (float(self._path[-1, 0]), float(self._path[-1, 1]))
         self.goals_set += 1
         self._goal_time_s = t_s
         self._stuck_s = 0.0
 
     def _new_random_goal(self, x_m: float, y_m: float, t_s: float) -> None:
+        """A goal uniformly among the planning cells the target can reach."""
         assert self.plan is not None
         start = self._plan_cell(x_m, y_m)
-        dist = flood_fill(self.plan.blocked, start)
-        reach = np.flatnonzero(dist.ravel() >= 0)
-        goal = int(reach[self._rng.integers(reach.size)])
-        self._set_path(dist, divmod(goal, self.plan.cols), t_s)
+        if self._region is None or not self._region[start]:
+            self._region = reachable(self.plan.blocked, [start])
+            self._region_cells = np.flatnonzero(self._region.ravel())
+        goal = int(self._region_cells[self._rng.integers(self._region_cells.size)])
+        self._go_to(divmod(goal, self.plan.cols), start, t_s)
 
     def _evade_goal(self, x_m: float, y_m: float, seen_xy: NDArray[np.float64], t_s: float) -> None:
+        """The cell within the horizon (map distance from the target) farthest, by map distance, from the
+        nearest seen searcher; ties go to the nearest such cell."""
         assert self.plan is not None
         start = self._plan_cell(x_m, y_m)
         dist = flood_fill(self.plan.blocked, start)
-        away = np.full(dist.shape, np.iinfo(np.int32).max, np.int64)
+        unreachable = np.iinfo(np.int32).max
+        away = np.full(dist.shape, unreachable, np.int64)
         for sx, sy in seen_xy:
             fill = flood_fill(self.plan.blocked, self._plan_cell(float(sx), float(sy)))
-            away = np.minimum(away, np.where(fill >= 0, fill, np.iinfo(np.int32).max))
+            away = np.minimum(away, np.where(fill >= 0, fill, unreachable))
         horizon = self.params.evade_horizon_m / self.plan.cell_m
         cand = np.flatnonzero(((dist >= 0) & (dist <= horizon)).ravel())
         score = away.ravel()[cand]
         best = cand[score == score.max()]
         goal = int(best[np.argmin(dist.ravel()[best])])
-        self._set_path(dist, divmod(goal, self.plan.cols), t_s)
+        self._go_to(divmod(goal, self.plan.cols), start, t_s)
         self._last_replan_s = t_s
 
     def _update_aim(self, x_m: float, y_m: float) -> None:
-        """Aim at the farthest path point ahead that is in line of sight on the planning grid."""
+        """Aim at the farthest path point ahead in line of sight on the planning grid. If none is (the
+        target was pushed off its path), descend the goal's fill again from where it stands."""
         assert self.plan is not None
         n = self._path.shape[0]
         ahead = int(_LOOKAHEAD_M / self.plan.cell_m)
-        lo = max(self._aim, 0)
-        idx = np.arange(lo, min(n, lo + ahead + 1))
+        idx = np.arange(self._aim, min(n, self._aim + ahead + 1))
         ok = line_of_sight(self.plan, x_m, y_m, self._path[idx, 0], self._path[idx, 1])
         if ok.any():
             self._aim = int(idx[np.flatnonzero(ok)[-1]])
-        elif self._aim < 0:
-            self._aim = 0
+            return
+        start = self._plan_cell(x_m, y_m)
+        if self._fill is not None and self._fill[start] >= 0:
+            self._set_path(_descend(self._fill, start[0], start[1]))
 
     # -- control ----------------------------------------------------------------------------------
 
@@ -189,14 +206,12 @@ class TargetMover:
             return 0.0, 0.0
         if p.behaviour == "waypoints":
             return self._waypoint_command(x, y, th)
-        if self.goal_xy is None:
+        if p.behaviour == "evade" and len(seen_xy):
+            # in sight of searchers: flee, re-planned every replan_interval_s, and nothing else
+            if self.goal_xy is None or t_s - self._last_replan_s >= p.replan_interval_s - 1e-9:
+                self._evade_goal(x, y, seen_xy, t_s)
+        elif self.goal_xy is None:
             self._new_random_goal(x, y, t_s)
-        elif (
-            p.behaviour == "evade"
-            and len(seen_xy)
-            and t_s - self._last_replan_s >= p.replan_interval_s - 1e-9
-        ):
-            self._evade_goal(x, y, seen_xy, t_s)
         else:
             gx, gy = self.goal_xy
             arrived = math.hypot(gx - x, gy - y) <= p.goal_tolerance_m
@@ -204,8 +219,8 @@ class TargetMover:
                 self.goals_reached += 1
             if arrived or t_s - self._goal_time_s >= p.goal_interval_s - 1e-9 or self._stuck_s >= p.stuck_s:
                 self._new_random_goal(x, y, t_s)
-        ax, ay = self._path[self._aim] if self._aim >= 0 else self.goal_xy
-        if math.hypot(ax - x, ay - y) < 0.5 * _LOOKAHEAD_M or self._aim < 0:
+        ax, ay = self._path[self._aim]
+        if self._blocked or math.hypot(ax - x, ay - y) < 0.5 * _LOOKAHEAD_M:
             self._update_aim(x, y)
             ax, ay = self._path[self._aim]
         return self._steer(x, y, th, float(ax), float(ay))
@@ -246,3 +261,4 @@ class TargetMover:
     def after_move(self, blocked: bool) -> None:
         """Tell the mover whether its last move was cut short by an obstacle."""
         self._stuck_s = self._stuck_s + self.dt_s if blocked else 0.0
+        self._blocked = blocked

@@ -13,12 +13,13 @@ poses, see simserver.geometry):
 
 - commanded ``(v, w)`` clamped to ``+-v_max_mps`` / ``+-w_max_radps`` (a non-finite command holds still
   and is reported), then reached at most at ``accel_mps2`` / ``alpha_radps2``: the velocity used over a
-  tick moves from the previous one by at most ``accel * dt``. A missing command means ``(0, 0)`` (the
-  robot holds still, decelerating at the limit).
+  tick moves from the previous one by at most ``accel * dt``. A missing command means ``(0, 0)``: the
+  robot brakes at the acceleration limit and stays (the node counts and logs the missed command).
 - the body follows the arc of that velocity; a wall or another body stops it at contact, the tick's
   velocity then drops to zero (Stage: "if the model hits an obstacle, its velocity will be set to zero")
-  and the robot reports ``stalled`` until a tick in which it moves freely. The onset of a stall, and every
-  collision with another body, is returned by :meth:`World.step` as a log line.
+  and the robot reports ``stalled`` until a tick in which it moves freely. :meth:`World.step` returns a
+  log line when a body starts being blocked by something (``... stalled against a wall at (x, y)``,
+  ``... collided with robot r2 at (x, y)``): once per episode, not once per tick of pushing.
 - odometry ``gps`` reports the true pose (pioneer.inc: ``localization "gps"``, ``localization_origin [0 0
   0 0]``); ``odom`` integrates the achieved motion with Stage's error model: per robot and axis one
   fraction drawn at start in ``[-E/2, E/2]`` scales every increment, in the map frame from the true start.
@@ -261,19 +262,21 @@ class World:
         n_rob = len(self.robot_ids)
         cmd = np.zeros((n_rob, 2), np.float64)
         for rid, vw in commands.items():
-            i = self._index.get(rid)
-            if i is None:
+            k = self._index.get(rid)
+            if k is None:
                 events.append(f"{stamp}: command for unknown robot {rid!r} ignored")
                 continue
             try:
-                v, w = float(vw[0]), float(vw[1])
+                v_cmd, w_cmd = float(vw[0]), float(vw[1])
             except (TypeError, ValueError, IndexError):
                 events.append(f"{stamp}: robot {rid}: command {vw!r} is not a (v, w) pair; holding still")
                 continue
-            if not (math.isfinite(v) and math.isfinite(w)):
-                events.append(f"{stamp}: robot {rid}: command ({v}, {w}) is not finite; holding still")
+            if not (math.isfinite(v_cmd) and math.isfinite(w_cmd)):
+                events.append(
+                    f"{stamp}: robot {rid}: command ({v_cmd}, {w_cmd}) is not finite; holding still"
+                )
                 continue
-            cmd[i] = (v, w)
+            cmd[k] = (v_cmd, w_cmd)
         # velocity bounds, then acceleration bounds (Stage's velocity_bounds / acceleration_bounds)
         vel = self._vel
         np.minimum(np.maximum(cmd, -self._vw_max), self._vw_max, out=cmd)
@@ -281,19 +284,18 @@ class World:
 
         b = self._bodies
         n = b.pose.shape[0]
-        v = np.zeros(n, np.float64)
-        w = np.zeros(n, np.float64)
-        v[:n_rob] = vel[:, 0]
-        w[:n_rob] = vel[:, 1]
+        v_all = np.zeros(n, np.float64)
+        w_all = np.zeros(n, np.float64)
+        v_all[:n_rob] = vel[:, 0]
+        w_all[:n_rob] = vel[:, 1]
         t = self._target_index
         if self._mover is not None:
             seen_xy = self._seen_by_target() if self.target_params.behaviour == "evade" else np.zeros((0, 2))
             tp = b.pose[t]
-            v[t], w[t] = self._mover.command(
+            v_all[t], w_all[t] = self._mover.command(
                 (float(tp[0]), float(tp[1]), float(tp[2])), self.time_ns / 1e9, seen_xy
             )
 
-        start = b.pose[:n_rob].copy()
         g = self.grid
         hit, frac = move_bodies(
             self._blocked,
@@ -308,39 +310,35 @@ class World:
             b.hy,
             b.rad,
             b.present,
-            v,
-            w,
+            v_all,
+            w_all,
             self.dt_s,
         )
         b.pose[:, 2] = wrap_angle(b.pose[:, 2])
 
-        for i in np.flatnonzero((hit != HIT_NONE) | self._stalled):
-            h = int(hit[i])
-            if h != HIT_NONE and h != self._last_hit[i]:
-                x, y = b.pose[i, 0], b.pose[i, 1]
+        for j in np.flatnonzero((hit != HIT_NONE) | self._stalled):
+            h = int(hit[j])
+            if h != HIT_NONE and h != self._last_hit[j]:
                 what = "a wall" if h == HIT_WALL else self._names[h]
                 verb = "stalled against" if h == HIT_WALL else "collided with"
-                events.append(f"{stamp}: {self._names[i]} {verb} {what} at ({x:.2f}, {y:.2f})")
-            self._stalled[i] = h != HIT_NONE
+                events.append(
+                    f"{stamp}: {self._names[j]} {verb} {what} at ({b.pose[j, 0]:.2f}, {b.pose[j, 1]:.2f})"
+                )
+            self._stalled[j] = h != HIT_NONE
         self._last_hit = hit
         if n_rob:
             vel[self._stalled[:n_rob]] = 0.0
         if self._mover is not None:
             self._mover.after_move(bool(self._stalled[t]))
         if body.odom == "odom" and n_rob:
-            self._integrate_odom(start, vel, frac[:n_rob], v[:n_rob], w[:n_rob])
+            self._integrate_odom(frac[:n_rob], v_all[:n_rob], w_all[:n_rob])
 
         self.tick += 1
         self.time_ns = self.tick * self.dt_ns
         return events
 
     def _integrate_odom(
-        self,
-        start: NDArray[np.float64],
-        vel: NDArray[np.float64],
-        frac: NDArray[np.float64],
-        v: NDArray[np.float64],
-        w: NDArray[np.float64],
+        self, frac: NDArray[np.float64], v: NDArray[np.float64], w: NDArray[np.float64]
     ) -> None:
         # Stage's ModelPosition::Update (LOCALIZATION_ODOM): heading first, then x along the new heading
         err = self._odom_err
@@ -353,17 +351,13 @@ class World:
 
     def _seen_by_target(self) -> NDArray[np.float64]:
         """Centres of the searchers the target sees (all round, within sight range, unoccluded)."""
-        t = self._target_index
         n_rob = len(self.robot_ids)
         if n_rob == 0:
             return np.zeros((0, 2))
-        seen = np.zeros(n_rob, dtype=bool)
-        observer = np.array([t], np.int64)
-        for j in range(n_rob):
-            ok, _, _ = sees(
-                self.grid, observer, j, self._bodies, self.target_params.sight_range_m, 2.0 * math.pi
-            )
-            seen[j] = ok[0]
+        observer = np.full(n_rob, self._target_index, np.int64)
+        seen = sees(
+            self.grid, observer, self._sensors, self._bodies, self.target_params.sight_range_m, 2 * math.pi
+        )
         return self._bodies.pose[:n_rob][seen, :2].copy()
 
     # -- ground truth -----------------------------------------------------------------------------
@@ -463,3 +457,25 @@ def _largest_region(ok: NDArray[np.bool_]) -> NDArray[np.bool_]:
     sizes = np.bincount(labels.ravel(), minlength=count + 1)
     sizes[0] = 0
     return labels == int(np.argmax(sizes))
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) every simulator kernel on a 4 m x 4 m world; call it once at
+    process start so that tick 0 is not the tick that compiles."""
+    blocked = np.zeros((40, 40), dtype=bool)
+    blocked[0, :] = blocked[-1, :] = True
+    blocked[:, 0] = blocked[:, -1] = True
+    world = World(
+        Grid(blocked, 0.1),
+        [("a", Pose(1.0, 2.0, 0.0)), ("b", Pose(3.0, 2.0, math.pi))],
+        Pose(2.0, 3.2, 0.0),
+        BodyParams(),
+        LaserParams(),
+        FiducialParams(),
+        TargetParams(behaviour="evade"),
+        0.1,
+        np.random.default_rng(0),
+    )
+    for _ in range(3):
+        world.sense()
+        world.step({"a": (0.5, 0.0), "b": (0.5, 0.0)})

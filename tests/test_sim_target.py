@@ -165,3 +165,50 @@ def test_evader_runs_away_from_a_searcher_it_sees():
     robots, t = world.truth()
     assert robots["r1"].x_m > 15.0
     assert t.x_m > robots["r1"].x_m + 1.0 and t.x_m > 25.0
+
+
+def test_waypoints_loop_goes_round_again():
+    grid = Grid(box(100, 100, 0.05), 0.05)
+    square = ((2.0, 1.0), (2.0, 2.0), (1.0, 2.0), (1.0, 1.0))
+    params = TargetParams(behaviour="waypoints", waypoints=square, waypoints_loop=True, speed_mps=0.5)
+    world = world_of(grid, [], Pose(1.0, 1.0, 0.0), params)
+    # each 1 m side takes 20 ticks of 0.05 m and each 90 degree corner 10 ticks of 9 degrees; it starts
+    # facing the first waypoint, so two laps are 8 sides and 7 corners
+    for _ in range(8 * 20 + 7 * 10):
+        world.step({})
+    _, t = world.truth()
+    assert (t.x_m, t.y_m) == pytest.approx((1.0, 1.0), abs=1e-9)
+    assert world.target_status().goals_reached == 7  # an arrival counts when the next command is made
+    world.step({})
+    assert world.target_status().goals_reached == 8
+    assert world.target_status().goal_xy == (2.0, 1.0)
+
+
+def test_a_target_blocked_by_a_robot_stops_at_it_and_a_wanderer_gives_up():
+    # a 20 m corridor 1 m wide (free y in [0.05, 1.05]); r1 stands across it, its box centred at
+    # (12, 0.55) spanning x in [11.8, 12.2], leaving gaps of 0.24 m: the 0.4 m disc cannot pass
+    blocked = np.zeros((22, 400), dtype=bool)
+    blocked[0, :] = blocked[-1, :] = True
+    blocked[:, 0] = blocked[:, -1] = True
+    grid = Grid(blocked, 0.05)
+    across = ("r1", Pose(12.0, 0.55 - 0.04465, -math.pi / 2))
+    params = TargetParams(behaviour="waypoints", waypoints=((16.0, 0.55),))
+    world = world_of(grid, [across], Pose(8.0, 0.55, 0.0), params)
+    events = []
+    for _ in range(300):
+        events += world.step({})
+    _, t = world.truth()
+    # scripted: it drives up to the robot and stays there, in contact, reported once
+    assert t.x_m == pytest.approx(11.8 - 0.2, abs=1e-6) and t.x_m <= 11.8 - 0.2
+    assert sum("the target collided with robot r1" in e for e in events) == 1
+    # a wanderer held up for stuck_s = 2 s gives its goal up for another
+    params = TargetParams(goal_interval_s=1000.0)
+    world = world_of(grid, [across], Pose(11.0, 0.55, 0.0), params, rng_seed=2)
+    goals_when_stuck = set()
+    for _ in range(1200):
+        world.step({})
+        s = world.target_status()
+        if s.stalled:
+            goals_when_stuck.add(s.goals_set)
+    assert goals_when_stuck  # it was held up at least once
+    assert world.target_status().goals_set > max(goals_when_stuck)  # and then took a new goal

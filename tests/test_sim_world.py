@@ -13,7 +13,7 @@ from fleet.grid import Grid, distance_transform_m, flood_fill
 from fleet.maps import load_map
 from simserver.bench import bench_sim
 from simserver.params import BodyParams, FiducialParams, LaserParams, TargetParams
-from simserver.world import Pose, World, random_poses
+from simserver.world import Pose, World, random_poses, warm_up
 
 MAPS = Path(__file__).resolve().parents[2] / "shared" / "maps"
 
@@ -183,3 +183,39 @@ def test_bench_reports_one_row_per_team_size():
     assert [r["sim"]["robots"] for r in rows] == [1, 2]
     assert [r["sim"]["beams"] for r in rows] == [180, 360]
     assert all(r["sim"]["map"] == "cave" and r["sim"]["rtf_median"] > 0 for r in rows)
+
+
+def test_warm_up_runs():
+    warm_up()  # compiles or loads every kernel; must not raise
+
+
+@pytest.mark.parametrize(
+    ("cls", "kwargs", "field"),
+    [
+        (BodyParams, {"v_max_mps": 0.0}, "v_max_mps"),
+        (BodyParams, {"odom": "slam"}, "odom"),
+        (BodyParams, {"offset_x_m": 0.3}, "offset_x_m"),
+        (LaserParams, {"samples": 0}, "samples"),
+        (LaserParams, {"fov_rad": 7.0}, "fov_rad"),
+        (FiducialParams, {"range_max_id_m": -1.0}, "range_max_id_m"),
+        (TargetParams, {"behaviour": "flee"}, "behaviour"),
+        (TargetParams, {"behaviour": "waypoints"}, "waypoints"),
+        (TargetParams, {"radius_m": 0.0}, "radius_m"),
+    ],
+)
+def test_params_are_validated_with_the_field_named(cls, kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        cls(**kwargs)
+
+
+def test_stage_defaults():
+    b, las, fid, tgt = BodyParams(), LaserParams(), FiducialParams(), TargetParams()
+    assert (b.length_m, b.width_m, b.offset_x_m) == (0.511, 0.4, -0.04465)
+    assert (b.v_max_mps, b.w_max_radps, b.accel_mps2, b.alpha_radps2) == pytest.approx(
+        (0.5, math.pi / 2, 0.5, math.pi / 2)
+    )
+    assert b.odom == "gps" and b.odom_error == (0.03, 0.03, 0.05)
+    assert b.radius_m == pytest.approx(math.hypot(0.04465 + 0.2555, 0.2))
+    assert (las.range_max_m, las.fov_rad, las.samples) == (8.0, math.pi, 180)
+    assert (fid.range_max_m, fid.range_max_id_m, fid.fov_rad) == (8.0, 5.0, math.pi)
+    assert (tgt.behaviour, tgt.speed_mps, tgt.radius_m) == ("wander", 0.3, 0.2)
