@@ -82,6 +82,9 @@ class ControllerNode:
         self.laser = cfg.sensors.laser
         self.fid = cfg.sensors.fiducial
         self.step_wall_s = 0.0  # wall time spent in step(): decode, brain, encode, publish
+        self.realtime = cfg.sim.mode == "realtime"
+        self.latest_share: dict[str, pb.Share] = {}  # realtime: act on the newest share of each teammate
+        self.skipped = 0  # realtime: sense frames superseded before this controller got to them
 
     def declare(self) -> None:
         self.bus.subscribe(self.keys.sense(self.robot_id), self.inbox)
@@ -143,6 +146,8 @@ class ControllerNode:
                 if len(share.particles_xy_m) % 2:
                     raise wire.WireError("odd particle list")
                 self.shares[(int(share.tick), sender)] = share
+                if sender not in self.latest_share or share.tick > self.latest_share[sender].tick:
+                    self.latest_share[sender] = share
         except wire.WireError as exc:
             self.malformed += 1
             self.log.warning("dropped malformed message on %s: %s", rel, exc)
@@ -185,7 +190,7 @@ class ControllerNode:
     def teammates(self, tick: int) -> list[Teammate]:
         out = []
         for rid in self.teammate_ids:
-            share = self.shares.get((tick - 1, rid))
+            share = self.latest_share.get(rid) if self.realtime else self.shares.get((tick - 1, rid))
             if share is None:
                 continue
             particles = (
@@ -273,24 +278,34 @@ class ControllerNode:
         self.bus.declare_alive(self.keys.alive("controller", self.robot_id))
         self.log.info("up: planning grid %dx%d at %.2f m", self.grid.cols, self.grid.rows, self.grid.cell_m)
         tick = 0
+        steps = 0
         while not self.stop:
             item = self.inbox.get(0.25)
             if item is None:
                 continue
-            if isinstance(item, AliveEvent):
-                self._note_alive(item)
-            elif self._take(item):
-                self.log.info(
-                    "run over at tick %d; malformed messages dropped: %d; %.2f ms a step",
-                    tick,
-                    self.malformed,
-                    1e3 * self.step_wall_s / max(1, tick),
-                )
-                return EXIT_OK
-            while self.ready(tick):
+            # lockstep takes messages one at a time; realtime takes all that queued up and acts on the newest
+            for it in [item, *self.inbox.drain()] if self.realtime else [item]:
+                if isinstance(it, AliveEvent):
+                    self._note_alive(it)
+                elif self._take(it):
+                    self.log.info(
+                        "run over at tick %d; malformed messages dropped: %d; %.2f ms a step; %d frames skipped",
+                        tick,
+                        self.malformed,
+                        1e3 * self.step_wall_s / max(1, steps),
+                        self.skipped,
+                    )
+                    return EXIT_OK
+            if self.realtime and self.senses:
+                newest = max(self.senses)
+                self.skipped += len(self.senses) - 1
+                self.senses = {newest: self.senses[newest]}
+                tick = newest
+            while self.ready(tick) or (self.realtime and tick in self.senses):
                 t0 = time.perf_counter()
                 self.step(tick)
                 self.step_wall_s += time.perf_counter() - t0
+                steps += 1
                 tick += 1
         self.log.info("stopped at tick %d: %s", tick, self.stop.reason)
         return EXIT_OK

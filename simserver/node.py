@@ -285,7 +285,7 @@ class SimNode:
         if not self.wait_for_fleet():
             return EXIT_FAILED if not self.stop else EXIT_OK
         period_s = self.cfg.sim.dt_s / self.cfg.sim.realtime_factor
-        next_tick = time.monotonic()
+        next_tick = started = time.monotonic()
         for tick in range(self.cfg.ticks):
             if self.stop:
                 self.log.info("stopping at tick %d: %s", tick, self.stop.reason)
@@ -314,6 +314,16 @@ class SimNode:
         self.log.info(
             "run over after %d ticks; missed commands %s; malformed %d", w.tick, self.missed, self.malformed
         )
+        if self.cfg.sim.mode == "realtime":
+            wall = time.monotonic() - started
+            self.log.info(
+                "realtime: %d ticks in %.2f s wall: %.3f Hz against %.3f Hz asked; commands late %s",
+                w.tick,
+                wall,
+                w.tick / wall,
+                1.0 / period_s,
+                self.missed,
+            )
         per_tick = {k: f"{1e3 * v / max(1, w.tick):.2f} ms" for k, v in self.wall_s.items()}
         self.log.info(
             "wall time per tick: sense+publish %(publish)s, waiting for commands %(wait)s, step %(step)s",
