@@ -42,11 +42,17 @@ from numpy.typing import NDArray
 
 from controller.fields import FieldCache
 from controller.forces import Force, coordinated_force, single_robot_force, steer
-from controller.kernels import points_entropy
+from controller.kernels import points_entropy, resample_survivors
+from controller.kernels import warm_up as warm_up_kernels
 from controller.metrics import Coverage
-from controller.motion import SpeedEstimator, predict, sample_distances
+from controller.motion import SpeedEstimator, predict
 from controller.params import BrainParams
-from controller.resample import effective_sample_size, normalise_log_weights, systematic_resample, uniform_particles
+from controller.resample import (
+    effective_sample_size,
+    normalise_log_weights,
+    systematic_resample,
+    uniform_particles,
+)
 from controller.vfh import VFHPlanner, scan_to_bins
 from controller.weighting import (
     Footprint,
@@ -54,7 +60,7 @@ from controller.weighting import (
     observation_log_likelihood,
     own_footprint,
     seen_by_any,
-    teammate_footprint,
+    teammate_footprints,
 )
 from fleet.grid import Grid
 
@@ -128,7 +134,14 @@ class ShareOut:
 
 @dataclass(frozen=True)
 class Metrics:
-    """Per-tick measures (see ``controller.metrics``): before resampling for ``live_particles`` and ``ess``."""
+    """Per-tick measures (see ``controller.metrics``).
+
+    ``live_particles`` and ``ess`` are taken after reweighting, before resampling. ``seen_fraction`` is
+    the share of reachable free cells ever inside this robot's footprint or a teammate's. One footprint
+    is rasterised a tick: this robot's on even ticks, the teammates' in turn on odd ones (a footprint
+    moves a few centimetres a tick, so the coverage lags by a tick or a few; the cost stays one
+    footprint a tick, whatever the team's size). Alone, this robot's every tick.
+    """
 
     live_particles: int
     ess: float
@@ -166,20 +179,23 @@ class Brain:
     space the target can occupy (bool, the grid's shape). All randomness is drawn from ``rng``.
     """
 
-    def __init__(self, grid: Grid, free: NDArray[np.bool_], params: BrainParams, rng: np.random.Generator) -> None:
+    def __init__(
+        self, grid: Grid, free: NDArray[np.bool_], params: BrainParams, rng: np.random.Generator
+    ) -> None:
         free = np.asarray(free, dtype=bool)
         if free.shape != grid.blocked.shape:
             raise ValueError(f"free has shape {free.shape}, the grid {grid.blocked.shape}; they must match")
         free = free & ~grid.blocked
         if not free.any():
             raise ValueError("free has no free cell: the target would have nowhere to be")
+        warm_up_kernels()  # compile or load the kernels now, so that the first tick is not the slow one
         self.grid = grid
         self.free = free
         self.p = params
         self.rng = rng
         self.target_grid = Grid(np.ascontiguousarray(~free), grid.cell_m, grid.origin_x_m, grid.origin_y_m)
         self._free_rows, self._free_cols = np.nonzero(free)
-        self.fields = FieldCache(grid, free, params.lookahead_m)
+        self.fields = FieldCache(grid, free, params.lookahead_m, params.sight_range_m, params.sight_rays)
         self.vfh = VFHPlanner(params)
         self.coverage = Coverage(grid, free)
         self._entropy_scratch = np.zeros(grid.rows * grid.cols, dtype=np.int32)
@@ -193,7 +209,7 @@ class Brain:
         g = self.grid
 
         def exclude(x: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.bool_]:
-            return seen_by_any(footprints or [], x, y)
+            return seen_by_any(footprints or [], x, y, self.p.footprint_margin_m)
 
         return uniform_particles(
             self._free_rows,
@@ -239,8 +255,9 @@ class Brain:
         sigma2 = p.sigma2_ratio * mu
         sigma1 = sigma2 if self._seen_prev else p.sigma1_ratio * mu
         n = self.particles.shape[0]
-        dist = sample_distances(mu, sigma1, sigma2, n, rng)
-        self.particles = predict(self.particles, dist, p.heading_noise_rad, self.target_grid, rng)
+        self.particles = predict(
+            self.particles, mu, sigma1, sigma2, p.heading_noise_rad, self.target_grid, rng
+        )
 
         # 2. and 3. reweight (section 2.2.2)
         s = obs.scan
@@ -258,14 +275,15 @@ class Brain:
                 obs.fiducial_range_m,
             )
         ]
-        for m in mates:
-            footprints.append(
-                teammate_footprint(self.grid, m.x_m, m.y_m, m.theta_rad, m.fov_rad, m.range_m, p.teammate_rays)
-            )
+        footprints += teammate_footprints(
+            self.grid, [(m.x_m, m.y_m, m.theta_rad, m.fov_rad, m.range_m) for m in mates], p.teammate_rays
+        )
         if seen_now:
             log_w = np.zeros(n)
             for xy, heading in own_obs:
-                log_w += observation_log_likelihood(self.particles, xy, p.obs_noise_m, heading, p.obs_heading_noise_rad)
+                log_w += observation_log_likelihood(
+                    self.particles, xy, p.obs_noise_m, heading, p.obs_heading_noise_rad
+                )
             for xy in mate_obs:
                 log_w += observation_log_likelihood(self.particles, xy, p.obs_noise_m)
             w = normalise_log_weights(log_w)
@@ -273,8 +291,8 @@ class Brain:
             ess = effective_sample_size(w)
         else:
             # weights 0 (seen) or equal: ESS is the survivors' count exactly
-            w = (~seen_by_any(footprints, self.particles[:, 0], self.particles[:, 1])).astype(np.float64)
-            live = int(w.sum())
+            alive = ~seen_by_any(footprints, self.particles[:, 0], self.particles[:, 1], p.footprint_margin_m)
+            live = int(np.count_nonzero(alive))
             ess = float(live)
 
         # 4. resample, or respawn
@@ -283,26 +301,39 @@ class Brain:
             events.append("map_cleared")
         elif seen_now and ess < p.reseed_min_ess:
             self.particles = self._from_observation(n, own_obs, mate_obs)
-        elif live < n or seen_now:
+        elif seen_now:
             self.particles = self.particles[systematic_resample(w, rng)]
+        elif live < n:
+            # = self.particles[systematic_resample_survivors(alive, rng)], gathered in one compiled pass
+            self.particles = resample_survivors(self.particles, alive, rng.random())
 
         fused = own_obs[0][0] if own_obs else (tuple(np.mean(mate_obs, axis=0)) if mate_obs else None)
         self.speed.update(t_s, fused)
         self._seen_prev = seen_now
         self._own_seen_prev = bool(own_obs)
-        for fp in footprints:
-            self.coverage.mark(fp)
+        # coverage (metrics): this robot's footprint on even ticks, the teammates' in turn on odd ones
+        if obs.tick % 2 == 0 or len(footprints) == 1:
+            self.coverage.mark(footprints[0])
+        else:
+            self.coverage.mark(footprints[1 + (obs.tick // 2) % (len(footprints) - 1)])
 
         # 5. and 6. fields and forces (sections 3 and 4)
         n_s = min(p.force_subset, n)
         subset = rng.choice(n, size=n_s, replace=False) if n_s < n else np.arange(n)
         sub_xy = self.particles[subset, :2]
         rows, cols = self.grid.cell_of(sub_xy[:, 0], sub_xy[:, 1])
-        own_field = self.fields.get(OWN_KEY, obs.x_m, obs.y_m, with_entry=True)
+        own_field = self.fields.get(OWN_KEY, obs.x_m, obs.y_m)
         own_d = own_field.distance_m(rows, cols)
         dirs = own_field.directions(self.grid, obs.x_m, obs.y_m, rows, cols)
         if mates:
-            mate_d = np.stack([self.fields.get(m.robot_id, m.x_m, m.y_m, with_entry=False).distance_m(rows, cols) for m in mates])
+            mate_d = np.stack(
+                [
+                    self.fields.get(m.robot_id, m.x_m, m.y_m, p.teammate_fill_slack_steps).distance_m(
+                        rows, cols
+                    )
+                    for m in mates
+                ]
+            )
             prio = np.array([m.priority for m in mates], dtype=np.float64)
             force: Force = coordinated_force(own_d, dirs, mate_d, prio, p.sigma_m, p.coordination_contrast)
         else:
@@ -326,13 +357,14 @@ class Brain:
             x_m=float(obs.x_m),
             y_m=float(obs.y_m),
             theta_rad=float(obs.theta_rad),
-            target_xy=(float(own_obs[0][0][0]), float(own_obs[0][0][1])) if own_obs and p.comm_mode != "none" else None,
+            target_xy=(float(own_obs[0][0][0]), float(own_obs[0][0][1]))
+            if own_obs and p.comm_mode != "none"
+            else None,
             particles_xy=sub_xy.astype(np.float32) if p.comm_mode == "particles" else None,
         )
         g = self.grid
         entropy = points_entropy(
-            np.ascontiguousarray(self.particles[:, 0]),
-            np.ascontiguousarray(self.particles[:, 1]),
+            self.particles,
             g.cell_m,
             g.origin_x_m,
             g.origin_y_m,

@@ -6,15 +6,36 @@ with a 4-connected queue-based flood fill from the robot's cell (``fleet.grid.fl
 cell gets 0, obstacles never get a value, every other cell the number of top/bottom/left/right steps
 from the robot. Steps times the cell size are metres.
 
-Section 3.2 takes each particle's force *direction* from the same fill: walk downhill from the particle's
-cell until within a small circle around the robot (Figure 7), and point from the robot to the cell
-reached. ``fleet.grid.flood_fill_with_entry`` does this for every cell in the fill's single pass: each
-cell carries the cell where its shortest path back to the robot first enters the lookahead circle (the
-entry cell). Around an L-shaped wall the direction then follows the corridor.
+Section 3.2 takes each particle's force *direction* from the same fill: "we start from the cell where
+the particle is located and we check its surrounding cells, the cell with the minimum value will be
+selected. We continue ... until we reach a certain distance from the robot cell" (the lookahead circle
+of Figure 7); the direction is from the robot to the cell reached. "The reason that we do not use
+directly the vector from the robot to the particle, is that the vector may intersect the obstacles."
+:meth:`MapField.entries` walks exactly that, and also stops as soon as the walk reaches a cell in plain
+sight of the robot's cell (within ``sight_range_m``; a fan of rays cast once per fill decides): where
+the straight vector does not intersect an obstacle it is used, so in a room the pull is the particle's
+bearing and round a corner it aims at the corner, as a taut string would. One more rule the paper leaves
+open: 4-connected shortest paths are many (every monotone
+staircase between two cells has the same length), so among the neighbours one step nearer the walk
+takes the one nearest to the robot in straight line. The staircase then hugs the straight line where
+the space is open and follows the corridor where it is not. A second rule keeps the circle from
+reaching through a wall: a cell counts as inside only if its map distance is also at most the
+circle's radius times sqrt(2) (the longest 4-connected path to a point of the circle in the open), so
+a cell just beyond a thin wall is not mistaken for a near one. Walks are memoised per fill (each cell's
+entry is stored the first time a walk passes it), so once the paths from the cloud have merged a tick
+costs a few table look-ups per particle.
+
+(``fleet.grid.flood_fill_with_entry`` computes an entry for every cell in the fill's own pass, by
+inheriting its BFS parent's; that is also a shortest path, but the BFS tree makes its vertical moves
+first, so in an open room every particle above the robot would pull straight up, whatever its bearing.
+Hence the walk here.)
 
 A fill depends only on its source cell, so :class:`FieldCache` keeps one per robot and recomputes it
 only when that robot enters another cell (at 0.2 m/s on a 15 cm grid, about every seventh tick).
-Teammates' fills (for eq. 6) need distances only, so they skip the entry arrays.
+Teammates' fills (for eq. 6) are only read for distances, and may be kept a little longer: until the
+teammate is more than ``BrainParams.teammate_fill_slack_steps`` steps from the fill's source, which
+bounds the error of every distance read from it by that many steps (the triangle inequality). With
+four robots, refilling on every cell change would put a fill in about every other tick.
 
 A robot whose reported pose falls in a cell outside the reachable free space (odometry error, or a body
 centred over a cell that the coarse grid marks blocked) is snapped to the nearest free cell.
@@ -23,29 +44,82 @@ centred over a cell that the coarse grid marks blocked) is snapped to the neares
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.ndimage
 from numpy.typing import NDArray
 
-from fleet.grid import Grid, flood_fill, flood_fill_with_entry
+from controller.kernels import cast_rays_trusted, descend_entries, unit_vectors_to_cells
+from fleet.grid import Grid, flood_fill
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(eq=False)
 class MapField:
-    """One flood fill from ``source_rc``: steps per cell (-1 unreachable) and, optionally, entry cells."""
+    """One flood fill from ``source_rc`` (steps per cell, -1 unreachable) and its direction walks.
+
+    ``sight_grid`` (the fill's own blocked cells as a Grid) is ray cast, on the first walk, with
+    ``sight_rays`` rays of ``sight_range_m`` from the source cell's centre: the cells in plain sight.
+    """
 
     source_rc: tuple[int, int]
     cell_m: float
+    lookahead_m: float
     dist_steps: NDArray[np.int32]
-    entry_row: NDArray[np.int32] | None = None
-    entry_col: NDArray[np.int32] | None = None
+    sight_grid: Grid | None = None
+    sight_range_m: float = 5.0
+    sight_rays: int = 360
+    _entry: NDArray[np.int32] | None = field(default=None, init=False, repr=False)
+    _path: NDArray[np.int32] | None = field(default=None, init=False, repr=False)
+    _rays: NDArray[np.float64] | None = field(default=None, init=False, repr=False)
 
     def distance_m(self, rows: NDArray[np.int64], cols: NDArray[np.int64]) -> NDArray[np.float64]:
         """Map distance Delta in metres at the cells; ``inf`` where unreachable."""
         steps = self.dist_steps[rows, cols]
         return np.where(steps >= 0, steps * self.cell_m, np.inf)
+
+    def entries(
+        self, rows: NDArray[np.int64], cols: NDArray[np.int64]
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """The cells where the walks from (rows, cols) enter the lookahead circle; -1 where unreachable."""
+        r = np.ascontiguousarray(rows, dtype=np.int64).reshape(-1)
+        c = np.ascontiguousarray(cols, dtype=np.int64).reshape(-1)
+        out_r = np.empty(r.size, dtype=np.int64)
+        out_c = np.empty(r.size, dtype=np.int64)
+        if self._entry is None or self._path is None or self._rays is None:
+            # on first use only: teammates' fills are never walked
+            self._entry = np.full(self.dist_steps.size, -1, dtype=np.int32)
+            self._path = np.empty(self.dist_steps.size, dtype=np.int32)
+            self._rays = self._cast_sight()
+        radius = self.lookahead_m / self.cell_m
+        max_steps = math.floor(radius * math.sqrt(2.0) + 1e-9)
+        descend_entries(
+            self.dist_steps,
+            self._entry,
+            r,
+            c,
+            self.source_rc[0],
+            self.source_rc[1],
+            radius * radius,
+            max_steps,
+            self._rays,
+            0.0,
+            2.0 * math.pi / self._rays.size,
+            self.sight_range_m / self.cell_m,
+            self._path,
+            out_r,
+            out_c,
+        )
+        return out_r, out_c
+
+    def _cast_sight(self) -> NDArray[np.float64]:
+        """Ray ranges in grid units from the source cell's centre, a full circle; none without a grid."""
+        if self.sight_grid is None or self.sight_range_m <= 0 or self.sight_rays < 2:
+            return np.zeros(2)
+        g = self.sight_grid
+        x, y = g.center_of(*self.source_rc)
+        angles = np.arange(self.sight_rays) * (2.0 * math.pi / self.sight_rays)
+        return cast_rays_trusted(g, float(x), float(y), angles, self.sight_range_m) / g.cell_m
 
     def directions(
         self, grid: Grid, x_m: float, y_m: float, rows: NDArray[np.int64], cols: NDArray[np.int64]
@@ -54,37 +128,48 @@ class MapField:
 
         Zero vectors for unreachable cells and for an entry cell centred on the robot.
         """
-        if self.entry_row is None or self.entry_col is None:
-            raise ValueError("this MapField was computed without the direction field (with_entry=False)")
-        er = self.entry_row[rows, cols]
-        ec = self.entry_col[rows, cols]
-        ex, ey = grid.center_of(er, ec)
-        v = np.stack([ex - x_m, ey - y_m], axis=-1)
-        norm = np.hypot(v[:, 0], v[:, 1])
-        ok = (er >= 0) & (norm > 1e-12)
-        out = np.zeros_like(v)
-        out[ok] = v[ok] / norm[ok, None]
-        return out
+        er, ec = self.entries(rows, cols)
+        return unit_vectors_to_cells(
+            er, ec, float(x_m), float(y_m), grid.cell_m, grid.origin_x_m, grid.origin_y_m
+        )
 
 
-def compute_field(blocked: NDArray[np.bool_], source_rc: tuple[int, int], cell_m: float, lookahead_m: float | None) -> MapField:
-    """A :class:`MapField` from ``source_rc`` (a free cell); with the direction field if ``lookahead_m``."""
-    if lookahead_m is None:
-        return MapField(source_rc, cell_m, flood_fill(blocked, source_rc))
-    res = flood_fill_with_entry(blocked, source_rc, lookahead_m / cell_m)
-    return MapField(source_rc, cell_m, res.dist, res.entry_row, res.entry_col)
+def compute_field(
+    blocked: NDArray[np.bool_],
+    source_rc: tuple[int, int],
+    cell_m: float,
+    lookahead_m: float,
+    sight_range_m: float = 5.0,
+    sight_rays: int = 360,
+    origin_xy_m: tuple[float, float] = (0.0, 0.0),
+) -> MapField:
+    """A :class:`MapField` from ``source_rc`` (a free cell of ``~blocked``); ``sight_range_m = 0``: no sight."""
+    sight = Grid(blocked, cell_m, origin_xy_m[0], origin_xy_m[1]) if sight_range_m > 0 else None
+    return MapField(
+        source_rc, cell_m, lookahead_m, flood_fill(blocked, source_rc), sight, sight_range_m, sight_rays
+    )
 
 
 class FieldCache:
     """Flood fills per robot, reused until the robot's cell changes (section 3.1, DESIGN step 5).
 
-    ``blocked`` is what the fill may not enter: the complement of the reachable free space.
+    ``free`` is where the fill may go: the reachable free space.
     """
 
-    def __init__(self, grid: Grid, free: NDArray[np.bool_], lookahead_m: float) -> None:
+    def __init__(
+        self,
+        grid: Grid,
+        free: NDArray[np.bool_],
+        lookahead_m: float,
+        sight_range_m: float = 5.0,
+        sight_rays: int = 360,
+    ) -> None:
         self.grid = grid
         self.blocked = np.ascontiguousarray(~free)
+        self.sight_grid = Grid(self.blocked, grid.cell_m, grid.origin_x_m, grid.origin_y_m)
         self.lookahead_m = lookahead_m
+        self.sight_range_m = sight_range_m
+        self.sight_rays = sight_rays
         # nearest free cell of every cell (itself when free), for snapping a robot's pose
         _, idx = scipy.ndimage.distance_transform_edt(self.blocked, return_indices=True)
         self._near_r = idx[0].astype(np.int64)
@@ -99,16 +184,30 @@ class FieldCache:
         c = min(max(math.floor((x_m - g.origin_x_m) / g.cell_m), 0), g.cols - 1)
         return int(self._near_r[r, c]), int(self._near_c[r, c])
 
-    def get(self, key: str, x_m: float, y_m: float, with_entry: bool) -> MapField:
-        """The fill for robot ``key`` at (x_m, y_m), recomputed only if its source cell changed."""
+    def get(self, key: str, x_m: float, y_m: float, slack_steps: int = 0) -> MapField:
+        """The fill for robot ``key`` at (x_m, y_m), recomputed only if its source cell changed.
+
+        With ``slack_steps > 0`` the fill is kept while the robot's cell is at most that many steps (map
+        distance) from the fill's source: by the triangle inequality every distance read from it is then
+        off by at most ``slack_steps`` steps. The brain allows this for teammates' fills only (their
+        distances enter eq. 6; the robot's own fill also steers it and is always exact).
+        """
         rc = self.source_cell(x_m, y_m)
         cached = self._fields.get(key)
-        if cached is not None and cached.source_rc == rc and (cached.entry_row is not None or not with_entry):
+        if cached is not None and (cached.source_rc == rc or 0 <= int(cached.dist_steps[rc]) <= slack_steps):
             return cached
-        field = compute_field(self.blocked, rc, self.grid.cell_m, self.lookahead_m if with_entry else None)
+        fld = MapField(
+            rc,
+            self.grid.cell_m,
+            self.lookahead_m,
+            flood_fill(self.blocked, rc),
+            self.sight_grid if self.sight_range_m > 0 else None,
+            self.sight_range_m,
+            self.sight_rays,
+        )
         self.fills += 1
-        self._fields[key] = field
-        return field
+        self._fields[key] = fld
+        return fld
 
     def forget_except(self, keys: set[str]) -> None:
         """Drop the fills of robots no longer present (a teammate that went away)."""

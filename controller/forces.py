@@ -38,15 +38,15 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from controller.kernels import coordinated_pull
+
 SQRT_2PI = float(np.sqrt(2.0 * np.pi))
 
 
 def eq5_force(distance_m: NDArray[np.float64], sigma_m: float) -> NDArray[np.float64]:
     """Eq. 5: the Gaussian force magnitude at map distance ``distance_m`` (0 where infinite)."""
     d = np.asarray(distance_m, dtype=np.float64)
-    with np.errstate(invalid="ignore"):
-        out = np.exp(-0.5 * (d / sigma_m) ** 2) / (sigma_m * SQRT_2PI)
-    return np.where(np.isfinite(d), out, 0.0)
+    return np.exp((-0.5 / (sigma_m * sigma_m)) * (d * d)) / (sigma_m * SQRT_2PI)  # exp(-inf) = 0
 
 
 def eq6_values(
@@ -60,12 +60,10 @@ def eq6_values(
     ``mate_distances_m`` is (k, n): Delta_i of each particle from teammate i; ``mate_priorities`` the w_i.
     """
     f_own = eq5_force(own_distance_m, sigma_m)
-    v = np.zeros_like(f_own)
-    for i in range(mate_distances_m.shape[0]):
-        d_i = mate_distances_m[i]
-        w_i = float(mate_priorities[i])
-        v += np.where(d_i > own_distance_m, -w_i * f_own, w_i * eq5_force(d_i, sigma_m))
-    return v
+    w = np.asarray(mate_priorities, dtype=np.float64)[:, None]
+    mine = mate_distances_m > own_distance_m[None, :]
+    terms = np.where(mine, -w * f_own[None, :], w * eq5_force(mate_distances_m, sigma_m))
+    return terms.sum(axis=0)
 
 
 def eq7_magnitudes(values: NDArray[np.float64], contrast: float) -> NDArray[np.float64]:
@@ -119,16 +117,21 @@ def coordinated_force(
 ) -> Force:
     """Eqs. 6, 7 (normalised) and 8: the pull on this robot in the presence of its teammates.
 
-    Particles this robot cannot reach (infinite own distance) are left out.
+    Particles this robot cannot reach (infinite own distance) are left out. Computed in one compiled
+    pass (``controller.kernels.coordinated_pull``), the arithmetic of :func:`eq6_values` and
+    :func:`eq7_magnitudes` summed as eq. 8.
     """
-    ok = np.isfinite(own_distance_m)
-    if not ok.any():
+    sx, sy, total = coordinated_pull(
+        np.ascontiguousarray(own_distance_m, dtype=np.float64),
+        np.ascontiguousarray(directions, dtype=np.float64),
+        np.ascontiguousarray(mate_distances_m, dtype=np.float64),
+        np.ascontiguousarray(mate_priorities, dtype=np.float64),
+        float(sigma_m),
+        float(contrast),
+    )
+    if not total > 0:
         return Force((0.0, 0.0), (0.0, 0.0))
-    v = eq6_values(own_distance_m[ok], mate_distances_m[:, ok], mate_priorities, sigma_m)
-    mag = eq7_magnitudes(v, contrast)
-    s = mag @ directions[ok]
-    total = float(mag.sum())
-    return Force((float(s[0]), float(s[1])), (float(s[0] / total), float(s[1] / total)))
+    return Force((sx, sy), (sx / total, sy / total))
 
 
 def steer(force: Force, heading_rad: float, inertia_weight: float) -> tuple[float, float]:

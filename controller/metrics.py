@@ -6,8 +6,9 @@
   different cells, 0 when the whole cloud sits in one cell.
 - Seen fraction: the share of the reachable free cells that have ever been inside a footprint this
   brain knows of (its own and, when poses are shared, its teammates'): coverage since the start. Each
-  footprint is rasterised by walking its beams in half-cell steps up to the beam's range, marking the
-  cells passed.
+  footprint is rasterised by walking its beams in steps of 0.7 cell up to the beam's range, marking the
+  cells passed (a step under a cell's width cannot jump a cell along the beam; a cell the beam only clips
+  at a corner may be missed, and the next tick's beams, a few centimetres on, catch it).
 """
 
 from __future__ import annotations
@@ -54,7 +55,9 @@ class Coverage:
         reach = np.ascontiguousarray(np.minimum(fp.ranges_m[keep], fp.range_m))
         angles = np.ascontiguousarray(fp.theta_rad + rel[keep])
         self.seen_cells += int(
-            mark_beams(self.seen, self.free, g.cell_m, g.origin_x_m, g.origin_y_m, fp.x_m, fp.y_m, angles, reach)
+            mark_beams(
+                self.seen, self.free, g.cell_m, g.origin_x_m, g.origin_y_m, fp.x_m, fp.y_m, angles, reach, 0.7
+            )
         )
 
     @property

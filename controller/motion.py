@@ -30,8 +30,8 @@ from collections import deque
 import numpy as np
 from numpy.typing import NDArray
 
-from controller.kernels import advance_particles, settle_particles
-from fleet.grid import Grid, cast_rays
+from controller.kernels import advance_particles, cast_rays_trusted, half_gaussians, settle_particles
+from fleet.grid import Grid
 
 
 def sample_distances(
@@ -44,58 +44,77 @@ def sample_distances(
     ``E|draw - mu| = sigma * sqrt(2 / pi)`` on each side. One standard normal z per particle does both
     jobs: the sign of z is the fair choice between G1 and G2 and is independent of |z|, so
     ``mu + sigma2 z`` for z > 0 and ``mu + sigma1 z`` for z < 0 is exactly "pick G1 or G2 with
-    probability 1/2, then draw, mirroring a draw on the wrong side".
+    probability 1/2, then draw, mirroring a draw on the wrong side". :func:`predict` uses the same
+    formula (``controller.kernels.half_gaussian``).
     """
-    z = rng.standard_normal(n)
-    return mu_m + np.where(z > 0.0, sigma2_m, sigma1_m) * z
+    return half_gaussians(float(mu_m), float(sigma1_m), float(sigma2_m), rng.standard_normal(n))
 
 
 def predict(
     particles: NDArray[np.float64],
-    distances_m: NDArray[np.float64],
+    mu_m: float,
+    sigma1_m: float,
+    sigma2_m: float,
     heading_noise_rad: float,
     target_grid: Grid,
     rng: np.random.Generator,
 ) -> NDArray[np.float64]:
-    """Move every particle by its distance along its noisy heading, stopping at walls; a new array.
+    """One step of the motion model for every particle; returns a new (N, 3) array.
 
-    ``particles`` is ``(N, 3)``: x_m, y_m, theta_rad, every one in a free cell of ``target_grid``.
-    ``target_grid`` is the space the target can be in (blocked = not reachable free space). The heading
-    gets N(0, heading_noise_rad^2) and is wrapped to [-pi, pi); the particle then travels
-    ``distances_m`` (negative: backwards) along it. A particle whose end point stays in its (free) cell
-    cannot have crossed anything; for the others the exact grid traversal of
-    :func:`fleet.grid.cast_rays` finds where the segment first enters a blocked cell, and a blocked
-    particle stops a hair (1e-6 cell) short of it, in the last free cell. A final check puts back any
-    particle that rounding would leave in a blocked cell, so the invariant "every particle in a free cell,
-    no segment through a wall" holds exactly. The arithmetic runs in ``controller.kernels``.
+    ``particles`` is ``(N, 3)``: x_m, y_m, theta_rad, every one in a free cell of ``target_grid`` (the
+    space the target can be in: blocked = not reachable free space). Each particle draws its distance
+    from :func:`sample_distances`' half-Gaussians, its heading gets N(0, heading_noise_rad^2) (wrapped
+    to [-pi, pi)), and it travels that distance (negative: backwards) along the new heading.
+
+    Walls: a segment that stays inside its start cell, or a free convex block of cells, cannot cross
+    one; a segment into a blocked side neighbour meets it at their shared edge. Every other segment goes
+    through the exact grid traversal of :func:`fleet.grid.cast_rays`, which finds where it first enters
+    a blocked cell. A stopped particle stops a hair (1e-6 cell) short of the blocked cell, in the last
+    free cell. A final check puts back any particle that rounding would leave in a blocked
+    cell, so the invariant "every particle in a free cell, no segment through a wall" holds exactly.
+    The arithmetic runs in ``controller.kernels``.
     """
     n = particles.shape[0]
-    x = np.ascontiguousarray(particles[:, 0])
-    y = np.ascontiguousarray(particles[:, 1])
-    th = np.ascontiguousarray(particles[:, 2])
-    z_heading = rng.standard_normal(n)
+    p = np.ascontiguousarray(particles, dtype=np.float64)
+    z = rng.standard_normal((2, n), dtype=np.float32)  # noise: single precision is plenty, and faster
     out = np.empty((n, 3), dtype=np.float64)
     move_dir = np.empty(n, dtype=np.float64)
     travel = np.empty(n, dtype=np.float64)
     g = target_grid
-    crossing = advance_particles(
-        x,
-        y,
-        th,
-        np.ascontiguousarray(distances_m, dtype=np.float64),
-        z_heading,
+    cell, ox, oy = float(g.cell_m), float(g.origin_x_m), float(g.origin_y_m)
+    risky = advance_particles(
+        p,
+        z,
+        float(mu_m),
+        float(sigma1_m),
+        float(sigma2_m),
         float(heading_noise_rad),
-        float(g.cell_m),
-        float(g.origin_x_m),
-        float(g.origin_y_m),
+        g.blocked,
+        cell,
+        ox,
+        oy,
         out,
         move_dir,
         travel,
     )
-    idx = np.flatnonzero(crossing)
+    idx = np.flatnonzero(risky)
     if idx.size:
-        hit_m = cast_rays(g, x[idx], y[idx], move_dir[idx], float(travel[idx].max()) + 1e-9)
-        settle_particles(x, y, out, idx, hit_m, move_dir, travel, g.blocked, float(g.cell_m), float(g.origin_x_m), float(g.origin_y_m))
+        x = p[:, 0]
+        y = p[:, 1]
+        hit_m = cast_rays_trusted(g, x[idx], y[idx], move_dir[idx], float(travel[idx].max()) + 1e-9)
+        settle_particles(
+            np.ascontiguousarray(x),
+            np.ascontiguousarray(y),
+            out,
+            idx,
+            hit_m,
+            move_dir,
+            travel,
+            g.blocked,
+            cell,
+            ox,
+            oy,
+        )
     return out
 
 

@@ -31,6 +31,9 @@ class BrainParams:
       direction's sampling error is then a few degrees, and the paper says only "a small set".
     - ``prior_speed_mps``: r_t / dt before the target has ever been seen. The target's top speed (0.3 m/s in
       the paper's experiments) is the conservative choice: the cloud spreads as fast as the target can.
+      It also decides whether "no target" can ever be concluded (section 5.2, A2): a cloud that spreads
+      faster than the searchers sweep regrows behind them on a map with loops (two searchers at 0.2 m/s
+      never clear Stage's cave against 0.3 m/s; against 0.1 m/s they do, in 150 to 350 s).
     - ``min_speed_mps``: floor under the observed speed. The paper's model with an observed r_t = 0 (the
       target stood still when last seen) would freeze the cloud for ever; 0.05 m/s lets it creep.
     - ``speed_window_s``: r_t is the displacement between the first and last sighting in the current
@@ -52,7 +55,12 @@ class BrainParams:
     - ``teammate_rays``: rays cast over a teammate's field of view to rebuild its unoccluded footprint
       from its shared pose (section 2.2.2 case 1, DESIGN step 2). 181: one per degree over 180 degrees,
       about a cell apart at 8 m on the 15 cm grid.
-    - ``target_fiducial_id``: only fiducials with this id are the target; ``None`` takes every detection.
+    - ``footprint_margin_m``: a particle counts as seen when nearer than the beam range at its bearing
+      (interpolated) plus this margin; 5 cm, a third of a planning cell (see ``controller.weighting``).
+    - ``target_fiducial_id``: only fiducials with this id are the target; ``None`` (the default) takes every
+      detection. Keep ``None`` while the target is the only fiducial: Stage's finder reads id -1 beyond
+      ``range_max_id`` (5 m) of its 8 m range, and dropping those would let the 8 m footprint "see" the
+      target's spot empty and wipe the true hypothesis out.
 
     Potential field and coordination (sections 3 and 4):
 
@@ -60,6 +68,15 @@ class BrainParams:
       metres but still feels a big cloud 10 m away (eq. 5 at 10 m is e^-5.6 of its peak).
     - ``lookahead_m``: radius of the direction field's circle (section 3.2, Figure 7; "a few multiples of
       robot radius"). 0.8 m, about three Pioneer radii.
+    - ``sight_range_m``, ``sight_rays``: the direction walk of section 3.2 also stops at the first cell on
+      the path in plain sight of the robot's cell within this range (so the pull is the straight vector
+      wherever that "does not intersect the obstacles"), judged by a fan of ``sight_rays`` rays cast once
+      per fill. 5 m and 360 rays (one per degree: 9 cm apart at 5 m, under a 15 cm cell). 0 m turns it
+      off (the walk then stops only in the lookahead circle, as printed).
+    - ``teammate_fill_slack_steps``: a teammate's flood fill is reused until it is more than this many
+      steps (map distance) from the fill's source; its distances are then off by at most that much,
+      2 steps = 0.3 m, a tenth of sigma. The robot's own fill is always exact. 0: refill on every cell
+      change (DESIGN's rule), which with three teammates puts a 0.3 ms fill in every other tick.
     - ``coordination_contrast``: kappa of the normalised eq. 7, ``F = exp(-(kappa (V - V_min) / (V_max -
       V_min))^2)``. The paper's eq. 7 on raw V has no contrast at all (DESIGN: V spans ~0.2 at sigma = 2 m);
       normalising by the spread over the subset fixes the range of the exponent to [0, kappa^2]. kappa = 2
@@ -87,8 +104,6 @@ class BrainParams:
     # --- particle filter (section 2.2)
     particles: int = 2000
     force_subset: int = 200
-    sigma_m: float = 3.0
-    lookahead_m: float = 0.8
     prior_speed_mps: float = 0.3
     min_speed_mps: float = 0.05
     speed_window_s: float = 1.0
@@ -99,8 +114,14 @@ class BrainParams:
     obs_heading_noise_rad: float = 0.5
     reseed_min_ess: float = 20.0
     teammate_rays: int = 181
+    footprint_margin_m: float = 0.05
     target_fiducial_id: int | None = None
-    # --- forces and coordination (sections 3, 4, 6.2)
+    # --- fields, forces and coordination (sections 3, 4, 6.2)
+    sigma_m: float = 3.0
+    lookahead_m: float = 0.8
+    sight_range_m: float = 5.0
+    sight_rays: int = 360
+    teammate_fill_slack_steps: int = 2
     coordination_contrast: float = 2.0
     inertia_weight: float = 0.5
     priority: float = 1.0
@@ -140,7 +161,9 @@ class BrainParams:
             if value < 0:
                 raise ValueError(f"BrainParams.{f.name} must be >= 0 (got {value!r})")
         if self.comm_mode not in COMM_MODES:
-            raise ValueError(f"BrainParams.comm_mode must be one of {', '.join(COMM_MODES)} (got {self.comm_mode!r})")
+            raise ValueError(
+                f"BrainParams.comm_mode must be one of {', '.join(COMM_MODES)} (got {self.comm_mode!r})"
+            )
         positive = (
             "particles",
             "force_subset",
@@ -155,12 +178,24 @@ class BrainParams:
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"BrainParams.{name} must be > 0 (got {getattr(self, name)!r})")
-        for name in ("particles", "force_subset", "teammate_rays", "vfh_window_diameter", "vfh_sector_angle_deg"):
+        for name in (
+            "particles",
+            "force_subset",
+            "teammate_rays",
+            "sight_rays",
+            "teammate_fill_slack_steps",
+            "vfh_window_diameter",
+            "vfh_sector_angle_deg",
+        ):
             if not isinstance(getattr(self, name), int):
                 raise ValueError(f"BrainParams.{name} must be an integer (got {getattr(self, name)!r})")
         if 360 % self.vfh_sector_angle_deg:
-            raise ValueError(f"BrainParams.vfh_sector_angle_deg must divide 360 (got {self.vfh_sector_angle_deg})")
+            raise ValueError(
+                f"BrainParams.vfh_sector_angle_deg must divide 360 (got {self.vfh_sector_angle_deg})"
+            )
         if self.vfh_window_diameter < 3 or self.vfh_window_diameter % 2 == 0:
-            raise ValueError(f"BrainParams.vfh_window_diameter must be odd and >= 3 (got {self.vfh_window_diameter})")
+            raise ValueError(
+                f"BrainParams.vfh_window_diameter must be odd and >= 3 (got {self.vfh_window_diameter})"
+            )
         if self.teammate_rays < 2:
             raise ValueError(f"BrainParams.teammate_rays must be >= 2 (got {self.teammate_rays})")

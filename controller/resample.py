@@ -49,6 +49,21 @@ def systematic_resample(weights: NDArray[np.float64], rng: np.random.Generator) 
     return np.minimum(idx, n - 1)
 
 
+def systematic_resample_survivors(alive: NDArray[np.bool_], rng: np.random.Generator) -> NDArray[np.int64]:
+    """:func:`systematic_resample` for 0/1 weights (negative information), without the cumulative sum.
+
+    With k equal survivors s_0 < ... < s_{k-1} the cumulative weight steps by 1/k at each, so pointer
+    ``(u + i) / N`` lands on survivor ``floor((u + i) k / N)``: each survivor is copied floor(N/k) or
+    ceil(N/k) times, in order. Same single uniform draw as the general function.
+    """
+    survivors = np.flatnonzero(alive)
+    n = alive.size
+    k = survivors.size
+    u = rng.random()
+    j = ((u + np.arange(n)) * (k / n)).astype(np.int64)
+    return survivors[np.minimum(j, k - 1)]
+
+
 def uniform_particles(
     free_rows: NDArray[np.int64],
     free_cols: NDArray[np.int64],

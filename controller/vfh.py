@@ -30,7 +30,9 @@ profile of 361 half-degree bins over the front half-plane.
    for directions in (270, 360), full left in (180, 270), else ``(picked - 90) / 75`` of the maximum.
 
 Deviations, all deliberate and small: Player turns on the spot always to the left; here it turns towards
-the goal side. Player reads the laser assuming exactly 180 degrees at its native spacing; here each
+the direction it last picked (the opening it was turning into), else towards the goal, else the way it
+turned last (turning towards the goal instead makes a robot facing a wall with the goal straight ahead
+swing left and right for ever between "no opening: spin" and "opening on the right: go"). Player reads the laser assuming exactly 180 degrees at its native spacing; here each
 half-degree bin takes the nearest beam of whatever scan arrives (bins beyond the scan's span take its edge
 beam), and a beam at the scan's maximum range counts as no return. Player's ``6.28`` for 2 pi in its
 angle table is 2 pi here. The goal is the point ``lookahead`` metres along the force direction (the paper:
@@ -41,6 +43,7 @@ stop-at-goal case are left out (they would halve the speed for ever).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -61,14 +64,17 @@ def scan_to_bins(
     scan's maximum range, and non-finite ones, are "no return": ``inf``.
     """
     r = np.asarray(ranges_m, dtype=np.float64)
-    n = r.size
+    out = r[_bin_beams(float(angle_min_rad), float(angle_increment_rad), r.size)]
+    return np.where(np.isfinite(out) & (out < range_max_m), out, np.inf)
+
+
+@functools.lru_cache(maxsize=8)
+def _bin_beams(angle_min_rad: float, angle_increment_rad: float, n: int) -> NDArray[np.int64]:
+    """Index of the nearest beam for each of the 361 bins (cached per scan geometry)."""
     rel = np.radians(np.arange(N_BINS) * 0.5 - 90.0)
     if n >= 2 and angle_increment_rad > 0:
-        idx = np.clip(np.rint((rel - angle_min_rad) / angle_increment_rad).astype(np.int64), 0, n - 1)
-    else:
-        idx = np.zeros(N_BINS, dtype=np.int64)
-    out = r[idx]
-    return np.where(np.isfinite(out) & (out < range_max_m), out, np.inf)
+        return np.clip(np.rint((rel - angle_min_rad) / angle_increment_rad).astype(np.int64), 0, n - 1)
+    return np.zeros(N_BINS, dtype=np.int64)
 
 
 def delta_angle(a1: float, a2: float) -> float:
@@ -113,11 +119,12 @@ class VFHPlanner:
         self._tables = [self._sector_table(self._table_speed(k)) for k in range(self._n_tables)]
         self._sector_angles = np.arange(self.hist_size) * self.sector_deg
         self._hist = np.zeros(self.hist_size)
-        self._behind = np.zeros(self._dist_m.size, dtype=bool)
+        self._phi = np.array([0.0, 180.0])
         self.last_binary = np.ones(self.hist_size, dtype=bool)
         self.last_picked_deg = 90.0
         self.last_speed_mps = 0.0
         self.blocked_circle_radius_m = 0.0
+        self._last_spin = 1.0
 
     # --- speed-dependent figures (Player: linear in speed between the 0 m/s and 1 m/s values)
     def _table_speed(self, k: int) -> float:
@@ -125,17 +132,23 @@ class VFHPlanner:
 
     def safety_dist_m(self, speed_mps: float) -> float:
         p = self.p
-        return max(0.0, p.vfh_safety_dist_0ms_m + speed_mps * (p.vfh_safety_dist_1ms_m - p.vfh_safety_dist_0ms_m))
+        return max(
+            0.0, p.vfh_safety_dist_0ms_m + speed_mps * (p.vfh_safety_dist_1ms_m - p.vfh_safety_dist_0ms_m)
+        )
 
     def max_turnrate_degps(self, speed_mps: float) -> float:
         p = self.p
         return max(
-            0.0, p.vfh_max_turnrate_0ms_degps - speed_mps * (p.vfh_max_turnrate_0ms_degps - p.vfh_max_turnrate_1ms_degps)
+            0.0,
+            p.vfh_max_turnrate_0ms_degps
+            - speed_mps * (p.vfh_max_turnrate_0ms_degps - p.vfh_max_turnrate_1ms_degps),
         )
 
     def _cutoffs(self, speed_mps: float) -> tuple[float, float]:
         p = self.p
-        low = p.vfh_free_space_cutoff_0ms - speed_mps * (p.vfh_free_space_cutoff_0ms - p.vfh_free_space_cutoff_1ms)
+        low = p.vfh_free_space_cutoff_0ms - speed_mps * (
+            p.vfh_free_space_cutoff_0ms - p.vfh_free_space_cutoff_1ms
+        )
         high = p.vfh_obs_cutoff_0ms - speed_mps * (p.vfh_obs_cutoff_0ms - p.vfh_obs_cutoff_1ms)
         return low, high
 
@@ -159,8 +172,8 @@ class VFHPlanner:
             enlarge = np.degrees(np.arcsin(r / self._dist_m))
         s = float(self.sector_deg)
         ok = np.isfinite(enlarge)
-        lo = np.where(ok, np.ceil((self._dir_deg - enlarge) / s - 1.0), 0).astype(np.int64)
-        hi = np.where(ok, np.floor((self._dir_deg + enlarge) / s), -1).astype(np.int64)
+        lo = np.where(ok, np.ceil((self._dir_deg - enlarge) / s - 1.0 - 1e-9), 0).astype(np.int64)
+        hi = np.where(ok, np.floor((self._dir_deg + enlarge) / s + 1e-9), -1).astype(np.int64)
         return lo, hi
 
     # --- one update
@@ -180,9 +193,25 @@ class VFHPlanner:
         k = min(int(speed / self.max_speed_mps * self._n_tables), self._n_tables - 1)
         lo, hi = self._tables[k]
         hist = self._hist
-        behind = self._behind
+        r_min = self.min_turning_radius_m(speed)
+        bcr = r_min + self.robot_radius_m + self.safety_dist_m(speed)
         emergency = vfh_histogram(
-            self._dist_m, self._bin, self._base_mag, lo, hi, bins_m, 0.5 * self.cell_m, r, self.hist_size, hist, behind
+            self._dist_m,
+            self._bin,
+            self._base_mag,
+            lo,
+            hi,
+            self._right_m,
+            self._fwd_m,
+            self._dir_deg,
+            bins_m,
+            0.5 * self.cell_m,
+            r,
+            r_min,
+            bcr,
+            self.hist_size,
+            hist,
+            self._phi,
         )
         if emergency:
             # something inside the safety distance: brake hard and turn on the spot
@@ -192,21 +221,23 @@ class VFHPlanner:
             low, high = self._cutoffs(speed)
             binary = np.where(hist > high, True, np.where(hist < low, False, self.last_binary))
             self.last_binary = binary
-            masked = self._mask(binary, behind, speed)
+            # masked histogram (Player's Build_Masked_Polar_Histogram): free only between phi_right and
+            # phi_left, through straight ahead; the whole rear half-plane is blocked
+            self.blocked_circle_radius_m = bcr
+            a = self._sector_angles
+            masked = binary | ~((a >= self._phi[0]) & (a <= self._phi[1]))
             picked, max_speed_for_picked = self._select(masked, desired)
         self.last_picked_deg = picked
 
-        if dt_s > 0.3 or dt_s < 0:
-            incr = 0.01  # Player: first update, or a long gap: a small step, not a burst
-        else:
-            incr = self.p.vfh_max_acceleration_mps2 * dt_s
+        # Player: on the first update, or after a long gap, a small step rather than a burst
+        incr = 0.01 if dt_s > 0.3 or dt_s < 0 else self.p.vfh_max_acceleration_mps2 * dt_s
         if self._cant_turn_to_goal(desired, goal_distance_m, goal_tolerance_m):
             incr = -incr
         chosen = min(self.last_speed_mps + incr, max_speed_for_picked)
         max_turn = self.max_turnrate_degps(speed)
         if chosen <= 0:
             chosen = 0.0
-            turn = max_turn if delta_angle(90.0, desired) >= 0 else -max_turn
+            turn = self._spin_sign(picked, desired) * max_turn
         elif 270.0 < picked < 360.0:
             turn = -max_turn
         elif 180.0 < picked < 270.0:
@@ -216,37 +247,29 @@ class VFHPlanner:
         self.last_speed_mps = chosen
         return chosen, math.radians(turn)
 
-    def _mask(self, binary: NDArray[np.bool_], behind: NDArray[np.bool_], speed: float) -> NDArray[np.bool_]:
-        """Player's Build_Masked_Polar_Histogram: True = blocked."""
-        r_min = self.min_turning_radius_m(speed)
-        bcr = r_min + self.robot_radius_m + self.safety_dist_m(speed)
-        self.blocked_circle_radius_m = bcr
-        phi_right, phi_left = 0.0, 180.0
-        occ = behind
-        right_side = occ & (self._dir_deg < 90.0)
-        left_side = occ & (self._dir_deg >= 90.0)
-        in_right = right_side & (np.hypot(self._right_m - r_min, self._fwd_m) < bcr)
-        in_left = left_side & (np.hypot(self._right_m + r_min, self._fwd_m) < bcr)
-        if in_right.any():
-            phi_right = float(self._dir_deg[in_right].max())
-        if in_left.any():
-            phi_left = float(self._dir_deg[in_left].min())
-        a = self._sector_angles
-        allowed = (a >= phi_right) & (a <= phi_left)
-        return binary | ~allowed
+    def _spin_sign(self, picked: float, desired: float) -> float:
+        """Which way to turn on the spot: towards the direction last picked (the opening the robot was
+        turning into), else towards the goal, else the way it spun last time (Player: always left)."""
+        half = 0.5 * self.sector_deg
+        for a in (picked, desired):
+            d = delta_angle(90.0, a)
+            if abs(d) > half:
+                self._last_spin = 1.0 if d > 0 else -1.0
+                return self._last_spin
+        return self._last_spin
 
     def _select(self, masked: NDArray[np.bool_], desired: float) -> tuple[float, float]:
         """Player's Select_Direction and Select_Candidate_Angle: (picked degrees, its speed limit)."""
         n = self.hist_size
-        front = np.flatnonzero(masked[: n // 2])
-        if front.size == 0:
+        m = masked.tolist()  # Python bools: the scan below is a plain loop
+        if not any(m[: n // 2]):
             return desired, self.max_speed_mps
-        start = int(front[0])
+        start = m.index(True)
         borders: list[tuple[int, int]] = []
         left = True
         first = 0
         for i in range(start, start + n + 1):
-            blocked = bool(masked[i % n])
+            blocked = m[i % n]
             if not blocked and left:
                 first = (i % n) * self.sector_deg
                 left = False
@@ -277,7 +300,9 @@ class VFHPlanner:
         u1, u2 = self.p.vfh_weight_desired_dir, self.p.vfh_weight_current_dir
         best = min(
             cands,
-            key=lambda c: u1 * abs(delta_angle(desired, c[0])) + u2 * abs(delta_angle(self.last_picked_deg, c[0])),
+            key=lambda c: (
+                u1 * abs(delta_angle(desired, c[0])) + u2 * abs(delta_angle(self.last_picked_deg, c[0]))
+            ),
         )
         return best
 

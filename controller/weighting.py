@@ -5,8 +5,13 @@ the robot, from theta - F/2 to theta + F/2, of radius the sensor range. A partic
 to the robot meets no obstacle cannot be the target (it was not detected), so its weight becomes zero.
 A :class:`Footprint` is that area with its occlusion, stored as a polar range profile: a fan of beams
 (start angle, increment, range per beam, relative to the heading). A point is seen when it lies within
-the field of view and the range, and nearer than the beams at its bearing (the shorter of the two
-beams either side of it, so a point is never counted seen through the gap between beams).
+the field of view and the range, and nearer than the beam range at its bearing, interpolated linearly
+between the two beams either side, plus a small margin (``BrainParams.footprint_margin_m``, 5 cm).
+Interpolation and margin matter because particles stop *on* wall faces (section 2.2.1): the range to a
+flat wall is convex in the bearing, so the interpolated range over-reaches a little and a particle on
+the wall is seen; across a room's concave corner the chord cuts the corner by a centimetre or so at a
+degree's spacing, which the margin absorbs. (Taking the shorter of the two beams instead, the cautious
+choice, leaves every particle that hugs a wall alive for ever, and a map is then never cleared.)
 
 - Own footprint (:func:`own_footprint`): the profile *is* the laser scan, which also sees other robots
   and the target itself; where the target sensor's field of view is wider than the laser's (the paper's
@@ -31,8 +36,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from controller.kernels import footprint_hits
-from fleet.grid import Grid, cast_rays
+from controller.kernels import cast_rays_trusted, footprint_hits
+from fleet.grid import Grid
 
 
 @dataclass(frozen=True)
@@ -91,7 +96,7 @@ def own_footprint(
         full = np.empty(ks.size, dtype=np.float64)
         full[~outside] = ranges
         angles = theta_rad + angle_min_rad + ks[outside] * inc
-        full[outside] = cast_rays(grid, x_m, y_m, angles, min(sensor_range_m, range_max_m))
+        full[outside] = cast_rays_trusted(grid, x_m, y_m, angles, min(sensor_range_m, range_max_m))
         ranges = full
         angle_min_rad = angle_min_rad + ks[0] * inc
     return Footprint(
@@ -112,7 +117,7 @@ def teammate_footprint(
     """A teammate's footprint from its shared pose: ``rays`` rays cast on the map across its field of view."""
     inc = float(fov_rad) / (rays - 1)
     rel = -0.5 * float(fov_rad) + inc * np.arange(rays)
-    ranges = cast_rays(grid, float(x_m), float(y_m), theta_rad + rel, float(range_m))
+    ranges = cast_rays_trusted(grid, float(x_m), float(y_m), theta_rad + rel, float(range_m))
     return Footprint(
         x_m=float(x_m),
         y_m=float(y_m),
@@ -125,13 +130,50 @@ def teammate_footprint(
     )
 
 
+def teammate_footprints(
+    grid: Grid, poses: list[tuple[float, float, float, float, float]], rays: int
+) -> list[Footprint]:
+    """:func:`teammate_footprint` for several teammates (x, y, theta, fov, range) in one ray-casting call."""
+    if not poses:
+        return []
+    k = np.arange(rays)
+    rels = []
+    for _, _, _, fov, _ in poses:
+        inc = float(fov) / (rays - 1)
+        rels.append(-0.5 * float(fov) + inc * k)
+    rel = np.concatenate(rels)
+    ox = np.repeat([float(q[0]) for q in poses], rays)
+    oy = np.repeat([float(q[1]) for q in poses], rays)
+    th = np.repeat([float(q[2]) for q in poses], rays)
+    rng_m = np.repeat([float(q[4]) for q in poses], rays)
+    # one cast to the longest range, each fan clipped to its own
+    ranges = np.minimum(cast_rays_trusted(grid, ox, oy, th + rel, float(rng_m.max())), rng_m)
+    out = []
+    for i, (x, y, theta, fov, r) in enumerate(poses):
+        sl = slice(i * rays, (i + 1) * rays)
+        out.append(
+            Footprint(
+                x_m=float(x),
+                y_m=float(y),
+                theta_rad=float(theta),
+                half_fov_rad=0.5 * float(fov),
+                range_m=float(r),
+                angle_min_rad=float(rels[i][0]),
+                angle_increment_rad=float(fov) / (rays - 1),
+                ranges_m=ranges[sl],
+            )
+        )
+    return out
+
+
 def seen_by_any(
-    footprints: list[Footprint], x_m: NDArray[np.float64], y_m: NDArray[np.float64]
+    footprints: list[Footprint], x_m: NDArray[np.float64], y_m: NDArray[np.float64], margin_m: float = 0.05
 ) -> NDArray[np.bool_]:
     """True where a point lies inside any of the footprints: in the field of view, in range, before the beams.
 
-    One compiled pass over the points (``controller.kernels.footprint_hits``); a point out of a
-    footprint's range costs one squared-distance test.
+    "Nearer" means nearer than the interpolated beam plus ``margin_m`` (module docstring). One compiled
+    pass over the points (``controller.kernels.footprint_hits``); a point out of a footprint's range
+    costs one squared-distance test.
     """
     x = np.ascontiguousarray(x_m, dtype=np.float64).reshape(-1)
     y = np.ascontiguousarray(y_m, dtype=np.float64).reshape(-1)
@@ -154,13 +196,16 @@ def seen_by_any(
         np.array([fp.angle_increment_rad for fp in footprints]),
         ranges,
         nb,
+        float(margin_m),
     )
     return out.reshape(np.shape(x_m))
 
 
-def seen_by(fp: Footprint, x_m: NDArray[np.float64], y_m: NDArray[np.float64]) -> NDArray[np.bool_]:
+def seen_by(
+    fp: Footprint, x_m: NDArray[np.float64], y_m: NDArray[np.float64], margin_m: float = 0.05
+) -> NDArray[np.bool_]:
     """True where a point lies inside the footprint (:func:`seen_by_any` of one footprint)."""
-    return seen_by_any([fp], x_m, y_m)
+    return seen_by_any([fp], x_m, y_m, margin_m)
 
 
 def detection_xy(

@@ -1,0 +1,133 @@
+"""Reweighting (paper section 2.2.2): negative information from footprints, positive from detections."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from controller.weighting import (
+    detection_xy,
+    observation_log_likelihood,
+    own_footprint,
+    seen_by,
+    seen_by_any,
+    teammate_footprint,
+    teammate_footprints,
+)
+from fleet.grid import Grid, cast_scan
+
+CELL = 0.1
+
+
+def room(wall: bool) -> Grid:
+    """A 12 m x 8 m room (0.1 m cells); optionally a wall 0.2 m thick across x in [4.0, 4.2), y in [2, 6)."""
+    b = np.zeros((80, 120), dtype=bool)
+    b[0, :] = b[-1, :] = True
+    b[:, 0] = b[:, -1] = True
+    if wall:
+        b[20:60, 40:42] = True
+    return Grid(b, CELL)
+
+
+ROBOT = (2.0, 4.05, 0.0)  # facing +x, 2 m in front of where the wall may be
+# particles straight ahead at 3.0 m and 5.0 m (beyond the wall's place), one 30 degrees left at 2 m,
+# one behind the robot, one beyond the sensor's 8 m
+PX = np.array([3.05, 7.05, 2.0 + 2.0 * math.cos(math.radians(30)), 1.0, 11.5])
+PY = np.array([4.05, 4.05, 4.05 + 2.0 * math.sin(math.radians(30)), 4.05, 4.05])
+
+
+def scan_footprint(grid: Grid, laser_fov_rad: float = math.pi, samples: int = 181):
+    x, y, th = ROBOT
+    ranges = cast_scan(grid, x, y, th, laser_fov_rad, samples, 8.0)
+    return own_footprint(
+        grid, x, y, th, -laser_fov_rad / 2, laser_fov_rad / (samples - 1), ranges, 8.0, math.pi, 8.0
+    )
+
+
+def test_own_footprint_in_the_open_zeroes_in_view_particles():
+    seen = seen_by(scan_footprint(room(wall=False)), PX, PY)
+    # ahead at 1 m and 5 m, and 30 degrees left: seen; behind the robot and beyond 8 m: not
+    assert seen.tolist() == [True, True, True, False, False]
+
+
+def test_own_footprint_behind_a_wall_keeps_particles():
+    seen = seen_by(scan_footprint(room(wall=True)), PX, PY)
+    # the wall face is at x = 4.0 (2.0 m ahead): the particle at 3.05 is before it, the one at 7.05
+    # behind it; the one 30 degrees left at 2 m is at x = 3.73 in front of the wall's end: seen
+    assert seen.tolist() == [True, False, True, False, False]
+
+
+def test_teammate_footprint_by_ray_casting_the_map():
+    for wall, expected in (
+        (False, [True, True, True, False, False]),
+        (True, [True, False, True, False, False]),
+    ):
+        grid = room(wall)
+        fp = teammate_footprint(grid, ROBOT[0], ROBOT[1], ROBOT[2], math.pi, 8.0, 181)
+        assert seen_by(fp, PX, PY).tolist() == expected
+    # a teammate facing away sees none of them
+    fp = teammate_footprint(room(False), ROBOT[0], ROBOT[1], math.pi, math.pi, 8.0, 181)
+    assert seen_by(fp, PX, PY).tolist() == [False, False, False, True, False]
+
+
+def test_narrow_laser_is_extended_by_map_rays():
+    # the paper's B1 narrows the laser to 120 degrees; the fiducial finder still sees 180
+    bearing = math.radians(80)
+    px = np.array([ROBOT[0] + 2.0 * math.cos(bearing)])
+    py = np.array([ROBOT[1] + 2.0 * math.sin(bearing)])
+    fp = scan_footprint(room(False), laser_fov_rad=math.radians(120), samples=121)
+    assert fp.angle_min_rad == pytest.approx(-math.pi / 2)  # fan extended to the full 180 degrees
+    assert fp.ranges_m.size == 181
+    assert seen_by(fp, px, py).tolist() == [True]
+    # a wall between the robot and that particle, outside the laser's span: the map ray stops at it
+    b = room(False).blocked.copy()
+    b[48:50, 15:30] = True  # y in [4.8, 5.0), above the robot
+    fp = scan_footprint(Grid(b, CELL), laser_fov_rad=math.radians(120), samples=121)
+    assert seen_by(fp, px, py).tolist() == [False]
+
+
+def test_scan_shorter_than_the_map_says_counts():
+    # the laser sees what the map does not (another robot, the target): a short beam hides what is behind
+    x, y, th = ROBOT
+    ranges = np.full(181, 8.0)
+    ranges[90] = 1.5  # straight ahead, something at 1.5 m
+    fp = own_footprint(room(False), x, y, th, -math.pi / 2, math.pi / 180, ranges, 8.0, math.pi, 8.0)
+    assert seen_by(fp, PX[:2], PY[:2]).tolist() == [True, False]
+
+
+def test_seen_by_any_is_the_union():
+    g = room(True)
+    ahead = teammate_footprint(g, ROBOT[0], ROBOT[1], 0.0, math.pi, 8.0, 181)
+    behind = teammate_footprint(g, 9.0, 4.05, math.pi, math.pi, 8.0, 181)  # beyond the wall, facing -x
+    both = seen_by_any([ahead, behind], PX, PY)
+    assert both.tolist() == [True, True, True, False, False]  # the second sees only the one behind the wall
+    assert seen_by_any([], PX, PY).tolist() == [False] * 5
+
+
+def test_detection_position_and_likelihood_by_hand():
+    # robot at (1, 2) facing 90 degrees; target 2 m away at bearing -90 degrees (to its right): (3, 2)
+    tx, ty = detection_xy(1.0, 2.0, math.pi / 2, 2.0, -math.pi / 2)
+    assert (tx, ty) == pytest.approx((3.0, 2.0))
+    particles = np.array([[3.0, 2.0, 0.0], [3.3, 2.0, 0.0], [3.0, 2.6, 0.5]])
+    ll = observation_log_likelihood(particles, (3.0, 2.0), 0.3)
+    assert ll == pytest.approx([0.0, -0.5, -2.0])  # -(d / 0.3)^2 / 2 with d = 0, 0.3, 0.6
+    ll = observation_log_likelihood(particles, (3.0, 2.0), 0.3, target_heading_rad=0.0, heading_noise_rad=0.5)
+    assert ll == pytest.approx([0.0, -0.5, -2.0 - 0.5])  # heading off by 0.5 rad = one sigma
+    # headings wrap: 3.1 and -3.1 rad are 0.083 rad apart
+    wrap = observation_log_likelihood(np.array([[0.0, 0.0, -3.1]]), (0.0, 0.0), 1.0, 3.1, 1.0)
+    assert wrap[0] == pytest.approx(-0.5 * (2 * math.pi - 6.2) ** 2)
+
+
+def test_batched_teammate_footprints_match_one_by_one():
+    g = room(True)
+    poses = [(2.0, 4.05, 0.0, math.pi, 8.0), (9.0, 4.05, math.pi, math.pi, 8.0), (6.0, 1.0, 1.5, 2.0, 3.0)]
+    batch = teammate_footprints(g, poses, 181)
+    for fp, (x, y, th, fov, r) in zip(batch, poses, strict=True):
+        one = teammate_footprint(g, x, y, th, fov, r, 181)
+        assert np.allclose(fp.ranges_m, one.ranges_m, atol=1e-12)
+        assert (fp.angle_min_rad, fp.angle_increment_rad, fp.range_m) == pytest.approx(
+            (one.angle_min_rad, one.angle_increment_rad, one.range_m)
+        )
+    assert teammate_footprints(g, [], 181) == []
