@@ -50,8 +50,8 @@ import numpy as np
 import scipy.ndimage
 from numpy.typing import NDArray
 
-from controller.kernels import cast_rays_trusted, descend_entries, unit_vectors_to_cells
-from fleet.grid import Grid, flood_fill
+from controller.kernels import descend_entries, unit_vectors_to_cells
+from fleet.grid import Grid, cast_rays_unchecked, flood_fill
 
 
 @dataclass(eq=False)
@@ -119,7 +119,7 @@ class MapField:
         g = self.sight_grid
         x, y = g.center_of(*self.source_rc)
         angles = np.arange(self.sight_rays) * (2.0 * math.pi / self.sight_rays)
-        return cast_rays_trusted(g, float(x), float(y), angles, self.sight_range_m) / g.cell_m
+        return cast_rays_unchecked(g, float(x), float(y), angles, self.sight_range_m) / g.cell_m
 
     def directions(
         self, grid: Grid, x_m: float, y_m: float, rows: NDArray[np.int64], cols: NDArray[np.int64]

@@ -33,10 +33,9 @@ import math
 
 import numba
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 import fleet.grid as fleet_grid
-from fleet.grid import Grid
 
 
 @numba.njit(cache=True)
@@ -588,41 +587,6 @@ def vfh_histogram(
     phi[0] = phi_right
     phi[1] = phi_left
     return False
-
-
-def cast_rays_trusted(
-    grid: Grid, origin_x_m: ArrayLike, origin_y_m: ArrayLike, angle_rad: ArrayLike, range_max_m: float
-) -> NDArray[np.float64]:
-    """:func:`fleet.grid.cast_rays` without its argument checks, for inputs the brain built itself.
-
-    The public function validates and copies every argument (finite, broadcastable, contiguous), which
-    costs 20 us a call, twice the traversal of 181 rays of 8 m; the brain casts four to sixteen fans a
-    tick from arrays it made. Same compiled traversal (``fleet.grid``'s kernel, one implementation for
-    the fleet), same result bit for bit (tests/test_controller_kernels.py checks it against the public
-    function). Falls back to the public function if the grid module no longer has that kernel.
-    """
-    kernel = getattr(fleet_grid, "_cast_kernel", None)
-    flat = getattr(grid, "_padded_flat", None)
-    if kernel is None or flat is None:
-        return fleet_grid.cast_rays(grid, origin_x_m, origin_y_m, angle_rad, range_max_m)
-    ox, oy, ang = np.broadcast_arrays(
-        np.asarray(origin_x_m, dtype=np.float64),
-        np.asarray(origin_y_m, dtype=np.float64),
-        np.asarray(angle_rad, dtype=np.float64),
-    )
-    shape = ang.shape
-    return kernel(
-        flat,
-        grid.rows,
-        grid.cols,
-        float(grid.cell_m),
-        float(grid.origin_x_m),
-        float(grid.origin_y_m),
-        np.ascontiguousarray(ox).reshape(-1),
-        np.ascontiguousarray(oy).reshape(-1),
-        np.ascontiguousarray(ang).reshape(-1),
-        float(range_max_m),
-    ).reshape(shape)
 
 
 def warm_up() -> None:

@@ -30,8 +30,8 @@ from collections import deque
 import numpy as np
 from numpy.typing import NDArray
 
-from controller.kernels import advance_particles, cast_rays_trusted, half_gaussians, settle_particles
-from fleet.grid import Grid
+from controller.kernels import advance_particles, half_gaussians, settle_particles
+from fleet.grid import Grid, cast_rays_unchecked
 
 
 def sample_distances(
@@ -101,7 +101,7 @@ def predict(
     if idx.size:
         x = p[:, 0]
         y = p[:, 1]
-        hit_m = cast_rays_trusted(g, x[idx], y[idx], move_dir[idx], float(travel[idx].max()) + 1e-9)
+        hit_m = cast_rays_unchecked(g, x[idx], y[idx], move_dir[idx], float(travel[idx].max()) + 1e-9)
         settle_particles(
             np.ascontiguousarray(x),
             np.ascontiguousarray(y),

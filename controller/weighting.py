@@ -36,8 +36,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from controller.kernels import cast_rays_trusted, footprint_hits
-from fleet.grid import Grid
+from controller.kernels import footprint_hits
+from fleet.grid import Grid, cast_rays_unchecked
 
 
 @dataclass(frozen=True)
@@ -96,7 +96,7 @@ def own_footprint(
         full = np.empty(ks.size, dtype=np.float64)
         full[~outside] = ranges
         angles = theta_rad + angle_min_rad + ks[outside] * inc
-        full[outside] = cast_rays_trusted(grid, x_m, y_m, angles, min(sensor_range_m, range_max_m))
+        full[outside] = cast_rays_unchecked(grid, x_m, y_m, angles, min(sensor_range_m, range_max_m))
         ranges = full
         angle_min_rad = angle_min_rad + ks[0] * inc
     return Footprint(
@@ -117,7 +117,7 @@ def teammate_footprint(
     """A teammate's footprint from its shared pose: ``rays`` rays cast on the map across its field of view."""
     inc = float(fov_rad) / (rays - 1)
     rel = -0.5 * float(fov_rad) + inc * np.arange(rays)
-    ranges = cast_rays_trusted(grid, float(x_m), float(y_m), theta_rad + rel, float(range_m))
+    ranges = cast_rays_unchecked(grid, float(x_m), float(y_m), theta_rad + rel, float(range_m))
     return Footprint(
         x_m=float(x_m),
         y_m=float(y_m),
@@ -147,7 +147,7 @@ def teammate_footprints(
     th = np.repeat([float(q[2]) for q in poses], rays)
     rng_m = np.repeat([float(q[4]) for q in poses], rays)
     # one cast to the longest range, each fan clipped to its own
-    ranges = np.minimum(cast_rays_trusted(grid, ox, oy, th + rel, float(rng_m.max())), rng_m)
+    ranges = np.minimum(cast_rays_unchecked(grid, ox, oy, th + rel, float(rng_m.max())), rng_m)
     out = []
     for i, (x, y, theta, fov, r) in enumerate(poses):
         sl = slice(i * rays, (i + 1) * rays)

@@ -571,6 +571,36 @@ def scan_angles_rad(theta_rad: float, fov_rad: float, samples: int) -> NDArray[n
     return theta - 0.5 * fov + np.arange(int(samples), dtype=np.float64) * (fov / (int(samples) - 1))
 
 
+def cast_rays_unchecked(
+    grid: Grid, origin_x_m: ArrayLike, origin_y_m: ArrayLike, angle_rad: ArrayLike, range_max_m: float
+) -> NDArray[np.float64]:
+    """:func:`cast_rays` without its argument checks, for callers that build their arrays themselves.
+
+    The checks of :func:`cast_rays` (finite, broadcastable, contiguous copies) cost about 20 us a call,
+    twice the traversal of 181 rays of 8 m; the searcher casts several fans a tick from arrays it made.
+    Same compiled traversal, same result bit for bit; garbage in (NaN origins, a non-positive range) is
+    the caller's to avoid.
+    """
+    ox, oy, ang = np.broadcast_arrays(
+        np.asarray(origin_x_m, dtype=np.float64),
+        np.asarray(origin_y_m, dtype=np.float64),
+        np.asarray(angle_rad, dtype=np.float64),
+    )
+    shape = ang.shape
+    return _cast_kernel(
+        grid._padded_flat,
+        grid.rows,
+        grid.cols,
+        float(grid.cell_m),
+        float(grid.origin_x_m),
+        float(grid.origin_y_m),
+        np.ascontiguousarray(ox).reshape(-1),
+        np.ascontiguousarray(oy).reshape(-1),
+        np.ascontiguousarray(ang).reshape(-1),
+        float(range_max_m),
+    ).reshape(shape)
+
+
 def cast_scan(
     grid: Grid,
     x_m: float,

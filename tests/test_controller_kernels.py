@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from controller.bench import bench_controller, default_cases, format_table
-from controller.kernels import cast_rays_trusted, grid_entropy, half_gaussian, mark_beams
+from controller.kernels import grid_entropy, half_gaussian, mark_beams
 from controller.metrics import cloud_entropy_nats
-from fleet.grid import Grid, cast_rays
+from fleet.grid import Grid, cast_rays, cast_rays_unchecked
 
 
 def test_trusted_cast_equals_the_public_cast():
@@ -21,10 +21,10 @@ def test_trusted_cast_equals_the_public_cast():
     ox = rng.uniform(-1.0, 11.0, 500)
     oy = rng.uniform(2.0, 11.0, 500)
     ang = rng.uniform(-4.0, 4.0, 500)
-    assert np.array_equal(cast_rays_trusted(g, ox, oy, ang, 6.0), cast_rays(g, ox, oy, ang, 6.0))
+    assert np.array_equal(cast_rays_unchecked(g, ox, oy, ang, 6.0), cast_rays(g, ox, oy, ang, 6.0))
     # one origin, many angles (broadcast), as the footprints use it
     fan = np.linspace(-math.pi / 2, math.pi / 2, 181)
-    assert np.array_equal(cast_rays_trusted(g, 5.0, 6.0, fan, 8.0), cast_rays(g, 5.0, 6.0, fan, 8.0))
+    assert np.array_equal(cast_rays_unchecked(g, 5.0, 6.0, fan, 8.0), cast_rays(g, 5.0, 6.0, fan, 8.0))
 
 
 def test_entropy_by_hand():
