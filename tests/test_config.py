@@ -109,3 +109,10 @@ def test_resolved_dump_is_canonical(root):
 def test_parse_requires_a_mapping():
     with pytest.raises(ConfigError, match=r"expected a mapping"):
         parse_config([1, 2], "x.yaml")
+
+
+def test_every_shipped_config_is_valid(root):
+    shipped = sorted((root / "configs").glob("*.yaml"))
+    assert {p.name for p in shipped} >= {"demo.yaml", "b1_office.yaml", "b2_tasc.yaml"}
+    for path in shipped:
+        load_config(path)
