@@ -67,9 +67,26 @@ class StopFlag:
 
 
 def run_main(fn: Callable[[], int]) -> None:
-    """Run ``fn`` and exit with its code; a KeyboardInterrupt is a clean stop."""
+    """Run ``fn`` and exit with its code; a KeyboardInterrupt is a clean stop.
+
+    With ``FLEET_PROFILE=DIR`` in the environment the process runs under cProfile and writes
+    ``DIR/<prog>-<pid>.prof`` (read it with ``python -m pstats``), for finding where a tick goes.
+    """
+    profile_dir = os.environ.get("FLEET_PROFILE")
+    profiler = None
+    if profile_dir:
+        import cProfile
+
+        profiler = cProfile.Profile()
+        profiler.enable()
     try:
         code = fn()
     except KeyboardInterrupt:
         code = EXIT_OK
+    finally:
+        if profiler is not None and profile_dir:
+            profiler.disable()
+            os.makedirs(profile_dir, exist_ok=True)
+            name = os.path.basename(sys.argv[0]).replace(".py", "") or "fleet"
+            profiler.dump_stats(os.path.join(profile_dir, f"{name}-{os.getpid()}.prof"))
     sys.exit(code)
