@@ -22,7 +22,7 @@ import numpy as np
 from controller.brain import Brain, Detection, Observation, Scan, Teammate
 from controller.params import BrainParams
 from fleet import wire
-from fleet.bus import AliveEvent, Inbox, Message, ZenohBus
+from fleet.bus import AliveEvent, Inbox, Message, Presence, ZenohBus
 from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.grid import Grid
 from fleet.keys import Keys
@@ -73,7 +73,7 @@ class ControllerNode:
         self.inbox = Inbox()
         # Teammates count as live from the start (the simulator starts tick 0 only once every controller is
         # up); one leaves the wait set only when its liveliness token is seen to go away.
-        self.alive: set[str] = {f"controller/{r}" for r in self.teammate_ids}
+        self.alive = Presence(keys, (f"controller/{r}" for r in self.teammate_ids))
         self.senses: dict[int, pb.SensorFrame] = {}
         self.shares: dict[tuple[int, str], pb.Share] = {}
         self.malformed = 0
@@ -116,15 +116,9 @@ class ControllerNode:
         return None
 
     def _note_alive(self, ev: AliveEvent) -> None:
-        parsed = self.keys.parse_alive(ev.key)
-        if parsed is None:
-            return
-        name = "/".join(parsed)
-        if ev.alive:
-            self.alive.add(name)
-        elif name in self.alive:
-            self.alive.discard(name)
-            self.log.warning("%s went away", name)
+        change = self.alive.update(ev)
+        if change is not None and not change[1]:
+            self.log.warning("%s went away", change[0])
 
     def _take(self, msg: Message) -> bool:
         """File one message; True when the run is over."""

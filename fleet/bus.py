@@ -24,9 +24,12 @@ import queue
 import socket
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
+
+if TYPE_CHECKING:
+    from fleet.keys import Keys
 
 LEASE_MS = 1000  # link lease: a dead process is noticed within about a second
 KEEP_ALIVE = 4
@@ -330,3 +333,33 @@ class MemoryNetwork:
             targets = [inbox for e, inbox in self.watches if _match(e, key)]
         for inbox in targets:
             inbox.put(AliveEvent(key, alive))
+
+
+class Presence:
+    """Which processes of a run are up, kept from liveliness events (``role/id`` names).
+
+    >>> from fleet.keys import Keys
+    >>> p = Presence(Keys("x"))
+    >>> p.update(AliveEvent("fleet/x/alive/controller/r1", True))
+    ('controller/r1', True)
+    >>> "controller/r1" in p
+    True
+    """
+
+    def __init__(self, keys: Keys, initial: Iterable[str] = ()) -> None:
+        self.keys = keys
+        self.names: set[str] = set(initial)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.names
+
+    def update(self, ev: AliveEvent) -> tuple[str, bool] | None:
+        """Apply one event; ``(name, joined)`` if it changed anything, else None."""
+        parsed = self.keys.parse_alive(ev.key)
+        if parsed is None:
+            return None
+        name = "/".join(parsed)
+        if ev.alive == (name in self.names):
+            return None
+        (self.names.add if ev.alive else self.names.discard)(name)
+        return name, ev.alive

@@ -27,7 +27,7 @@ import time
 import numpy as np
 
 from fleet import wire
-from fleet.bus import AliveEvent, Inbox, Message, ZenohBus
+from fleet.bus import AliveEvent, Inbox, Message, Presence, ZenohBus
 from fleet.config import ConfigError, FleetConfig, PoseConfig, load_config
 from fleet.grid import Grid
 from fleet.keys import Keys
@@ -124,7 +124,7 @@ class SimNode:
         )
         self.robot_ids = cfg.robot_ids
         self.inbox = Inbox()
-        self.alive: set[str] = set()
+        self.alive = Presence(keys)
         self.missed = dict.fromkeys(self.robot_ids, 0)
         self.malformed = 0
         self.pending_events: list[str] = []
@@ -142,15 +142,9 @@ class SimNode:
         self.bus.declare_alive(self.keys.alive("simserver", "sim"))
 
     def _note_alive(self, ev: AliveEvent) -> None:
-        parsed = self.keys.parse_alive(ev.key)
-        if parsed is None:
-            return
-        name = "/".join(parsed)
-        if ev.alive:
-            self.alive.add(name)
-        elif name in self.alive:
-            self.alive.discard(name)
-            self.log.warning("%s went away", name)
+        change = self.alive.update(ev)
+        if change is not None and not change[1]:
+            self.log.warning("%s went away", change[0])
 
     def live_controllers(self) -> list[str]:
         return [rid for rid in self.robot_ids if f"controller/{rid}" in self.alive]
@@ -161,11 +155,11 @@ class SimNode:
         deadline = time.monotonic() + STARTUP_TIMEOUT_S
         while not self.stop:
             subscribed = all(self.bus.matched(self.keys.sense(r)) for r in self.robot_ids)
-            if needed <= self.alive and subscribed and self.bus.matched(self.keys.clock):
-                self.log.info("fleet up: %s", ", ".join(sorted(self.alive)))
+            if needed <= self.alive.names and subscribed and self.bus.matched(self.keys.clock):
+                self.log.info("fleet up: %s", ", ".join(sorted(self.alive.names)))
                 return True
             if time.monotonic() > deadline:
-                self.log.error("timed out waiting for %s", ", ".join(sorted(needed - self.alive)))
+                self.log.error("timed out waiting for %s", ", ".join(sorted(needed - self.alive.names)))
                 return False
             item = self.inbox.get(0.05)
             if isinstance(item, AliveEvent):
