@@ -32,6 +32,7 @@ if TYPE_CHECKING:
     from fleet.keys import Keys
 
 LEASE_MS = 1000  # link lease: a dead process is noticed within about a second
+FIFO_CAPACITY = 1 << 16  # samples zenoh queues for a subscriber while its process is busy
 KEEP_ALIVE = 4
 
 
@@ -132,6 +133,7 @@ class ZenohBus:
         self.session = zenoh.open(client_config(connect))
         self._pubs: dict[str, Any] = {}
         self._keep: list[Any] = []  # subscribers, tokens, queryables: undeclared with the session
+        self._pumps: list[threading.Thread] = []
         self._lock = threading.Lock()
 
     def __enter__(self) -> ZenohBus:
@@ -157,22 +159,41 @@ class ZenohBus:
     def matched(self, key: str) -> bool:
         return bool(self._pub(key).matching_status.matching)
 
-    def subscribe(self, key_expr: str, inbox: Inbox) -> None:
-        def on_sample(sample: Any) -> None:
-            inbox.put(Message(str(sample.key_expr), sample.payload.to_bytes()))
+    def _pump(self, sub: Any, convert: Callable[[Any], Any], inbox: Inbox, name: str) -> None:
+        """Move samples from a zenoh FifoChannel into ``inbox`` on a thread of their own.
 
-        self._keep.append(self.session.declare_subscriber(key_expr, on_sample))
+        Why not a Python callback: a callback runs on zenoh's receive thread and needs the GIL, so while
+        this process computes (a brain step, rerun logging) the receive thread waits, keep-alives go
+        unanswered, the link lease (1 s) can run out and samples are lost (seen with zenoh 1.10.2 on a
+        loaded 2-core machine). A FifoChannel queues samples in Rust without the GIL; the pump takes it
+        only to hand each one over. The loop ends when the subscriber is undeclared.
+        """
+
+        def pump() -> None:
+            try:
+                for sample in sub:
+                    inbox.put(convert(sample))
+            except Exception:
+                return
+
+        thread = threading.Thread(target=pump, name=f"zenoh-pump-{name}", daemon=True)
+        thread.start()
+        self._pumps.append(thread)
+
+    def subscribe(self, key_expr: str, inbox: Inbox) -> None:
+        sub = self.session.declare_subscriber(key_expr, self._zenoh.handlers.FifoChannel(FIFO_CAPACITY))
+        self._keep.append(sub)
+        self._pump(sub, lambda s: Message(str(s.key_expr), s.payload.to_bytes()), inbox, key_expr)
 
     def declare_alive(self, key: str) -> None:
         self._keep.append(self.session.liveliness().declare_token(key))
 
     def watch_alive(self, key_expr: str, inbox: Inbox) -> None:
         put_kind = self._zenoh.SampleKind.PUT
-
-        def on_sample(sample: Any) -> None:
-            inbox.put(AliveEvent(str(sample.key_expr), sample.kind == put_kind))
-
-        self._keep.append(self.session.liveliness().declare_subscriber(key_expr, on_sample, history=True))
+        handler: Any = self._zenoh.handlers.FifoChannel(1024)
+        sub = self.session.liveliness().declare_subscriber(key_expr, handler, history=True)
+        self._keep.append(sub)
+        self._pump(sub, lambda s: AliveEvent(str(s.key_expr), s.kind == put_kind), inbox, "alive")
 
     def alive_now(self, key_expr: str, timeout_s: float = 2.0) -> set[str]:
         keys: set[str] = set()
@@ -206,6 +227,11 @@ class ZenohBus:
             self._pubs.clear()
             self._keep.clear()
             self.session.close()
+            # A pump still inside zenoh when the interpreter exits would be killed mid-call (the process
+            # then aborts): the undeclared subscribers end their loops, wait for them here.
+            for thread in self._pumps:
+                thread.join(timeout=5.0)
+            self._pumps.clear()
 
 
 class EmbeddedRouter:

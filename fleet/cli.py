@@ -1,6 +1,8 @@
 """The ``fleet`` command: run a fleet, check a config, benchmark the cores.
 
-    fleet run CONFIG [--connect ENDPOINT] [--run-id ID] [--no-progress]
+    fleet run CONFIG [--connect ENDPOINT] [--run-id ID] [--no-progress] [--viewer [--viewer-url URL]]
+    fleet replay LOG [--rrd OUT | --viewer-url URL]
+    fleet replay LOG --bus [--rate X] [--run-id ID] [--connect ENDPOINT] [--wait-s S]
     fleet check CONFIG
     fleet bench {controller,sim} [--json]
 
@@ -20,7 +22,42 @@ from fleet.proc import EXIT_CONFIG, EXIT_OK
 def _cmd_run(ns: argparse.Namespace) -> int:
     from fleet.launcher import run_command
 
-    return run_command(ns.config, run_id=ns.run_id, connect=ns.connect, progress=not ns.no_progress)
+    return run_command(
+        ns.config,
+        run_id=ns.run_id,
+        connect=ns.connect,
+        progress=not ns.no_progress,
+        viewer=ns.viewer or ns.viewer_url is not None,
+        viewer_url=ns.viewer_url,
+    )
+
+
+def _cmd_replay(ns: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from fleet.keys import valid_chunk
+    from fleet.replay import replay_bus, replay_rerun
+
+    if not Path(ns.log).is_file():
+        print(
+            f"{ns.log}: no such file; give the path of a run's MCAP log (logs/<run_id>.mcap)", file=sys.stderr
+        )
+        return EXIT_CONFIG
+    if ns.run_id is not None and not valid_chunk(ns.run_id):
+        print(f"--run-id {ns.run_id!r}: use letters, digits, '_', '-' or '.'", file=sys.stderr)
+        return EXIT_CONFIG
+    if ns.rate < 0:
+        print(f"--rate {ns.rate:g}: must be >= 0 (0: as fast as possible)", file=sys.stderr)
+        return EXIT_CONFIG
+    if ns.bus:
+        if ns.rrd is not None or ns.viewer_url is not None:
+            print("--bus re-publishes onto zenoh; it takes no --rrd or --viewer-url", file=sys.stderr)
+            return EXIT_CONFIG
+        return replay_bus(ns.log, connect=ns.connect, run_id=ns.run_id, rate=ns.rate, wait_s=ns.wait_s)
+    if ns.rrd is not None and ns.viewer_url is not None:
+        print("give one of --rrd and --viewer-url", file=sys.stderr)
+        return EXIT_CONFIG
+    return replay_rerun(ns.log, rrd=ns.rrd, viewer_url=ns.viewer_url)
 
 
 def _cmd_check(ns: argparse.Namespace) -> int:
@@ -67,7 +104,50 @@ def build_parser() -> argparse.ArgumentParser:
         "--run-id", help="run id (default: <config>-s<seed>-<date>-<pid>); keys live under fleet/<run-id>/"
     )
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.add_argument(
+        "--viewer",
+        action="store_true",
+        help="stream the run to rerun: spawn a viewer if there is a display, else connect to --viewer-url "
+        "if given, else save logs/<run_id>.rrd",
+    )
+    run.add_argument(
+        "--viewer-url",
+        metavar="URL",
+        help="a running rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy (implies --viewer)",
+    )
     run.set_defaults(fn=_cmd_run)
+
+    replay = sub.add_parser(
+        "replay",
+        help="show a recorded run in rerun, or re-publish it onto zenoh",
+        description="Open a run's MCAP log in a rerun viewer (same entities and blueprint as live), write it "
+        "as an .rrd (--rrd), or re-publish its wire messages onto zenoh (--bus).",
+    )
+    replay.add_argument("log", help="a run's MCAP log (logs/<run_id>.mcap)")
+    replay.add_argument(
+        "--rrd", metavar="OUT", help="write a rerun recording to OUT instead of opening a viewer"
+    )
+    replay.add_argument("--viewer-url", metavar="URL", help="log to a running rerun viewer at URL")
+    replay.add_argument("--bus", action="store_true", help="re-publish the wire messages onto zenoh")
+    replay.add_argument(
+        "--rate",
+        type=float,
+        default=1.0,
+        help="--bus: sim seconds per wall second relative to the recording (default 1; 0: no pacing)",
+    )
+    replay.add_argument("--run-id", help="--bus: publish under this run id (default: the recorded one)")
+    replay.add_argument(
+        "--connect",
+        metavar="ENDPOINT",
+        help="--bus: an existing zenoh router (default: start one here and print its endpoint)",
+    )
+    replay.add_argument(
+        "--wait-s",
+        type=float,
+        default=10.0,
+        help="--bus: wait this long for a subscriber before publishing (default 10)",
+    )
+    replay.set_defaults(fn=_cmd_replay)
 
     check = sub.add_parser("check", help="validate a config and its map without running anything")
     check.add_argument("config")

@@ -11,6 +11,11 @@ alone, which then stops every child (SIGTERM, then SIGKILL) and leaves no proces
 that dies is reported by role, id and exit status within the poll period (0.1 s), the rest of the
 fleet is stopped (the recorder finishes its file) and the run exits 1. Each child's stderr goes to
 ``logs/<run_id>/<role>-<id>.log``; the tail is printed when a child fails.
+
+With ``--viewer`` the rerun bridge (:mod:`fleet.bridge`) is one more child, started first and waited
+for (its liveliness token follows its subscription) so it misses no tick: it spawns a viewer when there
+is a display ($DISPLAY or $WAYLAND_DISPLAY), else streams to ``--viewer-url`` if given, else saves
+``logs/<run_id>.rrd``.
 """
 
 from __future__ import annotations
@@ -22,11 +27,12 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from fleet.bus import EmbeddedRouter, Inbox, Message, ZenohBus
+from fleet.bus import AliveEvent, EmbeddedRouter, Inbox, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.keys import Keys, valid_chunk
 from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK
@@ -35,6 +41,7 @@ from fleet.proto import fleet_pb2 as pb
 POLL_S = 0.1
 STOP_GRACE_S = 5.0
 END_GRACE_S = 30.0
+BRIDGE_UP_S = 60.0
 
 
 @dataclass
@@ -115,6 +122,8 @@ class Launcher:
         run_id: str | None,
         connect: str | None,
         progress: bool,
+        viewer: bool = False,
+        viewer_url: str | None = None,
         out=sys.stdout,
         err=sys.stderr,
     ) -> None:
@@ -128,6 +137,9 @@ class Launcher:
         self.err = err
         self.log_dir = Path(cfg.logging.dir)
         self.mcap_path = self.log_dir / f"{self.run_id}.mcap"
+        self.viewer = viewer or viewer_url is not None
+        self.viewer_url = viewer_url
+        self.rrd_path: Path | None = None
         self.children: list[Child] = []
         self.interrupted = False
 
@@ -157,7 +169,23 @@ class Launcher:
                 )
             )
         kids.append(Child("simserver", "sim", [py, "-m", "simserver", *common], proc_dir / "simserver.log"))
+        if self.viewer:
+            where = viewer_args(os.environ, self.viewer_url, self.log_dir / f"{self.run_id}.rrd")
+            self.rrd_path = Path(where[1]) if where[0] == "--rrd" else None
+            bridge = [py, "-m", "fleet.bridge", *common, *where]
+            kids.insert(0, Child("bridge", "viewer", bridge, proc_dir / "bridge.log"))
         return kids
+
+    def wait_alive(self, bus: ZenohBus, key: str, child: Child, timeout_s: float = BRIDGE_UP_S) -> bool:
+        """Wait for ``child`` to declare ``key`` (it does so after subscribing); False if it died or timed out."""
+        inbox = Inbox()
+        bus.watch_alive(key, inbox)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and child.poll() is None and not self.interrupted:
+            item = inbox.get(POLL_S)
+            if isinstance(item, AliveEvent) and item.alive:
+                return True
+        return False
 
     def stop_all(self) -> None:
         for c in self.children:
@@ -195,6 +223,12 @@ class Launcher:
                 self.children = self.make_children(endpoint)
                 for c in self.children:
                     c.start(env)
+                    if c.role == "bridge":
+                        self.say(f"launcher: viewer: {describe_viewer(c.argv)}")
+                        if not self.wait_alive(bus, self.keys.alive("bridge", c.ident), c):
+                            self.say(
+                                "launcher: the rerun bridge did not come up; the run goes on without waiting"
+                            )
                 code, failures = self.supervise(clock_inbox)
             wall_s = time.monotonic() - t0
             return RunResult(code, self.run_id, self.mcap_path, wall_s, failures)
@@ -321,7 +355,32 @@ def format_summary(cfg: FleetConfig, result: RunResult, summary: Any) -> str:
     return "\n".join(lines)
 
 
-def run_command(config: str, *, run_id: str | None, connect: str | None, progress: bool) -> int:
+def viewer_args(env: Mapping[str, str], viewer_url: str | None, rrd_path: Path) -> list[str]:
+    """Where the bridge sends the run: a spawned viewer on a display, else ``viewer_url``, else an .rrd."""
+    if env.get("DISPLAY") or env.get("WAYLAND_DISPLAY"):
+        return ["--spawn"]
+    if viewer_url:
+        return ["--viewer-url", viewer_url]
+    return ["--rrd", str(rrd_path)]
+
+
+def describe_viewer(argv: list[str]) -> str:
+    if "--spawn" in argv:
+        return "spawning a rerun viewer"
+    if "--viewer-url" in argv:
+        return f"streaming to the rerun viewer at {argv[argv.index('--viewer-url') + 1]}"
+    return f"no display: saving the recording to {argv[argv.index('--rrd') + 1]} (open it with `rerun FILE`)"
+
+
+def run_command(
+    config: str,
+    *,
+    run_id: str | None,
+    connect: str | None,
+    progress: bool,
+    viewer: bool = False,
+    viewer_url: str | None = None,
+) -> int:
     """The body of ``fleet run``: returns the exit code."""
     from fleet.replay import summarize
 
@@ -333,12 +392,22 @@ def run_command(config: str, *, run_id: str | None, connect: str | None, progres
     if run_id is not None and not valid_chunk(run_id):
         print(f"--run-id {run_id!r}: use letters, digits, '_', '-' or '.'", file=sys.stderr)
         return EXIT_CONFIG
-    launcher = Launcher(cfg, Path(config), run_id=run_id, connect=connect, progress=progress)
+    launcher = Launcher(
+        cfg,
+        Path(config),
+        run_id=run_id,
+        connect=connect,
+        progress=progress,
+        viewer=viewer,
+        viewer_url=viewer_url,
+    )
     result = launcher.run()
     if result.mcap_path.exists():
         try:
             summary = summarize(result.mcap_path, cfg.robot_ids)
             print(format_summary(cfg, result, summary), flush=True)
+            if launcher.rrd_path is not None and launcher.rrd_path.exists():
+                print(f"  viewer recording {launcher.rrd_path}", flush=True)
         except Exception as exc:
             print(f"launcher: cannot summarise {result.mcap_path}: {exc}", file=sys.stderr)
     if result.code != EXIT_OK:

@@ -9,9 +9,15 @@ A chunk is closed at least every ``logging.chunk_s`` of sim time and flushed to 
 short by SIGKILL stays readable up to its last complete chunk (mcap's NonSeekingReader). A payload that
 does not decode as its key's message is counted, logged and dropped.
 
-The run ends for the recorder when the simulator's final ``clock`` has arrived and every controller
-and the simulator have left (their liveliness tokens are gone, so everything they sent is in), or on
-SIGTERM; either way the file is finished properly.
+Beside the wire channels it writes **view channels** (``view/...``, built by :mod:`fleet.views`) in
+Foxglove's well-known schemas, so Foxglove and ``rerun RUN.mcap`` show the run without our code: the map
+(queried once from the simulator's ``map`` queryable when its liveliness token appears), poses,
+transforms, scans, particle clouds, bodies and the event log (including a process whose token went
+away before the run ended). A replay re-publishes the wire channels only.
+
+The run ends for the recorder when the simulator's final ``clock`` has arrived and every wire channel
+holds its message of the last tick (or, if one never comes, once the senders' liveliness tokens are
+gone and the bus has been quiet for a second), or on SIGTERM; either way the file is finished properly.
 
     python -m fleet.recorder --config C --run-id ID --connect EP --out logs/ID.mcap
 """
@@ -33,8 +39,11 @@ from fleet.config import ConfigError, FleetConfig, dump_resolved, load_config
 from fleet.keys import Keys
 from fleet.proc import EXIT_CONFIG, EXIT_OK, StopFlag, base_parser, run_main, setup_logging
 from fleet.proto import fleet_pb2 as pb
+from fleet.views import ViewBuilder, ViewParams, ViewRecord
 
 DRAIN_TIMEOUT_S = 10.0
+LINGER_S = 1.0
+MAP_QUERY_TIMEOUT_S = 5.0
 
 
 class McapLog:
@@ -127,7 +136,32 @@ class Recorder:
         self.malformed = 0
         self.count = 0
         self.final_seen = False
+        self.last_tick: int | None = None  # from the final clock
+        self.tick_of: dict[str, int] = {}  # newest tick written per wire channel
+        leaves = ["sense", "cmd", "cloud"] + (["share"] if cfg.comms.mode != "none" else [])
+        self.expected = ["truth"] + [f"robot/{rid}/{leaf}" for rid in cfg.robot_ids for leaf in leaves]
+        self.last_item_s = time.monotonic()
         self.alive: set[str] = set()
+        self.views = ViewBuilder(ViewParams.from_config(cfg))
+        self.map_written = False
+
+    def write_views(self, records: list[ViewRecord]) -> None:
+        for r in records:
+            self.mcap.write(r.topic, type(r.message), r.message.SerializeToString(), r.stamp_ns)
+
+    def fetch_map(self) -> None:
+        """The map view, once: the simulator's ``map`` reply is a foxglove.Grid, logged at sim time 0."""
+        self.map_written = True
+        payload = self.bus.query(self.keys.map, timeout_s=MAP_QUERY_TIMEOUT_S)
+        if payload is None:
+            self.log.warning("the simulator did not answer the map query; the log has no view/map")
+            return
+        try:
+            wire.decode_map(payload)
+        except wire.WireError as exc:
+            self.log.warning("the simulator's map does not decode (%s); the log has no view/map", exc)
+            return
+        self.write_views([self.views.map_view(payload)])
 
     def take(self, msg: Message) -> None:
         try:
@@ -145,8 +179,22 @@ class Recorder:
             return
         self.mcap.write(rel, cls, msg.payload, int(decoded.stamp_ns))  # type: ignore[attr-defined]
         self.count += 1
+        self.write_views(self.views.take(rel, decoded))
+        self.tick_of[rel] = max(self.tick_of.get(rel, -1), int(decoded.tick))  # type: ignore[attr-defined]
         if isinstance(decoded, pb.Clock) and decoded.final:
             self.final_seen = True
+            self.last_tick = int(decoded.last_tick)
+
+    def all_in(self) -> bool:
+        """Every wire channel has its message of the last tick."""
+        last = self.last_tick
+        return last is not None and all(self.tick_of.get(ch, -1) >= last for ch in self.expected)
+
+    def done(self, now_s: float, deadline_s: float) -> bool:
+        # A liveliness token's removal can overtake its owner's last data on the way here, so "the
+        # senders left" counts only once the bus has also been quiet for a second.
+        quiet = now_s - self.last_item_s > LINGER_S
+        return self.all_in() or (self.senders_left() and quiet) or now_s > deadline_s
 
     def senders_left(self) -> bool:
         return not any(name.startswith(("controller/", "simserver/")) for name in self.alive)
@@ -154,7 +202,14 @@ class Recorder:
     def note_alive(self, ev: AliveEvent) -> None:
         parsed = self.keys.parse_alive(ev.key)
         if parsed is not None:
-            (self.alive.add if ev.alive else self.alive.discard)("/".join(parsed))
+            name = "/".join(parsed)
+            if not ev.alive and name in self.alive:
+                self.write_views(self.views.process_left(*parsed))
+            elif ev.alive and name not in self.alive:
+                self.write_views(self.views.process_joined(*parsed))
+            (self.alive.add if ev.alive else self.alive.discard)(name)
+            if ev.alive and name == "simserver/sim" and not self.map_written:
+                self.fetch_map()
 
     def run(self) -> int:
         self.bus.subscribe(self.keys.everything, self.inbox)
@@ -165,17 +220,19 @@ class Recorder:
             while not self.stop:
                 item = self.inbox.get(0.25)
                 if isinstance(item, Message):
+                    self.last_item_s = time.monotonic()
                     self.take(item)
                 elif isinstance(item, AliveEvent):
                     self.note_alive(item)
                 if self.final_seen:
                     drain_deadline = drain_deadline or time.monotonic() + DRAIN_TIMEOUT_S
-                    if self.senders_left() or time.monotonic() > drain_deadline:
+                    if self.done(time.monotonic(), drain_deadline):
                         break
             for item in self.inbox.drain():
                 if isinstance(item, Message):
                     self.take(item)
         finally:
+            self.write_views(self.views.finish())
             self.mcap.finish()
         self.log.info(
             "wrote %d messages to %s (%d malformed dropped)", self.count, self.mcap.path, self.malformed

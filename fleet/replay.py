@@ -7,6 +7,12 @@ chunk; :class:`LogReport` says whether the end was missing.
 ``wire_digest`` is the fingerprint the launcher prints: SHA-256 over channels in sorted order, each
 channel's payloads in their order on that channel (one publisher per channel, so that order is fixed),
 length-prefixed. Two lockstep runs of the same config and seed give the same digest.
+
+``fleet replay LOG`` (:func:`replay_rerun`) shows a recorded run in rerun with the same entities and
+blueprint as the live bridge (``--rrd OUT`` writes a recording instead); ``fleet replay LOG --bus``
+(:func:`replay_bus`) re-publishes the wire channels (never the ``view/`` channels) onto zenoh at the
+recorded sim rate. Both read a log cut short by SIGKILL up to its last complete chunk, say so on
+stderr and exit 0.
 """
 
 from __future__ import annotations
@@ -19,11 +25,12 @@ from pathlib import Path
 from typing import Any
 
 from mcap.exceptions import McapError
-from mcap.stream_reader import StreamReader
 from mcap.records import Channel, Message, Metadata
+from mcap.stream_reader import StreamReader
 
 from fleet import wire
 from fleet.proto import fleet_pb2 as pb
+from fleet.views import is_view_topic
 
 
 @dataclass
@@ -35,8 +42,13 @@ class LogReport:
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
 
 
-def iter_log(path: str | Path, report: LogReport | None = None) -> Iterator[tuple[str, bytes, int]]:
-    """(channel, payload, log_time_ns) in file order; stops quietly at a truncated tail."""
+def iter_log(
+    path: str | Path, report: LogReport | None = None, *, views: bool = False
+) -> Iterator[tuple[str, bytes, int]]:
+    """(channel, payload, log_time_ns) in file order; stops quietly at a truncated tail.
+
+    Wire channels only, unless ``views``: then the Foxglove view channels (``view/...``) come too.
+    """
     report = report if report is not None else LogReport()
     channels: dict[int, str] = {}
     with open(path, "rb") as f:
@@ -46,7 +58,9 @@ def iter_log(path: str | Path, report: LogReport | None = None) -> Iterator[tupl
                 if isinstance(record, Channel):
                     channels[record.id] = record.topic
                 elif isinstance(record, Message):
-                    yield channels[record.channel_id], bytes(record.data), int(record.log_time)
+                    topic = channels[record.channel_id]
+                    if views or not is_view_topic(topic):
+                        yield topic, bytes(record.data), int(record.log_time)
                 elif isinstance(record, Metadata):
                     report.metadata[record.name] = dict(record.metadata)
         except (McapError, EOFError, struct.error, ValueError, KeyError) as exc:
@@ -107,3 +121,210 @@ def summarize(path: str | Path, robot_ids: list[str] | tuple[str, ...]) -> RunSu
     s.truncated = report.truncated
     s.digest = wire_digest(path)
     return s
+
+
+# ---------------------------------------------------------------------------------------------------
+# fleet replay LOG: into rerun (same entities and blueprint as the live bridge), or back onto zenoh
+
+
+@dataclass
+class LogContents:
+    """What a first pass over a log finds: its wire channels (in order of appearance), map, run id."""
+
+    channels: list[str] = field(default_factory=list)
+    map_payload: bytes | None = None
+    run_id: str | None = None
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    truncated: bool = False
+    error: str = ""
+
+
+def scan_log(path: str | Path) -> LogContents:
+    from fleet.views import TOPIC_MAP
+
+    out = LogContents()
+    report = LogReport()
+    seen: set[str] = set()
+    for channel, payload, _t in iter_log(path, report, views=True):
+        if channel == TOPIC_MAP and out.map_payload is None:
+            out.map_payload = payload
+        elif not is_view_topic(channel) and channel not in seen:
+            seen.add(channel)
+            out.channels.append(channel)
+    out.metadata = report.metadata
+    out.run_id = report.metadata.get("fleet.run", {}).get("run_id") or None
+    out.truncated, out.error = report.truncated, report.error
+    return out
+
+
+def view_params_from_metadata(metadata: dict[str, dict[str, str]], channels: list[str]) -> Any:
+    """ViewParams from the log's resolved config (``fleet.config``), else from its channel names."""
+    import yaml
+
+    from fleet.config import ConfigError, parse_config
+    from fleet.views import ViewParams
+
+    meta = metadata.get("fleet.config", {})
+    if "yaml" in meta:
+        try:
+            return ViewParams.from_config(
+                parse_config(yaml.safe_load(meta["yaml"]), meta.get("source", "log"))
+            )
+        except (ConfigError, yaml.YAMLError, TypeError, ValueError):
+            pass
+    robots = metadata.get("fleet.run", {}).get("robots", "")
+    ids = [r for r in robots.split(",") if r] or sorted(
+        {c.split("/")[1] for c in channels if c.startswith("robot/")}
+    )
+    return ViewParams(robot_ids=tuple(ids))
+
+
+def _say_truncated(path: str | Path, report: LogReport | LogContents, count: int, err: Any) -> None:
+    if report.truncated:
+        print(
+            f"replay: warning: {path} ends early ({report.error.rstrip(': ')}); read up to its last complete chunk "
+            f"({count} messages)",
+            file=err,
+            flush=True,
+        )
+
+
+def has_display(env: dict[str, str] | None = None) -> bool:
+    import os
+
+    e = os.environ if env is None else env
+    return bool(e.get("DISPLAY") or e.get("WAYLAND_DISPLAY"))
+
+
+def replay_rerun(
+    path: str | Path, *, rrd: str | Path | None = None, viewer_url: str | None = None, err: Any = None
+) -> int:
+    """Log a recorded run into rerun: a spawned viewer, a running one (``viewer_url``) or a file (``rrd``).
+
+    The same :class:`fleet.rerun_log.RunLogger` as the live bridge, so the same entities and blueprint.
+    The map comes from the ``view/map`` channel, process deaths from ``view/log``; everything else from
+    the wire channels.
+    """
+    import sys
+
+    from fleet import rerun_log
+    from fleet.views import ALIVE_SOURCE, TOPIC_LOG, TOPIC_MAP, event_from_log
+
+    err = err if err is not None else sys.stderr
+    head = scan_log(path)
+    params = view_params_from_metadata(head.metadata, head.channels)
+    run_id = head.run_id or Path(path).stem
+    spawn = rrd is None and viewer_url is None
+    if spawn and not has_display():
+        print(
+            "replay: no display ($DISPLAY, $WAYLAND_DISPLAY) to open a viewer on; use --rrd OUT or --viewer-url URL",
+            file=err,
+            flush=True,
+        )
+        return 2
+    rec = rerun_log.open_recording(
+        f"{run_id}-replay",
+        params.robot_ids,
+        rrd_path=rrd,
+        spawn=spawn,
+        viewer_url=viewer_url,
+        name=f"{run_id} (replay)",
+    )
+    logger = rerun_log.RunLogger(rec, params)
+    report = LogReport()
+    count = 0
+    try:
+        from foxglove_schemas_protobuf import Log_pb2
+
+        for channel, payload, _t in iter_log(path, report, views=True):
+            count += 1
+            if channel == TOPIC_MAP:
+                if not logger.map_logged:
+                    logger.log_map(wire.decode_map(payload))
+            elif channel == TOPIC_LOG:
+                ev = event_from_log(wire.decode(Log_pb2.Log, payload))
+                if ev.source == ALIVE_SOURCE:
+                    logger.log_events([ev])
+            elif not is_view_topic(channel):
+                logger.take_payload(channel, payload)
+    finally:
+        logger.close()
+    _say_truncated(path, report, count, err)
+    where = rrd if rrd is not None else (viewer_url or "a new rerun viewer")
+    print(f"replay: {count} messages of {path} logged to {where}", file=err, flush=True)
+    return 0
+
+
+def replay_bus(
+    path: str | Path,
+    *,
+    connect: str | None,
+    run_id: str | None = None,
+    rate: float = 1.0,
+    wait_s: float = 10.0,
+    err: Any = None,
+) -> int:
+    """Re-publish a log's wire messages (never its view channels) onto zenoh, in file order.
+
+    Paced at the recorded sim rate times ``rate`` (0: as fast as the network takes them), under
+    ``run_id`` (default: the recorded run's id), through the router at ``connect`` or a router started
+    here (its endpoint is printed). The recorded map is served on the run's ``map`` key, so a
+    controller can run against the log. Before the first message it waits up to ``wait_s`` for a
+    subscriber to match any of the log's keys (zenoh matching status, not a sleep).
+    """
+    import sys
+    import time
+
+    from fleet.bus import EmbeddedRouter, ZenohBus
+    from fleet.keys import Keys
+
+    err = err if err is not None else sys.stderr
+    head = scan_log(path)
+    keys = Keys(run_id or head.run_id or Path(path).stem)
+    router = EmbeddedRouter() if connect is None else None
+    endpoint = router.endpoint if router is not None else connect
+    assert endpoint is not None
+    report = LogReport()
+    count = 0
+    try:
+        if router is not None:
+            print(f"replay: zenoh router listening on {endpoint}", file=err, flush=True)
+        with ZenohBus(endpoint) as bus:
+            if head.map_payload is not None:
+                map_payload = head.map_payload
+                bus.serve(keys.map, lambda: map_payload)
+            bus.declare_alive(keys.alive("replay", "log"))
+            deadline = time.monotonic() + wait_s
+            while (
+                not any(bus.matched(keys.absolute(c)) for c in head.channels) and time.monotonic() < deadline
+            ):
+                time.sleep(0.01)  # polling zenoh's matching status
+            if not any(bus.matched(keys.absolute(c)) for c in head.channels):
+                print(
+                    f"replay: no subscriber on {keys.prefix}/** after {wait_s:g} s; publishing anyway",
+                    file=err,
+                    flush=True,
+                )
+            print(
+                f"replay: publishing {path} as run {keys.run_id} at {rate:g}x"
+                if rate > 0
+                else f"replay: publishing {path} as run {keys.run_id} as fast as possible",
+                file=err,
+                flush=True,
+            )
+            t0_wall = time.monotonic()
+            t0_ns: int | None = None
+            for channel, payload, t_ns in iter_log(path, report):
+                if rate > 0:
+                    t0_ns = t_ns if t0_ns is None else t0_ns
+                    ahead_s = (t_ns - t0_ns) / 1e9 / rate - (time.monotonic() - t0_wall)
+                    if ahead_s > 0:
+                        time.sleep(ahead_s)  # pacing at the recorded sim rate
+                bus.publish(keys.absolute(channel), payload)
+                count += 1
+    finally:
+        if router is not None:
+            router.close()
+    _say_truncated(path, report, count, err)
+    print(f"replay: published {count} messages under {keys.prefix}/", file=err, flush=True)
+    return 0

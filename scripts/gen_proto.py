@@ -35,7 +35,9 @@ def generate(out_dir: Path) -> None:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--check", action="store_true", help="compare with the checked-in files, write nothing")
+    parser.add_argument(
+        "--check", action="store_true", help="compare with the checked-in files, write nothing"
+    )
     ns = parser.parse_args()
     import os
 
@@ -48,7 +50,9 @@ def main() -> int:
         generate(Path(tmp))
         stale = [n for n in OUTPUTS if not filecmp.cmp(Path(tmp) / n, PROTO_DIR / n, shallow=False)]
     if stale:
-        print("stale generated files:", ", ".join(stale), "- run: python scripts/gen_proto.py", file=sys.stderr)
+        print(
+            "stale generated files:", ", ".join(stale), "- run: python scripts/gen_proto.py", file=sys.stderr
+        )
         return 1
     print("generated protobuf modules are up to date")
     return 0

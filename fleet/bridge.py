@@ -1,0 +1,202 @@
+"""The live rerun bridge: one process that watches a run on the bus and streams it to rerun.
+
+    python -m fleet.bridge --config C --run-id ID --connect EP [--viewer-url URL | --rrd OUT | --spawn]
+
+It is one more zenoh client of the run's router (DESIGN, "Processes"): it subscribes to
+``fleet/<run>/**``, watches the run's liveliness tokens, queries the simulator's ``map`` once the
+simulator is up, and hands every message to a :class:`fleet.rerun_log.RunLogger` (the same entities and
+blueprint as ``fleet replay``). The controllers and the simulator never import rerun.
+
+The zenoh callbacks only queue ``(key, payload)`` (:class:`fleet.bus.Inbox`); decoding and logging run
+on the main loop. Where the recording goes is decided before the zenoh session opens (spawning a
+viewer starts a process, and nothing forks after ``zenoh.open``):
+
+- ``--spawn``: start a rerun viewer (or reuse one on rerun's default port) and stream to it;
+- ``--viewer-url URL``: stream to a running viewer (default rerun's local gRPC address);
+- ``--rrd OUT``: write a recording file, for machines with no screen (``rerun OUT`` opens it later).
+
+It declares ``fleet/<run>/alive/bridge/viewer`` only after its subscription, so a launcher that waits
+for that token before starting the simulator loses no message. The run ends for the bridge as it does
+for the recorder: the final ``clock`` has arrived and every robot's last cloud is in, or the simulator
+and controllers have left and the bus has gone quiet (or SIGTERM); the recording is then flushed and
+closed (an ``.rrd`` gets its footer).
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import time
+from pathlib import Path
+
+from fleet import wire
+from fleet.bus import AliveEvent, Inbox, Message, ZenohBus
+from fleet.config import ConfigError, FleetConfig, load_config
+from fleet.keys import Keys
+from fleet.proc import EXIT_CONFIG, EXIT_OK, StopFlag, base_parser, run_main, setup_logging
+from fleet.proto import fleet_pb2 as pb
+from fleet.rerun_log import RunLogger, open_recording
+from fleet.views import ViewParams
+
+DRAIN_TIMEOUT_S = 10.0
+LINGER_S = 1.0  # after the last sender left, how long the bus must stay quiet before the bridge ends
+MAP_QUERY_TIMEOUT_S = 5.0
+BRIDGE_ID = "viewer"
+
+
+class Bridge:
+    def __init__(
+        self,
+        cfg: FleetConfig,
+        keys: Keys,
+        bus: ZenohBus,
+        logger: RunLogger,
+        log: logging.Logger,
+        stop: StopFlag,
+    ) -> None:
+        self.cfg = cfg
+        self.keys = keys
+        self.bus = bus
+        self.logger = logger
+        self.log = log
+        self.stop = stop
+        self.inbox = Inbox()
+        self.alive: set[str] = set()
+        self.final_seen = False
+        self.count = 0
+        self.malformed = 0
+        self.last_tick: int | None = None  # the run's last tick, from the final clock
+        self.cloud_tick: dict[str, int] = {}  # latest cloud tick per robot
+        self.last_item_s = time.monotonic()
+
+    def take(self, msg: Message) -> None:
+        try:
+            rel = self.keys.relative(msg.key)
+        except ValueError:
+            return
+        cls = wire.message_type_for(rel)
+        if cls is None:
+            return
+        try:
+            decoded = wire.decode(cls, msg.payload)
+        except wire.WireError as exc:
+            self.malformed += 1
+            self.log.warning("dropped malformed message on %s: %s", rel, exc)
+            return
+        self.logger.take(rel, decoded)
+        self.count += 1
+        if isinstance(decoded, pb.Cloud):
+            self.cloud_tick[decoded.robot_id] = max(
+                self.cloud_tick.get(decoded.robot_id, -1), int(decoded.tick)
+            )
+        if isinstance(decoded, pb.Clock) and decoded.final:
+            self.final_seen = True
+            self.last_tick = int(decoded.last_tick)
+
+    def note_alive(self, ev: AliveEvent) -> None:
+        parsed = self.keys.parse_alive(ev.key)
+        if parsed is None:
+            return
+        name = "/".join(parsed)
+        if ev.alive:
+            self.alive.add(name)
+            self.logger.process_joined(*parsed)
+            if name == "simserver/sim" and not self.logger.map_logged:
+                self.fetch_map()
+        elif name in self.alive:
+            self.alive.discard(name)
+            self.logger.process_left(*parsed)
+
+    def fetch_map(self) -> None:
+        payload = self.bus.query(self.keys.map, timeout_s=MAP_QUERY_TIMEOUT_S)
+        if payload is None:
+            self.log.warning("the simulator did not answer the map query; the view has no map")
+            return
+        try:
+            self.logger.log_map(wire.decode_map(payload))
+        except wire.WireError as exc:
+            self.log.warning("the simulator's map does not decode: %s", exc)
+
+    def senders_left(self) -> bool:
+        return not any(name.startswith(("controller/", "simserver/")) for name in self.alive)
+
+    def all_in(self) -> bool:
+        """Every robot's cloud of the last tick is in (the last thing a lockstep run sends)."""
+        last = self.last_tick
+        return last is not None and all(self.cloud_tick.get(r, -1) >= last for r in self.cfg.robot_ids)
+
+    def done(self, now_s: float, deadline_s: float) -> bool:
+        # A token's removal travels ahead of queued data (zenoh sends declarations first), so "the
+        # senders left" alone can come before their last messages; it counts once the bus went quiet.
+        quiet = now_s - self.last_item_s > LINGER_S
+        return self.all_in() or (self.senders_left() and quiet) or now_s > deadline_s
+
+    def run(self) -> int:
+        self.bus.subscribe(self.keys.everything, self.inbox)
+        self.bus.watch_alive(self.keys.alive_all(), self.inbox)
+        self.bus.declare_alive(self.keys.alive("bridge", BRIDGE_ID))
+        drain_deadline: float | None = None
+        try:
+            while not self.stop:
+                item = self.inbox.get(0.25)
+                if isinstance(item, Message):
+                    self.last_item_s = time.monotonic()
+                    self.take(item)
+                elif isinstance(item, AliveEvent):
+                    self.note_alive(item)
+                if self.final_seen:
+                    drain_deadline = drain_deadline or time.monotonic() + DRAIN_TIMEOUT_S
+                    if self.done(time.monotonic(), drain_deadline):
+                        break
+            for item in self.inbox.drain():
+                if isinstance(item, Message):
+                    self.take(item)
+        finally:
+            self.logger.close()
+        if self.logger.flush_error:
+            self.log.warning("the viewer did not take the whole recording: %s", self.logger.flush_error)
+        self.log.info(
+            "logged %d messages to rerun (%d malformed dropped); %s",
+            self.count,
+            self.malformed,
+            "every robot's last cloud came in"
+            if self.all_in()
+            else f"stopped ({self.stop.reason or 'senders left'})",
+        )
+        return EXIT_OK
+
+
+def main() -> int:
+    parser = base_parser(
+        "fleet.bridge", "Searchfleet rerun bridge: stream a run from the bus to a rerun viewer"
+    )
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument(
+        "--viewer-url", help="stream to this rerun viewer (default rerun+http://127.0.0.1:9876/proxy)"
+    )
+    where.add_argument("--rrd", type=Path, help="write a rerun recording to this file instead")
+    where.add_argument("--spawn", action="store_true", help="start a rerun viewer and stream to it")
+    args = parser.parse_args()
+    log = setup_logging("bridge", args.log_level)
+    try:
+        cfg = load_config(args.config, check_map=False)
+        keys = Keys(args.run_id)
+    except (ConfigError, ValueError) as exc:
+        print(exc, file=sys.stderr, flush=True)
+        return EXIT_CONFIG
+    params = ViewParams.from_config(cfg)
+    # before zenoh.open: a spawned viewer is a new process
+    rec = open_recording(
+        args.run_id, params.robot_ids, rrd_path=args.rrd, spawn=args.spawn, viewer_url=args.viewer_url
+    )
+    logger = RunLogger(rec, params)
+    stop = StopFlag().install()
+    try:
+        with ZenohBus(args.connect) as bus:
+            return Bridge(cfg, keys, bus, logger, log, stop).run()
+    finally:
+        logger.close()
+
+
+if __name__ == "__main__":
+    run_main(main)

@@ -1,0 +1,249 @@
+"""``fleet replay``: back onto zenoh in the log's order, into rerun, and from a log cut short.
+
+The logs here are written by the recorder's own :class:`fleet.recorder.McapLog` and
+:class:`fleet.views.ViewBuilder` from messages built with fleet.wire (30 ticks of 0.1 s, two robots),
+so every count is known by hand: a tick is 6 wire messages (truth, 2 sense, 2 cloud, clock), and the
+recorder closes a chunk every simulated second, so chunks hold ticks 0-9, 10-19, 20-29 and the final
+clock. The bus tests run ``fleet replay --bus`` as a process against a router started by the test and
+listen with a plain zenoh subscriber.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from rerun.chunk import RrdReader
+
+from fleet import views, wire
+from fleet.bus import EmbeddedRouter, Inbox, Message, ZenohBus
+from fleet.grid import Grid
+from fleet.keys import Keys
+from fleet.proto import fleet_pb2 as pb
+from fleet.recorder import McapLog
+from fleet.replay import LogReport, iter_log, scan_log
+
+TICKS = 30
+PER_TICK = 6
+ROBOTS = ("r1", "r2")
+
+
+def write_log(path: Path, run_id: str = "synth") -> list[tuple[str, bytes]]:
+    """A recorder-like log; returns its wire messages (channel, payload) in file order."""
+    log = McapLog(path, chunk_ns=1_000_000_000)
+    log.metadata("fleet.run", {"run_id": run_id, "robots": ",".join(ROBOTS)})
+    vb = views.ViewBuilder(views.ViewParams(ROBOTS))
+    grid = Grid(np.zeros((20, 30), dtype=bool), 0.5)
+    m = vb.map_view(wire.encode_map(grid))
+    log.write(m.topic, type(m.message), m.message.SerializeToString(), 0)
+    rng = np.random.default_rng(5)
+    wire_msgs: list[tuple[str, bytes]] = []
+
+    def put(channel: str, cls, payload: bytes, stamp: int) -> None:
+        log.write(channel, cls, payload, stamp)
+        wire_msgs.append((channel, payload))
+        for r in vb.take(channel, wire.decode(cls, payload)):
+            log.write(r.topic, type(r.message), r.message.SerializeToString(), r.stamp_ns)
+
+    for k in range(TICKS):
+        st = k * 100_000_000
+        robots = [("r1", (2.0 + 0.05 * k, 3.0, 0.0), False, 0), ("r2", (9.0, 3.0 + 0.05 * k, 1.0), False, 0)]
+        put(
+            "truth",
+            pb.Truth,
+            wire.encode_truth(tick=k, stamp_ns=st, robots=robots, target_xyt=(7.0, 7.0, 0.5)),
+            st,
+        )
+        for rid, xyt, _s, _m in robots:
+            sense = wire.encode_sense(
+                tick=k,
+                stamp_ns=st,
+                robot_id=rid,
+                dt_s=0.1,
+                odom_xyt=xyt,
+                angle_min_rad=-1.5,
+                angle_increment_rad=0.1,
+                range_max_m=8.0,
+                ranges_m=rng.uniform(0.5, 8.0, 31),
+            )
+            put(f"robot/{rid}/sense", pb.SensorFrame, sense, st)
+        for rid, _xyt, _s, _m in robots:
+            cl = wire.encode_cloud(
+                tick=k,
+                stamp_ns=st,
+                robot_id=rid,
+                xy=rng.uniform(0, 10, (50, 2)),
+                total_particles=50,
+                live_particles=50 - k,
+                ess=40.0,
+                entropy_nats=3.0,
+                seen_fraction=k / 100,
+                force_xy=(1.0, 0.0),
+            )
+            put(f"robot/{rid}/cloud", pb.Cloud, cl, st)
+        put("clock", pb.Clock, wire.encode_clock(tick=k, stamp_ns=st, last_tick=TICKS - 1), st)
+    end = TICKS * 100_000_000
+    put("clock", pb.Clock, wire.encode_clock(tick=TICKS, stamp_ns=end, last_tick=TICKS - 1, final=True), end)
+    log.finish()
+    return wire_msgs
+
+
+def chunk_spans(path: Path) -> list[tuple[int, int]]:
+    """(start offset, end offset) of each chunk, from the complete file's summary."""
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    return sorted(
+        (c.chunk_start_offset, c.chunk_start_offset + c.chunk_length) for c in summary.chunk_indexes
+    )
+
+
+def fleet(
+    *args: str, env: dict[str, str] | None = None, timeout: float = 120
+) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "fleet", *args], capture_output=True, text=True, timeout=timeout, env=env
+    )
+
+
+def listen_to_replay(
+    log: Path, run_id: str, *extra: str, expect: int | None = None
+) -> tuple[list[Message], bytes | None, subprocess.CompletedProcess[str]]:
+    """Run ``fleet replay LOG --bus`` against a router of our own; collect what a plain subscriber gets."""
+    keys = Keys(run_id)
+    inbox = Inbox()
+    with EmbeddedRouter() as router, ZenohBus(router.endpoint) as bus:
+        bus.subscribe(keys.everything, inbox)
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "fleet",
+                "replay",
+                str(log),
+                "--bus",
+                "--connect",
+                router.endpoint,
+                "--run-id",
+                run_id,
+                *extra,
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+        )
+        got: list[Message] = []
+        map_payload: bytes | None = None
+        try:
+            while True:
+                item = inbox.get(30.0)
+                assert item is not None, "the replay went quiet"
+                got.append(item)
+                if len(got) == 1:
+                    map_payload = bus.query(keys.map, timeout_s=5.0)  # served while the replay runs
+                if expect is not None and len(got) == expect:
+                    break
+                if item.key == keys.clock and wire.decode(pb.Clock, item.payload).final:
+                    break
+            out, err = proc.communicate(timeout=60)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        assert list(inbox.drain()) == []  # nothing after the last message
+    return got, map_payload, subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
+def test_replay_bus_gives_a_subscriber_the_log_in_order(tmp_path):
+    log = tmp_path / "synth.mcap"
+    expected = write_log(log)
+    assert len(expected) == TICKS * PER_TICK + 1
+    got, map_payload, proc = listen_to_replay(log, "again", "--rate", "3")
+    assert proc.returncode == 0, proc.stderr
+    assert [(Keys("again").relative(m.key), m.payload) for m in got] == expected
+    assert all(not views.is_view_topic(Keys("again").relative(m.key)) for m in got)
+    assert map_payload is not None and wire.decode_map(map_payload).blocked.shape == (20, 30)
+    assert f"published {len(expected)} messages under fleet/again/" in proc.stderr
+    assert "ends early" not in proc.stderr
+
+
+def test_log_cut_mid_chunk_replays_to_its_last_full_chunk_onto_the_bus(tmp_path):
+    full = tmp_path / "full.mcap"
+    expected = write_log(full)
+    spans = chunk_spans(full)
+    assert len(spans) == 4  # ticks 0-9, 10-19, 20-29, the final clock
+    cut = tmp_path / "cut.mcap"
+    start, end = spans[2]
+    cut.write_bytes(full.read_bytes()[: (start + end) // 2])  # SIGKILL in the middle of the third chunk
+    report = LogReport()
+    assert [(c, p) for c, p, _t in iter_log(cut, report)] == expected[: 20 * PER_TICK]
+    assert report.truncated
+    got, _map, proc = listen_to_replay(cut, "cut", "--rate", "0", expect=20 * PER_TICK)
+    assert proc.returncode == 0, proc.stderr
+    assert [(Keys("cut").relative(m.key), m.payload) for m in got] == expected[:120]
+    assert "ends early" in proc.stderr and "last complete chunk (120 messages)" in proc.stderr
+
+
+def test_log_cut_mid_chunk_replays_into_rerun_with_a_warning(tmp_path):
+    full = tmp_path / "full.mcap"
+    write_log(full)
+    start, _end = chunk_spans(full)[1]
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(full.read_bytes()[: start + 100])  # a few bytes into the second chunk
+    assert scan_log(cut).truncated
+    out = tmp_path / "cut.rrd"
+    proc = fleet("replay", str(cut), "--rrd", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert "warning" in proc.stderr and "ends early" in proc.stderr and "last complete chunk" in proc.stderr
+    rows: dict[str, int] = {}
+    static: set[str] = set()
+    for ch in RrdReader(out).store().stream().to_chunks():
+        if ch.is_static:
+            static.add(str(ch.entity_path))
+        else:
+            rows[str(ch.entity_path)] = rows.get(str(ch.entity_path), 0) + ch.num_rows
+    # the first chunk only: ticks 0-9 and the map
+    assert rows["/world/robots/r1/particles"] == 10 and rows["/world/robots/r2/body"] == 10
+    assert rows["/metrics/live_particles/r2"] == 10
+    assert "/world/map" in static
+    verify = subprocess.run(
+        [str(Path(sys.executable).with_name("rerun")), "rrd", "verify", str(out)], capture_output=True
+    )
+    assert verify.returncode == 0
+
+
+def test_replay_into_rerun_uses_the_run_id_and_the_map_of_the_log(tmp_path):
+    log = tmp_path / "synth.mcap"
+    write_log(log, run_id="orig")
+    head = scan_log(log)
+    assert head.run_id == "orig" and head.map_payload is not None and not head.truncated
+    assert head.channels[:2] == ["truth", "robot/r1/sense"]
+    out = tmp_path / "synth.rrd"
+    proc = fleet("replay", str(log), "--rrd", str(out))
+    assert proc.returncode == 0, proc.stderr
+    (entry,) = RrdReader(out).recordings()
+    assert entry.recording_id == "orig-replay" and entry.application_id == "searchfleet"
+
+
+def test_replay_needs_a_screen_or_a_target(tmp_path):
+    log = tmp_path / "synth.mcap"
+    write_log(log)
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    proc = fleet("replay", str(log), env=env)
+    assert proc.returncode == 2 and "--rrd OUT" in proc.stderr
+    assert fleet("replay", str(tmp_path / "nope.mcap")).returncode == 2
+    assert fleet("replay", str(log), "--bus", "--rate", "-1").returncode == 2
+
+
+@pytest.mark.parametrize("bad", ["a/b", "x*"])
+def test_replay_refuses_a_bad_run_id(tmp_path, bad):
+    log = tmp_path / "synth.mcap"
+    write_log(log)
+    proc = fleet("replay", str(log), "--bus", "--run-id", bad)
+    assert proc.returncode == 2 and "--run-id" in proc.stderr

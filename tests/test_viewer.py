@@ -1,0 +1,499 @@
+"""The rerun side: fleet.rerun_log's geometry and entities, and a headless ``fleet run --viewer``.
+
+The unit tests log hand-made messages into an .rrd and read it back with ``rerun.chunk.RrdReader``.
+The integration tests run one short real fleet (10 s of sim time, 500 particles) with ``--viewer`` and
+no display, so the bridge saves ``logs/<run>.rrd``; they check that rerun accepts it, that it holds
+every robot's entities, that ``fleet replay --rrd`` of the run's MCAP gives the same entities and rows,
+and that the MCAP's Foxglove view channels come out of ``rerun mcap convert`` as points and poses.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rerun as rr
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+from rerun.chunk import RrdReader
+
+from fleet import rerun_log, views, wire
+from fleet.grid import Grid
+from fleet.proto import fleet_pb2 as pb
+from fleet.replay import iter_log
+
+ROOT = Path(__file__).resolve().parents[1]
+A1 = ROOT / "configs" / "maps" / "a1_figure8.yaml"
+RERUN = Path(sys.executable).with_name("rerun")
+ROBOTS = ("r1", "r2")
+ROBOT_LEAVES = ("body", "scan", "footprint", "particles", "force")
+
+
+def rrd_contents(path: Path) -> dict[str, dict[str, list]]:
+    """entity path -> component column -> every row's value (static and temporal), in file order."""
+    out: dict[str, dict[str, list]] = {}
+    for ch in RrdReader(path).store().stream().to_chunks():
+        batch = ch.to_record_batch()
+        cols = out.setdefault(str(ch.entity_path), {})
+        for name in batch.schema.names:
+            if ":" in name:
+                cols.setdefault(name, []).extend(batch.column(name).to_pylist())
+    return out
+
+
+def flat(rows: list) -> list:
+    return [v for row in rows for v in row]
+
+
+def timed_texts(path: Path) -> list[tuple[object, str]]:
+    """The event log as sorted (sim time, text): rerun shows it by time, whatever the chunk order."""
+    out: list[tuple[object, str]] = []
+    for ch in RrdReader(path).store().stream().to_chunks():
+        if str(ch.entity_path) == "/log":
+            batch = ch.to_record_batch()
+            out += zip(
+                batch.column("sim_time").to_pylist(),
+                flat(batch.column("TextLog:text").to_pylist()),
+                strict=True,
+            )
+    return sorted(out)
+
+
+def entity_ticks(path: Path) -> dict[str, set[int]]:
+    """entity path -> the ticks (sim time / 0.1 s) it has rows at (static styles left out)."""
+    out: dict[str, set[int]] = {}
+    for ch in RrdReader(path).store().stream().to_chunks():
+        if not ch.is_static:
+            times = ch.to_record_batch().column("sim_time").to_pylist()
+            out.setdefault(str(ch.entity_path), set()).update(round(t.total_seconds() * 10) for t in times)
+    return out
+
+
+# Every tick must be there: the bus moves samples through zenoh FifoChannels (no GIL on zenoh's receive
+# thread, so no link lease runs out under load) and the recorder and the bridge wait for every robot's
+# message of the last tick before they close.
+TICKS = 60
+MIN_TICKS = TICKS
+
+
+def entity_values(path: Path, entity: str, column: str) -> dict[int, object]:
+    """tick -> the value of ``column`` on ``entity`` at that tick."""
+    out: dict[int, object] = {}
+    for ch in RrdReader(path).store().stream().to_chunks():
+        if str(ch.entity_path) == entity and not ch.is_static:
+            batch = ch.to_record_batch()
+            for t, v in zip(
+                batch.column("sim_time").to_pylist(), batch.column(column).to_pylist(), strict=True
+            ):
+                out[round(t.total_seconds() * 10)] = v
+    return out
+
+
+def rows_per_entity(path: Path) -> dict[str, int]:
+    """entity path -> number of rows logged on the timeline (static styles left out)."""
+    out: dict[str, int] = {}
+    for ch in RrdReader(path).store().stream().to_chunks():
+        if not ch.is_static:
+            out[str(ch.entity_path)] = out.get(str(ch.entity_path), 0) + ch.num_rows
+    return out
+
+
+# ---------------------------------------------------------------------------------------------------
+# geometry (pure)
+
+
+def test_to_view_xy_flips_y_only():
+    assert rerun_log.to_view_xy([1.5, 2.0]).tolist() == [1.5, -2.0]
+    assert rerun_log.to_view_xy([[0.0, -1.0], [3.0, 4.0]]).tolist() == [[0.0, 1.0], [3.0, -4.0]]
+
+
+def test_map_image_puts_the_highest_row_on_top():
+    blocked = np.zeros((3, 4), dtype=bool)
+    blocked[0, 1] = True  # lowest y
+    grid = Grid(blocked, 0.5, origin_x_m=-1.0, origin_y_m=-2.0)
+    img = rerun_log.map_image(grid)
+    assert img.shape == (3, 4) and img.dtype == np.uint8
+    assert img[2, 1] == rerun_log.BLOCKED_GREY and (img == rerun_log.BLOCKED_GREY).sum() == 1
+    # the image's top-left corner is the map's top-left: x = -1, y = -2 + 3 * 0.5 = -0.5 -> view y 0.5
+    assert rerun_log.map_image_translation(grid) == (-1.0, 0.5, 0.0)
+
+
+def test_body_outline_turns_with_the_heading():
+    poly = rerun_log.body_outline(1.0, 2.0, math.pi / 2, 2.0, 1.0)
+    assert poly.shape == (5, 2)
+    # local front-left corner (1, 0.5) turned by 90 deg is (-0.5, 1)
+    assert poly[0] == pytest.approx([0.5, 3.0])
+    assert poly[2] == pytest.approx([1.5, 1.0])  # rear-right (-1, -0.5) -> (0.5, -1)
+    assert poly[4] == pytest.approx(poly[0])
+
+
+def _sense(fov_beams=(1.0, 2.0, 8.0), fiducials=()) -> pb.SensorFrame:
+    return wire.decode(
+        pb.SensorFrame,
+        wire.encode_sense(
+            tick=0,
+            stamp_ns=0,
+            robot_id="r1",
+            dt_s=0.1,
+            odom_xyt=(1.0, 1.0, math.pi / 2),
+            angle_min_rad=-math.pi / 2,
+            angle_increment_rad=math.pi / 2,
+            range_max_m=8.0,
+            ranges_m=np.array(fov_beams, dtype=np.float32),
+            fiducials=fiducials,
+        ),
+    )
+
+
+def test_scan_footprint_and_sighting_in_the_map_frame():
+    s = _sense(fiducials=[(1, 2.0, 0.0, 0.0)])
+    # heading +y; beams at -90, 0, +90 deg relative: world 0, 90, 180 deg
+    assert rerun_log.scan_endpoints(s) == pytest.approx(np.array([[2.0, 1.0], [1.0, 3.0], [-7.0, 1.0]]))
+    # finder: 5 m range and a 120 deg field of view keep the middle beam only, cut at min(2, 5)
+    poly = rerun_log.footprint_polygon(s, range_m=5.0, fov_rad=math.radians(120))
+    assert poly == pytest.approx(np.array([[1.0, 1.0], [1.0, 3.0], [1.0, 1.0]]))
+    poly = rerun_log.footprint_polygon(s, range_m=5.0, fov_rad=math.pi)
+    assert poly[1:-1] == pytest.approx(np.array([[2.0, 1.0], [1.0, 3.0], [-4.0, 1.0]]))
+    assert rerun_log.sighting_xy(s) == pytest.approx(np.array([[1.0, 3.0]]))
+
+
+# ---------------------------------------------------------------------------------------------------
+# RunLogger into an .rrd
+
+
+def test_run_logger_entities_values_and_blueprint(tmp_path):
+    path = tmp_path / "unit.rrd"
+    params = views.ViewParams(ROBOTS)
+    rec = rerun_log.open_recording("unit", ROBOTS, rrd_path=path)
+    logger = rerun_log.RunLogger(rec, params)
+    logger.log_map(Grid(np.zeros((4, 6), dtype=bool), 0.5))
+    for k in range(2):
+        stamp = k * 100_000_000
+        robots = [("r1", (1.0, 2.0, 0.0), False, 0), ("r2", (4.0, 2.0, math.pi), False, 0)]
+        logger.take_payload(
+            "truth", wire.encode_truth(tick=k, stamp_ns=stamp, robots=robots, target_xyt=(2.5, 3.0, 0.0))
+        )
+        for rid, xyt, _s, _m in robots:
+            fid = [(1, 1.5, 0.0, 0.0)] if rid == "r1" else []
+            logger.take_payload(
+                f"robot/{rid}/sense",
+                wire.encode_sense(
+                    tick=k,
+                    stamp_ns=stamp,
+                    robot_id=rid,
+                    dt_s=0.1,
+                    odom_xyt=xyt,
+                    angle_min_rad=-1.0,
+                    angle_increment_rad=1.0,
+                    range_max_m=8.0,
+                    ranges_m=np.array([1.0, 1.0, 1.0]),
+                    fiducials=fid,
+                ),
+            )
+            logger.take_payload(
+                f"robot/{rid}/cloud",
+                wire.encode_cloud(
+                    tick=k,
+                    stamp_ns=stamp,
+                    robot_id=rid,
+                    xy=np.array([[0.5, 0.25]]),
+                    total_particles=1,
+                    live_particles=7 + k,
+                    ess=1.0,
+                    entropy_nats=0.5,
+                    seen_fraction=0.1,
+                    force_xy=(0.0, 2.0),
+                ),
+            )
+    assert not logger.take_payload("robot/r1/cloud", b"\xff\xff")  # malformed: refused, not raised
+    logger.close()
+    assert subprocess.run([str(RERUN), "rrd", "verify", str(path)], capture_output=True).returncode == 0
+    c = rrd_contents(path)
+    for rid in ROBOTS:
+        for leaf in ROBOT_LEAVES:
+            assert f"/world/robots/{rid}/{leaf}" in c, (rid, leaf)
+        for metric, _title in rerun_log.METRICS:
+            assert f"/metrics/{metric}/{rid}" in c
+    assert c["/metrics/live_particles/r1"]["Scalars:scalars"] == [[7.0], [8.0]]
+    assert c["/world/target"]["Points2D:positions"][-1] == [[2.5, -3.0]]  # y up -> view y down
+    assert c["/world/robots/r2/particles"]["Points2D:positions"][0] == [[0.5, -0.25]]
+    # r1 sees the target 1.5 m ahead: sighting at (2.5, 2) -> (2.5, -2); r2 sees nothing
+    assert c["/world/robots/r1/sighting"]["Points2D:positions"][0] == [[2.5, -2.0]]
+    assert "Points2D:positions" not in c["/world/robots/r2/sighting"]  # only its static style
+    # the force (0, 2) is drawn as a unit arrow from the robot, y flipped
+    assert c["/world/robots/r1/force"]["Arrows2D:vectors"][0] == [[0.0, -1.0]]
+    assert c["/world/robots/r1/force"]["Arrows2D:origins"][0] == [[1.0, -2.0]]
+    texts = flat(c["/log"]["TextLog:text"])
+    assert texts == [
+        "r1: first observation of the target at t=0.0 s (range 1.50 m, bearing 0 deg)",
+        "team: first observation of the target at t=0.0 s, by r1",
+    ]
+    assert len(RrdReader(path).blueprints()) == 1
+
+
+# ---------------------------------------------------------------------------------------------------
+# a real headless run with --viewer
+
+
+def _processes_of(run_id: str) -> list[int]:
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            cmdline = (entry / "cmdline").read_bytes().split(b"\0")
+            state = (entry / "stat").read_text().split(") ")[-1][0]
+        except OSError:
+            continue
+        if run_id.encode() in cmdline and state != "Z":
+            pids.append(int(entry.name))
+    return pids
+
+
+@pytest.fixture(scope="module")
+def viewer_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("viewer")
+    cfg = tmp / "viewer.yaml"
+    # the target starts 1.5 m in front of r1, so the run has sightings and a "first observation" event
+    cfg.write_text(
+        f"""
+map: {{path: {A1}, cell_m: 0.15}}
+sim: {{seed: 2, dt_s: 0.1, duration_s: 6.0, mode: lockstep}}
+robots:
+  - {{id: r1, start: {{x_m: 8.5, y_m: 1.1, theta_deg: 180}}}}
+  - {{id: r2, start: {{x_m: 11.5, y_m: 1.1, theta_deg: 0}}}}
+target: {{behaviour: wander, start: {{x_m: 7.0, y_m: 1.1, theta_deg: 0}}}}
+controller: {{particles: 500, force_subset: 100}}
+logging: {{dir: {tmp / "logs"}}}
+"""
+    )
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    run_id = "it-viewer"
+    proc = subprocess.run(
+        [sys.executable, "-m", "fleet", "run", str(cfg), "--run-id", run_id, "--no-progress", "--viewer"],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        cwd=tmp,
+        env=env,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert _processes_of(run_id) == [], "processes left behind"
+    return {
+        "mcap": tmp / "logs" / f"{run_id}.mcap",
+        "rrd": tmp / "logs" / f"{run_id}.rrd",
+        "tmp": tmp,
+        "proc": proc,
+    }
+
+
+@pytest.mark.integration
+def test_headless_viewer_run_saves_an_rrd_rerun_verifies(viewer_run):
+    assert "no display: saving the recording to" in viewer_run["proc"].stderr
+    assert f"viewer recording {viewer_run['rrd']}" in viewer_run["proc"].stdout
+    verify = subprocess.run(
+        [str(RERUN), "rrd", "verify", str(viewer_run["rrd"])], capture_output=True, text=True
+    )
+    assert verify.returncode == 0, verify.stderr
+
+
+@pytest.mark.integration
+def test_live_rrd_holds_every_robots_entities(viewer_run):
+    c = rrd_contents(viewer_run["rrd"])
+    ticks = entity_ticks(viewer_run["rrd"])
+    everyone = [
+        f"/world/robots/{rid}/{leaf}" for rid in ROBOTS for leaf in ("body", "scan", "footprint", "particles")
+    ]
+    everyone += [f"/metrics/{metric}/{rid}" for rid in ROBOTS for metric, _title in rerun_log.METRICS]
+    for path in [*everyone, "/world/target"]:
+        assert ticks[path] <= set(range(TICKS)) and len(ticks[path]) >= MIN_TICKS, path
+    assert "Image:buffer" in c["/world/map"]
+    assert ticks["/world/robots/r1/sighting"]
+    assert any("r1: first observation of the target" in t for t in flat(c["/log"]["TextLog:text"]))
+    # the truth's last target pose, y flipped
+    last = [wire.decode(pb.Truth, p) for ch, p, _t in iter_log(viewer_run["mcap"]) if ch == "truth"][-1]
+    assert c["/world/target"]["Points2D:positions"][-1][0] == pytest.approx(
+        [last.target.x_m, -last.target.y_m], abs=1e-5
+    )
+    assert len(RrdReader(viewer_run["rrd"]).blueprints()) == 1
+
+
+@pytest.mark.integration
+def test_replay_rrd_has_the_live_entities_and_rows(viewer_run):
+    out = viewer_run["tmp"] / "replay.rrd"
+    proc = subprocess.run(
+        [sys.executable, "-m", "fleet", "replay", str(viewer_run["mcap"]), "--rrd", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "ends early" not in proc.stderr
+    live, replay = entity_ticks(viewer_run["rrd"]), entity_ticks(out)
+    assert set(replay) == set(live)
+    for entity, column in [("/world/target", "Points2D:positions")] + [
+        (f"/world/robots/{rid}/{leaf}", col)
+        for rid in ROBOTS
+        for leaf, col in (
+            ("particles", "Points2D:positions"),
+            ("body", "LineStrips2D:strips"),
+            ("scan", "LineStrips2D:strips"),
+        )
+    ]:
+        a, b = entity_values(viewer_run["rrd"], entity, column), entity_values(out, entity, column)
+        both = set(a) & set(b)
+        assert len(both) >= MIN_TICKS, entity
+        assert all(a[k] == b[k] for k in both), entity  # the same code drew the same thing
+    firsts = [x for _t, x in timed_texts(viewer_run["rrd"]) if "first observation" in x]
+    assert firsts and firsts == [x for _t, x in timed_texts(out) if "first observation" in x]
+    assert len(RrdReader(out).blueprints()) == 1
+
+
+@pytest.mark.integration
+def test_rerun_mcap_convert_gives_points3d_clouds_and_poses(viewer_run):
+    out = viewer_run["tmp"] / "converted.rrd"
+    proc = subprocess.run(
+        [str(RERUN), "mcap", "convert", str(viewer_run["mcap"]), "-o", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    c = rrd_contents(out)
+    wire_counts: dict[str, int] = {}
+    for ch, _p, _t in iter_log(viewer_run["mcap"]):
+        wire_counts[ch] = wire_counts.get(ch, 0) + 1
+    for i, rid in enumerate(ROBOTS):
+        cloud = c[f"/view/robot/{rid}/cloud"]
+        clouds = wire_counts[f"robot/{rid}/cloud"]  # one PointCloud per recorded cloud message
+        assert MIN_TICKS <= clouds <= TICKS
+        assert len(cloud["Points3D:positions"]) == clouds and len(cloud["Points3D:positions"][-1]) > 0
+        r, g, b = views.ROBOT_COLORS[i]
+        assert cloud["Points3D:colors"][-1][0] == (r << 24) | (g << 16) | (b << 8) | 255  # packed RGBA
+        pose = c[f"/view/robot/{rid}/pose"]
+        assert len(pose["InstancePoses3D:translations"]) == wire_counts["truth"]
+        assert flat(c[f"/view/robot/{rid}/tf"]["Transform3D:child_frame"])[-1] == f"{rid}/base_link"
+    assert len(c["/view/target/pose"]["InstancePoses3D:translations"]) == wire_counts["truth"]
+    assert MIN_TICKS <= wire_counts["truth"] <= TICKS
+
+
+@pytest.mark.integration
+def test_every_view_channel_of_the_run_decodes_as_its_foxglove_type(viewer_run):
+    counts: dict[str, int] = {}
+    schemas: dict[str, str] = {}
+    with open(viewer_run["mcap"], "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for schema, channel, _m, decoded in reader.iter_decoded_messages():
+            assert type(decoded).DESCRIPTOR.full_name == schema.name
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            schemas[channel.topic] = schema.name
+    view_schemas = {t: s for t, s in schemas.items() if views.is_view_topic(t)}
+    expected = {
+        "view/map": "foxglove.Grid",
+        "view/target/pose": "foxglove.PoseInFrame",
+        "view/scene": "foxglove.SceneUpdate",
+        "view/log": "foxglove.Log",
+    }
+    for rid in ROBOTS:
+        expected |= {
+            f"view/robot/{rid}/pose": "foxglove.PoseInFrame",
+            f"view/robot/{rid}/tf": "foxglove.FrameTransform",
+            f"view/robot/{rid}/scan": "foxglove.LaserScan",
+            f"view/robot/{rid}/cloud": "foxglove.PointCloud",
+        }
+    assert view_schemas == expected
+    assert counts["view/map"] == 1
+    assert counts["view/scene"] == counts["truth"] and MIN_TICKS <= counts["truth"] <= TICKS
+    for rid in ROBOTS:  # one view message per wire message it comes from
+        assert counts[f"view/robot/{rid}/pose"] == counts[f"view/robot/{rid}/tf"] == counts["truth"]
+        assert counts[f"view/robot/{rid}/scan"] == counts[f"robot/{rid}/sense"]
+        assert counts[f"view/robot/{rid}/cloud"] == counts[f"robot/{rid}/cloud"]
+    assert all(schemas[t].startswith("searchfleet.v1.") for t in schemas if not views.is_view_topic(t))
+
+
+def test_rerun_is_imported_only_by_the_bridge_and_rerun_log():
+    importers = sorted(
+        str(p.relative_to(ROOT))
+        for d in ("fleet", "controller", "simserver")
+        for p in (ROOT / d).rglob("*.py")
+        if any(
+            line.startswith(("import rerun", "from rerun", "    import rerun", "    from rerun"))
+            for line in p.read_text().splitlines()
+        )
+    )
+    assert importers == ["fleet/rerun_log.py"]  # fleet.bridge reaches rerun through fleet.rerun_log
+    assert rr.__version__ == "0.41.0"
+
+
+def test_bridge_over_a_memory_bus_waits_for_the_last_clouds(tmp_path):
+    """The bridge's loop: map fetched when the simulator appears, every message logged, and a last
+    cloud that arrives after its controller's token went away (zenoh sends declarations ahead of
+    queued data) still makes it into the recording."""
+    import logging
+    import threading
+
+    from fleet.bridge import Bridge
+    from fleet.bus import MemoryBus, MemoryNetwork
+    from fleet.config import load_config
+    from fleet.keys import Keys
+    from fleet.proc import StopFlag
+
+    cfg_path = tmp_path / "c.yaml"
+    cfg_path.write_text(f"map: {{path: {A1}}}\nrobots:\n  - {{id: r1, start: {{x_m: 8.5, y_m: 1.1}}}}\n")
+    cfg = load_config(cfg_path, check_map=False)
+    keys = Keys("b1")
+    net = MemoryNetwork()
+    rrd = tmp_path / "b1.rrd"
+    logger = rerun_log.RunLogger(
+        rerun_log.open_recording("b1", ("r1",), rrd_path=rrd), views.ViewParams(("r1",))
+    )
+    bridge = Bridge(cfg, keys, MemoryBus(net), logger, logging.getLogger("test-bridge"), StopFlag())  # type: ignore[arg-type]
+    thread = threading.Thread(target=bridge.run)
+    thread.start()
+    while keys.alive("bridge", "viewer") not in net.alive:
+        thread.join(0.01)  # its token follows its subscription
+    sim, ctl = MemoryBus(net), MemoryBus(net)
+    sim.serve(keys.map, lambda: wire.encode_map(Grid(np.zeros((3, 3), dtype=bool), 1.0)))
+    sim.declare_alive(keys.alive("simserver", "sim"))
+    ctl.declare_alive(keys.alive("controller", "r1"))
+
+    def cloud_payload(k: int) -> bytes:
+        return wire.encode_cloud(
+            tick=k,
+            stamp_ns=k * 10**8,
+            robot_id="r1",
+            xy=np.array([[1.0, 1.0]]),
+            total_particles=1,
+            live_particles=1,
+            ess=1.0,
+            entropy_nats=0.0,
+            seen_fraction=0.5,
+            force_xy=(1.0, 0.0),
+        )
+
+    for k in range(2):
+        sim.publish(
+            keys.truth,
+            wire.encode_truth(
+                tick=k, stamp_ns=k * 10**8, robots=[("r1", (1.0, 1.0, 0.0), False, 0)], target_xyt=None
+            ),
+        )
+        sim.publish(keys.clock, wire.encode_clock(tick=k, stamp_ns=k * 10**8, last_tick=1))
+        if k == 0:
+            ctl.publish(keys.cloud("r1"), cloud_payload(0))
+    ctl.close()
+    sim.publish(keys.clock, wire.encode_clock(tick=2, stamp_ns=2 * 10**8, last_tick=1, final=True))
+    ctl.publish(keys.cloud("r1"), cloud_payload(1))  # overtaken by the token's removal
+    thread.join(20)
+    assert not thread.is_alive()
+    sim.close()
+    assert bridge.count == 7 and bridge.all_in()  # 2 truth, 3 clock, 2 cloud
+    rows = rows_per_entity(rrd)
+    assert rows["/world/robots/r1/particles"] == 2 and rows["/world/robots/r1/body"] == 2
+    assert "Image:buffer" in rrd_contents(rrd)["/world/map"]
+    assert "/log" not in rows  # the controller left at the end of the run: no death reported

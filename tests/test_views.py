@@ -1,0 +1,406 @@
+"""fleet.views: wire messages -> Foxglove view messages and run events; the recorder's view channels.
+
+Messages are built with fleet.wire's encoders, the views decoded back and compared with numbers worked
+out by hand. The MCAP tests decode every view channel with mcap's own protobuf decoder, as Foxglove and
+any other reader would, and one test runs the real Recorder over an in-memory bus.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+
+from fleet import views, wire
+from fleet.bus import MemoryBus, MemoryNetwork
+from fleet.config import load_config
+from fleet.grid import Grid
+from fleet.keys import Keys
+from fleet.proc import StopFlag
+from fleet.proto import fleet_pb2 as pb
+from fleet.recorder import McapLog, Recorder
+from fleet.replay import LogReport, iter_log
+
+ROOT = Path(__file__).resolve().parents[1]
+A1 = ROOT / "configs" / "maps" / "a1_figure8.yaml"
+HALF = math.sqrt(0.5)
+
+
+def sense(rid: str, tick: int, *, xyt=(1.0, 2.0, 0.0), fiducials=(), n: int = 3) -> pb.SensorFrame:
+    payload = wire.encode_sense(
+        tick=tick,
+        stamp_ns=tick * 100_000_000,
+        robot_id=rid,
+        dt_s=0.1,
+        odom_xyt=xyt,
+        angle_min_rad=-math.pi / 2,
+        angle_increment_rad=math.pi / (n - 1),
+        range_max_m=8.0,
+        ranges_m=np.array([1.0, 2.0, 8.0][:n], dtype=np.float32),
+        fiducials=fiducials,
+    )
+    return wire.decode(pb.SensorFrame, payload)
+
+
+def cloud(rid: str, tick: int, xy, events=()) -> pb.Cloud:
+    payload = wire.encode_cloud(
+        tick=tick,
+        stamp_ns=tick * 100_000_000,
+        robot_id=rid,
+        xy=np.asarray(xy, dtype=np.float64),
+        total_particles=len(xy),
+        live_particles=len(xy),
+        ess=1.5,
+        entropy_nats=0.7,
+        seen_fraction=0.25,
+        force_xy=(0.0, 1.0),
+        events=events,
+    )
+    return wire.decode(pb.Cloud, payload)
+
+
+def truth(tick: int, robots, target=(5.0, 6.0, 0.0), events=()) -> pb.Truth:
+    payload = wire.encode_truth(
+        tick=tick, stamp_ns=tick * 100_000_000, robots=robots, target_xyt=target, events=events
+    )
+    return wire.decode(pb.Truth, payload)
+
+
+def by_topic(records):
+    out: dict[str, list] = {}
+    for r in records:
+        out.setdefault(r.topic, []).append(r)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------------
+# pure conversions
+
+
+def test_view_topics_cannot_be_mistaken_for_wire_channels():
+    assert views.is_view_topic("view/robot/r1/cloud")
+    assert views.is_view_topic(views.TOPIC_MAP)
+    for wire_channel in ("robot/r1/cloud", "truth", "clock", "robot/view/sense"):
+        assert not views.is_view_topic(wire_channel)
+        assert wire.message_type_for(wire_channel) is not None
+    for topic in (
+        views.topic_pose("r1"),
+        views.topic_tf("r1"),
+        views.topic_scan("r1"),
+        views.topic_cloud("r1"),
+        views.TOPIC_TARGET,
+        views.TOPIC_SCENE,
+        views.TOPIC_LOG,
+    ):
+        assert views.is_view_topic(topic)
+
+
+def test_yaw_quaternion_hand_values():
+    assert views.yaw_quaternion(0.0) == (0.0, 0.0, 0.0, 1.0)
+    x, y, z, w = views.yaw_quaternion(math.pi / 2)
+    assert (x, y) == (0.0, 0.0)
+    assert z == pytest.approx(HALF) and w == pytest.approx(HALF)
+    _, _, z, w = views.yaw_quaternion(math.pi)
+    assert z == pytest.approx(1.0) and w == pytest.approx(0.0, abs=1e-12)
+
+
+def test_robot_colours_follow_config_order_and_leave_red_to_the_target():
+    ids = ("a", "b", "c")
+    assert views.robot_color(ids, "a") == (31, 119, 180)
+    assert views.robot_color(ids, "b") == (255, 127, 14)
+    assert views.robot_color(ids, "c") == (44, 160, 44)
+    assert views.TARGET_COLOR not in views.ROBOT_COLORS
+    assert len(set(views.ROBOT_COLORS)) == len(views.ROBOT_COLORS)
+
+
+def test_truth_gives_pose_transform_target_and_bodies():
+    vb = views.ViewBuilder(views.ViewParams(("r1", "r2")))
+    recs = by_topic(
+        vb.take(
+            "truth", truth(3, [("r1", (1.0, 2.0, math.pi / 2), False, 0), ("r2", (3.0, 4.0, 0.0), True, 0)])
+        )
+    )
+    assert set(recs) == {
+        "view/robot/r1/pose",
+        "view/robot/r1/tf",
+        "view/robot/r2/pose",
+        "view/robot/r2/tf",
+        "view/target/pose",
+        "view/scene",
+    }
+    pose = recs["view/robot/r1/pose"][0]
+    assert pose.stamp_ns == 300_000_000
+    m = pose.message
+    assert (m.frame_id, m.pose.position.x, m.pose.position.y, m.pose.position.z) == ("map", 1.0, 2.0, 0.0)
+    assert m.pose.orientation.z == pytest.approx(HALF) and m.pose.orientation.w == pytest.approx(HALF)
+    assert m.timestamp.ToNanoseconds() == 300_000_000
+    tf = recs["view/robot/r2/tf"][0].message
+    assert (tf.parent_frame_id, tf.child_frame_id) == ("map", "r2/base_link")
+    assert (tf.translation.x, tf.translation.y, tf.rotation.w) == (3.0, 4.0, 1.0)
+    target = recs["view/target/pose"][0].message
+    assert (target.pose.position.x, target.pose.position.y) == (5.0, 6.0)
+    scene = recs["view/scene"][0].message
+    assert [e.id for e in scene.entities] == ["robot/r1", "robot/r2", "target"]
+    cube = scene.entities[0].cubes[0]
+    assert (cube.size.x, cube.size.y) == (0.511, 0.4)
+    assert (cube.pose.position.x, cube.pose.position.y) == (1.0, 2.0)
+    assert cube.color.r == pytest.approx(31 / 255) and cube.color.b == pytest.approx(180 / 255)
+    assert scene.entities[1].texts[0].text == "r2 (stalled)"
+    assert scene.entities[2].cylinders[0].size.x == pytest.approx(0.4)  # target radius 0.2 m
+    # no target: no target pose, and the scene deletes the target entity
+    recs = by_topic(vb.take("truth", truth(4, [("r1", (1.0, 2.0, 0.0), False, 0)], target=None)))
+    assert "view/target/pose" not in recs
+    assert [d.id for d in recs["view/scene"][0].message.deletions] == ["target"]
+
+
+def test_laser_scan_is_placed_at_the_odometry_pose():
+    vb = views.ViewBuilder(views.ViewParams(("r1",)))
+    (rec,) = [
+        r
+        for r in vb.take("robot/r1/sense", sense("r1", 7, xyt=(1.5, -2.0, math.pi)))
+        if r.topic != views.TOPIC_LOG
+    ]
+    assert rec.topic == "view/robot/r1/scan" and rec.stamp_ns == 700_000_000
+    scan = rec.message
+    assert scan.start_angle == pytest.approx(-math.pi / 2)
+    assert scan.end_angle == pytest.approx(math.pi / 2)  # -90 deg + 2 beams of 90 deg
+    assert list(scan.ranges) == [1.0, 2.0, 8.0]
+    assert (scan.pose.position.x, scan.pose.position.y) == (1.5, -2.0)
+    assert scan.pose.orientation.z == pytest.approx(1.0)
+
+
+def test_point_cloud_packs_xy_and_the_robot_colour():
+    vb = views.ViewBuilder(views.ViewParams(("r1", "r2")))
+    (rec,) = vb.take("robot/r2/cloud", cloud("r2", 2, [[1.0, 2.0], [3.5, -4.25]]))
+    pc = rec.message
+    assert rec.topic == "view/robot/r2/cloud"
+    assert pc.point_stride == 16 and len(pc.data) == 32
+    names = {f.name: (f.offset, f.type) for f in pc.fields}
+    assert names["x"][0] == 0 and names["y"][0] == 4 and names["z"][0] == 8 and names["red"][0] == 12
+    raw = np.frombuffer(pc.data, dtype=np.uint8).reshape(2, 16)
+    xyz = raw[:, :12].copy().view("<f4")
+    assert xyz.tolist() == [[1.0, 2.0, 0.0], [3.5, -4.25, 0.0]]
+    assert raw[:, 12:].tolist() == [[255, 127, 14, 255]] * 2  # r2 is the second robot: orange
+
+
+# ---------------------------------------------------------------------------------------------------
+# events
+
+
+def test_sight_events_are_edge_triggered_and_the_team_first_is_reported_once():
+    ev = views.EventTracker(("r1", "r2"))
+    seen = [(1, 3.0, math.radians(30.0), 0.0)]
+    assert ev.take("robot/r1/sense", sense("r1", 4)) == []
+    first = ev.take("robot/r1/sense", sense("r1", 5, fiducials=seen))
+    assert [e.text for e in first] == [
+        "r1: first observation of the target at t=0.5 s (range 3.00 m, bearing 30 deg)",
+        "team: first observation of the target at t=0.5 s, by r1",
+    ]
+    assert all(e.stamp_ns == 500_000_000 and e.level == views.INFO for e in first)
+    assert ev.take("robot/r1/sense", sense("r1", 6, fiducials=seen)) == []
+    assert [e.text for e in ev.take("robot/r1/sense", sense("r1", 7))] == ["r1 lost sight of the target"]
+    again = ev.take("robot/r1/sense", sense("r1", 9, fiducials=seen))
+    assert [e.text for e in again] == ["r1 sees the target again (range 3.00 m, bearing 30 deg)"]
+    r2 = ev.take("robot/r2/sense", sense("r2", 12, fiducials=seen))
+    assert [e.text for e in r2] == [
+        "r2: first observation of the target at t=1.2 s (range 3.00 m, bearing 30 deg)"
+    ]
+
+
+def test_map_cleared_is_reported_when_it_starts_not_every_tick():
+    ev = views.EventTracker(("r1",))
+    xy = [[0.0, 0.0]]
+    out = ev.take("robot/r1/cloud", cloud("r1", 1, xy, events=["map_cleared"]))
+    assert len(out) == 1 and out[0].level == views.WARNING and "map cleared" in out[0].text
+    assert ev.take("robot/r1/cloud", cloud("r1", 2, xy, events=["map_cleared"])) == []
+    assert ev.take("robot/r1/cloud", cloud("r1", 3, xy)) == []
+    assert len(ev.take("robot/r1/cloud", cloud("r1", 4, xy, events=["map_cleared"]))) == 1
+    # sight events come from the sensor frames; the brain's own flags are not repeated
+    assert ev.take("robot/r1/cloud", cloud("r1", 5, xy, events=["target_seen"])) == []
+
+
+def test_simulator_lines_and_unexplained_missed_commands():
+    ev = views.EventTracker(("r1", "r2"))
+    line = "missed command: r1 sent no cmd for tick 3; it holds still"
+    stall = "t=0.400s tick 4: r2 stalled against a wall at (3.00, 4.00)"
+    out = ev.take(
+        "truth", truth(4, [("r1", (0, 0, 0), False, 1), ("r2", (3, 4, 0), True, 0)], events=[line, stall])
+    )
+    assert [(e.level, e.source, e.text) for e in out] == [
+        (views.WARNING, "simserver", line),
+        (views.WARNING, "simserver", stall),
+    ]
+    # the counter rose by 2 with no line to say why (realtime mode counts, it does not log)
+    out = ev.take("truth", truth(5, [("r1", (0, 0, 0), False, 3), ("r2", (3, 4, 0), False, 0)]))
+    assert [e.text for e in out] == ["r1: 2 missed commands (3 so far)"]
+
+
+def clock(tick: int, final: bool = False) -> pb.Clock:
+    return wire.decode(
+        pb.Clock, wire.encode_clock(tick=tick, stamp_ns=tick * 100_000_000, last_tick=99, final=final)
+    )
+
+
+def test_a_process_that_leaves_and_the_run_goes_on_died():
+    ev = views.EventTracker(("r1",))
+    ev.take("clock", clock(12))
+    assert ev.process_left("controller", "r1") == []  # not yet: the final clock may still be on its way
+    assert ev.process_left("recorder", "rec") == []  # only the senders of the run count
+    assert ev.take("clock", clock(12)) == []  # the same tick again says nothing
+    (died,) = ev.take("clock", clock(13))  # the run went on without it
+    assert died.level == views.ERROR and died.source == views.ALIVE_SOURCE and died.stamp_ns == 1_200_000_000
+    assert died.text == "controller r1 died: its liveliness token went away at t=1.2 s, before the run ended"
+    assert ev.take("clock", clock(14)) == [] and ev.finish() == []  # reported once
+    assert views.event_from_log(views.log_message(died)) == died
+
+
+def test_leaving_just_before_the_final_clock_is_a_normal_exit():
+    # zenoh can deliver a token's removal ahead of the last data its owner published
+    ev = views.EventTracker(("r1",))
+    ev.take("clock", clock(99))
+    ev.process_left("simserver", "sim")
+    assert ev.take("clock", clock(100, final=True)) == []
+    assert ev.finish() == []
+    assert ev.process_left("controller", "r1") == [] and ev.finish() == []  # after the end
+
+
+def test_a_token_that_comes_back_was_a_lost_link_not_a_death():
+    ev = views.EventTracker(("r1",))
+    ev.take("clock", clock(20))
+    ev.process_left("simserver", "sim")
+    assert ev.process_joined("simserver", "sim") == []  # back before the run went on: nothing to say
+    assert ev.take("clock", clock(21)) == [] and ev.finish() == []
+    ev.process_left("controller", "r1")
+    (gone,) = ev.take("clock", clock(22))
+    assert gone.level == views.ERROR and gone.stamp_ns == 2_100_000_000
+    (back,) = ev.process_joined("controller", "r1")
+    assert back.level == views.WARNING and back.stamp_ns == 2_200_000_000
+    assert back.text.startswith("controller r1 is back at t=2.2 s")
+    assert ev.process_joined("controller", "r1") == []
+
+
+def test_a_process_that_leaves_and_no_final_clock_comes_died_at_the_end():
+    ev = views.EventTracker(("r1",))
+    ev.take("clock", clock(40))
+    ev.process_left("simserver", "sim")
+    (died,) = ev.finish()
+    assert died.text.startswith("simserver died") and died.stamp_ns == 4_000_000_000
+
+
+# ---------------------------------------------------------------------------------------------------
+# MCAP
+
+
+def decode_all(path: Path) -> dict[str, list]:
+    out: dict[str, list] = {}
+    with open(path, "rb") as f:
+        for schema, channel, _message, decoded in make_reader(
+            f, decoder_factories=[DecoderFactory()]
+        ).iter_decoded_messages():
+            assert schema is not None and type(decoded).DESCRIPTOR.full_name == schema.name
+            out.setdefault(channel.topic, []).append((schema.name, decoded))
+    return out
+
+
+EXPECTED_SCHEMAS = {
+    "view/map": "foxglove.Grid",
+    "view/robot/r1/pose": "foxglove.PoseInFrame",
+    "view/robot/r1/tf": "foxglove.FrameTransform",
+    "view/robot/r1/scan": "foxglove.LaserScan",
+    "view/robot/r1/cloud": "foxglove.PointCloud",
+    "view/target/pose": "foxglove.PoseInFrame",
+    "view/scene": "foxglove.SceneUpdate",
+    "view/log": "foxglove.Log",
+}
+
+
+def test_view_records_decode_with_mcaps_protobuf_decoder(tmp_path):
+    path = tmp_path / "views.mcap"
+    log = McapLog(path, chunk_ns=1_000_000_000)
+    vb = views.ViewBuilder(views.ViewParams(("r1",)))
+    grid = Grid(np.array([[False, True, False], [False, False, False]]), 0.5, -1.0, 2.0)
+    records = [vb.map_view(wire.encode_map(grid))]
+    records += vb.take("truth", truth(0, [("r1", (1.0, 2.0, 0.0), False, 0)]))
+    records += vb.take("robot/r1/sense", sense("r1", 0, fiducials=[(1, 2.0, 0.0, 0.0)]))
+    records += vb.take("robot/r1/cloud", cloud("r1", 0, [[1.0, 1.0]]))
+    for r in records:
+        log.write(r.topic, type(r.message), r.message.SerializeToString(), r.stamp_ns)
+    log.finish()
+    decoded = decode_all(path)
+    assert {t: names[0][0] for t, names in decoded.items()} == EXPECTED_SCHEMAS
+    g = decoded["view/map"][0][1]
+    assert (g.column_count, g.cell_size.x, g.pose.position.x, g.pose.position.y) == (3, 0.5, -1.0, 2.0)
+    assert list(g.data) == [0, 100, 0, 0, 0, 0]  # row 0 (lowest y) first, blocked = 100
+    assert wire.decode_map(g.SerializeToString()).blocked.tolist() == grid.blocked.tolist()
+    texts = [m.message for _s, m in decoded["view/log"]]
+    assert texts[0].startswith("r1: first observation of the target at t=0.0 s")
+    # view channels are not wire channels: iter_log leaves them out unless asked
+    assert [c for c, _p, _t in iter_log(path)] == []
+    assert len(list(iter_log(path, views=True))) == len(records)
+
+
+def test_recorder_writes_view_channels_beside_the_wire_ones(tmp_path):
+    """The real Recorder over an in-memory bus: map queried once the simulator is up, views beside wire,
+    and a controller that leaves while the run goes on is logged as dead."""
+    cfg_path = tmp_path / "c.yaml"
+    cfg_path.write_text(
+        f"map: {{path: {A1}}}\nrobots:\n  - {{id: r1, start: {{x_m: 8.5, y_m: 1.1}}}}\n"
+        f"logging: {{dir: {tmp_path}}}\n"
+    )
+    cfg = load_config(cfg_path, check_map=False)
+    keys = Keys("t1")
+    net = MemoryNetwork()
+    out = tmp_path / "t1.mcap"
+    grid = Grid(np.zeros((2, 2), dtype=bool), 1.0)
+    rec_bus = MemoryBus(net)
+    recorder = Recorder(cfg, keys, rec_bus, out, _quiet_log(), StopFlag())  # type: ignore[arg-type]
+    done = threading.Thread(target=recorder.run)
+    done.start()
+    deadline = time.monotonic() + 10
+    while keys.alive("recorder", "rec") not in net.alive and time.monotonic() < deadline:
+        time.sleep(0.01)  # the recorder's token: it is subscribed
+    sim, ctl = MemoryBus(net), MemoryBus(net)
+    sim.serve(keys.map, lambda: wire.encode_map(grid))
+    sim.declare_alive(keys.alive("simserver", "sim"))
+    ctl.declare_alive(keys.alive("controller", "r1"))
+    for k in range(3):
+        sim.publish(
+            keys.truth,
+            wire.encode_truth(
+                tick=k,
+                stamp_ns=k * 10**8,
+                robots=[("r1", (1.0, 1.0, 0.0), False, 0)],
+                target_xyt=(2.0, 2.0, 0.0),
+            ),
+        )
+        sim.publish(keys.clock, wire.encode_clock(tick=k, stamp_ns=k * 10**8, last_tick=9))
+        if k == 1:
+            ctl.close()  # the controller dies after tick 1; tick 2 goes on without it
+    sim.publish(keys.clock, wire.encode_clock(tick=3, stamp_ns=3 * 10**8, last_tick=9, final=True))
+    sim.close()
+    done.join(20)
+    assert not done.is_alive()
+    report = LogReport()
+    wire_channels = [c for c, _p, _t in iter_log(out, report)]
+    assert wire_channels.count("truth") == 3 and wire_channels.count("clock") == 4
+    decoded = decode_all(out)
+    assert len(decoded["view/map"]) == 1
+    assert len(decoded["view/robot/r1/pose"]) == 3 and len(decoded["view/scene"]) == 3
+    logs = [m for _s, m in decoded["view/log"]]
+    assert [m.message.split(":")[0] for m in logs] == ["controller r1 died"]
+    assert logs[0].timestamp.ToNanoseconds() == 1 * 10**8 and logs[0].name == views.ALIVE_SOURCE
+
+
+def _quiet_log():
+    import logging
+
+    log = logging.getLogger("test-recorder")
+    log.addHandler(logging.NullHandler())
+    log.propagate = False
+    return log
