@@ -39,7 +39,7 @@ from fleet.rerun_log import RunLogger, open_recording
 from fleet.views import ViewParams
 
 DRAIN_TIMEOUT_S = 10.0
-LINGER_S = 1.0  # after the last sender left, how long the bus must stay quiet before the bridge ends
+LINGER_S = 5.0  # after the last sender left, how long the bus must stay quiet before the bridge ends
 MAP_QUERY_TIMEOUT_S = 5.0
 BRIDGE_ID = "viewer"
 

@@ -16,8 +16,8 @@ transforms, scans, particle clouds, bodies and the event log (including a proces
 away before the run ended). A replay re-publishes the wire channels only.
 
 The run ends for the recorder when the simulator's final ``clock`` has arrived and every wire channel
-holds its message of the last tick (or, if one never comes, once the senders' liveliness tokens are
-gone and the bus has been quiet for a second), or on SIGTERM; either way the file is finished properly.
+holds its message of the last tick (or, if one never comes, after a drain timeout of
+``DRAIN_TIMEOUT_S``), or on SIGTERM; either way the file is finished properly.
 
     python -m fleet.recorder --config C --run-id ID --connect EP --out logs/ID.mcap
 """
@@ -42,7 +42,6 @@ from fleet.proto import fleet_pb2 as pb
 from fleet.views import ViewBuilder, ViewParams, ViewRecord
 
 DRAIN_TIMEOUT_S = 10.0
-LINGER_S = 1.0
 MAP_QUERY_TIMEOUT_S = 5.0
 
 
@@ -140,7 +139,6 @@ class Recorder:
         self.tick_of: dict[str, int] = {}  # newest tick written per wire channel
         leaves = ["sense", "cmd", "cloud"] + (["share"] if cfg.comms.mode != "none" else [])
         self.expected = ["truth"] + [f"robot/{rid}/{leaf}" for rid in cfg.robot_ids for leaf in leaves]
-        self.last_item_s = time.monotonic()
         self.alive: set[str] = set()
         self.views = ViewBuilder(ViewParams.from_config(cfg))
         self.map_written = False
@@ -191,13 +189,10 @@ class Recorder:
         return last is not None and all(self.tick_of.get(ch, -1) >= last for ch in self.expected)
 
     def done(self, now_s: float, deadline_s: float) -> bool:
-        # A liveliness token's removal can overtake its owner's last data on the way here, so "the
-        # senders left" counts only once the bus has also been quiet for a second.
-        quiet = now_s - self.last_item_s > LINGER_S
-        return self.all_in() or (self.senders_left() and quiet) or now_s > deadline_s
-
-    def senders_left(self) -> bool:
-        return not any(name.startswith(("controller/", "simserver/")) for name in self.alive)
+        # Neither the senders' liveliness tokens going away nor a quiet bus means their data is all in:
+        # on a loaded machine a process's last messages were seen to arrive more than a second after its
+        # token had gone. Only every channel's last tick, or the drain deadline, ends the recording.
+        return self.all_in() or now_s > deadline_s
 
     def note_alive(self, ev: AliveEvent) -> None:
         parsed = self.keys.parse_alive(ev.key)
@@ -220,7 +215,6 @@ class Recorder:
             while not self.stop:
                 item = self.inbox.get(0.25)
                 if isinstance(item, Message):
-                    self.last_item_s = time.monotonic()
                     self.take(item)
                 elif isinstance(item, AliveEvent):
                     self.note_alive(item)
