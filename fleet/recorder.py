@@ -113,9 +113,17 @@ class McapLog:
 
 class Recorder:
     def __init__(
-        self, cfg: FleetConfig, keys: Keys, bus: ZenohBus, out: Path, log: logging.Logger, stop: StopFlag
+        self,
+        cfg: FleetConfig,
+        keys: Keys,
+        bus: ZenohBus,
+        out: Path,
+        log: logging.Logger,
+        stop: StopFlag,
+        drain_timeout_s: float = DRAIN_TIMEOUT_S,
     ) -> None:
         self.cfg = cfg
+        self.drain_timeout_s = drain_timeout_s
         self.keys = keys
         self.bus = bus
         self.log = log
@@ -219,7 +227,7 @@ class Recorder:
                 elif isinstance(item, AliveEvent):
                     self.note_alive(item)
                 if self.final_seen:
-                    drain_deadline = drain_deadline or time.monotonic() + DRAIN_TIMEOUT_S
+                    drain_deadline = drain_deadline or time.monotonic() + self.drain_timeout_s
                     if self.done(time.monotonic(), drain_deadline):
                         break
             for item in self.inbox.drain():

@@ -359,7 +359,8 @@ def test_recorder_writes_view_channels_beside_the_wire_ones(tmp_path):
     out = tmp_path / "t1.mcap"
     grid = Grid(np.zeros((2, 2), dtype=bool), 1.0)
     rec_bus = MemoryBus(net)
-    recorder = Recorder(cfg, keys, rec_bus, out, _quiet_log(), StopFlag())  # type: ignore[arg-type]
+    # the run below ends early (final clock at tick 3 of 10): a short drain timeout ends the recording
+    recorder = Recorder(cfg, keys, rec_bus, out, _quiet_log(), StopFlag(), drain_timeout_s=0.5)  # type: ignore[arg-type]
     done = threading.Thread(target=recorder.run)
     done.start()
     deadline = time.monotonic() + 10
