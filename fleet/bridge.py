@@ -74,14 +74,13 @@ class Bridge:
             rel = self.keys.relative(msg.key)
         except ValueError:
             return
-        cls = wire.message_type_for(rel)
-        if cls is None:
-            return
         try:
-            decoded = wire.decode(cls, msg.payload)
+            decoded = wire.decode_relative(rel, msg.payload)
         except wire.WireError as exc:
             self.malformed += 1
             self.log.warning("dropped malformed message on %s: %s", rel, exc)
+            return
+        if decoded is None:
             return
         self.logger.take(rel, decoded)
         self.count += 1

@@ -174,16 +174,15 @@ class Recorder:
             rel = self.keys.relative(msg.key)
         except ValueError:
             return
-        cls = wire.message_type_for(rel)
-        if cls is None:
-            return
         try:
-            decoded = wire.decode(cls, msg.payload)
+            decoded = wire.decode_relative(rel, msg.payload)
         except wire.WireError as exc:
             self.malformed += 1
             self.log.warning("dropped malformed message on %s: %s", rel, exc)
             return
-        self.mcap.write(rel, cls, msg.payload, int(decoded.stamp_ns))  # type: ignore[attr-defined]
+        if decoded is None:
+            return
+        self.mcap.write(rel, type(decoded), msg.payload, int(decoded.stamp_ns))  # type: ignore[attr-defined]
         self.count += 1
         self.write_views(self.views.take(rel, decoded))
         self.tick_of[rel] = max(self.tick_of.get(rel, -1), int(decoded.tick))  # type: ignore[attr-defined]

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from procs import processes_of
 
 from fleet import wire
 from fleet.maps import load_map
@@ -49,22 +50,6 @@ logging: {{dir: {tmp_path / "logs"}}}
 
 def fleet_cmd(*args: str) -> list[str]:
     return [sys.executable, "-m", "fleet", *args]
-
-
-def processes_of(run_id: str) -> list[int]:
-    """PIDs of live processes whose command line names this run."""
-    pids = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            cmdline = (entry / "cmdline").read_bytes().split(b"\0")
-            state = (entry / "stat").read_text().split(") ")[-1][0]
-        except OSError:
-            continue
-        if run_id.encode() in cmdline and state != "Z":
-            pids.append(int(entry.name))
-    return pids
 
 
 def run_fleet(cfg: Path, run_id: str, timeout_s: float = 240.0) -> subprocess.CompletedProcess[str]:

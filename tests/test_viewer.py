@@ -20,6 +20,7 @@ import pytest
 import rerun as rr
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
+from procs import processes_of
 from rerun.chunk import RrdReader
 
 from fleet import rerun_log, views, wire
@@ -240,21 +241,6 @@ def test_run_logger_entities_values_and_blueprint(tmp_path):
 # a real headless run with --viewer
 
 
-def _processes_of(run_id: str) -> list[int]:
-    pids = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            cmdline = (entry / "cmdline").read_bytes().split(b"\0")
-            state = (entry / "stat").read_text().split(") ")[-1][0]
-        except OSError:
-            continue
-        if run_id.encode() in cmdline and state != "Z":
-            pids.append(int(entry.name))
-    return pids
-
-
 @pytest.fixture(scope="module")
 def viewer_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("viewer")
@@ -283,7 +269,7 @@ logging: {{dir: {tmp / "logs"}}}
         env=env,
     )
     assert proc.returncode == 0, proc.stderr
-    assert _processes_of(run_id) == [], "processes left behind"
+    assert processes_of(run_id) == [], "processes left behind"
     return {
         "mcap": tmp / "logs" / f"{run_id}.mcap",
         "rrd": tmp / "logs" / f"{run_id}.rrd",
