@@ -60,7 +60,7 @@ def run_fleet(cfg: Path, run_id: str, timeout_s: float = 240.0) -> subprocess.Co
         timeout=timeout_s,
         cwd=ROOT,
     )
-    assert processes_of(run_id) == [], f"processes left behind by {run_id}"
+    assert processes_of(run_id, cfg) == [], f"processes left behind by {run_id}"
     return proc
 
 
@@ -151,7 +151,7 @@ def test_killed_controller_is_reported_and_nothing_is_left(tmp_path):
             victim = next(
                 (
                     pid
-                    for pid in processes_of(run_id)
+                    for pid in processes_of(run_id, cfg)
                     if b"--robot\0r1" in Path(f"/proc/{pid}/cmdline").read_bytes()
                 ),
                 None,
@@ -170,7 +170,7 @@ def test_killed_controller_is_reported_and_nothing_is_left(tmp_path):
     reported = [t for t, line in lines if "controller r1 died" in line and "SIGKILL" in line]
     assert reported, "".join(line for _, line in lines)
     assert reported[0] - killed_at < 2.0
-    assert processes_of(run_id) == []
+    assert processes_of(run_id, cfg) == []
     report = LogReport()
     msgs = list(iter_log(mcap, report))
     cmds = [wire.decode(pb.Command, p).tick for ch, p, _ in msgs if ch == "robot/r1/cmd"]
@@ -231,7 +231,7 @@ def test_run_against_an_existing_router(tmp_path):
             cwd=ROOT,
         )
     assert proc.returncode == 0, proc.stderr
-    assert processes_of("it-connect") == []
+    assert processes_of("it-connect", cfg) == []
     assert summarize(tmp_path / "logs" / "it-connect.mcap", ["r1", "r2"]).ticks == 30
 
 

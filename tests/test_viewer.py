@@ -269,7 +269,7 @@ logging: {{dir: {tmp / "logs"}}}
         env=env,
     )
     assert proc.returncode == 0, proc.stderr
-    assert processes_of(run_id) == [], "processes left behind"
+    assert processes_of(run_id, cfg) == [], "processes left behind"
     return {
         "mcap": tmp / "logs" / f"{run_id}.mcap",
         "rrd": tmp / "logs" / f"{run_id}.rrd",
