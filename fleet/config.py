@@ -204,6 +204,11 @@ class CommsConfig:
 class LoggingConfig:
     dir: str = _f("logs", help="MCAP output folder, relative to the working directory")
     chunk_s: float = _f(1.0, lo=0.01, hi=60.0, help="close an MCAP chunk at least this often (sim time)")
+    compression: str = _f(
+        "zstd",
+        choices=("zstd", "lz4", "none"),
+        help="MCAP chunk compression: zstd is about half the size of lz4, lz4 costs the recorder less CPU",
+    )
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -48,11 +48,14 @@ MAP_QUERY_TIMEOUT_S = 5.0
 class McapLog:
     """An MCAP file of protobuf channels with time-bounded chunks."""
 
-    def __init__(self, path: Path, chunk_ns: int) -> None:
+    def __init__(self, path: Path, chunk_ns: int, compression: str = "zstd") -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         self.path = path
         self.stream: IO[bytes] = open(path, "wb")  # noqa: SIM115 - closed in finish()
-        self.writer = Writer(self.stream, compression=CompressionType.ZSTD, chunk_size=64 * 1024 * 1024)
+        kind = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[
+            compression
+        ]
+        self.writer = Writer(self.stream, compression=kind, chunk_size=64 * 1024 * 1024)
         self.writer.start(profile="", library="searchfleet")
         self.schemas: dict[str, int] = {}
         self.channels: dict[str, int] = {}
@@ -129,7 +132,7 @@ class Recorder:
         self.log = log
         self.stop = stop
         self.inbox = Inbox()
-        self.mcap = McapLog(out, int(cfg.logging.chunk_s * 1e9))
+        self.mcap = McapLog(out, int(cfg.logging.chunk_s * 1e9), cfg.logging.compression)
         self.mcap.metadata("fleet.config", {"yaml": dump_resolved(cfg), "source": str(cfg.source)})
         self.mcap.metadata(
             "fleet.run",

@@ -1,0 +1,28 @@
+"""The recorder's MCAP file: every compression reads back the same messages, chunks close by sim time."""
+
+import pytest
+from mcap.records import Chunk
+from mcap.stream_reader import StreamReader
+
+from fleet import wire
+from fleet.proto import fleet_pb2 as pb
+from fleet.recorder import McapLog
+from fleet.replay import iter_log
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
+def test_every_compression_reads_back_verbatim(tmp_path, compression):
+    path = tmp_path / f"{compression}.mcap"
+    log = McapLog(path, chunk_ns=1_000_000_000, compression=compression)
+    payloads = [wire.encode_clock(tick=k, stamp_ns=k * 250_000_000, last_tick=9) for k in range(10)]
+    for k, p in enumerate(payloads):
+        log.write("clock", pb.Clock, p, k * 250_000_000)
+    log.finish()
+    got = list(iter_log(path))
+    assert [p for _, p, _ in got] == payloads
+    assert [t for _, _, t in got] == [k * 250_000_000 for k in range(10)]
+    with open(path, "rb") as f:
+        chunks = [r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)]
+    # 10 messages 0.25 s apart, a chunk closed once a second of sim time has passed: 4 + 4 + 2
+    assert [c.message_start_time for c in chunks] == [0, 1_000_000_000, 2_000_000_000]
+    assert {c.compression for c in chunks} == {"" if compression == "none" else compression}
