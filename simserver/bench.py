@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -129,8 +130,8 @@ def table(rows: Sequence[dict[str, dict[str, object]]]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: Sequence[str] | None = None) -> None:
-    from fleet.maps import load_map
+def main(argv: Sequence[str] | None = None) -> int:
+    from fleet.maps import MapError, load_map
 
     default = Path(__file__).resolve().parents[2] / "shared" / "maps" / "hospital_section.yaml"
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -140,7 +141,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", action="store_true", help="one JSON object per line instead of a table")
     args = ap.parse_args(argv)
-    info = load_map(args.map)
+    try:
+        info = load_map(args.map)
+    except MapError as exc:
+        print(exc, file=sys.stderr)
+        return 2
     rows = bench_sim(
         info.grid, args.robots, args.seconds, np.random.default_rng(args.seed), map_name=Path(args.map).stem
     )
@@ -149,7 +154,8 @@ def main(argv: Sequence[str] | None = None) -> None:
             print(json.dumps(row))
     else:
         print(table(rows))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
