@@ -1,0 +1,85 @@
+"""The controller process's loop over the in-memory bus: map by query, lockstep, bad input dropped."""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+from pathlib import Path
+
+import numpy as np
+
+from controller.node import ControllerNode
+from fleet import wire
+from fleet.bus import AliveEvent, Inbox, MemoryBus, MemoryNetwork, Message
+from fleet.config import load_config
+from fleet.keys import Keys
+from fleet.maps import load_map
+from fleet.proc import StopFlag
+from fleet.proto import fleet_pb2 as pb
+
+ROOT = Path(__file__).resolve().parents[1]
+A1 = ROOT / "configs" / "maps" / "a1_figure8.yaml"
+
+
+def sense(tick: int) -> bytes:
+    return wire.encode_sense(
+        tick=tick,
+        stamp_ns=tick * 100_000_000,
+        robot_id="r1",
+        dt_s=0.1,
+        odom_xyt=(8.5, 1.1, math.pi),
+        angle_min_rad=-math.pi / 2,
+        angle_increment_rad=math.pi / 179,
+        range_max_m=8.0,
+        ranges_m=np.full(180, 8.0),
+    )
+
+
+def test_controller_answers_each_sense_and_drops_malformed_input(tmp_path):
+    cfg_path = tmp_path / "c.yaml"
+    cfg_path.write_text(
+        f"map: {{path: {A1}}}\nrobots:\n  - {{id: r1, start: {{x_m: 8.5, y_m: 1.1}}}}\n"
+        "  - {id: r2, start: {x_m: 11.5, y_m: 1.1}}\ncontroller: {particles: 300, force_subset: 50}\n"
+    )
+    cfg = load_config(cfg_path)
+    keys = Keys("t")
+    net = MemoryNetwork()
+    sim = MemoryBus(net)
+    sim.serve(keys.map, lambda: wire.encode_map(load_map(A1).grid))
+    sim.declare_alive(keys.alive("simserver", "sim"))
+    cmds = Inbox()
+    sim.subscribe(keys.cmd("r1"), cmds)
+    alive = Inbox()
+    sim.watch_alive(keys.alive("controller", "r1"), alive)
+    node = ControllerNode(cfg, "r1", keys, MemoryBus(net), logging.getLogger("test"), StopFlag())  # type: ignore[arg-type]
+    result: list[int] = []
+    thread = threading.Thread(target=lambda: result.append(node.run()), daemon=True)
+    thread.start()
+    assert isinstance(alive.get(30), AliveEvent)  # up once it has the map and its subscriptions
+
+    sim.publish(keys.sense("r1"), b"\xff\xfe not a frame")  # malformed: counted and dropped
+    sim.publish(
+        keys.share("r2"),
+        wire.encode_share(
+            tick=0, stamp_ns=0, robot_id="r3", pose_xyt=(1, 1, 0), target_xy=None, particles_xy=None
+        ),
+    )  # lies about its sender
+    sim.publish(keys.sense("r1"), sense(0))
+    first = cmds.get(30)
+    assert isinstance(first, Message) and wire.decode(pb.Command, first.payload).tick == 0
+    # tick 1 waits for the teammate's share of tick 0
+    sim.publish(keys.sense("r1"), sense(1))
+    assert cmds.get(0.5) is None
+    sim.publish(
+        keys.share("r2"),
+        wire.encode_share(
+            tick=0, stamp_ns=0, robot_id="r2", pose_xyt=(11.5, 1.1, 0), target_xy=None, particles_xy=None
+        ),
+    )
+    second = cmds.get(30)
+    assert isinstance(second, Message) and wire.decode(pb.Command, second.payload).tick == 1
+    sim.publish(keys.clock, wire.encode_clock(tick=2, stamp_ns=200_000_000, last_tick=1, final=True))
+    thread.join(30)
+    assert result == [0]
+    assert node.malformed == 2
