@@ -34,8 +34,8 @@ from fleet.bus import AliveEvent, Inbox, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.keys import Keys
 from fleet.proc import EXIT_CONFIG, EXIT_OK, StopFlag, base_parser, run_main, setup_logging
-from fleet.proto import fleet_pb2 as pb
 from fleet.rerun_log import RunLogger, open_recording
+from fleet.tap import RunTap
 from fleet.views import ViewParams
 
 DRAIN_TIMEOUT_S = 10.0
@@ -61,50 +61,30 @@ class Bridge:
         self.log = log
         self.stop = stop
         self.inbox = Inbox()
-        self.alive: set[str] = set()
-        self.final_seen = False
-        self.count = 0
-        self.malformed = 0
-        self.last_tick: int | None = None  # the run's last tick, from the final clock
-        self.cloud_tick: dict[str, int] = {}  # latest cloud tick per robot
+        self.tap = RunTap(keys, log)
         self.last_item_s = time.monotonic()
 
+    @property
+    def count(self) -> int:
+        return self.tap.count
+
     def take(self, msg: Message) -> None:
-        try:
-            rel = self.keys.relative(msg.key)
-        except ValueError:
-            return
-        try:
-            decoded = wire.decode_relative(rel, msg.payload)
-        except wire.WireError as exc:
-            self.malformed += 1
-            self.log.warning("dropped malformed message on %s: %s", rel, exc)
-            return
-        if decoded is None:
-            return
-        self.logger.take(rel, decoded)
-        self.count += 1
-        if isinstance(decoded, pb.Cloud):
-            self.cloud_tick[decoded.robot_id] = max(
-                self.cloud_tick.get(decoded.robot_id, -1), int(decoded.tick)
-            )
-        if isinstance(decoded, pb.Clock) and decoded.final:
-            self.final_seen = True
-            self.last_tick = int(decoded.last_tick)
+        taken = self.tap.decode(msg)
+        if taken is not None:
+            self.logger.take(*taken)
 
     def note_alive(self, ev: AliveEvent) -> None:
-        parsed = self.keys.parse_alive(ev.key)
-        if parsed is None:
+        change = self.tap.presence.update(ev)
+        if change is None:
             return
-        name = "/".join(parsed)
-        if ev.alive:
-            self.alive.add(name)
-            self.logger.process_joined(*parsed)
+        name, joined = change
+        role, ident = name.split("/")
+        if joined:
+            self.logger.process_joined(role, ident)
             if name == "simserver/sim" and not self.logger.map_logged:
                 self.fetch_map()
-        elif name in self.alive:
-            self.alive.discard(name)
-            self.logger.process_left(*parsed)
+        else:
+            self.logger.process_left(role, ident)
 
     def fetch_map(self) -> None:
         payload = self.bus.query(self.keys.map, timeout_s=MAP_QUERY_TIMEOUT_S)
@@ -116,19 +96,15 @@ class Bridge:
         except wire.WireError as exc:
             self.log.warning("the simulator's map does not decode: %s", exc)
 
-    def senders_left(self) -> bool:
-        return not any(name.startswith(("controller/", "simserver/")) for name in self.alive)
-
     def all_in(self) -> bool:
         """Every robot's cloud of the last tick is in (the last thing a lockstep run sends)."""
-        last = self.last_tick
-        return last is not None and all(self.cloud_tick.get(r, -1) >= last for r in self.cfg.robot_ids)
+        return self.tap.reached_last_tick(f"robot/{rid}/cloud" for rid in self.cfg.robot_ids)
 
     def done(self, now_s: float, deadline_s: float) -> bool:
         # A token's removal travels ahead of queued data (zenoh sends declarations first), so "the
         # senders left" alone can come before their last messages; it counts once the bus went quiet.
         quiet = now_s - self.last_item_s > LINGER_S
-        return self.all_in() or (self.senders_left() and quiet) or now_s > deadline_s
+        return self.all_in() or (self.tap.senders_left() and quiet) or now_s > deadline_s
 
     def run(self) -> int:
         self.bus.subscribe(self.keys.everything, self.inbox)
@@ -143,7 +119,7 @@ class Bridge:
                     self.take(item)
                 elif isinstance(item, AliveEvent):
                     self.note_alive(item)
-                if self.final_seen:
+                if self.tap.final_seen:
                     drain_deadline = drain_deadline or time.monotonic() + DRAIN_TIMEOUT_S
                     if self.done(time.monotonic(), drain_deadline):
                         break
@@ -156,8 +132,8 @@ class Bridge:
             self.log.warning("the viewer did not take the whole recording: %s", self.logger.flush_error)
         self.log.info(
             "logged %d messages to rerun (%d malformed dropped); %s",
-            self.count,
-            self.malformed,
+            self.tap.count,
+            self.tap.malformed,
             "every robot's last cloud came in"
             if self.all_in()
             else f"stopped ({self.stop.reason or 'senders left'})",

@@ -38,7 +38,7 @@ from fleet.bus import AliveEvent, Inbox, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, dump_resolved, load_config
 from fleet.keys import Keys
 from fleet.proc import EXIT_CONFIG, EXIT_OK, StopFlag, base_parser, run_main, setup_logging
-from fleet.proto import fleet_pb2 as pb
+from fleet.tap import RunTap
 from fleet.views import ViewBuilder, ViewParams, ViewRecord
 
 DRAIN_TIMEOUT_S = 10.0
@@ -143,14 +143,9 @@ class Recorder:
                 "robots": ",".join(cfg.robot_ids),
             },
         )
-        self.malformed = 0
-        self.count = 0
-        self.final_seen = False
-        self.last_tick: int | None = None  # from the final clock
-        self.tick_of: dict[str, int] = {}  # newest tick written per wire channel
+        self.tap = RunTap(keys, log)
         leaves = ["sense", "cmd", "cloud"] + (["share"] if cfg.comms.mode != "none" else [])
         self.expected = ["truth"] + [f"robot/{rid}/{leaf}" for rid in cfg.robot_ids for leaf in leaves]
-        self.alive: set[str] = set()
         self.views = ViewBuilder(ViewParams.from_config(cfg))
         self.map_written = False
 
@@ -173,30 +168,16 @@ class Recorder:
         self.write_views([self.views.map_view(payload)])
 
     def take(self, msg: Message) -> None:
-        try:
-            rel = self.keys.relative(msg.key)
-        except ValueError:
+        taken = self.tap.decode(msg)
+        if taken is None:
             return
-        try:
-            decoded = wire.decode_relative(rel, msg.payload)
-        except wire.WireError as exc:
-            self.malformed += 1
-            self.log.warning("dropped malformed message on %s: %s", rel, exc)
-            return
-        if decoded is None:
-            return
+        rel, decoded = taken
         self.mcap.write(rel, type(decoded), msg.payload, int(decoded.stamp_ns))  # type: ignore[attr-defined]
-        self.count += 1
         self.write_views(self.views.take(rel, decoded))
-        self.tick_of[rel] = max(self.tick_of.get(rel, -1), int(decoded.tick))  # type: ignore[attr-defined]
-        if isinstance(decoded, pb.Clock) and decoded.final:
-            self.final_seen = True
-            self.last_tick = int(decoded.last_tick)
 
     def all_in(self) -> bool:
         """Every wire channel has its message of the last tick."""
-        last = self.last_tick
-        return last is not None and all(self.tick_of.get(ch, -1) >= last for ch in self.expected)
+        return self.tap.reached_last_tick(self.expected)
 
     def done(self, now_s: float, deadline_s: float) -> bool:
         # Neither the senders' liveliness tokens going away nor a quiet bus means their data is all in:
@@ -205,16 +186,16 @@ class Recorder:
         return self.all_in() or now_s > deadline_s
 
     def note_alive(self, ev: AliveEvent) -> None:
-        parsed = self.keys.parse_alive(ev.key)
-        if parsed is not None:
-            name = "/".join(parsed)
-            if not ev.alive and name in self.alive:
-                self.write_views(self.views.process_left(*parsed))
-            elif ev.alive and name not in self.alive:
-                self.write_views(self.views.process_joined(*parsed))
-            (self.alive.add if ev.alive else self.alive.discard)(name)
-            if ev.alive and name == "simserver/sim" and not self.map_written:
-                self.fetch_map()
+        change = self.tap.presence.update(ev)
+        if change is None:
+            return
+        name, joined = change
+        role, ident = name.split("/")
+        self.write_views(
+            self.views.process_joined(role, ident) if joined else self.views.process_left(role, ident)
+        )
+        if joined and name == "simserver/sim" and not self.map_written:
+            self.fetch_map()
 
     def run(self) -> int:
         self.bus.subscribe(self.keys.everything, self.inbox)
@@ -228,7 +209,7 @@ class Recorder:
                     self.take(item)
                 elif isinstance(item, AliveEvent):
                     self.note_alive(item)
-                if self.final_seen:
+                if self.tap.final_seen:
                     drain_deadline = drain_deadline or time.monotonic() + self.drain_timeout_s
                     if self.done(time.monotonic(), drain_deadline):
                         break
@@ -239,7 +220,10 @@ class Recorder:
             self.write_views(self.views.finish())
             self.mcap.finish()
         self.log.info(
-            "wrote %d messages to %s (%d malformed dropped)", self.count, self.mcap.path, self.malformed
+            "wrote %d messages to %s (%d malformed dropped)",
+            self.tap.count,
+            self.mcap.path,
+            self.tap.malformed,
         )
         return EXIT_OK
 
