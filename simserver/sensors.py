@@ -53,6 +53,17 @@ def wrap_angle(a: NDArray[np.float64] | float) -> NDArray[np.float64]:
     return (np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def _hit_bodies(bodies, ox, oy, angle, owner, ranges):
+    """Shorten ``ranges`` in place where a ray meets a body other than its ``owner``; the body hit per ray
+    (``HIT_NONE`` for none)."""
+    hit = np.full(ranges.size, HIT_NONE, np.int64)
+    cast_bodies(
+        ox, oy, angle, owner, ranges, hit,
+        bodies.pose, bodies.kind, bodies.off, bodies.hx, bodies.hy, bodies.rad, bodies.present,
+    )  # fmt: skip
+    return hit
+
+
 @numba.njit(cache=True)
 def _rays(pose, sensors, rel, target):
     """The rays of one sense pass: every beam of every sensor (beam-major per sensor), then, when there is
@@ -128,22 +139,7 @@ def observe(
     cast_max = max(laser.range_max_m, fiducial.range_max_m) if target >= 0 else laser.range_max_m
     ranges = cast_rays(grid, ox, oy, angle, cast_max)
     np.minimum(ranges[:n_beams], laser.range_max_m, out=ranges[:n_beams])
-    hit = np.full(ranges.size, HIT_NONE, np.int64)
-    cast_bodies(
-        ox,
-        oy,
-        angle,
-        owner,
-        ranges,
-        hit,
-        bodies.pose,
-        bodies.kind,
-        bodies.off,
-        bodies.hx,
-        bodies.hy,
-        bodies.rad,
-        bodies.present,
-    )
+    hit = _hit_bodies(bodies, ox, oy, angle, owner, ranges)
     beams = ranges[:n_beams]
     if laser.noise_std_m > 0.0 or laser.noise_prop > 0.0:
         hits = beams < laser.range_max_m
@@ -205,21 +201,6 @@ def sees(
         oy = pose[observers[idx], 1]
         ang = world_bearing[idx]
         ranges = cast_rays(grid, ox, oy, ang, range_max_m)
-        hit = np.full(idx.size, HIT_NONE, np.int64)
-        cast_bodies(
-            ox,
-            oy,
-            ang,
-            observers[idx].astype(np.int64),
-            ranges,
-            hit,
-            bodies.pose,
-            bodies.kind,
-            bodies.off,
-            bodies.hx,
-            bodies.hy,
-            bodies.rad,
-            bodies.present,
-        )
+        hit = _hit_bodies(bodies, ox, oy, ang, observers[idx].astype(np.int64), ranges)
         seen[idx] = hit == targets[idx]
     return seen
