@@ -22,7 +22,7 @@ import numpy as np
 from controller.brain import Brain, Detection, Observation, Scan, Teammate
 from controller.params import BrainParams
 from fleet import wire
-from fleet.bus import AliveEvent, Inbox, Message, Presence, ZenohBus
+from fleet.bus import AliveEvent, Inbox, Message, Presence, ZenohBus, wait_for_taps_to_leave
 from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.grid import Grid
 from fleet.keys import Keys
@@ -32,6 +32,7 @@ from fleet.proto import fleet_pb2 as pb
 from fleet.seeds import Stream, rng_for
 
 MAP_TIMEOUT_S = 60.0
+TAPS_TIMEOUT_S = 15.0  # after the run, how long to wait for the recorder to leave before closing
 
 
 def brain_params(cfg: FleetConfig, robot_id: str) -> BrainParams:
@@ -289,6 +290,8 @@ class ControllerNode:
                         1e3 * self.step_wall_s / max(1, steps),
                         self.skipped,
                     )
+                    if not wait_for_taps_to_leave(self.alive, self.inbox, TAPS_TIMEOUT_S):
+                        self.log.warning("the recorder was still up %.0f s after the run", TAPS_TIMEOUT_S)
                     return EXIT_OK
             if self.realtime and self.senses:
                 newest = max(self.senses)

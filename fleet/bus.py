@@ -389,3 +389,25 @@ class Presence:
             return None
         (self.names.add if ev.alive else self.names.discard)(name)
         return name, ev.alive
+
+
+TAP_ROLES = ("recorder/", "bridge/")
+
+
+def wait_for_taps_to_leave(presence: Presence, inbox: Inbox, timeout_s: float) -> bool:
+    """After the run, block until no recorder or viewer bridge is up, or ``timeout_s`` passes.
+
+    A sender that closes its session right after its last messages was seen to cost the recorder one
+    of them (the viewer bridge still got it): the router can drop what is in flight from a closing
+    session. The taps leave only once they hold the last tick of every channel, so a sender that waits
+    for them first loses nothing. True if they left in time.
+    """
+    deadline = time.monotonic() + timeout_s
+    while any(name.startswith(TAP_ROLES) for name in presence.names):
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return False
+        item = inbox.get(min(left, 0.25))
+        if isinstance(item, AliveEvent):
+            presence.update(item)
+    return True

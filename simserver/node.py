@@ -27,7 +27,7 @@ import time
 import numpy as np
 
 from fleet import wire
-from fleet.bus import AliveEvent, Inbox, Message, Presence, ZenohBus
+from fleet.bus import AliveEvent, Inbox, Message, Presence, ZenohBus, wait_for_taps_to_leave
 from fleet.config import ConfigError, FleetConfig, PoseConfig, load_config
 from fleet.grid import Grid
 from fleet.keys import Keys
@@ -39,6 +39,7 @@ from simserver.params import BodyParams, FiducialParams, LaserParams, TargetPara
 from simserver.world import Pose, World, random_poses, warm_up
 
 STARTUP_TIMEOUT_S = 120.0
+TAPS_TIMEOUT_S = 15.0  # after the run, how long to wait for the recorder to leave before closing
 
 
 def _pose(p: PoseConfig) -> Pose:
@@ -323,6 +324,8 @@ class SimNode:
             "wall time per tick: sense+publish %(publish)s, waiting for commands %(wait)s, step %(step)s",
             per_tick,
         )
+        if not wait_for_taps_to_leave(self.alive, self.inbox, TAPS_TIMEOUT_S):
+            self.log.warning("the recorder was still up %.0f s after the run", TAPS_TIMEOUT_S)
         return EXIT_OK
 
 

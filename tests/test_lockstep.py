@@ -78,10 +78,21 @@ def run_sim(
     tap = Inbox()
     MemoryBus(net).subscribe(keys.everything, tap)
     recorder = MemoryBus(net)
+    recorder_clock = Inbox()
+    recorder.subscribe(keys.clock, recorder_clock)
     recorder.declare_alive(keys.alive("recorder", "rec"))
+
+    def recorder_leaves_after_the_final_clock() -> None:
+        while (msg := recorder_clock.get(10)) is not None:
+            if wire.decode(pb.Clock, msg.payload).final:
+                recorder.close()
+                return
+
+    threading.Thread(target=recorder_leaves_after_the_final_clock, daemon=True).start()
     threads = [fake_controller(net, keys, "r1", **fake), fake_controller(net, keys, "r2")]  # type: ignore[arg-type]
     node = SimNode(cfg, keys, MemoryBus(net), logging.getLogger("test"), StopFlag())  # type: ignore[arg-type]
     assert node.run() == 0
+    assert recorder.closed  # the simulator closed only after the recorder had left
     for t in threads:
         t.join(10)
     truths, clocks = [], []
