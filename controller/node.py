@@ -22,11 +22,12 @@ import numpy as np
 from controller.brain import Brain, Detection, Observation, Scan, Teammate
 from controller.params import BrainParams
 from fleet import wire
-from fleet.bus import AliveEvent, Inbox, Message, Presence, ZenohBus, wait_for_taps_to_leave
+from fleet.bus import AliveEvent, Inbox, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.grid import Grid
-from fleet.keys import Keys
+from fleet.keys import SIMSERVER, Keys, controller_name
 from fleet.maps import downsample, free_space
+from fleet.presence import Presence, wait_for_taps_to_leave
 from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK, StopFlag, base_parser, run_main, setup_logging
 from fleet.proto import fleet_pb2 as pb
 from fleet.seeds import Stream, rng_for
@@ -74,7 +75,7 @@ class ControllerNode:
         self.inbox = Inbox()
         # Teammates count as live from the start (the simulator starts tick 0 only once every controller is
         # up); one leaves the wait set only when its liveliness token is seen to go away.
-        self.alive = Presence(keys, (f"controller/{r}" for r in self.teammate_ids))
+        self.alive = Presence(keys, (controller_name(r) for r in self.teammate_ids))
         self.senses: dict[int, pb.SensorFrame] = {}
         self.shares: dict[tuple[int, str], pb.Share] = {}
         self.malformed = 0
@@ -98,7 +99,7 @@ class ControllerNode:
         """Wait for the simulator's liveliness token, then query its map."""
         deadline = time.monotonic() + MAP_TIMEOUT_S
         while not self.stop and time.monotonic() < deadline:
-            if "simserver/sim" not in self.alive:
+            if SIMSERVER not in self.alive:
                 item = self.inbox.get(0.25)
                 if isinstance(item, AliveEvent):
                     self._note_alive(item)
@@ -153,7 +154,7 @@ class ControllerNode:
             return False
         if tick == 0:
             return True
-        live = [r for r in self.teammate_ids if f"controller/{r}" in self.alive]
+        live = [r for r in self.teammate_ids if controller_name(r) in self.alive]
         return all((tick - 1, r) in self.shares for r in live)
 
     def observation(self, s: pb.SensorFrame) -> Observation:

@@ -32,7 +32,7 @@ from pathlib import Path
 from fleet import wire
 from fleet.bus import AliveEvent, Inbox, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, load_config
-from fleet.keys import Keys
+from fleet.keys import BRIDGE, SIMSERVER, Keys
 from fleet.proc import EXIT_CONFIG, EXIT_OK, StopFlag, base_parser, run_main, setup_logging
 from fleet.rerun_log import RunLogger, open_recording
 from fleet.tap import RunTap
@@ -41,7 +41,6 @@ from fleet.views import ViewParams
 DRAIN_TIMEOUT_S = 10.0
 LINGER_S = 5.0  # after the last sender left, how long the bus must stay quiet before the bridge ends
 MAP_QUERY_TIMEOUT_S = 5.0
-BRIDGE_ID = "viewer"
 
 
 class Bridge:
@@ -81,7 +80,7 @@ class Bridge:
         role, ident = name.split("/")
         if joined:
             self.logger.process_joined(role, ident)
-            if name == "simserver/sim" and not self.logger.map_logged:
+            if name == SIMSERVER and not self.logger.map_logged:
                 self.fetch_map()
         else:
             self.logger.process_left(role, ident)
@@ -98,7 +97,9 @@ class Bridge:
 
     def all_in(self) -> bool:
         """Every robot's cloud of the last tick is in (the last thing a lockstep run sends)."""
-        return self.tap.reached_last_tick(f"robot/{rid}/cloud" for rid in self.cfg.robot_ids)
+        return self.tap.reached_last_tick(
+            self.keys.relative(self.keys.cloud(rid)) for rid in self.cfg.robot_ids
+        )
 
     def done(self, now_s: float, deadline_s: float) -> bool:
         # A token's removal travels ahead of queued data (zenoh sends declarations first), so "the
@@ -109,7 +110,7 @@ class Bridge:
     def run(self) -> int:
         self.bus.subscribe(self.keys.everything, self.inbox)
         self.bus.watch_alive(self.keys.alive_all(), self.inbox)
-        self.bus.declare_alive(self.keys.alive("bridge", BRIDGE_ID))
+        self.bus.declare_alive(self.keys.alive_of(BRIDGE))
         drain_deadline: float | None = None
         try:
             while not self.stop:

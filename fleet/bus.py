@@ -24,12 +24,9 @@ import queue
 import socket
 import threading
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Protocol
-
-if TYPE_CHECKING:
-    from fleet.keys import Keys
+from typing import Any, Protocol
 
 LEASE_MS = 1000  # link lease: a dead process is noticed within about a second
 FIFO_CAPACITY = 1 << 16  # samples zenoh queues for a subscriber while its process is busy
@@ -359,55 +356,3 @@ class MemoryNetwork:
             targets = [inbox for e, inbox in self.watches if _match(e, key)]
         for inbox in targets:
             inbox.put(AliveEvent(key, alive))
-
-
-class Presence:
-    """Which processes of a run are up, kept from liveliness events (``role/id`` names).
-
-    >>> from fleet.keys import Keys
-    >>> p = Presence(Keys("x"))
-    >>> p.update(AliveEvent("fleet/x/alive/controller/r1", True))
-    ('controller/r1', True)
-    >>> "controller/r1" in p
-    True
-    """
-
-    def __init__(self, keys: Keys, initial: Iterable[str] = ()) -> None:
-        self.keys = keys
-        self.names: set[str] = set(initial)
-
-    def __contains__(self, name: object) -> bool:
-        return name in self.names
-
-    def update(self, ev: AliveEvent) -> tuple[str, bool] | None:
-        """Apply one event; ``(name, joined)`` if it changed anything, else None."""
-        parsed = self.keys.parse_alive(ev.key)
-        if parsed is None:
-            return None
-        name = "/".join(parsed)
-        if ev.alive == (name in self.names):
-            return None
-        (self.names.add if ev.alive else self.names.discard)(name)
-        return name, ev.alive
-
-
-TAP_ROLES = ("recorder/", "bridge/")
-
-
-def wait_for_taps_to_leave(presence: Presence, inbox: Inbox, timeout_s: float) -> bool:
-    """After the run, block until no recorder or viewer bridge is up, or ``timeout_s`` passes.
-
-    A sender that closes its session right after its last messages was seen to cost the recorder one
-    of them (the viewer bridge still got it): the router can drop what is in flight from a closing
-    session. The taps leave only once they hold the last tick of every channel, so a sender that waits
-    for them first loses nothing. True if they left in time.
-    """
-    deadline = time.monotonic() + timeout_s
-    while any(name.startswith(TAP_ROLES) for name in presence.names):
-        left = deadline - time.monotonic()
-        if left <= 0:
-            return False
-        item = inbox.get(min(left, 0.25))
-        if isinstance(item, AliveEvent):
-            presence.update(item)
-    return True

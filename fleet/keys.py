@@ -20,6 +20,27 @@ _CHUNK = re.compile(r"^[A-Za-z0-9_.-]+$")
 ROLES = ("simserver", "controller", "recorder", "launcher", "bridge", "replay")
 
 
+def process_name(role: str, ident: str) -> str:
+    """The name a process goes by in presence tracking: ``role/id`` (the tail of its liveliness key).
+
+    >>> process_name("controller", "r1")
+    'controller/r1'
+    """
+    return f"{role}/{ident}"
+
+
+def controller_name(robot_id: str) -> str:
+    """The process name of the controller of ``robot_id``."""
+    return process_name("controller", robot_id)
+
+
+SIMSERVER = process_name("simserver", "sim")  # the one simulator of a run
+RECORDER = process_name("recorder", "rec")  # the one recorder of a run
+BRIDGE = process_name("bridge", "viewer")  # the live rerun bridge, when there is one
+SENDER_ROLES = ("simserver", "controller")  # the processes whose messages make up the run
+TAP_ROLES = ("recorder", "bridge")  # the processes that listen to the whole run
+
+
 def valid_chunk(name: str) -> bool:
     """True if ``name`` can be one chunk of a key (no '/', no wildcards, no '$')."""
     return bool(_CHUNK.match(name))
@@ -82,6 +103,11 @@ class Keys:
         if not valid_chunk(ident):
             raise ValueError(f"process id {ident!r} must match [A-Za-z0-9_.-]+")
         return f"{self.prefix}/alive/{role}/{ident}"
+
+    def alive_of(self, name: str) -> str:
+        """The liveliness key of a process named ``role/id`` (see :func:`process_name`)."""
+        role, _, ident = name.partition("/")
+        return self.alive(role, ident)
 
     def alive_all(self, role: str | None = None) -> str:
         return f"{self.prefix}/alive/{role}/*" if role else f"{self.prefix}/alive/*/*"

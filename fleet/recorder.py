@@ -36,7 +36,7 @@ from mcap_protobuf.schema import build_file_descriptor_set
 from fleet import wire
 from fleet.bus import AliveEvent, Inbox, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, dump_resolved, load_config
-from fleet.keys import Keys
+from fleet.keys import RECORDER, SIMSERVER, Keys
 from fleet.proc import EXIT_CONFIG, EXIT_OK, StopFlag, base_parser, run_main, setup_logging
 from fleet.tap import RunTap
 from fleet.views import ViewBuilder, ViewParams, ViewRecord
@@ -145,7 +145,9 @@ class Recorder:
         )
         self.tap = RunTap(keys, log)
         leaves = ["sense", "cmd", "cloud"] + (["share"] if cfg.comms.mode != "none" else [])
-        self.expected = ["truth"] + [f"robot/{rid}/{leaf}" for rid in cfg.robot_ids for leaf in leaves]
+        self.expected = [keys.relative(keys.truth)] + [
+            keys.relative(getattr(keys, leaf)(rid)) for rid in cfg.robot_ids for leaf in leaves
+        ]
         self.views = ViewBuilder(ViewParams.from_config(cfg))
         self.map_written = False
 
@@ -194,13 +196,13 @@ class Recorder:
         self.write_views(
             self.views.process_joined(role, ident) if joined else self.views.process_left(role, ident)
         )
-        if joined and name == "simserver/sim" and not self.map_written:
+        if joined and name == SIMSERVER and not self.map_written:
             self.fetch_map()
 
     def run(self) -> int:
         self.bus.subscribe(self.keys.everything, self.inbox)
         self.bus.watch_alive(self.keys.alive_all(), self.inbox)
-        self.bus.declare_alive(self.keys.alive("recorder", "rec"))
+        self.bus.declare_alive(self.keys.alive_of(RECORDER))
         drain_deadline: float | None = None
         try:
             while not self.stop:

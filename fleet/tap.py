@@ -16,8 +16,9 @@ from collections.abc import Iterable
 from google.protobuf.message import Message as ProtoMessage
 
 from fleet import wire
-from fleet.bus import Message, Presence
-from fleet.keys import Keys
+from fleet.bus import Message
+from fleet.keys import SENDER_ROLES, Keys
+from fleet.presence import Presence
 from fleet.proto import fleet_pb2 as pb
 
 
@@ -60,4 +61,4 @@ class RunTap:
 
     def senders_left(self) -> bool:
         """No controller and no simulator is up any more."""
-        return not any(name.startswith(("controller/", "simserver/")) for name in self.presence.names)
+        return not self.presence.any_of(SENDER_ROLES)

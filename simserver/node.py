@@ -27,11 +27,12 @@ import time
 import numpy as np
 
 from fleet import wire
-from fleet.bus import AliveEvent, Inbox, Message, Presence, ZenohBus, wait_for_taps_to_leave
+from fleet.bus import AliveEvent, Inbox, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, PoseConfig, load_config
 from fleet.grid import Grid
-from fleet.keys import Keys
+from fleet.keys import RECORDER, SIMSERVER, Keys, controller_name
 from fleet.maps import load_map
+from fleet.presence import Presence, wait_for_taps_to_leave
 from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK, StopFlag, base_parser, run_main, setup_logging
 from fleet.proto import fleet_pb2 as pb
 from fleet.seeds import Stream, rng_for
@@ -140,7 +141,7 @@ class SimNode:
             self.bus.subscribe(self.keys.cmd(rid), self.inbox)
         self.bus.watch_alive(self.keys.alive_all(), self.inbox)
         self.bus.serve(self.keys.map, lambda: self.map_payload)
-        self.bus.declare_alive(self.keys.alive("simserver", "sim"))
+        self.bus.declare_alive(self.keys.alive_of(SIMSERVER))
 
     def _note_alive(self, ev: AliveEvent) -> None:
         change = self.alive.update(ev)
@@ -148,11 +149,11 @@ class SimNode:
             self.log.warning("%s went away", change[0])
 
     def live_controllers(self) -> list[str]:
-        return [rid for rid in self.robot_ids if f"controller/{rid}" in self.alive]
+        return [rid for rid in self.robot_ids if controller_name(rid) in self.alive]
 
     def wait_for_fleet(self) -> bool:
         """Block until every controller and the recorder are up and subscribed."""
-        needed = {f"controller/{rid}" for rid in self.robot_ids} | {"recorder/rec"}
+        needed = {controller_name(rid) for rid in self.robot_ids} | {RECORDER}
         deadline = time.monotonic() + STARTUP_TIMEOUT_S
         while not self.stop:
             subscribed = all(self.bus.matched(self.keys.sense(r)) for r in self.robot_ids)

@@ -4,12 +4,12 @@ import doctest
 
 import pytest
 
-import fleet.bus
+import fleet.presence
 import fleet.keys
 import fleet.seeds
 
 
-@pytest.mark.parametrize("module", [fleet.keys, fleet.seeds, fleet.bus], ids=lambda m: m.__name__)
+@pytest.mark.parametrize("module", [fleet.keys, fleet.seeds, fleet.presence], ids=lambda m: m.__name__)
 def test_docstring_examples(module):
     result = doctest.testmod(module)
     assert result.attempted > 0 and result.failed == 0
