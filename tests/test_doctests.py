@@ -4,12 +4,15 @@ import doctest
 
 import pytest
 
-import fleet.presence
 import fleet.keys
+import fleet.presence
 import fleet.seeds
+import fleet.tools.mcaplog
 
 
-@pytest.mark.parametrize("module", [fleet.keys, fleet.seeds, fleet.presence], ids=lambda m: m.__name__)
+@pytest.mark.parametrize(
+    "module", [fleet.keys, fleet.seeds, fleet.presence, fleet.tools.mcaplog], ids=lambda m: m.__name__
+)
 def test_docstring_examples(module):
     result = doctest.testmod(module)
     assert result.attempted > 0 and result.failed == 0

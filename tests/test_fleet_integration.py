@@ -21,7 +21,7 @@ from procs import processes_of
 from fleet import wire
 from fleet.maps import load_map
 from fleet.proto import fleet_pb2 as pb
-from fleet.replay import LogReport, iter_log, summarize
+from fleet.tools.mcaplog import LogReport, iter_log, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
 A1 = ROOT / "configs" / "maps" / "a1_figure8.yaml"
@@ -49,7 +49,7 @@ logging: {{dir: {tmp_path / "logs"}}}
 
 
 def fleet_cmd(*args: str) -> list[str]:
-    return [sys.executable, "-m", "fleet", *args]
+    return [sys.executable, "-m", "fleet.tools", *args]
 
 
 def run_fleet(cfg: Path, run_id: str, timeout_s: float = 240.0) -> subprocess.CompletedProcess[str]:

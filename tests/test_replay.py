@@ -1,7 +1,7 @@
 """``fleet replay``: back onto zenoh in the log's order, into rerun, and from a log cut short.
 
-The logs here are written by the recorder's own :class:`fleet.recorder.McapLog` and
-:class:`fleet.views.ViewBuilder` from messages built with fleet.wire (30 ticks of 0.1 s, two robots),
+The logs here are written by the recorder's own :class:`fleet.tools.mcaplog.McapLog` and
+:class:`fleet.tools.views.ViewBuilder` from messages built with fleet.wire (30 ticks of 0.1 s, two robots),
 so every count is known by hand: a tick is 6 wire messages (truth, 2 sense, 2 cloud, clock), and the
 recorder closes a chunk every simulated second, so chunks hold ticks 0-9, 10-19, 20-29 and the final
 clock. The bus tests run ``fleet replay --bus`` as a process against a router started by the test and
@@ -20,13 +20,14 @@ import pytest
 from mcap.reader import make_reader
 from rerun.chunk import RrdReader
 
-from fleet import views, wire
+from fleet import wire
 from fleet.bus import EmbeddedRouter, Inbox, Message, ZenohBus
 from fleet.grid import Grid
 from fleet.keys import Keys
 from fleet.proto import fleet_pb2 as pb
-from fleet.recorder import McapLog
-from fleet.replay import LogReport, iter_log, scan_log
+from fleet.tools import views
+from fleet.tools.mcaplog import LogReport, McapLog, iter_log
+from fleet.tools.replay import scan_log
 
 TICKS = 30
 PER_TICK = 6
@@ -107,7 +108,7 @@ def fleet(
     *args: str, env: dict[str, str] | None = None, timeout: float = 120
 ) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "fleet", *args], capture_output=True, text=True, timeout=timeout, env=env
+        [sys.executable, "-m", "fleet.tools", *args], capture_output=True, text=True, timeout=timeout, env=env
     )
 
 

@@ -14,7 +14,7 @@ import pytest
 
 from fleet import wire
 from fleet.proto import fleet_pb2 as pb
-from fleet.replay import iter_log, summarize
+from fleet.tools.mcaplog import iter_log, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
 CAVE = ROOT.parent / "shared" / "maps" / "cave.yaml"
@@ -35,7 +35,7 @@ def run(tmp_path: Path, run_id: str, target: str, duration_s: float, controller:
         f"logging: {{dir: {tmp_path / 'logs'}}}\n"
     )
     proc = subprocess.run(
-        [sys.executable, "-m", "fleet", "run", str(cfg), "--run-id", run_id, "--no-progress"],
+        [sys.executable, "-m", "fleet.tools", "run", str(cfg), "--run-id", run_id, "--no-progress"],
         capture_output=True,
         text=True,
         timeout=400,

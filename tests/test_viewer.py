@@ -1,4 +1,4 @@
-"""The rerun side: fleet.rerun_log's geometry and entities, and a headless ``fleet run --viewer``.
+"""The rerun side: fleet.tools.rerun_log's geometry and entities, and a headless ``fleet run --viewer``.
 
 The unit tests log hand-made messages into an .rrd and read it back with ``rerun.chunk.RrdReader``.
 The integration tests run one short real fleet (10 s of sim time, 500 particles) with ``--viewer`` and
@@ -17,16 +17,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import rerun as rr
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 from procs import processes_of
 from rerun.chunk import RrdReader
 
-from fleet import rerun_log, views, wire
+from fleet import wire
 from fleet.grid import Grid
 from fleet.proto import fleet_pb2 as pb
-from fleet.replay import iter_log
+from fleet.tools import rerun_log, views
+from fleet.tools.mcaplog import iter_log
 
 ROOT = Path(__file__).resolve().parents[1]
 A1 = ROOT / "configs" / "maps" / "a1_figure8.yaml"
@@ -261,7 +261,17 @@ logging: {{dir: {tmp / "logs"}}}
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     run_id = "it-viewer"
     proc = subprocess.run(
-        [sys.executable, "-m", "fleet", "run", str(cfg), "--run-id", run_id, "--no-progress", "--viewer"],
+        [
+            sys.executable,
+            "-m",
+            "fleet.tools",
+            "run",
+            str(cfg),
+            "--run-id",
+            run_id,
+            "--no-progress",
+            "--viewer",
+        ],
         capture_output=True,
         text=True,
         timeout=240,
@@ -313,7 +323,7 @@ def test_live_rrd_holds_every_robots_entities(viewer_run):
 def test_replay_rrd_has_the_live_entities_and_rows(viewer_run):
     out = viewer_run["tmp"] / "replay.rrd"
     proc = subprocess.run(
-        [sys.executable, "-m", "fleet", "replay", str(viewer_run["mcap"]), "--rrd", str(out)],
+        [sys.executable, "-m", "fleet.tools", "replay", str(viewer_run["mcap"]), "--rrd", str(out)],
         capture_output=True,
         text=True,
         timeout=120,
@@ -402,20 +412,6 @@ def test_every_view_channel_of_the_run_decodes_as_its_foxglove_type(viewer_run):
     assert all(schemas[t].startswith("searchfleet.v1.") for t in schemas if not views.is_view_topic(t))
 
 
-def test_rerun_is_imported_only_by_the_bridge_and_rerun_log():
-    importers = sorted(
-        str(p.relative_to(ROOT))
-        for d in ("fleet", "controller", "simserver")
-        for p in (ROOT / d).rglob("*.py")
-        if any(
-            line.startswith(("import rerun", "from rerun", "    import rerun", "    from rerun"))
-            for line in p.read_text().splitlines()
-        )
-    )
-    assert importers == ["fleet/rerun_log.py"]  # fleet.bridge reaches rerun through fleet.rerun_log
-    assert rr.__version__ == "0.41.0"
-
-
 def test_bridge_over_a_memory_bus_waits_for_the_last_clouds(tmp_path):
     """The bridge's loop: map fetched when the simulator appears, every message logged, and a last
     cloud that arrives after its controller's token went away (zenoh sends declarations ahead of
@@ -423,11 +419,11 @@ def test_bridge_over_a_memory_bus_waits_for_the_last_clouds(tmp_path):
     import logging
     import threading
 
-    from fleet.bridge import Bridge
     from fleet.bus import MemoryBus, MemoryNetwork
     from fleet.config import load_config
     from fleet.keys import Keys
     from fleet.proc import StopFlag
+    from fleet.tools.bridge import Bridge
 
     cfg_path = tmp_path / "c.yaml"
     cfg_path.write_text(f"map: {{path: {A1}}}\nrobots:\n  - {{id: r1, start: {{x_m: 8.5, y_m: 1.1}}}}\n")
@@ -438,7 +434,7 @@ def test_bridge_over_a_memory_bus_waits_for_the_last_clouds(tmp_path):
     logger = rerun_log.RunLogger(
         rerun_log.open_recording("b1", ("r1",), rrd_path=rrd), views.ViewParams(("r1",))
     )
-    bridge = Bridge(cfg, keys, MemoryBus(net), logger, logging.getLogger("test-bridge"), StopFlag())  # type: ignore[arg-type]
+    bridge = Bridge(cfg, keys, MemoryBus(net), logger, logging.getLogger("test-bridge"), StopFlag())
     thread = threading.Thread(target=bridge.run)
     thread.start()
     while keys.alive("bridge", "viewer") not in net.alive:

@@ -1,4 +1,4 @@
-"""fleet.views: wire messages -> Foxglove view messages and run events; the recorder's view channels.
+"""fleet.tools.views: wire messages -> Foxglove view messages and run events; the recorder's view channels.
 
 Messages are built with fleet.wire's encoders, the views decoded back and compared with numbers worked
 out by hand. The MCAP tests decode every view channel with mcap's own protobuf decoder, as Foxglove and
@@ -17,15 +17,16 @@ import pytest
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from fleet import views, wire
+from fleet import wire
 from fleet.bus import MemoryBus, MemoryNetwork
 from fleet.config import load_config
 from fleet.grid import Grid
 from fleet.keys import Keys
 from fleet.proc import StopFlag
 from fleet.proto import fleet_pb2 as pb
-from fleet.recorder import McapLog, Recorder
-from fleet.replay import LogReport, iter_log
+from fleet.tools import views
+from fleet.tools.mcaplog import LogReport, McapLog, iter_log
+from fleet.tools.recorder import Recorder
 
 ROOT = Path(__file__).resolve().parents[1]
 A1 = ROOT / "configs" / "maps" / "a1_figure8.yaml"
@@ -360,7 +361,7 @@ def test_recorder_writes_view_channels_beside_the_wire_ones(tmp_path):
     grid = Grid(np.zeros((2, 2), dtype=bool), 1.0)
     rec_bus = MemoryBus(net)
     # the run below ends early (final clock at tick 3 of 10): a short drain timeout ends the recording
-    recorder = Recorder(cfg, keys, rec_bus, out, _quiet_log(), StopFlag(), drain_timeout_s=0.5)  # type: ignore[arg-type]
+    recorder = Recorder(cfg, keys, rec_bus, out, _quiet_log(), StopFlag(), drain_timeout_s=0.5)
     done = threading.Thread(target=recorder.run)
     done.start()
     deadline = time.monotonic() + 10

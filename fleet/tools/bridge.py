@@ -1,10 +1,10 @@
 """The live rerun bridge: one process that watches a run on the bus and streams it to rerun.
 
-    python -m fleet.bridge --config C --run-id ID --connect EP [--viewer-url URL | --rrd OUT | --spawn]
+    python -m fleet.tools.bridge --config C --run-id ID --connect EP [--viewer-url URL | --rrd OUT | --spawn]
 
 It is one more zenoh client of the run's router (DESIGN, "Processes"): it subscribes to
 ``fleet/<run>/**``, watches the run's liveliness tokens, queries the simulator's ``map`` once the
-simulator is up, and hands every message to a :class:`fleet.rerun_log.RunLogger` (the same entities and
+simulator is up, and hands every message to a :class:`fleet.tools.rerun_log.RunLogger` (the same entities and
 blueprint as ``fleet replay``). The controllers and the simulator never import rerun.
 
 The zenoh callbacks only queue ``(key, payload)`` (:class:`fleet.bus.Inbox`); decoding and logging run
@@ -26,74 +26,53 @@ from __future__ import annotations
 
 import logging
 import sys
-import time
 from pathlib import Path
 
+from google.protobuf.message import Message as ProtoMessage
+
 from fleet import wire
-from fleet.bus import AliveEvent, Inbox, Message, ZenohBus
+from fleet.bus import Bus, ZenohBus
 from fleet.config import ConfigError, FleetConfig, load_config
-from fleet.keys import BRIDGE, SIMSERVER, Keys
-from fleet.proc import EXIT_CONFIG, EXIT_OK, StopFlag, base_parser, run_main, setup_logging
-from fleet.rerun_log import RunLogger, open_recording
-from fleet.tap import RunTap
-from fleet.views import ViewParams
+from fleet.keys import BRIDGE, Keys
+from fleet.proc import EXIT_CONFIG, StopFlag, base_parser, run_main, setup_logging
+from fleet.tools.rerun_log import RunLogger, open_recording
+from fleet.tools.tap import TapProcess
+from fleet.tools.views import ViewParams
 
-DRAIN_TIMEOUT_S = 10.0
 LINGER_S = 5.0  # after the last sender left, how long the bus must stay quiet before the bridge ends
-MAP_QUERY_TIMEOUT_S = 5.0
 
 
-class Bridge:
+class Bridge(TapProcess):
+    """Every message of a run handed to a :class:`~fleet.tools.rerun_log.RunLogger`."""
+
     def __init__(
         self,
         cfg: FleetConfig,
         keys: Keys,
-        bus: ZenohBus,
+        bus: Bus,
         logger: RunLogger,
         log: logging.Logger,
         stop: StopFlag,
     ) -> None:
+        super().__init__(keys, bus, log, stop, BRIDGE)
         self.cfg = cfg
-        self.keys = keys
-        self.bus = bus
         self.logger = logger
-        self.log = log
-        self.stop = stop
-        self.inbox = Inbox()
-        self.tap = RunTap(keys, log)
-        self.last_item_s = time.monotonic()
 
     @property
     def count(self) -> int:
         return self.tap.count
 
-    def take(self, msg: Message) -> None:
-        taken = self.tap.decode(msg)
-        if taken is not None:
-            self.logger.take(*taken)
+    def on_message(self, rel: str, decoded: ProtoMessage, payload: bytes) -> None:
+        self.logger.take(rel, decoded)
 
-    def note_alive(self, ev: AliveEvent) -> None:
-        change = self.tap.presence.update(ev)
-        if change is None:
-            return
-        name, joined = change
-        role, ident = name.split("/")
-        if joined:
-            self.logger.process_joined(role, ident)
-            if name == SIMSERVER and not self.logger.map_logged:
-                self.fetch_map()
-        else:
-            self.logger.process_left(role, ident)
+    def on_joined(self, role: str, ident: str) -> None:
+        self.logger.process_joined(role, ident)
 
-    def fetch_map(self) -> None:
-        payload = self.bus.query(self.keys.map, timeout_s=MAP_QUERY_TIMEOUT_S)
-        if payload is None:
-            self.log.warning("the simulator did not answer the map query; the view has no map")
-            return
-        try:
-            self.logger.log_map(wire.decode_map(payload))
-        except wire.WireError as exc:
-            self.log.warning("the simulator's map does not decode: %s", exc)
+    def on_left(self, role: str, ident: str) -> None:
+        self.logger.process_left(role, ident)
+
+    def on_map(self, payload: bytes) -> None:
+        self.logger.log_map(wire.decode_map(payload))
 
     def all_in(self) -> bool:
         """Every robot's cloud of the last tick is in (the last thing a lockstep run sends)."""
@@ -107,28 +86,10 @@ class Bridge:
         quiet = now_s - self.last_item_s > LINGER_S
         return self.all_in() or (self.tap.senders_left() and quiet) or now_s > deadline_s
 
-    def run(self) -> int:
-        self.bus.subscribe(self.keys.everything, self.inbox)
-        self.bus.watch_alive(self.keys.alive_all(), self.inbox)
-        self.bus.declare_alive(self.keys.alive_of(BRIDGE))
-        drain_deadline: float | None = None
-        try:
-            while not self.stop:
-                item = self.inbox.get(0.25)
-                if isinstance(item, Message):
-                    self.last_item_s = time.monotonic()
-                    self.take(item)
-                elif isinstance(item, AliveEvent):
-                    self.note_alive(item)
-                if self.tap.final_seen:
-                    drain_deadline = drain_deadline or time.monotonic() + DRAIN_TIMEOUT_S
-                    if self.done(time.monotonic(), drain_deadline):
-                        break
-            for item in self.inbox.drain():
-                if isinstance(item, Message):
-                    self.take(item)
-        finally:
-            self.logger.close()
+    def finish(self) -> None:
+        self.logger.close()
+
+    def report(self) -> None:
         if self.logger.flush_error:
             self.log.warning("the viewer did not take the whole recording: %s", self.logger.flush_error)
         self.log.info(
@@ -139,12 +100,11 @@ class Bridge:
             if self.all_in()
             else f"stopped ({self.stop.reason or 'senders left'})",
         )
-        return EXIT_OK
 
 
 def main() -> int:
     parser = base_parser(
-        "fleet.bridge", "Searchfleet rerun bridge: stream a run from the bus to a rerun viewer"
+        "fleet.tools.bridge", "Searchfleet rerun bridge: stream a run from the bus to a rerun viewer"
     )
     where = parser.add_mutually_exclusive_group()
     where.add_argument(

@@ -12,7 +12,7 @@ that dies is reported by role, id and exit status within the poll period (0.1 s)
 fleet is stopped (the recorder finishes its file) and the run exits 1. Each child's stderr goes to
 ``logs/<run_id>/<role>-<id>.log``; the tail is printed when a child fails.
 
-With ``--viewer`` the rerun bridge (:mod:`fleet.bridge`) is one more child, started first and waited
+With ``--viewer`` the rerun bridge (:mod:`fleet.tools.bridge`) is one more child, started first and waited
 for (its liveliness token follows its subscription) so it misses no tick: it spawns a viewer when there
 is a display ($DISPLAY or $WAYLAND_DISPLAY), else streams to ``--viewer-url`` if given, else saves
 ``logs/<run_id>.rrd``.
@@ -34,7 +34,7 @@ from typing import IO, Any
 
 from fleet.bus import AliveEvent, EmbeddedRouter, Inbox, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, load_config
-from fleet.keys import Keys, valid_chunk
+from fleet.keys import BRIDGE, RECORDER, SIMSERVER, Keys, controller_name, valid_chunk
 from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK
 from fleet.proto import fleet_pb2 as pb
 
@@ -46,8 +46,7 @@ BRIDGE_UP_S = 60.0
 
 @dataclass
 class Child:
-    role: str
-    ident: str
+    process: str  # its name in the run: ``role/id`` (fleet.keys.process_name)
     argv: list[str]
     log_path: Path
     proc: subprocess.Popen[bytes] | None = None
@@ -55,8 +54,14 @@ class Child:
     reported: bool = False
 
     @property
+    def role(self) -> str:
+        return self.process.split("/")[0]
+
+    @property
     def name(self) -> str:
-        return f"{self.role} {self.ident}" if self.role == "controller" else self.role
+        """How the launcher names it to a person: ``controller r1``, ``simserver``."""
+        role, ident = self.process.split("/")
+        return f"{role} {ident}" if role == "controller" else role
 
     def start(self, env: dict[str, str]) -> None:
         self.log_file = open(self.log_path, "wb")  # noqa: SIM115 - closed in close()
@@ -153,27 +158,25 @@ class Launcher:
         py = sys.executable
         kids = [
             Child(
-                "recorder",
-                "rec",
-                [py, "-m", "fleet.recorder", *common, "--out", str(self.mcap_path)],
+                RECORDER,
+                [py, "-m", "fleet.tools.recorder", *common, "--out", str(self.mcap_path)],
                 proc_dir / "recorder.log",
             )
         ]
         for rid in self.cfg.robot_ids:
             kids.append(
                 Child(
-                    "controller",
-                    rid,
+                    controller_name(rid),
                     [py, "-m", "controller", *common, "--robot", rid],
                     proc_dir / f"controller-{rid}.log",
                 )
             )
-        kids.append(Child("simserver", "sim", [py, "-m", "simserver", *common], proc_dir / "simserver.log"))
+        kids.append(Child(SIMSERVER, [py, "-m", "simserver", *common], proc_dir / "simserver.log"))
         if self.viewer:
             where = viewer_args(os.environ, self.viewer_url, self.log_dir / f"{self.run_id}.rrd")
             self.rrd_path = Path(where[1]) if where[0] == "--rrd" else None
-            bridge = [py, "-m", "fleet.bridge", *common, *where]
-            kids.insert(0, Child("bridge", "viewer", bridge, proc_dir / "bridge.log"))
+            bridge = [py, "-m", "fleet.tools.bridge", *common, *where]
+            kids.insert(0, Child(BRIDGE, bridge, proc_dir / "bridge.log"))
         return kids
 
     def wait_alive(self, bus: ZenohBus, key: str, child: Child, timeout_s: float = BRIDGE_UP_S) -> bool:
@@ -225,7 +228,7 @@ class Launcher:
                     c.start(env)
                     if c.role == "bridge":
                         self.say(f"launcher: viewer: {describe_viewer(c.argv)}")
-                        if not self.wait_alive(bus, self.keys.alive("bridge", c.ident), c):
+                        if not self.wait_alive(bus, self.keys.alive_of(c.process), c):
                             self.say(
                                 "launcher: the rerun bridge did not come up; the run goes on without waiting"
                             )
@@ -382,7 +385,7 @@ def run_command(
     viewer_url: str | None = None,
 ) -> int:
     """The body of ``fleet run``: returns the exit code."""
-    from fleet.replay import summarize
+    from fleet.tools.mcaplog import summarize
 
     try:
         cfg = load_config(config)

@@ -1,12 +1,4 @@
-"""Reading recorded runs: iterate an MCAP log, digest its wire content, summarise a run.
-
-``iter_log(path)`` yields ``(channel, payload, log_time_ns)`` for every wire message in file order
-using mcap's streaming reader (no seeking, no summary needed), so a file cut short by SIGKILL is read up to its last complete
-chunk; :class:`LogReport` says whether the end was missing.
-
-``wire_digest`` is the fingerprint the launcher prints: SHA-256 over channels in sorted order, each
-channel's payloads in their order on that channel (one publisher per channel, so that order is fixed),
-length-prefixed. Two lockstep runs of the same config and seed give the same digest.
+"""``fleet replay``: a recorded run shown again, in rerun or back on the bus.
 
 ``fleet replay LOG`` (:func:`replay_rerun`) shows a recorded run in rerun with the same entities and
 blueprint as the live bridge (``--rrd OUT`` writes a recording instead); ``fleet replay LOG --bus``
@@ -17,111 +9,13 @@ stderr and exit 0.
 
 from __future__ import annotations
 
-import hashlib
-import struct
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mcap.exceptions import McapError
-from mcap.records import Channel, Message, Metadata
-from mcap.stream_reader import StreamReader
-
 from fleet import wire
-from fleet.proto import fleet_pb2 as pb
-from fleet.views import is_view_topic
-
-
-@dataclass
-class LogReport:
-    """What reading a log found besides its messages."""
-
-    truncated: bool = False
-    error: str = ""
-    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
-
-
-def iter_log(
-    path: str | Path, report: LogReport | None = None, *, views: bool = False
-) -> Iterator[tuple[str, bytes, int]]:
-    """(channel, payload, log_time_ns) in file order; stops quietly at a truncated tail.
-
-    Wire channels only, unless ``views``: then the Foxglove view channels (``view/...``) come too.
-    """
-    report = report if report is not None else LogReport()
-    channels: dict[int, str] = {}
-    with open(path, "rb") as f:
-        reader = StreamReader(f, validate_crcs=True)
-        try:
-            for record in reader.records:
-                if isinstance(record, Channel):
-                    channels[record.id] = record.topic
-                elif isinstance(record, Message):
-                    topic = channels[record.channel_id]
-                    if views or not is_view_topic(topic):
-                        yield topic, bytes(record.data), int(record.log_time)
-                elif isinstance(record, Metadata):
-                    report.metadata[record.name] = dict(record.metadata)
-        except (McapError, EOFError, struct.error, ValueError, KeyError) as exc:
-            report.truncated = True
-            report.error = f"{type(exc).__name__}: {exc}"
-
-
-def wire_digest(path: str | Path) -> str:
-    per_channel: dict[str, Any] = {}
-    for channel, payload, _t in iter_log(path):
-        h = per_channel.setdefault(channel, hashlib.sha256())
-        h.update(struct.pack("<Q", len(payload)))
-        h.update(payload)
-    top = hashlib.sha256()
-    for channel in sorted(per_channel):
-        top.update(channel.encode() + b"\0" + per_channel[channel].digest())
-    return top.hexdigest()
-
-
-@dataclass
-class RunSummary:
-    ticks: int = 0
-    sim_s: float = 0.0
-    first_seen_s: dict[str, float | None] = field(default_factory=dict)
-    team_first_seen_s: float | None = None
-    missed_commands: int = 0
-    messages: int = 0
-    channels: dict[str, int] = field(default_factory=dict)
-    digest: str = ""
-    truncated: bool = False
-
-
-def summarize(path: str | Path, robot_ids: list[str] | tuple[str, ...]) -> RunSummary:
-    """Ticks, sim time, first target observation per robot and for the team, missed commands, digest."""
-    s = RunSummary(first_seen_s=dict.fromkeys(robot_ids))
-    report = LogReport()
-    last_truth: pb.Truth | None = None
-    for channel, payload, t_ns in iter_log(path, report):
-        s.messages += 1
-        s.channels[channel] = s.channels.get(channel, 0) + 1
-        if channel == "clock":
-            clock = wire.decode(pb.Clock, payload)
-            if not clock.final:
-                s.ticks += 1
-            s.sim_s = max(s.sim_s, t_ns / 1e9)
-        elif channel == "truth":
-            last_truth = wire.decode(pb.Truth, payload)
-        elif channel.endswith("/sense"):
-            rid = channel.split("/")[1]
-            if s.first_seen_s.get(rid) is None:
-                frame = wire.decode(pb.SensorFrame, payload)
-                if len(frame.fiducials):
-                    s.first_seen_s[rid] = t_ns / 1e9
-    seen = [v for v in s.first_seen_s.values() if v is not None]
-    s.team_first_seen_s = min(seen) if seen else None
-    if last_truth is not None:
-        s.missed_commands = sum(int(b.missed_commands) for b in last_truth.robots)
-    s.truncated = report.truncated
-    s.digest = wire_digest(path)
-    return s
-
+from fleet.tools.mcaplog import LogReport, iter_log
+from fleet.tools.views import is_view_topic
 
 # ---------------------------------------------------------------------------------------------------
 # fleet replay LOG: into rerun (same entities and blueprint as the live bridge), or back onto zenoh
@@ -140,7 +34,7 @@ class LogContents:
 
 
 def scan_log(path: str | Path) -> LogContents:
-    from fleet.views import TOPIC_MAP
+    from fleet.tools.views import TOPIC_MAP
 
     out = LogContents()
     report = LogReport()
@@ -162,7 +56,7 @@ def view_params_from_metadata(metadata: dict[str, dict[str, str]], channels: lis
     import yaml
 
     from fleet.config import ConfigError, parse_config
-    from fleet.views import ViewParams
+    from fleet.tools.views import ViewParams
 
     meta = metadata.get("fleet.config", {})
     if "yaml" in meta:
@@ -201,14 +95,14 @@ def replay_rerun(
 ) -> int:
     """Log a recorded run into rerun: a spawned viewer, a running one (``viewer_url``) or a file (``rrd``).
 
-    The same :class:`fleet.rerun_log.RunLogger` as the live bridge, so the same entities and blueprint.
+    The same :class:`fleet.tools.rerun_log.RunLogger` as the live bridge, so the same entities and blueprint.
     The map comes from the ``view/map`` channel, process deaths from ``view/log``; everything else from
     the wire channels.
     """
     import sys
 
-    from fleet import rerun_log
-    from fleet.views import ALIVE_SOURCE, TOPIC_LOG, TOPIC_MAP, event_from_log
+    from fleet.tools import rerun_log
+    from fleet.tools.views import ALIVE_SOURCE, TOPIC_LOG, TOPIC_MAP, event_from_log
 
     err = err if err is not None else sys.stderr
     head = scan_log(path)

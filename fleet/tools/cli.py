@@ -20,7 +20,7 @@ from fleet.proc import EXIT_CONFIG, EXIT_OK
 
 
 def _cmd_run(ns: argparse.Namespace) -> int:
-    from fleet.launcher import run_command
+    from fleet.tools.launcher import run_command
 
     return run_command(
         ns.config,
@@ -36,7 +36,7 @@ def _cmd_replay(ns: argparse.Namespace) -> int:
     from pathlib import Path
 
     from fleet.keys import valid_chunk
-    from fleet.replay import replay_bus, replay_rerun
+    from fleet.tools.replay import replay_bus, replay_rerun
 
     if not Path(ns.log).is_file():
         print(
@@ -160,9 +160,22 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+TOOL_MODULES = ("mcap", "mcap_protobuf", "rerun", "tqdm")  # the `tools` extra of pyproject.toml
+
+
 def main(argv: list[str] | None = None) -> int:
     ns = build_parser().parse_args(argv)
-    return int(ns.fn(ns))
+    try:
+        return int(ns.fn(ns))
+    except ModuleNotFoundError as exc:
+        if exc.name is None or exc.name.split(".")[0] not in TOOL_MODULES:
+            raise
+        print(
+            f"fleet: the fleet tools need {exc.name!r}, which is not installed; "
+            "install them with pip install 'searchfleet[tools]'",
+            file=sys.stderr,
+        )
+        return EXIT_CONFIG
 
 
 if __name__ == "__main__":

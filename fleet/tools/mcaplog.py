@@ -1,0 +1,219 @@
+"""The one home of the run log: writing, reading, digesting and summarising MCAP files.
+
+A run's log holds every wire message verbatim, each on a channel named by its key relative to the
+run (``robot/r1/sense``), with its protobuf schema and log time = the message's sim time, plus the
+Foxglove view channels (``view/...``, :mod:`fleet.tools.views`) and metadata (``fleet.config``,
+``fleet.run``). This module is the only one that touches the MCAP format:
+
+- :class:`McapLog` writes it, closing a chunk at least every ``chunk_ns`` of log time (mcap's
+  ``Writer.flush``), so a file cut short by SIGKILL stays readable up to its last complete chunk;
+- :func:`iter_log` reads it with mcap's streaming reader (no seeking, no summary section needed),
+  stopping quietly at a truncated or damaged tail and saying so in a :class:`LogReport`;
+- :class:`WireDigest` is the fingerprint the launcher prints: SHA-256 over channels in sorted order,
+  each channel's payloads in their order on that channel (one publisher per channel, so that order is
+  fixed), length-prefixed. Two lockstep runs of the same config and seed give the same digest;
+- :func:`summarize` reads a log once and returns its :class:`RunSummary`, digest included, from the
+  same pass.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import struct
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from mcap.exceptions import McapError
+from mcap.records import Channel, Message, Metadata
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+from mcap_protobuf.schema import build_file_descriptor_set
+
+from fleet import wire
+from fleet.proto import fleet_pb2 as pb
+from fleet.tools.views import is_view_topic
+
+COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+
+
+class McapLog:
+    """An MCAP file of protobuf channels whose chunks are closed by log time, not only by size."""
+
+    def __init__(self, path: Path, chunk_ns: int, compression: str = "zstd") -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.path = path
+        self.stream: IO[bytes] = open(path, "wb")  # noqa: SIM115 - closed in finish()
+        self.writer = Writer(self.stream, compression=COMPRESSION[compression], chunk_size=64 * 1024 * 1024)
+        self.writer.start(profile="", library="searchfleet")
+        self.schemas: dict[str, int] = {}
+        self.channels: dict[str, int] = {}
+        self.chunk_ns = chunk_ns
+        self.chunk_started_ns: int | None = None
+        self.sequence = 0
+        self.finished = False
+
+    def schema_id(self, cls: Any) -> int:
+        name = cls.DESCRIPTOR.full_name
+        sid = self.schemas.get(name)
+        if sid is None:
+            fds = build_file_descriptor_set(cls)
+            sid = self.writer.register_schema(name=name, encoding="protobuf", data=fds.SerializeToString())
+            self.schemas[name] = sid
+        return sid
+
+    def channel_id(self, topic: str, cls: Any) -> int:
+        cid = self.channels.get(topic)
+        if cid is None:
+            cid = self.writer.register_channel(
+                topic=topic, message_encoding="protobuf", schema_id=self.schema_id(cls)
+            )
+            self.channels[topic] = cid
+        return cid
+
+    def write(self, topic: str, cls: Any, payload: bytes, log_time_ns: int) -> None:
+        if self.chunk_started_ns is None:
+            self.chunk_started_ns = log_time_ns
+        elif log_time_ns - self.chunk_started_ns >= self.chunk_ns:
+            self.close_chunk()
+            self.chunk_started_ns = log_time_ns
+        cid = self.channel_id(topic, cls)
+        self.writer.add_message(
+            channel_id=cid,
+            log_time=log_time_ns,
+            data=payload,
+            publish_time=log_time_ns,
+            sequence=self.sequence,
+        )
+        self.sequence += 1
+
+    def close_chunk(self) -> None:
+        """End the chunk in progress and push it to the file (mcap's public ``Writer.flush``, mcap >= 1.6)."""
+        self.writer.flush()
+
+    def metadata(self, name: str, data: dict[str, str]) -> None:
+        self.writer.add_metadata(name, data)
+
+    def finish(self) -> None:
+        if not self.finished:
+            self.finished = True
+            self.writer.finish()
+            self.stream.close()
+
+
+@dataclass
+class LogReport:
+    """What reading a log found besides its messages."""
+
+    truncated: bool = False
+    error: str = ""
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+
+
+def iter_log(
+    path: str | Path, report: LogReport | None = None, *, views: bool = False
+) -> Iterator[tuple[str, bytes, int]]:
+    """(channel, payload, log_time_ns) in file order; stops quietly at a truncated tail.
+
+    Wire channels only, unless ``views``: then the Foxglove view channels (``view/...``) come too.
+    """
+    report = report if report is not None else LogReport()
+    channels: dict[int, str] = {}
+    with open(path, "rb") as f:
+        reader = StreamReader(f, validate_crcs=True)
+        try:
+            for record in reader.records:
+                if isinstance(record, Channel):
+                    channels[record.id] = record.topic
+                elif isinstance(record, Message):
+                    topic = channels[record.channel_id]
+                    if views or not is_view_topic(topic):
+                        yield topic, bytes(record.data), int(record.log_time)
+                elif isinstance(record, Metadata):
+                    report.metadata[record.name] = dict(record.metadata)
+        except (McapError, EOFError, struct.error, ValueError, KeyError) as exc:
+            report.truncated = True
+            report.error = f"{type(exc).__name__}: {exc}"
+
+
+class WireDigest:
+    """The run's fingerprint, fed one wire message at a time (see the module docstring).
+
+    >>> d = WireDigest()
+    >>> d.add("clock", b"\\x08\\x01")
+    >>> d.hexdigest() == WireDigest().hexdigest()
+    False
+    """
+
+    def __init__(self) -> None:
+        self._per_channel: dict[str, Any] = {}
+
+    def add(self, channel: str, payload: bytes) -> None:
+        h = self._per_channel.get(channel)
+        if h is None:
+            h = self._per_channel[channel] = hashlib.sha256()
+        h.update(struct.pack("<Q", len(payload)))
+        h.update(payload)
+
+    def hexdigest(self) -> str:
+        top = hashlib.sha256()
+        for channel in sorted(self._per_channel):
+            top.update(channel.encode() + b"\0" + self._per_channel[channel].digest())
+        return top.hexdigest()
+
+
+def wire_digest(path: str | Path) -> str:
+    """The :class:`WireDigest` of a log file's wire channels."""
+    digest = WireDigest()
+    for channel, payload, _t in iter_log(path):
+        digest.add(channel, payload)
+    return digest.hexdigest()
+
+
+@dataclass
+class RunSummary:
+    ticks: int = 0
+    sim_s: float = 0.0
+    first_seen_s: dict[str, float | None] = field(default_factory=dict)
+    team_first_seen_s: float | None = None
+    missed_commands: int = 0
+    messages: int = 0
+    channels: dict[str, int] = field(default_factory=dict)
+    digest: str = ""
+    truncated: bool = False
+
+
+def summarize(path: str | Path, robot_ids: Sequence[str]) -> RunSummary:
+    """Ticks, sim time, first target observation per robot and for the team, missed commands, digest.
+
+    One pass over the log: the digest is fed from the same messages.
+    """
+    s = RunSummary(first_seen_s=dict.fromkeys(robot_ids))
+    report = LogReport()
+    digest = WireDigest()
+    last_truth: pb.Truth | None = None
+    for channel, payload, t_ns in iter_log(path, report):
+        digest.add(channel, payload)
+        s.messages += 1
+        s.channels[channel] = s.channels.get(channel, 0) + 1
+        if channel == "clock":
+            clock = wire.decode(pb.Clock, payload)
+            if not clock.final:
+                s.ticks += 1
+            s.sim_s = max(s.sim_s, t_ns / 1e9)
+        elif channel == "truth":
+            last_truth = wire.decode(pb.Truth, payload)
+        elif channel.endswith("/sense"):
+            rid = channel.split("/")[1]
+            if s.first_seen_s.get(rid) is None:
+                frame = wire.decode(pb.SensorFrame, payload)
+                if len(frame.fiducials):
+                    s.first_seen_s[rid] = t_ns / 1e9
+    seen = [v for v in s.first_seen_s.values() if v is not None]
+    s.team_first_seen_s = min(seen) if seen else None
+    if last_truth is not None:
+        s.missed_commands = sum(int(b.missed_commands) for b in last_truth.robots)
+    s.truncated = report.truncated
+    s.digest = digest.hexdigest()
+    return s

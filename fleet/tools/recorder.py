@@ -1,0 +1,132 @@
+"""The recorder process: every wire message of a run, verbatim, into ``logs/<run_id>.mcap``.
+
+It subscribes to ``fleet/<run>/**`` and writes each payload unchanged on a channel named by the key
+relative to the run (``robot/r1/sense``), with the protobuf schema of its message and log time = the
+message's own sim time (``stamp_ns``), never the wall clock. The resolved config is stored as MCAP
+metadata ``fleet.config`` (and the run id, map and seed as ``fleet.run``).
+
+A chunk is closed at least every ``logging.chunk_s`` of sim time and flushed to disk, so a file cut
+short by SIGKILL stays readable up to its last complete chunk (mcap's NonSeekingReader). A payload that
+does not decode as its key's message is counted, logged and dropped.
+
+Beside the wire channels it writes **view channels** (``view/...``, built by :mod:`fleet.tools.views`) in
+Foxglove's well-known schemas, so Foxglove and ``rerun RUN.mcap`` show the run without our code: the map
+(queried once from the simulator's ``map`` queryable when its liveliness token appears), poses,
+transforms, scans, particle clouds, bodies and the event log (including a process whose token went
+away before the run ended). A replay re-publishes the wire channels only.
+
+The run ends for the recorder when the simulator's final ``clock`` has arrived and every wire channel
+holds its message of the last tick (or, if one never comes, after a drain timeout of
+``DRAIN_TIMEOUT_S``), or on SIGTERM; either way the file is finished properly.
+
+    python -m fleet.tools.recorder --config C --run-id ID --connect EP --out logs/ID.mcap
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+from pathlib import Path
+
+from google.protobuf.message import Message as ProtoMessage
+
+from fleet.bus import Bus, ZenohBus
+from fleet.config import ConfigError, FleetConfig, dump_resolved, load_config
+from fleet.keys import RECORDER, Keys
+from fleet.proc import EXIT_CONFIG, StopFlag, base_parser, run_main, setup_logging
+from fleet.tools.mcaplog import McapLog
+from fleet.tools.tap import DRAIN_TIMEOUT_S, TapProcess
+from fleet.tools.views import ViewBuilder, ViewParams, ViewRecord
+
+
+class Recorder(TapProcess):
+    """Every wire message into an :class:`~fleet.tools.mcaplog.McapLog`, with the view channels beside them."""
+
+    def __init__(
+        self,
+        cfg: FleetConfig,
+        keys: Keys,
+        bus: Bus,
+        out: Path,
+        log: logging.Logger,
+        stop: StopFlag,
+        drain_timeout_s: float = DRAIN_TIMEOUT_S,
+    ) -> None:
+        super().__init__(keys, bus, log, stop, RECORDER, drain_timeout_s)
+        self.cfg = cfg
+        self.mcap = McapLog(out, int(cfg.logging.chunk_s * 1e9), cfg.logging.compression)
+        self.mcap.metadata("fleet.config", {"yaml": dump_resolved(cfg), "source": str(cfg.source)})
+        self.mcap.metadata(
+            "fleet.run",
+            {
+                "run_id": keys.run_id,
+                "seed": str(cfg.sim.seed),
+                "map": str(cfg.map.path),
+                "robots": ",".join(cfg.robot_ids),
+            },
+        )
+        leaves = ["sense", "cmd", "cloud"] + (["share"] if cfg.comms.mode != "none" else [])
+        self.expected = [keys.relative(keys.truth)] + [
+            keys.relative(getattr(keys, leaf)(rid)) for rid in cfg.robot_ids for leaf in leaves
+        ]
+        self.views = ViewBuilder(ViewParams.from_config(cfg))
+
+    def write_views(self, records: list[ViewRecord]) -> None:
+        for r in records:
+            self.mcap.write(r.topic, type(r.message), r.message.SerializeToString(), r.stamp_ns)
+
+    def on_map(self, payload: bytes) -> None:
+        """The map view, once: the simulator's ``map`` reply is a foxglove.Grid, logged at sim time 0."""
+        self.write_views([self.views.map_view(payload)])
+
+    def on_message(self, rel: str, decoded: ProtoMessage, payload: bytes) -> None:
+        self.mcap.write(rel, type(decoded), payload, int(decoded.stamp_ns))  # type: ignore[attr-defined]
+        self.write_views(self.views.take(rel, decoded))
+
+    def on_joined(self, role: str, ident: str) -> None:
+        self.write_views(self.views.process_joined(role, ident))
+
+    def on_left(self, role: str, ident: str) -> None:
+        self.write_views(self.views.process_left(role, ident))
+
+    def all_in(self) -> bool:
+        """Every wire channel has its message of the last tick.
+
+        Neither the senders' liveliness tokens going away nor a quiet bus means their data is all in:
+        on a loaded machine a process's last messages were seen to arrive more than a second after its
+        token had gone. Only every channel's last tick, or the drain deadline, ends the recording.
+        """
+        return self.tap.reached_last_tick(self.expected)
+
+    def finish(self) -> None:
+        self.write_views(self.views.finish())
+        self.mcap.finish()
+
+    def report(self) -> None:
+        self.log.info(
+            "wrote %d messages to %s (%d malformed dropped)",
+            self.tap.count,
+            self.mcap.path,
+            self.tap.malformed,
+        )
+
+
+def main() -> int:
+    parser = base_parser(
+        "fleet.tools.recorder", "Searchfleet recorder: every wire message of a run into MCAP"
+    )
+    parser.add_argument("--out", required=True, help="MCAP file to write")
+    args = parser.parse_args()
+    log = setup_logging("recorder", args.log_level)
+    try:
+        cfg = load_config(args.config, check_map=False)
+    except ConfigError as exc:
+        print(exc, file=sys.stderr, flush=True)
+        return EXIT_CONFIG
+    stop = StopFlag().install()
+    with ZenohBus(args.connect) as bus:
+        return Recorder(cfg, Keys(args.run_id), bus, Path(args.out), log, stop).run()
+
+
+if __name__ == "__main__":
+    run_main(main)

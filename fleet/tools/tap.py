@@ -1,0 +1,190 @@
+"""What the processes that listen to a whole run share: the recorder and the viewer bridge.
+
+:class:`TapProcess` is their one run loop: subscribe to ``fleet/<run>/**`` and the run's liveliness
+tokens, declare the tap's own token only after that (so a launcher that waits for it loses no
+message), hand every decoded message and every process joining or leaving to the subclass, fetch the
+simulator's map once it is up, and end when the subclass has all it needs after the final ``clock``
+(or a drain timeout passes, or SIGTERM).
+
+A :class:`RunTap` turns the bus's messages into decoded wire messages (a payload that does not decode
+as its key's message is counted, logged and dropped), keeps the newest tick seen on each channel and
+the run's last tick from the final ``clock``, and keeps which processes are up (``presence``). A tap
+knows the run is over for it when the channels it cares about have reached the last tick
+(:meth:`reached_last_tick`): neither a liveliness token going away nor a quiet bus says that the
+sender's data is all in.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Iterable
+
+from google.protobuf.message import Message as ProtoMessage
+
+from fleet import wire
+from fleet.bus import AliveEvent, Bus, Inbox, Message
+from fleet.keys import SENDER_ROLES, SIMSERVER, Keys
+from fleet.presence import Presence
+from fleet.proc import EXIT_OK, StopFlag
+from fleet.proto import fleet_pb2 as pb
+
+DRAIN_TIMEOUT_S = 10.0  # after the final clock, how long a tap waits for the last messages at most
+MAP_QUERY_TIMEOUT_S = 5.0
+
+
+class RunTap:
+    def __init__(self, keys: Keys, log: logging.Logger) -> None:
+        self.keys = keys
+        self.log = log
+        self.presence = Presence(keys)
+        self.count = 0
+        self.malformed = 0
+        self.final_seen = False
+        self.last_tick: int | None = None  # from the final clock
+        self.tick_of: dict[str, int] = {}  # newest tick per wire channel
+
+    def decode(self, msg: Message) -> tuple[str, ProtoMessage] | None:
+        """(channel relative to the run, decoded message), or None for anything that is not one."""
+        try:
+            rel = self.keys.relative(msg.key)
+        except ValueError:
+            return None
+        try:
+            decoded = wire.decode_relative(rel, msg.payload)
+        except wire.WireError as exc:
+            self.malformed += 1
+            self.log.warning("dropped malformed message on %s: %s", rel, exc)
+            return None
+        if decoded is None:
+            return None
+        self.count += 1
+        self.tick_of[rel] = max(self.tick_of.get(rel, -1), int(decoded.tick))  # type: ignore[attr-defined]
+        if isinstance(decoded, pb.Clock) and decoded.final:
+            self.final_seen = True
+            self.last_tick = int(decoded.last_tick)
+        return rel, decoded
+
+    def reached_last_tick(self, channels: Iterable[str]) -> bool:
+        """Every one of ``channels`` holds its message of the run's last tick."""
+        last = self.last_tick
+        return last is not None and all(self.tick_of.get(ch, -1) >= last for ch in channels)
+
+    def senders_left(self) -> bool:
+        """No controller and no simulator is up any more."""
+        return not self.presence.any_of(SENDER_ROLES)
+
+
+class TapProcess:
+    """The run loop of a process that listens to a whole run; subclasses say what to do with it.
+
+    Subclasses implement :meth:`on_message`, and may override :meth:`on_joined`, :meth:`on_left`,
+    :meth:`on_map`, :meth:`all_in`, :meth:`done`, :meth:`finish` and :meth:`report`.
+    """
+
+    def __init__(
+        self,
+        keys: Keys,
+        bus: Bus,
+        log: logging.Logger,
+        stop: StopFlag,
+        name: str,
+        drain_timeout_s: float = DRAIN_TIMEOUT_S,
+    ) -> None:
+        self.keys = keys
+        self.bus = bus
+        self.log = log
+        self.stop = stop
+        self.name = name
+        self.drain_timeout_s = drain_timeout_s
+        self.inbox = Inbox()
+        self.tap = RunTap(keys, log)
+        self.map_fetched = False
+        self.last_item_s = time.monotonic()
+
+    # --- what a subclass does with the run ---------------------------------------------------------
+
+    def on_message(self, rel: str, decoded: ProtoMessage, payload: bytes) -> None:
+        raise NotImplementedError
+
+    def on_joined(self, role: str, ident: str) -> None:
+        """A process of the run came up."""
+
+    def on_left(self, role: str, ident: str) -> None:
+        """A process of the run went away."""
+
+    def on_map(self, payload: bytes) -> None:
+        """The simulator's map (a foxglove.Grid payload that decodes), once."""
+
+    def all_in(self) -> bool:
+        """Everything this tap needs of the last tick is in."""
+        raise NotImplementedError
+
+    def done(self, now_s: float, deadline_s: float) -> bool:
+        """After the final clock: end now? Default: all in, or the drain deadline passed."""
+        return self.all_in() or now_s > deadline_s
+
+    def finish(self) -> None:
+        """Called once at the end, also after an error."""
+
+    def report(self) -> None:
+        """Called after a normal end: say what was done."""
+
+    # --- the loop ----------------------------------------------------------------------------------
+
+    def take(self, msg: Message) -> None:
+        taken = self.tap.decode(msg)
+        if taken is not None:
+            self.on_message(taken[0], taken[1], msg.payload)
+
+    def note_alive(self, ev: AliveEvent) -> None:
+        change = self.tap.presence.update(ev)
+        if change is None:
+            return
+        name, joined = change
+        role, ident = name.split("/")
+        if joined:
+            self.on_joined(role, ident)
+            if name == SIMSERVER and not self.map_fetched:
+                self.fetch_map()
+        else:
+            self.on_left(role, ident)
+
+    def fetch_map(self) -> None:
+        """Query the simulator's ``map`` once; a missing or malformed answer is one warning."""
+        self.map_fetched = True
+        payload = self.bus.query(self.keys.map, timeout_s=MAP_QUERY_TIMEOUT_S)
+        if payload is None:
+            self.log.warning("the simulator did not answer the map query; the %s has no map", self.name)
+            return
+        try:
+            wire.decode_map(payload)
+        except wire.WireError as exc:
+            self.log.warning("the simulator's map does not decode (%s); the %s has no map", exc, self.name)
+            return
+        self.on_map(payload)
+
+    def run(self) -> int:
+        self.bus.subscribe(self.keys.everything, self.inbox)
+        self.bus.watch_alive(self.keys.alive_all(), self.inbox)
+        self.bus.declare_alive(self.keys.alive_of(self.name))
+        drain_deadline: float | None = None
+        try:
+            while not self.stop:
+                item = self.inbox.get(0.25)
+                if isinstance(item, Message):
+                    self.last_item_s = time.monotonic()
+                    self.take(item)
+                elif isinstance(item, AliveEvent):
+                    self.note_alive(item)
+                if self.tap.final_seen:
+                    drain_deadline = drain_deadline or time.monotonic() + self.drain_timeout_s
+                    if self.done(time.monotonic(), drain_deadline):
+                        break
+            for item in self.inbox.drain():
+                if isinstance(item, Message):
+                    self.take(item)
+        finally:
+            self.finish()
+        self.report()
+        return EXIT_OK

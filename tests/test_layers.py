@@ -1,0 +1,80 @@
+"""The house's floors, read from the code's own imports (DESIGN, "Layout").
+
+The kernel (``fleet/`` outside ``fleet/tools/``) never imports the tools or the processes;
+``controller/`` and ``simserver/`` stand side by side on the kernel and never import each other or the
+tools; rerun is reached through ``fleet/tools/rerun_log.py`` alone and MCAP through
+``fleet/tools/mcaplog.py`` alone; and a robot-side process never loads mcap, rerun, matplotlib or dask.
+"""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def imports_of(path: Path) -> set[str]:
+    """Every module an ``import`` or ``from ... import`` in ``path`` names (inside functions too)."""
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module)
+            names.update(f"{node.module}.{alias.name}" for alias in node.names)
+    return names
+
+
+def sources(folder: str) -> list[Path]:
+    return sorted(p for p in (ROOT / folder).rglob("*.py") if "_pb2" not in p.name)
+
+
+def rel(path: Path) -> str:
+    return str(path.relative_to(ROOT))
+
+
+def importers(prefix: str) -> list[str]:
+    return sorted(
+        rel(p)
+        for d in ("fleet", "controller", "simserver")
+        for p in sources(d)
+        if any(n == prefix or n.startswith(prefix + ".") for n in imports_of(p))
+    )
+
+
+KERNEL = [p for p in sources("fleet") if "tools" not in p.relative_to(ROOT / "fleet").parts]
+
+
+@pytest.mark.parametrize("path", KERNEL, ids=rel)
+def test_the_kernel_imports_neither_the_tools_nor_the_processes(path):
+    bad = {n for n in imports_of(path) if n.startswith(("fleet.tools", "controller", "simserver"))}
+    assert not bad, f"{rel(path)} imports {sorted(bad)}"
+
+
+@pytest.mark.parametrize(
+    ("folder", "forbidden"),
+    [("controller", ("simserver", "fleet.tools")), ("simserver", ("controller", "fleet.tools"))],
+)
+def test_the_processes_stand_on_the_kernel_alone(folder, forbidden):
+    bad = {rel(p): n for p in sources(folder) for n in imports_of(p) if n.startswith(forbidden)}
+    assert not bad, bad
+
+
+def test_rerun_and_mcap_each_have_one_home():
+    assert importers("rerun") == ["fleet/tools/rerun_log.py"]
+    assert importers("mcap") == ["fleet/tools/mcaplog.py"]
+
+
+def test_a_robot_side_process_loads_no_tool_library():
+    code = (
+        "import sys, controller.node, simserver.node\n"
+        "loaded = sorted({m.split('.')[0] for m in sys.modules} & {'mcap', 'rerun', 'matplotlib', 'dask'})\n"
+        "print(','.join(loaded))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
+    assert out.stdout.strip() == ""
