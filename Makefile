@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 CONFIG ?= configs/demo.yaml
 
-.PHONY: run test check lint format typecheck maps proto bench clean
+.PHONY: run test test-fast check lint format typecheck maps proto bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -19,6 +19,10 @@ run: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+# unit tests only: no fleet of real processes (about half a minute)
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not integration"
+
 lint: $(STAMP)
 	$(BIN)/ruff format --check .
 	$(BIN)/ruff check .
@@ -28,7 +32,7 @@ format: $(STAMP)
 	$(BIN)/ruff check --fix .
 
 typecheck: $(STAMP)
-	$(BIN)/mypy fleet controller simserver
+	$(BIN)/mypy fleet controller simserver tests scripts
 
 # format, lint, types, tests: the one check command
 check: lint typecheck

@@ -29,6 +29,15 @@ def process_name(role: str, ident: str) -> str:
     return f"{role}/{ident}"
 
 
+def describe_process(role: str, ident: str) -> str:
+    """How a process is named to a person: ``controller r1``, but ``simserver``, ``recorder``.
+
+    >>> describe_process("controller", "r2"), describe_process("simserver", "sim")
+    ('controller r2', 'simserver')
+    """
+    return f"{role} {ident}" if role == "controller" else role
+
+
 def controller_name(robot_id: str) -> str:
     """The process name of the controller of ``robot_id``."""
     return process_name("controller", robot_id)

@@ -1,7 +1,9 @@
 """The walking skeleton end to end: real processes over a real zenoh router, the MCAP read back.
 
-Each test runs ``fleet run`` as a user would (a subprocess of this test), on a short config written to
-a temporary folder, and checks what the run wrote and that it left no process behind.
+Each fleet is ``fleet run`` as a user would start it (a subprocess of this test), on a short config
+written to a temporary folder; every test checks that it left no process behind. The read-only checks
+share one module-scoped run (:func:`shared_run`); the determinism test adds a second run of the same
+seed through ``--connect`` to a router the test owns, and a third of another seed.
 """
 
 from __future__ import annotations
@@ -71,17 +73,28 @@ def body_corners(x: float, y: float, th: float, length_m: float = 0.511, width_m
     return np.column_stack([x + c * local[:, 0] - s * local[:, 1], y + s * local[:, 0] + c * local[:, 1]])
 
 
-def test_fleet_run_writes_a_complete_log(tmp_path):
-    cfg = write_config(tmp_path, duration_s=8.0)
-    proc = run_fleet(cfg, "it-basic")
+SHARED_SEED = 3
+SHARED_TICKS = 80
+
+
+@pytest.fixture(scope="module")
+def shared_run(tmp_path_factory):
+    """One 8 s fleet run that the read-only checks below share: (process, config, log path)."""
+    tmp = tmp_path_factory.mktemp("shared")
+    cfg = write_config(tmp, seed=SHARED_SEED, duration_s=SHARED_TICKS / 10)
+    proc = run_fleet(cfg, "it-shared")
     assert proc.returncode == 0, proc.stderr
+    return proc, cfg, tmp / "logs" / "it-shared.mcap"
+
+
+def test_fleet_run_writes_a_complete_log(shared_run):
+    proc, _cfg, log = shared_run
     assert "wire digest" in proc.stdout and "real-time factor" in proc.stdout
-    log = tmp_path / "logs" / "it-basic.mcap"
     report = LogReport()
     messages = list(iter_log(log, report))
     assert not report.truncated
     assert {"fleet.config", "fleet.run"} <= set(report.metadata)
-    ticks = 80
+    ticks = SHARED_TICKS
     by_channel: dict[str, list[tuple[bytes, int]]] = {}
     for channel, payload, t_ns in messages:
         by_channel.setdefault(channel, []).append((payload, t_ns))
@@ -107,20 +120,48 @@ def test_fleet_run_writes_a_complete_log(tmp_path):
                 f"{b.id} inside a wall at tick {t.tick}"
             )
         assert t.target_present and grid.is_free_xy(t.target.x_m, t.target.y_m)
-    assert truths[-1].robots[0].missed_commands == 0
+    assert all(b.missed_commands == 0 for b in truths[-1].robots)
 
 
-def test_same_seed_same_digest_other_seed_differs(tmp_path):
-    digests = {}
-    for name, seed in (("a", 3), ("b", 3), ("c", 4)):
-        folder = tmp_path / name
-        folder.mkdir()
-        proc = run_fleet(write_config(folder, seed=seed, duration_s=5.0), f"it-det-{name}")
-        assert proc.returncode == 0, proc.stderr
-        digests[name] = summarize(folder / "logs" / f"it-det-{name}.mcap", ["r1", "r2"]).digest
-        assert f"wire digest      {digests[name]}" in proc.stdout
-    assert digests["a"] == digests["b"]
-    assert digests["a"] != digests["c"]
+def test_chunks_close_every_sim_second(shared_run):
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    with open(shared_run[2], "rb") as f:
+        chunks = [r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)]
+    assert len(chunks) >= SHARED_TICKS // 10
+    assert all(c.message_end_time - c.message_start_time < 1_000_000_000 for c in chunks)
+
+
+def test_same_seed_same_digest_through_another_router_other_seed_differs(shared_run, tmp_path):
+    """The same seed gives the same digest, also through ``--connect`` to an existing router; another
+    seed gives another."""
+    from fleet.bus import EmbeddedRouter
+
+    proc0, _cfg, log0 = shared_run
+    digest0 = summarize(log0, ["r1", "r2"]).digest
+    assert f"wire digest      {digest0}" in proc0.stdout
+    same = tmp_path / "same"
+    same.mkdir()
+    cfg = write_config(same, seed=SHARED_SEED, duration_s=SHARED_TICKS / 10)
+    with EmbeddedRouter() as router:
+        proc = subprocess.run(
+            fleet_cmd(
+                "run", str(cfg), "--run-id", "it-connect", "--no-progress", "--connect", router.endpoint
+            ),
+            capture_output=True,
+            text=True,
+            timeout=240,
+            cwd=ROOT,
+        )
+    assert proc.returncode == 0, proc.stderr
+    assert processes_of("it-connect", cfg) == []
+    assert summarize(same / "logs" / "it-connect.mcap", ["r1", "r2"]).digest == digest0
+    other = tmp_path / "other"
+    other.mkdir()
+    proc = run_fleet(write_config(other, seed=SHARED_SEED + 1, duration_s=SHARED_TICKS / 10), "it-other")
+    assert proc.returncode == 0, proc.stderr
+    assert summarize(other / "logs" / "it-other.mcap", ["r1", "r2"]).digest != digest0
 
 
 def test_killed_controller_is_reported_and_nothing_is_left(tmp_path):
@@ -197,9 +238,8 @@ BAD_CONFIGS = {
 }
 
 
-@pytest.mark.parametrize("case", sorted(BAD_CONFIGS))
-def test_bad_config_exits_2_with_one_line_and_starts_nothing(tmp_path, case):
-    body, field, fix = BAD_CONFIGS[case]
+def _write_bad(tmp_path: Path, case: str) -> Path:
+    body = BAD_CONFIGS[case][0]
     path = tmp_path / f"{case}.yaml"
     if body is None:
         path.write_text(
@@ -207,41 +247,31 @@ def test_bad_config_exits_2_with_one_line_and_starts_nothing(tmp_path, case):
         )
     else:
         path.write_text(f"map: {{path: {A1}}}\nlogging: {{dir: {tmp_path / 'logs'}}}\n" + body)
-    run_id = f"it-bad-{case}".replace("_", "-")
-    proc = run_fleet(path, run_id, timeout_s=60)
-    assert proc.returncode == 2
-    err = proc.stderr.strip().splitlines()
-    assert len(err) == 1, proc.stderr
+    return path
+
+
+def _one_line(stderr: str, path: Path, case: str) -> None:
+    _body, field, fix = BAD_CONFIGS[case]
+    err = stderr.strip().splitlines()
+    assert len(err) == 1, stderr
     assert err[0].startswith(f"{path}: {field}: ") and fix in err[0]
+
+
+def test_a_bad_config_exits_2_with_one_line_and_starts_no_process(tmp_path):
+    """As a user meets it: ``fleet run`` in a process of its own; nothing starts, nothing is written."""
+    path = _write_bad(tmp_path, "unknown_key")
+    proc = run_fleet(path, "it-bad", timeout_s=60)
+    assert proc.returncode == 2
+    _one_line(proc.stderr, path, "unknown_key")
     assert not (tmp_path / "logs").exists(), "a process started or wrote logs"
 
 
-def test_run_against_an_existing_router(tmp_path):
-    from fleet.bus import EmbeddedRouter
+@pytest.mark.parametrize("case", sorted(BAD_CONFIGS))
+def test_each_bad_config_is_one_line_and_exit_2(tmp_path, case, capsys):
+    """The same path in this process: the CLI returns 2 before the launcher starts anything."""
+    from fleet.tools.cli import main
 
-    with EmbeddedRouter() as router:
-        cfg = write_config(tmp_path, duration_s=3.0)
-        proc = subprocess.run(
-            fleet_cmd(
-                "run", str(cfg), "--run-id", "it-connect", "--no-progress", "--connect", router.endpoint
-            ),
-            capture_output=True,
-            text=True,
-            timeout=240,
-            cwd=ROOT,
-        )
-    assert proc.returncode == 0, proc.stderr
-    assert processes_of("it-connect", cfg) == []
-    assert summarize(tmp_path / "logs" / "it-connect.mcap", ["r1", "r2"]).ticks == 30
-
-
-def test_chunks_close_every_sim_second(tmp_path):
-    from mcap.records import Chunk
-    from mcap.stream_reader import StreamReader
-
-    proc = run_fleet(write_config(tmp_path, duration_s=4.0), "it-chunks")
-    assert proc.returncode == 0, proc.stderr
-    with open(tmp_path / "logs" / "it-chunks.mcap", "rb") as f:
-        chunks = [r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)]
-    assert len(chunks) >= 4
-    assert all(c.message_end_time - c.message_start_time < 1_000_000_000 for c in chunks)
+    path = _write_bad(tmp_path, case)
+    assert main(["run", str(path), "--no-progress"]) == 2
+    _one_line(capsys.readouterr().err, path, case)
+    assert not (tmp_path / "logs").exists(), "a process started or wrote logs"

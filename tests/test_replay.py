@@ -124,7 +124,7 @@ def listen_to_replay(
             [
                 sys.executable,
                 "-m",
-                "fleet",
+                "fleet.tools",
                 "replay",
                 str(log),
                 "--bus",

@@ -24,7 +24,7 @@ from fleet.grid import Grid
 from fleet.keys import Keys
 from fleet.proc import StopFlag
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools import views
+from fleet.tools import events, views
 from fleet.tools.mcaplog import LogReport, McapLog, iter_log
 from fleet.tools.recorder import Recorder
 
@@ -195,7 +195,7 @@ def test_point_cloud_packs_xy_and_the_robot_colour():
 
 
 def test_sight_events_are_edge_triggered_and_the_team_first_is_reported_once():
-    ev = views.EventTracker(("r1", "r2"))
+    ev = events.EventTracker(("r1", "r2"))
     seen = [(1, 3.0, math.radians(30.0), 0.0)]
     assert ev.take("robot/r1/sense", sense("r1", 4)) == []
     first = ev.take("robot/r1/sense", sense("r1", 5, fiducials=seen))
@@ -203,7 +203,7 @@ def test_sight_events_are_edge_triggered_and_the_team_first_is_reported_once():
         "r1: first observation of the target at t=0.5 s (range 3.00 m, bearing 30 deg)",
         "team: first observation of the target at t=0.5 s, by r1",
     ]
-    assert all(e.stamp_ns == 500_000_000 and e.level == views.INFO for e in first)
+    assert all(e.stamp_ns == 500_000_000 and e.level == events.INFO for e in first)
     assert ev.take("robot/r1/sense", sense("r1", 6, fiducials=seen)) == []
     assert [e.text for e in ev.take("robot/r1/sense", sense("r1", 7))] == ["r1 lost sight of the target"]
     again = ev.take("robot/r1/sense", sense("r1", 9, fiducials=seen))
@@ -215,10 +215,10 @@ def test_sight_events_are_edge_triggered_and_the_team_first_is_reported_once():
 
 
 def test_map_cleared_is_reported_when_it_starts_not_every_tick():
-    ev = views.EventTracker(("r1",))
+    ev = events.EventTracker(("r1",))
     xy = [[0.0, 0.0]]
     out = ev.take("robot/r1/cloud", cloud("r1", 1, xy, events=["map_cleared"]))
-    assert len(out) == 1 and out[0].level == views.WARNING and "map cleared" in out[0].text
+    assert len(out) == 1 and out[0].level == events.WARNING and "map cleared" in out[0].text
     assert ev.take("robot/r1/cloud", cloud("r1", 2, xy, events=["map_cleared"])) == []
     assert ev.take("robot/r1/cloud", cloud("r1", 3, xy)) == []
     assert len(ev.take("robot/r1/cloud", cloud("r1", 4, xy, events=["map_cleared"]))) == 1
@@ -227,15 +227,15 @@ def test_map_cleared_is_reported_when_it_starts_not_every_tick():
 
 
 def test_simulator_lines_and_unexplained_missed_commands():
-    ev = views.EventTracker(("r1", "r2"))
+    ev = events.EventTracker(("r1", "r2"))
     line = "missed command: r1 sent no cmd for tick 3; it holds still"
     stall = "t=0.400s tick 4: r2 stalled against a wall at (3.00, 4.00)"
     out = ev.take(
         "truth", truth(4, [("r1", (0, 0, 0), False, 1), ("r2", (3, 4, 0), True, 0)], events=[line, stall])
     )
     assert [(e.level, e.source, e.text) for e in out] == [
-        (views.WARNING, "simserver", line),
-        (views.WARNING, "simserver", stall),
+        (events.WARNING, "simserver", line),
+        (events.WARNING, "simserver", stall),
     ]
     # the counter rose by 2 with no line to say why (realtime mode counts, it does not log)
     out = ev.take("truth", truth(5, [("r1", (0, 0, 0), False, 3), ("r2", (3, 4, 0), False, 0)]))
@@ -249,13 +249,15 @@ def clock(tick: int, final: bool = False) -> pb.Clock:
 
 
 def test_a_process_that_leaves_and_the_run_goes_on_died():
-    ev = views.EventTracker(("r1",))
+    ev = events.EventTracker(("r1",))
     ev.take("clock", clock(12))
     assert ev.process_left("controller", "r1") == []  # not yet: the final clock may still be on its way
     assert ev.process_left("recorder", "rec") == []  # only the senders of the run count
     assert ev.take("clock", clock(12)) == []  # the same tick again says nothing
     (died,) = ev.take("clock", clock(13))  # the run went on without it
-    assert died.level == views.ERROR and died.source == views.ALIVE_SOURCE and died.stamp_ns == 1_200_000_000
+    assert (
+        died.level == events.ERROR and died.source == events.ALIVE_SOURCE and died.stamp_ns == 1_200_000_000
+    )
     assert died.text == "controller r1 died: its liveliness token went away at t=1.2 s, before the run ended"
     assert ev.take("clock", clock(14)) == [] and ev.finish() == []  # reported once
     assert views.event_from_log(views.log_message(died)) == died
@@ -263,7 +265,7 @@ def test_a_process_that_leaves_and_the_run_goes_on_died():
 
 def test_leaving_just_before_the_final_clock_is_a_normal_exit():
     # zenoh can deliver a token's removal ahead of the last data its owner published
-    ev = views.EventTracker(("r1",))
+    ev = events.EventTracker(("r1",))
     ev.take("clock", clock(99))
     ev.process_left("simserver", "sim")
     assert ev.take("clock", clock(100, final=True)) == []
@@ -272,22 +274,22 @@ def test_leaving_just_before_the_final_clock_is_a_normal_exit():
 
 
 def test_a_token_that_comes_back_was_a_lost_link_not_a_death():
-    ev = views.EventTracker(("r1",))
+    ev = events.EventTracker(("r1",))
     ev.take("clock", clock(20))
     ev.process_left("simserver", "sim")
     assert ev.process_joined("simserver", "sim") == []  # back before the run went on: nothing to say
     assert ev.take("clock", clock(21)) == [] and ev.finish() == []
     ev.process_left("controller", "r1")
     (gone,) = ev.take("clock", clock(22))
-    assert gone.level == views.ERROR and gone.stamp_ns == 2_100_000_000
+    assert gone.level == events.ERROR and gone.stamp_ns == 2_100_000_000
     (back,) = ev.process_joined("controller", "r1")
-    assert back.level == views.WARNING and back.stamp_ns == 2_200_000_000
+    assert back.level == events.WARNING and back.stamp_ns == 2_200_000_000
     assert back.text.startswith("controller r1 is back at t=2.2 s")
     assert ev.process_joined("controller", "r1") == []
 
 
 def test_a_process_that_leaves_and_no_final_clock_comes_died_at_the_end():
-    ev = views.EventTracker(("r1",))
+    ev = events.EventTracker(("r1",))
     ev.take("clock", clock(40))
     ev.process_left("simserver", "sim")
     (died,) = ev.finish()
@@ -396,7 +398,7 @@ def test_recorder_writes_view_channels_beside_the_wire_ones(tmp_path):
     assert len(decoded["view/robot/r1/pose"]) == 3 and len(decoded["view/scene"]) == 3
     logs = [m for _s, m in decoded["view/log"]]
     assert [m.message.split(":")[0] for m in logs] == ["controller r1 died"]
-    assert logs[0].timestamp.ToNanoseconds() == 1 * 10**8 and logs[0].name == views.ALIVE_SOURCE
+    assert logs[0].timestamp.ToNanoseconds() == 1 * 10**8 and logs[0].name == events.ALIVE_SOURCE
 
 
 def _quiet_log():

@@ -34,7 +34,7 @@ from typing import IO, Any
 
 from fleet.bus import AliveEvent, EmbeddedRouter, Inbox, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, load_config
-from fleet.keys import BRIDGE, RECORDER, SIMSERVER, Keys, controller_name, valid_chunk
+from fleet.keys import BRIDGE, RECORDER, SIMSERVER, Keys, controller_name, describe_process, valid_chunk
 from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK
 from fleet.proto import fleet_pb2 as pb
 
@@ -60,8 +60,7 @@ class Child:
     @property
     def name(self) -> str:
         """How the launcher names it to a person: ``controller r1``, ``simserver``."""
-        role, ident = self.process.split("/")
-        return f"{role} {ident}" if role == "controller" else role
+        return describe_process(*self.process.split("/"))
 
     def start(self, env: dict[str, str]) -> None:
         self.log_file = open(self.log_path, "wb")  # noqa: SIM115 - closed in close()

@@ -102,7 +102,8 @@ def replay_rerun(
     import sys
 
     from fleet.tools import rerun_log
-    from fleet.tools.views import ALIVE_SOURCE, TOPIC_LOG, TOPIC_MAP, event_from_log
+    from fleet.tools.events import ALIVE_SOURCE
+    from fleet.tools.views import TOPIC_LOG, TOPIC_MAP, event_from_log
 
     err = err if err is not None else sys.stderr
     head = scan_log(path)

@@ -2,7 +2,7 @@
 
 The live bridge and ``fleet replay`` both hand decoded wire messages to a :class:`RunLogger`, so a
 recording looks the same whether it was streamed from the bus or read back from an MCAP log: same
-entities, same colours (:data:`fleet.tools.views.ROBOT_COLORS`), same events (:class:`fleet.tools.views.EventTracker`),
+entities, same colours (:data:`fleet.tools.views.ROBOT_COLORS`), same events (:class:`fleet.tools.events.EventTracker`),
 same default :func:`blueprint`, all on one ``sim_time`` timeline (a duration, in sim time; the wall
 clock is never logged, so a lockstep run gives the same recording every time).
 
@@ -42,7 +42,8 @@ from rerun.blueprint.encodings import TextLogColumn
 from fleet import wire
 from fleet.grid import Grid
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.views import TARGET_COLOR, Event, EventTracker, ViewParams, robot_color
+from fleet.tools.events import Event, EventTracker
+from fleet.tools.views import TARGET_COLOR, ViewParams, robot_color
 
 APP_ID = "searchfleet"
 TIMELINE = "sim_time"

@@ -36,8 +36,8 @@ whose liveliness token went away before the run was over.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from foxglove_schemas_protobuf import Color_pb2 as fg_color
@@ -55,7 +55,9 @@ from foxglove_schemas_protobuf import SceneUpdate_pb2 as fg_scene
 from google.protobuf.message import Message
 from numpy.typing import NDArray
 
+from fleet.config import FleetConfig
 from fleet.proto import fleet_pb2 as pb
+from fleet.tools.events import ERROR, INFO, WARNING, Event, EventTracker
 
 VIEW_PREFIX = "view/"
 MAP_FRAME = "map"
@@ -78,10 +80,8 @@ ROBOT_COLORS: tuple[tuple[int, int, int], ...] = (
 )
 TARGET_COLOR: tuple[int, int, int] = (214, 39, 40)
 
-# Event levels, shared by foxglove.Log and rerun's TextLog.
-INFO, WARNING, ERROR = "INFO", "WARNING", "ERROR"
+
 _FG_LEVEL = {INFO: fg_log.Log.INFO, WARNING: fg_log.Log.WARNING, ERROR: fg_log.Log.ERROR}
-ALIVE_SOURCE = "alive"  # foxglove.Log ``name`` of process events (a replay reads them back from view/log)
 
 
 def is_view_topic(topic: str) -> bool:
@@ -134,16 +134,6 @@ class ViewRecord:
 
 
 @dataclass(frozen=True)
-class Event:
-    """A line of the run's event log."""
-
-    stamp_ns: int
-    level: str  # INFO, WARNING or ERROR
-    source: str  # a robot id, "simserver", or ALIVE_SOURCE
-    text: str
-
-
-@dataclass(frozen=True)
 class ViewParams:
     """What the views need to know about the fleet beyond the messages themselves."""
 
@@ -156,166 +146,15 @@ class ViewParams:
     fiducial_fov_rad: float = math.pi
 
     @classmethod
-    def from_config(cls, cfg: object) -> ViewParams:
-        """From a :class:`fleet.config.FleetConfig` (typed loosely so this module stays import-light)."""
-        c = cfg  # FleetConfig
+    def from_config(cls, cfg: FleetConfig) -> ViewParams:
         return cls(
-            robot_ids=tuple(c.robot_ids),  # type: ignore[attr-defined]
-            body_length_m=float(c.sim.body.length_m),  # type: ignore[attr-defined]
-            body_width_m=float(c.sim.body.width_m),  # type: ignore[attr-defined]
-            target_radius_m=float(c.target.radius_m),  # type: ignore[attr-defined]
-            fiducial_range_m=float(c.sensors.fiducial.range_max_m),  # type: ignore[attr-defined]
-            fiducial_fov_rad=math.radians(float(c.sensors.fiducial.fov_deg)),  # type: ignore[attr-defined]
+            robot_ids=tuple(cfg.robot_ids),
+            body_length_m=float(cfg.sim.body.length_m),
+            body_width_m=float(cfg.sim.body.width_m),
+            target_radius_m=float(cfg.target.radius_m),
+            fiducial_range_m=float(cfg.sensors.fiducial.range_max_m),
+            fiducial_fov_rad=math.radians(float(cfg.sensors.fiducial.fov_deg)),
         )
-
-
-# ---------------------------------------------------------------------------------------------------
-# events
-
-
-@dataclass
-class EventTracker:
-    """Turns the stream of wire messages into run events; edge-triggered, so nothing repeats per tick.
-
-    Feed it every decoded message (``take``), every token that went away (``process_left``) or
-    appeared (``process_joined``), and call ``finish`` at the end; each call returns the events it caused, stamped with sim time.
-    """
-
-    robot_ids: tuple[str, ...]
-    sighted: dict[str, bool] = field(default_factory=dict)
-    first_seen: set[str] = field(default_factory=set)
-    team_seen: bool = False
-    brain_events: dict[str, frozenset[str]] = field(default_factory=dict)
-    missed: dict[str, int] = field(default_factory=dict)
-    last_stamp_ns: int = 0
-    run_over: bool = False
-    departed: dict[tuple[str, str], int] = field(default_factory=dict)  # (role, id) -> sim time it left
-    gone: set[tuple[str, str]] = field(default_factory=set)  # reported as gone, not back yet
-
-    def take(self, channel: str, msg: Message) -> list[Event]:
-        stamp = int(getattr(msg, "stamp_ns", 0))
-        self.last_stamp_ns = max(self.last_stamp_ns, stamp)
-        if isinstance(msg, pb.SensorFrame):
-            return self._sense(msg)
-        if isinstance(msg, pb.Cloud):
-            return self._cloud(msg)
-        if isinstance(msg, pb.Truth):
-            return self._truth(msg)
-        if isinstance(msg, pb.Clock):
-            if msg.final:
-                self.run_over = True
-                self.departed.clear()  # they left at the end of the run: a normal exit
-                return []
-            return self._confirm(lambda left_ns: stamp > left_ns)
-        return []
-
-    def _sense(self, s: pb.SensorFrame) -> list[Event]:
-        rid, stamp = s.robot_id, int(s.stamp_ns)
-        sees = len(s.fiducials) > 0
-        before = self.sighted.get(rid, False)
-        self.sighted[rid] = sees
-        if sees == before:
-            return []
-        if not sees:
-            return [Event(stamp, INFO, rid, f"{rid} lost sight of the target")]
-        f = s.fiducials[0]
-        where = f"range {f.range_m:.2f} m, bearing {math.degrees(f.bearing_rad):.0f} deg"
-        if rid in self.first_seen:
-            return [Event(stamp, INFO, rid, f"{rid} sees the target again ({where})")]
-        self.first_seen.add(rid)
-        out = [
-            Event(
-                stamp, INFO, rid, f"{rid}: first observation of the target at t={stamp / 1e9:.1f} s ({where})"
-            )
-        ]
-        if not self.team_seen:
-            self.team_seen = True
-            out.append(
-                Event(
-                    stamp,
-                    INFO,
-                    rid,
-                    f"team: first observation of the target at t={stamp / 1e9:.1f} s, by {rid}",
-                )
-            )
-        return out
-
-    def _cloud(self, c: pb.Cloud) -> list[Event]:
-        rid, stamp = c.robot_id, int(c.stamp_ns)
-        now = frozenset(c.events)
-        new = sorted(now - self.brain_events.get(rid, frozenset()))
-        self.brain_events[rid] = now
-        out = []
-        for name in new:
-            if name in ("target_seen", "target_lost"):
-                continue  # sight changes are reported from the sensor frames, once
-            if name == "map_cleared":
-                text = f"{rid}: every particle eliminated: the target is not in the unseen space (map cleared); the cloud respawns"
-                out.append(Event(stamp, WARNING, rid, text))
-            else:
-                out.append(Event(stamp, INFO, rid, f"{rid}: {name}"))
-        return out
-
-    def _truth(self, t: pb.Truth) -> list[Event]:
-        stamp = int(t.stamp_ns)
-        out = []
-        for line in t.events:
-            low = line.lower()
-            level = (
-                WARNING
-                if ("missed" in low or "stall" in low or "collid" in low or "not finite" in low)
-                else INFO
-            )
-            out.append(Event(stamp, level, "simserver", line))
-        for b in t.robots:
-            before = self.missed.get(b.id, 0)
-            self.missed[b.id] = int(b.missed_commands)
-            gained = int(b.missed_commands) - before
-            explained = any("missed command" in line and b.id in line for line in t.events)
-            if gained > 0 and not explained:
-                text = (
-                    f"{b.id}: {gained} missed command{'s' if gained > 1 else ''} ({b.missed_commands} so far)"
-                )
-                out.append(Event(stamp, WARNING, "simserver", text))
-        return out
-
-    def process_left(self, role: str, ident: str) -> list[Event]:
-        """A liveliness token went away. Reported as a death once the run goes on without it (a later
-        tick's clock) or ends without a final clock (:meth:`finish`); forgotten if the final clock
-        follows, since zenoh may deliver a token's removal ahead of the last data its owner sent."""
-        if not self.run_over and role in ("simserver", "controller"):
-            self.departed[(role, ident)] = self.last_stamp_ns
-        return []
-
-    def process_joined(self, role: str, ident: str) -> list[Event]:
-        """A liveliness token appeared. If it had gone away, its process lost its link for a while (a
-        lease that ran out under load) rather than died: a pending departure is forgotten, a reported
-        one is followed by a warning that it is back."""
-        key = (role, ident)
-        self.departed.pop(key, None)
-        if key not in self.gone:
-            return []
-        self.gone.discard(key)
-        text = f"{_process_name(role, ident)} is back at t={self.last_stamp_ns / 1e9:.1f} s: its link was lost for a while, messages in between may be missing"
-        return [Event(self.last_stamp_ns, WARNING, ALIVE_SOURCE, text)]
-
-    def finish(self) -> list[Event]:
-        """The run is over for the observer: every departure not explained by a final clock was a death."""
-        return self._confirm(lambda _left_ns: True)
-
-    def _confirm(self, due: Callable[[int], bool]) -> list[Event]:
-        out = []
-        for (role, ident), left_ns in list(self.departed.items()):
-            if due(left_ns):
-                del self.departed[(role, ident)]
-                self.gone.add((role, ident))
-                text = f"{_process_name(role, ident)} died: its liveliness token went away at t={left_ns / 1e9:.1f} s, before the run ended"
-                out.append(Event(left_ns, ERROR, ALIVE_SOURCE, text))
-        return out
-
-
-def _process_name(role: str, ident: str) -> str:
-    return f"{role} {ident}" if role == "controller" else role
 
 
 # ---------------------------------------------------------------------------------------------------
