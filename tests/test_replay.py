@@ -26,7 +26,7 @@ from fleet.grid import Grid
 from fleet.keys import Keys
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools import views
-from fleet.tools.mcaplog import LogReport, McapLog, iter_log
+from fleet.tools.mcaplog import LogReport, McapLog, iter_log, summarize
 from fleet.tools.replay import scan_log
 
 TICKS = 30
@@ -248,3 +248,65 @@ def test_replay_refuses_a_bad_run_id(tmp_path, bad):
     write_log(log)
     proc = fleet("replay", str(log), "--bus", "--run-id", bad)
     assert proc.returncode == 2 and "--run-id" in proc.stderr
+
+
+def _damage_second_chunk(full: Path, out: Path) -> None:
+    """64 flipped bytes in the middle of the second chunk (its compressed records)."""
+    start, end = chunk_spans(full)[1]
+    data = bytearray(full.read_bytes())
+    mid = (start + end) // 2
+    for i in range(mid, mid + 64):
+        data[i] ^= 0xFF
+    out.write_bytes(bytes(data))
+
+
+def test_a_damaged_chunk_reads_like_a_truncated_log(tmp_path):
+    full = tmp_path / "full.mcap"
+    expected = write_log(full)
+    bad = tmp_path / "bad.mcap"
+    _damage_second_chunk(full, bad)
+    report = LogReport()
+    assert [(c, p) for c, p, _t in iter_log(bad, report)] == expected[: 10 * PER_TICK]
+    assert report.truncated and report.error
+    summary = summarize(bad, list(ROBOTS))
+    assert summary.truncated and summary.ticks == 10
+
+
+def test_the_tools_read_a_damaged_log_up_to_the_damage_with_one_warning(tmp_path):
+    full = tmp_path / "full.mcap"
+    write_log(full)
+    bad = tmp_path / "bad.mcap"
+    _damage_second_chunk(full, bad)
+    info = fleet("info", str(bad))
+    assert info.returncode == 0, info.stderr
+    counts = {line.split()[0]: line.split()[1] for line in info.stdout.splitlines() if line.startswith("  ")}
+    assert counts["truth"] == "10" and counts["robot/r2/cloud"] == "10"  # the first chunk: ticks 0-9
+    warnings = [line for line in info.stderr.splitlines() if line.strip()]
+    assert len(warnings) == 1 and "warning" in warnings[0] and "damaged" in warnings[0]
+    replay = fleet("replay", str(bad), "--rrd", str(tmp_path / "bad.rrd"))
+    assert replay.returncode == 0, replay.stderr
+    assert "Traceback" not in replay.stderr and "warning" in replay.stderr
+
+
+def test_a_file_that_is_not_mcap_is_one_line_and_exit_2(tmp_path):
+    junk = tmp_path / "notes.mcap"
+    junk.write_text("these are not the logs you are looking for\n")
+    for args in (("info", str(junk)), ("replay", str(junk), "--rrd", str(tmp_path / "x.rrd"))):
+        proc = fleet(*args)
+        assert proc.returncode == 2, proc.stderr
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1 and "not an MCAP file" in lines[0] and str(junk) in lines[0]
+
+
+def test_info_tells_channels_start_poses_and_the_config(tmp_path):
+    log = tmp_path / "synth.mcap"
+    write_log(log, run_id="orig")
+    proc = fleet("info", str(log), "--config")
+    assert proc.returncode == 0, proc.stderr
+    out = proc.stdout
+    assert "run              orig" in out
+    assert "duration         3.0 s of sim time" in out  # ticks 0..29 and the final clock at 3.0 s
+    rows = {line.split()[0]: line.split()[1:] for line in out.splitlines() if line.startswith("  robot/")}
+    assert rows["robot/r1/sense"][0] == str(TICKS) and rows["robot/r1/sense"][1] == "10.0"
+    assert "  r1             (2.00, 3.00, 0)" in out and "  target         (7.00, 7.00, 29)" in out
+    assert proc.stderr == ""

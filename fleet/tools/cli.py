@@ -3,6 +3,7 @@
     fleet run CONFIG [--connect ENDPOINT] [--run-id ID] [--no-progress] [--viewer [--viewer-url URL]]
     fleet replay LOG [--rrd OUT | --viewer-url URL]
     fleet replay LOG --bus [--rate X] [--run-id ID] [--connect ENDPOINT] [--wait-s S]
+    fleet info LOG [--config]
     fleet check CONFIG
     fleet bench {controller,sim} [--json]
 
@@ -58,6 +59,19 @@ def _cmd_replay(ns: argparse.Namespace) -> int:
         print("give one of --rrd and --viewer-url", file=sys.stderr)
         return EXIT_CONFIG
     return replay_rerun(ns.log, rrd=ns.rrd, viewer_url=ns.viewer_url)
+
+
+def _cmd_info(ns: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from fleet.tools.info import info_command
+
+    if not Path(ns.log).is_file():
+        print(
+            f"{ns.log}: no such file; give the path of a run's MCAP log (logs/<run_id>.mcap)", file=sys.stderr
+        )
+        return EXIT_CONFIG
+    return info_command(ns.log, config=ns.config)
 
 
 def _cmd_check(ns: argparse.Namespace) -> int:
@@ -149,6 +163,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     replay.set_defaults(fn=_cmd_replay)
 
+    info = sub.add_parser(
+        "info",
+        help="what a recorded run holds: duration, channels, start poses, events, missed commands",
+        description="Summarise a run's MCAP log, as ros2 bag info does for a bag. A log cut short or "
+        "damaged is read up to the damage (one warning, exit 0); a file that is not MCAP exits 2.",
+    )
+    info.add_argument("log", help="a run's MCAP log (logs/<run_id>.mcap)")
+    info.add_argument("--config", action="store_true", help="also print the run's resolved config")
+    info.set_defaults(fn=_cmd_info)
+
     check = sub.add_parser("check", help="validate a config and its map without running anything")
     check.add_argument("config")
     check.set_defaults(fn=_cmd_check)
@@ -164,9 +188,14 @@ TOOL_MODULES = ("mcap", "mcap_protobuf", "rerun", "tqdm")  # the `tools` extra o
 
 
 def main(argv: list[str] | None = None) -> int:
+    from fleet.tools.mcaplog import NotMcapError
+
     ns = build_parser().parse_args(argv)
     try:
         return int(ns.fn(ns))
+    except NotMcapError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_CONFIG
     except ModuleNotFoundError as exc:
         if exc.name is None or exc.name.split(".")[0] not in TOOL_MODULES:
             raise

@@ -7,8 +7,10 @@ Foxglove view channels (``view/...``, :mod:`fleet.tools.views`) and metadata (``
 
 - :class:`McapLog` writes it, closing a chunk at least every ``chunk_ns`` of log time (mcap's
   ``Writer.flush``), so a file cut short by SIGKILL stays readable up to its last complete chunk;
-- :func:`iter_log` reads it with mcap's streaming reader (no seeking, no summary section needed),
-  stopping quietly at a truncated or damaged tail and saying so in a :class:`LogReport`;
+- :func:`iter_log` reads it with mcap's streaming reader (no seeking, no summary section needed).
+  A truncated file and a damaged chunk (bad CRC, a compressed block that does not decompress, a
+  record that does not parse) end the reading there, and the :class:`LogReport` says so: the tools
+  show what came before with one warning. A file that is not MCAP at all raises :class:`NotMcapError`;
 - :class:`WireDigest` is the fingerprint the launcher prints: SHA-256 over channels in sorted order,
   each channel's payloads in their order on that channel (one publisher per channel, so that order is
   fixed), length-prefixed. Two lockstep runs of the same config and seed give the same digest;
@@ -25,7 +27,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Metadata
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
@@ -34,6 +35,13 @@ from mcap_protobuf.schema import build_file_descriptor_set
 from fleet import wire
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools.views import is_view_topic
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"  # the first 8 bytes of every MCAP file (MCAP spec, "Magic")
+
+
+class NotMcapError(Exception):
+    """The file is not an MCAP log (no MCAP magic at its start)."""
+
 
 COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 
@@ -121,6 +129,11 @@ def iter_log(
     report = report if report is not None else LogReport()
     channels: dict[int, str] = {}
     with open(path, "rb") as f:
+        if f.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            raise NotMcapError(
+                f"{path}: not an MCAP file (no MCAP magic at its start); give a run's log, logs/<run_id>.mcap"
+            )
+        f.seek(0)
         reader = StreamReader(f, validate_crcs=True)
         try:
             for record in reader.records:
@@ -132,7 +145,9 @@ def iter_log(
                         yield topic, bytes(record.data), int(record.log_time)
                 elif isinstance(record, Metadata):
                     report.metadata[record.name] = dict(record.metadata)
-        except (McapError, EOFError, struct.error, ValueError, KeyError) as exc:
+        except GeneratorExit:
+            raise
+        except Exception as exc:
             report.truncated = True
             report.error = f"{type(exc).__name__}: {exc}"
 
