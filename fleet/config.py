@@ -1,9 +1,10 @@
 """The fleet config: one YAML file describes a whole run.
 
 ``load_config(path)`` reads and validates a file into a frozen :class:`FleetConfig`. Validation is strict
-so that a typo never silently becomes a default: unknown keys are rejected with a did-you-mean, wrong
-types and out-of-range values are rejected, and the map is loaded to check that every configured start
-pose lies in free space. Every failure is one :class:`ConfigError` whose text is a single line naming
+so that a typo never silently becomes a default: unknown keys are rejected with a did-you-mean, a key
+given twice is rejected (YAML would keep the last silently), wrong types and out-of-range values are
+rejected, and the map is loaded to check that every configured start pose lies in free space.
+Numbers are read as YAML 1.2 reads them, so ``1e-3`` is a number, not a string. Every failure is one :class:`ConfigError` whose text is a single line naming
 the file, the field and the fix, e.g.::
 
     configs/demo.yaml: robots[0].start: (1.00, 2.00) is inside a wall of configs/maps/a1_figure8.yaml; move it to free space
@@ -25,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import re
 import types
 import typing
 from collections.abc import Mapping
@@ -455,6 +457,74 @@ def _inside(grid: Any, pose: PoseConfig) -> bool:
     return bool(grid.inside(row, col))
 
 
+# ---------------------------------------------------------------------------------------------------------
+# reading YAML: the loader and duplicate keys
+
+#: YAML 1.2 floats that YAML 1.1 (PyYAML's resolver) reads as strings: an exponent without a dot or without
+#: a sign (1e-3, 1E-3, 5e2, 1.5e3, .5e3). Dotted forms without an exponent (0.5, .5, 5.) it already reads.
+_FLOAT_EXPONENT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
+
+
+class ConfigLoader(yaml.SafeLoader):
+    """PyYAML's safe loader that also reads YAML 1.2 exponent floats (``1e-3``, ``5E2``) as numbers.
+
+    A subclass, so the global ``yaml.SafeLoader`` is untouched. Fleet configs are read with it
+    (see :func:`read_yaml`, which also rejects duplicate keys).
+    """
+
+
+ConfigLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_EXPONENT, list("-+0123456789."))
+
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+
+
+def _join(path: str, name: str) -> str:
+    return f"{path}.{name}" if path else name
+
+
+def _check_duplicates(node: yaml.Node, path: str, source: str, seen: set[int]) -> None:
+    """Raise ConfigError at the first key that appears twice in one mapping (PyYAML keeps the last one)."""
+    if id(node) in seen:  # an alias of a node already walked (or a recursive one)
+        return
+    seen.add(id(node))
+    if isinstance(node, yaml.MappingNode):
+        first_line: dict[tuple[str, str], int] = {}
+        for key_node, value_node in node.value:
+            sub = path
+            if isinstance(key_node, yaml.ScalarNode) and key_node.tag != _MERGE_TAG:
+                key = (key_node.tag, key_node.value)
+                sub = _join(path, key_node.value)
+                line = key_node.start_mark.line + 1
+                if key in first_line:
+                    raise ConfigError(
+                        source,
+                        sub,
+                        f"duplicate key '{key_node.value}' at line {line} (first at line {first_line[key]})",
+                        f"keep one '{key_node.value}:' and merge the two into it",
+                    )
+                first_line[key] = line
+            _check_duplicates(value_node, sub, source, seen)
+    elif isinstance(node, yaml.SequenceNode):
+        for i, item in enumerate(node.value):
+            _check_duplicates(item, f"{path}[{i}]", source, seen)
+
+
+def read_yaml(text: str, source: str | Path) -> Any:
+    """Parse YAML text with :class:`ConfigLoader`; a duplicate key raises ConfigError naming it.
+
+    ``source`` names the file in the error. YAML syntax errors propagate as ``yaml.YAMLError``.
+    """
+    loader = ConfigLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _check_duplicates(node, "", str(source), set())
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
+
+
 def load_config(path: str | Path, *, check_map: bool = True) -> FleetConfig:
     """Read, validate and (by default) check a fleet config against its map. Raises ConfigError."""
     p = Path(path)
@@ -465,7 +535,7 @@ def load_config(path: str | Path, *, check_map: bool = True) -> FleetConfig:
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(p, "", f"cannot read it ({exc})", "make it a readable UTF-8 YAML file") from None
     try:
-        data = yaml.safe_load(text)
+        data = read_yaml(text, p)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "somewhere"
