@@ -3,7 +3,8 @@
 ``load_config(path)`` reads and validates a file into a frozen :class:`FleetConfig`. Validation is strict
 so that a typo never silently becomes a default: unknown keys are rejected with a did-you-mean, a key
 given twice is rejected (YAML would keep the last silently), wrong types and out-of-range values are
-rejected, and the map is loaded to check that every configured start pose lies in free space.
+rejected, and the map is loaded to check that every configured start pose lies in free space and that
+a random start (no ``start:`` given) has room (``sim.start_clearance_m``).
 Numbers are read as YAML 1.2 reads them, so ``1e-3`` is a number, not a string. Every failure is one :class:`ConfigError` whose text is a single line naming
 the file, the field and the fix, e.g.::
 
@@ -49,6 +50,11 @@ class ConfigError(ValueError):
         self.fix = fix
         where = f"{self.file}: {field_path}: " if field_path else f"{self.file}: "
         super().__init__(f"{where}{problem}; {fix}")
+
+
+#: pioneer.inc's ``origin [-0.04465 0 0 0]``: the centre of rotation sits this far behind the body's centre.
+#: The simulator's ``BodyParams.offset_x_m`` default; tests/test_config_starts.py keeps the two equal.
+PIONEER_OFFSET_X_M = -0.04465
 
 
 def _f(
@@ -103,6 +109,13 @@ class BodyConfig:
         (0.03, 0.03, 0.05), help="odom only: error fractions of x, y, theta (Stage's odom_error)"
     )
 
+    @property
+    def radius_m(self) -> float:
+        """Circumscribed radius about the centre of rotation, as the simulator computes it for this body
+        (``simserver.params.BodyParams.radius_m`` with pioneer.inc's origin offset): the least clearance
+        a random start gets, whatever ``sim.start_clearance_m`` says."""
+        return math.hypot(abs(PIONEER_OFFSET_X_M) + 0.5 * self.length_m, 0.5 * self.width_m)
+
 
 @dataclass(frozen=True, kw_only=True)
 class SimConfig:
@@ -118,7 +131,12 @@ class SimConfig:
     cmd_timeout_s: float = _f(
         10.0, lo=0.01, hi=600.0, help="lockstep: wait this long for a cmd, then count it missed"
     )
-    start_clearance_m: float = _f(0.5, lo=0.0, hi=10.0, help="random starts: minimum clearance")
+    start_clearance_m: float = _f(
+        0.5,
+        lo=0.0,
+        hi=10.0,
+        help="random starts: minimum clearance from walls (never below the body's radius)",
+    )
     body: BodyConfig = _f(factory=BodyConfig)
 
 
@@ -407,7 +425,7 @@ def parse_config(data: Any, source: str | Path) -> FleetConfig:
 
 
 def check_against_map(cfg: FleetConfig) -> None:
-    """Load the map and check every configured pose; raises ConfigError."""
+    """Load the map and check every configured pose, and that random starts fit; raises ConfigError."""
     from fleet.maps import MapError, load_map
 
     v = _Validator(cfg.source)
@@ -443,6 +461,7 @@ def check_against_map(cfg: FleetConfig) -> None:
                 else f"({pose.x_m:.2f}, {pose.y_m:.2f}) is outside the map {cfg.map.path}",
                 "move it to free space",
             )
+    _check_random_starts(cfg, grid, v)
     for i, (x, y) in enumerate(cfg.target.waypoints):
         if not bool(grid.is_free_xy(x, y)):
             v.fail(
@@ -450,6 +469,54 @@ def check_against_map(cfg: FleetConfig) -> None:
                 f"({x:.2f}, {y:.2f}) is not in free space of {cfg.map.path}",
                 "move it to free space",
             )
+
+
+def random_start_clearance_m(cfg: FleetConfig) -> float:
+    """The clearance from walls a random start gets: ``sim.start_clearance_m``, but never less than the
+    body's circumscribed radius (:attr:`BodyConfig.radius_m`), as the simulator places random starts."""
+    return max(cfg.sim.start_clearance_m, cfg.sim.body.radius_m)
+
+
+def random_starts(cfg: FleetConfig) -> list[str]:
+    """The fields that start at random: each robot without ``start``, and a target without ``start``
+    (unless its behaviour is ``none``: then there is no target)."""
+    out = [f"robots[{i}]" for i, r in enumerate(cfg.robots) if r.start is None]
+    if cfg.target.start is None and cfg.target.behaviour != "none":
+        out.append("target")
+    return out
+
+
+def _check_random_starts(cfg: FleetConfig, grid: Any, v: _Validator) -> None:
+    """Fail on ``sim.start_clearance_m`` when something starts at random and no cell of the map (at its
+    native resolution, the simulator's grid) has the clearance a random start needs."""
+    from fleet.maps import start_cells, start_clearance
+
+    who = random_starts(cfg)
+    if not who:
+        return
+    clearance = random_start_clearance_m(cfg)
+    if bool(start_cells(grid, clearance).any()):
+        return
+    room = start_clearance(grid)
+    best = float(room[~grid.blocked].max()) if bool((~grid.blocked).any()) else 0.0
+    best = math.floor(best * 100.0) / 100.0  # shown and suggested: a value that works
+    named = who[:3] + ([f"{len(who) - 3} more"] if len(who) > 3 else [])
+    starts = named[0] if len(named) == 1 else ", ".join(named[:-1]) + " and " + named[-1]
+    give = f"give {starts} a 'start:' pose in free space"
+    radius = cfg.sim.body.radius_m
+    if clearance > cfg.sim.start_clearance_m:
+        problem = (
+            f"no free cell of {cfg.map.path} has {clearance:.2f} m clearance (the body's radius) "
+            f"for the random start of {starts}; the most is {best:g} m"
+        )
+        fix = give
+    else:
+        problem = (
+            f"no free cell of {cfg.map.path} has {clearance:g} m clearance for the random start of "
+            f"{starts}; the most is {best:g} m"
+        )
+        fix = f"lower sim.start_clearance_m to {best:g} or less, or {give}" if best >= radius else give
+    v.fail("sim.start_clearance_m", problem, fix)
 
 
 def _inside(grid: Any, pose: PoseConfig) -> bool:

@@ -13,6 +13,9 @@ space" (section 5.1). This module turns a map file into that grid:
   through it; a partial cell at the far border is padded as blocked.
 - :func:`free_space` is the space a target can occupy: the free cells 4-connected to the searchers'
   start points (a white exterior around a building, or a closed-off room, is not part of it).
+- :func:`start_clearance` and :func:`start_cells` are where a random start pose may be drawn: the cells
+  every point of which is at least a given clearance from every wall. The config check
+  (``fleet check``) and the simulator's random starts use them, so the two never disagree.
 
 Typical use::
 
@@ -39,9 +42,17 @@ from numpy.typing import NDArray
 from PIL import Image, UnidentifiedImageError
 from scipy import ndimage
 
-from fleet.grid import Grid
+from fleet.grid import Grid, distance_transform_m
 
-__all__ = ["MapError", "MapInfo", "downsample", "free_space", "load_map"]
+__all__ = [
+    "MapError",
+    "MapInfo",
+    "downsample",
+    "free_space",
+    "load_map",
+    "start_cells",
+    "start_clearance",
+]
 
 #: ROS map_server's documented default thresholds, used when the YAML leaves them out.
 DEFAULT_OCCUPIED_THRESH = 0.65
@@ -353,3 +364,31 @@ def free_space(grid: Grid, seeds_xy: Iterable[Sequence[float]]) -> NDArray[np.bo
             )
         seed_labels.append(label)
     return np.isin(labels, np.asarray(seed_labels))
+
+
+def start_clearance(grid: Grid) -> NDArray[np.float64]:
+    """float[rows, cols]: metres of clearance guaranteed everywhere in each cell (0 on blocked cells).
+
+    A lower bound, valid for every point of a cell, on its distance to the nearest blocked cell (outside
+    the grid counts as blocked): the centre-to-centre distance transform less a whole cell diagonal, since
+    a point is at most half a diagonal from its cell's centre and the nearest blocked square's nearest
+    point half a diagonal from that square's centre. The same bound as
+    ``simserver.geometry.clearance_lower_bound`` over ``fleet.grid.distance_transform_m``.
+    """
+    edt_m = distance_transform_m(grid.blocked, grid.cell_m)
+    return np.ascontiguousarray(np.maximum(edt_m - grid.cell_m * math.sqrt(2.0), 0.0))
+
+
+def start_cells(grid: Grid, clearance_m: float) -> NDArray[np.bool_]:
+    """bool[rows, cols]: the cells a random start with ``clearance_m`` of room may be drawn in.
+
+    Free cells whose :func:`start_clearance` is at least ``clearance_m``: a body of that circumscribed
+    radius placed anywhere in one touches no wall. This is exactly the set the simulator's random starts
+    draw from (``simserver.world.random_poses``, before it picks one connected region of it); when it is
+    empty no random start is possible, which ``fleet check`` reports as a ``sim.start_clearance_m`` error.
+    ``ValueError`` for a negative or non-finite clearance.
+    """
+    if not (_is_number(clearance_m) and clearance_m >= 0):
+        raise ValueError(f"start_cells: clearance_m must be a number of metres >= 0 (got {clearance_m!r})")
+    blocked = np.asarray(grid.blocked, dtype=bool)
+    return np.asarray((start_clearance(grid) >= clearance_m) & ~blocked, dtype=bool)

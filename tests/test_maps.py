@@ -359,3 +359,34 @@ def test_drawn_maps_regenerate_byte_identical(draw_maps, tmp_path):
         fresh = hashlib.sha256((tmp_path / file_name).read_bytes()).hexdigest()
         checked_in = hashlib.sha256((DRAWN_MAPS / file_name).read_bytes()).hexdigest()
         assert fresh == checked_in, file_name
+
+
+# ---------------------------------------------------------------- room for random starts
+
+
+def test_start_clearance_is_the_simulators_bound():
+    from fleet.grid import distance_transform_m
+    from fleet.maps import start_clearance
+    from simserver.geometry import clearance_lower_bound
+
+    for name in ("a1_figure8", "b1_office", "b2_tasc"):
+        grid = load_map(DRAWN_MAPS / f"{name}.yaml").grid
+        expected = clearance_lower_bound(distance_transform_m(grid.blocked, grid.cell_m), grid.cell_m)
+        assert np.array_equal(start_clearance(grid), expected)
+
+
+def test_start_cells_are_free_cells_with_that_much_room():
+    from fleet.maps import start_cells, start_clearance
+
+    blocked = np.ones((12, 20), dtype=bool)
+    blocked[1:-1, 1:-1] = False  # a 10 x 18 room of 0.1 m cells, 1 m wide inside
+    grid = Grid(blocked, 0.1)
+    room = start_clearance(grid)
+    assert room[blocked].max() == 0.0
+    assert np.array_equal(start_cells(grid, 0.0), ~blocked)
+    best = float(room.max())
+    assert 0.3 < best < 0.5
+    assert start_cells(grid, best).any() and not start_cells(grid, best + 1e-9).any()
+    assert not (start_cells(grid, 0.2) & blocked).any()
+    with pytest.raises(ValueError, match="clearance_m"):
+        start_cells(grid, -0.1)
