@@ -1,9 +1,10 @@
 """The ``fleet`` command: run a fleet, check a config, benchmark the cores.
 
-    fleet run CONFIG [--connect ENDPOINT] [--run-id ID] [--no-progress] [--viewer [--viewer-url URL]]
+    fleet run CONFIG [--set PATH=VALUE ...] [--connect ENDPOINT] [--run-id ID] [--no-progress]
+              [--viewer [--viewer-url URL]]
     fleet replay LOG [--rrd OUT | --viewer-url URL]
     fleet replay LOG --bus [--rate X] [--run-id ID] [--connect ENDPOINT] [--wait-s S]
-    fleet check CONFIG
+    fleet check CONFIG [--set PATH=VALUE ...]
     fleet bench {controller,sim} [--json]
 
 Exit codes: 0 success, 1 a run or process failed, 2 a bad config or bad arguments (one line on stderr
@@ -22,14 +23,30 @@ from fleet.proc import EXIT_CONFIG, EXIT_OK
 def _cmd_run(ns: argparse.Namespace) -> int:
     from fleet.launcher import run_command
 
-    return run_command(
-        ns.config,
-        run_id=ns.run_id,
-        connect=ns.connect,
-        progress=not ns.no_progress,
-        viewer=ns.viewer or ns.viewer_url is not None,
-        viewer_url=ns.viewer_url,
-    )
+    def run(config: str) -> int:
+        return run_command(
+            config,
+            run_id=ns.run_id,
+            connect=ns.connect,
+            progress=not ns.no_progress,
+            viewer=ns.viewer or ns.viewer_url is not None,
+            viewer_url=ns.viewer_url,
+        )
+
+    if not ns.set:
+        return run(ns.config)
+    # Every process of the run reads a config file: give them one with the overrides applied.
+    import tempfile
+
+    from fleet.config import ConfigError, load_config, write_resolved
+
+    try:
+        cfg = load_config(ns.config, ns.set)
+    except ConfigError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_CONFIG
+    with tempfile.TemporaryDirectory(prefix="fleet-set-") as folder:
+        return run(str(write_resolved(cfg, folder)))
 
 
 def _cmd_replay(ns: argparse.Namespace) -> int:
@@ -64,7 +81,7 @@ def _cmd_check(ns: argparse.Namespace) -> int:
     from fleet.config import ConfigError, load_config
 
     try:
-        cfg = load_config(ns.config)
+        cfg = load_config(ns.config, ns.set)
     except ConfigError as exc:
         print(exc, file=sys.stderr)
         return EXIT_CONFIG
@@ -80,6 +97,18 @@ def _cmd_bench(ns: argparse.Namespace) -> int:
     module = {"controller": "controller.bench", "sim": "simserver.bench"}[ns.what]
     argv = [sys.executable, "-m", module] + (["--json"] if ns.json else [])
     return subprocess.call(argv)
+
+
+def _add_set(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="PATH=VALUE",
+        help="override one config field before validation, e.g. --set sim.seed=3 --set comms.mode=none "
+        "--set robots[0].start.x_m=2; PATH names the field as errors do, VALUE is read as YAML; "
+        "repeatable, later ones win; validated like the file (a bad one exits 2)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -115,6 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="URL",
         help="a running rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy (implies --viewer)",
     )
+    _add_set(run)
     run.set_defaults(fn=_cmd_run)
 
     replay = sub.add_parser(
@@ -151,6 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     check = sub.add_parser("check", help="validate a config and its map without running anything")
     check.add_argument("config")
+    _add_set(check)
     check.set_defaults(fn=_cmd_check)
 
     bench = sub.add_parser("bench", help="benchmark the searcher's brain or the simulator (no network)")

@@ -5,7 +5,10 @@ so that a typo never silently becomes a default: unknown keys are rejected with 
 given twice is rejected (YAML would keep the last silently), wrong types and out-of-range values are
 rejected, and the map is loaded to check that every configured start pose lies in free space and that
 a random start (no ``start:`` given) has room (``sim.start_clearance_m``).
-Numbers are read as YAML 1.2 reads them, so ``1e-3`` is a number, not a string. Every failure is one :class:`ConfigError` whose text is a single line naming
+Numbers are read as YAML 1.2 reads them, so ``1e-3`` is a number, not a string.
+``load_config(path, overrides)`` first applies ``PATH=VALUE`` overrides (``fleet run --set sim.seed=3``)
+to the file's mapping, so they are validated by the same schema, and :func:`write_resolved` writes the
+result as a file for the processes of a run. Every failure is one :class:`ConfigError` whose text is a single line naming
 the file, the field and the fix, e.g.::
 
     configs/demo.yaml: robots[0].start: (1.00, 2.00) is inside a wall of configs/maps/a1_figure8.yaml; move it to free space
@@ -24,13 +27,14 @@ Sections (every figure the paper gives is the default; the paper's symbol is nam
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import difflib
 import math
 import re
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -242,6 +246,7 @@ class FleetConfig:
     comms: CommsConfig = _f(factory=CommsConfig)
     logging: LoggingConfig = _f(factory=LoggingConfig)
     source: str = field(default="", metadata={"internal": True})
+    overrides: tuple[str, ...] = field(default=(), metadata={"internal": True})
 
     @property
     def map_path(self) -> Path:
@@ -280,6 +285,13 @@ def _describe(tp: Any) -> str:
     return str(tp)
 
 
+def did_you_mean(key: str, known: typing.Iterable[str]) -> str:
+    """The fix for an unknown key: the closest known key, else the list of known keys."""
+    names = list(known)
+    close = difflib.get_close_matches(key, names, n=1)
+    return f"did you mean '{close[0]}'?" if close else f"known keys: {', '.join(names)}"
+
+
 class _Validator:
     def __init__(self, file: str) -> None:
         self.file = file
@@ -297,9 +309,7 @@ class _Validator:
         fields = {f.name: f for f in dataclasses.fields(cls) if not f.metadata.get("internal")}
         for key in data:
             if not isinstance(key, str) or key not in fields:
-                close = difflib.get_close_matches(str(key), list(fields), n=1)
-                hint = f"did you mean '{close[0]}'?" if close else f"known keys: {', '.join(fields)}"
-                self.fail(self.join(path, str(key)), "unknown key", hint)
+                self.fail(self.join(path, str(key)), "unknown key", did_you_mean(str(key), fields))
         hints = _hints(cls)
         kwargs: dict[str, Any] = {}
         for name, f in fields.items():
@@ -525,7 +535,7 @@ def _inside(grid: Any, pose: PoseConfig) -> bool:
 
 
 # ---------------------------------------------------------------------------------------------------------
-# reading YAML: the loader and duplicate keys
+# reading YAML: the loader, duplicate keys, overrides
 
 #: YAML 1.2 floats that YAML 1.1 (PyYAML's resolver) reads as strings: an exponent without a dot or without
 #: a sign (1e-3, 1E-3, 5e2, 1.5e3, .5e3). Dotted forms without an exponent (0.5, .5, 5.) it already reads.
@@ -536,7 +546,7 @@ class ConfigLoader(yaml.SafeLoader):
     """PyYAML's safe loader that also reads YAML 1.2 exponent floats (``1e-3``, ``5E2``) as numbers.
 
     A subclass, so the global ``yaml.SafeLoader`` is untouched. Fleet configs are read with it
-    (see :func:`read_yaml`, which also rejects duplicate keys).
+    (see :func:`read_yaml`, which also rejects duplicate keys) and so are ``--set`` values.
     """
 
 
@@ -592,8 +602,181 @@ def read_yaml(text: str, source: str | Path) -> Any:
         loader.dispose()
 
 
-def load_config(path: str | Path, *, check_map: bool = True) -> FleetConfig:
-    """Read, validate and (by default) check a fleet config against its map. Raises ConfigError."""
+_PATH_STEP = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[[0-9]+\])*)")
+_SET_EXAMPLE = "e.g. --set sim.seed=3 or --set robots[0].start.x_m=2"
+
+
+def _parse_override_path(text: str) -> list[str | int] | None:
+    """``a.b[0].c`` as steps ``['a', 'b', 0, 'c']``; None if it is not of that form."""
+    steps: list[str | int] = []
+    for part in text.split("."):
+        m = _PATH_STEP.fullmatch(part)
+        if m is None:
+            return None
+        steps.append(m.group(1))
+        steps.extend(int(i) for i in re.findall(r"\[([0-9]+)\]", m.group(2)))
+    return steps
+
+
+def _field_types(cls: type) -> dict[str, Any]:
+    hints = _hints(cls)
+    return {f.name: hints[f.name] for f in dataclasses.fields(cls) if not f.metadata.get("internal")}
+
+
+def _blank(cls: type, name: str) -> Any:
+    """What an override into field ``name`` of ``cls`` starts from when the file does not give it: the
+    default list (so ``sim.body.odom_error[2]=0.1`` keeps the other two), else an empty mapping or list."""
+    f = next(f for f in dataclasses.fields(cls) if f.name == name)
+    tp = _unwrap_optional(_hints(cls)[name])
+    if typing.get_origin(tp) is not tuple:
+        return {}
+    default = f.default if f.default is not dataclasses.MISSING else ()
+    return typing.cast(list[Any], _plain(default))
+
+
+def _unwrap_optional(tp: Any) -> Any:
+    if typing.get_origin(tp) in (typing.Union, types.UnionType):
+        return next(a for a in typing.get_args(tp) if a is not type(None))
+    return tp
+
+
+def _apply_one(data: dict[str, Any], text: str, source: str) -> None:
+    """Set one ``PATH=VALUE`` override in the raw mapping ``data`` (in place), the path checked against
+    the schema (FleetConfig) so that a typo is an unknown key with a did-you-mean."""
+    path_text, eq, value_text = text.partition("=")
+    path_text = path_text.strip()
+    if not eq:
+        raise ConfigError(
+            source,
+            path_text,
+            f"--set {text!r} has no '='",
+            f"write --set {path_text or 'PATH'}=VALUE, {_SET_EXAMPLE}",
+        )
+    steps = _parse_override_path(path_text)
+    if not steps:
+        indexed = re.sub(r"\.([0-9]+)(?=\.|$)", r"[\1]", path_text)
+        raise ConfigError(
+            source,
+            path_text or "(empty)",
+            f"--set {text!r}: the path is not of the form a.b[0].c",
+            f"index a list in brackets, --set {indexed}={value_text}"
+            if indexed != path_text and _parse_override_path(indexed)
+            else f"name a config field as errors do, {_SET_EXAMPLE}",
+        )
+    try:
+        value = read_yaml(value_text, source)
+    except ConfigError as exc:  # a key twice inside the value
+        inner = exc.field_path
+        raise ConfigError(
+            source,
+            path_text + (inner if inner.startswith("[") else f".{inner}"),
+            f"{exc.problem} of the --set value",
+            exc.fix,
+        ) from None
+    except yaml.YAMLError as exc:
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError(
+            source,
+            path_text,
+            f"--set value {value_text!r} is not valid YAML ({problem})",
+            "quote the value for the shell, e.g. --set 'robots=[{id: r1}]'",
+        ) from None
+    tp: Any = FleetConfig
+    node: Any = data
+    where = ""
+    for i, step in enumerate(steps):
+        last = i == len(steps) - 1
+        tp = _unwrap_optional(tp)
+        if isinstance(step, str):
+            if not dataclasses.is_dataclass(tp):
+                raise ConfigError(
+                    source,
+                    where,
+                    f"--set {path_text}: {where} is {_describe(tp)}, it has no key '{step}'",
+                    f"set {where} itself, {_SET_EXAMPLE}",
+                )
+            owner = tp
+            fields = _field_types(typing.cast(type, tp))
+            sub = _join(where, step)
+            if step not in fields:
+                raise ConfigError(
+                    source, sub, f"unknown key in --set {path_text}", did_you_mean(step, fields)
+                )
+            tp = fields[step]
+            if not isinstance(node, dict):
+                raise ConfigError(
+                    source,
+                    where,
+                    f"--set {path_text}: the file gives {where} as {type(node).__name__}, not a mapping",
+                    f"fix {where} in the file first",
+                )
+            if last:
+                node[step] = value
+            else:
+                if node.get(step) is None:
+                    node[step] = _blank(typing.cast(type, owner), step)
+                node = node[step]
+            where = sub
+        else:
+            sub = f"{where}[{step}]"
+            if typing.get_origin(tp) is not tuple:
+                raise ConfigError(
+                    source,
+                    sub,
+                    f"--set {path_text}: {where} is {_describe(tp)}, not a list",
+                    f"drop the index, {_SET_EXAMPLE}",
+                )
+            items = typing.get_args(tp)
+            if not isinstance(node, list):
+                raise ConfigError(
+                    source,
+                    where,
+                    f"--set {path_text}: the file gives {where} as {type(node).__name__}, not a list",
+                    f"fix {where} in the file first",
+                )
+            if step >= len(node):
+                raise ConfigError(
+                    source,
+                    sub,
+                    f"--set {path_text}: {where} has {len(node)} items",
+                    (f"use an index below {len(node)}, or " if node else "")
+                    + f"set the whole list, e.g. --set '{where}=[...]'",
+                )
+            tp = items[0] if len(items) == 2 and items[1] is Ellipsis else items[min(step, len(items) - 1)]
+            if last:
+                node[step] = value
+            else:
+                if node[step] is None:
+                    node[step] = {}
+                node = node[step]
+            where = sub
+
+
+def apply_overrides(data: Any, overrides: Sequence[str], source: str | Path) -> Any:
+    """The raw config mapping with each ``PATH=VALUE`` override applied in order (later ones win).
+
+    ``PATH`` names a field as errors do (``sim.seed``, ``robots[0].start.x_m``, ``target.waypoints[1]``);
+    ``VALUE`` is read as YAML with :class:`ConfigLoader` (``3``, ``1e-3``, ``none``, ``[1, 2]``, ``{x_m: 1,
+    y_m: 2}``, empty or ``null`` for "not given"). Missing mappings on the way are created; a list index
+    must exist. ``data`` is not modified. The result still goes through :func:`parse_config`, so an
+    override is validated exactly as the same value written in the file. Raises ConfigError.
+    """
+    if not overrides:
+        return data
+    out: Any = {} if data is None else copy.deepcopy(data)
+    if not isinstance(out, dict):
+        return out  # parse_config reports that the file is not a mapping
+    for text in overrides:
+        _apply_one(out, text, str(source))
+    return out
+
+
+def load_config(path: str | Path, overrides: Sequence[str] = (), *, check_map: bool = True) -> FleetConfig:
+    """Read, validate and (by default) check a fleet config against its map. Raises ConfigError.
+
+    ``overrides`` are ``PATH=VALUE`` strings (``fleet run --set``), applied to the file's mapping before
+    validation (:func:`apply_overrides`); the returned config records them in ``overrides``.
+    """
     p = Path(path)
     if not p.exists():
         raise ConfigError(p, "", "no such file", "check the path of the config file")
@@ -608,16 +791,35 @@ def load_config(path: str | Path, *, check_map: bool = True) -> FleetConfig:
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "somewhere"
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise ConfigError(p, "", f"YAML syntax error at {where}: {problem}", "fix the YAML syntax") from None
+    data = apply_overrides(data, overrides, p)
     cfg = parse_config(data if data is not None else {}, p)
+    cfg = dataclasses.replace(cfg, overrides=tuple(overrides))
     if check_map:
         check_against_map(cfg)
     return cfg
+
+
+def write_resolved(cfg: FleetConfig, folder: str | Path) -> Path:
+    """Write the resolved config as a standalone file ``folder/<config stem>.yaml`` and return its path.
+
+    This is how a run with ``--set`` overrides reaches its processes, which each read a config file: the
+    file holds every value (defaults filled in, overrides applied) and the map as an absolute path, so it
+    loads from any folder to the same config. A comment header names the source file and the overrides.
+    """
+    data = to_dict(cfg)
+    data["map"]["path"] = str(cfg.map_path)
+    header = [f"# resolved from {cfg.source}"] + [f"#   --set {o}" for o in cfg.overrides]
+    out = Path(folder) / f"{Path(cfg.source).stem or 'fleet'}.yaml"
+    body = yaml.safe_dump(data, sort_keys=True, default_flow_style=False)
+    out.write_text("\n".join(header) + "\n" + body, encoding="utf-8")
+    return out
 
 
 def to_dict(cfg: FleetConfig) -> dict[str, Any]:
     """The resolved config as plain data (defaults filled in), e.g. for MCAP metadata."""
     out = dataclasses.asdict(cfg)
     out.pop("source", None)
+    out.pop("overrides", None)
     return typing.cast(dict[str, Any], _plain(out))
 
 
