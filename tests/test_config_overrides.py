@@ -7,9 +7,15 @@ from pathlib import Path
 import pytest
 import yaml
 
-from fleet.cli import build_parser, main
 from fleet.config import ConfigError, apply_overrides, dump_resolved, load_config, to_dict, write_resolved
 
+try:  # the fleet-wide tools live in fleet/tools/ (the kernel stays apart from them)
+    from fleet.tools import cli
+except ImportError:
+    from fleet import cli  # type: ignore[no-redef]
+
+build_parser, main = cli.build_parser, cli.main
+FLEET = [sys.executable, "-m", cli.__name__]
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "configs" / "demo.yaml"
 A1 = ROOT / "configs" / "maps" / "a1_figure8.yaml"
@@ -158,17 +164,7 @@ def test_help_describes_set(command):
 def test_fleet_run_with_a_bad_set_exits_2_before_starting(tmp_path):
     logs = tmp_path / "logs"
     proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "fleet",
-            "run",
-            str(DEMO),
-            "--set",
-            "comms.mod=none",
-            "--set",
-            f"logging.dir={logs}",
-        ],
+        [*FLEET, "run", str(DEMO), "--set", "comms.mod=none", "--set", f"logging.dir={logs}"],
         capture_output=True,
         text=True,
         timeout=60,
@@ -183,19 +179,18 @@ def test_fleet_run_with_a_bad_set_exits_2_before_starting(tmp_path):
 
 @pytest.mark.integration
 def test_fleet_run_processes_see_the_overrides(tmp_path):
-    from fleet.replay import LogReport, iter_log
+    from mcap.reader import make_reader
 
     logs = tmp_path / "logs"
     sets = ["sim.seed=3", "comms.mode=none", "sim.duration_s=2", "controller.particles=500"]
     sets += ["controller.force_subset=50", f"logging.dir={logs}"]
-    argv = [sys.executable, "-m", "fleet", "run", str(DEMO), "--run-id", "it-set", "--no-progress"]
+    argv = [*FLEET, "run", str(DEMO), "--run-id", "it-set", "--no-progress"]
     for s in sets:
         argv += ["--set", s]
     proc = subprocess.run(argv, capture_output=True, text=True, timeout=240, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
-    report = LogReport()
-    for _ in iter_log(logs / "it-set.mcap", report):
-        pass
-    recorded = yaml.safe_load(report.metadata["fleet.config"]["yaml"])
+    with (logs / "it-set.mcap").open("rb") as f:
+        metadata = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+    recorded = yaml.safe_load(metadata["fleet.config"]["yaml"])
     assert recorded["sim"]["seed"] == 3 and recorded["comms"]["mode"] == "none"
     assert recorded["sim"]["duration_s"] == 2 and recorded["controller"]["particles"] == 500
