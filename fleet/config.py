@@ -1,9 +1,14 @@
 """The fleet config: one YAML file describes a whole run.
 
 ``load_config(path)`` reads and validates a file into a frozen :class:`FleetConfig`. Validation is strict
-so that a typo never silently becomes a default: unknown keys are rejected with a did-you-mean, wrong
-types and out-of-range values are rejected, and the map is loaded to check that every configured start
-pose lies in free space. Every failure is one :class:`ConfigError` whose text is a single line naming
+so that a typo never silently becomes a default: unknown keys are rejected with a did-you-mean, a key
+given twice is rejected (YAML would keep the last silently), wrong types and out-of-range values are
+rejected, and the map is loaded to check that every configured start pose lies in free space and that
+a random start (no ``start:`` given) has room (``sim.start_clearance_m``).
+Numbers are read as YAML 1.2 reads them, so ``1e-3`` is a number, not a string.
+``load_config(path, overrides)`` first applies ``PATH=VALUE`` overrides (``fleet run --set sim.seed=3``)
+to the file's mapping, so they are validated by the same schema, and :func:`write_resolved` writes the
+result as a file for the processes of a run. Every failure is one :class:`ConfigError` whose text is a single line naming
 the file, the field and the fix, e.g.::
 
     configs/demo.yaml: robots[0].start: (1.00, 2.00) is inside a wall of configs/maps/a1_figure8.yaml; move it to free space
@@ -22,12 +27,14 @@ Sections (every figure the paper gives is the default; the paper's symbol is nam
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import difflib
 import math
+import re
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -47,6 +54,11 @@ class ConfigError(ValueError):
         self.fix = fix
         where = f"{self.file}: {field_path}: " if field_path else f"{self.file}: "
         super().__init__(f"{where}{problem}; {fix}")
+
+
+#: pioneer.inc's ``origin [-0.04465 0 0 0]``: the centre of rotation sits this far behind the body's centre.
+#: The simulator's ``BodyParams.offset_x_m`` default; tests/test_config_starts.py keeps the two equal.
+PIONEER_OFFSET_X_M = -0.04465
 
 
 def _f(
@@ -101,6 +113,13 @@ class BodyConfig:
         (0.03, 0.03, 0.05), help="odom only: error fractions of x, y, theta (Stage's odom_error)"
     )
 
+    @property
+    def radius_m(self) -> float:
+        """Circumscribed radius about the centre of rotation, as the simulator computes it for this body
+        (``simserver.params.BodyParams.radius_m`` with pioneer.inc's origin offset): the least clearance
+        a random start gets, whatever ``sim.start_clearance_m`` says."""
+        return math.hypot(abs(PIONEER_OFFSET_X_M) + 0.5 * self.length_m, 0.5 * self.width_m)
+
 
 @dataclass(frozen=True, kw_only=True)
 class SimConfig:
@@ -116,7 +135,12 @@ class SimConfig:
     cmd_timeout_s: float = _f(
         10.0, lo=0.01, hi=600.0, help="lockstep: wait this long for a cmd, then count it missed"
     )
-    start_clearance_m: float = _f(0.5, lo=0.0, hi=10.0, help="random starts: minimum clearance")
+    start_clearance_m: float = _f(
+        0.5,
+        lo=0.0,
+        hi=10.0,
+        help="random starts: minimum clearance from walls (never below the body's radius)",
+    )
     body: BodyConfig = _f(factory=BodyConfig)
 
 
@@ -222,6 +246,7 @@ class FleetConfig:
     comms: CommsConfig = _f(factory=CommsConfig)
     logging: LoggingConfig = _f(factory=LoggingConfig)
     source: str = field(default="", metadata={"internal": True})
+    overrides: tuple[str, ...] = field(default=(), metadata={"internal": True})
 
     @property
     def map_path(self) -> Path:
@@ -260,6 +285,13 @@ def _describe(tp: Any) -> str:
     return str(tp)
 
 
+def did_you_mean(key: str, known: typing.Iterable[str]) -> str:
+    """The fix for an unknown key: the closest known key, else the list of known keys."""
+    names = list(known)
+    close = difflib.get_close_matches(key, names, n=1)
+    return f"did you mean '{close[0]}'?" if close else f"known keys: {', '.join(names)}"
+
+
 class _Validator:
     def __init__(self, file: str) -> None:
         self.file = file
@@ -277,9 +309,7 @@ class _Validator:
         fields = {f.name: f for f in dataclasses.fields(cls) if not f.metadata.get("internal")}
         for key in data:
             if not isinstance(key, str) or key not in fields:
-                close = difflib.get_close_matches(str(key), list(fields), n=1)
-                hint = f"did you mean '{close[0]}'?" if close else f"known keys: {', '.join(fields)}"
-                self.fail(self.join(path, str(key)), "unknown key", hint)
+                self.fail(self.join(path, str(key)), "unknown key", did_you_mean(str(key), fields))
         hints = _hints(cls)
         kwargs: dict[str, Any] = {}
         for name, f in fields.items():
@@ -405,7 +435,7 @@ def parse_config(data: Any, source: str | Path) -> FleetConfig:
 
 
 def check_against_map(cfg: FleetConfig) -> None:
-    """Load the map and check every configured pose; raises ConfigError."""
+    """Load the map and check every configured pose, and that random starts fit; raises ConfigError."""
     from fleet.maps import MapError, load_map
 
     v = _Validator(cfg.source)
@@ -441,6 +471,7 @@ def check_against_map(cfg: FleetConfig) -> None:
                 else f"({pose.x_m:.2f}, {pose.y_m:.2f}) is outside the map {cfg.map.path}",
                 "move it to free space",
             )
+    _check_random_starts(cfg, grid, v)
     for i, (x, y) in enumerate(cfg.target.waypoints):
         if not bool(grid.is_free_xy(x, y)):
             v.fail(
@@ -450,13 +481,302 @@ def check_against_map(cfg: FleetConfig) -> None:
             )
 
 
+def random_start_clearance_m(cfg: FleetConfig) -> float:
+    """The clearance from walls a random start gets: ``sim.start_clearance_m``, but never less than the
+    body's circumscribed radius (:attr:`BodyConfig.radius_m`), as the simulator places random starts."""
+    return max(cfg.sim.start_clearance_m, cfg.sim.body.radius_m)
+
+
+def random_starts(cfg: FleetConfig) -> list[str]:
+    """The fields that start at random: each robot without ``start``, and a target without ``start``
+    (unless its behaviour is ``none``: then there is no target)."""
+    out = [f"robots[{i}]" for i, r in enumerate(cfg.robots) if r.start is None]
+    if cfg.target.start is None and cfg.target.behaviour != "none":
+        out.append("target")
+    return out
+
+
+def _check_random_starts(cfg: FleetConfig, grid: Any, v: _Validator) -> None:
+    """Fail on ``sim.start_clearance_m`` when something starts at random and no cell of the map (at its
+    native resolution, the simulator's grid) has the clearance a random start needs."""
+    from fleet.maps import start_cells, start_clearance
+
+    who = random_starts(cfg)
+    if not who:
+        return
+    clearance = random_start_clearance_m(cfg)
+    if bool(start_cells(grid, clearance).any()):
+        return
+    room = start_clearance(grid)
+    best = float(room[~grid.blocked].max()) if bool((~grid.blocked).any()) else 0.0
+    best = math.floor(best * 100.0) / 100.0  # shown and suggested: a value that works
+    named = who[:3] + ([f"{len(who) - 3} more"] if len(who) > 3 else [])
+    starts = named[0] if len(named) == 1 else ", ".join(named[:-1]) + " and " + named[-1]
+    give = f"give {starts} a 'start:' pose in free space"
+    radius = cfg.sim.body.radius_m
+    if clearance > cfg.sim.start_clearance_m:
+        problem = (
+            f"no free cell of {cfg.map.path} has {clearance:.2f} m clearance (the body's radius) "
+            f"for the random start of {starts}; the most is {best:g} m"
+        )
+        fix = give
+    else:
+        problem = (
+            f"no free cell of {cfg.map.path} has {clearance:g} m clearance for the random start of "
+            f"{starts}; the most is {best:g} m"
+        )
+        fix = f"lower sim.start_clearance_m to {best:g} or less, or {give}" if best >= radius else give
+    v.fail("sim.start_clearance_m", problem, fix)
+
+
 def _inside(grid: Any, pose: PoseConfig) -> bool:
     row, col = grid.cell_of(pose.x_m, pose.y_m)
     return bool(grid.inside(row, col))
 
 
-def load_config(path: str | Path, *, check_map: bool = True) -> FleetConfig:
-    """Read, validate and (by default) check a fleet config against its map. Raises ConfigError."""
+# ---------------------------------------------------------------------------------------------------------
+# reading YAML: the loader, duplicate keys, overrides
+
+#: YAML 1.2 floats that YAML 1.1 (PyYAML's resolver) reads as strings: an exponent without a dot or without
+#: a sign (1e-3, 1E-3, 5e2, 1.5e3, .5e3). Dotted forms without an exponent (0.5, .5, 5.) it already reads.
+_FLOAT_EXPONENT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
+
+
+class ConfigLoader(yaml.SafeLoader):
+    """PyYAML's safe loader that also reads YAML 1.2 exponent floats (``1e-3``, ``5E2``) as numbers.
+
+    A subclass, so the global ``yaml.SafeLoader`` is untouched. Fleet configs are read with it
+    (see :func:`read_yaml`, which also rejects duplicate keys) and so are ``--set`` values.
+    """
+
+
+ConfigLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_EXPONENT, list("-+0123456789."))
+
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+
+
+def _join(path: str, name: str) -> str:
+    return f"{path}.{name}" if path else name
+
+
+def _check_duplicates(node: yaml.Node, path: str, source: str, seen: set[int]) -> None:
+    """Raise ConfigError at the first key that appears twice in one mapping (PyYAML keeps the last one)."""
+    if id(node) in seen:  # an alias of a node already walked (or a recursive one)
+        return
+    seen.add(id(node))
+    if isinstance(node, yaml.MappingNode):
+        first_line: dict[tuple[str, str], int] = {}
+        for key_node, value_node in node.value:
+            sub = path
+            if isinstance(key_node, yaml.ScalarNode) and key_node.tag != _MERGE_TAG:
+                key = (key_node.tag, key_node.value)
+                sub = _join(path, key_node.value)
+                line = key_node.start_mark.line + 1
+                if key in first_line:
+                    raise ConfigError(
+                        source,
+                        sub,
+                        f"duplicate key '{key_node.value}' at line {line} (first at line {first_line[key]})",
+                        f"keep one '{key_node.value}:' and merge the two into it",
+                    )
+                first_line[key] = line
+            _check_duplicates(value_node, sub, source, seen)
+    elif isinstance(node, yaml.SequenceNode):
+        for i, item in enumerate(node.value):
+            _check_duplicates(item, f"{path}[{i}]", source, seen)
+
+
+def read_yaml(text: str, source: str | Path) -> Any:
+    """Parse YAML text with :class:`ConfigLoader`; a duplicate key raises ConfigError naming it.
+
+    ``source`` names the file in the error. YAML syntax errors propagate as ``yaml.YAMLError``.
+    """
+    loader = ConfigLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _check_duplicates(node, "", str(source), set())
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
+
+
+_PATH_STEP = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[[0-9]+\])*)")
+_SET_EXAMPLE = "e.g. --set sim.seed=3 or --set robots[0].start.x_m=2"
+
+
+def _parse_override_path(text: str) -> list[str | int] | None:
+    """``a.b[0].c`` as steps ``['a', 'b', 0, 'c']``; None if it is not of that form."""
+    steps: list[str | int] = []
+    for part in text.split("."):
+        m = _PATH_STEP.fullmatch(part)
+        if m is None:
+            return None
+        steps.append(m.group(1))
+        steps.extend(int(i) for i in re.findall(r"\[([0-9]+)\]", m.group(2)))
+    return steps
+
+
+def _field_types(cls: type) -> dict[str, Any]:
+    hints = _hints(cls)
+    return {f.name: hints[f.name] for f in dataclasses.fields(cls) if not f.metadata.get("internal")}
+
+
+def _blank(cls: type, name: str) -> Any:
+    """What an override into field ``name`` of ``cls`` starts from when the file does not give it: the
+    default list (so ``sim.body.odom_error[2]=0.1`` keeps the other two), else an empty mapping or list."""
+    f = next(f for f in dataclasses.fields(cls) if f.name == name)
+    tp = _unwrap_optional(_hints(cls)[name])
+    if typing.get_origin(tp) is not tuple:
+        return {}
+    default = f.default if f.default is not dataclasses.MISSING else ()
+    return typing.cast(list[Any], _plain(default))
+
+
+def _unwrap_optional(tp: Any) -> Any:
+    if typing.get_origin(tp) in (typing.Union, types.UnionType):
+        return next(a for a in typing.get_args(tp) if a is not type(None))
+    return tp
+
+
+def _apply_one(data: dict[str, Any], text: str, source: str) -> None:
+    """Set one ``PATH=VALUE`` override in the raw mapping ``data`` (in place), the path checked against
+    the schema (FleetConfig) so that a typo is an unknown key with a did-you-mean."""
+    path_text, eq, value_text = text.partition("=")
+    path_text = path_text.strip()
+    if not eq:
+        raise ConfigError(
+            source,
+            path_text,
+            f"--set {text!r} has no '='",
+            f"write --set {path_text or 'PATH'}=VALUE, {_SET_EXAMPLE}",
+        )
+    steps = _parse_override_path(path_text)
+    if not steps:
+        indexed = re.sub(r"\.([0-9]+)(?=\.|$)", r"[\1]", path_text)
+        raise ConfigError(
+            source,
+            path_text or "(empty)",
+            f"--set {text!r}: the path is not of the form a.b[0].c",
+            f"index a list in brackets, --set {indexed}={value_text}"
+            if indexed != path_text and _parse_override_path(indexed)
+            else f"name a config field as errors do, {_SET_EXAMPLE}",
+        )
+    try:
+        value = read_yaml(value_text, source)
+    except ConfigError as exc:  # a key twice inside the value
+        inner = exc.field_path
+        raise ConfigError(
+            source,
+            path_text + (inner if inner.startswith("[") else f".{inner}"),
+            f"{exc.problem} of the --set value",
+            exc.fix,
+        ) from None
+    except yaml.YAMLError as exc:
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError(
+            source,
+            path_text,
+            f"--set value {value_text!r} is not valid YAML ({problem})",
+            "quote the value for the shell, e.g. --set 'robots=[{id: r1}]'",
+        ) from None
+    tp: Any = FleetConfig
+    node: Any = data
+    where = ""
+    for i, step in enumerate(steps):
+        last = i == len(steps) - 1
+        tp = _unwrap_optional(tp)
+        if isinstance(step, str):
+            if not dataclasses.is_dataclass(tp):
+                raise ConfigError(
+                    source,
+                    where,
+                    f"--set {path_text}: {where} is {_describe(tp)}, it has no key '{step}'",
+                    f"set {where} itself, {_SET_EXAMPLE}",
+                )
+            owner = tp
+            fields = _field_types(typing.cast(type, tp))
+            sub = _join(where, step)
+            if step not in fields:
+                raise ConfigError(
+                    source, sub, f"unknown key in --set {path_text}", did_you_mean(step, fields)
+                )
+            tp = fields[step]
+            if not isinstance(node, dict):
+                raise ConfigError(
+                    source,
+                    where,
+                    f"--set {path_text}: the file gives {where} as {type(node).__name__}, not a mapping",
+                    f"fix {where} in the file first",
+                )
+            if last:
+                node[step] = value
+            else:
+                if node.get(step) is None:
+                    node[step] = _blank(typing.cast(type, owner), step)
+                node = node[step]
+            where = sub
+        else:
+            sub = f"{where}[{step}]"
+            if typing.get_origin(tp) is not tuple:
+                raise ConfigError(
+                    source,
+                    sub,
+                    f"--set {path_text}: {where} is {_describe(tp)}, not a list",
+                    f"drop the index, {_SET_EXAMPLE}",
+                )
+            items = typing.get_args(tp)
+            if not isinstance(node, list):
+                raise ConfigError(
+                    source,
+                    where,
+                    f"--set {path_text}: the file gives {where} as {type(node).__name__}, not a list",
+                    f"fix {where} in the file first",
+                )
+            if step >= len(node):
+                raise ConfigError(
+                    source,
+                    sub,
+                    f"--set {path_text}: {where} has {len(node)} items",
+                    (f"use an index below {len(node)}, or " if node else "")
+                    + f"set the whole list, e.g. --set '{where}=[...]'",
+                )
+            tp = items[0] if len(items) == 2 and items[1] is Ellipsis else items[min(step, len(items) - 1)]
+            if last:
+                node[step] = value
+            else:
+                if node[step] is None:
+                    node[step] = {}
+                node = node[step]
+            where = sub
+
+
+def apply_overrides(data: Any, overrides: Sequence[str], source: str | Path) -> Any:
+    """The raw config mapping with each ``PATH=VALUE`` override applied in order (later ones win).
+
+    ``PATH`` names a field as errors do (``sim.seed``, ``robots[0].start.x_m``, ``target.waypoints[1]``);
+    ``VALUE`` is read as YAML with :class:`ConfigLoader` (``3``, ``1e-3``, ``none``, ``[1, 2]``, ``{x_m: 1,
+    y_m: 2}``, empty or ``null`` for "not given"). Missing mappings on the way are created; a list index
+    must exist. ``data`` is not modified. The result still goes through :func:`parse_config`, so an
+    override is validated exactly as the same value written in the file. Raises ConfigError.
+    """
+    if not overrides:
+        return data
+    out: Any = {} if data is None else copy.deepcopy(data)
+    if not isinstance(out, dict):
+        return out  # parse_config reports that the file is not a mapping
+    for text in overrides:
+        _apply_one(out, text, str(source))
+    return out
+
+
+def load_config(path: str | Path, overrides: Sequence[str] = (), *, check_map: bool = True) -> FleetConfig:
+    """Read, validate and (by default) check a fleet config against its map. Raises ConfigError.
+
+    ``overrides`` are ``PATH=VALUE`` strings (``fleet run --set``), applied to the file's mapping before
+    validation (:func:`apply_overrides`); the returned config records them in ``overrides``.
+    """
     p = Path(path)
     if not p.exists():
         raise ConfigError(p, "", "no such file", "check the path of the config file")
@@ -465,22 +785,41 @@ def load_config(path: str | Path, *, check_map: bool = True) -> FleetConfig:
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(p, "", f"cannot read it ({exc})", "make it a readable UTF-8 YAML file") from None
     try:
-        data = yaml.safe_load(text)
+        data = read_yaml(text, p)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "somewhere"
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise ConfigError(p, "", f"YAML syntax error at {where}: {problem}", "fix the YAML syntax") from None
+    data = apply_overrides(data, overrides, p)
     cfg = parse_config(data if data is not None else {}, p)
+    cfg = dataclasses.replace(cfg, overrides=tuple(overrides))
     if check_map:
         check_against_map(cfg)
     return cfg
+
+
+def write_resolved(cfg: FleetConfig, folder: str | Path) -> Path:
+    """Write the resolved config as a standalone file ``folder/<config stem>.yaml`` and return its path.
+
+    This is how a run with ``--set`` overrides reaches its processes, which each read a config file: the
+    file holds every value (defaults filled in, overrides applied) and the map as an absolute path, so it
+    loads from any folder to the same config. A comment header names the source file and the overrides.
+    """
+    data = to_dict(cfg)
+    data["map"]["path"] = str(cfg.map_path)
+    header = [f"# resolved from {cfg.source}"] + [f"#   --set {o}" for o in cfg.overrides]
+    out = Path(folder) / f"{Path(cfg.source).stem or 'fleet'}.yaml"
+    body = yaml.safe_dump(data, sort_keys=True, default_flow_style=False)
+    out.write_text("\n".join(header) + "\n" + body, encoding="utf-8")
+    return out
 
 
 def to_dict(cfg: FleetConfig) -> dict[str, Any]:
     """The resolved config as plain data (defaults filled in), e.g. for MCAP metadata."""
     out = dataclasses.asdict(cfg)
     out.pop("source", None)
+    out.pop("overrides", None)
     return typing.cast(dict[str, Any], _plain(out))
 
 
