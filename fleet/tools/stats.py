@@ -38,8 +38,9 @@ Wilcoxon conventions (matched to Tables 3 and 4):
 - z is the normal approximation without continuity correction, from ``scipy.stats.wilcoxon(...,
   method="asymptotic", correction=False).zstatistic``: ``z = (min(R-, R+) - n(n+1)/4) / sigma``, so it
   is never positive, as in the paper. p is the two-sided p of that same approximation (the paper's
-  p-values are those of its z: z = -0.942 gives p = 0.346 in Table 3). Without ties the z formula
-  reproduces the paper's z exactly from its rank sums (n = 38, R- = 59: z = -4.518).
+  p-values are those of its z: z = -0.942 gives p = 0.346 in Table 3). From its rank sums alone the
+  untied variance gives the paper's z to within 0.001 (n = 38, R- = 59: -4.5175 against -4.518), the
+  paper's |z| being the larger where its data had ties, as a tie-corrected variance makes it.
 
 >>> rng = np.random.default_rng(0)
 >>> s = describe(np.array([1.0, 2.0, 3.0, 4.0]), rng)
