@@ -12,7 +12,8 @@
   the plots, and the invalid trials with their reason.
 - PNGs (matplotlib, Agg): Figure 13's stacked bars (per condition: mean % of the trial before the first
   sighting + mean % unobserved after it), Figure 15's histograms of the time to locate the target per
-  team size and mode, and a box plot with the points over it per metric.
+  team size and mode, and a box plot per condition with the points over it, one PNG per metric
+  (a panel per robot and one per team).
 
 Every number in report.md is computable from trials.csv with ``fleet.tools.stats``: invalid trials are
 dropped (a trial is invalid when any of its rows has ``valid`` false or ``missed_commands`` > 0); a
@@ -807,27 +808,31 @@ def _figure_histogram(
 def _box_plot(
     name: str,
     metric: str,
-    per: str,
+    pers: Sequence[str],
     rows: Sequence[Mapping[str, Any]],
     labels: Mapping[str, str],
     out_dir: Path,
     base_seed: int,
 ) -> Path:
-    samples = [select(rows, c, metric, per) for c in labels]
-    fig, ax = plt.subplots(figsize=(1.8 + 1.1 * len(labels), 3.6))
-    data = [s.values for s in samples]
-    ax.boxplot(data, showfliers=False)
-    jitter_rng = cell_rng(base_seed, name, metric, per, "jitter")
-    for i, s in enumerate(samples, start=1):
-        xs = i + jitter_rng.uniform(-0.15, 0.15, size=s.values.size)
-        ax.scatter(xs[~s.censored], s.values[~s.censored], s=10, color="k", alpha=0.6)
-        ax.scatter(xs[s.censored], s.values[s.censored], s=14, marker="x", color="tab:red", alpha=0.8)
-    ax.set_xticks(range(1, len(labels) + 1))
-    ax.set_xticklabels(list(labels.values()), fontsize=7, rotation=15)
-    ax.set_ylabel(metric)
-    ax.set_title(f"{name}: {metric} per {per} (x: censored at the limit)", fontsize=9)
+    """One PNG per metric: a box per condition with the values over it, one panel per robot/team."""
+    fig, axes = plt.subplots(
+        1, len(pers), figsize=(len(pers) * (1.8 + 1.1 * len(labels)), 3.6), squeeze=False
+    )
+    for ax, per in zip(axes[0], pers, strict=True):
+        samples = [select(rows, c, metric, per) for c in labels]
+        ax.boxplot([s.values for s in samples], showfliers=False)
+        jitter_rng = cell_rng(base_seed, name, metric, per, "jitter")
+        for i, s in enumerate(samples, start=1):
+            xs = i + jitter_rng.uniform(-0.15, 0.15, size=s.values.size)
+            ax.scatter(xs[~s.censored], s.values[~s.censored], s=10, color="k", alpha=0.6)
+            ax.scatter(xs[s.censored], s.values[s.censored], s=14, marker="x", color="tab:red", alpha=0.8)
+        ax.set_xticks(range(1, len(labels) + 1))
+        ax.set_xticklabels(list(labels.values()), fontsize=7, rotation=15)
+        ax.set_ylabel(metric)
+        ax.set_title(f"per {per}", fontsize=9)
+    fig.suptitle(f"{name}: {metric} (x: censored at the limit)", fontsize=10)
     fig.tight_layout()
-    path = out_dir / f"{name}_{metric}_{per}.png"
+    path = out_dir / f"{name}_{metric}.png"
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
@@ -878,9 +883,10 @@ def _experiment_section(
             raise ValueError(f"unknown figure kind {kind!r}; expected unobserved_stacked or histogram")
         figs_md += md
         pngs.append(path)
-    for metric, per in shown:
-        path = _box_plot(name, metric, per, rows, labels, out_dir, base_seed)
-        figs_md += [f"![{metric} per {per}]({path.name})", ""]
+    for metric in dict.fromkeys(m for m, _ in shown):
+        pers = [per for m, per in shown if m == metric]
+        path = _box_plot(name, metric, pers, rows, labels, out_dir, base_seed)
+        figs_md += [f"![{metric} per {' and per '.join(pers)}]({path.name})", ""]
         pngs.append(path)
     out += figs_md + desc
     out += ["### Invalid trials (excluded)", ""]
@@ -926,11 +932,11 @@ def write_report(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     specs = [spec] if isinstance(spec, Mapping) else list(spec)
-    all_rows = sorted_rows(rows)
-    for r in all_rows:
+    for r in rows:
         missing = [c for c in ("experiment", "condition", "trial", "seed", "robot", "limit_s") if c not in r]
         if missing:
             raise ValueError(f"row without {missing}: {r!r}")
+    all_rows = sorted_rows(rows)
     known = {str(s["name"]) for s in specs}
     specs += [{"name": e} for e in sorted({str(r["experiment"]) for r in all_rows} - known)]
     base_seed = int(rng.integers(0, 2**32))
