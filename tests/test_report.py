@@ -391,3 +391,12 @@ def test_experiment_without_spec_gets_descriptives(tmp_path: Path):
     rep = write_report(rows, [], tmp_path, np.random.default_rng(0))
     md = rep.report_md.read_text()
     assert "## a2: a2" in md and "first_seen_s (per robot)" in parse_md_tables(md)
+
+
+def test_docstring_examples():
+    import doctest
+
+    import fleet.tools.report
+
+    result = doctest.testmod(fleet.tools.report)
+    assert result.attempted > 0 and result.failed == 0

@@ -199,3 +199,12 @@ def test_describe_edge_cases():
 def test_censor_at_limit_per_value_limits():
     out = censor_at_limit([1.0, 2.0, 3.0], [True, False, True], np.array([300.0, 300.0, 400.0]))
     assert out.tolist() == [300.0, 2.0, 400.0]
+
+
+def test_docstring_examples():
+    import doctest
+
+    import fleet.tools.stats
+
+    result = doctest.testmod(fleet.tools.stats)
+    assert result.attempted > 0 and result.failed == 0
