@@ -64,7 +64,7 @@ def make_rows() -> list[dict[str, Any]]:
                     "robot": f"s{i + 1}",
                     "first_seen_s": first if seen else LIMIT_S,
                     "censored": not seen,
-                    "unobserved_s": (first + 10.0 * (i + 1) + trial) if seen else LIMIT_S,
+                    "unobserved_s": (first + 10.0 * (i + 1) + trial) if first is not None else LIMIT_S,
                     "tracked_share": (0.5 + 0.1 * i - 0.05 * trial) if seen else None,
                     "est_error_m": (0.25 + 0.125 * trial) if seen else None,
                     "distance_m": 40.0 + 3.5 * i + trial,
