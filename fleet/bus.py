@@ -120,6 +120,10 @@ def client_config(connect: str) -> Any:
     return conf
 
 
+class BusError(Exception):
+    """The bus cannot be opened: a malformed endpoint, or no router answers there. One line, with the fix."""
+
+
 class ZenohBus:
     """A :class:`Bus` over a zenoh client session."""
 
@@ -127,7 +131,22 @@ class ZenohBus:
         import zenoh
 
         self._zenoh = zenoh
-        self.session = zenoh.open(client_config(connect))
+        if "/" not in connect:
+            raise BusError(
+                f"--connect {connect}: not a zenoh endpoint; write <protocol>/<host>:<port>, e.g. tcp/127.0.0.1:7447"
+            )
+        try:
+            self.session = zenoh.open(client_config(connect))
+        except zenoh.ZError as exc:
+            text = str(exc).split(" at /", 1)[0]
+            if "Unable to connect" in text:
+                raise BusError(
+                    f"--connect {connect}: no zenoh router answers there; start one (zenohd -l {connect}) "
+                    "or leave --connect out to let the launcher start its own"
+                ) from None
+            raise BusError(
+                f"--connect {connect}: {text}; write <protocol>/<host>:<port>, e.g. tcp/127.0.0.1:7447"
+            ) from None
         self._pubs: dict[str, Any] = {}
         self._keep: list[Any] = []  # subscribers, tokens, queryables: undeclared with the session
         self._pumps: list[threading.Thread] = []

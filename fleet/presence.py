@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterable
+from typing import Any
 
 from fleet.bus import AliveEvent, Inbox
 from fleet.keys import TAP_ROLES, Keys, process_name
@@ -66,3 +67,52 @@ def wait_for_taps_to_leave(presence: Presence, inbox: Inbox, timeout_s: float) -
         if isinstance(item, AliveEvent):
             presence.update(item)
     return True
+
+
+class ClockSequence:
+    """The simulator's clock, believed only in sequence: ticks that only go forward, then one final.
+
+    Any client of the router can publish on the ``clock`` key (router access control is its own
+    matter), so a process does not end a run on any final clock it sees: a final clock counts only
+    when it is the tick right after the newest tick seen, as the simulator's own is. A tick clock
+    counts when it is newer than every tick seen; a jump forward (a process whose link dropped for a
+    while) is counted in ``gaps``, an old or repeated tick is rejected and counted in ``rejected``.
+
+    >>> from fleet.proto import fleet_pb2 as pb
+    >>> seq = ClockSequence()
+    >>> seq.accept(pb.Clock(tick=0, last_tick=1)), seq.accept(pb.Clock(final=True))  # a forged final
+    (True, False)
+    >>> seq.accept(pb.Clock(tick=1, last_tick=1)), seq.accept(pb.Clock(tick=2, last_tick=1, final=True))
+    (True, True)
+    >>> seq.final, seq.last_tick, seq.rejected
+    (True, 1, 1)
+    """
+
+    def __init__(self) -> None:
+        self.last_seen: int | None = None  # the newest tick accepted
+        self.final = False
+        self.last_tick: int | None = None  # the run's last tick, once its final clock is accepted
+        self.rejected = 0
+        self.gaps = 0
+
+    def accept(self, clock: Any) -> bool:
+        """Whether ``clock`` (a ``Clock`` message) is the simulator's next; a rejected one is counted."""
+        tick, final = int(clock.tick), bool(clock.final)
+        newest = self.last_seen
+        if self.final:
+            ok = False
+        elif final:
+            ok = newest is not None and tick == newest + 1
+        else:
+            ok = newest is None or tick > newest
+        if not ok:
+            self.rejected += 1
+            return False
+        if final:
+            self.final = True
+            self.last_tick = newest
+        else:
+            if newest is not None and tick > newest + 1:
+                self.gaps += 1
+            self.last_seen = tick
+        return True

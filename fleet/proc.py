@@ -14,6 +14,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable
 
 EXIT_OK = 0
@@ -64,6 +65,46 @@ class StopFlag:
         if not self._event.is_set() and os.getppid() != self._ppid:
             self.set("parent exited")
         return self._event.is_set()
+
+
+class DropLog:
+    """Dropped input, counted per key and logged at most once per key per ``every_s`` seconds.
+
+    A process that drops a malformed or unbelievable message logs it, but a flood of them (a fuzzer, a
+    misbehaving client) must not turn into a line per message: the first drop on a key is logged at
+    once, later ones within ``every_s`` are counted and folded into the next line for that key.
+    ``counts`` holds every drop per key, for the process's final report.
+
+    >>> import logging
+    >>> d = DropLog(logging.getLogger("doctest"), every_s=60.0)
+    >>> for _ in range(3):
+    ...     d.dropped("robot/r1/cmd", "malformed")
+    >>> d.counts, d.total
+    ({'robot/r1/cmd': 3}, 3)
+    """
+
+    def __init__(self, log: logging.Logger, every_s: float = 1.0) -> None:
+        self.log = log
+        self.every_s = every_s
+        self.counts: dict[str, int] = {}
+        self._last_line_s: dict[str, float] = {}
+        self._unlogged: dict[str, int] = {}
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts.values())
+
+    def dropped(self, key: str, why: str) -> None:
+        self.counts[key] = self.counts.get(key, 0) + 1
+        now = time.monotonic()
+        last = self._last_line_s.get(key)
+        if last is not None and now - last < self.every_s:
+            self._unlogged[key] = self._unlogged.get(key, 0) + 1
+            return
+        more = self._unlogged.pop(key, 0)
+        also = f" (and {more} more since the last line)" if more else ""
+        self.log.warning("dropped a message on %s: %s%s", key, why, also)
+        self._last_line_s[key] = now
 
 
 def run_main(fn: Callable[[], int]) -> None:

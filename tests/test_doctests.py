@@ -6,12 +6,15 @@ import pytest
 
 import fleet.keys
 import fleet.presence
+import fleet.proc
 import fleet.seeds
 import fleet.tools.mcaplog
 
 
 @pytest.mark.parametrize(
-    "module", [fleet.keys, fleet.seeds, fleet.presence, fleet.tools.mcaplog], ids=lambda m: m.__name__
+    "module",
+    [fleet.keys, fleet.seeds, fleet.presence, fleet.proc, fleet.tools.mcaplog],
+    ids=lambda m: m.__name__,
 )
 def test_docstring_examples(module):
     result = doctest.testmod(module)

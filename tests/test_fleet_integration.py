@@ -23,7 +23,7 @@ from procs import processes_of
 from fleet import wire
 from fleet.maps import load_map
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.mcaplog import LogReport, iter_log, summarize
+from fleet.tools.mcaplog import LogReport, iter_log, read_summary, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
 A1 = ROOT / "configs" / "maps" / "a1_figure8.yaml"
@@ -275,3 +275,41 @@ def test_each_bad_config_is_one_line_and_exit_2(tmp_path, case, capsys):
     assert main(["run", str(path), "--no-progress"]) == 2
     _one_line(capsys.readouterr().err, path, case)
     assert not (tmp_path / "logs").exists(), "a process started or wrote logs"
+
+
+def test_the_summary_stored_by_the_recorder_is_the_log_read_back(shared_run):
+    _proc, _cfg, log = shared_run
+    stored = read_summary(log, ["r1", "r2"])
+    assert stored == summarize(log, ["r1", "r2"])
+    assert stored.ticks == SHARED_TICKS and stored.dropped == {"recorder": 0}
+
+
+@pytest.mark.parametrize(
+    ("endpoint", "says"),
+    [("tcp/127.0.0.1:1", "no zenoh router answers there"), ("notanendpoint", "not a zenoh endpoint")],
+)
+def test_an_unreachable_or_malformed_connect_is_one_line_and_exit_2(tmp_path, capsys, endpoint, says):
+    from fleet.tools.cli import main
+
+    cfg = write_config(tmp_path, duration_s=1.0)
+    assert main(["run", str(cfg), "--no-progress", "--connect", endpoint]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"--connect {endpoint}: ") and says in err[0]
+    assert not (tmp_path / "logs").exists()
+
+
+def test_a_run_id_already_live_on_the_router_is_refused(tmp_path, capsys):
+    """A second fleet under a live run id would cross-talk with the first: it exits 2, starting nothing."""
+    from fleet.bus import EmbeddedRouter, ZenohBus
+    from fleet.keys import Keys
+    from fleet.tools.cli import main
+
+    cfg = write_config(tmp_path, duration_s=1.0)
+    with EmbeddedRouter() as router, ZenohBus(router.endpoint) as other:
+        other.declare_alive(Keys("it-twice").alive("controller", "r1"))  # the first fleet's controller
+        assert Keys("it-twice").alive("controller", "r1") in other.alive_now(Keys("it-twice").alive_all())
+        code = main(["run", str(cfg), "--no-progress", "--run-id", "it-twice", "--connect", router.endpoint])
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "already live" in err[0] and "controller/r1" in err[0]
+    assert not (tmp_path / "logs").exists()

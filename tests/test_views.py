@@ -408,3 +408,31 @@ def _quiet_log():
     log.addHandler(logging.NullHandler())
     log.propagate = False
     return log
+
+
+def test_the_tap_believes_only_the_runs_own_messages():
+    """Garbage that happens to decode never reaches the log: a clock out of sequence (a forged final),
+    a robot message naming another robot, a tick that is not newer than its channel's last."""
+    from fleet.bus import Message
+    from fleet.tools.tap import RunTap
+
+    keys = Keys("t")
+    tap = RunTap(keys, _quiet_log())
+    clock = keys.clock
+
+    def take(key: str, payload: bytes) -> bool:
+        return tap.decode(Message(key, payload)) is not None
+
+    assert take(clock, wire.encode_clock(tick=0, stamp_ns=0, last_tick=9))
+    assert not take(clock, pb.Clock(final=True).SerializeToString())  # 2 bytes from anyone
+    assert not tap.final_seen
+    cmd = wire.encode_command(tick=0, stamp_ns=0, robot_id="r1", linear_mps=0.1, angular_radps=0.0)
+    assert take(keys.cmd("r1"), cmd)
+    assert not take(keys.cmd("r1"), cmd)  # the same tick again
+    assert not take(keys.cmd("r2"), cmd)  # r1's command on r2's key
+    assert not take(keys.cmd("r1"), b"\xff\xff\xff")  # does not decode
+    assert take(clock, wire.encode_clock(tick=1, stamp_ns=10**8, last_tick=9))
+    assert take(clock, wire.encode_clock(tick=2, stamp_ns=2 * 10**8, last_tick=9, final=True))
+    assert tap.final_seen and tap.last_tick == 1
+    assert (tap.count, tap.rejected, tap.malformed) == (4, 3, 1)
+    assert tap.drops.counts == {"clock": 1, "robot/r1/cmd": 2, "robot/r2/cmd": 1}

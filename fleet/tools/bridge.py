@@ -93,9 +93,10 @@ class Bridge(TapProcess):
         if self.logger.flush_error:
             self.log.warning("the viewer did not take the whole recording: %s", self.logger.flush_error)
         self.log.info(
-            "logged %d messages to rerun (%d malformed dropped); %s",
+            "logged %d messages to rerun (dropped %d malformed, %d unbelievable); %s",
             self.tap.count,
             self.tap.malformed,
+            self.tap.rejected,
             "every robot's last cloud came in"
             if self.all_in()
             else f"stopped ({self.stop.reason or 'senders left'})",

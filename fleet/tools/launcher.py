@@ -32,9 +32,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from fleet.bus import AliveEvent, EmbeddedRouter, Inbox, Message, ZenohBus
+from fleet.bus import AliveEvent, BusError, EmbeddedRouter, Inbox, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.keys import BRIDGE, RECORDER, SIMSERVER, Keys, controller_name, describe_process, valid_chunk
+from fleet.presence import ClockSequence
 from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK
 from fleet.proto import fleet_pb2 as pb
 
@@ -42,6 +43,11 @@ POLL_S = 0.1
 STOP_GRACE_S = 5.0
 END_GRACE_S = 30.0
 BRIDGE_UP_S = 60.0
+RUN_ID_PROBE_S = 1.0  # how long the launcher asks the router for processes of its run id before starting
+
+
+class RunIdTakenError(Exception):
+    """Another fleet with the same run id is live on the router: two would cross-talk."""
 
 
 @dataclass
@@ -219,6 +225,12 @@ class Launcher:
             env = dict(os.environ)
             env.setdefault("PYTHONUNBUFFERED", "1")
             with ZenohBus(endpoint) as bus:
+                live = bus.alive_now(self.keys.alive_all(), timeout_s=RUN_ID_PROBE_S)
+                if live:
+                    raise RunIdTakenError(
+                        f"--run-id {self.run_id}: a fleet with this run id is already live on the router at "
+                        f"{endpoint} ({', '.join(sorted(live))}); choose another --run-id"
+                    )
                 bus.declare_alive(self.keys.alive("launcher", "main"))
                 clock_inbox = Inbox()
                 bus.subscribe(self.keys.clock, clock_inbox)
@@ -245,7 +257,7 @@ class Launcher:
 
     def supervise(self, clock_inbox: Inbox) -> tuple[int, list[str]]:
         bar = self._bar()
-        self.final_seen = False
+        self.clock = ClockSequence()
         self.last_t = 0.0
         sim_done_at: float | None = None
         failures: list[str] = []
@@ -261,10 +273,10 @@ class Launcher:
                     if status is None or c.reported:
                         continue
                     c.reported = True
-                    if status == 0 and not self.final_seen:
+                    if status == 0 and not self.clock.final:
                         # it may have read the final clock a moment before this process did
                         bar = self._read_clock(clock_inbox, bar, 1.0)
-                    if status != 0 or not self.final_seen:
+                    if status != 0 or not self.clock.final:
                         why = describe_status(status) if status != 0 else "exit status 0 before the run ended"
                         failures.append(f"{c.name}: {why}")
                         if bar is not None:
@@ -305,12 +317,13 @@ class Launcher:
                     clock.ParseFromString(item.payload)
                 except Exception:
                     continue
-                self.final_seen = self.final_seen or clock.final
+                if not self.clock.accept(clock):
+                    continue  # not the simulator's next tick: it ends nothing
                 t = clock.stamp_ns / 1e9
                 if bar is not None and t > self.last_t:
                     bar.update(round(t - self.last_t, 3))
                     self.last_t = t
-            if self.final_seen or time.monotonic() >= deadline:
+            if self.clock.final or time.monotonic() >= deadline:
                 return bar
             item = inbox.get(max(0.0, deadline - time.monotonic()))
             if item is not None:
@@ -335,6 +348,8 @@ def format_summary(cfg: FleetConfig, result: RunResult, summary: Any) -> str:
     sim_s = summary.sim_s
     rtf = sim_s / result.wall_s if result.wall_s > 0 else 0.0
 
+    dropped = ", ".join(f"{name} {n}" for name, n in sorted(summary.dropped.items())) or "none"
+
     def t(v: float | None) -> str:
         return "never" if v is None else f"{v:.1f} s"
 
@@ -348,6 +363,7 @@ def format_summary(cfg: FleetConfig, result: RunResult, summary: Any) -> str:
         *[f"    {rid:<14} {t(v)}" for rid, v in summary.first_seen_s.items()],
         f"    {'team':<14} {t(summary.team_first_seen_s)}",
         f"  missed commands  {summary.missed_commands}",
+        f"  dropped input    {dropped}",
         f"  messages         {summary.messages} on {len(summary.channels)} channels",
         f"  log              {result.mcap_path}",
         f"  wire digest      {summary.digest}",
@@ -384,7 +400,7 @@ def run_command(
     viewer_url: str | None = None,
 ) -> int:
     """The body of ``fleet run``: returns the exit code."""
-    from fleet.tools.mcaplog import summarize
+    from fleet.tools.mcaplog import read_summary
 
     try:
         cfg = load_config(config)
@@ -403,10 +419,14 @@ def run_command(
         viewer=viewer,
         viewer_url=viewer_url,
     )
-    result = launcher.run()
+    try:
+        result = launcher.run()
+    except (BusError, RunIdTakenError) as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_CONFIG
     if result.mcap_path.exists():
         try:
-            summary = summarize(result.mcap_path, cfg.robot_ids)
+            summary = read_summary(result.mcap_path, cfg.robot_ids)
             print(format_summary(cfg, result, summary), flush=True)
             if launcher.rrd_path is not None and launcher.rrd_path.exists():
                 print(f"  viewer recording {launcher.rrd_path}", flush=True)

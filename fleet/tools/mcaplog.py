@@ -14,19 +14,23 @@ Foxglove view channels (``view/...``, :mod:`fleet.tools.views`) and metadata (``
 - :class:`WireDigest` is the fingerprint the launcher prints: SHA-256 over channels in sorted order,
   each channel's payloads in their order on that channel (one publisher per channel, so that order is
   fixed), length-prefixed. Two lockstep runs of the same config and seed give the same digest;
-- :func:`summarize` reads a log once and returns its :class:`RunSummary`, digest included, from the
-  same pass.
+- :class:`SummaryBuilder` makes a :class:`RunSummary` (digest included) from the messages as they
+  come: the recorder feeds it what it writes and stores the result as metadata ``fleet.summary``, so
+  :func:`read_summary` has it at once after a run; :func:`summarize` makes it from a log read back.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
+import json
 import struct
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+from mcap.reader import SeekingReader
 from mcap.records import Channel, Message, Metadata
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
@@ -42,6 +46,8 @@ MCAP_MAGIC = b"\x89MCAP0\r\n"  # the first 8 bytes of every MCAP file (MCAP spec
 class NotMcapError(Exception):
     """The file is not an MCAP log (no MCAP magic at its start)."""
 
+
+SUMMARY_METADATA = "fleet.summary"  # the recorder's RunSummary of what it wrote
 
 COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 
@@ -197,6 +203,60 @@ class RunSummary:
     channels: dict[str, int] = field(default_factory=dict)
     digest: str = ""
     truncated: bool = False
+    dropped: dict[str, int] = field(default_factory=dict)  # per process: input it counted and dropped
+
+    def to_metadata(self) -> dict[str, str]:
+        """As MCAP metadata (string to string): what the recorder stores as ``fleet.summary``."""
+        return {"json": json.dumps(dataclasses.asdict(self), sort_keys=True)}
+
+    @classmethod
+    def from_metadata(cls, data: dict[str, str]) -> RunSummary:
+        return cls(**json.loads(data["json"]))
+
+
+class SummaryBuilder:
+    """A :class:`RunSummary` fed one wire message at a time, the digest from the same messages.
+
+    The recorder feeds it what it writes, so the summary is ready when the file is; :func:`summarize`
+    feeds it a log read back.
+    """
+
+    def __init__(self, robot_ids: Sequence[str]) -> None:
+        self.s = RunSummary(first_seen_s=dict.fromkeys(robot_ids))
+        self.digest = WireDigest()
+        self.last_truth: pb.Truth | None = None
+
+    def add(self, channel: str, payload: bytes, t_ns: int, decoded: Any = None) -> None:
+        """One wire message; ``decoded`` saves a second parse where the caller has one."""
+        s = self.s
+        self.digest.add(channel, payload)
+        s.messages += 1
+        s.channels[channel] = s.channels.get(channel, 0) + 1
+        if channel == "clock":
+            clock = decoded if decoded is not None else wire.decode(pb.Clock, payload)
+            if not clock.final:
+                s.ticks += 1
+            s.sim_s = max(s.sim_s, t_ns / 1e9)
+        elif channel == "truth":
+            self.last_truth = decoded if decoded is not None else wire.decode(pb.Truth, payload)
+        elif channel.endswith("/sense"):
+            rid = channel.split("/")[1]
+            if s.first_seen_s.get(rid) is None:
+                frame = decoded if decoded is not None else wire.decode(pb.SensorFrame, payload)
+                if len(frame.fiducials):
+                    s.first_seen_s[rid] = t_ns / 1e9
+
+    def summary(self, *, truncated: bool = False) -> RunSummary:
+        s = dataclasses.replace(
+            self.s, channels=dict(self.s.channels), first_seen_s=dict(self.s.first_seen_s)
+        )
+        seen = [v for v in s.first_seen_s.values() if v is not None]
+        s.team_first_seen_s = min(seen) if seen else None
+        if self.last_truth is not None:
+            s.missed_commands = sum(int(b.missed_commands) for b in self.last_truth.robots)
+        s.truncated = truncated
+        s.digest = self.digest.hexdigest()
+        return s
 
 
 def summarize(path: str | Path, robot_ids: Sequence[str]) -> RunSummary:
@@ -204,31 +264,27 @@ def summarize(path: str | Path, robot_ids: Sequence[str]) -> RunSummary:
 
     One pass over the log: the digest is fed from the same messages.
     """
-    s = RunSummary(first_seen_s=dict.fromkeys(robot_ids))
     report = LogReport()
-    digest = WireDigest()
-    last_truth: pb.Truth | None = None
+    builder = SummaryBuilder(robot_ids)
     for channel, payload, t_ns in iter_log(path, report):
-        digest.add(channel, payload)
-        s.messages += 1
-        s.channels[channel] = s.channels.get(channel, 0) + 1
-        if channel == "clock":
-            clock = wire.decode(pb.Clock, payload)
-            if not clock.final:
-                s.ticks += 1
-            s.sim_s = max(s.sim_s, t_ns / 1e9)
-        elif channel == "truth":
-            last_truth = wire.decode(pb.Truth, payload)
-        elif channel.endswith("/sense"):
-            rid = channel.split("/")[1]
-            if s.first_seen_s.get(rid) is None:
-                frame = wire.decode(pb.SensorFrame, payload)
-                if len(frame.fiducials):
-                    s.first_seen_s[rid] = t_ns / 1e9
-    seen = [v for v in s.first_seen_s.values() if v is not None]
-    s.team_first_seen_s = min(seen) if seen else None
-    if last_truth is not None:
-        s.missed_commands = sum(int(b.missed_commands) for b in last_truth.robots)
-    s.truncated = report.truncated
-    s.digest = digest.hexdigest()
-    return s
+        builder.add(channel, payload, t_ns)
+    out = builder.summary(truncated=report.truncated)
+    stored = report.metadata.get(SUMMARY_METADATA)
+    if stored is not None:
+        out.dropped = RunSummary.from_metadata(stored).dropped
+    return out
+
+
+def read_summary(path: str | Path, robot_ids: Sequence[str]) -> RunSummary:
+    """The summary the recorder stored (``fleet.summary``), found through the file's summary section
+    without reading its messages; a log without one (cut short, or an older recorder) is read whole."""
+    try:
+        with open(path, "rb") as f:
+            reader = SeekingReader(f)
+            if reader.get_summary() is not None:
+                for record in reader.iter_metadata():
+                    if record.name == SUMMARY_METADATA:
+                        return RunSummary.from_metadata(dict(record.metadata))
+    except Exception:
+        pass
+    return summarize(path, robot_ids)

@@ -34,7 +34,7 @@ from fleet.bus import Bus, ZenohBus
 from fleet.config import ConfigError, FleetConfig, dump_resolved, load_config
 from fleet.keys import RECORDER, Keys
 from fleet.proc import EXIT_CONFIG, StopFlag, base_parser, run_main, setup_logging
-from fleet.tools.mcaplog import McapLog
+from fleet.tools.mcaplog import SUMMARY_METADATA, McapLog, SummaryBuilder
 from fleet.tools.tap import DRAIN_TIMEOUT_S, TapProcess
 from fleet.tools.views import ViewBuilder, ViewParams, ViewRecord
 
@@ -70,6 +70,7 @@ class Recorder(TapProcess):
             keys.relative(getattr(keys, leaf)(rid)) for rid in cfg.robot_ids for leaf in leaves
         ]
         self.views = ViewBuilder(ViewParams.from_config(cfg))
+        self.summary = SummaryBuilder(cfg.robot_ids)
 
     def write_views(self, records: list[ViewRecord]) -> None:
         for r in records:
@@ -80,7 +81,9 @@ class Recorder(TapProcess):
         self.write_views([self.views.map_view(payload)])
 
     def on_message(self, rel: str, decoded: ProtoMessage, payload: bytes) -> None:
-        self.mcap.write(rel, type(decoded), payload, int(decoded.stamp_ns))  # type: ignore[attr-defined]
+        stamp_ns = int(decoded.stamp_ns)  # type: ignore[attr-defined]
+        self.mcap.write(rel, type(decoded), payload, stamp_ns)
+        self.summary.add(rel, payload, stamp_ns, decoded)
         self.write_views(self.views.take(rel, decoded))
 
     def on_joined(self, role: str, ident: str) -> None:
@@ -100,14 +103,18 @@ class Recorder(TapProcess):
 
     def finish(self) -> None:
         self.write_views(self.views.finish())
+        summary = self.summary.summary()
+        summary.dropped = {"recorder": self.tap.malformed + self.tap.rejected}
+        self.mcap.metadata(SUMMARY_METADATA, summary.to_metadata())
         self.mcap.finish()
 
     def report(self) -> None:
         self.log.info(
-            "wrote %d messages to %s (%d malformed dropped)",
+            "wrote %d messages to %s (dropped %d malformed, %d unbelievable)",
             self.tap.count,
             self.mcap.path,
             self.tap.malformed,
+            self.tap.rejected,
         )
 
 

@@ -25,8 +25,8 @@ from google.protobuf.message import Message as ProtoMessage
 from fleet import wire
 from fleet.bus import AliveEvent, Bus, Inbox, Message
 from fleet.keys import SENDER_ROLES, SIMSERVER, Keys
-from fleet.presence import Presence
-from fleet.proc import EXIT_OK, StopFlag
+from fleet.presence import ClockSequence, Presence
+from fleet.proc import EXIT_OK, DropLog, StopFlag
 from fleet.proto import fleet_pb2 as pb
 
 DRAIN_TIMEOUT_S = 10.0  # after the final clock, how long a tap waits for the last messages at most
@@ -34,15 +34,34 @@ MAP_QUERY_TIMEOUT_S = 5.0
 
 
 class RunTap:
+    """Decoded, believable wire messages of one run, with the newest tick of each channel.
+
+    A message is taken only when it is believable: it decodes as its key's message; a robot's message
+    names the robot of its key; it is newer than the last one on its channel (every wire channel has one
+    message a tick); and a clock follows the simulator's sequence (:class:`fleet.presence.ClockSequence`).
+    Anything else is counted (``malformed``, ``rejected``) and dropped, and logged at most once a second
+    per channel, so a flood of garbage neither fills the log nor reaches the MCAP.
+    """
+
     def __init__(self, keys: Keys, log: logging.Logger) -> None:
         self.keys = keys
         self.log = log
         self.presence = Presence(keys)
+        self.clock = ClockSequence()
         self.count = 0
         self.malformed = 0
-        self.final_seen = False
-        self.last_tick: int | None = None  # from the final clock
+        self.rejected = 0
         self.tick_of: dict[str, int] = {}  # newest tick per wire channel
+        self.drops = DropLog(log)
+
+    @property
+    def final_seen(self) -> bool:
+        return self.clock.final
+
+    @property
+    def last_tick(self) -> int | None:
+        """The run's last tick, from the simulator's final clock."""
+        return self.clock.last_tick
 
     def decode(self, msg: Message) -> tuple[str, ProtoMessage] | None:
         """(channel relative to the run, decoded message), or None for anything that is not one."""
@@ -54,16 +73,32 @@ class RunTap:
             decoded = wire.decode_relative(rel, msg.payload)
         except wire.WireError as exc:
             self.malformed += 1
-            self.log.warning("dropped malformed message on %s: %s", rel, exc)
+            self.drops.dropped(rel, f"malformed: {exc}")
             return None
         if decoded is None:
             return None
+        why = self._unbelievable(rel, decoded)
+        if why:
+            self.rejected += 1
+            self.drops.dropped(rel, why)
+            return None
         self.count += 1
-        self.tick_of[rel] = max(self.tick_of.get(rel, -1), int(decoded.tick))  # type: ignore[attr-defined]
-        if isinstance(decoded, pb.Clock) and decoded.final:
-            self.final_seen = True
-            self.last_tick = int(decoded.last_tick)
+        if not isinstance(decoded, pb.Clock) or not decoded.final:
+            self.tick_of[rel] = int(decoded.tick)  # type: ignore[attr-defined]
         return rel, decoded
+
+    def _unbelievable(self, rel: str, decoded: ProtoMessage) -> str:
+        """Why ``decoded`` on channel ``rel`` cannot be the run's own message ('' if it can)."""
+        if isinstance(decoded, pb.Clock):
+            return "" if self.clock.accept(decoded) else f"clock tick {decoded.tick} out of sequence"
+        robot = self.keys.robot_of(self.keys.absolute(rel))
+        sender = getattr(decoded, "robot_id", None)
+        if robot is not None and sender is not None and sender != robot:
+            return f"names robot {sender!r} on {robot}'s channel"
+        tick = int(decoded.tick)  # type: ignore[attr-defined]
+        if tick <= self.tick_of.get(rel, -1):
+            return f"tick {tick} is not newer than {self.tick_of[rel]}"
+        return ""
 
     def reached_last_tick(self, channels: Iterable[str]) -> bool:
         """Every one of ``channels`` holds its message of the run's last tick."""
