@@ -48,6 +48,7 @@ class NotMcapError(Exception):
 
 
 SUMMARY_METADATA = "fleet.summary"  # the recorder's RunSummary of what it wrote
+METRICS_METADATA = "fleet.metrics"  # the recorder's trial rows (fleet.tools.metrics), as JSON
 
 COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 
@@ -275,16 +276,26 @@ def summarize(path: str | Path, robot_ids: Sequence[str]) -> RunSummary:
     return out
 
 
-def read_summary(path: str | Path, robot_ids: Sequence[str]) -> RunSummary:
-    """The summary the recorder stored (``fleet.summary``), found through the file's summary section
-    without reading its messages; a log without one (cut short, or an older recorder) is read whole."""
+def read_metadata(path: str | Path, name: str) -> dict[str, str] | None:
+    """The metadata record ``name`` through the file's summary section, without reading its messages;
+    None where the file has no summary section (cut short) or no such record."""
     try:
         with open(path, "rb") as f:
             reader = SeekingReader(f)
-            if reader.get_summary() is not None:
-                for record in reader.iter_metadata():
-                    if record.name == SUMMARY_METADATA:
-                        return RunSummary.from_metadata(dict(record.metadata))
+            if reader.get_summary() is None:
+                return None
+            for record in reader.iter_metadata():
+                if record.name == name:
+                    return dict(record.metadata)
     except Exception:
-        pass
+        return None
+    return None
+
+
+def read_summary(path: str | Path, robot_ids: Sequence[str]) -> RunSummary:
+    """The summary the recorder stored (``fleet.summary``), read at once; a log without one (cut short,
+    or an older recorder) is read whole."""
+    stored = read_metadata(path, SUMMARY_METADATA)
+    if stored is not None:
+        return RunSummary.from_metadata(stored)
     return summarize(path, robot_ids)

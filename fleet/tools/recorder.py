@@ -24,6 +24,7 @@ holds its message of the last tick (or, if one never comes, after a drain timeou
 
 from __future__ import annotations
 
+import json
 import logging
 import sys
 from pathlib import Path
@@ -34,7 +35,8 @@ from fleet.bus import Bus, ZenohBus
 from fleet.config import ConfigError, FleetConfig, dump_resolved, load_config
 from fleet.keys import RECORDER, Keys
 from fleet.proc import EXIT_CONFIG, StopFlag, base_parser, run_main, setup_logging
-from fleet.tools.mcaplog import SUMMARY_METADATA, McapLog, SummaryBuilder
+from fleet.tools.mcaplog import METRICS_METADATA, SUMMARY_METADATA, McapLog, SummaryBuilder
+from fleet.tools.metrics import TrialMetrics
 from fleet.tools.tap import DRAIN_TIMEOUT_S, TapProcess
 from fleet.tools.views import ViewBuilder, ViewParams, ViewRecord
 
@@ -71,6 +73,7 @@ class Recorder(TapProcess):
         ]
         self.views = ViewBuilder(ViewParams.from_config(cfg))
         self.summary = SummaryBuilder(cfg.robot_ids)
+        self.metrics = TrialMetrics(cfg.robot_ids, cfg.sim.dt_s)
 
     def write_views(self, records: list[ViewRecord]) -> None:
         for r in records:
@@ -84,6 +87,7 @@ class Recorder(TapProcess):
         stamp_ns = int(decoded.stamp_ns)  # type: ignore[attr-defined]
         self.mcap.write(rel, type(decoded), payload, stamp_ns)
         self.summary.add(rel, payload, stamp_ns, decoded)
+        self.metrics.take(rel, decoded)
         self.write_views(self.views.take(rel, decoded))
 
     def on_joined(self, role: str, ident: str) -> None:
@@ -106,6 +110,7 @@ class Recorder(TapProcess):
         summary = self.summary.summary()
         summary.dropped = {"recorder": self.tap.malformed + self.tap.rejected}
         self.mcap.metadata(SUMMARY_METADATA, summary.to_metadata())
+        self.mcap.metadata(METRICS_METADATA, {"json": json.dumps(self.metrics.rows(), sort_keys=True)})
         self.mcap.finish()
 
     def report(self) -> None:

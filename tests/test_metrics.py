@@ -1,0 +1,93 @@
+"""fleet.tools.metrics: a trial's rows from the messages the recorder takes, checked by hand."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fleet import wire
+from fleet.proto import fleet_pb2 as pb
+from fleet.tools.metrics import TrialMetrics
+
+DT_S = 0.1
+
+
+def sense(tick: int, rid: str, sees: bool) -> pb.SensorFrame:
+    frame = pb.SensorFrame(tick=tick, stamp_ns=tick * 10**8, robot_id=rid)
+    if sees:
+        frame.fiducials.add(fiducial_id=1, range_m=2.0, bearing_rad=0.0)
+    return frame
+
+
+def cloud(tick: int, rid: str, mean_xy: tuple[float, float], events: tuple[str, ...] = ()) -> pb.Cloud:
+    pts = np.array([[mean_xy[0] - 1, mean_xy[1]], [mean_xy[0] + 1, mean_xy[1]]])
+    return wire.decode(
+        pb.Cloud,
+        wire.encode_cloud(
+            tick=tick,
+            stamp_ns=tick * 10**8,
+            robot_id=rid,
+            xy=pts,
+            total_particles=2,
+            live_particles=2,
+            ess=2.0,
+            entropy_nats=0.0,
+            seen_fraction=0.0,
+            force_xy=(0.0, 0.0),
+            events=list(events),
+        ),
+    )
+
+
+def truth(tick: int, events: tuple[str, ...] = ()) -> pb.Truth:
+    # r1 drives 1 m along x a tick, r2 stands; the target sits at (10, 0)
+    robots = [("r1", (float(tick), 0.0, 0.0), False, 0), ("r2", (0.0, 5.0, 0.0), False, 0)]
+    t = wire.decode(
+        pb.Truth,
+        wire.encode_truth(tick=tick, stamp_ns=tick * 10**8, robots=robots, target_xyt=(10.0, 0.0, 0.0)),
+    )
+    t.events.extend(events)
+    return t
+
+
+def test_rows_by_hand():
+    m = TrialMetrics(["r1", "r2"], DT_S)
+    # five ticks; r1 sees the target at ticks 2 and 3, r2 at 3 and 4; messages of a tick in any order
+    seen = {"r1": {2, 3}, "r2": {3, 4}}
+    for k in range(5):
+        events = ()
+        if k == 1:
+            events = ("1: r1 collided with target at (1.00, 0.00)", "1: r2 stalled against a wall at (0, 5)")
+        m.take("truth", truth(k, events))
+        for rid in ("r1", "r2"):
+            m.take(f"robot/{rid}/sense", sense(k, rid, k in seen[rid]))
+            # r1's estimate is 0.5 m off the target, r2's 2 m off; r1 clears its map at tick 1
+            ev = ("map_cleared",) if (rid == "r1" and k == 1) else ()
+            m.take(f"robot/{rid}/cloud", cloud(k, rid, (10.5, 0.0) if rid == "r1" else (10.0, 2.0), ev))
+    r1, r2, team = m.rows()
+    assert r1["robot"] == "r1" and team["robot"] == "team"
+    assert r1["first_seen_s"] == 0.2 and not r1["censored"]
+    assert r1["unobserved_s"] == 0.3  # ticks 0, 1, 4
+    assert r1["tracked_share"] == pytest.approx(2 / 3)  # seen 2 of the 3 ticks from its first sighting
+    assert r1["est_error_m"] == pytest.approx(0.5)
+    assert r1["distance_m"] == pytest.approx(4.0)  # 0 -> 4 m along x
+    assert (r1["collisions"], r1["target_collisions"], r1["stalls"], r1["false_clears"]) == (1, 1, 0, 1)
+    assert r1["map_cleared_s"] == 0.1
+    assert (
+        r2["first_seen_s"] == 0.3 and r2["tracked_share"] == 1.0 and r2["est_error_m"] == pytest.approx(2.0)
+    )
+    assert (r2["collisions"], r2["stalls"], r2["distance_m"]) == (0, 1, 0.0)
+    # the team sees at ticks 2, 3, 4
+    assert team["first_seen_s"] == 0.2 and team["unobserved_s"] == 0.2 and team["tracked_share"] == 1.0
+    assert team["est_error_m"] == pytest.approx(1.25) and team["false_clears"] == 1
+    assert all(row["limit_s"] == 0.5 for row in (r1, r2, team))
+
+
+def test_never_seen_is_censored_at_the_limit():
+    m = TrialMetrics(["r1"], DT_S)
+    for k in range(3):
+        m.take("truth", truth(k))
+        m.take("robot/r1/sense", sense(k, "r1", False))
+    r1, team = m.rows()
+    assert r1["censored"] and r1["first_seen_s"] == 0.3 == r1["limit_s"] and r1["tracked_share"] is None
+    assert team["censored"] and team["unobserved_s"] == 0.3
