@@ -141,6 +141,18 @@ class SimConfig:
         hi=10.0,
         help="random starts: minimum clearance from walls (never below the body's radius)",
     )
+    stop_when: str = _f(
+        "duration",
+        choices=("duration", "first_observation", "map_cleared"),
+        help="end the run at its time limit, or after the tick a searcher first sees the target, or after "
+        "the tick a searcher's cloud is first eliminated (map cleared, the paper's A2)",
+    )
+    team_size: int = _f(
+        0,
+        lo=0,
+        hi=10_000,
+        help="run the first k robots of the list (0: all); the target's random start is judged against all",
+    )
     body: BodyConfig = _f(factory=BodyConfig)
 
 
@@ -194,6 +206,12 @@ class TargetConfig:
     radius_m: float = _f(0.2, lo=0.05, hi=2.0)
     sight_range_m: float = _f(8.0, lo=0.0, hi=100.0, help="evade: sees searchers this far")
     evade_horizon_m: float = _f(5.0, lo=0.1, hi=100.0, help="evade: how far ahead it plans its escape")
+    min_start_distance_m: float = _f(
+        0.0,
+        lo=0.0,
+        hi=10_000.0,
+        help="random start: redrawn until no searcher sees it and every searcher is at least this far by map distance",
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -247,6 +265,7 @@ class FleetConfig:
     logging: LoggingConfig = _f(factory=LoggingConfig)
     source: str = field(default="", metadata={"internal": True})
     overrides: tuple[str, ...] = field(default=(), metadata={"internal": True})
+    roster: tuple[RobotConfig, ...] = field(default=(), metadata={"internal": True})  # every robot listed
 
     @property
     def map_path(self) -> Path:
@@ -415,6 +434,14 @@ def parse_config(data: Any, source: str | Path) -> FleetConfig:
         if robot.id in seen:
             v.fail(f"robots[{i}].id", f"duplicate id {robot.id!r}", "give every robot its own id")
         seen.add(robot.id)
+    if cfg.sim.team_size > len(cfg.robots):
+        v.fail(
+            "sim.team_size",
+            f"{cfg.sim.team_size} exceeds the {len(cfg.robots)} robots listed",
+            f"use at most {len(cfg.robots)}, or list more robots",
+        )
+    k = cfg.sim.team_size or len(cfg.robots)
+    cfg = dataclasses.replace(cfg, roster=cfg.robots, robots=cfg.robots[:k])
     if cfg.target.behaviour == "waypoints" and not cfg.target.waypoints:
         v.fail(
             "target.waypoints", "behaviour 'waypoints' needs waypoints", "add 'waypoints: [[x_m, y_m], ...]'"
@@ -820,6 +847,7 @@ def to_dict(cfg: FleetConfig) -> dict[str, Any]:
     out = dataclasses.asdict(cfg)
     out.pop("source", None)
     out.pop("overrides", None)
+    out["robots"] = out.pop("roster") or out["robots"]  # every robot listed; sim.team_size picks the first k
     return typing.cast(dict[str, Any], _plain(out))
 
 

@@ -5,6 +5,7 @@
     fleet replay LOG [--rrd OUT | --viewer-url URL]
     fleet replay LOG --bus [--rate X] [--run-id ID] [--connect ENDPOINT] [--wait-s S]
     fleet info LOG [--config]
+    fleet experiment FILE [--trials N] [--workers K] [--out DIR] [--resume] [--keep-logs] [--cluster ADDR]
     fleet check CONFIG [--set PATH=VALUE ...]
     fleet bench {controller,sim} [--json]
 
@@ -89,6 +90,21 @@ def _cmd_info(ns: argparse.Namespace) -> int:
         )
         return EXIT_CONFIG
     return info_command(ns.log, config=ns.config)
+
+
+def _cmd_experiment(ns: argparse.Namespace) -> int:
+    from fleet.tools.experiment import run_experiment
+
+    return run_experiment(
+        ns.file,
+        trials=ns.trials,
+        workers=ns.workers,
+        out=ns.out,
+        resume=ns.resume,
+        keep_logs=ns.keep_logs,
+        cluster=ns.cluster,
+        progress=not ns.no_progress,
+    )
 
 
 def _cmd_check(ns: argparse.Namespace) -> int:
@@ -203,6 +219,28 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("--config", action="store_true", help="also print the run's resolved config")
     info.set_defaults(fn=_cmd_info)
 
+    exp = sub.add_parser(
+        "experiment",
+        help="run one of the paper's experiments as paired trials of real fleets and write its report",
+        description="Expand an experiment file (experiments/*.yaml) into trials, run each as a real fleet "
+        "(own run id, router and processes), and write reports/<name>-<time>/: trials.jsonl and trials.csv "
+        "(a row per trial and robot), report.md with the paper's tables beside ours, and PNG plots. "
+        "Exit 0 when every trial was valid, 1 when some were not (they are listed), 2 on a bad file.",
+    )
+    exp.add_argument("file", help="experiment file, e.g. experiments/b1.yaml")
+    exp.add_argument("--trials", type=int, help="trials per condition (default: the file's)")
+    exp.add_argument("--workers", type=int, help="trials at once on this machine (default: one per core)")
+    exp.add_argument("--out", help="report folder (default reports/<name>-<date>-<time>)")
+    exp.add_argument("--resume", action="store_true", help="keep the trials already in --out, run the rest")
+    exp.add_argument("--keep-logs", action="store_true", help="keep every trial's MCAP under OUT/logs")
+    exp.add_argument(
+        "--cluster",
+        metavar="ADDRESS",
+        help="run the trials on a dask.distributed scheduler (tcp://HOST:PORT)",
+    )
+    exp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    exp.set_defaults(fn=_cmd_experiment)
+
     check = sub.add_parser("check", help="validate a config and its map without running anything")
     check.add_argument("config")
     _add_set(check)
@@ -215,7 +253,15 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-TOOL_MODULES = ("mcap", "mcap_protobuf", "rerun", "tqdm")  # the `tools` extra of pyproject.toml
+TOOL_MODULES = (
+    "mcap",
+    "mcap_protobuf",
+    "rerun",
+    "tqdm",
+    "matplotlib",
+    "distributed",
+    "dask",
+)  # the `tools` extra of pyproject.toml
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,441 @@
+"""``fleet experiment FILE``: the paper's experiments as paired trials of real fleets, and their report.
+
+An experiment file (``experiments/*.yaml``) names a base config and a matrix of conditions over any
+config field; the runner expands it into trials, runs every trial as a real fleet (``fleet run`` in a
+process of its own: own run id, own embedded router, own processes), reads the trial's rows from the
+metadata the recorder wrote (:mod:`fleet.tools.metrics`, never re-reading the log), and writes
+``trials.jsonl`` as trials finish, then the report (:func:`fleet.tools.report.write_report`).
+
+The file::
+
+    name: b1                                  # the report's experiment name
+    title: "B1: effect of sharing"            # optional
+    source: "Section 5.3"                     # optional: where in the paper
+    base: ../configs/b1_office.yaml           # the base config, relative to this file
+    set: {sim.duration_s: 300}                # overrides for every trial (config paths, as --set)
+    conditions:                               # the matrix: every combination is one condition
+      comms.mode: [none, pose, particles]     # any config path; `robots: [1, 2]` = the first k robots
+    trials: 10                                # trial i runs with seed seed_base + i in every condition
+    seed_base: 1                              # (paired: the same target start and path everywhere)
+    stop: duration                            # duration | first_observation | map_cleared
+    metrics: [first_seen_s, unobserved_s]     # optional: what the report shows (default: all)
+    comparisons: [...]                        # the report spec's comparisons (fleet.tools.report)
+    figures: [...]                            # the report spec's figures
+
+A condition's id is its values joined by ``/`` in the matrix's order (``pose``, ``4/none``), which is
+how comparisons name them. The number of robots (``robots: k``) is the config's ``sim.team_size``:
+the first k robots of the base config's list run, and the target's random start is judged against all
+of them, so trial i has the same target start in every team size.
+
+A trial is **valid** when its fleet exited 0 and no robot missed a command; the report lists the
+others and leaves them out of every statistic. ``--resume`` skips trials already in ``trials.jsonl``;
+``--keep-logs`` keeps each trial's MCAP under ``OUT/logs``. Trials run ``--workers`` at a time on this
+machine, or as tasks on a dask.distributed cluster (``--cluster tcp://HOST:PORT``): the same trial
+function either way, so the rows are the same.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as dt
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from dataclasses import dataclass, field
+from itertools import product
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fleet.config import ConfigError, did_you_mean, load_config, read_yaml
+from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK
+
+STOP_RULES = ("duration", "first_observation", "map_cleared")
+KEYS = (
+    "name",
+    "title",
+    "source",
+    "base",
+    "set",
+    "conditions",
+    "trials",
+    "seed_base",
+    "stop",
+    "metrics",
+    "comparisons",
+    "figures",
+)
+TRIAL_TIMEOUT_S = 3600.0  # a watchdog on one trial's fleet, far beyond any trial's wall time
+
+
+class ExperimentError(ValueError):
+    """One line naming the experiment file, the field and the fix."""
+
+
+@dataclass(frozen=True)
+class Condition:
+    id: str
+    params: dict[str, Any]  # config path -> value
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One fleet run: a condition, a trial index and its seed, and the overrides that make it."""
+
+    experiment: str
+    condition: Condition
+    index: int
+    seed: int
+    overrides: tuple[str, ...]
+
+    @property
+    def key(self) -> str:
+        return f"{self.condition.id}#{self.index}"
+
+    @property
+    def run_id(self) -> str:
+        cond = "".join(ch if ch.isalnum() or ch in "_-." else "-" for ch in self.condition.id)
+        return f"{self.experiment}-{cond}-t{self.index}"
+
+
+@dataclass
+class Experiment:
+    path: Path
+    name: str
+    base: Path
+    conditions: list[Condition]
+    trials: int
+    seed_base: int
+    stop: str
+    overrides: tuple[str, ...]
+    spec: dict[str, Any] = field(default_factory=dict)
+
+    def expand(self, trials: int | None = None) -> list[Trial]:
+        """Every trial, condition by condition; trial i has seed ``seed_base + i`` in every condition."""
+        n = self.trials if trials is None else trials
+        out = []
+        for cond in self.conditions:
+            for i in range(n):
+                seed = self.seed_base + i
+                sets = [*self.overrides, f"sim.seed={seed}", f"sim.stop_when={self.stop}"]
+                sets += [_override(k, v) for k, v in cond.params.items()]
+                out.append(Trial(self.name, cond, i, seed, tuple(sets)))
+        return out
+
+
+def _override(path: str, value: Any) -> str:
+    if path == "robots":
+        return f"sim.team_size={int(value)}"
+    return f"{path}={json.dumps(value)}"
+
+
+def load_experiment(path: str | Path) -> Experiment:
+    """Read and check an experiment file; :class:`ExperimentError` (one line) on anything wrong.
+
+    Every condition's config is loaded with its overrides, so a bad path or value in the matrix is
+    found here, before any trial runs.
+    """
+    p = Path(path)
+
+    def bad(fld: str, problem: str) -> ExperimentError:
+        return ExperimentError(f"{p}: {fld}: {problem}")
+
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ExperimentError(
+            f"{p}: cannot read it ({exc.strerror}); give an experiment file, e.g. experiments/b1.yaml"
+        ) from None
+    try:
+        data = read_yaml(text, p)
+    except ConfigError as exc:
+        raise ExperimentError(str(exc)) from None
+    if not isinstance(data, dict):
+        raise bad("(top)", "expected a mapping of name, base, conditions, trials, ...")
+    for key in data:
+        if key not in KEYS:
+            raise bad(str(key), f"unknown key{did_you_mean(str(key), KEYS)}")
+    for key in ("name", "base", "conditions", "trials"):
+        if key not in data:
+            raise bad(key, "missing; every experiment names it")
+    name = data["name"]
+    if not isinstance(name, str) or not name or not all(ch.isalnum() or ch in "_-." for ch in name):
+        raise bad("name", f"{name!r}: use letters, digits, '_', '-' or '.'")
+    base = (p.parent / str(data["base"])).resolve()
+    if not base.is_file():
+        raise bad("base", f"{data['base']} does not exist (paths are relative to the experiment file)")
+    trials = data["trials"]
+    if not isinstance(trials, int) or isinstance(trials, bool) or trials < 1:
+        raise bad("trials", f"{trials!r}: write a whole number of trials, at least 1")
+    seed_base = data.get("seed_base", 1)
+    if not isinstance(seed_base, int) or isinstance(seed_base, bool) or seed_base < 0:
+        raise bad("seed_base", f"{seed_base!r}: write a whole number, at least 0")
+    stop = data.get("stop", "duration")
+    if stop not in STOP_RULES:
+        raise bad("stop", f"{stop!r}: one of {', '.join(STOP_RULES)}{did_you_mean(str(stop), STOP_RULES)}")
+    sets = data.get("set", {}) or {}
+    if not isinstance(sets, dict):
+        raise bad("set", "expected a mapping of config path: value")
+    overrides = tuple(_override(str(k), v) for k, v in sets.items())
+    matrix = data["conditions"]
+    if not isinstance(matrix, dict) or not matrix:
+        raise bad("conditions", "expected a mapping of config path: [values], e.g. comms.mode: [none, pose]")
+    for k, values in matrix.items():
+        if not isinstance(values, list) or not values:
+            raise bad(f"conditions.{k}", "expected a list of values, e.g. [none, pose]")
+    fields = list(matrix)
+    conditions = [
+        Condition("/".join(str(v) for v in combo), dict(zip(fields, combo, strict=True)))
+        for combo in product(*(matrix[k] for k in fields))
+    ]
+    for cond in conditions:
+        sets_c = [*overrides, f"sim.stop_when={stop}", *(_override(k, v) for k, v in cond.params.items())]
+        try:
+            load_config(base, sets_c)
+        except ConfigError as exc:
+            raise ExperimentError(f"{p}: conditions ({cond.id}): {exc}") from None
+    spec: dict[str, Any] = {"name": name}
+    for key in ("title", "source", "metrics", "comparisons", "figures"):
+        if key in data:
+            spec[key] = data[key]
+    ids = {c.id for c in conditions}
+    for i, comp in enumerate(spec.get("comparisons", []) or []):
+        for side in ("a", "b"):
+            if str(comp.get(side)) not in ids:
+                raise bad(
+                    f"comparisons[{i}].{side}",
+                    f"{comp.get(side)!r} is no condition{did_you_mean(str(comp.get(side)), ids)}; "
+                    f"the conditions are {', '.join(sorted(ids))}",
+                )
+    spec["conditions"] = {c.id: c.id for c in conditions}
+    return Experiment(p, name, base, conditions, trials, seed_base, str(stop), overrides, spec)
+
+
+# --------------------------------------------------------------------------------------------------
+# one trial
+
+
+_RUNNING: set[subprocess.Popen[bytes]] = set()
+_RUNNING_LOCK = threading.Lock()
+
+
+def run_trial(
+    trial: Trial, base: str, log_dir: str | None, python: str = sys.executable
+) -> list[dict[str, Any]]:
+    """Run one trial as a real fleet and return its rows (one per robot and the team).
+
+    The same function runs here and on a dask worker. ``log_dir`` keeps the trial's MCAP and process
+    logs there; None puts them in a temporary folder removed afterwards.
+    """
+    from fleet.tools.mcaplog import METRICS_METADATA, read_metadata
+
+    folder = Path(log_dir) if log_dir is not None else Path(tempfile.mkdtemp(prefix="fleet-trial-"))
+    folder.mkdir(parents=True, exist_ok=True)
+    argv = [python, "-m", "fleet.tools", "run", base, "--run-id", trial.run_id, "--no-progress"]
+    for s in (*trial.overrides, f"logging.dir={json.dumps(str(folder))}"):
+        argv += ["--set", s]
+    t0 = time.monotonic()
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    with _RUNNING_LOCK:
+        _RUNNING.add(proc)
+    try:
+        _out, err = proc.communicate(timeout=TRIAL_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGINT)
+        _out, err = proc.communicate()
+    finally:
+        with _RUNNING_LOCK:
+            _RUNNING.discard(proc)
+    wall_s = time.monotonic() - t0
+    mcap = folder / f"{trial.run_id}.mcap"
+    stored = read_metadata(mcap, METRICS_METADATA) if mcap.exists() else None
+    try:
+        rows = json.loads(stored["json"]) if stored is not None else []
+        base_row = {
+            "experiment": trial.experiment,
+            "condition": trial.condition.id,
+            "params": trial.condition.params,
+            "trial": trial.index,
+            "seed": trial.seed,
+            "wall_s": wall_s,
+            "exit_code": proc.returncode,
+        }
+        why = "" if proc.returncode == 0 else (err.decode(errors="replace").strip().splitlines() or ["?"])[-1]
+        if not rows:
+            return [
+                {
+                    **base_row,
+                    "robot": "team",
+                    "valid": False,
+                    "why": why or "no metrics in the log",
+                    "limit_s": 0.0,
+                }
+            ]
+        return [
+            {**base_row, **r, "valid": proc.returncode == 0 and int(r["missed_commands"]) == 0, "why": why}
+            for r in rows
+        ]
+    finally:
+        if log_dir is None:
+            shutil.rmtree(folder, ignore_errors=True)
+
+
+def stop_running_trials() -> None:
+    """Ctrl-C: stop every trial's fleet (each launcher stops its own processes) and wait for them."""
+    with _RUNNING_LOCK:
+        procs = list(_RUNNING)
+    for proc in procs:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGINT)
+    for proc in procs:
+        try:
+            proc.wait(30)
+        except subprocess.TimeoutExpired:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+
+
+# --------------------------------------------------------------------------------------------------
+# the experiment
+
+
+def read_results(path: Path) -> list[dict[str, Any]]:
+    """The rows of ``trials.jsonl`` (a trial's rows are one line); a torn last line is ignored."""
+    rows: list[dict[str, Any]] = []
+    if not path.exists():
+        return rows
+    for line in path.read_text().splitlines():
+        with contextlib.suppress(json.JSONDecodeError):
+            rows.extend(json.loads(line))
+    return rows
+
+
+def default_workers() -> int:
+    """Trials at once: one per core (lockstep never misses a command however loaded the machine is)."""
+    return max(1, os.cpu_count() or 1)
+
+
+def _local(
+    trials: Sequence[Trial], base: str, logs: str | None, workers: int
+) -> Iterator[list[dict[str, Any]]]:
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        pending: set[Future[list[dict[str, Any]]]] = set()
+        queue = list(trials)
+        try:
+            while queue or pending:
+                while queue and len(pending) < workers:
+                    t = queue.pop(0)
+                    pending.add(pool.submit(run_trial, t, base, _trial_logs(logs, t)))
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for f in done:
+                    yield f.result()
+        except BaseException:
+            queue.clear()
+            stop_running_trials()
+            raise
+
+
+def _cluster(
+    trials: Sequence[Trial], base: str, logs: str | None, address: str
+) -> Iterator[list[dict[str, Any]]]:
+    from distributed import Client, as_completed
+
+    with Client(address) as client:
+        futures = [client.submit(run_trial, t, base, _trial_logs(logs, t), pure=False) for t in trials]
+        try:
+            for f in as_completed(futures):
+                yield f.result()
+        except BaseException:
+            client.cancel(futures)
+            raise
+
+
+def _trial_logs(logs: str | None, trial: Trial) -> str | None:
+    return None if logs is None else str(Path(logs) / trial.run_id)
+
+
+def run_experiment(
+    path: str | Path,
+    *,
+    trials: int | None = None,
+    workers: int | None = None,
+    out: str | Path | None = None,
+    resume: bool = False,
+    keep_logs: bool = False,
+    cluster: str | None = None,
+    progress: bool = True,
+    err: Any = None,
+) -> int:
+    """The body of ``fleet experiment``: returns the exit code."""
+    from fleet.tools.report import write_report
+
+    err = err if err is not None else sys.stderr
+    try:
+        exp = load_experiment(path)
+    except ExperimentError as exc:
+        print(exc, file=err)
+        return EXIT_CONFIG
+    if trials is not None and trials < 1:
+        print(f"--trials {trials}: at least 1", file=err)
+        return EXIT_CONFIG
+    if workers is not None and workers < 1:
+        print(f"--workers {workers}: at least 1", file=err)
+        return EXIT_CONFIG
+    if resume and out is None:
+        print("--resume needs --out DIR: the report folder whose trials to keep", file=err)
+        return EXIT_CONFIG
+    stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    out_dir = Path(out) if out is not None else Path("reports") / f"{exp.name}-{stamp}"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    results = out_dir / "trials.jsonl"
+    rows = read_results(results) if resume else []
+    if not resume and results.exists():
+        results.unlink()
+    done = {f"{r['condition']}#{r['trial']}" for r in rows}
+    todo = [t for t in exp.expand(trials) if t.key not in done]
+    logs = str((out_dir / "logs").resolve()) if keep_logs else None
+    k = workers or default_workers()
+    where = f"on the cluster at {cluster}" if cluster else f"{k} at a time"
+    print(
+        f"experiment {exp.name}: {len(exp.conditions)} conditions x {trials or exp.trials} trials; "
+        f"{len(todo)} to run ({len(done)} already in {results}), {where}",
+        file=err,
+        flush=True,
+    )
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(todo), unit="trial", file=err, dynamic_ncols=True, desc=exp.name)
+    source = _cluster(todo, str(exp.base), logs, cluster) if cluster else _local(todo, str(exp.base), logs, k)
+    try:
+        with results.open("a") as f:
+            for trial_rows in source:
+                f.write(json.dumps(trial_rows, sort_keys=True) + "\n")
+                f.flush()
+                rows.extend(trial_rows)
+                if bar is not None:
+                    bar.update(1)
+    except KeyboardInterrupt:
+        if bar is not None:
+            bar.close()
+        print(
+            f"\nexperiment {exp.name}: interrupted; the finished trials are in {results} (--resume)", file=err
+        )
+        return 130
+    finally:
+        if bar is not None:
+            bar.close()
+    report = write_report(rows, exp.spec, out_dir, np.random.default_rng(exp.seed_base))
+    invalid = {(r["condition"], r["trial"]) for r in rows if not r.get("valid", False)}
+    print(f"experiment {exp.name}: report {report.report_md} ({len(invalid)} invalid trials)", file=err)
+    return EXIT_OK if not invalid else EXIT_FAILED
