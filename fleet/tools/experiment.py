@@ -163,7 +163,7 @@ def load_experiment(path: str | Path) -> Experiment:
         raise bad("(top)", "expected a mapping of name, base, conditions, trials, ...")
     for key in data:
         if key not in KEYS:
-            raise bad(str(key), f"unknown key{did_you_mean(str(key), KEYS)}")
+            raise bad(str(key), f"unknown key; {did_you_mean(str(key), KEYS)}")
     for key in ("name", "base", "conditions", "trials"):
         if key not in data:
             raise bad(key, "missing; every experiment names it")
@@ -181,7 +181,7 @@ def load_experiment(path: str | Path) -> Experiment:
         raise bad("seed_base", f"{seed_base!r}: write a whole number, at least 0")
     stop = data.get("stop", "duration")
     if stop not in STOP_RULES:
-        raise bad("stop", f"{stop!r}: one of {', '.join(STOP_RULES)}{did_you_mean(str(stop), STOP_RULES)}")
+        raise bad("stop", f"{stop!r} is no stop rule; write one of {', '.join(STOP_RULES)}")
     sets = data.get("set", {}) or {}
     if not isinstance(sets, dict):
         raise bad("set", "expected a mapping of config path: value")
@@ -213,8 +213,7 @@ def load_experiment(path: str | Path) -> Experiment:
             if str(comp.get(side)) not in ids:
                 raise bad(
                     f"comparisons[{i}].{side}",
-                    f"{comp.get(side)!r} is no condition{did_you_mean(str(comp.get(side)), ids)}; "
-                    f"the conditions are {', '.join(sorted(ids))}",
+                    f"{comp.get(side)!r} is no condition; the conditions are {', '.join(sorted(ids))}",
                 )
     spec["conditions"] = {c.id: c.id for c in conditions}
     return Experiment(p, name, base, conditions, trials, seed_base, str(stop), overrides, spec)

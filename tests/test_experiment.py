@@ -1,0 +1,162 @@
+"""fleet experiment: a tiny experiment through the CLI, resume, the dask path, bad files.
+
+Every trial is a real fleet (own run id, router and processes) on the demo map, 5 s of sim time.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from fleet.tools.experiment import Trial, load_experiment, read_results, run_trial
+
+ROOT = Path(__file__).resolve().parents[1]
+DEMO = ROOT / "configs" / "demo.yaml"
+
+pytestmark = pytest.mark.integration
+
+
+def write_experiment(folder: Path, *, trials: int = 2, extra: str = "") -> Path:
+    path = folder / "tiny.yaml"
+    path.write_text(
+        f"""
+name: tiny
+base: {DEMO}
+set: {{sim.duration_s: 5, controller.particles: 300, controller.force_subset: 60}}
+conditions:
+  comms.mode: [none, pose]
+trials: {trials}
+stop: duration
+comparisons:
+  - {{table: table1, label: "pose", metric: first_seen_s, a: none, b: pose, test: paired_t, per: robot}}
+{extra}
+"""
+    )
+    return path
+
+
+def fleet(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "fleet.tools", *args], capture_output=True, text=True, timeout=600, cwd=ROOT
+    )
+
+
+def without_wall(rows):
+    return sorted(
+        (json.dumps({k: v for k, v in r.items() if k != "wall_s"}, sort_keys=True) for r in rows),
+    )
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("exp")
+    exp = write_experiment(tmp)
+    out = tmp / "out"
+    proc = fleet("experiment", str(exp), "--out", str(out), "--workers", "2", "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    return exp, out, proc
+
+
+def test_a_tiny_experiment_writes_every_output(tiny):
+    _exp, out, proc = tiny
+    assert "4 to run" in proc.stderr
+    for name in ("trials.jsonl", "trials.csv", "report.md", "tiny_first_seen_s.png"):
+        assert (out / name).stat().st_size > 0, name
+    rows = read_results(out / "trials.jsonl")
+    assert len(rows) == 2 * 2 * 3  # conditions x trials x (r1, r2, team)
+    assert {(r["condition"], r["trial"], r["seed"]) for r in rows} == {
+        (c, i, 1 + i) for c in ("none", "pose") for i in (0, 1)
+    }
+    assert all(r["valid"] and r["limit_s"] == 5.0 and r["missed_commands"] == 0 for r in rows)
+
+
+def test_the_reports_numbers_are_the_trial_rows(tiny):
+    _exp, out, _proc = tiny
+    rows = read_results(out / "trials.jsonl")
+    with (out / "trials.csv").open() as f:
+        table = list(csv.DictReader(f))
+    assert len(table) == len(rows)
+    by_key = {(r["condition"], int(r["trial"]), r["robot"]): r for r in table}
+    for r in rows:
+        row = by_key[(r["condition"], r["trial"], r["robot"])]
+        assert (
+            float(row["first_seen_s"]) == r["first_seen_s"]
+            and float(row["unobserved_s"]) == r["unobserved_s"]
+        )
+    report = (out / "report.md").read_text()
+    for cond in ("none", "pose"):
+        values = [r["first_seen_s"] for r in rows if r["condition"] == cond and r["robot"] != "team"]
+        assert f"{sum(values) / len(values):.1f}" in report
+
+
+def test_resume_runs_only_the_missing_trials(tiny, tmp_path):
+    exp, out, _proc = tiny
+    again = tmp_path / "again"
+    again.mkdir()
+    (again / "trials.jsonl").write_text((out / "trials.jsonl").read_text())
+    proc = fleet("experiment", str(exp), "--out", str(again), "--trials", "3", "--resume", "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    assert "2 to run (4 already in" in proc.stderr
+    rows = read_results(again / "trials.jsonl")
+    assert sorted({(r["condition"], r["trial"]) for r in rows}) == [
+        (c, i) for c in ("none", "pose") for i in range(3)
+    ]
+
+
+def test_the_dask_path_gives_the_local_rows(tiny, tmp_path):
+    from distributed import LocalCluster
+
+    exp, out, _proc = tiny
+    local = [r for r in read_results(out / "trials.jsonl") if r["condition"] == "pose" and r["trial"] == 0]
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        from fleet.tools.experiment import run_experiment
+
+        code = run_experiment(
+            exp, trials=1, out=tmp_path / "d", cluster=cluster.scheduler_address, progress=False
+        )
+    assert code == 0
+    remote = [
+        r
+        for r in read_results(tmp_path / "d" / "trials.jsonl")
+        if r["condition"] == "pose" and r["trial"] == 0
+    ]
+    assert without_wall(remote) == without_wall(local)
+
+
+def test_a_trial_is_the_same_run_whoever_runs_it(tiny, tmp_path):
+    """run_trial alone (as a dask worker calls it) gives the rows the CLI wrote."""
+    exp, out, _proc = tiny
+    e = load_experiment(exp)
+    (trial,) = [t for t in e.expand() if t.key == "none#0"]
+    assert isinstance(trial, Trial)
+    rows = run_trial(trial, str(e.base), None)
+    local = [r for r in read_results(out / "trials.jsonl") if r["condition"] == "none" and r["trial"] == 0]
+    assert without_wall(rows) == without_wall(local)
+
+
+@pytest.mark.parametrize(
+    ("extra", "says"),
+    [
+        ("stpo: duration\n", "stpo: unknown key; did you mean 'stop'?"),
+        ("", None),
+    ],
+)
+def test_a_bad_experiment_file_is_one_line_and_exit_2(tmp_path, extra, says):
+    path = write_experiment(tmp_path, extra=extra)
+    if says is None:  # a condition over a config path that does not exist
+        path.write_text(path.read_text().replace("comms.mode: [none, pose]", "comms.mood: [none, pose]"))
+        says = "did you mean"
+    import io
+
+    from fleet.tools.experiment import run_experiment
+
+    err = io.StringIO()
+    assert run_experiment(path, out=tmp_path / "out", progress=False, err=err) == 2
+    lines = err.getvalue().strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"{path}: ") and says in lines[0], err.getvalue()
+    assert not (tmp_path / "out").exists()
