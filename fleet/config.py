@@ -246,6 +246,12 @@ class CommsConfig:
 class LoggingConfig:
     dir: str = _f("logs", help="MCAP output folder, relative to the working directory")
     chunk_s: float = _f(1.0, lo=0.01, hi=60.0, help="close an MCAP chunk at least this often (sim time)")
+    view_hz: float = _f(
+        2.0,
+        lo=0.01,
+        hi=1000.0,
+        help="Foxglove view channels (view/...) at this rate of sim time (the wire channels keep every tick)",
+    )
     compression: str = _f(
         "zstd",
         choices=("zstd", "lz4", "none"),

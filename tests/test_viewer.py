@@ -80,6 +80,7 @@ def entity_ticks(path: Path) -> dict[str, set[int]]:
 # message of the last tick before they close.
 TICKS = 60
 MIN_TICKS = TICKS
+VIEW_EVERY = 5  # the view channels come every 5th tick: logging.view_hz 2 (the default) at dt 0.1 s
 
 
 def entity_values(path: Path, entity: str, column: str) -> dict[int, object]:
@@ -362,19 +363,23 @@ def test_rerun_mcap_convert_gives_points3d_clouds_and_poses(viewer_run):
     assert proc.returncode == 0, proc.stderr
     c = rrd_contents(out)
     wire_counts: dict[str, int] = {}
-    for ch, _p, _t in iter_log(viewer_run["mcap"]):
+    viewed: dict[str, int] = {}  # wire messages of a tick that has views: every VIEW_EVERY-th
+    for ch, _p, t_ns in iter_log(viewer_run["mcap"]):
         wire_counts[ch] = wire_counts.get(ch, 0) + 1
+        viewed[ch] = viewed.get(ch, 0) + (round(t_ns / 1e8) % VIEW_EVERY == 0)
     for i, rid in enumerate(ROBOTS):
         cloud = c[f"/view/robot/{rid}/cloud"]
-        clouds = wire_counts[f"robot/{rid}/cloud"]  # one PointCloud per recorded cloud message
+        clouds = wire_counts[f"robot/{rid}/cloud"]
         assert MIN_TICKS <= clouds <= TICKS
-        assert len(cloud["Points3D:positions"]) == clouds and len(cloud["Points3D:positions"][-1]) > 0
+        # one PointCloud per recorded cloud message of a viewed tick
+        assert len(cloud["Points3D:positions"]) == viewed[f"robot/{rid}/cloud"] > 0
+        assert len(cloud["Points3D:positions"][-1]) > 0
         r, g, b = views.ROBOT_COLORS[i]
         assert cloud["Points3D:colors"][-1][0] == (r << 24) | (g << 16) | (b << 8) | 255  # packed RGBA
         pose = c[f"/view/robot/{rid}/pose"]
-        assert len(pose["InstancePoses3D:translations"]) == wire_counts["truth"]
+        assert len(pose["InstancePoses3D:translations"]) == viewed["truth"]
         assert flat(c[f"/view/robot/{rid}/tf"]["Transform3D:child_frame"])[-1] == f"{rid}/base_link"
-    assert len(c["/view/target/pose"]["InstancePoses3D:translations"]) == wire_counts["truth"]
+    assert len(c["/view/target/pose"]["InstancePoses3D:translations"]) == viewed["truth"]
     assert MIN_TICKS <= wire_counts["truth"] <= TICKS
 
 
@@ -404,11 +409,16 @@ def test_every_view_channel_of_the_run_decodes_as_its_foxglove_type(viewer_run):
         }
     assert view_schemas == expected
     assert counts["view/map"] == 1
-    assert counts["view/scene"] == counts["truth"] and MIN_TICKS <= counts["truth"] <= TICKS
-    for rid in ROBOTS:  # one view message per wire message it comes from
-        assert counts[f"view/robot/{rid}/pose"] == counts[f"view/robot/{rid}/tf"] == counts["truth"]
-        assert counts[f"view/robot/{rid}/scan"] == counts[f"robot/{rid}/sense"]
-        assert counts[f"view/robot/{rid}/cloud"] == counts[f"robot/{rid}/cloud"]
+    assert MIN_TICKS <= counts["truth"] <= TICKS
+
+    def viewed(n: int) -> int:  # ticks 0..n-1 of which every VIEW_EVERY-th has views
+        return -(-n // VIEW_EVERY)
+
+    assert counts["view/scene"] == viewed(counts["truth"])
+    for rid in ROBOTS:  # one view message per wire message of a viewed tick
+        assert counts[f"view/robot/{rid}/pose"] == counts[f"view/robot/{rid}/tf"] == viewed(counts["truth"])
+        assert counts[f"view/robot/{rid}/scan"] == viewed(counts[f"robot/{rid}/sense"])
+        assert counts[f"view/robot/{rid}/cloud"] == viewed(counts[f"robot/{rid}/cloud"])
     assert all(schemas[t].startswith("searchfleet.v1.") for t in schemas if not views.is_view_topic(t))
 
 

@@ -350,11 +350,12 @@ def test_view_records_decode_with_mcaps_protobuf_decoder(tmp_path):
 
 def test_recorder_writes_view_channels_beside_the_wire_ones(tmp_path):
     """The real Recorder over an in-memory bus: map queried once the simulator is up, views beside wire,
-    and a controller that leaves while the run goes on is logged as dead."""
+    and a controller that leaves while the run goes on is logged as dead. Views at 5 Hz of sim time
+    (every second tick of 0.1 s); events on every tick."""
     cfg_path = tmp_path / "c.yaml"
     cfg_path.write_text(
         f"map: {{path: {A1}}}\nrobots:\n  - {{id: r1, start: {{x_m: 8.5, y_m: 1.1}}}}\n"
-        f"logging: {{dir: {tmp_path}}}\n"
+        f"logging: {{dir: {tmp_path}, view_hz: 5}}\n"
     )
     cfg = load_config(cfg_path, check_map=False)
     keys = Keys("t1")
@@ -395,7 +396,7 @@ def test_recorder_writes_view_channels_beside_the_wire_ones(tmp_path):
     assert wire_channels.count("truth") == 3 and wire_channels.count("clock") == 4
     decoded = decode_all(out)
     assert len(decoded["view/map"]) == 1
-    assert len(decoded["view/robot/r1/pose"]) == 3 and len(decoded["view/scene"]) == 3
+    assert len(decoded["view/robot/r1/pose"]) == 2 and len(decoded["view/scene"]) == 2  # ticks 0 and 2
     logs = [m for _s, m in decoded["view/log"]]
     assert [m.message.split(":")[0] for m in logs] == ["controller r1 died"]
     assert logs[0].timestamp.ToNanoseconds() == 1 * 10**8 and logs[0].name == events.ALIVE_SOURCE

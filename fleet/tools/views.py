@@ -144,6 +144,7 @@ class ViewParams:
     target_radius_m: float = 0.2
     fiducial_range_m: float = 8.0
     fiducial_fov_rad: float = math.pi
+    view_every_ticks: int = 1  # poses, scans, clouds and the scene every this many ticks (events always)
 
     @classmethod
     def from_config(cls, cfg: FleetConfig) -> ViewParams:
@@ -154,6 +155,7 @@ class ViewParams:
             target_radius_m=float(cfg.target.radius_m),
             fiducial_range_m=float(cfg.sensors.fiducial.range_max_m),
             fiducial_fov_rad=math.radians(float(cfg.sensors.fiducial.fov_deg)),
+            view_every_ticks=max(1, round(1.0 / (cfg.logging.view_hz * cfg.sim.dt_s))),
         )
 
 
@@ -279,9 +281,15 @@ class ViewBuilder:
         return ViewRecord(TOPIC_MAP, msg, stamp_ns)
 
     def take(self, channel: str, msg: Message) -> list[ViewRecord]:
-        """The view records one decoded wire message on ``channel`` (relative key) gives."""
+        """The view records one decoded wire message on ``channel`` (relative key) gives.
+
+        Poses, transforms, the scene, scans and clouds come every ``view_every_ticks`` ticks; events are
+        tracked on every message.
+        """
         out: list[ViewRecord] = []
-        if isinstance(msg, pb.Truth):
+        if int(getattr(msg, "tick", 0)) % self.params.view_every_ticks:
+            pass
+        elif isinstance(msg, pb.Truth):
             out.extend(self._truth(msg))
         elif isinstance(msg, pb.SensorFrame):
             out.append(ViewRecord(topic_scan(msg.robot_id), laser_scan(msg), int(msg.stamp_ns)))
