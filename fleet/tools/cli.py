@@ -7,7 +7,7 @@
     fleet info LOG [--config]
     fleet experiment FILE [--trials N] [--workers K] [--out DIR] [--resume] [--keep-logs] [--cluster ADDR]
     fleet check CONFIG [--set PATH=VALUE ...]
-    fleet bench {controller,sim} [--json]
+    fleet bench {controller,sim,fleet} [--json]
 
 Exit codes: 0 success, 1 a run or process failed, 2 a bad config or bad arguments (one line on stderr
 naming the file, the field and the fix).
@@ -124,7 +124,9 @@ def _cmd_check(ns: argparse.Namespace) -> int:
 
 def _cmd_bench(ns: argparse.Namespace) -> int:
     # fleet/ reaches the cores only as processes (DESIGN, "Layout"), benchmarks included.
-    module = {"controller": "controller.bench", "sim": "simserver.bench"}[ns.what]
+    module = {"controller": "controller.bench", "sim": "simserver.bench", "fleet": "fleet.tools.fleetbench"}[
+        ns.what
+    ]
     argv = [sys.executable, "-m", module] + (["--json"] if ns.json else [])
     return subprocess.call(argv)
 
@@ -246,8 +248,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_set(check)
     check.set_defaults(fn=_cmd_check)
 
-    bench = sub.add_parser("bench", help="benchmark the searcher's brain or the simulator (no network)")
-    bench.add_argument("what", choices=("controller", "sim"))
+    bench = sub.add_parser(
+        "bench",
+        help="benchmark the searcher's brain or the simulator alone (no network), or the whole fleet "
+        "in lockstep over zenoh (fleet: R = 1, 2, 4, 8 robots on B2)",
+    )
+    bench.add_argument("what", choices=("controller", "sim", "fleet"))
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.set_defaults(fn=_cmd_bench)
     return p

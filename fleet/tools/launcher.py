@@ -58,6 +58,7 @@ class Child:
     proc: subprocess.Popen[bytes] | None = None
     log_file: IO[bytes] | None = None
     reported: bool = False
+    cpu_s: float | None = None  # user + system CPU of the whole run, once it has exited
 
     @property
     def role(self) -> str:
@@ -80,7 +81,18 @@ class Child:
         )
 
     def poll(self) -> int | None:
-        return None if self.proc is None else self.proc.poll()
+        """The exit code once the process has ended, else None; reaps it with its CPU time (``cpu_s``)."""
+        if self.proc is None:
+            return None
+        if self.proc.returncode is None:
+            try:
+                pid, status, usage = os.wait4(self.proc.pid, os.WNOHANG)
+            except ChildProcessError:
+                return self.proc.poll()
+            if pid:
+                self.proc.returncode = os.waitstatus_to_exitcode(status)
+                self.cpu_s = usage.ru_utime + usage.ru_stime
+        return self.proc.returncode
 
     def signal(self, sig: int) -> None:
         if self.proc is not None and self.proc.poll() is None:
@@ -116,6 +128,8 @@ class RunResult:
     mcap_path: Path
     wall_s: float
     failures: list[str] = field(default_factory=list)
+    startup_s: float | None = None  # from the launcher's start to tick 0's clock
+    cpu_s: dict[str, float] = field(default_factory=dict)  # per process (role/id): user + system CPU
 
 
 def default_run_id(cfg: FleetConfig) -> str:
@@ -152,6 +166,9 @@ class Launcher:
         self.rrd_path: Path | None = None
         self.children: list[Child] = []
         self.interrupted = False
+        self.started_at = time.monotonic()
+        self.first_clock_at: float | None = None  # monotonic time of tick 0's clock
+        self.final_clock_at: float | None = None
 
     def say(self, text: str) -> None:
         print(text, file=self.err, flush=True)
@@ -212,7 +229,7 @@ class Launcher:
         self.interrupted = True
 
     def run(self) -> RunResult:
-        t0 = time.monotonic()
+        t0 = self.started_at = time.monotonic()
         old_int = signal.signal(signal.SIGINT, self._on_sigint)
         old_term = signal.signal(signal.SIGTERM, self._on_sigint)
         router: EmbeddedRouter | None = None
@@ -245,7 +262,9 @@ class Launcher:
                             )
                 code, failures = self.supervise(clock_inbox)
             wall_s = time.monotonic() - t0
-            return RunResult(code, self.run_id, self.mcap_path, wall_s, failures)
+            startup_s = None if self.first_clock_at is None else self.first_clock_at - t0
+            cpu = {c.process: c.cpu_s for c in self.children if c.cpu_s is not None}
+            return RunResult(code, self.run_id, self.mcap_path, wall_s, failures, startup_s, cpu)
         finally:
             self.stop_all()
             for c in self.children:
@@ -319,6 +338,10 @@ class Launcher:
                     continue
                 if not self.clock.accept(clock):
                     continue  # not the simulator's next tick: it ends nothing
+                now = time.monotonic()
+                self.first_clock_at = self.first_clock_at or now
+                if clock.final:
+                    self.final_clock_at = now
                 t = clock.stamp_ns / 1e9
                 if bar is not None and t > self.last_t:
                     bar.update(round(t - self.last_t, 3))
