@@ -20,9 +20,11 @@ Read the modules in the paper's order; each is one step of a tick and is tested 
 - ``vfh``: the local planner, VFH+ as Player's ``vfh`` driver.
 - ``metrics``: entropy of the cloud, coverage.
 - ``brain``: the tick that strings them together, and the node-facing dataclasses.
-- ``kernels``: the compiled loops (numba) behind the steps that measured too slow in numpy.
+- ``warmup``: one real step on a tiny world, so that a process compiles before its first tick.
 - ``bench``: ``python -m controller.bench``, the step's timing.
 
-``node.py`` (the process: zenoh in, brain, zenoh out) is the only module that does I/O. Everything else
-is pure: numpy arrays in and out, every random draw from the ``numpy.random.Generator`` passed in.
+Where numpy measured too slow, a step's loop is compiled with numba and lives beside the step in its
+module (each module's docstring gives the measurement). ``node.py`` (the process: zenoh in, brain,
+zenoh out) is the only module that does I/O. Everything else is pure: numpy arrays in and out, every
+random draw from the ``numpy.random.Generator`` passed in.
 """

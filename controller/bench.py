@@ -13,7 +13,7 @@ new random heading before a wall, so each fill is reused for the ticks its robot
 recomputed when it moves on (every seventh tick or so per robot): the median is a tick whose fills are
 cached, the 95th percentile one that refills. Scans are ray cast on the planning grid itself (SICK
 LMS-200: 180 beams over 180 degrees, 8 m). Inputs are prepared before the clock starts; each case first
-runs ``warmup`` untimed steps (numba's cached kernels load on the first). Wall-clock time
+runs ``warmup`` untimed steps (numba's kernels compile or load from the cache on the first). Wall-clock time
 (``time.perf_counter``), so a loaded machine reads slower: the benchmark is a measurement, never a test.
 
 The default cases are R in 1, 2, 4, 8, 16 and P in 1000, 4000, 16000, 64000, less the largest (R x P
@@ -35,9 +35,8 @@ import numpy as np
 import scipy.ndimage
 
 from controller.brain import Brain, Observation, Scan, Teammate
-from controller.kernels import warm_up as warm_up_kernels
 from controller.params import BrainParams
-from fleet.grid import Grid, cast_scan, distance_transform_m, warm_up
+from fleet.grid import Grid, cast_scan, distance_transform_m
 
 DEFAULT_ROBOTS = (1, 2, 4, 8, 16)
 DEFAULT_PARTICLES = (1000, 4000, 16000, 64000)
@@ -105,8 +104,6 @@ def bench_controller(
 ) -> dict[str, Any]:
     """Median and 95th percentile of one Brain.step per (robots, particles) case (module docstring)."""
     rng = rng if rng is not None else np.random.default_rng(0)
-    warm_up()
-    warm_up_kernels()
     free = _largest_free_component(grid)
     out_cases = []
     for robots, particles in cases if cases is not None else default_cases(robots_list, particles_list):

@@ -42,14 +42,13 @@ from numpy.typing import NDArray
 
 from controller.fields import FieldCache
 from controller.forces import Force, coordinated_force, single_robot_force, steer
-from controller.kernels import points_entropy, resample_survivors
-from controller.kernels import warm_up as warm_up_kernels
-from controller.metrics import Coverage
+from controller.metrics import Coverage, cloud_entropy_nats
 from controller.motion import SpeedEstimator, predict
 from controller.params import BrainParams
 from controller.resample import (
     effective_sample_size,
     normalise_log_weights,
+    resample_survivors,
     systematic_resample,
     uniform_particles,
 )
@@ -188,7 +187,6 @@ class Brain:
         free = free & ~grid.blocked
         if not free.any():
             raise ValueError("free has no free cell: the target would have nowhere to be")
-        warm_up_kernels()  # compile or load the kernels now, so that the first tick is not the slow one
         self.grid = grid
         self.free = free
         self.p = params
@@ -304,8 +302,7 @@ class Brain:
         elif seen_now:
             self.particles = self.particles[systematic_resample(w, rng)]
         elif live < n:
-            # = self.particles[systematic_resample_survivors(alive, rng)], gathered in one compiled pass
-            self.particles = resample_survivors(self.particles, alive, rng.random())
+            self.particles = resample_survivors(self.particles, alive, rng)
 
         fused = own_obs[0][0] if own_obs else (tuple(np.mean(mate_obs, axis=0)) if mate_obs else None)
         self.speed.update(t_s, fused)
@@ -362,15 +359,7 @@ class Brain:
             else None,
             particles_xy=sub_xy.astype(np.float32) if p.comm_mode == "particles" else None,
         )
-        g = self.grid
-        entropy = points_entropy(
-            self.particles,
-            g.cell_m,
-            g.origin_x_m,
-            g.origin_y_m,
-            g.cols,
-            self._entropy_scratch,
-        )
+        entropy = cloud_entropy_nats(self.particles, self.grid, self._entropy_scratch)
         metrics = Metrics(
             live_particles=live,
             ess=float(ess),

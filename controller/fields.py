@@ -25,10 +25,10 @@ a cell just beyond a thin wall is not mistaken for a near one. Walks are memoise
 entry is stored the first time a walk passes it), so once the paths from the cloud have merged a tick
 costs a few table look-ups per particle.
 
-(``fleet.grid.flood_fill_with_entry`` computes an entry for every cell in the fill's own pass, by
-inheriting its BFS parent's; that is also a shortest path, but the BFS tree makes its vertical moves
-first, so in an open room every particle above the robot would pull straight up, whatever its bearing.
-Hence the walk here.)
+(An entry for every cell could also be computed in the fill's own pass, by inheriting its BFS
+parent's; that is also a shortest path, but the BFS tree makes its vertical moves first, so in an open
+room every particle above the robot would pull straight up, whatever its bearing. Hence the walk here,
+a loop over cells by nature, compiled with numba: :func:`descend_entries`.)
 
 A fill depends only on its source cell, so :class:`FieldCache` keeps one per robot and recomputes it
 only when that robot enters another cell (at 0.2 m/s on a 15 cm grid, about every seventh tick).
@@ -46,12 +46,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 import scipy.ndimage
 from numpy.typing import NDArray
 
-from controller.kernels import descend_entries, unit_vectors_to_cells
-from fleet.grid import Grid, cast_rays_unchecked, flood_fill
+from fleet.grid import Grid, cast_rays_unchecked, cell_center_m, cell_index, flood_fill
 
 
 @dataclass(eq=False)
@@ -94,21 +94,21 @@ class MapField:
         radius = self.lookahead_m / self.cell_m
         max_steps = math.floor(radius * math.sqrt(2.0) + 1e-9)
         descend_entries(
-            self.dist_steps,
-            self._entry,
-            r,
-            c,
-            self.source_rc[0],
-            self.source_rc[1],
-            radius * radius,
-            max_steps,
-            self._rays,
-            0.0,
-            2.0 * math.pi / self._rays.size,
-            self.sight_range_m / self.cell_m,
-            self._path,
-            out_r,
-            out_c,
+            dist=self.dist_steps,
+            entry=self._entry,
+            cells_r=r,
+            cells_c=c,
+            source_r=self.source_rc[0],
+            source_c=self.source_rc[1],
+            lookahead2_cells=radius * radius,
+            lookahead_steps=max_steps,
+            sight_rays_cells=self._rays,
+            ray0_rad=0.0,
+            ray_step_rad=2.0 * math.pi / self._rays.size,
+            sight_range_cells=self.sight_range_m / self.cell_m,
+            path=self._path,
+            out_r=out_r,
+            out_c=out_c,
         )
         return out_r, out_c
 
@@ -130,7 +130,13 @@ class MapField:
         """
         er, ec = self.entries(rows, cols)
         return unit_vectors_to_cells(
-            er, ec, float(x_m), float(y_m), grid.cell_m, grid.origin_x_m, grid.origin_y_m
+            rows=er,
+            cols=ec,
+            x_m=float(x_m),
+            y_m=float(y_m),
+            cell_m=grid.cell_m,
+            origin_x_m=grid.origin_x_m,
+            origin_y_m=grid.origin_y_m,
         )
 
 
@@ -180,8 +186,8 @@ class FieldCache:
     def source_cell(self, x_m: float, y_m: float) -> tuple[int, int]:
         """The free cell a robot at (x_m, y_m) fills from: its own, or the nearest free one."""
         g = self.grid
-        r = min(max(math.floor((y_m - g.origin_y_m) / g.cell_m), 0), g.rows - 1)
-        c = min(max(math.floor((x_m - g.origin_x_m) / g.cell_m), 0), g.cols - 1)
+        r = min(max(cell_index(y_m, g.origin_y_m, g.cell_m), 0), g.rows - 1)
+        c = min(max(cell_index(x_m, g.origin_x_m, g.cell_m), 0), g.cols - 1)
         return int(self._near_r[r, c]), int(self._near_c[r, c])
 
     def get(self, key: str, x_m: float, y_m: float, slack_steps: int = 0) -> MapField:
@@ -213,3 +219,149 @@ class FieldCache:
         """Drop the fills of robots no longer present (a teammate that went away)."""
         for k in [k for k in self._fields if k not in keys]:
             del self._fields[k]
+
+
+# --------------------------------------------------------------------------------------------------
+# The compiled loops of MapField
+
+
+@numba.njit(cache=True)
+def _visible(
+    r: int,
+    c: int,
+    x0_cells: float,
+    y0_cells: float,
+    ray0_rad: float,
+    ray_step_rad: float,
+    rays_cells: NDArray[np.float64],
+    range_cells: float,
+) -> bool:
+    """Is cell (r, c)'s centre visible from (x0_cells, y0_cells) (grid units): nearer than both rays
+    either side of its bearing, ray k at ``ray0_rad + k * ray_step_rad`` with range ``rays_cells[k]``."""
+    dx = c + 0.5 - x0_cells
+    dy = r + 0.5 - y0_cells
+    d = math.sqrt(dx * dx + dy * dy)
+    if d > range_cells:
+        return False
+    n = rays_cells.size
+    f = (math.atan2(dy, dx) - ray0_rad) / ray_step_rad
+    f -= n * math.floor(f / n)
+    i0 = int(f) % n
+    i1 = (i0 + 1) % n
+    return d < min(rays_cells[i0], rays_cells[i1])
+
+
+@numba.njit(cache=True)
+def descend_entries(
+    dist: NDArray[np.int32],
+    entry: NDArray[np.int32],
+    cells_r: NDArray[np.int64],
+    cells_c: NDArray[np.int64],
+    source_r: int,
+    source_c: int,
+    lookahead2_cells: float,
+    lookahead_steps: int,
+    sight_rays_cells: NDArray[np.float64],
+    ray0_rad: float,
+    ray_step_rad: float,
+    sight_range_cells: float,
+    path: NDArray[np.int32],
+    out_r: NDArray[np.int64],
+    out_c: NDArray[np.int64],
+) -> int:
+    """Section 3.2's walk, per cell: step to the lowest-valued 4-neighbour until the walk may stop.
+
+    It stops at a cell inside the lookahead circle (centre within ``sqrt(lookahead2_cells)`` cells of
+    the source cell *and* map distance at most ``lookahead_steps``: a cell behind a thin wall is near
+    only in straight line) or at a cell in plain sight of the source cell: ``sight_rays_cells`` is a full
+    circle of ray ranges (grid units) from the source cell's centre, ray k at ``ray0_rad + k *
+    ray_step_rad``, and a cell within ``sight_range_cells`` and nearer than both rays either side of its
+    bearing is in sight. ``dist`` is a flood fill from (source_r, source_c) (-1 unreachable); ``entry``
+    (flat, -1 = unknown) memoises each visited cell's stopping cell as a flat index, so paths that merge
+    are walked once per fill. Among the neighbours one step nearer (there is always one) the walk takes
+    the one nearest, in straight line, to the source cell. ``path`` is scratch of the grid's size.
+    Writes the stopping cells of the cells into ``out_r``/``out_c`` (-1 when unreachable) and returns
+    the number of cells newly walked.
+    """
+    rows, cols = dist.shape
+    r0 = source_r
+    c0 = source_c
+    x0 = c0 + 0.5
+    y0 = r0 + 0.5
+    walked = 0
+    for k in range(cells_r.size):
+        r = cells_r[k]
+        c = cells_c[k]
+        if r < 0 or r >= rows or c < 0 or c >= cols or dist[r, c] < 0:
+            out_r[k] = -1
+            out_c[k] = -1
+            continue
+        n = 0
+        while True:
+            i = r * cols + c
+            e = entry[i]
+            if e >= 0:
+                break
+            dr0 = r - r0
+            dc0 = c - c0
+            inside = dr0 * dr0 + dc0 * dc0 <= lookahead2_cells and dist[r, c] <= lookahead_steps
+            if inside or _visible(r, c, x0, y0, ray0_rad, ray_step_rad, sight_rays_cells, sight_range_cells):
+                e = i
+                entry[i] = i
+                break
+            path[n] = i
+            n += 1
+            d = dist[r, c] - 1
+            best_r = -1
+            best_c = -1
+            best_d2 = 1 << 62
+            for q in range(4):
+                if q == 0:
+                    rr, cc = r + 1, c
+                elif q == 1:
+                    rr, cc = r - 1, c
+                elif q == 2:
+                    rr, cc = r, c - 1
+                else:
+                    rr, cc = r, c + 1
+                if rr < 0 or rr >= rows or cc < 0 or cc >= cols or dist[rr, cc] != d:
+                    continue
+                d2 = (rr - r0) * (rr - r0) + (cc - c0) * (cc - c0)
+                if d2 < best_d2:
+                    best_d2 = d2
+                    best_r = rr
+                    best_c = cc
+            r = best_r
+            c = best_c
+        for j in range(n):
+            entry[path[j]] = e
+        walked += n
+        out_r[k] = e // cols
+        out_c[k] = e - (e // cols) * cols
+    return walked
+
+
+@numba.njit(cache=True)
+def unit_vectors_to_cells(
+    rows: NDArray[np.int64],
+    cols: NDArray[np.int64],
+    x_m: float,
+    y_m: float,
+    cell_m: float,
+    origin_x_m: float,
+    origin_y_m: float,
+) -> NDArray[np.float64]:
+    """(n, 2) unit vectors from (x_m, y_m) to the centres of cells (rows, cols); zero for a row of -1
+    or a zero vector."""
+    n = rows.size
+    out = np.zeros((n, 2))
+    for k in range(n):
+        if rows[k] < 0:
+            continue
+        dx = cell_center_m(cols[k], origin_x_m, cell_m) - x_m
+        dy = cell_center_m(rows[k], origin_y_m, cell_m) - y_m
+        norm = math.sqrt(dx * dx + dy * dy)
+        if norm > 1e-12:
+            out[k, 0] = dx / norm
+            out[k, 1] = dy / norm
+    return out

@@ -29,16 +29,19 @@ heading to the *coherence* of the force, ``F_tot / sum_n |F_n|`` (a vector of le
 every particle pulls the same way, near 0 when two clouds balance). The sum is scale-free, and it damps
 exactly Figure 16's case: between two clouds of nearly equal pull the heading wins and the robot
 finishes the cloud it was heading for instead of turning back and forth.
+
+Eqs. 6 to 8 run in one compiled pass (:func:`coordinated_pull`, numba): as some twenty small numpy
+operations over the force subset they took 35 to 65 us a tick.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
-
-from controller.kernels import coordinated_pull
 
 SQRT_2PI = float(np.sqrt(2.0 * np.pi))
 
@@ -118,16 +121,16 @@ def coordinated_force(
     """Eqs. 6, 7 (normalised) and 8: the pull on this robot in the presence of its teammates.
 
     Particles this robot cannot reach (infinite own distance) are left out. Computed in one compiled
-    pass (``controller.kernels.coordinated_pull``), the arithmetic of :func:`eq6_values` and
+    pass (:func:`coordinated_pull`), the arithmetic of :func:`eq6_values` and
     :func:`eq7_magnitudes` summed as eq. 8.
     """
     sx, sy, total = coordinated_pull(
-        np.ascontiguousarray(own_distance_m, dtype=np.float64),
-        np.ascontiguousarray(directions, dtype=np.float64),
-        np.ascontiguousarray(mate_distances_m, dtype=np.float64),
-        np.ascontiguousarray(mate_priorities, dtype=np.float64),
-        float(sigma_m),
-        float(contrast),
+        own_distance_m=np.ascontiguousarray(own_distance_m, dtype=np.float64),
+        directions=np.ascontiguousarray(directions, dtype=np.float64),
+        mate_distances_m=np.ascontiguousarray(mate_distances_m, dtype=np.float64),
+        mate_priorities=np.ascontiguousarray(mate_priorities, dtype=np.float64),
+        sigma_m=float(sigma_m),
+        contrast=float(contrast),
     )
     if not total > 0:
         return Force((0.0, 0.0), (0.0, 0.0))
@@ -145,3 +148,64 @@ def steer(force: Force, heading_rad: float, inertia_weight: float) -> tuple[floa
     if norm < 1e-12:
         return float(np.cos(heading_rad)), float(np.sin(heading_rad))
     return sx / norm, sy / norm
+
+
+# --------------------------------------------------------------------------------------------------
+# The compiled loop of coordinated_force
+
+
+@numba.njit(cache=True)
+def coordinated_pull(
+    own_distance_m: NDArray[np.float64],
+    directions: NDArray[np.float64],
+    mate_distances_m: NDArray[np.float64],
+    mate_priorities: NDArray[np.float64],
+    sigma_m: float,
+    contrast: float,
+) -> tuple[float, float, float]:
+    """Eqs. 6, 7 (normalised by the spread of V) and 8 in one pass: (sum x, sum y, sum of magnitudes).
+
+    The same arithmetic as :func:`eq6_values` and :func:`eq7_magnitudes` (the readable definitions,
+    which the tests hold this to), for the particles with a finite own distance. ``mate_distances_m`` is
+    (k, n), ``directions`` (n, 2).
+    """
+    own_d = own_distance_m
+    mate_d = mate_distances_m
+    prio = mate_priorities
+    dirs = directions
+    n = own_d.size
+    k = mate_d.shape[0]
+    peak = 1.0 / (sigma_m * math.sqrt(2.0 * math.pi))
+    a = -0.5 / (sigma_m * sigma_m)
+    v = np.empty(n)
+    v_min = math.inf
+    v_max = -math.inf
+    for j in range(n):
+        d = own_d[j]
+        if not math.isfinite(d):
+            v[j] = math.nan
+            continue
+        f_own = peak * math.exp(a * d * d)
+        acc = 0.0
+        for i in range(k):
+            di = mate_d[i, j]
+            if di > d:
+                acc -= prio[i] * f_own
+            else:
+                acc += prio[i] * peak * math.exp(a * di * di)
+        v[j] = acc
+        v_min = min(v_min, acc)
+        v_max = max(v_max, acc)
+    spread = v_max - v_min
+    sx = 0.0
+    sy = 0.0
+    total = 0.0
+    for j in range(n):
+        if math.isnan(v[j]):
+            continue
+        z = contrast * (v[j] - v_min) / spread if spread > 0.0 else 0.0
+        m = math.exp(-z * z)
+        sx += m * dirs[j, 0]
+        sy += m * dirs[j, 1]
+        total += m
+    return sx, sy, total

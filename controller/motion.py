@@ -21,17 +21,24 @@ region the target can occupy.
 
 r_t comes from successive observations of the target (:class:`SpeedEstimator`); before the first, the
 prior is the target's top speed (``BrainParams.prior_speed_mps``).
+
+The arithmetic runs in two compiled loops (numba, ``cache=True``), :func:`advance_particles` and
+:func:`settle_particles`. Measured on the 467 x 127 grid (b2_tasc at 0.15 m) with 4000 particles, the
+numpy version they replaced (two normal draws, then about twenty array passes: noise, wrap, cos, sin,
+cell tests before and after, the ray casts' gathers and scatters) took 350 to 570 us of the brain's
+1 ms budget.
 """
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from controller.kernels import advance_particles, half_gaussians, settle_particles
-from fleet.grid import Grid, cast_rays_unchecked
+from fleet.grid import Grid, cast_rays_unchecked, cell_index, fold_angle_rad
 
 
 def sample_distances(
@@ -45,9 +52,10 @@ def sample_distances(
     jobs: the sign of z is the fair choice between G1 and G2 and is independent of |z|, so
     ``mu + sigma2 z`` for z > 0 and ``mu + sigma1 z`` for z < 0 is exactly "pick G1 or G2 with
     probability 1/2, then draw, mirroring a draw on the wrong side". :func:`predict` uses the same
-    formula (``controller.kernels.half_gaussian``).
+    formula (:func:`half_gaussian`).
     """
-    return half_gaussians(float(mu_m), float(sigma1_m), float(sigma2_m), rng.standard_normal(n))
+    z = rng.standard_normal(n)
+    return float(mu_m) + np.where(z > 0.0, float(sigma2_m), float(sigma1_m)) * z
 
 
 def predict(
@@ -72,7 +80,7 @@ def predict(
     a blocked cell. A stopped particle stops a hair (1e-6 cell) short of the blocked cell, in the last
     free cell. A final check puts back any particle that rounding would leave in a blocked
     cell, so the invariant "every particle in a free cell, no segment through a wall" holds exactly.
-    The arithmetic runs in ``controller.kernels``.
+    The arithmetic runs in :func:`advance_particles` and :func:`settle_particles`.
     """
     n = particles.shape[0]
     p = np.ascontiguousarray(particles, dtype=np.float64)
@@ -83,19 +91,19 @@ def predict(
     g = target_grid
     cell, ox, oy = float(g.cell_m), float(g.origin_x_m), float(g.origin_y_m)
     risky = advance_particles(
-        p,
-        z,
-        float(mu_m),
-        float(sigma1_m),
-        float(sigma2_m),
-        float(heading_noise_rad),
-        g.blocked,
-        cell,
-        ox,
-        oy,
-        out,
-        move_dir,
-        travel,
+        particles=p,
+        z=z,
+        mu_m=float(mu_m),
+        sigma1_m=float(sigma1_m),
+        sigma2_m=float(sigma2_m),
+        heading_noise_rad=float(heading_noise_rad),
+        blocked=g.blocked,
+        cell_m=cell,
+        origin_x_m=ox,
+        origin_y_m=oy,
+        out=out,
+        move_dir=move_dir,
+        travel=travel,
     )
     idx = np.flatnonzero(risky)
     if idx.size:
@@ -103,17 +111,17 @@ def predict(
         y = p[:, 1]
         hit_m = cast_rays_unchecked(g, x[idx], y[idx], move_dir[idx], float(travel[idx].max()) + 1e-9)
         settle_particles(
-            np.ascontiguousarray(x),
-            np.ascontiguousarray(y),
-            out,
-            idx,
-            hit_m,
-            move_dir,
-            travel,
-            g.blocked,
-            cell,
-            ox,
-            oy,
+            x=np.ascontiguousarray(x),
+            y=np.ascontiguousarray(y),
+            out=out,
+            idx=idx,
+            hit_m=hit_m,
+            move_dir=move_dir,
+            travel=travel,
+            blocked=g.blocked,
+            cell_m=cell,
+            origin_x_m=ox,
+            origin_y_m=oy,
         )
     return out
 
@@ -147,3 +155,139 @@ class SpeedEstimator:
             speed = float(np.hypot(xy[0] - x0, xy[1] - y0)) / (t_s - t0)
             self.speed_mps = max(speed, self.min_speed_mps)
         return self.speed_mps
+
+
+# --------------------------------------------------------------------------------------------------
+# The compiled loops of predict
+
+
+@numba.njit(cache=True)
+def half_gaussian(mu_m: float, sigma1_m: float, sigma2_m: float, z: float) -> float:
+    """The paper's two-half-Gaussian draw from one standard normal z (:func:`sample_distances`)."""
+    return mu_m + (sigma2_m if z > 0.0 else sigma1_m) * z
+
+
+@numba.njit(cache=True)
+def _blocked_at(blocked: NDArray[np.bool_], r: int, c: int) -> bool:
+    rows, cols = blocked.shape
+    return r < 0 or r >= rows or c < 0 or c >= cols or blocked[r, c]
+
+
+@numba.njit(cache=True)
+def advance_particles(
+    particles: NDArray[np.float64],
+    z: NDArray[np.floating],
+    mu_m: float,
+    sigma1_m: float,
+    sigma2_m: float,
+    heading_noise_rad: float,
+    blocked: NDArray[np.bool_],
+    cell_m: float,
+    origin_x_m: float,
+    origin_y_m: float,
+    out: NDArray[np.float64],
+    move_dir: NDArray[np.float64],
+    travel: NDArray[np.float64],
+) -> NDArray[np.bool_]:
+    """The motion model's arithmetic (:func:`predict`) before walls.
+
+    ``z`` is (2, N) standard normals (float32 or float64): row 0 the distance draw, row 1 the heading noise. Fills ``out``
+    (N, 3) with the unobstructed new poses, ``move_dir`` and ``travel`` with each segment's direction
+    and length, and returns True where the segment needs the exact grid traversal. It does not when it
+    ends in its start cell, or in a free 4-neighbour (the two cells form a convex rectangle), or in a
+    free diagonal neighbour whose two shared neighbours are free too (a free convex 2 x 2 block). One
+    that ends in a *blocked* 4-neighbour crosses exactly one edge, the one the two cells share, so the
+    stop is computed here (a third of a cloud can be pressing on walls, section 2.2.1's rule keeps their
+    headings). Every other segment is flagged.
+    """
+    n = particles.shape[0]
+    risky = np.zeros(n, np.bool_)
+    for i in range(n):
+        x = particles[i, 0]
+        y = particles[i, 1]
+        d = half_gaussian(mu_m, sigma1_m, sigma2_m, z[0, i])
+        t = fold_angle_rad(particles[i, 2] + heading_noise_rad * z[1, i])
+        a = t + math.pi if d < 0.0 else t
+        length = abs(d)
+        ca = math.cos(a)
+        sa = math.sin(a)
+        nx = x + length * ca
+        ny = y + length * sa
+        out[i, 0] = nx
+        out[i, 1] = ny
+        out[i, 2] = t
+        move_dir[i] = a
+        travel[i] = length
+        # divisions, exactly as Grid.cell_of, so that "same cell" agrees with the grid to the last bit
+        c0 = cell_index(x, origin_x_m, cell_m)
+        r0 = cell_index(y, origin_y_m, cell_m)
+        c1 = cell_index(nx, origin_x_m, cell_m)
+        r1 = cell_index(ny, origin_y_m, cell_m)
+        dr = r1 - r0
+        dc = c1 - c0
+        if dr == 0 and dc == 0:
+            continue
+        if abs(dr) > 1 or abs(dc) > 1:
+            risky[i] = True
+        elif dr != 0 and dc != 0:
+            # a diagonal step: free only if the 2 x 2 block is; else the exact traversal decides
+            risky[i] = (
+                _blocked_at(blocked, r1, c1) or _blocked_at(blocked, r0, c1) or _blocked_at(blocked, r1, c0)
+            )
+        elif _blocked_at(blocked, r1, c1):
+            # into a blocked 4-neighbour: the segment leaves the start cell through the shared edge and
+            # that edge is where it meets the obstacle; stop a hair (1e-6 cell) short, as settle_particles
+            if dc != 0:
+                edge = origin_x_m + (c0 + (1 if dc > 0 else 0)) * cell_m
+                t_hit = (edge - x) / ca
+            else:
+                edge = origin_y_m + (r0 + (1 if dr > 0 else 0)) * cell_m
+                t_hit = (edge - y) / sa
+            t_stop = max(t_hit - 1e-6 * cell_m, 0.0)
+            sx = x + t_stop * ca
+            sy = y + t_stop * sa
+            if cell_index(sx, origin_x_m, cell_m) == c0 and cell_index(sy, origin_y_m, cell_m) == r0:
+                out[i, 0] = sx
+                out[i, 1] = sy
+            else:
+                out[i, 0] = x
+                out[i, 1] = y
+    return risky
+
+
+@numba.njit(cache=True)
+def settle_particles(
+    x: NDArray[np.float64],
+    y: NDArray[np.float64],
+    out: NDArray[np.float64],
+    idx: NDArray[np.int64],
+    hit_m: NDArray[np.float64],
+    move_dir: NDArray[np.float64],
+    travel: NDArray[np.float64],
+    blocked: NDArray[np.bool_],
+    cell_m: float,
+    origin_x_m: float,
+    origin_y_m: float,
+) -> None:
+    """Stop the particles ``idx`` a hair (1e-6 cell) short of where their segment meets a blocked cell
+    (``hit_m``, from ``fleet.grid.cast_rays_unchecked``); any that rounding would leave in a blocked cell stays put."""
+    rows, cols = blocked.shape
+    eps = 1e-6 * cell_m
+    for k in range(idx.size):
+        i = idx[k]
+        t = travel[i]
+        if hit_m[k] < t:
+            t = max(hit_m[k] - eps, 0.0)
+            nx = x[i] + t * math.cos(move_dir[i])
+            ny = y[i] + t * math.sin(move_dir[i])
+        else:
+            nx = out[i, 0]
+            ny = out[i, 1]
+        c = cell_index(nx, origin_x_m, cell_m)
+        r = cell_index(ny, origin_y_m, cell_m)
+        if 0 <= r < rows and 0 <= c < cols and not blocked[r, c]:
+            out[i, 0] = nx
+            out[i, 1] = ny
+        else:
+            out[i, 0] = x[i]
+            out[i, 1] = y[i]

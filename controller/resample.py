@@ -9,7 +9,9 @@ exactly N w_i and a zero-weight particle is never taken. Vectorised as one ``sea
 
 The brain resamples every tick whose weights are not all equal (negative information always leaves 0/1
 weights, so this is cheap, and a cleared particle must not survive to attract the robot); the metrics
-report the effective sample size before resampling.
+report the effective sample size before resampling. With 0/1 weights :func:`resample_survivors` does
+the same in one compiled pass (numba), gathering the particles too: in numpy (weights, cumulative
+sum, search, gather) it took 60 us for 4000 particles.
 
 If every particle has been eliminated, the target is not anywhere the cloud thought it could be: the
 searchers have cleared the map (the paper's A2 run with no target). :func:`uniform_particles` respawns
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -49,19 +52,17 @@ def systematic_resample(weights: NDArray[np.float64], rng: np.random.Generator) 
     return np.minimum(idx, n - 1)
 
 
-def systematic_resample_survivors(alive: NDArray[np.bool_], rng: np.random.Generator) -> NDArray[np.int64]:
-    """:func:`systematic_resample` for 0/1 weights (negative information), without the cumulative sum.
+def resample_survivors(
+    particles: NDArray[np.float64], alive: NDArray[np.bool_], rng: np.random.Generator
+) -> NDArray[np.float64]:
+    """``particles[systematic_resample(alive, rng)]`` for 0/1 weights (negative information), in one pass.
 
     With k equal survivors s_0 < ... < s_{k-1} the cumulative weight steps by 1/k at each, so pointer
     ``(u + i) / N`` lands on survivor ``floor((u + i) k / N)``: each survivor is copied floor(N/k) or
-    ceil(N/k) times, in order. Same single uniform draw as the general function.
+    ceil(N/k) times, in order. Same single uniform draw as :func:`systematic_resample`; at least one
+    particle must be alive. Returns the new (N, 3) particles.
     """
-    survivors = np.flatnonzero(alive)
-    n = alive.size
-    k = survivors.size
-    u = rng.random()
-    j = ((u + np.arange(n)) * (k / n)).astype(np.int64)
-    return survivors[np.minimum(j, k - 1)]
+    return gather_survivors(particles, alive, rng.random())
 
 
 def uniform_particles(
@@ -94,4 +95,33 @@ def uniform_particles(
         if todo.size == 0:
             break
     out[:, 2] = rng.uniform(-np.pi, np.pi, size=n)
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+# The compiled loop of resample_survivors
+
+
+@numba.njit(cache=True)
+def gather_survivors(
+    particles: NDArray[np.float64], alive: NDArray[np.bool_], u: float
+) -> NDArray[np.float64]:
+    """:func:`resample_survivors` with its uniform draw ``u`` in [0, 1): pointer i takes survivor
+    ``floor((u + i) k / N)``; returns the gathered particles."""
+    n = alive.size
+    survivors = np.empty(n, np.int64)
+    k = 0
+    for i in range(n):
+        if alive[i]:
+            survivors[k] = i
+            k += 1
+    out = np.empty((n, particles.shape[1]))
+    scale = k / n
+    for i in range(n):
+        j = int((u + i) * scale)
+        if j > k - 1:
+            j = k - 1
+        src = survivors[j]
+        for c in range(particles.shape[1]):
+            out[i, c] = particles[src, c]
     return out

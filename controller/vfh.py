@@ -39,6 +39,10 @@ angle table is 2 pi here. The goal is the point ``lookahead`` metres along the f
 "we apply the normalized total force to the robot to find its next target position"); since that goal
 moves with the robot, the driver's "within twice distance_epsilon of the goal: half speed" hack and its
 stop-at-goal case are left out (they would halve the speed for ever).
+
+Steps 1, 2 and the limits of step 4 run in one compiled pass over the window's cells
+(:func:`vfh_histogram`, numba): as a dense (cells x sectors) numpy product plus the turning-circle
+masks they took 150 us a tick.
 """
 
 from __future__ import annotations
@@ -46,10 +50,10 @@ from __future__ import annotations
 import functools
 import math
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from controller.kernels import vfh_histogram
 from controller.params import BrainParams
 
 N_BINS = 361  # Player's half-degree laser profile over the front half-plane
@@ -196,22 +200,22 @@ class VFHPlanner:
         r_min = self.min_turning_radius_m(speed)
         bcr = r_min + self.robot_radius_m + self.safety_dist_m(speed)
         emergency = vfh_histogram(
-            self._dist_m,
-            self._bin,
-            self._base_mag,
-            lo,
-            hi,
-            self._right_m,
-            self._fwd_m,
-            self._dir_deg,
-            bins_m,
-            0.5 * self.cell_m,
-            r,
-            r_min,
-            bcr,
-            self.hist_size,
-            hist,
-            self._phi,
+            dist_m=self._dist_m,
+            bin_idx=self._bin,
+            base_mag=self._base_mag,
+            sector_lo=lo,
+            sector_hi=hi,
+            right_m=self._right_m,
+            fwd_m=self._fwd_m,
+            dir_deg=self._dir_deg,
+            bins_m=bins_m,
+            half_cell_m=0.5 * self.cell_m,
+            safety_m=r,
+            r_min_m=r_min,
+            blocked_radius_m=bcr,
+            hist_size=self.hist_size,
+            hist=hist,
+            phi=self._phi,
         )
         if emergency:
             # something inside the safety distance: brake hard and turn on the spot
@@ -314,3 +318,62 @@ class VFHPlanner:
         if math.hypot(gx - bcr, gy) + tolerance_m < bcr:
             return True
         return math.hypot(-gx - bcr, gy) + tolerance_m < bcr
+
+
+# --------------------------------------------------------------------------------------------------
+# The compiled loop of VFHPlanner.step
+
+
+@numba.njit(cache=True)
+def vfh_histogram(
+    dist_m: NDArray[np.float64],
+    bin_idx: NDArray[np.int64],
+    base_mag: NDArray[np.float64],
+    sector_lo: NDArray[np.int64],
+    sector_hi: NDArray[np.int64],
+    right_m: NDArray[np.float64],
+    fwd_m: NDArray[np.float64],
+    dir_deg: NDArray[np.float64],
+    bins_m: NDArray[np.float64],
+    half_cell_m: float,
+    safety_m: float,
+    r_min_m: float,
+    blocked_radius_m: float,
+    hist_size: int,
+    hist: NDArray[np.float64],
+    phi: NDArray[np.float64],
+) -> bool:
+    """VFH+ steps 1, 2 and the limits of step 4 (:meth:`VFHPlanner.step`), in one pass over the window's cells.
+
+    A cell at or beyond the laser range in its direction is an obstacle; its magnitude goes to the
+    sectors ``sector_lo .. sector_hi`` (inclusive, modulo ``hist_size``; none when lo > hi) of ``hist``.
+    ``phi`` receives (phi_right, phi_left): the largest direction below 90 degrees of an obstacle cell
+    inside the right turning circle (centre ``r_min_m`` to the right, radius ``blocked_radius_m``) and the
+    smallest at or above 90 inside the left one (defaults 0 and 180). Returns True, unfinished, as soon as
+    an obstacle cell lies within ``safety_m``: Player's "something's inside our safety distance".
+    """
+    for s in range(hist_size):
+        hist[s] = 0.0
+    phi_right = 0.0
+    phi_left = 180.0
+    rr2 = blocked_radius_m * blocked_radius_m
+    for i in range(dist_m.size):
+        if dist_m[i] + half_cell_m <= bins_m[bin_idx[i]]:
+            continue
+        if dist_m[i] < safety_m:
+            return True
+        m = base_mag[i]
+        for s in range(sector_lo[i], sector_hi[i] + 1):
+            hist[s % hist_size] += m
+        a = dir_deg[i]
+        if a < 90.0:
+            dx = right_m[i] - r_min_m
+            if dx * dx + fwd_m[i] * fwd_m[i] < rr2 and a > phi_right:
+                phi_right = a
+        else:
+            dx = right_m[i] + r_min_m
+            if dx * dx + fwd_m[i] * fwd_m[i] < rr2 and a < phi_left:
+                phi_left = a
+    phi[0] = phi_right
+    phi[1] = phi_left
+    return False

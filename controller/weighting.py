@@ -27,17 +27,21 @@ zeroing particles next to it would fight the Gaussian (the paper lists the two c
 
 Weights are handled as log-weights (``-inf`` for an eliminated particle) so that a sharp Gaussian far
 from the cloud degrades to "all equally unlikely" rather than underflowing to zero.
+
+The footprint test is one compiled pass over the points (:func:`footprint_hits`, numba): in numpy
+(arctan2, hypot, a beam lookup per footprint) four footprints over 4000 particles took 170 us.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from controller.kernels import footprint_hits
-from fleet.grid import Grid, cast_rays_unchecked
+from fleet.grid import Grid, cast_rays_unchecked, fold_angle_rad
 
 
 @dataclass(frozen=True)
@@ -172,7 +176,7 @@ def seen_by_any(
     """True where a point lies inside any of the footprints: in the field of view, in range, before the beams.
 
     "Nearer" means nearer than the interpolated beam plus ``margin_m`` (module docstring). One compiled
-    pass over the points (``controller.kernels.footprint_hits``); a point out of a footprint's range
+    pass over the points (:func:`footprint_hits`); a point out of a footprint's range
     costs one squared-distance test.
     """
     x = np.ascontiguousarray(x_m, dtype=np.float64).reshape(-1)
@@ -185,18 +189,18 @@ def seen_by_any(
     for i, fp in enumerate(footprints):
         ranges[i, : nb[i]] = fp.ranges_m
     out = footprint_hits(
-        x,
-        y,
-        np.array([fp.x_m for fp in footprints]),
-        np.array([fp.y_m for fp in footprints]),
-        np.array([fp.theta_rad for fp in footprints]),
-        np.array([fp.half_fov_rad for fp in footprints]),
-        np.array([fp.range_m for fp in footprints]),
-        np.array([fp.angle_min_rad for fp in footprints]),
-        np.array([fp.angle_increment_rad for fp in footprints]),
-        ranges,
-        nb,
-        float(margin_m),
+        point_x_m=x,
+        point_y_m=y,
+        origin_x_m=np.array([fp.x_m for fp in footprints]),
+        origin_y_m=np.array([fp.y_m for fp in footprints]),
+        heading_rad=np.array([fp.theta_rad for fp in footprints]),
+        half_fov_rad=np.array([fp.half_fov_rad for fp in footprints]),
+        range_m=np.array([fp.range_m for fp in footprints]),
+        beam0_rad=np.array([fp.angle_min_rad for fp in footprints]),
+        beam_step_rad=np.array([fp.angle_increment_rad for fp in footprints]),
+        beam_ranges_m=ranges,
+        beam_count=nb,
+        margin_m=float(margin_m),
     )
     return out.reshape(np.shape(x_m))
 
@@ -234,4 +238,60 @@ def observation_log_likelihood(
     if target_heading_rad is not None:
         dth = np.mod(particles[:, 2] - target_heading_rad + np.pi, 2.0 * np.pi) - np.pi
         out -= 0.5 * dth * dth / (heading_noise_rad * heading_noise_rad)
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+# The compiled loop of seen_by_any
+
+
+@numba.njit(cache=True)
+def footprint_hits(
+    point_x_m: NDArray[np.float64],
+    point_y_m: NDArray[np.float64],
+    origin_x_m: NDArray[np.float64],
+    origin_y_m: NDArray[np.float64],
+    heading_rad: NDArray[np.float64],
+    half_fov_rad: NDArray[np.float64],
+    range_m: NDArray[np.float64],
+    beam0_rad: NDArray[np.float64],
+    beam_step_rad: NDArray[np.float64],
+    beam_ranges_m: NDArray[np.float64],
+    beam_count: NDArray[np.int64],
+    margin_m: float,
+) -> NDArray[np.bool_]:
+    """True for each point inside any footprint k (see :class:`Footprint`), one array entry per footprint.
+
+    Footprint k: origin ``(origin_x_m[k], origin_y_m[k])``, heading ``heading_rad[k]``, half field of
+    view ``half_fov_rad[k]``, range ``range_m[k]``, and a beam fan starting at ``beam0_rad[k]`` (relative
+    to the heading) every ``beam_step_rad[k]``, with ranges ``beam_ranges_m[k, :beam_count[k]]``. A point
+    is inside when within the range and the field of view and nearer than the beam range at its bearing
+    (linearly interpolated between the two beams either side) plus ``margin_m``.
+    """
+    n = point_x_m.size
+    n_fp = origin_x_m.size
+    out = np.zeros(n, np.bool_)
+    for i in range(n):
+        for k in range(n_fp):
+            dx = point_x_m[i] - origin_x_m[k]
+            dy = point_y_m[i] - origin_y_m[k]
+            d2 = dx * dx + dy * dy
+            if d2 > range_m[k] * range_m[k]:
+                continue
+            rel = fold_angle_rad(math.atan2(dy, dx) - heading_rad[k])
+            if abs(rel) > half_fov_rad[k]:
+                continue
+            nb = beam_count[k]
+            f = (rel - beam0_rad[k]) / beam_step_rad[k] if beam_step_rad[k] > 0.0 else 0.0
+            if f <= 0.0:
+                beam = beam_ranges_m[k, 0]
+            elif f >= nb - 1:
+                beam = beam_ranges_m[k, nb - 1]
+            else:
+                i0 = int(f)
+                t = f - i0
+                beam = (1.0 - t) * beam_ranges_m[k, i0] + t * beam_ranges_m[k, i0 + 1]
+            if math.sqrt(d2) < beam + margin_m:
+                out[i] = True
+                break
     return out

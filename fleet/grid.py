@@ -1,10 +1,13 @@
 """Grid geometry shared by the simulator and the searchers.
 
 One implementation of everything that reasons about cells: the occupancy grid itself, world/cell
-conversion, the 4-connected flood fill of the paper's section 3.1 (map distance) with its direction
-field (section 3.2, Figure 7), ray casting for the laser and for a teammate's sensor footprint, and
-line of sight. The simulator's SICK scans and fiducial occlusion, the target's path planning and the
-searchers' fields and footprints all call these functions, so they agree cell for cell.
+conversion, the 4-connected flood fill of the paper's section 3.1 (map distance), ray casting for the
+laser and for a teammate's sensor footprint, and line of sight. The simulator's SICK scans, bodies and
+fiducial occlusion, the target's path planning and the searchers' fields and footprints all call these
+functions, so they agree cell for cell. The scalar arithmetic every compiled loop of the project shares
+lives here too, as numba functions that other numba functions call: world to grid units and cells
+(:func:`grid_units`, :func:`cell_index`, :func:`cell_center_m`) and the angle wrap
+(:func:`wrap_angle_rad`, and :func:`fold_angle_rad` for the searcher's motion and footprint loops).
 
 Conventions (used everywhere in the project):
 
@@ -16,34 +19,37 @@ Conventions (used everywhere in the project):
 
 Public API::
 
+    grid_units(coord_m, origin_m, cell_m) -> float        (numba; also callable from Python)
+    cell_index(coord_m, origin_m, cell_m) -> int          (numba; Grid.cell_of is its array form)
+    cell_center_m(index, origin_m, cell_m) -> float       (numba; Grid.center_of is its array form)
+    wrap_angle_rad(angle_rad) -> float or float64[N]      (numba; scalars and arrays)
+    fold_angle_rad(angle_rad) -> float                    (numba)
     flood_fill(blocked, start_rc) -> int32[R, C]
-    flood_fill_with_entry(blocked, start_rc, lookahead_cells) -> FloodFillEntry(dist, entry_row, entry_col)
-        (a named tuple of three int32[R, C]; its .entry property stacks the entries as int32[R, C, 2])
     reachable(blocked, seeds_rc) -> bool[R, C]
     distance_transform_m(blocked, cell_m) -> float64[R, C]
     cast_rays(grid, origin_x_m, origin_y_m, angle_rad, range_max_m) -> float64[N]
     cast_scan(grid, x_m, y_m, theta_rad, fov_rad, samples, range_max_m) -> float64[samples]
     scan_angles_rad(theta_rad, fov_rad, samples) -> float64[samples]
     line_of_sight(grid, x0_m, y0_m, x1_m, y1_m) -> bool[N]
-    warm_up() -> None
+    cast_rays_unchecked(grid, origin_x_m, origin_y_m, angle_rad, range_max_m) -> float64[N]
 
 The breadth-first search and the grid traversal are numba kernels (``cache=True``, so a process after
 the first loads them from ``__pycache__`` instead of compiling); the public functions are plain Python
-wrappers that validate their inputs and raise ``ValueError`` with a message naming the argument.
-Call :func:`warm_up` once at process start so that the first real call is not the one that compiles.
+wrappers that validate their inputs and raise ``ValueError`` with a message naming the argument. Each
+process compiles (or loads) them before its first tick by running one real step of its own work
+(``controller.warmup``, ``simserver.world.warm_up``), so exactly the signatures a run uses are ready.
 
 Measured on the 2-core development machine (numpy 2.4, numba 0.68, compiled; best of 7 ``timeit`` runs,
 other work running; the benchmark is a throwaway script, never a unit test):
 
 - ``flood_fill`` of a 467 x 127 grid (70 m x 19 m at 0.15 m, 59,309 cells; walls with doors, all
   55,722 free cells reached, up to 678 steps): 0.28-0.30 ms (0.26 ms with no walls).
-- ``flood_fill_with_entry`` on the same grid: 0.66 ms. ``reachable``: 0.27 ms.
-  ``distance_transform_m`` (scipy): 2.1 ms.
+- ``reachable`` on the same grid: 0.27 ms. ``distance_transform_m`` (scipy): 2.1 ms.
 - ``cast_rays``, 720 rays of 8 m on a 0.05 m grid (all misses, so every ray walks its full ~200 cells):
   0.24 ms; ``cast_scan`` of 180 beams: 0.07 ms.
 - ``line_of_sight``, 4000 segments of up to 8 m on the 0.15 m grid: 0.41 ms.
-- Process start: ``import fleet.grid`` 0.35-0.45 s, then ``warm_up()`` 0.2 s from numba's cache
-  (about 2-3 s the first time, when the kernels are compiled and cached).
+- Process start: ``import fleet.grid`` 0.35-0.45 s; loading its kernels from numba's cache 0.2 s
+  (about 2-3 s the first time, when they are compiled and cached).
 """
 
 from __future__ import annotations
@@ -52,7 +58,6 @@ import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -107,13 +112,16 @@ class Grid:
         return self.rows * self.cell_m
 
     def cell_of(self, x_m: ArrayLike, y_m: ArrayLike) -> tuple:
-        """(row, col) integer indices of the cells holding the points; may lie outside the grid."""
+        """(row, col) integer indices of the cells holding the points; may lie outside the grid.
+
+        The array form of :func:`cell_index`: the same division and floor, so the two agree to the bit.
+        """
         col = np.floor((np.asarray(x_m) - self.origin_x_m) / self.cell_m).astype(np.int64)
         row = np.floor((np.asarray(y_m) - self.origin_y_m) / self.cell_m).astype(np.int64)
         return row, col
 
     def center_of(self, row: ArrayLike, col: ArrayLike) -> tuple:
-        """World (x_m, y_m) of cell centres."""
+        """World (x_m, y_m) of cell centres (the array form of :func:`cell_center_m`)."""
         x = self.origin_x_m + (np.asarray(col) + 0.5) * self.cell_m
         y = self.origin_y_m + (np.asarray(row) + 0.5) * self.cell_m
         return x, y
@@ -136,17 +144,46 @@ class Grid:
         return out.reshape(shape)
 
 
-class FloodFillEntry(NamedTuple):
-    """Result of :func:`flood_fill_with_entry`: unpack as ``dist, entry_row, entry_col``."""
+# --------------------------------------------------------------------------------------------------
+# Arithmetic shared by every compiled loop (numba functions call these; they inline)
 
-    dist: NDArray[np.int32]
-    entry_row: NDArray[np.int32]
-    entry_col: NDArray[np.int32]
 
-    @property
-    def entry(self) -> NDArray[np.int32]:
-        """The entry cells stacked as ``int32[R, C, 2]`` (row, col); (-1, -1) where unreachable."""
-        return np.stack([self.entry_row, self.entry_col], axis=-1)
+@numba.njit(cache=True)
+def grid_units(coord_m: float, origin_m: float, cell_m: float) -> float:
+    """A world coordinate in grid units along one axis: cell k spans [k, k + 1)."""
+    return (coord_m - origin_m) / cell_m
+
+
+@numba.njit(cache=True)
+def cell_index(coord_m: float, origin_m: float, cell_m: float) -> int:
+    """The index along one axis of the cell holding a world coordinate (column from x, row from y)."""
+    return math.floor(grid_units(coord_m, origin_m, cell_m))
+
+
+@numba.njit(cache=True)
+def cell_center_m(index: int, origin_m: float, cell_m: float) -> float:
+    """The world coordinate of the centre of cell ``index`` along one axis."""
+    return origin_m + (index + 0.5) * cell_m
+
+
+@numba.njit(cache=True)
+def wrap_angle_rad(angle_rad):
+    """An angle (or an array of them) wrapped to [-pi, pi): ``(a + pi) mod 2 pi - pi``, floor modulo."""
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@numba.njit(cache=True)
+def fold_angle_rad(angle_rad: float) -> float:
+    """An angle brought into [-pi, pi) by whole turns: exact for an angle already inside (returned as
+    is) and a single rounding for one a turn or so out, where :func:`wrap_angle_rad` rounds ``a + pi``
+    first. The searcher's motion model and footprint test use this one; the two differ in the last bit,
+    so each caller keeps the one its recorded runs were made with."""
+    two_pi = 2.0 * math.pi
+    while angle_rad >= math.pi:
+        angle_rad -= two_pi
+    while angle_rad < -math.pi:
+        angle_rad += two_pi
+    return angle_rad
 
 
 # --------------------------------------------------------------------------------------------------
@@ -271,78 +308,6 @@ def _bfs_kernel(blocked: NDArray[np.bool_], seeds_r: NDArray[np.int64], seeds_c:
     return dist.reshape((rows, cols))
 
 
-@numba.njit(cache=True)
-def _bfs_entry_kernel(blocked: NDArray[np.bool_], r0: int, c0: int, radius2: float):
-    """Single-source BFS (same order as ``_bfs_kernel``) that also carries, per cell, the entry cell
-    into the lookahead circle of squared radius ``radius2`` (cells) around the start."""
-    rows, cols = blocked.shape
-    n = rows * cols
-    flat = blocked.ravel()
-    dist = np.full(n, -1, np.int32)
-    er = np.full(n, -1, np.int32)
-    ec = np.full(n, -1, np.int32)
-    queue = np.empty(n, np.int32)
-    qr = np.empty(n, np.int32)
-    qc = np.empty(n, np.int32)
-    i0 = r0 * cols + c0
-    dist[i0] = 0
-    er[i0] = r0
-    ec[i0] = c0
-    queue[0] = i0
-    qr[0] = r0
-    qc[0] = c0
-    head = 0
-    tail = 1
-    while head < tail:
-        i = queue[head]
-        r = qr[head]
-        c = qc[head]
-        head += 1
-        d = dist[i] + 1
-        er_i = er[i]
-        ec_i = ec[i]
-        for q in range(4):  # top (row+1, y up), bottom, left, right
-            if q == 0:
-                if r + 1 >= rows:
-                    continue
-                j = i + cols
-                rj = r + 1
-                cj = c
-            elif q == 1:
-                if r == 0:
-                    continue
-                j = i - cols
-                rj = r - 1
-                cj = c
-            elif q == 2:
-                if c == 0:
-                    continue
-                j = i - 1
-                rj = r
-                cj = c - 1
-            else:
-                if c + 1 >= cols:
-                    continue
-                j = i + 1
-                rj = r
-                cj = c + 1
-            if dist[j] < 0 and not flat[j]:
-                dist[j] = d
-                dr = rj - r0
-                dc = cj - c0
-                if dr * dr + dc * dc <= radius2:
-                    er[j] = rj
-                    ec[j] = cj
-                else:
-                    er[j] = er_i
-                    ec[j] = ec_i
-                queue[tail] = j
-                qr[tail] = rj
-                qc[tail] = cj
-                tail += 1
-    return dist.reshape((rows, cols)), er.reshape((rows, cols)), ec.reshape((rows, cols))
-
-
 def flood_fill(blocked: NDArray[np.bool_], start_rc: tuple[int, int]) -> NDArray[np.int32]:
     """Map distance in 4-connected steps from ``start_rc`` to every cell (paper section 3.1).
 
@@ -354,28 +319,6 @@ def flood_fill(blocked: NDArray[np.bool_], start_rc: tuple[int, int]) -> NDArray
     blocked = _check_blocked(blocked)
     r0, c0 = _check_cell(blocked, start_rc, "start_rc")
     return _bfs_kernel(blocked, np.array([r0], np.int64), np.array([c0], np.int64))
-
-
-def flood_fill_with_entry(
-    blocked: NDArray[np.bool_], start_rc: tuple[int, int], lookahead_cells: float
-) -> FloodFillEntry:
-    """:func:`flood_fill` plus the paper's force direction field (section 3.2, Figure 7), in one pass.
-
-    For every reachable cell, ``(entry_row, entry_col)`` is the first cell on its shortest path back to
-    the start that lies inside the lookahead circle (Euclidean distance, in cells, between cell centres
-    ``<= lookahead_cells``). A cell inside the circle is its own entry; any other cell inherits the
-    entry of its BFS parent, so the path is the BFS tree's shortest path and the entry is where it
-    enters the circle. The direction from the robot to a particle in cell (r, c) is then the vector from
-    the start cell to ``(entry_row[r, c], entry_col[r, c])``: around an obstacle it points along the
-    traversable path, not through the wall (Figure 6). Unreachable and blocked cells have -1 in all three
-    arrays. Returns ``FloodFillEntry(dist, entry_row, entry_col)`` (a named tuple; ``.entry`` stacks the
-    entries as ``int32[R, C, 2]``).
-    """
-    blocked = _check_blocked(blocked)
-    r0, c0 = _check_cell(blocked, start_rc, "start_rc")
-    radius = _check_finite_scalar(lookahead_cells, "lookahead_cells", positive=True, allow_zero=True)
-    dist, er, ec = _bfs_entry_kernel(blocked, r0, c0, radius * radius)
-    return FloodFillEntry(dist, er, ec)
 
 
 def reachable(blocked: NDArray[np.bool_], seeds_rc: Sequence[tuple[int, int]]) -> NDArray[np.bool_]:
@@ -410,8 +353,9 @@ def distance_transform_m(blocked: NDArray[np.bool_], cell_m: float) -> NDArray[n
 
 
 @numba.njit(cache=True)
-def _traverse(flat, rows, cols, gx, gy, dx, dy, t_end):
-    """Walk the cells along ``(gx, gy) + t (dx, dy)`` (grid units, unit direction) for ``t < t_end``.
+def _traverse(flat, rows, cols, x_cells, y_cells, dir_x, dir_y, t_end):
+    """Walk the cells along ``(x_cells, y_cells) + t (dir_x, dir_y)`` (grid units, unit direction) for
+    ``t < t_end`` (grid units).
 
     ``flat`` is the grid padded with one ring of blocked cells, raveled (see ``Grid._padded_flat``), so
     leaving the grid is entering a blocked cell and the loop needs no bounds checks. Returns the ``t``
@@ -421,34 +365,34 @@ def _traverse(flat, rows, cols, gx, gy, dx, dy, t_end):
     ray never slips between two diagonally touching blocked cells, just as the 4-connected flood fill
     cannot.
     """
-    fx = math.floor(gx)
-    fy = math.floor(gy)
-    if fx < 0 or fx >= cols or fy < 0 or fy >= rows:
+    col0 = math.floor(x_cells)
+    row0 = math.floor(y_cells)
+    if col0 < 0 or col0 >= cols or row0 < 0 or row0 >= rows:
         return 0.0
     stride = cols + 2
-    idx = (int(fy) + 1) * stride + int(fx) + 1
+    idx = (int(row0) + 1) * stride + int(col0) + 1
     if flat[idx]:
         return 0.0
-    if dx > 0.0:
+    if dir_x > 0.0:
         sx = 1
-        tdx = 1.0 / dx
-        tx0 = (fx + 1.0 - gx) * tdx
-    elif dx < 0.0:
+        tdx = 1.0 / dir_x
+        tx0 = (col0 + 1.0 - x_cells) * tdx
+    elif dir_x < 0.0:
         sx = -1
-        tdx = -1.0 / dx
-        tx0 = (gx - fx) * tdx
+        tdx = -1.0 / dir_x
+        tx0 = (x_cells - col0) * tdx
     else:
         sx = 0
         tdx = 0.0
         tx0 = math.inf
-    if dy > 0.0:
+    if dir_y > 0.0:
         sy = stride
-        tdy = 1.0 / dy
-        ty0 = (fy + 1.0 - gy) * tdy
-    elif dy < 0.0:
+        tdy = 1.0 / dir_y
+        ty0 = (row0 + 1.0 - y_cells) * tdy
+    elif dir_y < 0.0:
         sy = -stride
-        tdy = -1.0 / dy
-        ty0 = (gy - fy) * tdy
+        tdy = -1.0 / dir_y
+        ty0 = (y_cells - row0) * tdy
     else:
         sy = 0
         tdy = 0.0
@@ -487,32 +431,43 @@ def _traverse(flat, rows, cols, gx, gy, dx, dy, t_end):
 
 
 @numba.njit(cache=True)
-def _cast_kernel(flat, rows, cols, cell_m, origin_x_m, origin_y_m, ox, oy, angle, range_max_m):
-    n = ox.size
+def _cast_kernel(
+    flat, rows, cols, cell_m, origin_x_m, origin_y_m, ray_x_m, ray_y_m, ray_angle_rad, range_max_m
+):
+    """Range (m) of each ray from (ray_x_m, ray_y_m) at ray_angle_rad to the first blocked cell."""
+    n = ray_x_m.size
     out = np.empty(n, np.float64)
     t_end = range_max_m / cell_m
     for k in range(n):
-        gx = (ox[k] - origin_x_m) / cell_m
-        gy = (oy[k] - origin_y_m) / cell_m
-        t = _traverse(flat, rows, cols, gx, gy, math.cos(angle[k]), math.sin(angle[k]), t_end)
+        x_cells = grid_units(ray_x_m[k], origin_x_m, cell_m)
+        y_cells = grid_units(ray_y_m[k], origin_y_m, cell_m)
+        a = ray_angle_rad[k]
+        t = _traverse(flat, rows, cols, x_cells, y_cells, math.cos(a), math.sin(a), t_end)
         out[k] = range_max_m if t >= t_end else t * cell_m
     return out
 
 
 @numba.njit(cache=True)
-def _los_kernel(flat, rows, cols, cell_m, origin_x_m, origin_y_m, x0, y0, x1, y1):
-    n = x0.size
+def _los_kernel(flat, rows, cols, cell_m, origin_x_m, origin_y_m, x0_m, y0_m, x1_m, y1_m):
+    """Whether each segment (x0_m, y0_m) to (x1_m, y1_m) touches only free cells (see line_of_sight)."""
+    n = x0_m.size
     out = np.empty(n, np.bool_)
     stride = cols + 2
     for k in range(n):
-        gx0 = (x0[k] - origin_x_m) / cell_m
-        gy0 = (y0[k] - origin_y_m) / cell_m
-        gx1 = (x1[k] - origin_x_m) / cell_m
-        gy1 = (y1[k] - origin_y_m) / cell_m
+        gx0 = grid_units(x0_m[k], origin_x_m, cell_m)
+        gy0 = grid_units(y0_m[k], origin_y_m, cell_m)
+        gx1 = grid_units(x1_m[k], origin_x_m, cell_m)
+        gy1 = grid_units(y1_m[k], origin_y_m, cell_m)
         # the end point's own cell (half-open convention), then every cell strictly before it
-        fx = math.floor(gx1)
-        fy = math.floor(gy1)
-        if fx < 0 or fx >= cols or fy < 0 or fy >= rows or flat[(int(fy) + 1) * stride + int(fx) + 1]:
+        col1 = math.floor(gx1)
+        row1 = math.floor(gy1)
+        if (
+            col1 < 0
+            or col1 >= cols
+            or row1 < 0
+            or row1 >= rows
+            or flat[(int(row1) + 1) * stride + int(col1) + 1]
+        ):
             out[k] = False
             continue
         length = math.hypot(gx1 - gx0, gy1 - gy0)
@@ -652,15 +607,3 @@ def line_of_sight(
         y1,
     )
     return out.reshape(shape or (1,))
-
-
-def warm_up() -> None:
-    """Compile (or load from numba's cache) every kernel on a 3 x 3 grid; cheap, call at process start."""
-    blocked = np.zeros((3, 3), dtype=bool)
-    blocked[1, 1] = True
-    grid = Grid(blocked, 1.0)
-    flood_fill(blocked, (0, 0))
-    flood_fill_with_entry(blocked, (0, 0), 1.5)
-    reachable(blocked, [(0, 0)])
-    cast_rays(grid, np.array([0.5]), np.array([0.5]), np.array([0.3]), 2.0)
-    line_of_sight(grid, 0.5, 0.5, np.array([2.5]), np.array([2.5]))

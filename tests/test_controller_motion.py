@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from controller.motion import SpeedEstimator, predict, sample_distances
+from controller.motion import SpeedEstimator, half_gaussian, predict, sample_distances
 from fleet.grid import Grid, line_of_sight
 
 
@@ -28,6 +28,15 @@ def test_half_gaussians_have_the_configured_sigma_each_side():
     # sigma1 = sigma2 (target seen): one plain Gaussian around mu
     d = sample_distances(mu, s2, s2, 200_000, rng)
     assert np.std(d) == pytest.approx(s2, rel=0.01) and np.mean(d) == pytest.approx(mu, abs=3e-4)
+
+
+def test_half_gaussian_formula():
+    assert half_gaussian(1.0, 0.5, 2.0, 1.5) == pytest.approx(4.0)  # above: mu + sigma2 z
+    assert half_gaussian(1.0, 0.5, 2.0, -1.5) == pytest.approx(0.25)  # below: mu + sigma1 z
+    # sample_distances is the same formula over an array of standard normals
+    z = np.random.default_rng(4).standard_normal(100)
+    d = sample_distances(1.0, 0.5, 2.0, 100, np.random.default_rng(4))
+    assert d.tolist() == [half_gaussian(1.0, 0.5, 2.0, float(v)) for v in z]
 
 
 def test_particle_stops_at_the_last_free_point_before_a_wall():

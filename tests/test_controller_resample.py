@@ -5,12 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controller.kernels import resample_survivors
 from controller.resample import (
     effective_sample_size,
     normalise_log_weights,
+    resample_survivors,
     systematic_resample,
-    systematic_resample_survivors,
     uniform_particles,
 )
 
@@ -38,17 +37,15 @@ def test_systematic_is_exact_for_equal_survivors():
     w = np.array([1, 0, 0, 1, 1, 0, 1, 0], dtype=float)
     idx = systematic_resample(w, np.random.default_rng(7))
     assert idx.tolist() == [0, 0, 3, 3, 4, 4, 6, 6]
-    # the 0/1 shortcut gives the same indices from the same draw
+    # the 0/1 shortcut the brain uses takes the same particles from the same draw
     for seed in range(20):
         alive = np.random.default_rng(100 + seed).random(50) < 0.3
         alive[0] = True
-        a = systematic_resample(alive.astype(float), np.random.default_rng(seed))
-        b = systematic_resample_survivors(alive, np.random.default_rng(seed))
-        assert a.tolist() == b.tolist()
-        # and the compiled gather the brain uses takes the same particles
         parts = np.random.default_rng(seed).random((50, 3))
-        u = np.random.default_rng(seed).random()
-        assert np.array_equal(resample_survivors(parts, alive, u), parts[b])
+        a = systematic_resample(alive.astype(float), np.random.default_rng(seed))
+        rng = np.random.default_rng(seed)
+        assert np.array_equal(resample_survivors(parts, alive, rng), parts[a])
+        assert rng.random() == np.random.default_rng(seed).random(2)[1]  # one draw, as the general one
 
 
 def test_log_weights_and_ess():

@@ -19,27 +19,25 @@ from hypothesis import strategies as st
 from PIL import Image
 
 from fleet.grid import (
-    FloodFillEntry,
     Grid,
     cast_rays,
+    cast_rays_unchecked,
     cast_scan,
+    cell_center_m,
+    cell_index,
     distance_transform_m,
     flood_fill,
-    flood_fill_with_entry,
+    fold_angle_rad,
+    grid_units,
     line_of_sight,
     reachable,
     scan_angles_rad,
-    warm_up,
+    wrap_angle_rad,
 )
 
 MAPS = Path(__file__).resolve().parents[2] / "shared" / "maps"
 
 SQRT2 = math.sqrt(2.0)
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _compiled() -> None:
-    warm_up()
 
 
 def _grid_from_rows(rows_top_first: list[str]) -> np.ndarray:
@@ -157,36 +155,6 @@ def test_flood_fill_equals_graph_shortest_paths(case: tuple[np.ndarray, tuple[in
     np.testing.assert_array_equal(flood_fill(blocked, start), _csgraph_steps(blocked, start))
 
 
-# --------------------------------------------------------------------------------------------------
-# flood_fill_with_entry (paper 3.2, Figures 6 and 7)
-
-
-def test_entry_inside_circle_is_own_cell_and_unreachable_is_minus_one() -> None:
-    result = flood_fill_with_entry(RING, (0, 0), 2.0)
-    assert isinstance(result, FloodFillEntry)
-    dist, er, ec = result
-    np.testing.assert_array_equal(dist, flood_fill(RING, (0, 0)))
-    # inside the radius-2 circle around (0, 0): (0, 0), (0, 1), (0, 2), (1, 0), (2, 0) ((1, 1) is a wall)
-    for r, c in [(0, 0), (0, 1), (0, 2), (1, 0), (2, 0)]:
-        assert (er[r, c], ec[r, c]) == (r, c)
-    # the bottom row beyond the circle enters it at (0, 2); the left column at (2, 0)
-    assert (er[0, 4], ec[0, 4]) == (0, 2)
-    assert (er[3, 0], ec[3, 0]) == (2, 0)
-    # walls and the enclosed pocket (2, 2): -1
-    assert (er[2, 2], ec[2, 2], dist[2, 2]) == (-1, -1, -1)
-    assert (er[1, 1], ec[1, 1]) == (-1, -1)
-    np.testing.assert_array_equal(result.entry[0, 4], [0, 2])
-    assert result.entry.shape == (5, 5, 2)
-
-
-def test_entry_zero_lookahead_is_the_start_everywhere() -> None:
-    dist, er, ec = flood_fill_with_entry(RING, (0, 0), 0.0)
-    reached = dist >= 0
-    assert np.all(er[reached] == 0)
-    assert np.all(ec[reached] == 0)
-    assert np.all(er[~reached] == -1)
-
-
 # The L-shaped wall of Figures 6 and 7. Row 0 is the bottom line of the drawing. The robot R at (1, 2) and
 # the particle P at (1, 6) are 4 cells apart in a straight line through the wall; the only way round is up
 # the left corridor, along the top and down the right-hand corridor (column 8).
@@ -204,7 +172,7 @@ L_WALL = _grid_from_rows(
     ]
 )
 ROBOT_RC = (1, 2)
-PARTICLE_RC = (1, 6)
+PARTICLE_RC = (1, 6)  # 4 cells from R in a straight line through the wall
 
 
 def test_l_wall_map_distance_counts_the_way_round() -> None:
@@ -213,57 +181,6 @@ def test_l_wall_map_distance_counts_the_way_round() -> None:
     assert dist[PARTICLE_RC] == 18
     assert dist[1, 8] == 16
     assert dist[6, 8] == 11
-
-
-def test_l_wall_direction_points_along_the_corridor_not_through_the_wall() -> None:
-    lookahead = 2.5
-    dist, er, ec = flood_fill_with_entry(L_WALL, ROBOT_RC, lookahead)
-    entry = (int(er[PARTICLE_RC]), int(ec[PARTICLE_RC]))
-    # every shortest path leaves R upwards (a step right or down only costs more); the last cell of
-    # such a path inside the radius-2.5 circle is (3, 2) or (3, 3) (rows 4+ are outside: 3^2 > 6.25)
-    assert entry in {(3, 2), (3, 3)}
-    d_row, d_col = entry[0] - ROBOT_RC[0], entry[1] - ROBOT_RC[1]
-    assert d_row == 2  # +y: up the corridor, towards the way round
-    # the Euclidean direction to the particle is (0, +4): straight through the wall; the force direction
-    # differs from it by at least atan2(2, 1) = 63 degrees
-    angle_deg = math.degrees(math.atan2(d_row, d_col))
-    assert 63.0 <= angle_deg <= 90.0
-    # entry lies on a shortest path: its own distance plus the way on equals the particle's distance
-    assert dist[entry] == 2 + (entry[1] - ROBOT_RC[1])
-    # and in world terms: the robot sees its entry cell, but not the particle (Figure 6)
-    grid = Grid(L_WALL, 0.15, origin_x_m=-1.0, origin_y_m=2.0)
-    rx, ry = grid.center_of(*ROBOT_RC)
-    ex, ey = grid.center_of(*entry)
-    px, py = grid.center_of(*PARTICLE_RC)
-    assert line_of_sight(grid, rx, ry, np.array([ex, px]), np.array([ey, py])).tolist() == [True, False]
-
-
-def test_l_wall_direction_field_on_the_far_side() -> None:
-    dist, er, _ = flood_fill_with_entry(L_WALL, ROBOT_RC, 2.5)
-    behind = (dist >= 0) & (np.arange(9)[None, :] >= 5) & (np.arange(9)[:, None] <= 4)
-    # every cell right of the wall and below its foot (rows 0-4, columns 5-8) is reached round the top,
-    # so all of them point up the left corridor
-    assert behind.sum() == 20
-    assert np.all(er[behind] == 3)
-
-
-@settings(max_examples=150, deadline=None)
-@given(_random_map(), st.floats(0.0, 6.0))
-def test_entry_is_where_the_path_enters_the_circle(
-    case: tuple[np.ndarray, tuple[int, int]], radius: float
-) -> None:
-    blocked, start = case
-    dist, er, ec = flood_fill_with_entry(blocked, start, radius)
-    np.testing.assert_array_equal(dist, flood_fill(blocked, start))
-    reached = dist >= 0
-    np.testing.assert_array_equal(er >= 0, reached)
-    rows, cols = np.nonzero(reached)
-    inside = (rows - start[0]) ** 2 + (cols - start[1]) ** 2 <= radius * radius
-    e_r, e_c = er[rows, cols], ec[rows, cols]
-    # inside: own entry; outside: an entry inside the circle, reached, no farther than the cell
-    assert np.all((e_r[inside] == rows[inside]) & (e_c[inside] == cols[inside]))
-    assert np.all((e_r - start[0]) ** 2 + (e_c - start[1]) ** 2 <= radius * radius)
-    assert np.all(dist[e_r[~inside], e_c[~inside]] < dist[rows[~inside], cols[~inside]])
 
 
 # --------------------------------------------------------------------------------------------------
@@ -565,3 +482,51 @@ def test_line_of_sight_agrees_with_sampling_the_segment(
             ~grid.is_free_xy(sx + ux * d, sy + uy * d) for ux in (-1, 0, 1) for uy in (-1, 0, 1)
         ]
         assert np.any(nudged_blocked)
+
+
+# --------------------------------------------------------------------------------------------------
+# the shared scalar arithmetic: world to cell, and the angle wraps
+
+
+def test_cell_index_is_grid_cell_of_to_the_bit() -> None:
+    rng = np.random.default_rng(5)
+    g = Grid(np.zeros((40, 50), dtype=bool), 0.15, origin_x_m=-1.3, origin_y_m=2.7)
+    x = rng.uniform(-3.0, 9.0, 2000)
+    y = rng.uniform(0.0, 11.0, 2000)
+    # points exactly on cell edges too: the half-open convention [k, k + 1)
+    x[:50] = g.origin_x_m + np.arange(50) * g.cell_m
+    rows, cols = g.cell_of(x, y)
+    assert [cell_index(v, g.origin_x_m, g.cell_m) for v in x] == cols.tolist()
+    assert [cell_index(v, g.origin_y_m, g.cell_m) for v in y] == rows.tolist()
+    assert grid_units(-1.3 + 0.15 * 2.5, -1.3, 0.15) == pytest.approx(2.5)
+    cx, cy = g.center_of(rows, cols)
+    assert [cell_center_m(int(c), g.origin_x_m, g.cell_m) for c in cols] == cx.tolist()
+    assert [cell_center_m(int(r), g.origin_y_m, g.cell_m) for r in rows] == cy.tolist()
+
+
+def test_angle_wraps() -> None:
+    rng = np.random.default_rng(6)
+    a = np.concatenate([rng.uniform(-20.0, 20.0, 2000), [math.pi, -math.pi, 0.0, 3 * math.pi]])
+    wrapped = wrap_angle_rad(a)  # arrays as numpy's floor modulo, to the bit
+    assert np.array_equal(wrapped, np.mod(a + math.pi, 2 * math.pi) - math.pi)
+    assert [wrap_angle_rad(float(v)) for v in a[:100]] == wrapped[:100].tolist()  # and scalars
+    assert np.all((wrapped >= -math.pi) & (wrapped < math.pi))
+    folded = np.array([fold_angle_rad(float(v)) for v in a])
+    assert np.all((folded >= -math.pi) & (folded < math.pi))
+    assert folded == pytest.approx(wrapped, abs=1e-12)
+    inside = a[np.abs(a) < math.pi]
+    assert [fold_angle_rad(float(v)) for v in inside] == inside.tolist()  # exact inside [-pi, pi)
+    assert fold_angle_rad(math.pi) == -math.pi and wrap_angle_rad(math.pi) == -math.pi
+
+
+def test_unchecked_cast_equals_the_public_cast() -> None:
+    rng = np.random.default_rng(0)
+    b = rng.random((60, 80)) < 0.2
+    g = Grid(b, 0.15, origin_x_m=-1.0, origin_y_m=2.0)
+    ox = rng.uniform(-1.0, 11.0, 500)
+    oy = rng.uniform(2.0, 11.0, 500)
+    ang = rng.uniform(-4.0, 4.0, 500)
+    assert np.array_equal(cast_rays_unchecked(g, ox, oy, ang, 6.0), cast_rays(g, ox, oy, ang, 6.0))
+    # one origin, many angles (broadcast), as the footprints use it
+    fan = np.linspace(-math.pi / 2, math.pi / 2, 181)
+    assert np.array_equal(cast_rays_unchecked(g, 5.0, 6.0, fan, 8.0), cast_rays(g, 5.0, 6.0, fan, 8.0))
