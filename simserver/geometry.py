@@ -41,6 +41,8 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from fleet.grid import cell_center_m, cell_index
+
 RECT = 0
 DISC = 1
 GAP_M = 1e-9  # bodies closer than this count as colliding: a stopped body keeps at least this gap
@@ -56,33 +58,35 @@ def _is_wall(blocked, r, c):
 
 
 @numba.njit(cache=True)
-def footprint_hits_grid(blocked, cell_m, gox, goy, kind, off, hx, hy, x, y, th):
-    """True if the footprint at pose (x, y, th) overlaps a blocked cell (or leaves the grid)."""
-    c = math.cos(th)
-    s = math.sin(th)
-    cx = x + off * c
-    cy = y + off * s
+def footprint_hits_grid(
+    blocked, cell_m, origin_x_m, origin_y_m, kind, offset_m, half_length_m, half_width_m, x_m, y_m, theta_rad
+):
+    """True if the footprint at pose (x_m, y_m, theta_rad) overlaps a blocked cell (or leaves the grid)."""
+    c = math.cos(theta_rad)
+    s = math.sin(theta_rad)
+    cx = x_m + offset_m * c
+    cy = y_m + offset_m * s
     h = 0.5 * cell_m
     if kind == DISC:
-        ex = hx
-        ey = hx
+        ex = half_length_m
+        ey = half_length_m
     else:
-        ex = abs(c) * hx + abs(s) * hy
-        ey = abs(s) * hx + abs(c) * hy
-    c0 = math.floor((cx - ex - gox) / cell_m)
-    c1 = math.floor((cx + ex - gox) / cell_m)
-    r0 = math.floor((cy - ey - goy) / cell_m)
-    r1 = math.floor((cy + ey - goy) / cell_m)
+        ex = abs(c) * half_length_m + abs(s) * half_width_m
+        ey = abs(s) * half_length_m + abs(c) * half_width_m
+    c0 = cell_index(cx - ex, origin_x_m, cell_m)
+    c1 = cell_index(cx + ex, origin_x_m, cell_m)
+    r0 = cell_index(cy - ey, origin_y_m, cell_m)
+    r1 = cell_index(cy + ey, origin_y_m, cell_m)
     proj_h = h * (abs(c) + abs(s))
-    r2 = (hx + GAP_M) * (hx + GAP_M)
+    r2 = (half_length_m + GAP_M) * (half_length_m + GAP_M)
     for r in range(r0, r1 + 1):
-        dy = goy + (r + 0.5) * cell_m - cy
+        dy = cell_center_m(r, origin_y_m, cell_m) - cy
         if abs(dy) >= ey + h + GAP_M:
             continue
         for col in range(c0, c1 + 1):
             if not _is_wall(blocked, r, col):
                 continue
-            dx = gox + (col + 0.5) * cell_m - cx
+            dx = cell_center_m(col, origin_x_m, cell_m) - cx
             if abs(dx) >= ex + h + GAP_M:
                 continue
             if kind == DISC:
@@ -91,45 +95,60 @@ def footprint_hits_grid(blocked, cell_m, gox, goy, kind, off, hx, hy, x, y, th):
                 if qx * qx + qy * qy < r2:
                     return True
                 continue
-            if abs(dx * c + dy * s) >= hx + proj_h + GAP_M:
+            if abs(dx * c + dy * s) >= half_length_m + proj_h + GAP_M:
                 continue
-            if abs(-dx * s + dy * c) >= hy + proj_h + GAP_M:
+            if abs(-dx * s + dy * c) >= half_width_m + proj_h + GAP_M:
                 continue
             return True
     return False
 
 
 @numba.njit(cache=True)
-def _rect_disc(cx, cy, c, s, hx, hy, dx_c, dy_c, radius):
+def _rect_disc(rect_x_m, rect_y_m, cos_th, sin_th, half_length_m, half_width_m, disc_x_m, disc_y_m, radius_m):
     # disc centre in the rectangle's frame, then its distance to the nearest point of the rectangle
-    px = dx_c - cx
-    py = dy_c - cy
-    lx = px * c + py * s
-    ly = -px * s + py * c
-    qx = max(abs(lx) - hx, 0.0)
-    qy = max(abs(ly) - hy, 0.0)
-    rr = radius + GAP_M
+    px = disc_x_m - rect_x_m
+    py = disc_y_m - rect_y_m
+    lx = px * cos_th + py * sin_th
+    ly = -px * sin_th + py * cos_th
+    qx = max(abs(lx) - half_length_m, 0.0)
+    qy = max(abs(ly) - half_width_m, 0.0)
+    rr = radius_m + GAP_M
     return qx * qx + qy * qy < rr * rr
 
 
 @numba.njit(cache=True)
-def footprints_overlap(ka, offa, hxa, hya, xa, ya, tha, kb, offb, hxb, hyb, xb, yb, thb):
+def footprints_overlap(
+    kind_a,
+    offset_a_m,
+    half_length_a_m,
+    half_width_a_m,
+    x_a_m,
+    y_a_m,
+    theta_a_rad,
+    kind_b,
+    offset_b_m,
+    half_length_b_m,
+    half_width_b_m,
+    x_b_m,
+    y_b_m,
+    theta_b_rad,
+):
     """True if two footprints are closer than GAP_M (separating axes for two rectangles)."""
-    ca = math.cos(tha)
-    sa = math.sin(tha)
-    cb = math.cos(thb)
-    sb = math.sin(thb)
-    ax = xa + offa * ca
-    ay = ya + offa * sa
-    bx = xb + offb * cb
-    by = yb + offb * sb
-    if ka == DISC and kb == DISC:
-        rr = hxa + hxb + GAP_M
+    ca = math.cos(theta_a_rad)
+    sa = math.sin(theta_a_rad)
+    cb = math.cos(theta_b_rad)
+    sb = math.sin(theta_b_rad)
+    ax = x_a_m + offset_a_m * ca
+    ay = y_a_m + offset_a_m * sa
+    bx = x_b_m + offset_b_m * cb
+    by = y_b_m + offset_b_m * sb
+    if kind_a == DISC and kind_b == DISC:
+        rr = half_length_a_m + half_length_b_m + GAP_M
         return (bx - ax) ** 2 + (by - ay) ** 2 < rr * rr
-    if ka == DISC:
-        return _rect_disc(bx, by, cb, sb, hxb, hyb, ax, ay, hxa)
-    if kb == DISC:
-        return _rect_disc(ax, ay, ca, sa, hxa, hya, bx, by, hxb)
+    if kind_a == DISC:
+        return _rect_disc(bx, by, cb, sb, half_length_b_m, half_width_b_m, ax, ay, half_length_a_m)
+    if kind_b == DISC:
+        return _rect_disc(ax, ay, ca, sa, half_length_a_m, half_width_a_m, bx, by, half_length_b_m)
     dx = bx - ax
     dy = by - ay
     for k in range(4):
@@ -141,23 +160,25 @@ def footprints_overlap(ka, offa, hxa, hya, xa, ya, tha, kb, offb, hxb, hyb, xb, 
             nx, ny = cb, sb
         else:
             nx, ny = -sb, cb
-        ra = hxa * abs(ca * nx + sa * ny) + hya * abs(-sa * nx + ca * ny)
-        rb = hxb * abs(cb * nx + sb * ny) + hyb * abs(-sb * nx + cb * ny)
+        ra = half_length_a_m * abs(ca * nx + sa * ny) + half_width_a_m * abs(-sa * nx + ca * ny)
+        rb = half_length_b_m * abs(cb * nx + sb * ny) + half_width_b_m * abs(-sb * nx + cb * ny)
         if abs(dx * nx + dy * ny) >= ra + rb + GAP_M:
             return False
     return True
 
 
 @numba.njit(cache=True)
-def ray_footprint(px, py, dx, dy, kind, off, hx, hy, x, y, th):
-    """Distance along the unit ray (px, py) + t (dx, dy), t >= 0, to the footprint; inf for a miss."""
-    c = math.cos(th)
-    s = math.sin(th)
-    fx = px - (x + off * c)
-    fy = py - (y + off * s)
+def ray_footprint(
+    ray_x_m, ray_y_m, dir_x, dir_y, kind, offset_m, half_length_m, half_width_m, x_m, y_m, theta_rad
+):
+    """Distance along the unit ray (ray_x_m, ray_y_m) + t (dir_x, dir_y), t >= 0, to the footprint; inf for a miss."""
+    c = math.cos(theta_rad)
+    s = math.sin(theta_rad)
+    rel_x = ray_x_m - (x_m + offset_m * c)
+    rel_y = ray_y_m - (y_m + offset_m * s)
     if kind == DISC:
-        b = fx * dx + fy * dy
-        q = fx * fx + fy * fy - hx * hx
+        b = rel_x * dir_x + rel_y * dir_y
+        q = rel_x * rel_x + rel_y * rel_y - half_length_m * half_length_m
         disc = b * b - q
         if disc < 0.0:
             return math.inf
@@ -166,17 +187,17 @@ def ray_footprint(px, py, dx, dy, kind, off, hx, hy, x, y, th):
             return math.inf
         return max(-b - root, 0.0)
     # slab test in the rectangle's frame
-    lpx = fx * c + fy * s
-    lpy = -fx * s + fy * c
-    ldx = dx * c + dy * s
-    ldy = -dx * s + dy * c
+    lpx = rel_x * c + rel_y * s
+    lpy = -rel_x * s + rel_y * c
+    ldx = dir_x * c + dir_y * s
+    ldy = -dir_x * s + dir_y * c
     tmin = -math.inf
     tmax = math.inf
     for k in range(2):
         if k == 0:
-            p, d, h = lpx, ldx, hx
+            p, d, h = lpx, ldx, half_length_m
         else:
-            p, d, h = lpy, ldy, hy
+            p, d, h = lpy, ldy, half_width_m
         if abs(d) < 1e-15:
             if abs(p) > h:
                 return math.inf
@@ -233,16 +254,26 @@ def cast_bodies(ox, oy, angle, owner, ranges, hit, pose, kind, off, hx, hy, rad,
         best = ranges[k]
         for q in range(n_cand):
             j = cand[q]
-            fx = pose[j, 0] - ox[k]
-            fy = pose[j, 1] - oy[k]
-            tc = fx * dx + fy * dy
+            rel_x = pose[j, 0] - ox[k]
+            rel_y = pose[j, 1] - oy[k]
+            tc = rel_x * dx + rel_y * dy
             if tc + rad[j] < 0.0 or tc - rad[j] > best:
                 continue
-            perp2 = fx * fx + fy * fy - tc * tc
+            perp2 = rel_x * rel_x + rel_y * rel_y - tc * tc
             if perp2 > rad[j] * rad[j]:
                 continue
             t = ray_footprint(
-                ox[k], oy[k], dx, dy, kind[j], off[j], hx[j], hy[j], pose[j, 0], pose[j, 1], pose[j, 2]
+                ray_x_m=ox[k],
+                ray_y_m=oy[k],
+                dir_x=dx,
+                dir_y=dy,
+                kind=kind[j],
+                offset_m=off[j],
+                half_length_m=hx[j],
+                half_width_m=hy[j],
+                x_m=pose[j, 0],
+                y_m=pose[j, 1],
+                theta_rad=pose[j, 2],
             )
             if t < best:
                 best = t
@@ -260,54 +291,76 @@ def _arc(x0, y0, th0, v, w, t):
 
 
 @numba.njit(cache=True)
-def clearance_lb_at(clear_lb, cell_m, gox, goy, x, y):
-    """Lower bound on the distance from (x, y) to the nearest blocked square (0 outside the grid)."""
-    rows, cols = clear_lb.shape
-    c = math.floor((x - gox) / cell_m)
-    r = math.floor((y - goy) / cell_m)
+def clearance_lb_at(clear_lb_m, cell_m, origin_x_m, origin_y_m, x_m, y_m):
+    """Lower bound on the distance from (x_m, y_m) to the nearest blocked square (0 outside the grid)."""
+    rows, cols = clear_lb_m.shape
+    c = cell_index(x_m, origin_x_m, cell_m)
+    r = cell_index(y_m, origin_y_m, cell_m)
     if r < 0 or r >= rows or c < 0 or c >= cols:
         return 0.0
-    return clear_lb[r, c]
+    return clear_lb_m[r, c]
 
 
 @numba.njit(cache=True)
-def _collides(i, x, y, th, blocked, clear_lb, cell_m, gox, goy, pose, kind, off, hx, hy, rad, present, reach):
-    """Obstacle hit by body i at pose (x, y, th): HIT_WALL, another body's index, or HIT_NONE."""
-    near_wall = clearance_lb_at(clear_lb, cell_m, gox, goy, x, y) <= rad[i]
-    if near_wall and footprint_hits_grid(blocked, cell_m, gox, goy, kind[i], off[i], hx[i], hy[i], x, y, th):
+def _collides(
+    i, x_m, y_m, theta_rad, blocked, clear_lb_m, cell_m, origin_x_m, origin_y_m,
+    pose, kind, off, hx, hy, rad, present, reach,
+):  # fmt: skip
+    """Obstacle hit by body i at pose (x_m, y_m, theta_rad): HIT_WALL, another body's index, or HIT_NONE.
+
+    Bodies j with ``reach[j]`` False are not tested (too far to touch over this tick)."""
+    near_wall = clearance_lb_at(clear_lb_m, cell_m, origin_x_m, origin_y_m, x_m, y_m) <= rad[i]
+    if near_wall and footprint_hits_grid(
+        blocked=blocked,
+        cell_m=cell_m,
+        origin_x_m=origin_x_m,
+        origin_y_m=origin_y_m,
+        kind=kind[i],
+        offset_m=off[i],
+        half_length_m=hx[i],
+        half_width_m=hy[i],
+        x_m=x_m,
+        y_m=y_m,
+        theta_rad=theta_rad,
+    ):
         return HIT_WALL
     for j in range(pose.shape[0]):
         if j == i or not present[j] or not reach[j]:
             continue
-        if (pose[j, 0] - x) ** 2 + (pose[j, 1] - y) ** 2 >= (rad[i] + rad[j]) ** 2:
+        if (pose[j, 0] - x_m) ** 2 + (pose[j, 1] - y_m) ** 2 >= (rad[i] + rad[j]) ** 2:
             continue
         if footprints_overlap(
-            kind[i],
-            off[i],
-            hx[i],
-            hy[i],
-            x,
-            y,
-            th,
-            kind[j],
-            off[j],
-            hx[j],
-            hy[j],
-            pose[j, 0],
-            pose[j, 1],
-            pose[j, 2],
+            kind_a=kind[i],
+            offset_a_m=off[i],
+            half_length_a_m=hx[i],
+            half_width_a_m=hy[i],
+            x_a_m=x_m,
+            y_a_m=y_m,
+            theta_a_rad=theta_rad,
+            kind_b=kind[j],
+            offset_b_m=off[j],
+            half_length_b_m=hx[j],
+            half_width_b_m=hy[j],
+            x_b_m=pose[j, 0],
+            y_b_m=pose[j, 1],
+            theta_b_rad=pose[j, 2],
         ):
             return j
     return HIT_NONE
 
 
 @numba.njit(cache=True)
-def move_bodies(blocked, clear_lb, cell_m, gox, goy, pose, kind, off, hx, hy, rad, present, v, w, dt_s):
+def move_bodies(walls, bodies, v, w, dt_s):
     """Move every present body along its arc (v[i], w[i]) for dt_s, in index order, stopping at contact.
 
-    ``pose`` is updated in place. Returns ``(hit, fraction)``: per body the obstacle that stopped it
-    (HIT_WALL, a body index, or HIT_NONE) and the fraction of the arc travelled (1.0 when free).
+    ``walls`` is the tuple ``(blocked, clear_lb_m, cell_m, origin_x_m, origin_y_m)`` (the native map, its
+    :func:`clearance_lower_bound` and the grid's geometry), ``bodies`` the tuple ``(pose, kind, off, hx,
+    hy, rad, present)`` (``simserver.sensors.BodyArrays.as_tuple``). ``pose`` is updated in place.
+    Returns ``(hit, fraction)``: per body the obstacle that stopped it (HIT_WALL, a body index, or
+    HIT_NONE) and the fraction of the arc travelled (1.0 when free).
     """
+    _blocked, clear_lb_m, cell_m, origin_x_m, origin_y_m = walls
+    pose, _kind, _off, _hx, _hy, rad, present = bodies
     n = pose.shape[0]
     hit = np.full(n, HIT_NONE, np.int64)
     frac = np.ones(n, np.float64)
@@ -330,7 +383,7 @@ def move_bodies(blocked, clear_lb, cell_m, gox, goy, pose, kind, off, hx, hy, ra
             if (pose[j, 0] - x0) ** 2 + (pose[j, 1] - y0) ** 2 < lim * lim:
                 reach[j] = True
                 any_near = True
-        near_wall = clearance_lb_at(clear_lb, cell_m, gox, goy, x0, y0) <= rad[i] + reach_m
+        near_wall = clearance_lb_at(clear_lb_m, cell_m, origin_x_m, origin_y_m, x0, y0) <= rad[i] + reach_m
         if not near_wall and not any_near:
             x1, y1, th1 = _arc(x0, y0, th0, v[i], w[i], dt_s)
             pose[i, 0] = x1
@@ -344,9 +397,7 @@ def move_bodies(blocked, clear_lb, cell_m, gox, goy, pose, kind, off, hx, hy, ra
         for k in range(1, n_steps + 1):
             s = k / n_steps
             x, y, th = _arc(x0, y0, th0, v[i], w[i], s * dt_s)
-            who = _collides(
-                i, x, y, th, blocked, clear_lb, cell_m, gox, goy, pose, kind, off, hx, hy, rad, present, reach
-            )
+            who = _collides(i, x, y, th, *walls, *bodies, reach)
             if who != HIT_NONE:
                 s_hit = s
                 break
@@ -357,25 +408,7 @@ def move_bodies(blocked, clear_lb, cell_m, gox, goy, pose, kind, off, hx, hy, ra
             for _ in range(_BISECTIONS):
                 mid = 0.5 * (lo + hi)
                 x, y, th = _arc(x0, y0, th0, v[i], w[i], mid * dt_s)
-                h = _collides(
-                    i,
-                    x,
-                    y,
-                    th,
-                    blocked,
-                    clear_lb,
-                    cell_m,
-                    gox,
-                    goy,
-                    pose,
-                    kind,
-                    off,
-                    hx,
-                    hy,
-                    rad,
-                    present,
-                    reach,
-                )
+                h = _collides(i, x, y, th, *walls, *bodies, reach)
                 if h == HIT_NONE:
                     lo = mid
                 else:
@@ -413,16 +446,16 @@ def footprint_collides(
     x, y, th = (float(v) for v in pose)
     return bool(
         footprint_hits_grid(
-            np.ascontiguousarray(blocked),
-            float(cell_m),
-            float(origin_x_m),
-            float(origin_y_m),
-            int(kind),
-            float(off_m),
-            float(hx_m),
-            float(hy_m),
-            x,
-            y,
-            th,
+            blocked=np.ascontiguousarray(blocked),
+            cell_m=float(cell_m),
+            origin_x_m=float(origin_x_m),
+            origin_y_m=float(origin_y_m),
+            kind=int(kind),
+            offset_m=float(off_m),
+            half_length_m=float(hx_m),
+            half_width_m=float(hy_m),
+            x_m=x,
+            y_m=y,
+            theta_rad=th,
         )
     )

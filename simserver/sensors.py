@@ -30,7 +30,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from fleet.grid import Grid, cast_rays
+from fleet.grid import Grid, cast_rays, wrap_angle_rad
 from simserver.geometry import HIT_NONE, cast_bodies
 from simserver.params import FiducialParams, LaserParams
 
@@ -47,20 +47,26 @@ class BodyArrays:
     rad: NDArray[np.float64]
     present: NDArray[np.bool_]
 
-
-def wrap_angle(a: NDArray[np.float64] | float) -> NDArray[np.float64]:
-    """Angles to [-pi, pi)."""
-    return (np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi
+    def as_tuple(
+        self,
+    ) -> tuple[
+        NDArray[np.float64],
+        NDArray[np.int64],
+        NDArray[np.float64],
+        NDArray[np.float64],
+        NDArray[np.float64],
+        NDArray[np.float64],
+        NDArray[np.bool_],
+    ]:
+        """``(pose, kind, off, hx, hy, rad, present)``: the bodies as one argument of a compiled loop."""
+        return self.pose, self.kind, self.off, self.hx, self.hy, self.rad, self.present
 
 
 def _hit_bodies(bodies, ox, oy, angle, owner, ranges):
     """Shorten ``ranges`` in place where a ray meets a body other than its ``owner``; the body hit per ray
     (``HIT_NONE`` for none)."""
     hit = np.full(ranges.size, HIT_NONE, np.int64)
-    cast_bodies(
-        ox, oy, angle, owner, ranges, hit,
-        bodies.pose, bodies.kind, bodies.off, bodies.hx, bodies.hy, bodies.rad, bodies.present,
-    )  # fmt: skip
+    cast_bodies(ox, oy, angle, owner, ranges, hit, *bodies.as_tuple())
     return hit
 
 
@@ -80,7 +86,6 @@ def _rays(pose, sensors, rel, target):
     dist = np.zeros(n_rob, np.float64)
     bearing = np.zeros(n_rob, np.float64)
     heading = np.zeros(n_rob, np.float64)
-    two_pi = 2.0 * math.pi
     for i in range(n_rob):
         s = sensors[i]
         x = pose[s, 0]
@@ -102,8 +107,8 @@ def _rays(pose, sensors, rel, target):
             angle[j] = world_bearing
             owner[j] = s
             dist[i] = math.hypot(dx, dy)
-            bearing[i] = (world_bearing - th + math.pi) % two_pi - math.pi
-            heading[i] = (pose[target, 2] - th + math.pi) % two_pi - math.pi
+            bearing[i] = wrap_angle_rad(world_bearing - th)
+            heading[i] = wrap_angle_rad(pose[target, 2] - th)
     return ox, oy, angle, owner, dist, bearing, heading
 
 
@@ -171,9 +176,9 @@ def _reading(
     if params.noise_range_m > 0.0:
         r = max(0.0, r + float(rng.normal(0.0, params.noise_range_m)))
     if params.noise_bearing_rad > 0.0:
-        b = float(wrap_angle(b + float(rng.normal(0.0, params.noise_bearing_rad))))
+        b = float(wrap_angle_rad(b + float(rng.normal(0.0, params.noise_bearing_rad))))
     if params.noise_heading_rad > 0.0:
-        h = float(wrap_angle(h + float(rng.normal(0.0, params.noise_heading_rad))))
+        h = float(wrap_angle_rad(h + float(rng.normal(0.0, params.noise_heading_rad))))
     return fid, r, b, h
 
 
@@ -192,7 +197,7 @@ def sees(
     dx = pose[targets, 0] - pose[observers, 0]
     dy = pose[targets, 1] - pose[observers, 1]
     world_bearing = np.arctan2(dy, dx)
-    bearing = wrap_angle(world_bearing - pose[observers, 2])
+    bearing = wrap_angle_rad(world_bearing - pose[observers, 2])
     cand = (np.hypot(dx, dy) <= range_max_m) & (np.abs(bearing) <= 0.5 * fov_rad + 1e-12)
     seen = np.zeros(observers.size, dtype=bool)
     idx = np.flatnonzero(cand)

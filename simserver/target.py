@@ -39,7 +39,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from fleet.grid import Grid, flood_fill, line_of_sight, reachable
+from fleet.grid import Grid, flood_fill, line_of_sight, reachable, wrap_angle_rad
 from fleet.maps import downsample
 from simserver.params import TargetParams
 
@@ -232,7 +232,7 @@ class TargetMover:
         dist = math.hypot(ax - x, ay - y)
         if dist < 1e-9:
             return 0.0, 0.0
-        err = (math.atan2(ay - y, ax - x) - th + math.pi) % (2.0 * math.pi) - math.pi
+        err = wrap_angle_rad(math.atan2(ay - y, ax - x) - th)
         w = max(-p.w_max_radps, min(p.w_max_radps, err / self.dt_s))
         if abs(err) >= max_err_rad:
             return 0.0, w

@@ -38,7 +38,7 @@ import numpy as np
 import scipy.ndimage
 from numpy.typing import NDArray
 
-from fleet.grid import Grid, distance_transform_m, reachable
+from fleet.grid import Grid, distance_transform_m, reachable, wrap_angle_rad
 from simserver.geometry import (
     DISC,
     HIT_NONE,
@@ -50,7 +50,7 @@ from simserver.geometry import (
     move_bodies,
 )
 from simserver.params import BodyParams, FiducialParams, LaserParams, TargetParams
-from simserver.sensors import BodyArrays, observe, sees, wrap_angle
+from simserver.sensors import BodyArrays, observe, sees
 from simserver.target import TargetMover
 
 
@@ -138,6 +138,14 @@ class World:
 
         self._blocked = np.ascontiguousarray(grid.blocked, dtype=bool)
         self._clear_lb = clearance_lower_bound(distance_transform_m(self._blocked, grid.cell_m), grid.cell_m)
+        # the map as move_bodies takes it
+        self._walls = (
+            self._blocked,
+            self._clear_lb,
+            float(grid.cell_m),
+            float(grid.origin_x_m),
+            float(grid.origin_y_m),
+        )
 
         n_rob = len(ids)
         self._has_target = target.behaviour != "none" and target_start is not None
@@ -160,7 +168,7 @@ class World:
             hx[t] = hy[t] = rad[t] = target.radius_m
         if not np.all(np.isfinite(pose)):
             raise ValueError("start poses must be finite")
-        pose[:, 2] = wrap_angle(pose[:, 2])
+        pose[:, 2] = wrap_angle_rad(pose[:, 2])
         self._bodies = BodyArrays(pose, kind, off, hx, hy, rad, np.ones(n, dtype=bool))
         self._names = [f"robot {rid}" for rid in ids] + (["the target"] if self._has_target else [])
         self._check_start()
@@ -186,37 +194,37 @@ class World:
         for i in range(b.pose.shape[0]):
             x, y, th = b.pose[i]
             if footprint_hits_grid(
-                self._blocked,
-                g.cell_m,
-                g.origin_x_m,
-                g.origin_y_m,
-                b.kind[i],
-                b.off[i],
-                b.hx[i],
-                b.hy[i],
-                x,
-                y,
-                th,
+                blocked=self._blocked,
+                cell_m=g.cell_m,
+                origin_x_m=g.origin_x_m,
+                origin_y_m=g.origin_y_m,
+                kind=b.kind[i],
+                offset_m=b.off[i],
+                half_length_m=b.hx[i],
+                half_width_m=b.hy[i],
+                x_m=x,
+                y_m=y,
+                theta_rad=th,
             ):
                 raise ValueError(
                     f"{self._names[i]} starts at ({x:.3f}, {y:.3f}) overlapping a wall or off the map"
                 )
             for j in range(i):
                 if footprints_overlap(
-                    b.kind[i],
-                    b.off[i],
-                    b.hx[i],
-                    b.hy[i],
-                    x,
-                    y,
-                    th,
-                    b.kind[j],
-                    b.off[j],
-                    b.hx[j],
-                    b.hy[j],
-                    b.pose[j, 0],
-                    b.pose[j, 1],
-                    b.pose[j, 2],
+                    kind_a=b.kind[i],
+                    offset_a_m=b.off[i],
+                    half_length_a_m=b.hx[i],
+                    half_width_a_m=b.hy[i],
+                    x_a_m=x,
+                    y_a_m=y,
+                    theta_a_rad=th,
+                    kind_b=b.kind[j],
+                    offset_b_m=b.off[j],
+                    half_length_b_m=b.hx[j],
+                    half_width_b_m=b.hy[j],
+                    x_b_m=b.pose[j, 0],
+                    y_b_m=b.pose[j, 1],
+                    theta_b_rad=b.pose[j, 2],
                 ):
                     raise ValueError(f"{self._names[i]} and {self._names[j]} start overlapping")
 
@@ -296,25 +304,8 @@ class World:
                 (float(tp[0]), float(tp[1]), float(tp[2])), self.time_ns / 1e9, seen_xy
             )
 
-        g = self.grid
-        hit, frac = move_bodies(
-            self._blocked,
-            self._clear_lb,
-            g.cell_m,
-            g.origin_x_m,
-            g.origin_y_m,
-            b.pose,
-            b.kind,
-            b.off,
-            b.hx,
-            b.hy,
-            b.rad,
-            b.present,
-            v_all,
-            w_all,
-            self.dt_s,
-        )
-        b.pose[:, 2] = wrap_angle(b.pose[:, 2])
+        hit, frac = move_bodies(walls=self._walls, bodies=b.as_tuple(), v=v_all, w=w_all, dt_s=self.dt_s)
+        b.pose[:, 2] = wrap_angle_rad(b.pose[:, 2])
 
         for j in np.flatnonzero((hit != HIT_NONE) | self._stalled):
             h = int(hit[j])
@@ -345,7 +336,7 @@ class World:
         ds = v * frac * self.dt_s * (1.0 + err[:, 0])
         dth = w * frac * self.dt_s * (1.0 + err[:, 2])
         o = self._odom
-        o[:, 2] = wrap_angle(o[:, 2] + dth)
+        o[:, 2] = wrap_angle_rad(o[:, 2] + dth)
         o[:, 0] += ds * np.cos(o[:, 2])
         o[:, 1] += ds * np.sin(o[:, 2])
 
