@@ -3,10 +3,10 @@
 Mottaghi & Vaughan, "An Integrated Particle Filter and Potential Field Method Applied To Cooperative
 Multi-Robot Target Tracking" (``../shared/paper/``). The recommended import is::
 
-    from controller.brain import Brain, Observation, Scan, Detection, Teammate
+    from controller.brain import Brain, Detection, Observation, SensorGeometry, Teammate
     from controller.params import BrainParams
 
-    brain = Brain(grid, free, BrainParams(), rng)          # grid: planning Grid; free: reachable cells
+    brain = Brain(grid, free, BrainParams(), sensors, rng)  # grid: planning Grid; free: reachable cells
     result = brain.step(observation, teammates)            # once a tick: (v, omega), share, cloud, metrics
 
 Read the modules in the paper's order; each is one step of a tick and is tested alone:

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 import scipy.ndimage
 
-from controller.brain import Brain, Observation, Scan, Teammate
+from controller.brain import Brain, Observation, SensorGeometry, Teammate
 from controller.params import BrainParams
 from fleet.grid import Grid, cast_scan, distance_transform_m
 
@@ -110,14 +110,14 @@ def bench_controller(
         ticks = warmup + reps
         poses = drive_team(grid, free, robots, ticks + 1, rng)
         params = BrainParams(particles=particles, comm_mode="pose")
-        brain = Brain(grid, free, params, np.random.default_rng(rng.integers(2**63)))
+        sensors = SensorGeometry(-FOV_RAD / 2, FOV_RAD / (SAMPLES - 1), RANGE_M, FOV_RAD, RANGE_M)
+        brain = Brain(grid, free, params, sensors, np.random.default_rng(rng.integers(2**63)))
         obs_list = []
         mates_list = []
         for t in range(ticks):
             x, y, th = poses[t + 1, 0]
             ranges = cast_scan(grid, float(x), float(y), float(th), FOV_RAD, SAMPLES, RANGE_M)
-            scan = Scan(-FOV_RAD / 2, FOV_RAD / (SAMPLES - 1), ranges, RANGE_M)
-            obs_list.append(Observation(t, DT_S, float(x), float(y), float(th), scan, (), FOV_RAD, RANGE_M))
+            obs_list.append(Observation(t, DT_S, float(x), float(y), float(th), ranges, ()))
             mates_list.append(
                 [
                     Teammate(

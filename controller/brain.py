@@ -28,7 +28,8 @@ teammate renews 10 % of the cloud a tick, so the team's clouds converge towards 
 while each robot keeps its own filter (the paper: "approximately identical models").
 
 Time runs on ``Observation.tick * Observation.dt_s``. The scan is taken to be centred on the robot, in
-its frame (beam 0 at ``angle_min_rad`` from the heading, counter-clockwise).
+its frame (beam 0 at ``SensorGeometry.scan_angle_min_rad`` from the heading, counter-clockwise); the
+sensors' geometry is fixed for a run and given to the brain at construction.
 """
 
 from __future__ import annotations
@@ -61,19 +62,25 @@ from controller.weighting import (
     seen_by_any,
     teammate_footprints,
 )
-from fleet.grid import Grid
+from fleet.grid import Grid, wrap_angle_rad
 
 OWN_KEY = "\x00self"  # field-cache key of this robot (no robot id can contain a NUL)
 
 
 @dataclass(frozen=True)
-class Scan:
-    """A laser scan in the robot frame: beam k at ``angle_min_rad + k * angle_increment_rad``."""
+class SensorGeometry:
+    """This robot's sensors, fixed for a run and given to the brain once.
 
-    angle_min_rad: float
-    angle_increment_rad: float
-    ranges_m: NDArray[np.float64]
-    range_max_m: float
+    The laser: beam k at ``scan_angle_min_rad + k * scan_angle_increment_rad`` from the heading
+    (counter-clockwise), reading at most ``scan_range_max_m`` (a miss reads that). The target sensor
+    (fiducial finder): ``fiducial_fov_rad`` centred on the heading, out to ``fiducial_range_m``.
+    """
+
+    scan_angle_min_rad: float
+    scan_angle_increment_rad: float
+    scan_range_max_m: float
+    fiducial_fov_rad: float
+    fiducial_range_m: float
 
 
 @dataclass(frozen=True)
@@ -88,17 +95,18 @@ class Detection:
 
 @dataclass(frozen=True)
 class Observation:
-    """Everything this robot senses in one tick (pose from odometry, map frame)."""
+    """Everything this robot senses in one tick (pose from odometry, map frame).
+
+    ``scan_ranges_m`` is the laser scan, one range per beam of :class:`SensorGeometry`.
+    """
 
     tick: int
     dt_s: float
     x_m: float
     y_m: float
     theta_rad: float
-    scan: Scan
+    scan_ranges_m: NDArray[np.float64]
     detections: tuple[Detection, ...]
-    fiducial_fov_rad: float
-    fiducial_range_m: float
 
 
 @dataclass(frozen=True)
@@ -167,19 +175,64 @@ class StepResult:
     events: tuple[str, ...]
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+@dataclass(frozen=True)
+class _Sightings:
+    """The target as seen this tick: this robot's detections (map-frame position, heading) and the
+    positions the teammates shared."""
+
+    own: list[tuple[tuple[float, float], float]]
+    mates: list[tuple[float, float]]
+
+    @property
+    def any(self) -> bool:
+        return bool(self.own or self.mates)
+
+    @property
+    def fused_xy(self) -> tuple[float, float] | None:
+        """Where the target is taken to be: this robot's own detection first, else the teammates' mean."""
+        if self.own:
+            return self.own[0][0]
+        return tuple(np.mean(self.mates, axis=0)) if self.mates else None  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class _Weights:
+    """Steps 2 and 3's outcome: the normalised weights (positive information) or the survivors
+    (negative information: 0/1 weights), with the live count and the ESS before resampling."""
+
+    live: int
+    ess: float
+    weights: NDArray[np.float64] | None
+    alive: NDArray[np.bool_] | None
+
+
+@dataclass(frozen=True)
+class _Pull:
+    """Step 5's outcome for the force subset: its positions, its map distances from this robot and the
+    teammates, and the section 3.2 direction of each particle's pull."""
+
+    subset_xy: NDArray[np.float64]
+    own_distance_m: NDArray[np.float64]
+    directions: NDArray[np.float64]
+    mate_distances_m: NDArray[np.float64] | None
+    mate_priorities: NDArray[np.float64] | None
 
 
 class Brain:
     """One searcher's particle filter, potential field and local planner (module docstring).
 
     ``grid`` is the planning grid (the paper's 15 cm) with its blocked cells; ``free`` the reachable free
-    space the target can occupy (bool, the grid's shape). All randomness is drawn from ``rng``.
+    space the target can occupy (bool, the grid's shape); ``sensors`` the robot's sensor geometry for
+    the run. All randomness is drawn from ``rng``.
     """
 
     def __init__(
-        self, grid: Grid, free: NDArray[np.bool_], params: BrainParams, rng: np.random.Generator
+        self,
+        grid: Grid,
+        free: NDArray[np.bool_],
+        params: BrainParams,
+        sensors: SensorGeometry,
+        rng: np.random.Generator,
     ) -> None:
         free = np.asarray(free, dtype=bool)
         if free.shape != grid.blocked.shape:
@@ -190,6 +243,7 @@ class Brain:
         self.grid = grid
         self.free = free
         self.p = params
+        self.sensors = sensors
         self.rng = rng
         self.target_grid = Grid(np.ascontiguousarray(~free), grid.cell_m, grid.origin_x_m, grid.origin_y_m)
         self._free_rows, self._free_cols = np.nonzero(free)
@@ -222,155 +276,206 @@ class Brain:
 
     # ------------------------------------------------------------------------------------------------
     def step(self, obs: Observation, teammates: Sequence[Teammate]) -> StepResult:
-        """One tick: predict, reweight, resample, fields, forces, VFH+ (module docstring)."""
-        p = self.p
-        rng = self.rng
-        mates = list(teammates) if p.comm_mode != "none" else []
-        events: list[str] = []
-        dt = float(obs.dt_s)
-        t_s = obs.tick * dt
-
-        # the target, as seen this tick by this robot and by the teammates
-        own_obs: list[tuple[tuple[float, float], float]] = []
-        for d in obs.detections:
-            if p.target_fiducial_id is not None and d.target_id != p.target_fiducial_id:
-                continue
-            xy = detection_xy(obs.x_m, obs.y_m, obs.theta_rad, d.range_m, d.bearing_rad)
-            own_obs.append((xy, _wrap(obs.theta_rad + d.heading_rad)))
-        mate_obs = [m.target_xy for m in mates if m.target_xy is not None]
-        seen_now = bool(own_obs or mate_obs)
-        if own_obs and not self._own_seen_prev:
-            events.append("target_seen")
-        if self._own_seen_prev and not own_obs:
-            events.append("target_lost")
-
-        # shared particles join the cloud (comm_mode "particles")
-        if p.comm_mode == "particles":
+        """One tick: the paper's steps in order, one method each (module docstring)."""
+        mates = list(teammates) if self.p.comm_mode != "none" else []
+        sightings = self._sightings(obs, mates)
+        events = self._sighting_events(sightings)
+        if self.p.comm_mode == "particles":
             self._merge_shared(mates)
+        self._predict(float(obs.dt_s))
+        footprints = self._footprints(obs, mates)
+        if sightings.any:
+            weights = self._positive_information(sightings)
+        else:
+            weights = self._negative_information(footprints)
+        events += self._resample(weights, sightings, footprints)
+        self._after_update(obs, sightings, footprints)
+        pull = self._fields(obs, mates)
+        force = self._forces(pull)
+        linear_mps, angular_radps = self._plan(obs, force)
+        return self._result(obs, sightings, weights, pull, force, linear_mps, angular_radps, events)
 
-        # 1. predict (section 2.2.1)
-        mu = self.speed.speed_mps * dt
+    def _sightings(self, obs: Observation, mates: list[Teammate]) -> _Sightings:
+        """The target as seen this tick by this robot (only the target's fiducial) and by the teammates."""
+        target_id = self.p.target_fiducial_id
+        own = [
+            (
+                detection_xy(obs.x_m, obs.y_m, obs.theta_rad, d.range_m, d.bearing_rad),
+                wrap_angle_rad(obs.theta_rad + d.heading_rad),
+            )
+            for d in obs.detections
+            if target_id is None or d.target_id == target_id
+        ]
+        return _Sightings(own, [m.target_xy for m in mates if m.target_xy is not None])
+
+    def _sighting_events(self, sightings: _Sightings) -> list[str]:
+        if sightings.own and not self._own_seen_prev:
+            return ["target_seen"]
+        if self._own_seen_prev and not sightings.own:
+            return ["target_lost"]
+        return []
+
+    def _predict(self, dt_s: float) -> None:
+        """Step 1, section 2.2.1: the motion model around r_t; sigma1 = sigma2 while the target is seen."""
+        p = self.p
+        mu = self.speed.speed_mps * dt_s
         sigma2 = p.sigma2_ratio * mu
         sigma1 = sigma2 if self._seen_prev else p.sigma1_ratio * mu
-        n = self.particles.shape[0]
         self.particles = predict(
-            self.particles, mu, sigma1, sigma2, p.heading_noise_rad, self.target_grid, rng
+            self.particles, mu, sigma1, sigma2, p.heading_noise_rad, self.target_grid, self.rng
         )
 
-        # 2. and 3. reweight (section 2.2.2)
-        s = obs.scan
-        footprints = [
-            own_footprint(
-                self.grid,
-                obs.x_m,
-                obs.y_m,
-                obs.theta_rad,
-                s.angle_min_rad,
-                s.angle_increment_rad,
-                s.ranges_m,
-                s.range_max_m,
-                obs.fiducial_fov_rad,
-                obs.fiducial_range_m,
+    def _footprints(self, obs: Observation, mates: list[Teammate]) -> list[Footprint]:
+        """This robot's footprint from its scan, then the teammates' from their shared poses."""
+        g = self.sensors
+        own = own_footprint(
+            self.grid,
+            obs.x_m,
+            obs.y_m,
+            obs.theta_rad,
+            angle_min_rad=g.scan_angle_min_rad,
+            angle_increment_rad=g.scan_angle_increment_rad,
+            ranges_m=obs.scan_ranges_m,
+            range_max_m=g.scan_range_max_m,
+            fov_rad=g.fiducial_fov_rad,
+            sensor_range_m=g.fiducial_range_m,
+        )
+        poses = [(m.x_m, m.y_m, m.theta_rad, m.fov_rad, m.range_m) for m in mates]
+        return [own, *teammate_footprints(self.grid, poses, self.p.teammate_rays)]
+
+    def _negative_information(self, footprints: list[Footprint]) -> _Weights:
+        """Step 2, section 2.2.2 case 1: a particle inside any footprint is eliminated (weight 0)."""
+        xy = self.particles
+        alive = ~seen_by_any(footprints, xy[:, 0], xy[:, 1], self.p.footprint_margin_m)
+        live = int(np.count_nonzero(alive))
+        return _Weights(live=live, ess=float(live), weights=None, alive=alive)  # 0/1: ESS = survivors
+
+    def _positive_information(self, sightings: _Sightings) -> _Weights:
+        """Step 3, section 2.2.2 case 2: a Gaussian around each measured target position (and heading)."""
+        p = self.p
+        log_w = np.zeros(self.particles.shape[0])
+        for xy, heading in sightings.own:
+            log_w += observation_log_likelihood(
+                self.particles, xy, p.obs_noise_m, heading, p.obs_heading_noise_rad
             )
-        ]
-        footprints += teammate_footprints(
-            self.grid, [(m.x_m, m.y_m, m.theta_rad, m.fov_rad, m.range_m) for m in mates], p.teammate_rays
+        for xy in sightings.mates:
+            log_w += observation_log_likelihood(self.particles, xy, p.obs_noise_m)
+        w = normalise_log_weights(log_w)
+        return _Weights(
+            live=int(np.count_nonzero(w > 0)), ess=effective_sample_size(w), weights=w, alive=None
         )
-        if seen_now:
-            log_w = np.zeros(n)
-            for xy, heading in own_obs:
-                log_w += observation_log_likelihood(
-                    self.particles, xy, p.obs_noise_m, heading, p.obs_heading_noise_rad
-                )
-            for xy in mate_obs:
-                log_w += observation_log_likelihood(self.particles, xy, p.obs_noise_m)
-            w = normalise_log_weights(log_w)
-            live = int(np.count_nonzero(w > 0))
-            ess = effective_sample_size(w)
-        else:
-            # weights 0 (seen) or equal: ESS is the survivors' count exactly
-            alive = ~seen_by_any(footprints, self.particles[:, 0], self.particles[:, 1], p.footprint_margin_m)
-            live = int(np.count_nonzero(alive))
-            ess = float(live)
 
-        # 4. resample, or respawn
-        if live == 0:
+    def _resample(self, weights: _Weights, sightings: _Sightings, footprints: list[Footprint]) -> list[str]:
+        """Step 4: systematic resampling; a cloud wiped out is respawned where unseen (``map_cleared``),
+        one with almost nothing near a detection redrawn from the observation."""
+        n = self.particles.shape[0]
+        if weights.live == 0:
             self.particles = self._uniform(n, footprints)
-            events.append("map_cleared")
-        elif seen_now and ess < p.reseed_min_ess:
-            self.particles = self._from_observation(n, own_obs, mate_obs)
-        elif seen_now:
-            self.particles = self.particles[systematic_resample(w, rng)]
-        elif live < n:
-            self.particles = resample_survivors(self.particles, alive, rng)
+            return ["map_cleared"]
+        if weights.weights is not None and weights.ess < self.p.reseed_min_ess:
+            self.particles = self._from_observation(n, sightings.own, sightings.mates)
+        elif weights.weights is not None:
+            self.particles = self.particles[systematic_resample(weights.weights, self.rng)]
+        elif weights.alive is not None and weights.live < n:
+            self.particles = resample_survivors(self.particles, weights.alive, self.rng)
+        return []
 
-        fused = own_obs[0][0] if own_obs else (tuple(np.mean(mate_obs, axis=0)) if mate_obs else None)
-        self.speed.update(t_s, fused)
-        self._seen_prev = seen_now
-        self._own_seen_prev = bool(own_obs)
-        # coverage (metrics): this robot's footprint on even ticks, the teammates' in turn on odd ones
+    def _after_update(self, obs: Observation, sightings: _Sightings, footprints: list[Footprint]) -> None:
+        """r_t from this tick's sighting; coverage: this robot's footprint on even ticks, the teammates'
+        in turn on odd ones (``Metrics``)."""
+        self.speed.update(obs.tick * float(obs.dt_s), sightings.fused_xy)
+        self._seen_prev = sightings.any
+        self._own_seen_prev = bool(sightings.own)
         if obs.tick % 2 == 0 or len(footprints) == 1:
             self.coverage.mark(footprints[0])
         else:
             self.coverage.mark(footprints[1 + (obs.tick // 2) % (len(footprints) - 1)])
 
-        # 5. and 6. fields and forces (sections 3 and 4)
+    def _fields(self, obs: Observation, mates: list[Teammate]) -> _Pull:
+        """Step 5, section 3: the force subset's map distances (flood fills) and pull directions."""
+        p = self.p
+        n = self.particles.shape[0]
         n_s = min(p.force_subset, n)
-        subset = rng.choice(n, size=n_s, replace=False) if n_s < n else np.arange(n)
+        subset = self.rng.choice(n, size=n_s, replace=False) if n_s < n else np.arange(n)
         sub_xy = self.particles[subset, :2]
         rows, cols = self.grid.cell_of(sub_xy[:, 0], sub_xy[:, 1])
         own_field = self.fields.get(OWN_KEY, obs.x_m, obs.y_m)
         own_d = own_field.distance_m(rows, cols)
         dirs = own_field.directions(self.grid, obs.x_m, obs.y_m, rows, cols)
+        mate_d = prio = None
         if mates:
+            slack = p.teammate_fill_slack_steps
             mate_d = np.stack(
-                [
-                    self.fields.get(m.robot_id, m.x_m, m.y_m, p.teammate_fill_slack_steps).distance_m(
-                        rows, cols
-                    )
-                    for m in mates
-                ]
+                [self.fields.get(m.robot_id, m.x_m, m.y_m, slack).distance_m(rows, cols) for m in mates]
             )
             prio = np.array([m.priority for m in mates], dtype=np.float64)
-            force: Force = coordinated_force(own_d, dirs, mate_d, prio, p.sigma_m, p.coordination_contrast)
-        else:
-            force = single_robot_force(own_d, dirs, p.sigma_m)
         self.fields.forget_except({OWN_KEY, *(m.robot_id for m in mates)})
-        sx, sy = steer(force, obs.theta_rad, p.inertia_weight)
+        return _Pull(sub_xy, own_d, dirs, mate_d, prio)
 
-        # 7. local planner
-        desired_deg = 90.0 + math.degrees(_wrap(math.atan2(sy, sx) - obs.theta_rad))
-        bins = scan_to_bins(s.angle_min_rad, s.angle_increment_rad, s.ranges_m, s.range_max_m)
+    def _forces(self, pull: _Pull) -> Force:
+        """Step 6, section 4: eq. 5 alone, or eqs. 6 to 8 with teammates."""
+        p = self.p
+        if pull.mate_distances_m is not None and pull.mate_priorities is not None:
+            return coordinated_force(
+                pull.own_distance_m,
+                pull.directions,
+                pull.mate_distances_m,
+                pull.mate_priorities,
+                p.sigma_m,
+                p.coordination_contrast,
+            )
+        return single_robot_force(pull.own_distance_m, pull.directions, p.sigma_m)
+
+    def _plan(self, obs: Observation, force: Force) -> tuple[float, float]:
+        """Step 7, section 3.2: section 6.2's heading inertia, then VFH+ turns the direction into (v, omega)."""
+        p = self.p
+        g = self.sensors
+        sx, sy = steer(force, obs.theta_rad, p.inertia_weight)
+        desired_deg = 90.0 + math.degrees(wrap_angle_rad(math.atan2(sy, sx) - obs.theta_rad))
+        bins = scan_to_bins(
+            g.scan_angle_min_rad, g.scan_angle_increment_rad, obs.scan_ranges_m, g.scan_range_max_m
+        )
+        dt = float(obs.dt_s)
         speed_now = 0.0
         if self._last_pose is not None and dt > 0:
             ddx = obs.x_m - self._last_pose[0]
             ddy = obs.y_m - self._last_pose[1]
             speed_now = (ddx * math.cos(obs.theta_rad) + ddy * math.sin(obs.theta_rad)) / dt
         self._last_pose = (obs.x_m, obs.y_m)
-        v, omega = self.vfh.step(bins, desired_deg, p.lookahead_m, p.vfh_distance_epsilon_m, speed_now, dt)
+        return self.vfh.step(bins, desired_deg, p.lookahead_m, p.vfh_distance_epsilon_m, speed_now, dt)
 
-        # share and metrics
+    def _result(
+        self,
+        obs: Observation,
+        sightings: _Sightings,
+        weights: _Weights,
+        pull: _Pull,
+        force: Force,
+        linear_mps: float,
+        angular_radps: float,
+        events: list[str],
+    ) -> StepResult:
+        """What to share (only what ``comm_mode`` needs), the cloud and the metrics."""
+        mode = self.p.comm_mode
+        own_xy = sightings.own[0][0] if sightings.own else None
         share = ShareOut(
             x_m=float(obs.x_m),
             y_m=float(obs.y_m),
             theta_rad=float(obs.theta_rad),
-            target_xy=(float(own_obs[0][0][0]), float(own_obs[0][0][1]))
-            if own_obs and p.comm_mode != "none"
-            else None,
-            particles_xy=sub_xy.astype(np.float32) if p.comm_mode == "particles" else None,
+            target_xy=(float(own_xy[0]), float(own_xy[1])) if own_xy is not None and mode != "none" else None,
+            particles_xy=pull.subset_xy.astype(np.float32) if mode == "particles" else None,
         )
-        entropy = cloud_entropy_nats(self.particles, self.grid, self._entropy_scratch)
         metrics = Metrics(
-            live_particles=live,
-            ess=float(ess),
-            entropy_nats=float(entropy),
+            live_particles=weights.live,
+            ess=float(weights.ess),
+            entropy_nats=cloud_entropy_nats(self.particles, self.grid, self._entropy_scratch),
             seen_fraction=self.coverage.fraction,
             force_x=force.total_xy[0],
             force_y=force.total_xy[1],
         )
         return StepResult(
-            linear_mps=float(v),
-            angular_radps=float(omega),
+            linear_mps=float(linear_mps),
+            angular_radps=float(angular_radps),
             share=share,
             cloud_xy=self.particles[:, :2].astype(np.float32),
             metrics=metrics,
@@ -422,5 +527,5 @@ class Brain:
         if heading is None:
             out[:, 2] = self.rng.uniform(-np.pi, np.pi, size=n)
         else:
-            out[:, 2] = _wrap(heading) + p.obs_heading_noise_rad * self.rng.standard_normal(n)
+            out[:, 2] = wrap_angle_rad(heading) + p.obs_heading_noise_rad * self.rng.standard_normal(n)
         return out

@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from controller.brain import Brain, Detection, Observation, Scan, Teammate
+from controller.brain import Brain, Detection, Observation, SensorGeometry, Teammate
 from controller.params import BrainParams
 from fleet import wire
 from fleet.bus import AliveEvent, Inbox, Message, ZenohBus
@@ -164,12 +164,7 @@ class ControllerNode:
             x_m=s.odom.x_m,
             y_m=s.odom.y_m,
             theta_rad=s.odom.theta_rad,
-            scan=Scan(
-                angle_min_rad=s.scan.angle_min_rad,
-                angle_increment_rad=s.scan.angle_increment_rad,
-                ranges_m=np.asarray(s.scan.ranges_m, dtype=np.float64),
-                range_max_m=s.scan.range_max_m,
-            ),
+            scan_ranges_m=np.asarray(s.scan.ranges_m, dtype=np.float64),
             detections=tuple(
                 Detection(
                     target_id=f.fiducial_id,
@@ -179,6 +174,15 @@ class ControllerNode:
                 )
                 for f in s.fiducials
             ),
+        )
+
+    def sensor_geometry(self, s: pb.SensorFrame) -> SensorGeometry:
+        """The laser's geometry as the simulator reports it (fixed for a run), the fiducial finder's
+        from the config."""
+        return SensorGeometry(
+            scan_angle_min_rad=s.scan.angle_min_rad,
+            scan_angle_increment_rad=s.scan.angle_increment_rad,
+            scan_range_max_m=s.scan.range_max_m,
             fiducial_fov_rad=math.radians(self.fid.fov_deg),
             fiducial_range_m=self.fid.range_max_m,
         )
@@ -213,7 +217,11 @@ class ControllerNode:
         if self.brain is None:
             free = free_space(self.grid, np.array([[s.odom.x_m, s.odom.y_m]]))
             self.brain = Brain(
-                self.grid, free, self.params, rng_for(self.cfg.sim.seed, Stream.CONTROLLER, self.index)
+                self.grid,
+                free,
+                self.params,
+                self.sensor_geometry(s),
+                rng_for(self.cfg.sim.seed, Stream.CONTROLLER, self.index),
             )
         result = self.brain.step(self.observation(s), self.teammates(tick))
         for key in [k for k in self.shares if k[0] < tick - 1]:

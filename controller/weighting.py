@@ -41,7 +41,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from fleet.grid import Grid, cast_rays_unchecked, fold_angle_rad
+from fleet.grid import Grid, cast_rays_unchecked, fold_angle_rad, wrap_angle_rad
 
 
 @dataclass(frozen=True)
@@ -236,7 +236,7 @@ def observation_log_likelihood(
     dy = particles[:, 1] - target_xy[1]
     out = -0.5 * (dx * dx + dy * dy) / (noise_m * noise_m)
     if target_heading_rad is not None:
-        dth = np.mod(particles[:, 2] - target_heading_rad + np.pi, 2.0 * np.pi) - np.pi
+        dth = wrap_angle_rad(particles[:, 2] - target_heading_rad)
         out -= 0.5 * dth * dth / (heading_noise_rad * heading_noise_rad)
     return out
 

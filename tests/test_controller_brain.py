@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from controller.brain import Brain, Detection, Observation, Scan, StepResult, Teammate
+from controller.brain import Brain, Detection, Observation, SensorGeometry, StepResult, Teammate
 from controller.params import BrainParams
 from fleet.grid import Grid, cast_scan
 
@@ -24,28 +24,27 @@ def room_grid(pillar: bool = False) -> Grid:
     return Grid(b, CELL)
 
 
-def observe(
-    grid: Grid, tick: int, x: float, y: float, th: float, *, fov: float = math.pi, dets=()
-) -> Observation:
+def observe(grid: Grid, tick: int, x: float, y: float, th: float, *, dets=()) -> Observation:
     ranges = cast_scan(grid, x, y, th, math.pi, 181, 8.0)
     return Observation(
-        tick=tick,
-        dt_s=0.1,
-        x_m=x,
-        y_m=y,
-        theta_rad=th,
-        scan=Scan(
-            angle_min_rad=-math.pi / 2, angle_increment_rad=math.pi / 180, ranges_m=ranges, range_max_m=8.0
-        ),
-        detections=tuple(dets),
+        tick=tick, dt_s=0.1, x_m=x, y_m=y, theta_rad=th, scan_ranges_m=ranges, detections=tuple(dets)
+    )
+
+
+def sensors(fov: float = math.pi) -> SensorGeometry:
+    """A 181-beam laser over the front half-plane, 8 m; a target sensor of ``fov``, 8 m."""
+    return SensorGeometry(
+        scan_angle_min_rad=-math.pi / 2,
+        scan_angle_increment_rad=math.pi / 180,
+        scan_range_max_m=8.0,
         fiducial_fov_rad=fov,
         fiducial_range_m=8.0,
     )
 
 
-def make(grid: Grid, seed: int = 0, **kw) -> Brain:
+def make(grid: Grid, seed: int = 0, *, fov: float = math.pi, **kw) -> Brain:
     params = BrainParams(**{"particles": 1000, "force_subset": 100, **kw})
-    return Brain(grid, ~grid.blocked, params, np.random.default_rng(seed))
+    return Brain(grid, ~grid.blocked, params, sensors(fov), np.random.default_rng(seed))
 
 
 def test_step_returns_the_api():
@@ -67,12 +66,12 @@ def test_step_returns_the_api():
 
 def test_open_room_is_cleared_and_respawned_where_unseen():
     g = room_grid(pillar=True)
-    brain = make(g)
+    brain = make(g, fov=2 * math.pi)
     # a 360 degree target sensor in the middle of the room sees all of it but the corner behind the pillar
-    res = brain.step(observe(g, 0, 3.0, 1.5, 0.0, fov=2 * math.pi), [])
+    res = brain.step(observe(g, 0, 3.0, 1.5, 0.0), [])
     assert res.metrics.live_particles > 0  # the hidden corner still holds some
-    res = brain.step(observe(g, 1, 3.0, 1.5, 0.0, fov=2 * math.pi), [])
-    cleared = [brain.step(observe(g, 2 + k, 3.0, 1.5, 0.0, fov=2 * math.pi), []) for k in range(300)]
+    res = brain.step(observe(g, 1, 3.0, 1.5, 0.0), [])
+    cleared = [brain.step(observe(g, 2 + k, 3.0, 1.5, 0.0), []) for k in range(300)]
     events = [r for r in cleared if "map_cleared" in r.events]
     # the hidden corner (x > 4.8, y > 2.7) is where the particles hide; they are not cleared there
     xy = cleared[-1].cloud_xy
@@ -80,8 +79,8 @@ def test_open_room_is_cleared_and_respawned_where_unseen():
     assert not events  # the corner was never seen, so the map was never cleared
     # with nothing hidden the whole cloud goes at once: map cleared, respawned
     g2 = room_grid(pillar=False)
-    brain2 = make(g2)
-    r0 = brain2.step(observe(g2, 0, 3.0, 2.2, 0.0, fov=2 * math.pi), [])
+    brain2 = make(g2, fov=2 * math.pi)
+    r0 = brain2.step(observe(g2, 0, 3.0, 2.2, 0.0), [])
     assert r0.metrics.live_particles == 0 and "map_cleared" in r0.events
     assert r0.cloud_xy.shape == (1000, 2)
 
@@ -176,11 +175,37 @@ def test_same_seed_same_result():
     assert not np.array_equal(a[-1].cloud_xy, c[-1].cloud_xy)
 
 
+def cloud_at(brain: Brain, x: float, y: float, spread_m: float = 0.2) -> None:
+    """Put the whole cloud in a blob around (x, y)."""
+    rng = np.random.default_rng(9)
+    n = brain.particles.shape[0]
+    brain.particles = np.stack(
+        [x + rng.uniform(-spread_m, spread_m, n), y + rng.uniform(-spread_m, spread_m, n), np.zeros(n)],
+        axis=1,
+    )
+
+
+@pytest.mark.parametrize(("cloud_x", "sign"), [(5.0, 1.0), (0.6, -1.0)])
+def test_the_force_points_at_the_cloud_and_the_robot_turns_to_it(cloud_x, sign):
+    # robot in the middle facing +y: a cloud to its right (+x) or left (-x), out of its field of view
+    g = room_grid()
+    brain = make(g)
+    cloud_at(brain, cloud_x, 1.0)
+    res = brain.step(observe(g, 0, 2.8, 2.2, math.pi / 2), [])
+    m = res.metrics
+    assert m.live_particles == 1000  # nothing was seen: all of it pulls
+    assert sign * m.force_x > 0 and abs(m.force_y) < abs(m.force_x)  # towards the cloud, mostly sideways
+    assert -sign * res.angular_radps > 0  # turning right (clockwise) towards +x, left towards -x
+
+
 def test_pose_in_a_blocked_cell_does_not_break_the_step():
     g = room_grid()
     brain = make(g)
+    cloud_at(brain, 5.0, 3.5)  # the opposite corner of the room
     res = brain.step(observe(g, 0, 0.05, 0.05, 0.5), [])  # inside the outer wall (odometry error)
     assert np.isfinite(res.linear_mps) and np.isfinite(res.angular_radps)
+    # snapped to the nearest free cell, the robot is still pulled towards the cloud, up and right
+    assert res.metrics.force_x > 0 and res.metrics.force_y > 0
 
 
 def test_params_validation():
@@ -191,4 +216,4 @@ def test_params_validation():
     with pytest.raises(ValueError, match="sigma_m"):
         BrainParams(sigma_m=-1.0)
     with pytest.raises(ValueError, match="free"):
-        Brain(room_grid(), np.zeros((30, 40), dtype=bool), BrainParams(), np.random.default_rng(0))
+        Brain(room_grid(), np.zeros((30, 40), dtype=bool), BrainParams(), sensors(), np.random.default_rng(0))

@@ -1,11 +1,11 @@
-"""Two coordinated brains in a closed loop on ../shared/maps/cave.yaml, in one process.
+"""Two coordinated brains in a closed loop with the real simulated world, in one process.
 
-A minimal stand-in for the simulator (a point body that stops before walls, a 180-beam laser and a
-fiducial finder by ray casting the native map, a wandering target at 0.3 m/s) drives two Brains in comms
-mode ``pose`` exactly as the node does: each steps on its own observation and the other's share of the
-previous tick. It checks the paper's two end results: a wandering target is found, and with no target
-the searchers clear the map and say so (section 5.2, A2). The multi-process version over a real zenoh
-router belongs to the fleet's integration tests.
+:class:`simserver.world.World` on ../shared/maps/cave.yaml (Pioneer bodies, the SICK laser, the
+fiducial finder and a wandering target) drives two Brains in comms mode ``pose`` exactly as the nodes
+do: each steps on its own sense frame and the other's share of the previous tick, and the world
+integrates their commands. It checks the paper's two end results: a wandering target is found, and
+with no target the searchers clear the map and say so (section 5.2, A2). The multi-process version over
+a real zenoh router is tests/test_search_scenarios.py.
 """
 
 from __future__ import annotations
@@ -14,97 +14,90 @@ import math
 from pathlib import Path
 
 import numpy as np
-import scipy.ndimage
 
-from controller.brain import Brain, Detection, Observation, Scan, ShareOut, Teammate
+from controller.brain import Brain, Detection, Observation, SensorGeometry, ShareOut, Teammate
 from controller.params import BrainParams
-from fleet.grid import cast_scan, distance_transform_m, line_of_sight
 from fleet.maps import downsample, free_space, load_map
+from simserver.params import BodyParams, FiducialParams, LaserParams, TargetParams
+from simserver.world import Pose, RobotSense, World
 
 CAVE = Path(__file__).resolve().parents[2] / "shared" / "maps" / "cave.yaml"
 DT = 0.1
-BODY_M = 0.25  # clearance the point body keeps from walls
+STARTS = {"r1": Pose(6.0, 3.46, math.pi / 2), "r2": Pose(6.98, 1.52, 0.0)}
+TARGET_START = Pose(11.59, 12.99, 0.0)
+
+
+def observation(tick: int, s: RobotSense) -> Observation:
+    return Observation(
+        tick=tick,
+        dt_s=DT,
+        x_m=s.odom.x_m,
+        y_m=s.odom.y_m,
+        theta_rad=s.odom.theta_rad,
+        scan_ranges_m=np.asarray(s.ranges_m, dtype=np.float64),
+        detections=tuple(
+            Detection(f.fiducial_id, f.range_m, f.bearing_rad, f.heading_rad) for f in s.fiducials
+        ),
+    )
 
 
 def run(target: bool, seed: int, ticks: int, params: BrainParams) -> tuple[int | None, int | None]:
     """(tick of the first own detection by either robot, tick of the first map_cleared)."""
-    info = load_map(CAVE)
-    fine = info.grid
+    fine = load_map(CAVE).grid
     grid = downsample(fine, 0.15)
-    clear = distance_transform_m(fine.blocked, fine.cell_m)
-    labels, _ = scipy.ndimage.label(~grid.blocked, structure=[[0, 1, 0], [1, 1, 1], [0, 1, 0]])
-    biggest = np.argmax(np.bincount(labels.ravel())[1:]) + 1
-    rng = np.random.default_rng(seed)
-
-    def random_free(min_clear: float) -> tuple[float, float]:
-        while True:
-            x, y = rng.uniform(0, fine.width_m), rng.uniform(0, fine.height_m)
-            r, c = fine.cell_of(x, y)
-            gr, gc = grid.cell_of(x, y)
-            if clear[r, c] > min_clear and labels[gr, gc] == biggest:
-                return float(x), float(y)
-
-    starts = [random_free(0.8), random_free(0.8)]
-    free = free_space(grid, starts)
-    brains = [Brain(grid, free, params, np.random.default_rng(seed * 10 + i)) for i in range(2)]
-    poses = [[x, y, float(rng.uniform(-math.pi, math.pi))] for x, y in starts]
-    tx, ty = random_free(0.5)
-    tth = float(rng.uniform(-math.pi, math.pi))
-    shares: list[ShareOut | None] = [None, None]
+    laser, fiducial = LaserParams(), FiducialParams()
+    world = World(
+        fine,
+        list(STARTS.items()),
+        TARGET_START if target else None,
+        BodyParams(),
+        laser,
+        fiducial,
+        TargetParams(behaviour="wander" if target else "none"),
+        DT,
+        np.random.default_rng(seed),
+    )
+    sensors = SensorGeometry(
+        laser.angle_min_rad,
+        laser.angle_increment_rad,
+        laser.range_max_m,
+        fiducial.fov_rad,
+        fiducial.range_max_m,
+    )
+    free = free_space(grid, np.array([[p.x_m, p.y_m] for p in STARTS.values()]))
+    ids = list(STARTS)
+    brains = {
+        rid: Brain(grid, free, params, sensors, np.random.default_rng(seed * 10 + i))
+        for i, rid in enumerate(ids)
+    }
+    shares: dict[str, ShareOut] = {}
     seen_at = cleared_at = None
     for tick in range(ticks):
-        if target:  # the wanderer: a heading random walk at 0.3 m/s, turning away from walls
-            tth += float(rng.normal(0.0, 0.2))
-            nx, ny = tx + 0.3 * DT * math.cos(tth), ty + 0.3 * DT * math.sin(tth)
-            r, c = fine.cell_of(nx, ny)
-            if clear[r, c] > BODY_M:
-                tx, ty = nx, ny
-            else:
-                tth += math.pi / 2 + float(rng.normal(0.0, 0.5))
-        results = []
-        for i in range(2):
-            x, y, th = poses[i]
-            ranges = cast_scan(fine, x, y, th, math.pi, 180, 8.0)
-            dets: tuple[Detection, ...] = ()
-            if target:
-                rng_m = math.hypot(tx - x, ty - y)
-                bearing = (math.atan2(ty - y, tx - x) - th + math.pi) % (2 * math.pi) - math.pi
-                if rng_m < 8.0 and abs(bearing) <= math.pi / 2 and line_of_sight(fine, x, y, tx, ty):
-                    dets = (Detection(1, rng_m, bearing, tth - th),)
-            obs = Observation(
-                tick, DT, x, y, th, Scan(-math.pi / 2, math.pi / 179, ranges, 8.0), dets, math.pi, 8.0
-            )
-            other = shares[1 - i]
-            mates = (
-                [
-                    Teammate(
-                        f"r{1 - i}",
-                        other.x_m,
-                        other.y_m,
-                        other.theta_rad,
-                        math.pi,
-                        8.0,
-                        1.0,
-                        other.target_xy,
-                        None,
-                    )
-                ]
-                if other is not None
-                else []
-            )
-            results.append(brains[i].step(obs, mates))
-        for i, res in enumerate(results):
-            shares[i] = res.share
-            x, y, th = poses[i]
-            nx, ny = x + res.linear_mps * DT * math.cos(th), y + res.linear_mps * DT * math.sin(th)
-            r, c = fine.cell_of(nx, ny)
-            if clear[r, c] > BODY_M:
-                poses[i][0], poses[i][1] = nx, ny
-            poses[i][2] = th + res.angular_radps * DT
-            if "target_seen" in res.events and seen_at is None:
-                seen_at = tick
-            if "map_cleared" in res.events and cleared_at is None:
-                cleared_at = tick
+        results = {}
+        for s in world.sense():
+            mates = [
+                Teammate(
+                    rid,
+                    sh.x_m,
+                    sh.y_m,
+                    sh.theta_rad,
+                    fiducial.fov_rad,
+                    fiducial.range_max_m,
+                    1.0,
+                    sh.target_xy,
+                    None,
+                )
+                for rid, sh in shares.items()
+                if rid != s.robot_id
+            ]
+            results[s.robot_id] = brains[s.robot_id].step(observation(tick, s), mates)
+        shares = {rid: res.share for rid, res in results.items()}
+        world.step({rid: (res.linear_mps, res.angular_radps) for rid, res in results.items()})
+        events = {e for res in results.values() for e in res.events}
+        if "target_seen" in events and seen_at is None:
+            seen_at = tick
+        if "map_cleared" in events and cleared_at is None:
+            cleared_at = tick
         if (target and seen_at is not None) or (not target and cleared_at is not None):
             break
     return seen_at, cleared_at
