@@ -8,6 +8,11 @@ timing, which is what makes a lockstep run deterministic. A final ``clock`` ends
 
 The map comes from the simulator's ``map`` queryable, not from a file, so a controller can run on
 another machine with only the config. Malformed messages are counted, logged and dropped.
+
+Before anything else the process compiles its kernels by running real brain steps on a tiny world
+(:func:`controller.warmup.warm_up`), and it declares its liveliness token only once that is done and
+the map has arrived: the simulator starts tick 0 when every controller's token is up, so tick 0 is
+never the tick that compiles.
 """
 
 from __future__ import annotations
@@ -21,8 +26,9 @@ import numpy as np
 
 from controller.brain import Brain, Detection, Observation, SensorGeometry, Teammate
 from controller.params import BrainParams
+from controller.warmup import warm_up
 from fleet import wire
-from fleet.bus import AliveEvent, Inbox, Message, ZenohBus
+from fleet.bus import AliveEvent, Bus, Inbox, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.grid import Grid
 from fleet.keys import SIMSERVER, Keys, controller_name
@@ -60,7 +66,7 @@ def brain_params(cfg: FleetConfig, robot_id: str) -> BrainParams:
 
 class ControllerNode:
     def __init__(
-        self, cfg: FleetConfig, robot_id: str, keys: Keys, bus: ZenohBus, log: logging.Logger, stop: StopFlag
+        self, cfg: FleetConfig, robot_id: str, keys: Keys, bus: Bus, log: logging.Logger, stop: StopFlag
     ) -> None:
         self.cfg = cfg
         self.robot_id = robot_id
@@ -87,6 +93,23 @@ class ControllerNode:
         self.realtime = cfg.sim.mode == "realtime"
         self.latest_share: dict[str, pb.Share] = {}  # realtime: act on the newest share of each teammate
         self.skipped = 0  # realtime: sense frames superseded before this controller got to them
+
+    def config_sensor_geometry(self) -> SensorGeometry:
+        """The sensors as the config gives them (the simulator's laser: beam 0 at -fov/2)."""
+        fov = math.radians(self.laser.fov_deg)
+        return SensorGeometry(
+            scan_angle_min_rad=-0.5 * fov,
+            scan_angle_increment_rad=fov / (self.laser.samples - 1),
+            scan_range_max_m=self.laser.range_max_m,
+            fiducial_fov_rad=math.radians(self.fid.fov_deg),
+            fiducial_range_m=self.fid.range_max_m,
+        )
+
+    def warm_up(self) -> None:
+        """Compile (or load) every kernel the brain will call (``controller.warmup``)."""
+        t0 = time.perf_counter()
+        warm_up(self.params, self.config_sensor_geometry(), len(self.teammate_ids))
+        self.log.info("kernels ready in %.2f s", time.perf_counter() - t0)
 
     def declare(self) -> None:
         self.bus.subscribe(self.keys.sense(self.robot_id), self.inbox)
@@ -275,6 +298,7 @@ class ControllerNode:
         )
 
     def run(self) -> int:
+        self.warm_up()
         self.declare()
         self.grid = self.fetch_map()
         if self.grid is None:

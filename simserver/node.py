@@ -15,6 +15,10 @@ realtime
 
 After the last tick a final ``clock`` tells everyone the run is over. The ``map`` queryable serves the
 native occupancy grid as a foxglove.Grid so a remote controller needs no copy of the map file.
+
+Before it declares anything on the bus (its liveliness token, the map queryable) the node compiles its
+kernels by stepping a copy of its world (:func:`simserver.world.warm_up`): a controller waits for that
+token before it asks for the map, so nothing of the run waits on a compile.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ import time
 import numpy as np
 
 from fleet import wire
-from fleet.bus import AliveEvent, Inbox, Message, ZenohBus
+from fleet.bus import AliveEvent, Bus, Inbox, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, PoseConfig, load_config
 from fleet.grid import Grid
 from fleet.keys import RECORDER, SIMSERVER, Keys, controller_name
@@ -111,9 +115,7 @@ def build_world(
 
 
 class SimNode:
-    def __init__(
-        self, cfg: FleetConfig, keys: Keys, bus: ZenohBus, log: logging.Logger, stop: StopFlag
-    ) -> None:
+    def __init__(self, cfg: FleetConfig, keys: Keys, bus: Bus, log: logging.Logger, stop: StopFlag) -> None:
         self.cfg = cfg
         self.keys = keys
         self.bus = bus
@@ -276,7 +278,14 @@ class SimNode:
                 self.missed[rid] += 1
         return dict(self.latest_cmd)
 
+    def warm_up(self) -> None:
+        """Compile (or load) the kernels by stepping a copy of the world (``simserver.world.warm_up``)."""
+        t0 = time.perf_counter()
+        warm_up(self.world)
+        self.log.info("kernels ready in %.2f s", time.perf_counter() - t0)
+
     def run(self) -> int:
+        self.warm_up()  # before the liveliness token: tick 0 must not be the tick that compiles
         self.declare()
         if not self.wait_for_fleet():
             return EXIT_FAILED if not self.stop else EXIT_OK
@@ -339,7 +348,6 @@ def main() -> int:
         print(exc, flush=True, file=sys.stderr)
         return EXIT_CONFIG
     stop = StopFlag().install()
-    warm_up()  # compile or load the kernels before the first tick, not during it
     with ZenohBus(args.connect) as bus:
         return SimNode(cfg, Keys(args.run_id), bus, log, stop).run()
 

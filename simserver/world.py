@@ -30,6 +30,7 @@ laser, the fiducials and the odometry, so switching one noise source on does not
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -450,23 +451,15 @@ def _largest_region(ok: NDArray[np.bool_]) -> NDArray[np.bool_]:
     return labels == int(np.argmax(sizes))
 
 
-def warm_up() -> None:
-    """Compile (or load from numba's cache) every simulator kernel on a 4 m x 4 m world; call it once at
-    process start so that tick 0 is not the tick that compiles."""
-    blocked = np.zeros((40, 40), dtype=bool)
-    blocked[0, :] = blocked[-1, :] = True
-    blocked[:, 0] = blocked[:, -1] = True
-    world = World(
-        Grid(blocked, 0.1),
-        [("a", Pose(1.0, 2.0, 0.0)), ("b", Pose(3.0, 2.0, math.pi))],
-        Pose(2.0, 3.2, 0.0),
-        BodyParams(),
-        LaserParams(),
-        FiducialParams(),
-        TargetParams(behaviour="evade"),
-        0.1,
-        np.random.default_rng(0),
-    )
-    for _ in range(3):
-        world.sense()
-        world.step({"a": (0.5, 0.0), "b": (0.5, 0.0)})
+def warm_up(world: World, ticks: int = 3) -> None:
+    """Compile (or load from numba's cache) every kernel a run of ``world`` calls, before its tick 0.
+
+    numba compiles a kernel for the exact types of its arguments on the first call that uses them, so
+    the surest warm-up is the real thing: a copy of ``world`` (its map, bodies, sensors, target
+    behaviour, noise and odometry settings; its random generators copied too, so ``world`` itself is
+    left exactly as it was) senses and steps ``ticks`` times, every robot driving forward and turning.
+    """
+    twin = copy.deepcopy(world)
+    for _ in range(ticks):
+        twin.sense()
+        twin.step(dict.fromkeys(twin.robot_ids, (0.3, 0.3)))

@@ -52,7 +52,7 @@ def test_controller_answers_each_sense_and_drops_malformed_input(tmp_path):
     sim.subscribe(keys.cmd("r1"), cmds)
     alive = Inbox()
     sim.watch_alive(keys.alive("controller", "r1"), alive)
-    node = ControllerNode(cfg, "r1", keys, MemoryBus(net), logging.getLogger("test"), StopFlag())  # type: ignore[arg-type]
+    node = ControllerNode(cfg, "r1", keys, MemoryBus(net), logging.getLogger("test"), StopFlag())
     result: list[int] = []
     thread = threading.Thread(target=lambda: result.append(node.run()), daemon=True)
     thread.start()

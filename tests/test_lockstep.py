@@ -70,7 +70,12 @@ def fake_controller(
 
 
 def run_sim(
-    tmp_path: Path, duration_s: float, timeout_s: float = 5.0, **fake: object
+    tmp_path: Path,
+    duration_s: float,
+    timeout_s: float = 5.0,
+    *,
+    skip_tick: int | None = None,
+    garbage: bool = False,
 ) -> tuple[SimNode, list[pb.Truth], list[pb.Clock]]:
     cfg = load_config(config(tmp_path, duration_s, timeout_s))
     keys = Keys("t")
@@ -89,8 +94,11 @@ def run_sim(
                 return
 
     threading.Thread(target=recorder_leaves_after_the_final_clock, daemon=True).start()
-    threads = [fake_controller(net, keys, "r1", **fake), fake_controller(net, keys, "r2")]  # type: ignore[arg-type]
-    node = SimNode(cfg, keys, MemoryBus(net), logging.getLogger("test"), StopFlag())  # type: ignore[arg-type]
+    threads = [
+        fake_controller(net, keys, "r1", skip_tick=skip_tick, garbage=garbage),
+        fake_controller(net, keys, "r2"),
+    ]
+    node = SimNode(cfg, keys, MemoryBus(net), logging.getLogger("test"), StopFlag())
     assert node.run() == 0
     assert recorder.closed  # the simulator closed only after the recorder had left
     for t in threads:

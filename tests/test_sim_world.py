@@ -4,6 +4,8 @@ bodies that collide without overlapping, and the benchmark's output shape."""
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -185,8 +187,75 @@ def test_bench_reports_one_row_per_team_size():
     assert all(r["sim"]["map"] == "cave" and r["sim"]["rtf_median"] > 0 for r in rows)
 
 
-def test_warm_up_runs():
-    warm_up()  # compiles or loads every kernel; must not raise
+def noisy_evader_world(seed: int) -> World:
+    """Three Pioneers with odometry error and noisy sensors, an evading target, on the cave."""
+    grid = load_map(MAPS / "cave.yaml").grid
+    poses = random_poses(grid, None, 4, 0.5, np.random.default_rng(seed))
+    return World(
+        grid,
+        [(f"r{i}", p) for i, p in enumerate(poses[:3])],
+        poses[3],
+        BodyParams(odom="odom"),
+        LaserParams(noise_std_m=0.01, noise_prop=0.01, noise_angle=0.1),
+        FiducialParams(noise_range_m=0.05, noise_bearing_rad=0.01, noise_heading_rad=0.01),
+        TargetParams(behaviour="evade"),
+        0.1,
+        np.random.default_rng(seed),
+    )
+
+
+def run_world(world: World, ticks: int) -> list:
+    out = []
+    for k in range(ticks):
+        out.append((world.sense(), world.truth()))
+        world.step({rid: (0.4, 0.5 * math.sin(0.05 * k + i)) for i, rid in enumerate(world.robot_ids)})
+    return out
+
+
+def test_warm_up_leaves_the_world_as_it_was():
+    warmed, fresh = noisy_evader_world(3), noisy_evader_world(3)
+    warm_up(warmed)
+    assert warmed.tick == 0 and warmed.time_ns == 0
+    for (sa, ta), (sb, tb) in zip(run_world(warmed, 60), run_world(fresh, 60), strict=True):
+        assert ta == tb
+        for fa, fb in zip(sa, sb, strict=True):
+            np.testing.assert_array_equal(fa.ranges_m, fb.ranges_m)
+            assert (fa.odom, fa.fiducials, fa.stalled) == (fb.odom, fb.fiducials, fb.stalled)
+
+
+CHECK = """
+import sys
+import numba
+sys.path.insert(0, {tests!r})
+import fleet.grid, simserver.geometry, simserver.sensors, simserver.target
+from simserver.world import warm_up
+from test_sim_world import noisy_evader_world, run_world
+
+MODULES = [fleet.grid, simserver.geometry, simserver.sensors, simserver.target]
+
+def signatures():
+    return {{f"{{m.__name__}}.{{name}}": set(map(str, d.signatures))
+            for m in MODULES for name, d in vars(m).items()
+            if isinstance(d, numba.core.dispatcher.Dispatcher)}}
+
+world = noisy_evader_world(5)
+warm_up(world)
+before = signatures()
+run_world(world, 100)
+after = signatures()
+new = {{k: after[k] - before[k] for k in after if after[k] != before[k]}}
+assert not new, f"compiled after the warm-up: {{new}}"
+print("no new signatures")
+"""
+
+
+def test_after_the_warm_up_the_run_compiles_nothing():
+    # in a fresh interpreter: this one has compiled whatever other tests called
+    root = Path(__file__).resolve().parents[1]
+    code = CHECK.format(tests=str(root / "tests"))
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=root, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "no new signatures" in proc.stdout
 
 
 @pytest.mark.parametrize(
