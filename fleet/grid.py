@@ -503,16 +503,16 @@ def cast_rays(
         ("origin_x_m", "origin_y_m", "angle_rad"), origin_x_m, origin_y_m, angle_rad
     )
     out = _cast_kernel(
-        grid._padded_flat,
-        grid.rows,
-        grid.cols,
-        float(grid.cell_m),
-        float(grid.origin_x_m),
-        float(grid.origin_y_m),
-        ox,
-        oy,
-        angle,
-        range_max,
+        flat=grid._padded_flat,
+        rows=grid.rows,
+        cols=grid.cols,
+        cell_m=float(grid.cell_m),
+        origin_x_m=float(grid.origin_x_m),
+        origin_y_m=float(grid.origin_y_m),
+        ray_x_m=ox,
+        ray_y_m=oy,
+        ray_angle_rad=angle,
+        range_max_m=range_max,
     )
     return out.reshape(shape or (1,))
 
@@ -543,16 +543,16 @@ def cast_rays_unchecked(
     )
     shape = ang.shape
     return _cast_kernel(
-        grid._padded_flat,
-        grid.rows,
-        grid.cols,
-        float(grid.cell_m),
-        float(grid.origin_x_m),
-        float(grid.origin_y_m),
-        np.ascontiguousarray(ox).reshape(-1),
-        np.ascontiguousarray(oy).reshape(-1),
-        np.ascontiguousarray(ang).reshape(-1),
-        float(range_max_m),
+        flat=grid._padded_flat,
+        rows=grid.rows,
+        cols=grid.cols,
+        cell_m=float(grid.cell_m),
+        origin_x_m=float(grid.origin_x_m),
+        origin_y_m=float(grid.origin_y_m),
+        ray_x_m=np.ascontiguousarray(ox).reshape(-1),
+        ray_y_m=np.ascontiguousarray(oy).reshape(-1),
+        ray_angle_rad=np.ascontiguousarray(ang).reshape(-1),
+        range_max_m=float(range_max_m),
     ).reshape(shape)
 
 
@@ -595,15 +595,15 @@ def line_of_sight(
         raise ValueError(f"grid must be a fleet.grid.Grid (got {type(grid).__name__})")
     shape, (x0, y0, x1, y1) = _float_arrays(("x0_m", "y0_m", "x1_m", "y1_m"), x0_m, y0_m, x1_m, y1_m)
     out = _los_kernel(
-        grid._padded_flat,
-        grid.rows,
-        grid.cols,
-        float(grid.cell_m),
-        float(grid.origin_x_m),
-        float(grid.origin_y_m),
-        x0,
-        y0,
-        x1,
-        y1,
+        flat=grid._padded_flat,
+        rows=grid.rows,
+        cols=grid.cols,
+        cell_m=float(grid.cell_m),
+        origin_x_m=float(grid.origin_x_m),
+        origin_y_m=float(grid.origin_y_m),
+        x0_m=x0,
+        y0_m=y0,
+        x1_m=x1,
+        y1_m=y1,
     )
     return out.reshape(shape or (1,))

@@ -429,33 +429,3 @@ def clearance_lower_bound(edt_m: NDArray[np.float64], cell_m: float) -> NDArray[
     every point of a cell, on the distance to the nearest blocked square. The point is at most half a
     diagonal from its cell's centre and the square's nearest point half a diagonal from its own."""
     return np.ascontiguousarray(np.maximum(edt_m - cell_m * math.sqrt(2.0), 0.0))
-
-
-def footprint_collides(
-    blocked: NDArray[np.bool_],
-    cell_m: float,
-    origin_x_m: float,
-    origin_y_m: float,
-    kind: int,
-    off_m: float,
-    hx_m: float,
-    hy_m: float,
-    pose: tuple[float, float, float],
-) -> bool:
-    """Python entry to the exact footprint-vs-map test (tests and start-pose validation)."""
-    x, y, th = (float(v) for v in pose)
-    return bool(
-        footprint_hits_grid(
-            blocked=np.ascontiguousarray(blocked),
-            cell_m=float(cell_m),
-            origin_x_m=float(origin_x_m),
-            origin_y_m=float(origin_y_m),
-            kind=int(kind),
-            offset_m=float(off_m),
-            half_length_m=float(hx_m),
-            half_width_m=float(hy_m),
-            x_m=x,
-            y_m=y,
-            theta_rad=th,
-        )
-    )

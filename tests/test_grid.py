@@ -1,4 +1,5 @@
-"""Tests for fleet.grid: flood fill (paper 3.1), direction field (3.2, Figures 6-7), ray casting, line of sight.
+"""Tests for fleet.grid: flood fill (paper 3.1, Figures 6-7), ray casting, line of sight, and the scalar
+arithmetic the compiled loops share (world to cell, angle wraps).
 
 Expected values are counted or computed by hand in the comments; the property tests compare the kernels
 with brute-force references (scipy's graph search, fine sampling of the ray).
