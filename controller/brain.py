@@ -192,7 +192,10 @@ class _Sightings:
         """Where the target is taken to be: this robot's own detection first, else the teammates' mean."""
         if self.own:
             return self.own[0][0]
-        return tuple(np.mean(self.mates, axis=0)) if self.mates else None  # type: ignore[return-value]
+        if not self.mates:
+            return None
+        x_m, y_m = np.mean(self.mates, axis=0)
+        return float(x_m), float(y_m)
 
 
 @dataclass(frozen=True)

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+import controller.node
 from controller.node import ControllerNode
 from fleet import wire
 from fleet.bus import AliveEvent, Inbox, MemoryBus, MemoryNetwork, Message
@@ -83,3 +84,44 @@ def test_controller_answers_each_sense_and_drops_malformed_input(tmp_path):
     thread.join(30)
     assert result == [0]
     assert node.malformed == 2
+
+
+def test_controller_declares_its_token_only_after_the_warm_up(tmp_path, monkeypatch):
+    cfg_path = tmp_path / "c.yaml"
+    cfg_path.write_text(
+        f"map: {{path: {A1}}}\nrobots:\n  - {{id: r1, start: {{x_m: 8.5, y_m: 1.1}}}}\n"
+        "controller: {particles: 300, force_subset: 50}\n"
+    )
+    order: list[str] = []
+    real_warm_up = controller.node.warm_up
+
+    def recorded_warm_up(*args, **kwargs):
+        order.append("warm-up starts")
+        brain = real_warm_up(*args, **kwargs)
+        order.append("warm-up done")
+        return brain
+
+    class RecordingBus(MemoryBus):
+        def declare_alive(self, key: str) -> None:
+            order.append(f"token {key.rsplit('/', 1)[-1]}")
+            super().declare_alive(key)
+
+    monkeypatch.setattr(controller.node, "warm_up", recorded_warm_up)
+    keys = Keys("t")
+    net = MemoryNetwork()
+    sim = MemoryBus(net)
+    sim.serve(keys.map, lambda: wire.encode_map(load_map(A1).grid))
+    sim.declare_alive(keys.alive("simserver", "sim"))
+    alive = Inbox()
+    sim.watch_alive(keys.alive("controller", "r1"), alive)
+    node = ControllerNode(
+        load_config(cfg_path), "r1", keys, RecordingBus(net), logging.getLogger("t"), StopFlag()
+    )
+    result: list[int] = []
+    thread = threading.Thread(target=lambda: result.append(node.run()), daemon=True)
+    thread.start()
+    assert isinstance(alive.get(30), AliveEvent)
+    sim.publish(keys.clock, wire.encode_clock(tick=0, stamp_ns=0, last_tick=0, final=True))
+    thread.join(30)
+    assert result == [0]
+    assert order == ["warm-up starts", "warm-up done", "token r1"]

@@ -6,6 +6,7 @@ import logging
 import threading
 from pathlib import Path
 
+import simserver.node
 from fleet import wire
 from fleet.bus import Inbox, MemoryBus, MemoryNetwork, Message
 from fleet.config import load_config
@@ -76,6 +77,7 @@ def run_sim(
     *,
     skip_tick: int | None = None,
     garbage: bool = False,
+    bus_type: type[MemoryBus] = MemoryBus,
 ) -> tuple[SimNode, list[pb.Truth], list[pb.Clock]]:
     cfg = load_config(config(tmp_path, duration_s, timeout_s))
     keys = Keys("t")
@@ -98,7 +100,7 @@ def run_sim(
         fake_controller(net, keys, "r1", skip_tick=skip_tick, garbage=garbage),
         fake_controller(net, keys, "r2"),
     ]
-    node = SimNode(cfg, keys, MemoryBus(net), logging.getLogger("test"), StopFlag())
+    node = SimNode(cfg, keys, bus_type(net), logging.getLogger("test"), StopFlag())
     assert node.run() == 0
     assert recorder.closed  # the simulator closed only after the recorder had left
     for t in threads:
@@ -135,3 +137,27 @@ def test_malformed_commands_are_counted_and_dropped(tmp_path):
     assert node.malformed == 5
     assert node.missed == {"r1": 0, "r2": 0}
     assert len(truths) == 5
+
+
+def test_the_simulator_warms_up_before_it_declares_anything(tmp_path, monkeypatch):
+    order: list[str] = []
+    real_warm_up = simserver.node.warm_up
+
+    def recorded_warm_up(*args, **kwargs):
+        order.append("warm-up starts")
+        real_warm_up(*args, **kwargs)
+        order.append("warm-up done")
+
+    class RecordingBus(MemoryBus):
+        def declare_alive(self, key: str) -> None:
+            order.append("token")
+            super().declare_alive(key)
+
+        def serve(self, key, reply) -> None:
+            order.append("map queryable")
+            super().serve(key, reply)
+
+    monkeypatch.setattr(simserver.node, "warm_up", recorded_warm_up)
+    node, truths, _ = run_sim(tmp_path, duration_s=0.3, bus_type=RecordingBus)
+    assert order == ["warm-up starts", "warm-up done", "map queryable", "token"]
+    assert len(truths) == 3 and node.missed == {"r1": 0, "r2": 0}
