@@ -3,10 +3,10 @@
 Mottaghi & Vaughan, "An Integrated Particle Filter and Potential Field Method Applied To Cooperative
 Multi-Robot Target Tracking" (``../shared/paper/``). The recommended import is::
 
-    from controller.brain import Brain, Observation, Scan, Detection, Teammate
+    from controller.brain import Brain, Detection, Observation, SensorGeometry, Teammate
     from controller.params import BrainParams
 
-    brain = Brain(grid, free, BrainParams(), rng)          # grid: planning Grid; free: reachable cells
+    brain = Brain(grid, free, BrainParams(), sensors, rng)  # grid: planning Grid; free: reachable cells
     result = brain.step(observation, teammates)            # once a tick: (v, omega), share, cloud, metrics
 
 Read the modules in the paper's order; each is one step of a tick and is tested alone:
@@ -20,9 +20,11 @@ Read the modules in the paper's order; each is one step of a tick and is tested 
 - ``vfh``: the local planner, VFH+ as Player's ``vfh`` driver.
 - ``metrics``: entropy of the cloud, coverage.
 - ``brain``: the tick that strings them together, and the node-facing dataclasses.
-- ``kernels``: the compiled loops (numba) behind the steps that measured too slow in numpy.
+- ``warmup``: one real step on a tiny world, so that a process compiles before its first tick.
 - ``bench``: ``python -m controller.bench``, the step's timing.
 
-``node.py`` (the process: zenoh in, brain, zenoh out) is the only module that does I/O. Everything else
-is pure: numpy arrays in and out, every random draw from the ``numpy.random.Generator`` passed in.
+Where numpy measured too slow, a step's loop is compiled with numba and lives beside the step in its
+module (each module's docstring gives the measurement). ``node.py`` (the process: zenoh in, brain,
+zenoh out) is the only module that does I/O. Everything else is pure: numpy arrays in and out, every
+random draw from the ``numpy.random.Generator`` passed in.
 """

@@ -8,6 +8,11 @@ timing, which is what makes a lockstep run deterministic. A final ``clock`` ends
 
 The map comes from the simulator's ``map`` queryable, not from a file, so a controller can run on
 another machine with only the config. Malformed messages are counted, logged and dropped.
+
+Before anything else the process compiles its kernels by running real brain steps on a tiny world
+(:func:`controller.warmup.warm_up`), and it declares its liveliness token only once that is done and
+the map has arrived: the simulator starts tick 0 when every controller's token is up, so tick 0 is
+never the tick that compiles.
 """
 
 from __future__ import annotations
@@ -19,10 +24,11 @@ import time
 
 import numpy as np
 
-from controller.brain import Brain, Detection, Observation, Scan, Teammate
+from controller.brain import Brain, Detection, Observation, SensorGeometry, Teammate
 from controller.params import BrainParams
+from controller.warmup import warm_up
 from fleet import wire
-from fleet.bus import AliveEvent, Inbox, Message, ZenohBus
+from fleet.bus import AliveEvent, Bus, Inbox, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.grid import Grid
 from fleet.keys import SIMSERVER, Keys, controller_name
@@ -60,7 +66,7 @@ def brain_params(cfg: FleetConfig, robot_id: str) -> BrainParams:
 
 class ControllerNode:
     def __init__(
-        self, cfg: FleetConfig, robot_id: str, keys: Keys, bus: ZenohBus, log: logging.Logger, stop: StopFlag
+        self, cfg: FleetConfig, robot_id: str, keys: Keys, bus: Bus, log: logging.Logger, stop: StopFlag
     ) -> None:
         self.cfg = cfg
         self.robot_id = robot_id
@@ -87,6 +93,23 @@ class ControllerNode:
         self.realtime = cfg.sim.mode == "realtime"
         self.latest_share: dict[str, pb.Share] = {}  # realtime: act on the newest share of each teammate
         self.skipped = 0  # realtime: sense frames superseded before this controller got to them
+
+    def config_sensor_geometry(self) -> SensorGeometry:
+        """The sensors as the config gives them (the simulator's laser: beam 0 at -fov/2)."""
+        fov = math.radians(self.laser.fov_deg)
+        return SensorGeometry(
+            scan_angle_min_rad=-0.5 * fov,
+            scan_angle_increment_rad=fov / (self.laser.samples - 1),
+            scan_range_max_m=self.laser.range_max_m,
+            fiducial_fov_rad=math.radians(self.fid.fov_deg),
+            fiducial_range_m=self.fid.range_max_m,
+        )
+
+    def warm_up(self) -> None:
+        """Compile (or load) every kernel the brain will call (``controller.warmup``)."""
+        t0 = time.perf_counter()
+        warm_up(self.params, self.config_sensor_geometry(), len(self.teammate_ids))
+        self.log.info("kernels ready in %.2f s", time.perf_counter() - t0)
 
     def declare(self) -> None:
         self.bus.subscribe(self.keys.sense(self.robot_id), self.inbox)
@@ -164,12 +187,7 @@ class ControllerNode:
             x_m=s.odom.x_m,
             y_m=s.odom.y_m,
             theta_rad=s.odom.theta_rad,
-            scan=Scan(
-                angle_min_rad=s.scan.angle_min_rad,
-                angle_increment_rad=s.scan.angle_increment_rad,
-                ranges_m=np.asarray(s.scan.ranges_m, dtype=np.float64),
-                range_max_m=s.scan.range_max_m,
-            ),
+            scan_ranges_m=np.asarray(s.scan.ranges_m, dtype=np.float64),
             detections=tuple(
                 Detection(
                     target_id=f.fiducial_id,
@@ -179,6 +197,15 @@ class ControllerNode:
                 )
                 for f in s.fiducials
             ),
+        )
+
+    def sensor_geometry(self, s: pb.SensorFrame) -> SensorGeometry:
+        """The laser's geometry as the simulator reports it (fixed for a run), the fiducial finder's
+        from the config."""
+        return SensorGeometry(
+            scan_angle_min_rad=s.scan.angle_min_rad,
+            scan_angle_increment_rad=s.scan.angle_increment_rad,
+            scan_range_max_m=s.scan.range_max_m,
             fiducial_fov_rad=math.radians(self.fid.fov_deg),
             fiducial_range_m=self.fid.range_max_m,
         )
@@ -213,7 +240,11 @@ class ControllerNode:
         if self.brain is None:
             free = free_space(self.grid, np.array([[s.odom.x_m, s.odom.y_m]]))
             self.brain = Brain(
-                self.grid, free, self.params, rng_for(self.cfg.sim.seed, Stream.CONTROLLER, self.index)
+                self.grid,
+                free,
+                self.params,
+                self.sensor_geometry(s),
+                rng_for(self.cfg.sim.seed, Stream.CONTROLLER, self.index),
             )
         result = self.brain.step(self.observation(s), self.teammates(tick))
         for key in [k for k in self.shares if k[0] < tick - 1]:
@@ -267,6 +298,7 @@ class ControllerNode:
         )
 
     def run(self) -> int:
+        self.warm_up()
         self.declare()
         self.grid = self.fetch_map()
         if self.grid is None:

@@ -30,6 +30,7 @@ laser, the fiducials and the odometry, so switching one noise source on does not
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -38,7 +39,7 @@ import numpy as np
 import scipy.ndimage
 from numpy.typing import NDArray
 
-from fleet.grid import Grid, distance_transform_m, reachable
+from fleet.grid import Grid, distance_transform_m, reachable, wrap_angle_rad
 from simserver.geometry import (
     DISC,
     HIT_NONE,
@@ -50,7 +51,7 @@ from simserver.geometry import (
     move_bodies,
 )
 from simserver.params import BodyParams, FiducialParams, LaserParams, TargetParams
-from simserver.sensors import BodyArrays, observe, sees, wrap_angle
+from simserver.sensors import BodyArrays, observe, sees
 from simserver.target import TargetMover
 
 
@@ -138,6 +139,14 @@ class World:
 
         self._blocked = np.ascontiguousarray(grid.blocked, dtype=bool)
         self._clear_lb = clearance_lower_bound(distance_transform_m(self._blocked, grid.cell_m), grid.cell_m)
+        # the map as move_bodies takes it
+        self._walls = (
+            self._blocked,
+            self._clear_lb,
+            float(grid.cell_m),
+            float(grid.origin_x_m),
+            float(grid.origin_y_m),
+        )
 
         n_rob = len(ids)
         self._has_target = target.behaviour != "none" and target_start is not None
@@ -160,7 +169,7 @@ class World:
             hx[t] = hy[t] = rad[t] = target.radius_m
         if not np.all(np.isfinite(pose)):
             raise ValueError("start poses must be finite")
-        pose[:, 2] = wrap_angle(pose[:, 2])
+        pose[:, 2] = wrap_angle_rad(pose[:, 2])
         self._bodies = BodyArrays(pose, kind, off, hx, hy, rad, np.ones(n, dtype=bool))
         self._names = [f"robot {rid}" for rid in ids] + (["the target"] if self._has_target else [])
         self._check_start()
@@ -186,37 +195,37 @@ class World:
         for i in range(b.pose.shape[0]):
             x, y, th = b.pose[i]
             if footprint_hits_grid(
-                self._blocked,
-                g.cell_m,
-                g.origin_x_m,
-                g.origin_y_m,
-                b.kind[i],
-                b.off[i],
-                b.hx[i],
-                b.hy[i],
-                x,
-                y,
-                th,
+                blocked=self._blocked,
+                cell_m=g.cell_m,
+                origin_x_m=g.origin_x_m,
+                origin_y_m=g.origin_y_m,
+                kind=b.kind[i],
+                offset_m=b.off[i],
+                half_length_m=b.hx[i],
+                half_width_m=b.hy[i],
+                x_m=x,
+                y_m=y,
+                theta_rad=th,
             ):
                 raise ValueError(
                     f"{self._names[i]} starts at ({x:.3f}, {y:.3f}) overlapping a wall or off the map"
                 )
             for j in range(i):
                 if footprints_overlap(
-                    b.kind[i],
-                    b.off[i],
-                    b.hx[i],
-                    b.hy[i],
-                    x,
-                    y,
-                    th,
-                    b.kind[j],
-                    b.off[j],
-                    b.hx[j],
-                    b.hy[j],
-                    b.pose[j, 0],
-                    b.pose[j, 1],
-                    b.pose[j, 2],
+                    kind_a=b.kind[i],
+                    offset_a_m=b.off[i],
+                    half_length_a_m=b.hx[i],
+                    half_width_a_m=b.hy[i],
+                    x_a_m=x,
+                    y_a_m=y,
+                    theta_a_rad=th,
+                    kind_b=b.kind[j],
+                    offset_b_m=b.off[j],
+                    half_length_b_m=b.hx[j],
+                    half_width_b_m=b.hy[j],
+                    x_b_m=b.pose[j, 0],
+                    y_b_m=b.pose[j, 1],
+                    theta_b_rad=b.pose[j, 2],
                 ):
                     raise ValueError(f"{self._names[i]} and {self._names[j]} start overlapping")
 
@@ -296,25 +305,8 @@ class World:
                 (float(tp[0]), float(tp[1]), float(tp[2])), self.time_ns / 1e9, seen_xy
             )
 
-        g = self.grid
-        hit, frac = move_bodies(
-            self._blocked,
-            self._clear_lb,
-            g.cell_m,
-            g.origin_x_m,
-            g.origin_y_m,
-            b.pose,
-            b.kind,
-            b.off,
-            b.hx,
-            b.hy,
-            b.rad,
-            b.present,
-            v_all,
-            w_all,
-            self.dt_s,
-        )
-        b.pose[:, 2] = wrap_angle(b.pose[:, 2])
+        hit, frac = move_bodies(walls=self._walls, bodies=b.as_tuple(), v=v_all, w=w_all, dt_s=self.dt_s)
+        b.pose[:, 2] = wrap_angle_rad(b.pose[:, 2])
 
         for j in np.flatnonzero((hit != HIT_NONE) | self._stalled):
             h = int(hit[j])
@@ -345,7 +337,7 @@ class World:
         ds = v * frac * self.dt_s * (1.0 + err[:, 0])
         dth = w * frac * self.dt_s * (1.0 + err[:, 2])
         o = self._odom
-        o[:, 2] = wrap_angle(o[:, 2] + dth)
+        o[:, 2] = wrap_angle_rad(o[:, 2] + dth)
         o[:, 0] += ds * np.cos(o[:, 2])
         o[:, 1] += ds * np.sin(o[:, 2])
 
@@ -459,23 +451,15 @@ def _largest_region(ok: NDArray[np.bool_]) -> NDArray[np.bool_]:
     return labels == int(np.argmax(sizes))
 
 
-def warm_up() -> None:
-    """Compile (or load from numba's cache) every simulator kernel on a 4 m x 4 m world; call it once at
-    process start so that tick 0 is not the tick that compiles."""
-    blocked = np.zeros((40, 40), dtype=bool)
-    blocked[0, :] = blocked[-1, :] = True
-    blocked[:, 0] = blocked[:, -1] = True
-    world = World(
-        Grid(blocked, 0.1),
-        [("a", Pose(1.0, 2.0, 0.0)), ("b", Pose(3.0, 2.0, math.pi))],
-        Pose(2.0, 3.2, 0.0),
-        BodyParams(),
-        LaserParams(),
-        FiducialParams(),
-        TargetParams(behaviour="evade"),
-        0.1,
-        np.random.default_rng(0),
-    )
-    for _ in range(3):
-        world.sense()
-        world.step({"a": (0.5, 0.0), "b": (0.5, 0.0)})
+def warm_up(world: World, ticks: int = 3) -> None:
+    """Compile (or load from numba's cache) every kernel a run of ``world`` calls, before its tick 0.
+
+    numba compiles a kernel for the exact types of its arguments on the first call that uses them, so
+    the surest warm-up is the real thing: a copy of ``world`` (its map, bodies, sensors, target
+    behaviour, noise and odometry settings; its random generators copied too, so ``world`` itself is
+    left exactly as it was) senses and steps ``ticks`` times, every robot driving forward and turning.
+    """
+    twin = copy.deepcopy(world)
+    for _ in range(ticks):
+        twin.sense()
+        twin.step(dict.fromkeys(twin.robot_ids, (0.3, 0.3)))

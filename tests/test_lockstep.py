@@ -6,6 +6,7 @@ import logging
 import threading
 from pathlib import Path
 
+import simserver.node
 from fleet import wire
 from fleet.bus import Inbox, MemoryBus, MemoryNetwork, Message
 from fleet.config import load_config
@@ -70,7 +71,13 @@ def fake_controller(
 
 
 def run_sim(
-    tmp_path: Path, duration_s: float, timeout_s: float = 5.0, **fake: object
+    tmp_path: Path,
+    duration_s: float,
+    timeout_s: float = 5.0,
+    *,
+    skip_tick: int | None = None,
+    garbage: bool = False,
+    bus_type: type[MemoryBus] = MemoryBus,
 ) -> tuple[SimNode, list[pb.Truth], list[pb.Clock]]:
     cfg = load_config(config(tmp_path, duration_s, timeout_s))
     keys = Keys("t")
@@ -89,8 +96,11 @@ def run_sim(
                 return
 
     threading.Thread(target=recorder_leaves_after_the_final_clock, daemon=True).start()
-    threads = [fake_controller(net, keys, "r1", **fake), fake_controller(net, keys, "r2")]  # type: ignore[arg-type]
-    node = SimNode(cfg, keys, MemoryBus(net), logging.getLogger("test"), StopFlag())  # type: ignore[arg-type]
+    threads = [
+        fake_controller(net, keys, "r1", skip_tick=skip_tick, garbage=garbage),
+        fake_controller(net, keys, "r2"),
+    ]
+    node = SimNode(cfg, keys, bus_type(net), logging.getLogger("test"), StopFlag())
     assert node.run() == 0
     assert recorder.closed  # the simulator closed only after the recorder had left
     for t in threads:
@@ -127,3 +137,27 @@ def test_malformed_commands_are_counted_and_dropped(tmp_path):
     assert node.malformed == 5
     assert node.missed == {"r1": 0, "r2": 0}
     assert len(truths) == 5
+
+
+def test_the_simulator_warms_up_before_it_declares_anything(tmp_path, monkeypatch):
+    order: list[str] = []
+    real_warm_up = simserver.node.warm_up
+
+    def recorded_warm_up(*args, **kwargs):
+        order.append("warm-up starts")
+        real_warm_up(*args, **kwargs)
+        order.append("warm-up done")
+
+    class RecordingBus(MemoryBus):
+        def declare_alive(self, key: str) -> None:
+            order.append("token")
+            super().declare_alive(key)
+
+        def serve(self, key, reply) -> None:
+            order.append("map queryable")
+            super().serve(key, reply)
+
+    monkeypatch.setattr(simserver.node, "warm_up", recorded_warm_up)
+    node, truths, _ = run_sim(tmp_path, duration_s=0.3, bus_type=RecordingBus)
+    assert order == ["warm-up starts", "warm-up done", "map queryable", "token"]
+    assert len(truths) == 3 and node.missed == {"r1": 0, "r2": 0}
