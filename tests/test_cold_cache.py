@@ -25,7 +25,7 @@ pytestmark = pytest.mark.integration
 
 def run(cfg: Path, run_id: str, cache: Path) -> tuple[int, str]:
     proc = subprocess.run(
-        [sys.executable, "-m", "fleet", "run", str(cfg), "--run-id", run_id, "--no-progress"],
+        [sys.executable, "-m", "fleet.tools", "run", str(cfg), "--run-id", run_id, "--no-progress"],
         capture_output=True,
         text=True,
         timeout=300,
