@@ -3,6 +3,7 @@
 from pathlib import Path
 
 import pytest
+import yaml
 
 from fleet.config import ConfigError, dump_resolved, load_config, parse_config
 
@@ -100,10 +101,20 @@ def test_yaml_syntax_error(tmp_path):
     assert "YAML syntax error at line" in str(err)
 
 
-def test_resolved_dump_is_canonical(root):
-    a = dump_resolved(load_config(root / "configs" / "demo.yaml"))
-    b = dump_resolved(load_config(root / "configs" / "demo.yaml"))
-    assert a == b and "particles: 2000" in a
+def test_resolved_dump_is_canonical(root, tmp_path):
+    """The resolved dump holds every default, sorted, and reads back to the same config: dumping what
+    was loaded from a dump gives the dump again, wherever the file is."""
+    cfg = load_config(root / "configs" / "demo.yaml")
+    text = dump_resolved(cfg)
+    data = yaml.safe_load(text)
+    assert list(data) == sorted(data) and list(data["sim"]) == sorted(data["sim"])
+    assert data["controller"]["particles"] == 2000 and data["sim"]["cmd_timeout_s"] == 10.0  # defaults filled
+    data["map"]["path"] = str(cfg.map_path)  # the dump's map path is relative to the config's folder
+    again = tmp_path / "again.yaml"
+    again.write_text(yaml.safe_dump(data))
+    reloaded = load_config(again)
+    assert reloaded.robots == cfg.robots and reloaded.controller == cfg.controller and reloaded.sim == cfg.sim
+    assert dump_resolved(reloaded).replace(str(cfg.map_path), cfg.map.path) == text
 
 
 def test_parse_requires_a_mapping():

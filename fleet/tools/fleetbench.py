@@ -9,8 +9,9 @@ on, through the embedded router, exactly as ``fleet run`` starts it. One JSON li
      "mcap_mb_per_sim_s": M}}
 
 - ``rtf``: sim time over the wall time from tick 0's clock to the final clock (start-up apart);
-- ``cpu_ms_per_tick``: each process's user + system CPU over the whole run, per tick (``controller``
-  is the mean over the robots; the launcher with its router is ``launcher``);
+- ``cpu_ms_per_tick``: each process's user + system CPU from tick 0 to its exit (start-up and
+  warm-up apart), per tick (``controller`` is the mean over the robots; ``launcher`` is the
+  launcher with its embedded router, from tick 0 to the summary);
 - ``ideal_rtf`` = cores x dt / (CPU per tick summed over every process): the rate if no process ever
   waited; ``efficiency`` = rtf / ideal_rtf;
 - ``startup_s``: from the launcher's start to tick 0; ``summary_s``: from the final clock to the
@@ -71,7 +72,6 @@ def bench_one(robots: int, ticks: int) -> dict[str, object]:
         launcher = Launcher(
             cfg, path, run_id=f"bench-r{robots}", connect=None, progress=False, err=io.StringIO()
         )
-        before = resource.getrusage(resource.RUSAGE_SELF)
         result = launcher.run()
         after = resource.getrusage(resource.RUSAGE_SELF)
         summary = read_summary(result.mcap_path, cfg.robot_ids)
@@ -81,8 +81,8 @@ def bench_one(robots: int, ticks: int) -> dict[str, object]:
         run_wall_s = launcher.final_clock_at - launcher.first_clock_at
         n = summary.ticks
         sim_s = n * cfg.sim.dt_s
-        cpu = result.cpu_s
-        launcher_s = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+        cpu = result.cpu_run_s
+        launcher_s = (after.ru_utime + after.ru_stime) - (launcher.own_cpu_at_tick0_s or 0.0)
         ctl = [v for k, v in cpu.items() if k.startswith("controller/")]
         per_tick = {
             "simserver": 1e3 * cpu.get("simserver/sim", 0.0) / n,

@@ -23,6 +23,7 @@ from __future__ import annotations
 import contextlib
 import datetime as dt
 import os
+import resource
 import signal
 import subprocess
 import sys
@@ -59,6 +60,17 @@ class Child:
     log_file: IO[bytes] | None = None
     reported: bool = False
     cpu_s: float | None = None  # user + system CPU of the whole run, once it has exited
+    cpu_at_tick0_s: float | None = None  # user + system CPU when tick 0 came (start-up and warm-up)
+
+    def cpu_now_s(self) -> float | None:
+        """User + system CPU so far, from /proc (None once it has exited or where there is no /proc)."""
+        if self.proc is None:
+            return None
+        try:
+            fields = Path(f"/proc/{self.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            return None
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
     @property
     def role(self) -> str:
@@ -130,6 +142,7 @@ class RunResult:
     failures: list[str] = field(default_factory=list)
     startup_s: float | None = None  # from the launcher's start to tick 0's clock
     cpu_s: dict[str, float] = field(default_factory=dict)  # per process (role/id): user + system CPU
+    cpu_run_s: dict[str, float] = field(default_factory=dict)  # the same from tick 0 on (start-up apart)
 
 
 def default_run_id(cfg: FleetConfig) -> str:
@@ -169,6 +182,7 @@ class Launcher:
         self.started_at = time.monotonic()
         self.first_clock_at: float | None = None  # monotonic time of tick 0's clock
         self.final_clock_at: float | None = None
+        self.own_cpu_at_tick0_s: float | None = None  # this process's CPU (with the router) at tick 0
 
     def say(self, text: str) -> None:
         print(text, file=self.err, flush=True)
@@ -264,7 +278,12 @@ class Launcher:
             wall_s = time.monotonic() - t0
             startup_s = None if self.first_clock_at is None else self.first_clock_at - t0
             cpu = {c.process: c.cpu_s for c in self.children if c.cpu_s is not None}
-            return RunResult(code, self.run_id, self.mcap_path, wall_s, failures, startup_s, cpu)
+            cpu_run = {
+                c.process: c.cpu_s - c.cpu_at_tick0_s
+                for c in self.children
+                if c.cpu_s is not None and c.cpu_at_tick0_s is not None
+            }
+            return RunResult(code, self.run_id, self.mcap_path, wall_s, failures, startup_s, cpu, cpu_run)
         finally:
             self.stop_all()
             for c in self.children:
@@ -339,7 +358,12 @@ class Launcher:
                 if not self.clock.accept(clock):
                     continue  # not the simulator's next tick: it ends nothing
                 now = time.monotonic()
-                self.first_clock_at = self.first_clock_at or now
+                if self.first_clock_at is None:
+                    self.first_clock_at = now
+                    for c in self.children:
+                        c.cpu_at_tick0_s = c.cpu_now_s()
+                    own = resource.getrusage(resource.RUSAGE_SELF)
+                    self.own_cpu_at_tick0_s = own.ru_utime + own.ru_stime
                 if clock.final:
                     self.final_clock_at = now
                 t = clock.stamp_ns / 1e9
