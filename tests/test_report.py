@@ -193,6 +193,14 @@ def paired_from_csv(rows, a, b, metric, per):
     )
 
 
+@pytest.fixture(scope="module", autouse=True)
+def fewer_resamples():
+    """999 bootstrap resamples instead of 9999: the same code path in a tenth of the time."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(stats, "BOOTSTRAP_RESAMPLES", 999)
+        yield
+
+
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     rep = write_report(make_rows(), SPEC, tmp_path_factory.mktemp("report"), np.random.default_rng(2024))
