@@ -243,6 +243,30 @@ class CommsConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
+class ProcessFault:
+    """One process stopped (SIGSTOP, then SIGCONT) or killed (SIGKILL) when the run reaches a sim time."""
+
+    process: str = _f(help="role/id of the process, e.g. controller/r2 or simserver/sim")
+    at_s: float = _f(lo=0.0, hi=1e6, help="sim time at which it happens")
+    action: str = _f("stop", choices=("stop", "kill"), help="stop: frozen for for_s wall seconds; kill: gone")
+    for_s: float = _f(3.0, lo=0.0, hi=3600.0, help="stop only: how long it stays frozen, wall seconds")
+
+
+@dataclass(frozen=True, kw_only=True)
+class FaultsConfig:
+    """Seeded, deterministic faults (paper section 6.3): processes stopped or killed, shares lost, late or
+    out of range. The comms model is controller.comms; its draws are keyed by (seed, tick, sender, receiver)."""
+
+    processes: tuple[ProcessFault, ...] = _f(
+        (), help="[{process: controller/r2, at_s: 30, action: stop, for_s: 3}]"
+    )
+    share_drop_prob: float = _f(0.0, lo=0.0, hi=1.0, help="each share is lost with this probability")
+    share_delay_ticks: int = _f(0, lo=0, hi=10_000, help="a share of tick t is used at tick t + delay")
+    share_range_m: float = _f(0.0, lo=0.0, hi=1e6, help="shares travel at most this far (0: no limit)")
+    share_relay: bool = _f(False, help="with share_range_m: teammates in range pass shares on (one hop)")
+
+
+@dataclass(frozen=True, kw_only=True)
 class LoggingConfig:
     dir: str = _f("logs", help="MCAP output folder, relative to the working directory")
     chunk_s: float = _f(1.0, lo=0.01, hi=60.0, help="close an MCAP chunk at least this often (sim time)")
@@ -269,6 +293,7 @@ class FleetConfig:
     controller: ControllerConfig = _f(factory=ControllerConfig)
     comms: CommsConfig = _f(factory=CommsConfig)
     logging: LoggingConfig = _f(factory=LoggingConfig)
+    faults: FaultsConfig = _f(factory=FaultsConfig)
     source: str = field(default="", metadata={"internal": True})
     overrides: tuple[str, ...] = field(default=(), metadata={"internal": True})
     roster: tuple[RobotConfig, ...] = field(default=(), metadata={"internal": True})  # every robot listed
@@ -448,6 +473,14 @@ def parse_config(data: Any, source: str | Path) -> FleetConfig:
         )
     k = cfg.sim.team_size or len(cfg.robots)
     cfg = dataclasses.replace(cfg, roster=cfg.robots, robots=cfg.robots[:k])
+    processes = ["simserver/sim", "recorder/rec", *(f"controller/{r.id}" for r in cfg.robots)]
+    for i, fault in enumerate(cfg.faults.processes):
+        if fault.process not in processes:
+            v.fail(
+                f"faults.processes[{i}].process",
+                f"{fault.process!r} is no process of this run",
+                f"name one of {', '.join(processes)}",
+            )
     if cfg.target.behaviour == "waypoints" and not cfg.target.waypoints:
         v.fail(
             "target.waypoints", "behaviour 'waypoints' needs waypoints", "add 'waypoints: [[x_m, y_m], ...]'"

@@ -21,6 +21,14 @@ class Stream(IntEnum):
     SIM_WORLD = 0  # sensor noise, target behaviour
     SIM_STARTS = 1  # random start poses
     CONTROLLER = 2  # one per robot, indexed by the robot's position in the config
+    COMMS = 9  # the comms model's draws: one per (tick, sender, receiver), see comms_rng
+
+
+def comms_rng(seed: int, tick: int, sender_index: int, receiver_index: int) -> np.random.Generator:
+    """The generator of one share's fate: run ``seed``, ``tick``, the sender and the receiver (their
+    positions in the config's robot list). The same draw on every run, whatever else happened."""
+    key = (int(Stream.COMMS), int(tick), int(sender_index), int(receiver_index))
+    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=key))
 
 
 def rng_for(seed: int, stream: Stream, index: int = 0) -> np.random.Generator:

@@ -107,7 +107,7 @@ class Child:
         return self.proc.returncode
 
     def signal(self, sig: int) -> None:
-        if self.proc is not None and self.proc.poll() is None:
+        if self.proc is not None and self.poll() is None:
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(self.proc.pid, sig)
 
@@ -183,6 +183,8 @@ class Launcher:
         self.first_clock_at: float | None = None  # monotonic time of tick 0's clock
         self.final_clock_at: float | None = None
         self.own_cpu_at_tick0_s: float | None = None  # this process's CPU (with the router) at tick 0
+        self.faults_done: set[int] = set()
+        self.resume_at: list[tuple[float, Child]] = []  # stopped children and when to let them go on
 
     def say(self, text: str) -> None:
         print(text, file=self.err, flush=True)
@@ -229,6 +231,7 @@ class Launcher:
     def stop_all(self) -> None:
         for c in self.children:
             c.signal(signal.SIGTERM)
+            c.signal(signal.SIGCONT)  # a stopped child (a fault) must run to take its SIGTERM
         deadline = time.monotonic() + STOP_GRACE_S
         for c in self.children:
             if c.proc is None:
@@ -302,6 +305,7 @@ class Launcher:
         try:
             while True:
                 bar = self._read_clock(clock_inbox, bar, 0.0)
+                self._resume_due()
                 if self.interrupted:
                     self.say("\nlauncher: interrupted; stopping the fleet")
                     self.stop_all()
@@ -358,6 +362,7 @@ class Launcher:
                 if not self.clock.accept(clock):
                     continue  # not the simulator's next tick: it ends nothing
                 now = time.monotonic()
+                self._faults_due(clock.stamp_ns / 1e9, now)
                 if self.first_clock_at is None:
                     self.first_clock_at = now
                     for c in self.children:
@@ -375,6 +380,30 @@ class Launcher:
             item = inbox.get(max(0.0, deadline - time.monotonic()))
             if item is not None:
                 inbox.put(item)
+
+    def _faults_due(self, sim_s: float, now: float) -> None:
+        """Seeded process faults (``faults.processes``): stop or kill a child once the run reaches its time."""
+        for i, fault in enumerate(self.cfg.faults.processes):
+            if i in self.faults_done or sim_s < fault.at_s:
+                continue
+            self.faults_done.add(i)
+            child = next((c for c in self.children if c.process == fault.process), None)
+            if child is None:
+                continue
+            if fault.action == "kill":
+                self.say(f"launcher: fault: killing {child.name} at t={sim_s:.1f} s")
+                child.signal(signal.SIGKILL)
+            else:
+                self.say(f"launcher: fault: stopping {child.name} at t={sim_s:.1f} s for {fault.for_s:g} s")
+                child.signal(signal.SIGSTOP)
+                self.resume_at.append((now + fault.for_s, child))
+
+    def _resume_due(self) -> None:
+        now = time.monotonic()
+        for when, child in [r for r in self.resume_at if r[0] <= now]:
+            self.resume_at.remove((when, child))
+            child.signal(signal.SIGCONT)
+            self.say(f"launcher: fault: {child.name} goes on")
 
     def _bar(self) -> Any:
         if not self.progress:
