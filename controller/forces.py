@@ -17,11 +17,19 @@ and eq. 8 sums the vectors.
 
 Eq. 7 as printed is not scale-free (DESIGN): V is a sum of eq. 5 values, at most 1/(sigma sqrt(2 pi))
 each, so with sigma = 3 m V spans about +-0.13 and every exp(-(V - V_min)^2) lies within 2 % of 1: each
-robot would feel the whole cloud, uncoordinated. :func:`eq7_magnitudes` therefore normalises V by its
-spread over the subset before the exponential:
-``F_n,j = exp(-(kappa (V_n - V_min) / (V_max - V_min))^2)``, with kappa = ``coordination_contrast``.
-The exponent then spans [0, kappa^2] whatever sigma and the units, the most desirable particle keeps
-pull 1 and the least desirable e^-kappa^2. (If all V are equal, all magnitudes are 1.)
+robot would feel the whole cloud, uncoordinated. :func:`eq7_magnitudes` therefore normalises V before the
+exponential, by the depth of this robot's most desirable particle:
+``F_n,j = exp(-(kappa (V_n - V_min) / |V_min|)^2)``, with kappa = ``coordination_contrast``.
+The sign of V is the allocation of section 4 ("each robot selects a subset of its particle cloud to
+visit, and ignores the rest"): negative for this robot's particles (nearer to it than to any teammate),
+positive for a teammate's, and near 0 for particles far from everyone. So the most desirable particle
+pulls with 1, this robot's own particles by how near they are, a far particle nobody is near (V ~ 0)
+with e^-kappa^2, like eq. 5's fall-off, and a teammate's with less still. (Normalised by the spread
+V_max - V_min instead, a far particle sat mid-way between the two robots' particles and pulled with
+e^-1: the bulk of an unsearched cloud then outweighed a robot's own near particles, and every robot of
+the team headed for the same bulk; ``tests/test_controller_forces.py`` holds that case.) When this
+robot has no particle of its own (V_min >= 0) the spread ranks the least contested ones instead; if
+all V are equal, all magnitudes are 1.
 
 Section 6.2 (and the end of 3.2) against oscillation: "a strongly weighted vector in the direction of the
 robot's current heading" is added to the force. :func:`steer` adds ``inertia_weight`` times the unit
@@ -69,15 +77,21 @@ def eq6_values(
     return terms.sum(axis=0)
 
 
+def eq7_scale(v_min: float, v_max: float) -> float:
+    """What V - V_min is measured in: |V_min| where this robot has particles of its own (V_min < 0),
+    else the spread V_max - V_min (0: all V equal)."""
+    return -v_min if v_min < 0.0 else v_max - v_min
+
+
 def eq7_magnitudes(values: NDArray[np.float64], contrast: float) -> NDArray[np.float64]:
-    """Eq. 7 normalised by the spread of V: ``exp(-(contrast (V - V_min) / (V_max - V_min))^2)``."""
+    """Eq. 7 normalised (see the module docstring): ``exp(-(contrast (V - V_min) / eq7_scale)^2)``."""
     if values.size == 0:
         return values.copy()
     v_min = float(values.min())
-    spread = float(values.max()) - v_min
-    if not spread > 0:
+    scale = eq7_scale(v_min, float(values.max()))
+    if not scale > 0:
         return np.ones_like(values)
-    z = contrast * (values - v_min) / spread
+    z = contrast * (values - v_min) / scale
     return np.exp(-z * z)
 
 
@@ -163,7 +177,7 @@ def coordinated_pull(
     sigma_m: float,
     contrast: float,
 ) -> tuple[float, float, float]:
-    """Eqs. 6, 7 (normalised by the spread of V) and 8 in one pass: (sum x, sum y, sum of magnitudes).
+    """Eqs. 6, 7 (normalised, :func:`eq7_scale`) and 8 in one pass: (sum x, sum y, sum of magnitudes).
 
     The same arithmetic as :func:`eq6_values` and :func:`eq7_magnitudes` (the readable definitions,
     which the tests hold this to), for the particles with a finite own distance. ``mate_distances_m`` is
@@ -196,14 +210,14 @@ def coordinated_pull(
         v[j] = acc
         v_min = min(v_min, acc)
         v_max = max(v_max, acc)
-    spread = v_max - v_min
+    scale = -v_min if v_min < 0.0 else v_max - v_min  # eq7_scale, inline for numba
     sx = 0.0
     sy = 0.0
     total = 0.0
     for j in range(n):
         if math.isnan(v[j]):
             continue
-        z = contrast * (v[j] - v_min) / spread if spread > 0.0 else 0.0
+        z = contrast * (v[j] - v_min) / scale if scale > 0.0 else 0.0
         m = math.exp(-z * z)
         sx += m * dirs[j, 0]
         sy += m * dirs[j, 1]

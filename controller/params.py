@@ -77,10 +77,11 @@ class BrainParams:
       steps (map distance) from the fill's source; its distances are then off by at most that much,
       2 steps = 0.3 m, a tenth of sigma. The robot's own fill is always exact. 0: refill on every cell
       change (DESIGN's rule), which with three teammates puts a 0.3 ms fill in every other tick.
-    - ``coordination_contrast``: kappa of the normalised eq. 7, ``F = exp(-(kappa (V - V_min) / (V_max -
-      V_min))^2)``. The paper's eq. 7 on raw V has no contrast at all (DESIGN: V spans ~0.2 at sigma = 2 m);
-      normalising by the spread over the subset fixes the range of the exponent to [0, kappa^2]. kappa = 2
-      gives the least desirable particle e^-4 (1.8 %) of the most desirable one's pull.
+    - ``coordination_contrast``: kappa of the normalised eq. 7, ``F = exp(-(kappa (V - V_min) / |V_min|)^2)``
+      (controller.forces.eq7_scale). The paper's eq. 7 on raw V has no contrast at all (DESIGN: V spans
+      ~0.2 at sigma = 2 m); measured from V_min in units of |V_min|, this robot's own particles pull by
+      how near they are, a far particle nobody is near (V ~ 0) with e^-kappa^2 = 1.8 % of the most
+      desirable one's pull at kappa = 2, a teammate's particles with less.
     - ``inertia_weight``: lambda of section 6.2, the heading term added to the coherence-normalised force
       (see :func:`controller.forces.steer`). 0.5: to turn the robot round, the cloud behind must pull at
       least three times harder than the cloud ahead.

@@ -57,13 +57,17 @@ def test_eq6_values_by_hand():
     assert v == pytest.approx([-2.0 * f1, 2.0 * f1, 2.0 * f15])
 
 
-def test_eq7_normalised_by_the_spread():
-    v = np.array([-0.1, 0.0, 0.1])
+def test_eq7_normalised_by_the_depth_of_the_most_desirable_particle():
+    v = np.array([-0.1, -0.05, 0.0, 0.1])
     m = eq7_magnitudes(v, 2.0)
-    # (V - V_min) / spread = 0, 0.5, 1 -> exp(-(2 z)^2) = 1, e^-1, e^-4, whatever the scale of V
-    assert m == pytest.approx([1.0, math.exp(-1.0), math.exp(-4.0)])
+    # (V - V_min) / |V_min| = 0, 0.5, 1, 2 -> exp(-(2 z)^2) = 1, e^-1, e^-4, e^-16, whatever the scale of V
+    assert m == pytest.approx([1.0, math.exp(-1.0), math.exp(-4.0), math.exp(-16.0)])
     assert eq7_magnitudes(v * 1e-6, 2.0) == pytest.approx(m)
     assert eq7_magnitudes(np.array([0.3, 0.3]), 2.0) == pytest.approx([1.0, 1.0])
+    # no particle of its own (every V >= 0): the spread ranks the least contested
+    assert eq7_magnitudes(np.array([0.1, 0.2, 0.3]), 2.0) == pytest.approx(
+        [1.0, math.exp(-1.0), math.exp(-4.0)]
+    )
 
 
 # --- Figure 8a: two clouds, two robots ---------------------------------------------------------------
@@ -96,12 +100,16 @@ def test_figure8a_each_robot_pulled_to_its_own_cloud():
     assert alone_b.total_xy[0] < 0
     assert single_robot_force(da, ua, SIGMA).total_xy[0] < 0
 
-    # coordinated (eqs. 6 to 8): for B the right cloud is its own (V = -F_B(4.75)) and the left one A's
-    # (V = +F_A(4.5)); normalised, its own pulls with 1 per particle, A's with e^-4
+    # coordinated (eqs. 6 to 8): for B the right cloud is its own (V = -F_B(4.75) = V_min) and the left
+    # one A's (V = +F_A(4.5)); normalised by |V_min|, its own pulls with 1 per particle, A's with
+    # exp(-(2 (F_A(4.5) + F_B(4.75)) / F_B(4.75))^2) = exp(-(2 (1 + e^((4.75^2 - 4.5^2) / 18)))^2)
+    f = {d: math.exp(-(d**2) / 18) for d in (4.5, 4.75, 5.25, 5.5)}
     co_b = coordinated_force(db, ub, da[None, :], np.array([1.0]), SIGMA, 2.0)
     co_a = coordinated_force(da, ua, db[None, :], np.array([1.0]), SIGMA, 2.0)
-    assert co_b.total_xy[0] == pytest.approx(150.0 - 300.0 * math.exp(-4.0))  # 144.505
-    assert co_a.total_xy[0] == pytest.approx(-300.0 + 150.0 * math.exp(-4.0))  # -297.253
+    theirs_b = math.exp(-((2 * (f[4.5] + f[4.75]) / f[4.75]) ** 2))  # about 1e-8
+    theirs_a = math.exp(-((2 * (f[4.75] + f[4.5]) / f[4.5]) ** 2))
+    assert co_b.total_xy[0] == pytest.approx(150.0 - 300.0 * theirs_b)
+    assert co_a.total_xy[0] == pytest.approx(-300.0 + 150.0 * theirs_a)
     assert co_b.total_xy[1] == pytest.approx(0.0) and co_a.total_xy[1] == pytest.approx(0.0)
 
 
@@ -247,3 +255,26 @@ def test_compiled_coordinated_force_equals_eqs_6_to_8():
     want = mag @ dirs[ok]
     assert f.total_xy == pytest.approx(tuple(want), rel=1e-9)
     assert f.coherence_xy == pytest.approx(tuple(want / mag.sum()), rel=1e-9)
+
+
+# --- The far bulk: coordination must not erase eq. 5's locality --------------------------------------
+
+
+def test_a_far_cloud_nobody_is_near_does_not_pull_a_robot_off_its_own_particles():
+    """Section 4: "each robot selects a subset of its particle cloud to visit, and ignores the rest".
+
+    A corridor along x. r1 at x = 5, r2 at x = 15; 100 particles at x = 3 (r1's: 2 m from it, 12 m from
+    r2), 100 at x = 17 (r2's), and 1000 at x = 40, 35 m from r1 and 25 m from r2: the bulk of a cloud
+    that nobody has searched yet. Alone, by eq. 5, r1 clears the particles next to it (F(2 m) x 100
+    against F(35 m) x 1000 ~ 0). Coordinated, it must do the same: the far particles are r2's by eq. 6
+    (nearer to r2) and nobody's in practice, V ~ 0 for both robots. With V normalised by its spread,
+    V = 0 sat mid-way between r1's particles (V_min) and r2's (V_max) and pulled with e^-1 each:
+    1000 x 0.37 against 100 x 1, and r1 left its own particles for the far bulk, as every robot would.
+    """
+    own = np.concatenate([np.full(100, 2.0), np.full(100, 12.0), np.full(1000, 35.0)])
+    mate = np.concatenate([np.full(100, 12.0), np.full(100, 2.0), np.full(1000, 25.0)])[None, :]
+    dirs = np.concatenate([np.tile([-1.0, 0.0], (100, 1)), np.tile([1.0, 0.0], (1100, 1))])
+    alone = single_robot_force(own, dirs, SIGMA)
+    assert alone.coherence_xy[0] < -0.9  # eq. 5: the near particles
+    coordinated = coordinated_force(own, dirs, mate, np.array([1.0]), SIGMA, 2.0)
+    assert coordinated.coherence_xy[0] < -0.5, coordinated
