@@ -230,7 +230,9 @@ class ControllerConfig:
     inertia_weight: float = _f(0.5, lo=0.0, hi=100.0, help="section 6.2 heading term")
     max_speed_mps: float = _f(0.2, lo=0.0, hi=10.0, lo_open=True, help="paper: searchers move at 0.2 m/s")
     robot_radius_m: float = _f(0.3, lo=0.01, hi=5.0)
-    cloud_max_points: int = _f(2000, lo=0, hi=1_000_000, help="cloud messages carry at most this many")
+    cloud_max_points: int = _f(
+        200, lo=0, hi=1_000_000, help="cloud messages (for viewing only) carry at most this many, evenly spaced"
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
