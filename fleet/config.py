@@ -231,7 +231,10 @@ class ControllerConfig:
     max_speed_mps: float = _f(0.2, lo=0.0, hi=10.0, lo_open=True, help="paper: searchers move at 0.2 m/s")
     robot_radius_m: float = _f(0.3, lo=0.01, hi=5.0)
     cloud_max_points: int = _f(
-        200, lo=0, hi=1_000_000, help="cloud messages (for viewing only) carry at most this many, evenly spaced"
+        200,
+        lo=0,
+        hi=1_000_000,
+        help="cloud messages (for viewing only) carry at most this many, evenly spaced",
     )
 
 

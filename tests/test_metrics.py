@@ -91,3 +91,39 @@ def test_never_seen_is_censored_at_the_limit():
     r1, team = m.rows()
     assert r1["censored"] and r1["first_seen_s"] == 0.3 == r1["limit_s"] and r1["tracked_share"] is None
     assert team["censored"] and team["unobserved_s"] == 0.3
+
+
+def test_coordination_measures_by_hand():
+    m = TrialMetrics(["r1", "r2"], DT_S)
+    for k in range(5):
+        m.take("truth", truth(k))  # r1 drives along y = 0 from x = 0; r2 stands at (0, 5)
+        for rid in ("r1", "r2"):
+            m.take(f"robot/{rid}/cloud", cloud(k, rid, (10.0, 0.0)))
+    r1, r2, team = m.rows()
+    # one sample (tick 0, every SAMPLE_S = 1 s): the robots 5 m apart in a straight line (no map given)
+    assert r1["dispersion_m"] == r2["dispersion_m"] == team["dispersion_m"] == 5.0
+    assert r1["overlap_share"] == 0.0 and team["overlap_share"] == 0.0  # cells (0..4, 0) and (0, 5)
+    assert r1["live_share"] == 1.0 and r1["same_chase_share"] == 0.0  # 5 m apart: not the same chase
+
+
+def test_dispersion_is_map_distance_round_a_wall():
+    from fleet.grid import Grid
+
+    # a 10 x 10 m room at 1 m cells with a wall along x = 5 from y = 0 to y = 8: round it at the top
+    blocked = np.zeros((10, 10), dtype=bool)
+    blocked[0:8, 5] = True
+    m = TrialMetrics(["r1", "r2"], DT_S)
+    m.set_map(Grid(blocked, 1.0))
+    t = wire.decode(
+        pb.Truth,
+        wire.encode_truth(
+            tick=0,
+            stamp_ns=0,
+            robots=[("r1", (4.5, 0.5, 0.0), False, 0), ("r2", (6.5, 0.5, 0.0), False, 0)],
+            target_xyt=(1.0, 9.0, 0.0),
+        ),
+    )
+    m.take("truth", t)
+    r1, _r2, _team = m.rows()
+    # from cell (0, 4) up 8 rows, across 2 columns, down 8: 18 steps of 1 m, where the straight line is 2 m
+    assert r1["dispersion_m"] == 18.0

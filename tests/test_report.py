@@ -214,7 +214,9 @@ def test_trials_csv_holds_every_row_in_stable_columns(report):
     assert len(csv_rows) == 2 * 3 * 3  # 2 conditions x 3 trials x (2 robots + team)
     by_key = {(r["condition"], r["trial"], r["robot"]): r for r in make_rows()}
     for r in csv_rows:
-        assert r == by_key[(r["condition"], r["trial"], r["robot"])]  # typed round trip, bit for bit
+        src = by_key[(r["condition"], r["trial"], r["robot"])]
+        assert {k: r[k] for k in src} == src  # typed round trip, bit for bit
+        assert all(r[k] is None for k in set(r) - set(src))  # columns these rows do not fill are empty
     assert [r["robot"] for r in csv_rows[:3]] == ["s1", "s2", "team"]
 
 

@@ -18,7 +18,15 @@ gives, at the end, one row per robot and one for the team (the experiment runner
 - ``false_clears``: "map cleared" (every particle eliminated, section 2.2.2) while a target exists;
   ``map_cleared_s``: when the first "map cleared" came (the A2 measure, no target), for the team the
   earliest;
-- ``missed_commands`` from the simulator's last count.
+- ``missed_commands`` from the simulator's last count;
+- what coordination is meant to change (section 4: "each robot selects a subset of its particle cloud
+  to visit"), sampled every ``SAMPLE_S`` of sim time: ``dispersion_m``, the mean map distance from a
+  robot to its teammates (the team row: the mean over pairs; map distance on the planning grid once the
+  map is known, else straight-line); ``overlap_share``, the share of the 1 m cells a robot passed through
+  that a teammate passed through too (the team row: |cells visited by two or more| / |cells visited|);
+  ``live_share``, the mean share of its particles still alive (the cloud shrinking as it is searched);
+  ``same_chase_share``, the share of samples in which the robot is within ``CHASE_M`` of a teammate and
+  both are pulled within 45 degrees of the same way (two robots chasing the same part of the cloud).
 
 A tick is ``dt_s`` long: every per-tick sum is a count of ticks times ``dt_s``.
 """
@@ -32,10 +40,17 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from fleet import wire
+from fleet.grid import Grid, flood_fill
 from fleet.proto import fleet_pb2 as pb
 
 TEAM = "team"
+SAMPLE_S = 1.0  # coordination measures every this much sim time
+CHASE_M = 3.0  # two robots this near (map distance) and pulled the same way chase the same particles
+VISIT_CELL_M = 1.0  # the cells of overlap_share
 _CONTACT = re.compile(r"^[^:]*: (?P<who>\S+) (?P<verb>stalled against|collided with) (?P<what>.+?) at \(")
 
 
@@ -51,6 +66,11 @@ class _Robot:
     map_cleared_tick: int | None = None
     cleared_before: bool = False
     missed: int = 0
+    force: dict[int, tuple[float, float]] = field(default_factory=dict)  # the brain's pull per tick
+    live: dict[int, float] = field(default_factory=dict)  # share of particles alive per tick
+    visited: set[tuple[int, int]] = field(default_factory=set)
+    dispersion: list[float] = field(default_factory=list)  # mean distance to teammates, per sample
+    chase: list[bool] = field(default_factory=list)
 
 
 class TrialMetrics:
@@ -67,6 +87,12 @@ class TrialMetrics:
         self.truth_ticks: set[int] = set()
         self.target_xy: dict[int, tuple[float, float]] = {}  # ticks with a target
         self.target_ever = False
+        self.grid: Grid | None = None  # the planning grid, for map distances
+        self.sample_every = max(1, round(SAMPLE_S / self.dt_s))
+
+    def set_map(self, grid: Grid) -> None:
+        """The map (as the simulator serves it), coarsened to the planning grid for map distances."""
+        self.grid = grid
 
     def take(self, channel: str, msg: Any) -> None:
         if isinstance(msg, pb.SensorFrame):
@@ -82,9 +108,13 @@ class TrialMetrics:
         r = self.r.get(c.robot_id)
         if r is None:
             return
+        tick = int(c.tick)
         if len(c.xy_m):
             xy = wire.unpack_xy(c.xy_m)
-            r.cloud_mean[int(c.tick)] = (float(xy[:, 0].mean()), float(xy[:, 1].mean()))
+            r.cloud_mean[tick] = (float(xy[:, 0].mean()), float(xy[:, 1].mean()))
+        r.force[tick] = (c.metrics.force_x, c.metrics.force_y)
+        if c.total_particles:
+            r.live[tick] = c.metrics.live_particles / c.total_particles
         cleared = "map_cleared" in c.events
         if cleared and not r.cleared_before:
             if r.map_cleared_tick is None:
@@ -104,6 +134,9 @@ class TrialMetrics:
                 continue
             r.missed = int(b.missed_commands)
             r.poses[tick] = (b.pose.x_m, b.pose.y_m)
+            r.visited.add((math.floor(b.pose.x_m / VISIT_CELL_M), math.floor(b.pose.y_m / VISIT_CELL_M)))
+        if tick % self.sample_every == 0 and len(self.r) > 1:
+            self._sample(tick)
         for line in t.events:
             m = _CONTACT.match(line)
             if m is None or m["who"] not in self.r:
@@ -114,6 +147,44 @@ class TrialMetrics:
             else:
                 r.collisions += 1
                 r.target_collisions += m["what"] == "target"
+
+    def _distances(self, xy: list[tuple[float, float]]) -> NDArray[np.float64]:
+        """(k, k) map distances between the robots at ``xy`` (straight-line where a fill is impossible)."""
+        k = len(xy)
+        out = np.array([[math.dist(a, b) for b in xy] for a in xy])
+        g = self.grid
+        if g is None:
+            return out
+        for i, (x, y) in enumerate(xy):
+            r, c = g.cell_of(x, y)
+            if not (0 <= r < g.rows and 0 <= c < g.cols) or g.blocked[r, c]:
+                continue
+            fill = flood_fill(g.blocked, (int(r), int(c)))
+            for j in range(k):
+                rj, cj = g.cell_of(*xy[j])
+                if 0 <= rj < g.rows and 0 <= cj < g.cols and fill[rj, cj] >= 0:
+                    out[i, j] = float(fill[rj, cj]) * g.cell_m
+        return 0.5 * (out + out.T)
+
+    def _sample(self, tick: int) -> None:
+        ids = [rid for rid in self.robot_ids if tick in self.r[rid].poses]
+        if len(ids) < 2:
+            return
+        d = self._distances([self.r[rid].poses[tick] for rid in ids])
+        for i, rid in enumerate(ids):
+            r = self.r[rid]
+            others = [j for j in range(len(ids)) if j != i]
+            r.dispersion.append(float(np.mean(d[i, others])))
+            fi = r.force.get(tick)
+            chased = False
+            for j in others:
+                fj = self.r[ids[j]].force.get(tick)
+                if fi is None or fj is None or d[i, j] > CHASE_M:
+                    continue
+                ni, nj = math.hypot(*fi), math.hypot(*fj)
+                if ni > 0 and nj > 0 and (fi[0] * fj[0] + fi[1] * fj[1]) / (ni * nj) > math.cos(math.pi / 4):
+                    chased = True
+            r.chase.append(chased)
 
     def _s(self, ticks: float) -> float:
         """``ticks`` ticks as seconds, rounded to the microsecond (97.8, not 97.80000000000001)."""
@@ -154,8 +225,21 @@ class TrialMetrics:
                     "map_cleared_s": sec(r.map_cleared_tick) if r.map_cleared_tick is not None else None,
                     "missed_commands": r.missed,
                     "limit_s": limit_s,
+                    "dispersion_m": _mean(r.dispersion),
+                    "overlap_share": (
+                        len(r.visited & set().union(*(o.visited for o in self.r.values() if o is not r)))
+                        / len(r.visited)
+                        if r.visited and len(self.r) > 1
+                        else None
+                    ),
+                    "live_share": _mean(list(r.live.values())),
+                    "same_chase_share": _mean([float(c) for c in r.chase]),
                 }
             )
+        counts: dict[tuple[int, int], int] = {}
+        for r in self.r.values():
+            for cell in r.visited:
+                counts[cell] = counts.get(cell, 0) + 1
         team_seen = (
             sorted(set().union(*(r.seen for r in self.r.values())) & self.truth_ticks) if self.r else []
         )
@@ -179,6 +263,22 @@ class TrialMetrics:
                 "map_cleared_s": min(clears) if clears else None,
                 "missed_commands": sum(row["missed_commands"] for row in out),
                 "limit_s": limit_s,
+                "dispersion_m": _mean(
+                    [row["dispersion_m"] for row in out if row["dispersion_m"] is not None]
+                ),
+                "overlap_share": (
+                    sum(1 for n in counts.values() if n > 1) / len(counts)
+                    if counts and len(self.r) > 1
+                    else None
+                ),
+                "live_share": _mean([row["live_share"] for row in out if row["live_share"] is not None]),
+                "same_chase_share": _mean(
+                    [row["same_chase_share"] for row in out if row["same_chase_share"] is not None]
+                ),
             }
         )
         return out
+
+
+def _mean(values: list[float]) -> float | None:
+    return float(np.mean(values)) if values else None

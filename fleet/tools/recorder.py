@@ -31,9 +31,11 @@ from pathlib import Path
 
 from google.protobuf.message import Message as ProtoMessage
 
+from fleet import wire
 from fleet.bus import Bus, ZenohBus
 from fleet.config import ConfigError, FleetConfig, dump_resolved, load_config
 from fleet.keys import RECORDER, Keys
+from fleet.maps import downsample
 from fleet.proc import EXIT_CONFIG, StopFlag, base_parser, run_main, setup_logging
 from fleet.tools.mcaplog import METRICS_METADATA, SUMMARY_METADATA, McapLog, SummaryBuilder
 from fleet.tools.metrics import TrialMetrics
@@ -82,6 +84,7 @@ class Recorder(TapProcess):
     def on_map(self, payload: bytes) -> None:
         """The map view, once: the simulator's ``map`` reply is a foxglove.Grid, logged at sim time 0."""
         self.write_views([self.views.map_view(payload)])
+        self.metrics.set_map(downsample(wire.decode_map(payload), self.cfg.map.cell_m))
 
     def on_message(self, rel: str, decoded: ProtoMessage, payload: bytes) -> None:
         stamp_ns = int(decoded.stamp_ns)  # type: ignore[attr-defined]

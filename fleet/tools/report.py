@@ -93,8 +93,15 @@ COLUMNS: tuple[str, ...] = (
     "valid",
     "wall_s",
     "limit_s",
+    "target_collisions",
+    "dispersion_m",
+    "overlap_share",
+    "live_share",
+    "same_chase_share",
 )
-INT_COLUMNS = frozenset({"trial", "seed", "collisions", "stalls", "false_clears", "missed_commands"})
+INT_COLUMNS = frozenset(
+    {"trial", "seed", "collisions", "stalls", "false_clears", "missed_commands", "target_collisions"}
+)
 FLOAT_COLUMNS = frozenset(
     {
         "first_seen_s",
@@ -105,6 +112,10 @@ FLOAT_COLUMNS = frozenset(
         "map_cleared_s",
         "wall_s",
         "limit_s",
+        "dispersion_m",
+        "overlap_share",
+        "live_share",
+        "same_chase_share",
     }
 )
 BOOL_COLUMNS = frozenset({"censored", "valid"})
@@ -119,6 +130,11 @@ METRICS: tuple[str, ...] = (
     "false_clears",
     "map_cleared_s",
     "wall_s",
+    "target_collisions",
+    "dispersion_m",
+    "overlap_share",
+    "live_share",
+    "same_chase_share",
 )
 CENSORED_AT_LIMIT = frozenset({"first_seen_s", "unobserved_s"})  # a never-seen row holds the limit here
 TEAM = "team"
