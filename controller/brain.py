@@ -329,7 +329,9 @@ class Brain:
         )
 
     def _footprints(self, obs: Observation, mates: list[Teammate]) -> list[Footprint]:
-        """This robot's footprint from its scan, then the teammates' from their shared poses."""
+        """This robot's footprint from its scan, then the teammates' from their shared poses, each ray
+        stopped at the robot bodies in its way (this robot's and the other teammates', as the laser's own
+        footprint stops at them)."""
         g = self.sensors
         own = own_footprint(
             self.grid,
@@ -344,7 +346,9 @@ class Brain:
             sensor_range_m=g.fiducial_range_m,
         )
         poses = [(m.x_m, m.y_m, m.theta_rad, m.fov_rad, m.range_m) for m in mates]
-        return [own, *teammate_footprints(self.grid, poses, self.p.teammate_rays)]
+        bodies = np.array([(obs.x_m, obs.y_m), *((m.x_m, m.y_m) for m in mates)], dtype=np.float64)
+        mate_fps = teammate_footprints(self.grid, poses, self.p.teammate_rays, bodies, self.p.robot_radius_m)
+        return [own, *mate_fps]
 
     def _negative_information(self, footprints: list[Footprint]) -> _Weights:
         """Step 2, section 2.2.2 case 1: a particle inside any footprint is eliminated (weight 0)."""

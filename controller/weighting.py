@@ -17,7 +17,11 @@ choice, leaves every particle that hugs a wall alive for ever, and a map is then
   and the target itself; where the target sensor's field of view is wider than the laser's (the paper's
   B1 narrows the laser to 120 degrees), the missing bearings are ray cast on the map.
 - A teammate's footprint (:func:`teammate_footprint`): rebuilt from its shared pose by casting
-  ``BrainParams.teammate_rays`` rays over its field of view on the map (DESIGN step 2).
+  ``BrainParams.teammate_rays`` rays over its field of view on the map (DESIGN step 2), each stopped
+  at the first robot body it meets (:func:`teammate_footprints` with ``bodies_xy``: this robot and the
+  other teammates, discs of ``BrainParams.robot_radius_m``). The teammate's real sensor stops there,
+  and a target standing behind a robot is not seen by it: cast on the map alone, the footprint ran
+  through the body and wiped out the true hypothesis behind it (issue 11: most false "map cleared").
 
 Case 2, positive information (Figure 5b): the target was detected, by this robot or a teammate, and the
 particles are reweighted by factored sampling (Isard & Blake) with a Gaussian around the measured
@@ -134,10 +138,48 @@ def teammate_footprint(
     )
 
 
+def shade_by_discs(
+    x_m: NDArray[np.float64],
+    y_m: NDArray[np.float64],
+    angle_rad: NDArray[np.float64],
+    ranges_m: NDArray[np.float64],
+    discs_xy: NDArray[np.float64],
+    radius_m: float,
+) -> NDArray[np.float64]:
+    """``ranges_m`` shortened where ray i (from ``(x_m[i], y_m[i])`` at ``angle_rad[i]``) meets a disc of
+    ``radius_m`` around a row of ``discs_xy`` first. A disc holding a ray's origin (the caster's own
+    body) does not shade that ray."""
+    out = np.asarray(ranges_m, dtype=np.float64).copy()
+    d = np.asarray(discs_xy, dtype=np.float64).reshape(-1, 2)
+    if d.shape[0] == 0 or out.size == 0:
+        return out
+    r2 = float(radius_m) ** 2
+    wx = d[None, :, 0] - np.asarray(x_m, dtype=np.float64)[:, None]  # (rays, discs)
+    wy = d[None, :, 1] - np.asarray(y_m, dtype=np.float64)[:, None]
+    c = np.cos(angle_rad)[:, None]
+    s = np.sin(angle_rad)[:, None]
+    along = wx * c + wy * s
+    across2 = wx * wx + wy * wy - along * along
+    own = wx * wx + wy * wy <= r2
+    meets = (~own) & (along > 0.0) & (across2 < r2)
+    entry = np.where(meets, along - np.sqrt(np.maximum(r2 - across2, 0.0)), np.inf)
+    return np.minimum(out, np.maximum(entry.min(axis=1), 0.0))
+
+
 def teammate_footprints(
-    grid: Grid, poses: list[tuple[float, float, float, float, float]], rays: int
+    grid: Grid,
+    poses: list[tuple[float, float, float, float, float]],
+    rays: int,
+    bodies_xy: NDArray[np.float64] | None = None,
+    body_radius_m: float = 0.0,
 ) -> list[Footprint]:
-    """:func:`teammate_footprint` for several teammates (x, y, theta, fov, range) in one ray-casting call."""
+    """:func:`teammate_footprint` for several teammates (x, y, theta, fov, range) in one ray-casting call.
+
+    ``bodies_xy`` (k, 2), optional: robots known to stand in the way (this robot and the teammates, from
+    their shared poses), discs of ``body_radius_m``; a ray stops at the first it meets, as the
+    teammate's real sensor stops at that body. Without them a footprint cast on the map alone runs
+    through a robot and "sees" empty the spot behind it, where the target may hide.
+    """
     if not poses:
         return []
     k = np.arange(rays)
@@ -152,6 +194,8 @@ def teammate_footprints(
     rng_m = np.repeat([float(q[4]) for q in poses], rays)
     # one cast to the longest range, each fan clipped to its own
     ranges = np.minimum(cast_rays_unchecked(grid, ox, oy, th + rel, float(rng_m.max())), rng_m)
+    if bodies_xy is not None and body_radius_m > 0.0:
+        ranges = shade_by_discs(ox, oy, th + rel, ranges, bodies_xy, body_radius_m)
     out = []
     for i, (x, y, theta, fov, r) in enumerate(poses):
         sl = slice(i * rays, (i + 1) * rays)

@@ -13,6 +13,7 @@ from controller.weighting import (
     own_footprint,
     seen_by,
     seen_by_any,
+    shade_by_discs,
     teammate_footprint,
     teammate_footprints,
 )
@@ -131,3 +132,27 @@ def test_batched_teammate_footprints_match_one_by_one():
             (one.angle_min_rad, one.angle_increment_rad, one.range_m)
         )
     assert teammate_footprints(g, [], 181) == []
+
+
+def test_a_body_shades_a_teammate_footprint():
+    g = room(False)
+    poses = [(2.0, 4.05, 0.0, math.pi, 8.0)]
+    bare = teammate_footprints(g, poses, 181)[0]
+    # a robot 2 m ahead, and the caster's own body (it holds the origin: ignored)
+    shaded = teammate_footprints(g, poses, 181, np.array([[4.0, 4.05], [2.0, 4.05]]), 0.3)[0]
+    mid = 90  # the beam straight ahead
+    assert shaded.ranges_m[mid] == pytest.approx(1.7)
+    assert bare.ranges_m[mid] > 1.7
+    assert np.array_equal(shaded.ranges_m[:60], bare.ranges_m[:60])  # far from the body: unchanged
+    behind = np.array([4.6]), np.array([4.05])
+    assert seen_by_any([bare], *behind)[0] and not seen_by_any([shaded], *behind)[0]
+    # by hand: a ray along +x from the origin meets a disc of radius 1 at (3, 0) at 2; one along +y misses
+    out = shade_by_discs(
+        np.zeros(2),
+        np.zeros(2),
+        np.array([0.0, math.pi / 2]),
+        np.array([8.0, 8.0]),
+        np.array([[3.0, 0.0]]),
+        1.0,
+    )
+    assert out == pytest.approx([2.0, 8.0])
