@@ -32,7 +32,7 @@ from fleet.bus import AliveEvent, Bus, Inbox, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.grid import Grid
 from fleet.keys import SIMSERVER, Keys, controller_name
-from fleet.maps import downsample, free_space
+from fleet.maps import free_space, planning_grid
 from fleet.presence import Presence, wait_for_taps_to_leave
 from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK, StopFlag, base_parser, run_main, setup_logging
 from fleet.proto import fleet_pb2 as pb
@@ -132,7 +132,9 @@ class ControllerNode:
                 self.log.error("the simulator is up but did not answer the map query")
                 return None
             try:
-                return downsample(wire.decode_map(payload), self.cfg.map.cell_m)
+                return planning_grid(
+                    wire.decode_map(payload), self.cfg.map.cell_m, self.cfg.map.min_obstacle_px
+                )
             except wire.WireError as exc:
                 self.log.error("the simulator's map does not decode: %s", exc)
                 return None

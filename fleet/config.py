@@ -92,6 +92,24 @@ class PoseConfig:
 class MapConfig:
     path: str = _f(help="ROS map_server YAML, relative to the config file")
     cell_m: float = _f(0.15, lo=0.01, hi=2.0, help="planning grid cell size (paper: 15 cm)")
+    exterior: str = _f(
+        "free",
+        choices=("free", "outside"),
+        help="free: every free pixel is floor; outside: free space connected to the image border (white "
+        "around a building) is neither searched nor driven (blocked, reported as outside, not as walls)",
+    )
+    unknown: str = _f(
+        "blocked",
+        choices=("blocked", "free"),
+        help="what the map's unknown pixels (between free_thresh and occupied_thresh) are",
+    )
+    min_obstacle_px: int = _f(
+        0,
+        lo=0,
+        hi=1_000_000,
+        help="planning grid only: drop obstacle blobs (8-connected) of fewer pixels than this, the speckle "
+        "of a scanned map (0: keep all; the simulated laser still sees them)",
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -469,7 +487,7 @@ def parse_config(data: Any, source: str | Path) -> FleetConfig:
 
 def check_against_map(cfg: FleetConfig) -> None:
     """Load the map and check every configured pose, and that random starts fit; raises ConfigError."""
-    from fleet.maps import MapError, load_map
+    from fleet.maps import KIND_WORDS, MapError, cell_kind_at, load_map, resolve
 
     v = _Validator(cfg.source)
     path = cfg.map_path
@@ -483,7 +501,8 @@ def check_against_map(cfg: FleetConfig) -> None:
         info = load_map(path)
     except MapError as exc:
         v.fail("map.path", f"cannot load the map: {exc}", "fix the map file or choose another map")
-    grid = info.grid
+    resolved = resolve(info, cfg.map.exterior, cfg.map.unknown)
+    grid = resolved.grid
     if cfg.map.cell_m < grid.cell_m - 1e-9:
         v.fail(
             "map.cell_m",
@@ -497,13 +516,17 @@ def check_against_map(cfg: FleetConfig) -> None:
         poses.append(("target.start", cfg.target.start))
     for name, pose in poses:
         if not bool(grid.is_free_xy(pose.x_m, pose.y_m)):
-            v.fail(
-                name,
-                f"({pose.x_m:.2f}, {pose.y_m:.2f}) is inside a wall of {cfg.map.path}"
-                if _inside(grid, pose)
-                else f"({pose.x_m:.2f}, {pose.y_m:.2f}) is outside the map {cfg.map.path}",
-                "move it to free space",
-            )
+            kind = cell_kind_at(resolved, pose.x_m, pose.y_m)
+            where = f"({pose.x_m:.2f}, {pose.y_m:.2f})"
+            if kind is None:
+                problem = f"{where} is outside the map {cfg.map.path}"
+            else:
+                problem = f"{where} is {KIND_WORDS.get(kind, 'inside a wall')} of {cfg.map.path}"
+                if kind == 2:
+                    problem += " (map.unknown: blocked)"
+                elif kind == 3:
+                    problem += " (map.exterior: outside: free space connected to the image border)"
+            v.fail(name, problem, "move it to free space")
     _check_random_starts(cfg, grid, v)
     for i, (x, y) in enumerate(cfg.target.waypoints):
         if not bool(grid.is_free_xy(x, y)):

@@ -16,6 +16,11 @@ space" (section 5.1). This module turns a map file into that grid:
 - :func:`start_clearance` and :func:`start_cells` are where a random start pose may be drawn: the cells
   every point of which is at least a given clearance from every wall. The config check
   (``fleet check``) and the simulator's random starts use them, so the two never disagree.
+- :func:`resolve` applies the config's ``map.exterior`` (``outside``: free space connected to the image
+  border is neither searched nor driven) and ``map.unknown`` (``blocked`` or ``free``) and keeps what each
+  cell is (free, wall, unknown, outside); :func:`map_report` is ``fleet check``'s report of it, with the
+  warning when free space touches the image border; :func:`planning_grid` is the searchers' grid, with
+  ``map.min_obstacle_px``'s speckle removal (:func:`despeckle`) before the downsampling.
 
 Typical use::
 
@@ -45,11 +50,21 @@ from scipy import ndimage
 from fleet.grid import Grid, distance_transform_m
 
 __all__ = [
+    "CELL_FREE",
+    "CELL_OUTSIDE",
+    "CELL_UNKNOWN",
+    "CELL_WALL",
     "MapError",
     "MapInfo",
+    "MapReport",
+    "ResolvedMap",
+    "border_free_cells",
+    "despeckle",
     "downsample",
     "free_space",
     "load_map",
+    "map_report",
+    "resolve",
     "start_cells",
     "start_clearance",
 ]
@@ -94,7 +109,17 @@ def _field_error(path: Path, field: str, problem: str, fix: str) -> MapError:
     return MapError(f"{path}: field '{field}': {problem}; {fix}")
 
 
+_IMAGE_SUFFIXES = (".pgm", ".png", ".ppm", ".pbm", ".bmp", ".jpg", ".jpeg", ".gif", ".tif", ".tiff")
+
+
 def _read_yaml(path: Path) -> dict[str, Any]:
+    if path.suffix.lower() in _IMAGE_SUFFIXES:
+        beside = path.with_suffix(".yaml")
+        hint = f" ({beside.name} is beside it)" if beside.is_file() else ""
+        raise MapError(
+            f"{path}: this is the map's image, not its YAML; point at the map's YAML{hint}, the "
+            "ROS map_server file that names this image with its resolution and origin"
+        )
     if not path.is_file():
         raise MapError(
             f"{path}: map file not found; pass the path of a ROS map_server YAML "
@@ -392,3 +417,264 @@ def start_cells(grid: Grid, clearance_m: float) -> NDArray[np.bool_]:
         raise ValueError(f"start_cells: clearance_m must be a number of metres >= 0 (got {clearance_m!r})")
     blocked = np.asarray(grid.blocked, dtype=bool)
     return np.asarray((start_clearance(grid) >= clearance_m) & ~blocked, dtype=bool)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# what the cells are: free, wall, unknown, outside
+
+#: Cell kinds of :class:`ResolvedMap` (``kind``): free space, a wall (occupied pixel), an unknown pixel, and
+#: free space connected to the image border taken as outside the building (``map.exterior: outside``).
+CELL_FREE, CELL_WALL, CELL_UNKNOWN, CELL_OUTSIDE = 0, 1, 2, 3
+EXTERIOR_MODES = ("free", "outside")
+UNKNOWN_MODES = ("blocked", "free")
+_EIGHT_CONNECTED = np.ones((3, 3), dtype=bool)
+
+
+def border_free_cells(free: NDArray[np.bool_]) -> int:
+    """How many cells of the outermost ring of ``free`` (bool[rows, cols]) are free."""
+    f = np.asarray(free, dtype=bool)
+    if f.size == 0:
+        return 0
+    ring = np.zeros_like(f)
+    ring[0, :] = ring[-1, :] = ring[:, 0] = ring[:, -1] = True
+    return int(np.count_nonzero(f & ring))
+
+
+def exterior(free: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """bool[rows, cols]: the free cells 4-connected to the image border (an exterior drawn as free)."""
+    f = np.asarray(free, dtype=bool)
+    labels, _ = ndimage.label(f, structure=_FOUR_CONNECTED)
+    edge = np.concatenate([labels[0, :], labels[-1, :], labels[:, 0], labels[:, -1]])
+    edge = np.unique(edge[edge > 0])
+    return np.isin(labels, edge) if edge.size else np.zeros_like(f)
+
+
+def despeckle(occupied: NDArray[np.bool_], min_px: int) -> NDArray[np.bool_]:
+    """``occupied`` without its obstacle blobs (8-connected) of fewer than ``min_px`` pixels (0: unchanged).
+
+    ``map.min_obstacle_px``: a scanned or hand-drawn map often carries single dark pixels in open floor
+    (sensor noise, dust); downsampled with "any pixel blocks the cell" each blocks a whole planning cell.
+    Applied to the planning grid only: the simulated laser still sees every pixel.
+    """
+    occ = np.asarray(occupied, dtype=bool)
+    if min_px <= 1 or not occ.any():
+        return occ.copy()
+    labels, n = ndimage.label(occ, structure=_EIGHT_CONNECTED)
+    sizes = np.bincount(labels.ravel(), minlength=n + 1)
+    small = sizes < min_px
+    small[0] = False
+    return occ & ~small[labels]
+
+
+@dataclass(frozen=True, eq=False)
+class ResolvedMap:
+    """A loaded map with ``map.exterior`` and ``map.unknown`` applied, at the image's native resolution.
+
+    ``grid.blocked`` is what the fleet drives and searches in: walls, unknown cells when ``unknown`` is
+    ``blocked``, and the outside when ``exterior`` is ``outside``. ``kind`` (uint8, grid orientation) says
+    what each cell is (``CELL_FREE``, ``CELL_WALL``, ``CELL_UNKNOWN``, ``CELL_OUTSIDE``), for reports,
+    errors and pictures. With the defaults (``free``, ``blocked``) ``grid`` equals ``MapInfo.grid``.
+    """
+
+    info: MapInfo
+    grid: Grid
+    kind: NDArray[np.uint8]
+    exterior: str
+    unknown: str
+
+
+def resolve(info: MapInfo, exterior_mode: str = "free", unknown_mode: str = "blocked") -> ResolvedMap:
+    """Apply ``map.exterior`` (``free`` | ``outside``) and ``map.unknown`` (``blocked`` | ``free``).
+
+    ``outside``: the free cells 4-connected to the image border (with unknown cells counted as free when
+    ``unknown`` is ``free``) are neither searched nor driven: blocked, and reported as outside, not as
+    walls. ``ValueError`` for another mode.
+    """
+    if exterior_mode not in EXTERIOR_MODES:
+        raise ValueError(f"map.exterior must be one of {', '.join(EXTERIOR_MODES)} (got {exterior_mode!r})")
+    if unknown_mode not in UNKNOWN_MODES:
+        raise ValueError(f"map.unknown must be one of {', '.join(UNKNOWN_MODES)} (got {unknown_mode!r})")
+    kind = np.full(info.occupied.shape, CELL_FREE, dtype=np.uint8)
+    kind[info.unknown] = CELL_UNKNOWN
+    kind[info.occupied] = CELL_WALL
+    open_ = ~info.occupied & (~info.unknown if unknown_mode == "blocked" else True)
+    if exterior_mode == "outside":
+        out = exterior(open_)
+        kind[out] = CELL_OUTSIDE
+        open_ = open_ & ~out
+    if exterior_mode == "free" and unknown_mode == "blocked":
+        grid = info.grid
+    else:
+        g = info.grid
+        grid = Grid(
+            blocked=np.ascontiguousarray(~open_),
+            cell_m=g.cell_m,
+            origin_x_m=g.origin_x_m,
+            origin_y_m=g.origin_y_m,
+        )
+    return ResolvedMap(info=info, grid=grid, kind=kind, exterior=exterior_mode, unknown=unknown_mode)
+
+
+def cell_kind_at(resolved: ResolvedMap, x_m: float, y_m: float) -> int | None:
+    """The kind of the native cell holding a point, or None outside the image."""
+    row, col = resolved.grid.cell_of(x_m, y_m)
+    if not bool(resolved.grid.inside(row, col)):
+        return None
+    return int(resolved.kind[int(row), int(col)])
+
+
+KIND_WORDS = {
+    CELL_WALL: "inside a wall",
+    CELL_UNKNOWN: "in an unknown cell",
+    CELL_OUTSIDE: "outside the building",
+}
+
+
+@dataclass(frozen=True)
+class MapReport:
+    """What ``fleet check`` says about a map (:func:`map_report`); ``lines()`` prints it."""
+
+    path: Path
+    width_m: float
+    height_m: float
+    cols: int
+    rows: int
+    resolution_m: float
+    shares: dict[str, float]
+    components: int
+    largest_m2: float
+    reachable_m2: float
+    start_m2: float
+    start_clearance_m: float
+    border_free: int
+    exterior: str
+    warnings: tuple[str, ...]
+
+    def lines(self) -> list[str]:
+        s = self.shares
+        out = [
+            f"map {self.path}",
+            f"  size        {self.width_m:.2f} x {self.height_m:.2f} m, {self.cols} x {self.rows} cells of "
+            f"{self.resolution_m:g} m",
+            "  cells       "
+            + ", ".join(f"{name} {100.0 * s[name]:.1f} %" for name in ("free", "wall", "unknown", "outside")),
+            f"  free space  {self.components} 4-connected component(s), the largest {self.largest_m2:.1f} m^2",
+            f"  reachable   {self.reachable_m2:.1f} m^2 (the free space connected to the searchers' starts)",
+            f"  starts      random starts land on {self.start_m2:.1f} m^2 (cells with "
+            f"{self.start_clearance_m:g} m clearance)",
+        ]
+        out += [f"  warning: {w}" for w in self.warnings]
+        return out
+
+
+def map_report(
+    resolved: ResolvedMap,
+    seeds_xy: Sequence[Sequence[float]],
+    start_clearance_m: float,
+) -> MapReport:
+    """The map as the fleet sees it: size, resolution, the share of free / wall / unknown / outside
+    cells, the free components, the reachable area (from ``seeds_xy``, e.g. the starts; the largest
+    component without seeds), where random starts can land, and a warning when free space touches the
+    image border while ``map.exterior`` is ``free`` (an exterior counted as free space)."""
+    g = resolved.grid
+    kind = resolved.kind
+    total = max(kind.size, 1)
+    cell_area = g.cell_m * g.cell_m
+    free = ~np.asarray(g.blocked, dtype=bool)
+    shares = {
+        "free": float(np.count_nonzero(free)) / total,
+        "wall": float(np.count_nonzero(kind == CELL_WALL)) / total,
+        "unknown": float(np.count_nonzero((kind == CELL_UNKNOWN) & ~free)) / total,
+        "outside": float(np.count_nonzero(kind == CELL_OUTSIDE)) / total,
+    }
+    labels, n = ndimage.label(free, structure=_FOUR_CONNECTED)
+    sizes = np.bincount(labels.ravel(), minlength=n + 1)[1:] if n else np.zeros(0, dtype=np.int64)
+    largest = int(sizes.max()) if n else 0
+    seed_labels = set()
+    for x_m, y_m in seeds_xy:
+        row, col = g.cell_of(float(x_m), float(y_m))
+        if bool(g.inside(row, col)) and labels[int(row), int(col)] > 0:
+            seed_labels.add(int(labels[int(row), int(col)]))
+    if not seed_labels and n:
+        seed_labels = {int(np.argmax(sizes)) + 1}
+    reach_mask = np.isin(labels, np.asarray(sorted(seed_labels), dtype=np.int64))
+    reachable = int(np.count_nonzero(reach_mask))
+    starts = int(np.count_nonzero(start_cells(g, start_clearance_m) & reach_mask))
+    border = border_free_cells(free)
+    edge_labels = set(
+        np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])).tolist()
+    )
+    edge_labels.discard(0)
+    warnings = []
+    if border and resolved.exterior == "free":
+        if edge_labels and not (seed_labels & edge_labels):
+            warnings.append(
+                f"free space touches the image border ({border} border cells) apart from the searched "
+                "space: an exterior drawn as free (white around the building) counts as free space, where "
+                "random starts and the target can land; set map.exterior: outside"
+            )
+        else:
+            warnings.append(
+                f"the searched free space runs to the image border ({border} border cells): the border is "
+                "taken as a wall (Stage's floorplan boundary); if that white is an exterior around the "
+                "building, set map.exterior: outside, or close the building's outline in the image"
+            )
+    if n == 0:
+        warnings.append("the map has no free cell")
+    return MapReport(
+        path=resolved.info.path,
+        width_m=g.cols * g.cell_m,
+        height_m=g.rows * g.cell_m,
+        cols=g.cols,
+        rows=g.rows,
+        resolution_m=g.cell_m,
+        shares=shares,
+        components=int(n),
+        largest_m2=largest * cell_area,
+        reachable_m2=reachable * cell_area,
+        start_m2=starts * cell_area,
+        start_clearance_m=float(start_clearance_m),
+        border_free=border,
+        exterior=resolved.exterior,
+        warnings=tuple(warnings),
+    )
+
+
+def planning_grid(fine: Grid, cell_m: float, min_obstacle_px: int = 0) -> Grid:
+    """The planning grid the searchers use: ``fine`` (the simulator's map) without obstacle blobs of fewer
+    than ``min_obstacle_px`` pixels (:func:`despeckle`, ``map.min_obstacle_px``), downsampled to ``cell_m``
+    (:func:`downsample`). With ``min_obstacle_px`` 0 it is ``downsample(fine, cell_m)``."""
+    if min_obstacle_px > 1:
+        fine = Grid(
+            blocked=np.ascontiguousarray(despeckle(fine.blocked, min_obstacle_px)),
+            cell_m=fine.cell_m,
+            origin_x_m=fine.origin_x_m,
+            origin_y_m=fine.origin_y_m,
+        )
+    return downsample(fine, cell_m)
+
+
+def planning_kinds(
+    resolved: ResolvedMap, cell_m: float, min_obstacle_px: int = 0
+) -> tuple[Grid, NDArray[np.uint8]]:
+    """The planning grid (:func:`planning_grid` of the resolved map) and what each of its blocked cells is:
+    a wall if any wall pixel (after :func:`despeckle`) is in it or it sticks out past the image, else
+    unknown if an unknown pixel blocks it, else outside."""
+    grid = planning_grid(resolved.grid, cell_m, min_obstacle_px)
+    g = resolved.grid
+    kinds = np.full(grid.blocked.shape, CELL_FREE, dtype=np.uint8)
+    wall = resolved.kind == CELL_WALL
+    if min_obstacle_px > 1:
+        wall = despeckle(wall, min_obstacle_px)
+    layers = [
+        (CELL_OUTSIDE, resolved.kind == CELL_OUTSIDE),
+        (CELL_UNKNOWN, (resolved.kind == CELL_UNKNOWN) & np.asarray(g.blocked, dtype=bool)),
+        (CELL_WALL, wall),
+    ]
+    for kind, mask in layers:
+        coarse = downsample(Grid(np.ascontiguousarray(mask), g.cell_m, g.origin_x_m, g.origin_y_m), cell_m)
+        kinds[coarse.blocked] = kind
+    pad = downsample(Grid(np.zeros_like(wall), g.cell_m, g.origin_x_m, g.origin_y_m), cell_m).blocked
+    kinds[pad] = CELL_WALL
+    kinds[~grid.blocked] = CELL_FREE
+    return grid, kinds

@@ -35,7 +35,7 @@ from fleet.bus import AliveEvent, Bus, Inbox, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, PoseConfig, load_config
 from fleet.grid import Grid
 from fleet.keys import RECORDER, SIMSERVER, Keys, controller_name
-from fleet.maps import load_map
+from fleet.maps import load_map, resolve
 from fleet.presence import Presence, wait_for_taps_to_leave
 from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK, StopFlag, base_parser, run_main, setup_logging
 from fleet.proto import fleet_pb2 as pb
@@ -121,7 +121,7 @@ class SimNode:
         self.bus = bus
         self.log = log
         self.stop = stop
-        info = load_map(cfg.map_path)
+        info = resolve(load_map(cfg.map_path), cfg.map.exterior, cfg.map.unknown)
         self.map_payload = wire.encode_map(info.grid)
         self.world = build_world(
             cfg, info.grid, rng_for(cfg.sim.seed, Stream.SIM_WORLD), rng_for(cfg.sim.seed, Stream.SIM_STARTS)

@@ -9,9 +9,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from test_controller_brain import cloud_at, make, observe, room_grid
 
 from controller.brain import Teammate
-from tests.test_controller_brain import cloud_at, make, observe, room_grid
 
 TARGET = (4.0, 3.0)  # hidden; the cloud is a blob around it
 

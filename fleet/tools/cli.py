@@ -7,6 +7,7 @@
     fleet info LOG [--config]
     fleet experiment FILE [--trials N] [--workers K] [--out DIR] [--resume] [--keep-logs] [--cluster ADDR]
     fleet check CONFIG [--set PATH=VALUE ...]
+    fleet map CONFIG [--png OUT] [--set PATH=VALUE ...]
     fleet bench {controller,sim,fleet} [--json]
 
 Exit codes: 0 success, 1 a run or process failed, 2 a bad config or bad arguments (one line on stderr
@@ -119,6 +120,26 @@ def _cmd_check(ns: argparse.Namespace) -> int:
         f"{ns.config}: ok ({len(cfg.robots)} robots, map {cfg.map.path}, {cfg.ticks} ticks of {cfg.sim.dt_s:g} s, "
         f"mode {cfg.sim.mode}, comms {cfg.comms.mode})"
     )
+    from fleet.tools.mapreport import report
+
+    for line in report(cfg).lines():
+        print(line)
+    return EXIT_OK
+
+
+def _cmd_map(ns: argparse.Namespace) -> int:
+    from fleet.config import ConfigError, load_config
+    from fleet.tools.mapreport import draw_png, report
+
+    try:
+        cfg = load_config(ns.config, ns.set)
+    except ConfigError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_CONFIG
+    for line in report(cfg).lines():
+        print(line)
+    if ns.png:
+        print(f"wrote {draw_png(cfg, ns.png)} (free white, wall black, unknown grey, outside blue; starts)")
     return EXIT_OK
 
 
@@ -247,6 +268,15 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("config")
     _add_set(check)
     check.set_defaults(fn=_cmd_check)
+
+    map_ = sub.add_parser(
+        "map",
+        help="report a config's map; --png draws the planning grid as the robots see it, with the starts",
+    )
+    map_.add_argument("config")
+    map_.add_argument("--png", metavar="OUT", help="write the planning grid and the starts to this PNG")
+    _add_set(map_)
+    map_.set_defaults(fn=_cmd_map)
 
     bench = sub.add_parser(
         "bench",
