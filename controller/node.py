@@ -43,25 +43,8 @@ TAPS_TIMEOUT_S = 15.0  # after the run, how long to wait for the recorder to lea
 
 
 def brain_params(cfg: FleetConfig, robot_id: str) -> BrainParams:
-    """The brain's parameters from the fleet config (the one place the two schemas meet)."""
-    c = cfg.controller
-    robot = next(r for r in cfg.robots if r.id == robot_id)
-    return BrainParams(
-        particles=c.particles,
-        force_subset=c.force_subset,
-        sigma_m=c.sigma_m,
-        lookahead_m=c.lookahead_m,
-        prior_speed_mps=c.prior_speed_mps,
-        sigma1_ratio=c.sigma1_ratio,
-        sigma2_ratio=c.sigma2_ratio,
-        heading_noise_rad=math.radians(c.heading_noise_deg),
-        obs_noise_m=c.obs_noise_m,
-        inertia_weight=c.inertia_weight,
-        priority=robot.priority,
-        comm_mode=cfg.comms.mode,
-        max_speed_mps=c.max_speed_mps,
-        robot_radius_m=c.robot_radius_m,
-    )
+    """The brain's parameters from the fleet config (:meth:`BrainParams.from_config`)."""
+    return BrainParams.from_config(cfg, robot_id)
 
 
 class ControllerNode:

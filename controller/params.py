@@ -16,7 +16,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+from fleet.config import CommsConfig, ControllerConfig, FleetConfig, RobotConfig
+
 COMM_MODES = ("none", "pose", "particles")
+
+# The figures the fleet config exposes take their defaults from it (one default per setting): a brain
+# built with BrainParams() runs what a default config runs (`BrainParams.from_config`).
+_C = ControllerConfig()
+_COMMS = CommsConfig()
+_ROBOT_PRIORITY = RobotConfig(id="r").priority
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -43,7 +51,7 @@ class BrainParams:
       paper's experiments: 1/3 and 1). While the target is seen both sides use sigma2 (the paper:
       "when the target is observed sigma1 would be equal to sigma2").
     - ``heading_noise_rad``: standard deviation of the Gaussian added to each particle's heading every tick.
-      0.3 rad (17 degrees) per 0.1 s tick: headings decorrelate within about a second, so a lost target's
+      17 degrees (0.2967 rad, the config's ``controller.heading_noise_deg``) per 0.1 s tick: headings decorrelate within about a second, so a lost target's
       cloud fills a corridor junction in every direction rather than shooting straight on.
     - ``obs_noise_m``: standard deviation of the positive-information Gaussian around a measured target
       position (section 2.2.2, case 2). 0.3 m: the target's radius plus fiducial noise.
@@ -102,33 +110,33 @@ class BrainParams:
     """
 
     # --- particle filter (section 2.2)
-    particles: int = 2000
-    force_subset: int = 200
-    prior_speed_mps: float = 0.3
+    particles: int = _C.particles
+    force_subset: int = _C.force_subset
+    prior_speed_mps: float = _C.prior_speed_mps
     min_speed_mps: float = 0.05
     speed_window_s: float = 1.0
-    sigma1_ratio: float = 1.0 / 3.0
-    sigma2_ratio: float = 1.0
-    heading_noise_rad: float = 0.3
-    obs_noise_m: float = 0.3
+    sigma1_ratio: float = _C.sigma1_ratio
+    sigma2_ratio: float = _C.sigma2_ratio
+    heading_noise_rad: float = math.radians(_C.heading_noise_deg)
+    obs_noise_m: float = _C.obs_noise_m
     obs_heading_noise_rad: float = 0.5
     reseed_min_ess: float = 20.0
     teammate_rays: int = 181
     footprint_margin_m: float = 0.05
     target_fiducial_id: int | None = None
     # --- fields, forces and coordination (sections 3, 4, 6.2)
-    sigma_m: float = 3.0
-    lookahead_m: float = 0.8
+    sigma_m: float = _C.sigma_m
+    lookahead_m: float = _C.lookahead_m
     sight_range_m: float = 5.0
     sight_rays: int = 360
     teammate_fill_slack_steps: int = 2
     coordination_contrast: float = 2.0
-    inertia_weight: float = 0.5
-    priority: float = 1.0
-    comm_mode: str = "pose"
+    inertia_weight: float = _C.inertia_weight
+    priority: float = _ROBOT_PRIORITY
+    comm_mode: str = _COMMS.mode
     # --- robot and VFH+ local planner (Player vfh driver defaults)
-    max_speed_mps: float = 0.2
-    robot_radius_m: float = 0.3
+    max_speed_mps: float = _C.max_speed_mps
+    robot_radius_m: float = _C.robot_radius_m
     vfh_cell_size_m: float = 0.1
     vfh_window_diameter: int = 61
     vfh_sector_angle_deg: int = 5
@@ -148,6 +156,36 @@ class BrainParams:
     vfh_weight_desired_dir: float = 5.0
     vfh_weight_current_dir: float = 3.0
     vfh_distance_epsilon_m: float = 0.5
+
+    @classmethod
+    def from_config(cls, cfg: FleetConfig, robot_id: str | None = None) -> BrainParams:
+        """The brain's parameters from a validated fleet config (the one place the two schemas meet):
+        ``controller.*``, ``comms.mode`` and the priority of ``robot_id`` (the first robot's when None).
+        The rest keep the defaults documented above."""
+        c = cfg.controller
+        robots = cfg.robots or cfg.roster
+        robot = next((r for r in robots if r.id == robot_id), None) if robot_id is not None else None
+        if robot_id is not None and robot is None:
+            raise ValueError(f"BrainParams.from_config: no robot {robot_id!r} in the config")
+        priority = (
+            robot.priority if robot is not None else (robots[0].priority if robots else _ROBOT_PRIORITY)
+        )
+        return cls(
+            particles=c.particles,
+            force_subset=c.force_subset,
+            sigma_m=c.sigma_m,
+            lookahead_m=c.lookahead_m,
+            prior_speed_mps=c.prior_speed_mps,
+            sigma1_ratio=c.sigma1_ratio,
+            sigma2_ratio=c.sigma2_ratio,
+            heading_noise_rad=math.radians(c.heading_noise_deg),
+            obs_noise_m=c.obs_noise_m,
+            inertia_weight=c.inertia_weight,
+            priority=priority,
+            comm_mode=cfg.comms.mode,
+            max_speed_mps=c.max_speed_mps,
+            robot_radius_m=c.robot_radius_m,
+        )
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -24,7 +24,6 @@ token before it asks for the map, so nothing of the run waits on a compile.
 from __future__ import annotations
 
 import logging
-import math
 import sys
 import time
 
@@ -40,7 +39,7 @@ from fleet.presence import Presence, wait_for_taps_to_leave
 from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK, StopFlag, base_parser, run_main, setup_logging
 from fleet.proto import fleet_pb2 as pb
 from fleet.seeds import Stream, rng_for
-from simserver.params import BodyParams, FiducialParams, LaserParams, TargetParams
+from simserver.params import SimParams
 from simserver.world import Pose, World, random_poses, warm_up
 
 STARTUP_TIMEOUT_S = 120.0
@@ -59,43 +58,9 @@ def build_world(
     Robots and a target without a configured start get random poses in reachable free space, never
     overlapping each other (``sim.start_clearance_m`` from walls), drawn from their own seed stream.
     """
-    b, las, fid, tgt = cfg.sim.body, cfg.sensors.laser, cfg.sensors.fiducial, cfg.target
-    body = BodyParams(
-        length_m=b.length_m,
-        width_m=b.width_m,
-        v_max_mps=b.v_max_mps,
-        w_max_radps=math.radians(b.w_max_dps),
-        accel_mps2=b.accel_mps2,
-        alpha_radps2=math.radians(b.alpha_dps2),
-        odom=b.odom,
-        odom_error=b.odom_error,
-    )
-    laser = LaserParams(
-        range_max_m=las.range_max_m,
-        fov_rad=math.radians(las.fov_deg),
-        samples=las.samples,
-        noise_std_m=las.noise_std_m,
-        noise_prop=las.noise_prop,
-        noise_angle=math.radians(las.noise_angle_deg),
-    )
-    fiducial = FiducialParams(
-        range_max_m=fid.range_max_m,
-        range_max_id_m=fid.range_max_id_m,
-        fov_rad=math.radians(fid.fov_deg),
-        noise_range_m=fid.noise_range_m,
-        noise_bearing_rad=math.radians(fid.noise_bearing_deg),
-        noise_heading_rad=math.radians(fid.noise_heading_deg),
-    )
-    target = TargetParams(
-        behaviour=tgt.behaviour,
-        speed_mps=tgt.speed_mps,
-        goal_interval_s=tgt.goal_interval_s,
-        radius_m=tgt.radius_m,
-        fiducial_id=tgt.fiducial_id,
-        waypoints=tgt.waypoints,
-        sight_range_m=tgt.sight_range_m,
-        evade_horizon_m=tgt.evade_horizon_m,
-    )
+    tgt = cfg.target
+    sp = SimParams.from_config(cfg)
+    body, laser, fiducial, target = sp.body, sp.laser, sp.fiducial, sp.target
     clearance = max(cfg.sim.start_clearance_m, body.radius_m)
     fixed = [_pose(r.start) for r in cfg.robots if r.start is not None]
     missing = [r.id for r in cfg.robots if r.start is None]
@@ -122,7 +87,7 @@ class SimNode:
         self.log = log
         self.stop = stop
         info = resolve(load_map(cfg.map_path), cfg.map.exterior, cfg.map.unknown)
-        self.map_payload = wire.encode_map(info.grid)
+        self.map_payload = wire.encode_map(info.grid, kinds=info.kind)
         self.world = build_world(
             cfg, info.grid, rng_for(cfg.sim.seed, Stream.SIM_WORLD), rng_for(cfg.sim.seed, Stream.SIM_STARTS)
         )

@@ -33,6 +33,23 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from fleet.config import (
+    PIONEER_OFFSET_X_M,
+    BodyConfig,
+    FiducialConfig,
+    FleetConfig,
+    LaserConfig,
+    TargetConfig,
+)
+
+# The figures the fleet config exposes take their defaults from it (one default per setting): the
+# dataclasses below read them from default config sections, and ``from_config`` is the one constructor
+# from a validated config.
+_BODY = BodyConfig()
+_LASER = LaserConfig()
+_FID = FiducialConfig()
+_TARGET = TargetConfig()
+
 BEHAVIOURS = ("wander", "evade", "waypoints", "none")
 ODOM_MODES = ("gps", "odom")
 
@@ -55,15 +72,29 @@ class BodyParams:
     along the heading (Stage's ``origin``; negative: the box extends further behind the axle).
     """
 
-    length_m: float = 0.511
-    width_m: float = 0.4
-    offset_x_m: float = -0.04465
-    v_max_mps: float = 0.5
-    w_max_radps: float = math.radians(90.0)
-    accel_mps2: float = 0.5
-    alpha_radps2: float = math.radians(90.0)
-    odom: str = "gps"
-    odom_error: tuple[float, float, float] = (0.03, 0.03, 0.05)
+    length_m: float = _BODY.length_m
+    width_m: float = _BODY.width_m
+    offset_x_m: float = PIONEER_OFFSET_X_M
+    v_max_mps: float = _BODY.v_max_mps
+    w_max_radps: float = math.radians(_BODY.w_max_dps)
+    accel_mps2: float = _BODY.accel_mps2
+    alpha_radps2: float = math.radians(_BODY.alpha_dps2)
+    odom: str = _BODY.odom
+    odom_error: tuple[float, float, float] = _BODY.odom_error
+
+    @classmethod
+    def from_config(cls, b: BodyConfig) -> BodyParams:
+        """From the config's ``sim.body``."""
+        return cls(
+            length_m=b.length_m,
+            width_m=b.width_m,
+            v_max_mps=b.v_max_mps,
+            w_max_radps=math.radians(b.w_max_dps),
+            accel_mps2=b.accel_mps2,
+            alpha_radps2=math.radians(b.alpha_dps2),
+            odom=b.odom,
+            odom_error=b.odom_error,
+        )
 
     def __post_init__(self) -> None:
         _check_positive(self, "length_m", "width_m", "v_max_mps", "w_max_radps", "accel_mps2", "alpha_radps2")
@@ -97,12 +128,24 @@ class BodyParams:
 class LaserParams:
     """A SICK LMS-200 as Stage models it, mounted at the body's centre of rotation, facing forward."""
 
-    range_max_m: float = 8.0
-    fov_rad: float = math.pi
-    samples: int = 180
-    noise_std_m: float = 0.0
-    noise_prop: float = 0.0
-    noise_angle: float = 0.0
+    range_max_m: float = _LASER.range_max_m
+    fov_rad: float = math.radians(_LASER.fov_deg)
+    samples: int = _LASER.samples
+    noise_std_m: float = _LASER.noise_std_m
+    noise_prop: float = _LASER.noise_prop
+    noise_angle: float = math.radians(_LASER.noise_angle_deg)
+
+    @classmethod
+    def from_config(cls, las: LaserConfig) -> LaserParams:
+        """From the config's ``sensors.laser``."""
+        return cls(
+            range_max_m=las.range_max_m,
+            fov_rad=math.radians(las.fov_deg),
+            samples=las.samples,
+            noise_std_m=las.noise_std_m,
+            noise_prop=las.noise_prop,
+            noise_angle=math.radians(las.noise_angle_deg),
+        )
 
     def __post_init__(self) -> None:
         _check_positive(self, "range_max_m", "fov_rad")
@@ -125,12 +168,24 @@ class LaserParams:
 class FiducialParams:
     """Stage's fiducial finder, at the body's centre of rotation, facing forward."""
 
-    range_max_m: float = 8.0
-    range_max_id_m: float = 5.0
-    fov_rad: float = math.pi
-    noise_range_m: float = 0.0
-    noise_bearing_rad: float = 0.0
-    noise_heading_rad: float = 0.0
+    range_max_m: float = _FID.range_max_m
+    range_max_id_m: float = _FID.range_max_id_m
+    fov_rad: float = math.radians(_FID.fov_deg)
+    noise_range_m: float = _FID.noise_range_m
+    noise_bearing_rad: float = math.radians(_FID.noise_bearing_deg)
+    noise_heading_rad: float = math.radians(_FID.noise_heading_deg)
+
+    @classmethod
+    def from_config(cls, fid: FiducialConfig) -> FiducialParams:
+        """From the config's ``sensors.fiducial``."""
+        return cls(
+            range_max_m=fid.range_max_m,
+            range_max_id_m=fid.range_max_id_m,
+            fov_rad=math.radians(fid.fov_deg),
+            noise_range_m=fid.noise_range_m,
+            noise_bearing_rad=math.radians(fid.noise_bearing_deg),
+            noise_heading_rad=math.radians(fid.noise_heading_deg),
+        )
 
     def __post_init__(self) -> None:
         _check_positive(self, "range_max_m", "fov_rad")
@@ -160,21 +215,35 @@ class TargetParams:
     native map.
     """
 
-    behaviour: str = "wander"
-    speed_mps: float = 0.3
+    behaviour: str = _TARGET.behaviour
+    speed_mps: float = _TARGET.speed_mps
     w_max_radps: float = math.radians(90.0)
-    goal_interval_s: float = 30.0
-    radius_m: float = 0.2
-    fiducial_id: int = 1
-    waypoints: tuple[tuple[float, float], ...] = ()
+    goal_interval_s: float = _TARGET.goal_interval_s
+    radius_m: float = _TARGET.radius_m
+    fiducial_id: int = _TARGET.fiducial_id
+    waypoints: tuple[tuple[float, float], ...] = _TARGET.waypoints
     waypoints_loop: bool = False
     clearance_m: float = 0.1
     plan_cell_m: float = 0.1
     goal_tolerance_m: float = 0.3
     stuck_s: float = 2.0
-    sight_range_m: float = 8.0
-    evade_horizon_m: float = 5.0
+    sight_range_m: float = _TARGET.sight_range_m
+    evade_horizon_m: float = _TARGET.evade_horizon_m
     replan_interval_s: float = 1.0
+
+    @classmethod
+    def from_config(cls, tgt: TargetConfig) -> TargetParams:
+        """From the config's ``target``."""
+        return cls(
+            behaviour=tgt.behaviour,
+            speed_mps=tgt.speed_mps,
+            goal_interval_s=tgt.goal_interval_s,
+            radius_m=tgt.radius_m,
+            fiducial_id=tgt.fiducial_id,
+            waypoints=tgt.waypoints,
+            sight_range_m=tgt.sight_range_m,
+            evade_horizon_m=tgt.evade_horizon_m,
+        )
 
     def __post_init__(self) -> None:
         if self.behaviour not in BEHAVIOURS:
@@ -203,3 +272,22 @@ class TargetParams:
                 raise ValueError(f"TargetParams.waypoints[{i}] must be a finite (x_m, y_m) pair (got {p!r})")
         if self.behaviour == "waypoints" and not self.waypoints:
             raise ValueError("TargetParams.waypoints must not be empty when behaviour is 'waypoints'")
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """The simulated world's parameters of a validated config, built once (:meth:`from_config`)."""
+
+    body: BodyParams
+    laser: LaserParams
+    fiducial: FiducialParams
+    target: TargetParams
+
+    @classmethod
+    def from_config(cls, cfg: FleetConfig) -> SimParams:
+        return cls(
+            body=BodyParams.from_config(cfg.sim.body),
+            laser=LaserParams.from_config(cfg.sensors.laser),
+            fiducial=FiducialParams.from_config(cfg.sensors.fiducial),
+            target=TargetParams.from_config(cfg.target),
+        )
