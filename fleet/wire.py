@@ -218,13 +218,28 @@ def encode_clock(*, tick: int, stamp_ns: int, last_tick: int, final: bool = Fals
     return pb.Clock(tick=tick, stamp_ns=stamp_ns, last_tick=last_tick, final=final).SerializeToString()
 
 
-def encode_map(grid: Grid, *, stamp_ns: int = 0, frame_id: str = "map") -> bytes:
+#: The map's ``occupancy`` values: free, a wall, the outside (``map.exterior: outside``) and an unknown cell
+#: taken as blocked (ROS's -1, as uint8). Every value of 50 or more is blocked (:func:`decode_map`).
+OCC_FREE, OCC_WALL, OCC_OUTSIDE, OCC_UNKNOWN = 0, 100, 200, 255
+
+
+def encode_map(
+    grid: Grid, *, stamp_ns: int = 0, frame_id: str = "map", kinds: NDArray[np.uint8] | None = None
+) -> bytes:
     """The occupancy grid as a foxglove.Grid (one uint8 field ``occupancy``: 0 free, 100 blocked).
 
+    With ``kinds`` (``fleet.maps.ResolvedMap.kind``: 0 free, 1 wall, 2 unknown, 3 outside) a blocked
+    unknown cell is 255 (ROS's -1) and an outside cell 200, so a viewer can draw them apart from walls;
+    a map without unknown or outside cells encodes exactly as without ``kinds``.
     foxglove.Grid's row 0 sits at its pose origin and rows grow along +y: the project's own convention,
     so no flip is needed. Also used as the MCAP view channel of the map.
     """
-    occ = np.where(grid.blocked, 100, 0).astype(np.uint8)
+    occ = np.where(grid.blocked, OCC_WALL, OCC_FREE).astype(np.uint8)
+    if kinds is not None:
+        k = np.asarray(kinds)
+        blocked = np.asarray(grid.blocked, dtype=bool)
+        occ[(k == 2) & blocked] = OCC_UNKNOWN
+        occ[(k == 3) & blocked] = OCC_OUTSIDE
     msg = fg_grid.Grid(
         frame_id=frame_id,
         column_count=grid.cols,
@@ -246,6 +261,11 @@ def encode_map(grid: Grid, *, stamp_ns: int = 0, frame_id: str = "map") -> bytes
 
 def decode_map(payload: bytes) -> Grid:
     """foxglove.Grid bytes (as :func:`encode_map` writes) -> Grid; WireError if malformed."""
+    return decode_map_occupancy(payload)[0]
+
+
+def decode_map_occupancy(payload: bytes) -> tuple[Grid, NDArray[np.uint8]]:
+    """foxglove.Grid bytes -> (Grid, occupancy uint8[rows, cols]: ``OCC_*``); WireError if malformed."""
     msg = decode(fg_grid.Grid, payload)
     cols = msg.column_count
     if cols <= 0 or msg.cell_stride != 1 or msg.row_stride != cols or len(msg.data) % cols:
@@ -253,4 +273,5 @@ def decode_map(payload: bytes) -> Grid:
     if msg.cell_size.x <= 0 or abs(msg.cell_size.x - msg.cell_size.y) > 1e-12:
         raise WireError("map grid cells must be square and of positive size")
     occ = np.frombuffer(msg.data, dtype=np.uint8).reshape(-1, cols)
-    return Grid(occ >= 50, float(msg.cell_size.x), float(msg.pose.position.x), float(msg.pose.position.y))
+    grid = Grid(occ >= 50, float(msg.cell_size.x), float(msg.pose.position.x), float(msg.pose.position.y))
+    return grid, occ

@@ -162,3 +162,31 @@ def test_fleet_check_prints_the_map_report(shared_maps, tmp_path, capsys):
     text = capsys.readouterr().out
     assert "free space" in text and "reachable" in text and "warning:" in text and "map.exterior" in text
     assert math.isfinite(report(load_config(cfg_path)).reachable_m2)
+
+
+def test_the_wire_map_carries_unknown_and_outside_and_the_viewer_draws_them(tmp_path):
+    from fleet import wire
+    from fleet.tools import rerun_log
+
+    img = np.full((40, 60), 255, dtype=np.uint8)
+    img[5:35, 5:7] = img[5:35, 53:55] = img[5:7, 5:55] = img[33:35, 5:55] = 0  # a closed room
+    img[15:20, 20:30] = 128  # unknown inside it
+    Image.fromarray(img, "L").save(tmp_path / "k.png")
+    (tmp_path / "k.yaml").write_text("image: k.png\nresolution: 0.05\norigin: [0, 0, 0]\n", encoding="utf-8")
+    info = load_map(tmp_path / "k.yaml")
+    plain = resolve(info)
+    assert wire.encode_map(plain.grid) == wire.encode_map(plain.grid, kinds=None)
+    resolved = resolve(info, "outside")
+    payload = wire.encode_map(resolved.grid, kinds=resolved.kind)
+    grid, occ = wire.decode_map_occupancy(payload)
+    assert np.array_equal(grid.blocked, resolved.grid.blocked)  # every code >= 50 is blocked
+    assert set(np.unique(occ).tolist()) == {wire.OCC_FREE, wire.OCC_WALL, wire.OCC_OUTSIDE, wire.OCC_UNKNOWN}
+    assert occ[22, 25] == wire.OCC_UNKNOWN and occ[0, 0] == wire.OCC_OUTSIDE and occ[10, 5] == wire.OCC_WALL
+    view = rerun_log.map_image(grid, occ)[::-1]
+    assert view[22, 25] == rerun_log.UNKNOWN_GREY and view[0, 0] == rerun_log.OUTSIDE_GREY
+    assert view[10, 5] == rerun_log.BLOCKED_GREY and view[10, 10] == rerun_log.FREE_GREY
+    # a map without unknown or outside cells goes over the wire byte for byte as before
+    clean = Image.fromarray(np.where(img == 128, 255, img).astype(np.uint8), "L")
+    clean.save(tmp_path / "k.png")
+    r2 = resolve(load_map(tmp_path / "k.yaml"))
+    assert wire.encode_map(r2.grid, kinds=r2.kind) == wire.encode_map(r2.grid)

@@ -30,7 +30,6 @@ from pathlib import Path
 
 from google.protobuf.message import Message as ProtoMessage
 
-from fleet import wire
 from fleet.bus import Bus, ZenohBus
 from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.keys import BRIDGE, Keys
@@ -72,7 +71,7 @@ class Bridge(TapProcess):
         self.logger.process_left(role, ident)
 
     def on_map(self, payload: bytes) -> None:
-        self.logger.log_map(wire.decode_map(payload))
+        self.logger.log_map(payload)
 
     def all_in(self) -> bool:
         """Every robot's cloud of the last tick is in (the last thing a lockstep run sends)."""

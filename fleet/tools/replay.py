@@ -135,7 +135,7 @@ def replay_rerun(
             count += 1
             if channel == TOPIC_MAP:
                 if not logger.map_logged:
-                    logger.log_map(wire.decode_map(payload))
+                    logger.log_map(payload)
             elif channel == TOPIC_LOG:
                 ev = event_from_log(wire.decode(Log_pb2.Log, payload))
                 if ev.source == ALIVE_SOURCE:

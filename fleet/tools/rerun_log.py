@@ -55,6 +55,7 @@ METRICS: tuple[tuple[str, str], ...] = (
     ("seen_fraction", "seen fraction"),
 )
 FREE_GREY, BLOCKED_GREY = 242, 70
+UNKNOWN_GREY, OUTSIDE_GREY = 150, 205  # unknown cells and the outside (map.exterior: outside), not walls
 FLUSH_TIMEOUT_S = 10.0
 _LEVEL = {"INFO": "INFO", "WARNING": "WARN", "ERROR": "ERROR"}
 
@@ -78,9 +79,16 @@ def to_view_xy(xy_m: ArrayLike) -> NDArray[np.float32]:
     return out
 
 
-def map_image(grid: Grid) -> NDArray[np.uint8]:
-    """The grid as a greyscale image whose row 0 is the top of the map (the highest y)."""
-    return np.where(grid.blocked[::-1], BLOCKED_GREY, FREE_GREY).astype(np.uint8)
+def map_image(grid: Grid, occupancy: NDArray[np.uint8] | None = None) -> NDArray[np.uint8]:
+    """The grid as a greyscale image whose row 0 is the top of the map (the highest y).
+
+    Free cells light, walls dark; with the wire's ``occupancy`` (``fleet.wire.OCC_*``) unknown cells mid
+    grey and the outside a pale grey, apart from walls."""
+    img = np.where(grid.blocked, BLOCKED_GREY, FREE_GREY).astype(np.uint8)
+    if occupancy is not None:
+        img[occupancy == wire.OCC_UNKNOWN] = UNKNOWN_GREY
+        img[occupancy == wire.OCC_OUTSIDE] = OUTSIDE_GREY
+    return np.ascontiguousarray(img[::-1])
 
 
 def map_image_translation(grid: Grid) -> tuple[float, float, float]:
@@ -286,14 +294,22 @@ class RunLogger:
         self.rec.set_time(TIMELINE, duration=np.timedelta64(int(stamp_ns), "ns"))
 
     # -- inputs -------------------------------------------------------------------------------------
-    def log_map(self, grid: Grid) -> None:
-        """The occupancy grid, once, static (the same at every time), under everything else."""
+    def log_map(self, grid: Grid | bytes) -> None:
+        """The occupancy grid, once, static (the same at every time), under everything else.
+
+        Given the wire's map payload (``fleet.wire.encode_map``) it also draws unknown and outside cells
+        apart from walls."""
+        occupancy = None
+        if isinstance(grid, bytes | bytearray):
+            grid, occupancy = wire.decode_map_occupancy(bytes(grid))
         self.rec.log(
             "world/map",
             rr.Transform3D(translation=map_image_translation(grid), scale=[grid.cell_m, grid.cell_m, 1.0]),
             static=True,
         )
-        self.rec.log("world/map", rr.Image(map_image(grid), color_model="L", draw_order=-100.0), static=True)
+        self.rec.log(
+            "world/map", rr.Image(map_image(grid, occupancy), color_model="L", draw_order=-100.0), static=True
+        )
         self.map_logged = True
 
     def take_payload(self, channel: str, payload: bytes) -> bool:
