@@ -347,7 +347,7 @@ class Brain:
         )
         poses = [(m.x_m, m.y_m, m.theta_rad, m.fov_rad, m.range_m) for m in mates]
         bodies = np.array([(obs.x_m, obs.y_m), *((m.x_m, m.y_m) for m in mates)], dtype=np.float64)
-        mate_fps = teammate_footprints(self.grid, poses, self.p.teammate_rays, bodies, self.p.robot_radius_m)
+        mate_fps = teammate_footprints(self.grid, poses, self.p.teammate_rays, bodies, self.p.body_radius_m)
         return [own, *mate_fps]
 
     def _negative_information(self, footprints: list[Footprint]) -> _Weights:

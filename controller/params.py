@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
-from fleet.config import CommsConfig, ControllerConfig, FleetConfig, RobotConfig
+from fleet.config import BodyConfig, CommsConfig, ControllerConfig, FleetConfig, RobotConfig
 
 COMM_MODES = ("none", "pose", "particles")
 
@@ -25,6 +25,7 @@ COMM_MODES = ("none", "pose", "particles")
 _C = ControllerConfig()
 _COMMS = CommsConfig()
 _ROBOT_PRIORITY = RobotConfig(id="r").priority
+_BODY_RADIUS_M = BodyConfig().radius_m
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -65,6 +66,10 @@ class BrainParams:
       about a cell apart at 8 m on the 15 cm grid.
     - ``footprint_margin_m``: a particle counts as seen when nearer than the beam range at its bearing
       (interpolated) plus this margin; 5 cm, a third of a planning cell (see ``controller.weighting``).
+    - ``body_radius_m``: a teammate's footprint stops at the robot bodies in its way (this robot's and the
+      other teammates', from their poses), discs of this radius: the body's circumscribed radius
+      (``sim.body``, a Pioneer's 0.361 m: half its 0.511 m length plus the 4.5 cm origin offset, and half its width), the cautious size, since a shadow drawn too small wipes out a
+      target standing in it (``controller.weighting``).
     - ``target_fiducial_id``: only fiducials with this id are the target; ``None`` (the default) takes every
       detection. Keep ``None`` while the target is the only fiducial: Stage's finder reads id -1 beyond
       ``range_max_id`` (5 m) of its 8 m range, and dropping those would let the 8 m footprint "see" the
@@ -123,6 +128,7 @@ class BrainParams:
     reseed_min_ess: float = 20.0
     teammate_rays: int = 181
     footprint_margin_m: float = 0.05
+    body_radius_m: float = _BODY_RADIUS_M
     target_fiducial_id: int | None = None
     # --- fields, forces and coordination (sections 3, 4, 6.2)
     sigma_m: float = _C.sigma_m
@@ -185,6 +191,7 @@ class BrainParams:
             comm_mode=cfg.comms.mode,
             max_speed_mps=c.max_speed_mps,
             robot_radius_m=c.robot_radius_m,
+            body_radius_m=cfg.sim.body.radius_m,
         )
 
     def __post_init__(self) -> None:

@@ -19,7 +19,7 @@ choice, leaves every particle that hugs a wall alive for ever, and a map is then
 - A teammate's footprint (:func:`teammate_footprint`): rebuilt from its shared pose by casting
   ``BrainParams.teammate_rays`` rays over its field of view on the map (DESIGN step 2), each stopped
   at the first robot body it meets (:func:`teammate_footprints` with ``bodies_xy``: this robot and the
-  other teammates, discs of ``BrainParams.robot_radius_m``). The teammate's real sensor stops there,
+  other teammates, discs of ``BrainParams.body_radius_m``). The teammate's real sensor stops there,
   and a target standing behind a robot is not seen by it: cast on the map alone, the footprint ran
   through the body and wiped out the true hypothesis behind it (issue 11: most false "map cleared").
 

@@ -27,6 +27,7 @@ def test_the_default_config_maps_to_the_documented_brain_values(tmp_path):
     assert (p.prior_speed_mps, p.sigma1_ratio, p.sigma2_ratio, p.obs_noise_m) == (0.3, 1.0 / 3.0, 1.0, 0.3)
     assert (p.inertia_weight, p.max_speed_mps, p.robot_radius_m) == (0.5, 0.2, 0.3)
     assert (p.priority, p.comm_mode) == (1.0, "pose")
+    assert p.body_radius_m == pytest.approx(0.3607, abs=1e-4)  # a Pioneer's circumscribed radius
 
 
 def test_config_values_reach_the_brain(tmp_path):
