@@ -128,11 +128,13 @@ def test_teammates_observation_and_footprint():
     alone = make(g, comm_mode="none")
     res = alone.step(observe(g, 0, 1.0, 2.2, math.pi), [mate])
     assert np.median(np.hypot(res.cloud_xy[:, 0] - 4.0, res.cloud_xy[:, 1] - 1.0)) > 0.5
-    # a teammate's footprint clears what it sees: facing -x from x = 5 m, the room's middle
+    # a teammate's footprint clears what it sees: facing -x from x = 5 m, the room's middle, all but the
+    # shadow this robot's body casts (at x = 0.5 m, on the teammate's line of sight)
     mate2 = Teammate("r2", 5.0, 2.2, math.pi, math.pi, 8.0, 1.0, None, None)
     res = make(g).step(observe(g, 0, 0.5, 2.2, math.pi), [mate2])
     xy = res.cloud_xy.astype(float)
-    assert np.mean(xy[:, 0] < 4.9) < 0.05
+    shadow = (xy[:, 0] < 0.9) & (np.abs(xy[:, 1] - 2.2) < 0.5)
+    assert np.mean((xy[:, 0] < 4.9) & ~shadow) < 0.01
 
 
 def test_share_carries_what_the_mode_needs():
