@@ -13,7 +13,6 @@ from controller.weighting import (
     own_footprint,
     seen_by,
     seen_by_any,
-    shade_by_discs,
     teammate_footprint,
     teammate_footprints,
 )
@@ -135,10 +134,12 @@ def test_batched_teammate_footprints_match_one_by_one():
 
 
 def test_a_body_shades_a_teammate_footprint():
+    from controller.weighting import shade_by_discs
+
     g = room(False)
     poses = [(2.0, 4.05, 0.0, math.pi, 8.0)]
     bare = teammate_footprints(g, poses, 181)[0]
-    # a robot 2 m ahead, and the caster's own body (it holds the origin: ignored)
+    # a robot 2 m ahead and the caster's own body (holding the origin: ignored)
     shaded = teammate_footprints(g, poses, 181, np.array([[4.0, 4.05], [2.0, 4.05]]), 0.3)[0]
     mid = 90  # the beam straight ahead
     assert shaded.ranges_m[mid] == pytest.approx(1.7)
@@ -146,7 +147,7 @@ def test_a_body_shades_a_teammate_footprint():
     assert np.array_equal(shaded.ranges_m[:60], bare.ranges_m[:60])  # far from the body: unchanged
     behind = np.array([4.6]), np.array([4.05])
     assert seen_by_any([bare], *behind)[0] and not seen_by_any([shaded], *behind)[0]
-    # by hand: a ray along +x from the origin meets a disc of radius 1 at (3, 0) at 2; one along +y misses
+    # by hand: a ray along +x from the origin meets a disc of 1 at (3, 0) at 2; one along +y misses
     out = shade_by_discs(
         np.zeros(2),
         np.zeros(2),
