@@ -32,7 +32,7 @@ from fleet.bus import AliveEvent, Bus, Inbox, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.grid import Grid
 from fleet.keys import SIMSERVER, Keys, controller_name
-from fleet.maps import downsample, free_space
+from fleet.maps import free_space, planning_grid
 from fleet.presence import Presence, wait_for_taps_to_leave
 from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK, StopFlag, base_parser, run_main, setup_logging
 from fleet.proto import fleet_pb2 as pb
@@ -43,25 +43,8 @@ TAPS_TIMEOUT_S = 15.0  # after the run, how long to wait for the recorder to lea
 
 
 def brain_params(cfg: FleetConfig, robot_id: str) -> BrainParams:
-    """The brain's parameters from the fleet config (the one place the two schemas meet)."""
-    c = cfg.controller
-    robot = next(r for r in cfg.robots if r.id == robot_id)
-    return BrainParams(
-        particles=c.particles,
-        force_subset=c.force_subset,
-        sigma_m=c.sigma_m,
-        lookahead_m=c.lookahead_m,
-        prior_speed_mps=c.prior_speed_mps,
-        sigma1_ratio=c.sigma1_ratio,
-        sigma2_ratio=c.sigma2_ratio,
-        heading_noise_rad=math.radians(c.heading_noise_deg),
-        obs_noise_m=c.obs_noise_m,
-        inertia_weight=c.inertia_weight,
-        priority=robot.priority,
-        comm_mode=cfg.comms.mode,
-        max_speed_mps=c.max_speed_mps,
-        robot_radius_m=c.robot_radius_m,
-    )
+    """The brain's parameters from the fleet config (:meth:`BrainParams.from_config`)."""
+    return BrainParams.from_config(cfg, robot_id)
 
 
 class ControllerNode:
@@ -132,7 +115,9 @@ class ControllerNode:
                 self.log.error("the simulator is up but did not answer the map query")
                 return None
             try:
-                return downsample(wire.decode_map(payload), self.cfg.map.cell_m)
+                return planning_grid(
+                    wire.decode_map(payload), self.cfg.map.cell_m, self.cfg.map.min_obstacle_px
+                )
             except wire.WireError as exc:
                 self.log.error("the simulator's map does not decode: %s", exc)
                 return None
