@@ -133,7 +133,17 @@ class SimConfig:
     )
     realtime_factor: float = _f(1.0, lo=0.01, hi=1000.0, help="realtime only: sim seconds per wall second")
     cmd_timeout_s: float = _f(
-        10.0, lo=0.01, hi=600.0, help="lockstep: wait this long for a cmd, then count it missed"
+        10.0,
+        lo=0.01,
+        hi=600.0,
+        help="lockstep watchdog: a tick that waits this long (wall seconds) is reported as stalled, naming "
+        "who it waits for, and again every cmd_timeout_s; it never decides a tick",
+    )
+    stall_abort_s: float = _f(
+        60.0,
+        lo=0.1,
+        hi=86400.0,
+        help="lockstep: a tick stalled this long (wall seconds) stops the run, naming who it waited for (exit 1)",
     )
     start_clearance_m: float = _f(
         0.5,

@@ -102,6 +102,16 @@ class Keys:
         return f"{self.prefix}/map"
 
     @property
+    def watchdog(self) -> str:
+        """The simulator's stall reports (``Watchdog``), for the launcher; not a wire channel."""
+        return f"{self.prefix}/watchdog"
+
+    @property
+    def recorded(self) -> str:
+        """The recorder's progress (``Progress``), for the simulator's bound; not a wire channel."""
+        return f"{self.prefix}/recorded"
+
+    @property
     def everything(self) -> str:
         """Every data key of the run (liveliness tokens are not data)."""
         return f"{self.prefix}/**"

@@ -171,3 +171,23 @@ class Clock(_message.Message):
     final: bool
     last_tick: int
     def __init__(self, tick: _Optional[int] = ..., stamp_ns: _Optional[int] = ..., final: _Optional[bool] = ..., last_tick: _Optional[int] = ...) -> None: ...
+
+class Watchdog(_message.Message):
+    __slots__ = ("tick", "waiting_for", "processes", "waited_s", "abort")
+    TICK_FIELD_NUMBER: _ClassVar[int]
+    WAITING_FOR_FIELD_NUMBER: _ClassVar[int]
+    PROCESSES_FIELD_NUMBER: _ClassVar[int]
+    WAITED_S_FIELD_NUMBER: _ClassVar[int]
+    ABORT_FIELD_NUMBER: _ClassVar[int]
+    tick: int
+    waiting_for: str
+    processes: _containers.RepeatedScalarFieldContainer[str]
+    waited_s: float
+    abort: bool
+    def __init__(self, tick: _Optional[int] = ..., waiting_for: _Optional[str] = ..., processes: _Optional[_Iterable[str]] = ..., waited_s: _Optional[float] = ..., abort: _Optional[bool] = ...) -> None: ...
+
+class Progress(_message.Message):
+    __slots__ = ("tick",)
+    TICK_FIELD_NUMBER: _ClassVar[int]
+    tick: int
+    def __init__(self, tick: _Optional[int] = ...) -> None: ...
