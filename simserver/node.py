@@ -4,10 +4,20 @@ A thin loop around :class:`simserver.world.World` (DESIGN, "Time: lockstep and r
 
 lockstep (default)
     wait until every controller and the recorder have declared their liveliness tokens and every
-    ``sense`` publisher has a matching subscriber; then for tick k = 0, 1, ...: publish ``truth(k)``,
-    ``sense(k)`` to each robot and ``clock(k)``; wait for ``cmd(k)`` from every live controller (a
-    generous timeout, counted and logged as a miss: the robot then holds still); integrate one ``dt``.
-    Nothing waits on the wall clock, so the run is deterministic.
+    ``sense`` publisher has a matching subscriber; then for tick k = 0, 1, ...: wait until the recorder
+    holds tick ``k - RECORDER_WINDOW`` (its ``recorded`` progress), publish ``truth(k)``, ``sense(k)``
+    to each robot and ``clock(k)``; wait for ``cmd(k)`` from every controller of the run for as long as
+    it takes; integrate one ``dt``. Nothing decided waits on the wall clock, so the run is deterministic.
+
+    The wait set is every controller of the config, whether its liveliness token is up or not: a
+    controller whose zenoh link dropped (its token goes away) but whose process lives comes back, and a
+    process that dies is the launcher's to report (it stops the run). The wall clock only drives the
+    **watchdog** and **catch-up**: a tick that waits ``RESEND_S`` re-sends ``truth(k)``, the waiting
+    robots' ``sense(k)`` and ``clock(k)`` (and does so at once when a waited-for controller's token comes
+    back), since a process whose link dropped lost what was sent meanwhile; receivers take duplicates
+    idempotently. After ``sim.cmd_timeout_s`` the simulator publishes a ``Watchdog`` report on
+    ``fleet/<run>/watchdog`` (who, which tick, waiting for what; again every ``cmd_timeout_s``), and after
+    ``sim.stall_abort_s`` a last report with ``abort`` set, and exits 1.
 realtime
     the same messages on a wall-clock timer (``sim.realtime_factor`` sim seconds per wall second);
     each robot drives with the latest command that arrived, and a controller that has not answered the
@@ -37,7 +47,16 @@ from fleet.grid import Grid
 from fleet.keys import RECORDER, SIMSERVER, Keys, controller_name
 from fleet.maps import load_map
 from fleet.presence import Presence, wait_for_taps_to_leave
-from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK, StopFlag, base_parser, run_main, setup_logging
+from fleet.proc import (
+    EXIT_CONFIG,
+    EXIT_FAILED,
+    EXIT_OK,
+    DropLog,
+    StopFlag,
+    base_parser,
+    run_main,
+    setup_logging,
+)
 from fleet.proto import fleet_pb2 as pb
 from fleet.seeds import Stream, rng_for
 from simserver.params import BodyParams, FiducialParams, LaserParams, TargetParams
@@ -45,6 +64,59 @@ from simserver.world import Pose, World, random_poses, warm_up
 
 STARTUP_TIMEOUT_S = 120.0
 TAPS_TIMEOUT_S = 15.0  # after the run, how long to wait for the recorder to leave before closing
+
+RECORDER_WINDOW = 50
+"""Lockstep: the most ticks the simulator runs ahead of the recorder.
+
+Before it publishes ``sense(k)`` the simulator waits until the recorder's ``recorded`` progress (the
+newest tick it holds on every wire channel) is at least ``k - RECORDER_WINDOW``. A recorder that falls
+behind (a slow disk, a loaded machine) then holds the fleet back instead of queueing an unbounded
+backlog in zenoh and in its own inbox; 50 ticks is far more than the recorder's progress period
+(``fleet.tools.recorder.PROGRESS_EVERY``), so a recorder that keeps up never makes the fleet wait.
+"""
+
+RESEND_S = 1.0
+"""Lockstep catch-up: a tick that has waited this long (wall seconds) re-sends its messages to whoever
+it still waits for, and again every RESEND_S. It decides nothing: a receiver drops a tick it holds."""
+
+ABORT_GRACE_S = 5.0  # after the abort report, how long to wait for the launcher to stop the process
+
+
+class Stall:
+    """The wall-clock side of one lockstep wait: when to re-send, report and give up.
+
+    >>> s = Stall(report_s=10.0, abort_s=60.0, now=0.0)
+    >>> s.wake_in(0.0), s.resend_due(0.5), s.resend_due(1.0), s.report_due(10.0), s.abort_due(59.0)
+    (1.0, False, True, True, False)
+    """
+
+    def __init__(self, report_s: float, abort_s: float, now: float | None = None) -> None:
+        self.started = time.monotonic() if now is None else now
+        self.report_s = report_s
+        self.next_resend = self.started + RESEND_S
+        self.next_report = self.started + report_s
+        self.abort_at = self.started + abort_s
+
+    def waited(self, now: float) -> float:
+        return now - self.started
+
+    def wake_in(self, now: float) -> float:
+        return max(0.0, min(self.next_resend, self.next_report, self.abort_at) - now)
+
+    def resend_due(self, now: float) -> bool:
+        if now < self.next_resend:
+            return False
+        self.next_resend = now + RESEND_S
+        return True
+
+    def report_due(self, now: float) -> bool:
+        if now < self.next_report:
+            return False
+        self.next_report += self.report_s
+        return True
+
+    def abort_due(self, now: float) -> bool:
+        return now >= self.abort_at
 
 
 def _pose(p: PoseConfig) -> Pose:
@@ -131,6 +203,13 @@ class SimNode:
         self.alive = Presence(keys)
         self.missed = dict.fromkeys(self.robot_ids, 0)
         self.malformed = 0
+        self.drops = DropLog(log)
+        self.duplicates = 0  # commands for a tick already done (a controller re-sending after a gap)
+        self.recorded = -1  # the recorder's progress: the newest tick it holds on every wire channel
+        self.bound_by_recorder = False  # lockstep with a recorder in the run: keep within RECORDER_WINDOW
+        self.last_sent: dict[str, bytes] = {}  # the newest tick's messages, by key, for re-sending
+        self.away: set[str] = set()  # processes whose token went away (link drop or death)
+        self.stalled_on: str | None = None  # the abort report's one line, once the run is stopped
         self.pending_events: list[str] = []
         self.last_tick = cfg.ticks - 1
         self.latest_cmd: dict[str, tuple[float, float]] = {}
@@ -141,17 +220,38 @@ class SimNode:
     def declare(self) -> None:
         for rid in self.robot_ids:
             self.bus.subscribe(self.keys.cmd(rid), self.inbox)
+        self.bus.subscribe(self.keys.recorded, self.inbox)
         self.bus.watch_alive(self.keys.alive_all(), self.inbox)
         self.bus.serve(self.keys.map, lambda: self.map_payload)
         self.bus.declare_alive(self.keys.alive_of(SIMSERVER))
 
-    def _note_alive(self, ev: AliveEvent) -> None:
+    def _note_alive(self, ev: AliveEvent) -> str | None:
+        """Apply a liveliness event; the name of a process that came back after going away, else None."""
         change = self.alive.update(ev)
-        if change is not None and not change[1]:
-            self.log.warning("%s went away", change[0])
+        if change is None:
+            return None
+        name, joined = change
+        if not joined:
+            self.away.add(name)
+            self.log.warning("%s went away (it stays in the wait set)", name)
+            return None
+        if name in self.away:
+            self.away.discard(name)
+            self.log.info("%s is back", name)
+            return name
+        return None
 
     def live_controllers(self) -> list[str]:
         return [rid for rid in self.robot_ids if controller_name(rid) in self.alive]
+
+    def _take_progress(self, msg: Message) -> None:
+        try:
+            progress = wire.decode(pb.Progress, msg.payload)
+        except wire.WireError as exc:
+            self.malformed += 1
+            self.drops.dropped(self.keys.relative(msg.key), f"malformed: {exc}")
+            return
+        self.recorded = max(self.recorded, int(progress.tick))
 
     def wait_for_fleet(self) -> bool:
         """Block until every controller and the recorder are up and subscribed."""
@@ -169,8 +269,15 @@ class SimNode:
             if isinstance(item, AliveEvent):
                 self._note_alive(item)
             elif isinstance(item, Message):
-                self._take_cmd(item, -1)
+                self._take(item, -1)
         return False
+
+    def _take(self, msg: Message, tick: int) -> str | None:
+        """File one message: the recorder's progress, or a command (its robot id if it is for ``tick``)."""
+        if msg.key == self.keys.recorded:
+            self._take_progress(msg)
+            return None
+        return self._take_cmd(msg, tick)
 
     def _take_cmd(self, msg: Message, tick: int) -> str | None:
         """Decode a command; returns its robot id if it is the one for ``tick``."""
@@ -178,32 +285,49 @@ class SimNode:
             cmd = wire.decode(pb.Command, msg.payload)
         except wire.WireError as exc:
             self.malformed += 1
-            self.log.warning("dropped malformed command on %s: %s", msg.key, exc)
+            self.drops.dropped(msg.key, f"malformed command: {exc}")
             return None
         rid = self.keys.robot_of(msg.key)
         if rid not in self.missed or cmd.robot_id != rid:
             self.malformed += 1
-            self.log.warning("dropped command with robot id %r on %s", cmd.robot_id, msg.key)
+            self.drops.dropped(msg.key, f"command with robot id {cmd.robot_id!r}")
             return None
         if self.cfg.sim.mode == "realtime":
             if cmd.tick >= self.latest_cmd_tick.get(rid, -1):
                 self.latest_cmd[rid] = (cmd.linear_mps, cmd.angular_radps)
                 self.latest_cmd_tick[rid] = int(cmd.tick)
             return rid if cmd.tick == tick else None
+        if cmd.tick < tick:
+            self.duplicates += 1  # a controller re-sending an old tick after a gap: already done
+            return None
         if cmd.tick != tick:
-            self.log.warning("dropped command for tick %d from %s during tick %d", cmd.tick, rid, tick)
+            self.malformed += 1
+            self.drops.dropped(msg.key, f"command for tick {cmd.tick} during tick {tick}")
             return None
         self.latest_cmd[rid] = (cmd.linear_mps, cmd.angular_radps)
         return rid
 
     # -- ticks --------------------------------------------------------------------------------------------
+    def _send(self, key: str, payload: bytes) -> None:
+        self.last_sent[key] = payload
+        self.bus.publish(key, payload)
+
+    def resend(self, robots: list[str]) -> None:
+        """Re-publish the newest tick's truth, the sense frames of ``robots`` and clock, byte for byte."""
+        keys = [self.keys.truth, *(self.keys.sense(r) for r in robots), self.keys.clock]
+        for key in keys:
+            payload = self.last_sent.get(key)
+            if payload is not None:
+                self.bus.publish(key, payload)
+
     def publish_tick(self) -> None:
+        self.last_sent = {}
         w = self.world
         tick, stamp = w.tick, w.time_ns
         robots, target = w.truth()
         senses = w.sense()
         stalled = {s.robot_id: s.stalled for s in senses}
-        self.bus.publish(
+        self._send(
             self.keys.truth,
             wire.encode_truth(
                 tick=tick,
@@ -218,7 +342,7 @@ class SimNode:
         )
         self.pending_events = []
         for s in senses:
-            self.bus.publish(
+            self._send(
                 self.keys.sense(s.robot_id),
                 wire.encode_sense(
                     tick=tick,
@@ -234,34 +358,71 @@ class SimNode:
                     stalled=s.stalled,
                 ),
             )
-        self.bus.publish(
-            self.keys.clock, wire.encode_clock(tick=tick, stamp_ns=stamp, last_tick=self.last_tick)
-        )
+        self._send(self.keys.clock, wire.encode_clock(tick=tick, stamp_ns=stamp, last_tick=self.last_tick))
 
-    def collect_lockstep(self, tick: int) -> dict[str, tuple[float, float]]:
-        waiting = set(self.live_controllers())
-        got: dict[str, tuple[float, float]] = {}
-        deadline = time.monotonic() + self.cfg.sim.cmd_timeout_s
-        while waiting and not self.stop:
-            left = deadline - time.monotonic()
-            if left <= 0:
-                break
-            item = self.inbox.get(min(left, 0.25))
+    def _stall_step(self, stall: Stall, tick: int, what: str, missing: list[str], resend: list[str]) -> bool:
+        """The wall-clock duties of a wait that still misses ``missing`` (process names): re-send, report,
+        abort. False once the stall has lasted ``sim.stall_abort_s`` (the abort report is out)."""
+        now = time.monotonic()
+        if stall.resend_due(now):
+            self.resend(resend)
+        report = stall.report_due(now)
+        abort = stall.abort_due(now)
+        if report or abort:
+            waited = stall.waited(now)
+            self.bus.publish(
+                self.keys.watchdog,
+                pb.Watchdog(
+                    tick=tick, waiting_for=what, processes=sorted(missing), waited_s=waited, abort=abort
+                ).SerializeToString(),
+            )
+            line = f"stalled at tick {tick}: waiting for {what} from {', '.join(sorted(missing))} for {waited:.0f} s"
+            if abort:
+                self.stalled_on = line
+                self.log.error("%s; stopping the run (sim.stall_abort_s)", line)
+                return False
+            self.log.warning(line)
+        return True
+
+    def wait_for_recorder(self, tick: int) -> bool:
+        """Lockstep: block until the recorder holds tick ``tick - RECORDER_WINDOW``; False on stop or abort."""
+        need = tick - RECORDER_WINDOW
+        if not self.bound_by_recorder or self.recorded >= need:
+            return True
+        stall = Stall(self.cfg.sim.cmd_timeout_s, self.cfg.sim.stall_abort_s)
+        while self.recorded < need and not self.stop:
+            item = self.inbox.get(stall.wake_in(time.monotonic()))
             if isinstance(item, AliveEvent):
                 self._note_alive(item)
-                waiting &= set(self.live_controllers())
             elif isinstance(item, Message):
-                rid = self._take_cmd(item, tick)
+                self._take(item, tick - 1)
+            if self.recorded < need and not self._stall_step(stall, tick - 1, "recorded", [RECORDER], []):
+                return False
+        return not self.stop
+
+    def collect_lockstep(self, tick: int) -> dict[str, tuple[float, float]] | None:
+        """Every controller's ``cmd(tick)``, however long it takes; None on stop or after a stall abort."""
+        waiting = set(self.robot_ids)
+        got: dict[str, tuple[float, float]] = {}
+        stall = Stall(self.cfg.sim.cmd_timeout_s, self.cfg.sim.stall_abort_s)
+        while waiting and not self.stop:
+            item = self.inbox.get(stall.wake_in(time.monotonic()))
+            if isinstance(item, AliveEvent):
+                back = self._note_alive(item)
+                rid = back.partition("/")[2] if back and back.startswith("controller/") else None
+                if rid in waiting:
+                    self.resend([rid])  # its link came back: what it missed meanwhile is lost
+            elif isinstance(item, Message):
+                rid = self._take(item, tick)
                 if rid is not None and rid in waiting:
                     waiting.discard(rid)
                     got[rid] = self.latest_cmd[rid]
-        for rid in self.robot_ids:
-            if rid not in got:
-                self.missed[rid] += 1
-                line = f"missed command: {rid} sent no cmd for tick {tick}; it holds still"
-                self.pending_events.append(line)
-                self.log.warning(line)
-        return got
+            if waiting:
+                order = [r for r in self.robot_ids if r in waiting]
+                names = [controller_name(r) for r in order]
+                if not self._stall_step(stall, tick, "cmd", names, order):
+                    return None
+        return None if self.stop else got
 
     def collect_realtime(self, tick: int, until: float) -> dict[str, tuple[float, float]]:
         while not self.stop:
@@ -284,11 +445,22 @@ class SimNode:
         warm_up(self.world)
         self.log.info("kernels ready in %.2f s", time.perf_counter() - t0)
 
+    def _stopped(self, tick: int) -> int:
+        """The run ends inside tick ``tick``: a stop signal (exit 0) or a stall abort (exit 1)."""
+        if self.stalled_on is None:
+            self.log.info("stopping at tick %d: %s", tick, self.stop.reason)
+            return EXIT_OK
+        deadline = time.monotonic() + ABORT_GRACE_S  # let the launcher read the report and stop the fleet
+        while not self.stop and time.monotonic() < deadline:
+            self.inbox.get(0.1)
+        return EXIT_FAILED
+
     def run(self) -> int:
         self.warm_up()  # before the liveliness token: tick 0 must not be the tick that compiles
         self.declare()
         if not self.wait_for_fleet():
             return EXIT_FAILED if not self.stop else EXIT_OK
+        self.bound_by_recorder = self.cfg.sim.mode == "lockstep" and RECORDER in self.alive
         period_s = self.cfg.sim.dt_s / self.cfg.sim.realtime_factor
         next_tick = started = time.monotonic()
         for tick in range(self.cfg.ticks):
@@ -296,10 +468,15 @@ class SimNode:
                 self.log.info("stopping at tick %d: %s", tick, self.stop.reason)
                 return EXIT_OK
             t0 = time.perf_counter()
+            if self.cfg.sim.mode == "lockstep" and not self.wait_for_recorder(tick):
+                return self._stopped(tick)
             self.publish_tick()
             t1 = time.perf_counter()
             if self.cfg.sim.mode == "lockstep":
-                cmds = self.collect_lockstep(tick)
+                got = self.collect_lockstep(tick)
+                if got is None:
+                    return self._stopped(tick)
+                cmds = got
             else:
                 next_tick += period_s
                 cmds = self.collect_realtime(tick, next_tick)
@@ -317,7 +494,11 @@ class SimNode:
             wire.encode_clock(tick=w.tick, stamp_ns=w.time_ns, last_tick=self.last_tick, final=True),
         )
         self.log.info(
-            "run over after %d ticks; missed commands %s; malformed %d", w.tick, self.missed, self.malformed
+            "run over after %d ticks; missed commands %s; malformed %d; repeated commands %d",
+            w.tick,
+            self.missed,
+            self.malformed,
+            self.duplicates,
         )
         if self.cfg.sim.mode == "realtime":
             wall = time.monotonic() - started

@@ -1,4 +1,4 @@
-"""The simulator's lockstep loop over the in-memory bus: tick order, waiting, misses, malformed input."""
+"""The simulator's lockstep loop over the in-memory bus: tick order, waiting, catch-up, watchdog, bad input."""
 
 from __future__ import annotations
 
@@ -19,11 +19,11 @@ ROOT = Path(__file__).resolve().parents[1]
 A1 = ROOT / "configs" / "maps" / "a1_figure8.yaml"
 
 
-def config(tmp_path: Path, duration_s: float, timeout_s: float = 5.0) -> Path:
+def config(tmp_path: Path, duration_s: float, timeout_s: float = 5.0, abort_s: float = 60.0) -> Path:
     p = tmp_path / "c.yaml"
     p.write_text(
         f"map: {{path: {A1}}}\n"
-        f"sim: {{duration_s: {duration_s}, cmd_timeout_s: {timeout_s}}}\n"
+        f"sim: {{duration_s: {duration_s}, cmd_timeout_s: {timeout_s}, stall_abort_s: {abort_s}}}\n"
         "robots:\n  - {id: r1, start: {x_m: 8.5, y_m: 1.1, theta_deg: 0}}\n"
         "  - {id: r2, start: {x_m: 11.5, y_m: 1.1, theta_deg: 0}}\n"
         "target: {behaviour: none}\n"
@@ -32,18 +32,29 @@ def config(tmp_path: Path, duration_s: float, timeout_s: float = 5.0) -> Path:
 
 
 def fake_controller(
-    net: MemoryNetwork, keys: Keys, rid: str, *, skip_tick: int | None = None, garbage: bool = False
+    net: MemoryNetwork,
+    keys: Keys,
+    rid: str,
+    *,
+    skip_tick: int | None = None,
+    skip_times: int = 1_000_000,
+    garbage: bool = False,
 ) -> threading.Thread:
-    """Answers every sense(k) with cmd(k) = (0.2 m/s, 0), except ``skip_tick``."""
+    """Answers every sense(k) with cmd(k) = (0.2 m/s, 0), except the first ``skip_times`` of ``skip_tick``."""
     bus = MemoryBus(net)
     inbox = Inbox()
     bus.subscribe(keys.sense(rid), inbox)
     bus.subscribe(keys.clock, inbox)
     bus.declare_alive(keys.alive("controller", rid))
 
+    skipped = [0]
+
     def loop() -> None:
         while True:
             msg = inbox.get(10)
+            if msg is None:
+                bus.close()
+                return
             assert isinstance(msg, Message)
             if msg.key == keys.clock:
                 if wire.decode(pb.Clock, msg.payload).final:
@@ -53,7 +64,9 @@ def fake_controller(
             frame = wire.decode(pb.SensorFrame, msg.payload)
             if garbage:
                 bus.publish(keys.cmd(rid), b"\xff\xfe not protobuf")
-            if frame.tick != skip_tick:
+            if frame.tick == skip_tick and skipped[0] < skip_times:
+                skipped[0] += 1
+            else:
                 bus.publish(
                     keys.cmd(rid),
                     wire.encode_command(
@@ -76,10 +89,13 @@ def run_sim(
     timeout_s: float = 5.0,
     *,
     skip_tick: int | None = None,
+    skip_times: int = 1_000_000,
     garbage: bool = False,
     bus_type: type[MemoryBus] = MemoryBus,
-) -> tuple[SimNode, list[pb.Truth], list[pb.Clock]]:
-    cfg = load_config(config(tmp_path, duration_s, timeout_s))
+    abort_s: float = 60.0,
+    exit_code: int = 0,
+) -> tuple[SimNode, list[pb.Truth], list[pb.Clock], list[Message]]:
+    cfg = load_config(config(tmp_path, duration_s, timeout_s, abort_s))
     keys = Keys("t")
     net = MemoryNetwork()
     tap = Inbox()
@@ -97,25 +113,27 @@ def run_sim(
 
     threading.Thread(target=recorder_leaves_after_the_final_clock, daemon=True).start()
     threads = [
-        fake_controller(net, keys, "r1", skip_tick=skip_tick, garbage=garbage),
+        fake_controller(net, keys, "r1", skip_tick=skip_tick, skip_times=skip_times, garbage=garbage),
         fake_controller(net, keys, "r2"),
     ]
     node = SimNode(cfg, keys, bus_type(net), logging.getLogger("test"), StopFlag())
-    assert node.run() == 0
-    assert recorder.closed  # the simulator closed only after the recorder had left
-    for t in threads:
-        t.join(10)
-    truths, clocks = [], []
+    assert node.run() == exit_code
+    if exit_code == 0:
+        assert recorder.closed  # the simulator closed only after the recorder had left
+        for t in threads:
+            t.join(10)
+    truths, clocks, everything = [], [], []
     for msg in tap.drain():
+        everything.append(msg)
         if msg.key == keys.truth:
             truths.append(wire.decode(pb.Truth, msg.payload))
         elif msg.key == keys.clock:
             clocks.append(wire.decode(pb.Clock, msg.payload))
-    return node, truths, clocks
+    return node, truths, clocks, everything
 
 
 def test_lockstep_runs_every_tick_and_moves_robots(tmp_path):
-    node, truths, clocks = run_sim(tmp_path, duration_s=1.0)
+    node, truths, clocks, _ = run_sim(tmp_path, duration_s=1.0)
     assert [c.tick for c in clocks] == list(range(11)) and clocks[-1].final and not clocks[-2].final
     assert [c.stamp_ns for c in clocks[:-1]] == [k * 100_000_000 for k in range(10)]
     assert len(truths) == 10
@@ -125,15 +143,44 @@ def test_lockstep_runs_every_tick_and_moves_robots(tmp_path):
     assert node.missed == {"r1": 0, "r2": 0}
 
 
-def test_a_missing_command_is_counted_and_the_robot_holds_still(tmp_path):
-    node, truths, _ = run_sim(tmp_path, duration_s=1.0, timeout_s=0.3, skip_tick=4)
-    assert node.missed == {"r1": 1, "r2": 0}
-    assert any("missed command: r1" in e for t in truths for e in t.events)
-    assert truths[-1].robots[0].missed_commands == 1
+def test_a_lost_command_is_asked_again_and_never_decides_the_tick(tmp_path):
+    """A command that does not come is waited for: the watchdog reports it, the simulator re-sends the
+    tick's messages, and the answer to the re-sent sense(k) drives tick k as the first would have."""
+    node, truths, clocks, msgs = run_sim(tmp_path, duration_s=1.0, timeout_s=0.3, skip_tick=4, skip_times=1)
+    assert node.missed == {"r1": 0, "r2": 0}
+    assert not any("missed command" in e for t in truths for e in t.events)
+    reports = [pb.Watchdog.FromString(m.payload) for m in msgs if m.key == Keys("t").watchdog]
+    assert reports and all(r.tick == 4 and list(r.processes) == ["controller/r1"] for r in reports)
+    assert not any(r.abort for r in reports) and reports[0].waiting_for == "cmd"
+    senses = [wire.decode(pb.SensorFrame, m.payload).tick for m in msgs if m.key == Keys("t").sense("r1")]
+    assert senses == [0, 1, 2, 3, 4, 4, 5, 6, 7, 8, 9]  # sense(4) again, byte for byte the same frame
+    assert [c.tick for c in clocks] == [0, 1, 2, 3, 4, 4, 5, 6, 7, 8, 9, 10]
+    # what the robots did does not depend on the wait: the same truth as an undisturbed run
+    _, undisturbed, _, _ = run_sim(tmp_path, duration_s=1.0)
+    assert [t.SerializeToString() for t in dedup(truths)] == [t.SerializeToString() for t in undisturbed]
+
+
+def dedup(truths: list[pb.Truth]) -> list[pb.Truth]:
+    out: list[pb.Truth] = []
+    for t in truths:
+        if not out or t.tick > out[-1].tick:
+            out.append(t)
+    return out
+
+
+def test_a_stall_past_stall_abort_s_stops_the_simulator_with_exit_1(tmp_path):
+    node, truths, _, msgs = run_sim(
+        tmp_path, duration_s=1.0, timeout_s=0.3, abort_s=1.5, skip_tick=2, exit_code=1
+    )
+    reports = [pb.Watchdog.FromString(m.payload) for m in msgs if m.key == Keys("t").watchdog]
+    assert reports[-1].abort and reports[-1].tick == 2 and list(reports[-1].processes) == ["controller/r1"]
+    assert reports[-1].waited_s >= 1.5 and not any(r.abort for r in reports[:-1])
+    assert node.stalled_on is not None and "controller/r1" in node.stalled_on
+    assert [t.tick for t in dedup(truths)] == [0, 1, 2]
 
 
 def test_malformed_commands_are_counted_and_dropped(tmp_path):
-    node, truths, _ = run_sim(tmp_path, duration_s=0.5, garbage=True)
+    node, truths, _, _ = run_sim(tmp_path, duration_s=0.5, garbage=True)
     assert node.malformed == 5
     assert node.missed == {"r1": 0, "r2": 0}
     assert len(truths) == 5
@@ -158,6 +205,6 @@ def test_the_simulator_warms_up_before_it_declares_anything(tmp_path, monkeypatc
             super().serve(key, reply)
 
     monkeypatch.setattr(simserver.node, "warm_up", recorded_warm_up)
-    node, truths, _ = run_sim(tmp_path, duration_s=0.3, bus_type=RecordingBus)
+    node, truths, _, _ = run_sim(tmp_path, duration_s=0.3, bus_type=RecordingBus)
     assert order == ["warm-up starts", "warm-up done", "map queryable", "token"]
     assert len(truths) == 3 and node.missed == {"r1": 0, "r2": 0}
