@@ -1,10 +1,23 @@
 """One searcher's process: decode, call the brain, encode.
 
-The loop of DESIGN's lockstep: on ``sense(k)`` the controller also waits for ``share(k-1)`` from each
-live teammate (none in comms mode ``none``: a robot then knows no teammate), runs one
-:meth:`controller.brain.Brain.step`, and publishes ``share(k)``, ``cloud(k)`` and ``cmd(k)``, in that
-order. Its inputs at tick k are exactly ``sense(k)`` and the teammates' ``share(k-1)`` whatever the
-timing, which is what makes a lockstep run deterministic. A final ``clock`` ends the process.
+The loop of DESIGN's lockstep: on ``sense(k)`` the controller also waits for ``share(k-1)`` from every
+teammate of the config (none in comms mode ``none``: a robot then knows no teammate), for as long as it
+takes, runs one :meth:`controller.brain.Brain.step`, and publishes ``share(k)``, ``cloud(k)`` and
+``cmd(k)``, in that order. Its inputs at tick k are exactly ``sense(k)`` and the teammates'
+``share(k-1)`` whatever the timing, which is what makes a lockstep run deterministic. A teammate whose
+liveliness token goes away stays in the wait set (a link that dropped comes back; a process that died
+is the launcher's to report).
+
+Catch-up after a dropped link: the controller keeps what it published for its last two ticks. A
+``sense`` for a tick it already answered (the simulator re-sends it when a command is late) makes it
+re-publish that tick's share, cloud and cmd; a wait for a tick's inputs that lasts ``RESEND_S``, or a
+teammate's or the simulator's token coming back, makes it re-publish its kept shares and its newest
+outputs, since whoever was away lost them. Duplicates it receives are dropped (a sense or share it
+already holds or no longer needs).
+
+Only the simulator's clock ends the process: a final ``clock`` counts when
+:class:`fleet.presence.ClockSequence` takes it as the simulator's next and it follows the last tick this
+controller answered, so a forged ``Clock{final: true}`` from another client ends nothing.
 
 The map comes from the simulator's ``map`` queryable, not from a file, so a controller can run on
 another machine with only the config. Malformed messages are counted, logged and dropped.
@@ -33,13 +46,26 @@ from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.grid import Grid
 from fleet.keys import SIMSERVER, Keys, controller_name
 from fleet.maps import downsample, free_space
-from fleet.presence import Presence, wait_for_taps_to_leave
-from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK, StopFlag, base_parser, run_main, setup_logging
+from fleet.presence import ClockSequence, Presence, wait_for_taps_to_leave
+from fleet.proc import (
+    EXIT_CONFIG,
+    EXIT_FAILED,
+    EXIT_OK,
+    DropLog,
+    StopFlag,
+    base_parser,
+    run_main,
+    setup_logging,
+)
 from fleet.proto import fleet_pb2 as pb
 from fleet.seeds import Stream, rng_for
 
 MAP_TIMEOUT_S = 60.0
 TAPS_TIMEOUT_S = 15.0  # after the run, how long to wait for the recorder to leave before closing
+RESEND_S = 1.0
+"""Lockstep catch-up: a wait for a tick's inputs that lasts this long (wall seconds) re-publishes this
+controller's kept outputs, and again every RESEND_S; it decides nothing (receivers drop duplicates)."""
+KEEP_TICKS = 2  # a teammate one tick behind still needs this controller's share of the tick before last
 
 
 def brain_params(cfg: FleetConfig, robot_id: str) -> BrainParams:
@@ -79,9 +105,15 @@ class ControllerNode:
         self.teammate_ids = [r for r in cfg.robot_ids if r != robot_id] if cfg.comms.mode != "none" else []
         self.priority = {r.id: r.priority for r in cfg.robots}
         self.inbox = Inbox()
-        # Teammates count as live from the start (the simulator starts tick 0 only once every controller is
-        # up); one leaves the wait set only when its liveliness token is seen to go away.
+        # Presence is for catch-up only (re-send when a process comes back): the wait set is every teammate.
         self.alive = Presence(keys, (controller_name(r) for r in self.teammate_ids))
+        self.away: set[str] = set()  # processes whose token went away and has not come back yet
+        self.clock = ClockSequence()
+        self.tick = 0  # the next tick to step: every tick before it is answered
+        self.sent: dict[int, list[tuple[str, bytes]]] = {}  # what each of the last KEEP_TICKS ticks published
+        self.drops = DropLog(log)
+        self.duplicates = 0  # sense or share frames received again (a sender catching up after a gap)
+        self.repeats = 0  # times this controller re-published kept outputs
         self.senses: dict[int, pb.SensorFrame] = {}
         self.shares: dict[tuple[int, str], pb.Share] = {}
         self.malformed = 0
@@ -142,8 +174,38 @@ class ControllerNode:
 
     def _note_alive(self, ev: AliveEvent) -> None:
         change = self.alive.update(ev)
-        if change is not None and not change[1]:
-            self.log.warning("%s went away", change[0])
+        if change is None:
+            return
+        name, joined = change
+        if not joined:
+            self.away.add(name)
+            self.log.warning("%s went away (it stays in the wait set)", name)
+        elif name in self.away:
+            self.away.discard(name)
+            self.log.info("%s is back", name)
+            if not self.realtime:
+                self.republish()  # it (or this process, if it was this link that dropped) lost them
+
+    def republish(self, tick: int | None = None) -> None:
+        """Publish kept outputs again: all of ``tick``'s, or (None) every kept share and the newest tick's
+        cloud and cmd. Receivers take what they lack and drop the rest."""
+        if not self.sent:
+            return
+        self.repeats += 1
+        if tick is not None:
+            for key, payload in self.sent.get(tick, []):
+                self.bus.publish(key, payload)
+            return
+        newest = max(self.sent)
+        share_key = self.keys.share(self.robot_id)
+        for t in sorted(self.sent):
+            for key, payload in self.sent[t]:
+                if t == newest or key == share_key:
+                    self.bus.publish(key, payload)
+
+    def _publish(self, tick: int, key: str, payload: bytes) -> None:
+        self.sent.setdefault(tick, []).append((key, payload))
+        self.bus.publish(key, payload)
 
     def _take(self, msg: Message) -> bool:
         """File one message; True when the run is over."""
@@ -151,12 +213,26 @@ class ControllerNode:
         try:
             if rel == "clock":
                 clock = wire.decode(pb.Clock, msg.payload)
-                return bool(clock.final)
+                if clock.final and not self.realtime and int(clock.tick) != self.tick:
+                    self.drops.dropped(
+                        rel, f"final clock at tick {clock.tick}, not after tick {self.tick - 1}"
+                    )
+                    return False
+                if not self.clock.accept(clock):
+                    self.drops.dropped(rel, f"clock tick {clock.tick} out of sequence")
+                    return False
+                return self.clock.final
             if rel.endswith("/sense"):
                 sense = wire.decode(pb.SensorFrame, msg.payload)
                 if len(sense.scan.ranges_m) < 2:
                     raise wire.WireError("scan has fewer than 2 beams")
-                self.senses[int(sense.tick)] = sense
+                tick = int(sense.tick)
+                if not self.realtime and tick < self.tick:
+                    # answered already: the simulator did not get the answer (a dropped link); say it again
+                    self.duplicates += 1
+                    self.republish(tick)
+                    return False
+                self.senses[tick] = sense
             elif rel.endswith("/share"):
                 share = wire.decode(pb.Share, msg.payload)
                 sender = self.keys.robot_of(msg.key)
@@ -164,12 +240,15 @@ class ControllerNode:
                     raise wire.WireError(f"share on {rel} claims robot {share.robot_id!r}")
                 if len(share.particles_xy_m) % 2:
                     raise wire.WireError("odd particle list")
+                if not self.realtime and int(share.tick) < self.tick - 1:
+                    self.duplicates += 1  # needed by a tick already stepped: a teammate catching up
+                    return False
                 self.shares[(int(share.tick), sender)] = share
                 if sender not in self.latest_share or share.tick > self.latest_share[sender].tick:
                     self.latest_share[sender] = share
         except wire.WireError as exc:
             self.malformed += 1
-            self.log.warning("dropped malformed message on %s: %s", rel, exc)
+            self.drops.dropped(rel, f"malformed: {exc}")
         return False
 
     def ready(self, tick: int) -> bool:
@@ -177,8 +256,16 @@ class ControllerNode:
             return False
         if tick == 0:
             return True
-        live = [r for r in self.teammate_ids if controller_name(r) in self.alive]
-        return all((tick - 1, r) in self.shares for r in live)
+        return all((tick - 1, r) in self.shares for r in self.teammate_ids)
+
+    def missing(self, tick: int) -> list[str]:
+        """What tick ``tick`` still waits for, for the log: ``sense(k)``, ``share(k-1) from r2``."""
+        out = [] if tick in self.senses else [f"sense({tick})"]
+        if tick > 0:
+            out += [
+                f"share({tick - 1}) from {r}" for r in self.teammate_ids if (tick - 1, r) not in self.shares
+            ]
+        return out
 
     def observation(self, s: pb.SensorFrame) -> Observation:
         return Observation(
@@ -250,9 +337,12 @@ class ControllerNode:
         for key in [k for k in self.shares if k[0] < tick - 1]:
             del self.shares[key]
         stamp = int(s.stamp_ns)
+        for old in [t for t in self.sent if t <= tick - KEEP_TICKS]:
+            del self.sent[old]
         if self.cfg.comms.mode != "none":
             sh = result.share
-            self.bus.publish(
+            self._publish(
+                tick,
                 self.keys.share(self.robot_id),
                 wire.encode_share(
                     tick=tick,
@@ -268,7 +358,8 @@ class ControllerNode:
         if len(cloud) > cap:
             cloud = cloud[np.linspace(0, len(cloud) - 1, cap).astype(np.int64)] if cap else cloud[:0]
         m = result.metrics
-        self.bus.publish(
+        self._publish(
+            tick,
             self.keys.cloud(self.robot_id),
             wire.encode_cloud(
                 tick=tick,
@@ -286,7 +377,8 @@ class ControllerNode:
                 angular_radps=result.angular_radps,
             ),
         )
-        self.bus.publish(
+        self._publish(
+            tick,
             self.keys.cmd(self.robot_id),
             wire.encode_command(
                 tick=tick,
@@ -305,23 +397,27 @@ class ControllerNode:
             return EXIT_FAILED if not self.stop else EXIT_OK
         self.bus.declare_alive(self.keys.alive("controller", self.robot_id))
         self.log.info("up: planning grid %dx%d at %.2f m", self.grid.cols, self.grid.rows, self.grid.cell_m)
-        tick = 0
         steps = 0
+        waiting_since = time.monotonic()  # when the current tick started to wait for its inputs
+        next_resend = waiting_since + RESEND_S
+        next_report = waiting_since + self.cfg.sim.cmd_timeout_s
         while not self.stop:
             item = self.inbox.get(0.25)
-            if item is None:
-                continue
             # lockstep takes messages one at a time; realtime takes all that queued up and acts on the newest
-            for it in [item, *self.inbox.drain()] if self.realtime else [item]:
+            items = [] if item is None else [item, *self.inbox.drain()] if self.realtime else [item]
+            for it in items:
                 if isinstance(it, AliveEvent):
                     self._note_alive(it)
                 elif self._take(it):
                     self.log.info(
-                        "run over at tick %d; malformed messages dropped: %d; %.2f ms a step; %d frames skipped",
-                        tick,
+                        "run over at tick %d; malformed messages dropped: %d; %.2f ms a step; %d frames skipped; "
+                        "%d duplicates received; re-published %d times",
+                        self.tick,
                         self.malformed,
                         1e3 * self.step_wall_s / max(1, steps),
                         self.skipped,
+                        self.duplicates,
+                        self.repeats,
                     )
                     if not wait_for_taps_to_leave(self.alive, self.inbox, TAPS_TIMEOUT_S):
                         self.log.warning("the recorder was still up %.0f s after the run", TAPS_TIMEOUT_S)
@@ -330,14 +426,32 @@ class ControllerNode:
                 newest = max(self.senses)
                 self.skipped += len(self.senses) - 1
                 self.senses = {newest: self.senses[newest]}
-                tick = newest
-            while self.ready(tick) or (self.realtime and tick in self.senses):
+                self.tick = newest
+            stepped = False
+            while self.ready(self.tick) or (self.realtime and self.tick in self.senses):
                 t0 = time.perf_counter()
-                self.step(tick)
+                self.step(self.tick)
                 self.step_wall_s += time.perf_counter() - t0
                 steps += 1
-                tick += 1
-        self.log.info("stopped at tick %d: %s", tick, self.stop.reason)
+                self.tick += 1
+                stepped = True
+            now = time.monotonic()
+            if stepped:
+                waiting_since, next_resend = now, now + RESEND_S
+                next_report = now + self.cfg.sim.cmd_timeout_s
+            elif not self.realtime:
+                if now >= next_resend:
+                    next_resend = now + RESEND_S
+                    self.republish()  # whoever waits on this controller may have lost its outputs
+                if now >= next_report:
+                    next_report = now + self.cfg.sim.cmd_timeout_s
+                    self.log.warning(
+                        "tick %d has waited %.0f s for %s",
+                        self.tick,
+                        now - waiting_since,
+                        ", ".join(self.missing(self.tick)),
+                    )
+        self.log.info("stopped at tick %d: %s", self.tick, self.stop.reason)
         return EXIT_OK
 
 
