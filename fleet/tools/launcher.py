@@ -12,6 +12,11 @@ that dies is reported by role, id and exit status within the poll period (0.1 s)
 fleet is stopped (the recorder finishes its file) and the run exits 1. Each child's stderr goes to
 ``logs/<run_id>/<role>-<id>.log``; the tail is printed when a child fails.
 
+Stalls: the simulator's lockstep watchdog reports a tick that waits longer than ``sim.cmd_timeout_s``
+on ``fleet/<run>/watchdog``; the launcher prints each report as one line (``launcher: stalled at tick
+272: waiting for cmd from controller r2 for 10 s``). A report with ``abort`` set (the stall lasted
+``sim.stall_abort_s``) stops the fleet and the run exits 1, naming the process it waited for.
+
 With ``--viewer`` the rerun bridge (:mod:`fleet.tools.bridge`) is one more child, started first and waited
 for (its liveliness token follows its subscription) so it misses no tick: it spawns a viewer when there
 is a display ($DISPLAY or $WAYLAND_DISPLAY), else streams to ``--viewer-url`` if given, else saves
@@ -251,6 +256,8 @@ class Launcher:
                 bus.declare_alive(self.keys.alive("launcher", "main"))
                 clock_inbox = Inbox()
                 bus.subscribe(self.keys.clock, clock_inbox)
+                self.watchdog_inbox = Inbox()
+                bus.subscribe(self.keys.watchdog, self.watchdog_inbox)
                 self.children = self.make_children(endpoint)
                 for c in self.children:
                     c.start(env)
@@ -283,6 +290,13 @@ class Launcher:
         try:
             while True:
                 bar = self._read_clock(clock_inbox, bar, 0.0)
+                stalled = self._read_watchdog(bar)
+                if stalled:
+                    if bar is not None:
+                        bar.close()
+                        bar = None
+                    self.stop_all()
+                    return EXIT_FAILED, stalled
                 if self.interrupted:
                     self.say("\nlauncher: interrupted; stopping the fleet")
                     self.stop_all()
@@ -323,6 +337,33 @@ class Launcher:
         finally:
             if bar is not None:
                 bar.close()
+
+    def _read_watchdog(self, bar: Any) -> list[str]:
+        """Print the simulator's stall reports; the failures to stop the run with once one aborts it."""
+        inbox: Inbox | None = getattr(self, "watchdog_inbox", None)
+        if inbox is None:
+            return []
+        for item in inbox.drain():
+            if not isinstance(item, Message):
+                continue
+            try:
+                report = pb.Watchdog.FromString(item.payload)
+            except Exception:
+                continue
+            line = describe_stall(report)
+            if report.abort:
+                self.say(
+                    f"{chr(10) if bar is not None else ''}launcher: {line}; stopping the fleet (sim.stall_abort_s)"
+                )
+                who = ", ".join(_person(p) for p in report.processes) or "the fleet"
+                return [
+                    f"{who}: stalled at tick {report.tick} ({report.waiting_for}) for {report.waited_s:.0f} s"
+                ]
+            if bar is not None:
+                bar.write(f"launcher: {line}", file=self.err)
+            else:
+                self.say(f"launcher: {line}")
+        return []
 
     def _read_clock(self, inbox: Inbox, bar: Any, wait_s: float) -> Any:
         """Advance the progress bar from queued clock messages; wait up to ``wait_s`` for the final one."""
@@ -365,6 +406,28 @@ class Launcher:
             dynamic_ncols=True,
             bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} sim s [{elapsed}<{remaining}]",
         )
+
+
+def _person(process: str) -> str:
+    """``controller/r2`` -> ``controller r2`` (anything else as it is)."""
+    role, sep, ident = process.partition("/")
+    return describe_process(role, ident) if sep and ident else process
+
+
+def describe_stall(report: Any) -> str:
+    """One line for a ``Watchdog`` report.
+
+    >>> describe_stall(pb.Watchdog(tick=272, waiting_for="cmd", processes=["controller/r2"], waited_s=10.2))
+    'stalled at tick 272: waiting for cmd from controller r2 for 10 s'
+    >>> describe_stall(pb.Watchdog(tick=80, waiting_for="recorded", processes=["recorder/rec"], waited_s=3))
+    'stalled at tick 80: waiting for the recorder to catch up for 3 s'
+    """
+    who = ", ".join(_person(p) for p in report.processes)
+    if report.waiting_for == "recorded":
+        what = "the recorder to catch up"
+    else:
+        what = f"{report.waiting_for} from {who}"
+    return f"stalled at tick {report.tick}: waiting for {what} for {report.waited_s:.0f} s"
 
 
 def format_summary(cfg: FleetConfig, result: RunResult, summary: Any) -> str:
