@@ -15,6 +15,10 @@ Foxglove's well-known schemas, so Foxglove and ``rerun RUN.mcap`` show the run w
 transforms, scans, particle clouds, bodies and the event log (including a process whose token went
 away before the run ended). A replay re-publishes the wire channels only.
 
+Progress: every ``PROGRESS_EVERY`` ticks (and at most every ``PROGRESS_REPEAT_S`` again while messages
+arrive) it publishes on ``fleet/<run>/recorded`` a ``Progress`` with the newest tick it holds on every
+wire channel; the simulator in lockstep keeps within ``simserver.node.RECORDER_WINDOW`` ticks of it.
+
 The run ends for the recorder when the simulator's final ``clock`` has arrived and every wire channel
 holds its message of the last tick (or, if one never comes, after a drain timeout of
 ``DRAIN_TIMEOUT_S``), or on SIGTERM; either way the file is finished properly.
@@ -27,18 +31,23 @@ from __future__ import annotations
 import json
 import logging
 import sys
+import time
 from pathlib import Path
 
 from google.protobuf.message import Message as ProtoMessage
 
-from fleet.bus import Bus, ZenohBus
+from fleet.bus import Bus, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, dump_resolved, load_config
 from fleet.keys import RECORDER, Keys
 from fleet.proc import EXIT_CONFIG, StopFlag, base_parser, run_main, setup_logging
+from fleet.proto import fleet_pb2 as pb
 from fleet.tools.mcaplog import METRICS_METADATA, SUMMARY_METADATA, McapLog, SummaryBuilder
 from fleet.tools.metrics import TrialMetrics
 from fleet.tools.tap import DRAIN_TIMEOUT_S, TapProcess
 from fleet.tools.views import ViewBuilder, ViewParams, ViewRecord
+
+PROGRESS_EVERY = 10  # ticks between two progress reports (well inside the simulator's window)
+PROGRESS_REPEAT_S = 1.0  # a report lost to a dropped link is said again this long after, on the next message
 
 
 class Recorder(TapProcess):
@@ -74,6 +83,29 @@ class Recorder(TapProcess):
         self.views = ViewBuilder(ViewParams.from_config(cfg))
         self.summary = SummaryBuilder(cfg.robot_ids)
         self.metrics = TrialMetrics(cfg.robot_ids, cfg.sim.dt_s)
+        self.progress_sent = -1  # the newest complete tick reported on ``recorded``
+        self.progress_at = 0.0  # monotonic time of that report
+
+    def complete_tick(self) -> int:
+        """The newest tick every wire channel holds (-1 if none)."""
+        return min(self.tap.tick_of.get(ch, -1) for ch in self.expected)
+
+    def take(self, msg: Message) -> None:
+        super().take(msg)
+        tick = (
+            self.tap.tick_of.get(self.keys.relative(msg.key), -1)
+            if msg.key.startswith(self.keys.prefix + "/")
+            else -1
+        )
+        now = time.monotonic()
+        if tick < self.progress_sent + PROGRESS_EVERY and now - self.progress_at < PROGRESS_REPEAT_S:
+            return  # cheap test first: nothing new enough to report
+        done = self.complete_tick()
+        if done >= self.progress_sent + PROGRESS_EVERY or (
+            done >= 0 and now - self.progress_at >= PROGRESS_REPEAT_S
+        ):
+            self.progress_sent, self.progress_at = done, now
+            self.bus.publish(self.keys.recorded, pb.Progress(tick=done).SerializeToString())
 
     def write_views(self, records: list[ViewRecord]) -> None:
         for r in records:
