@@ -17,7 +17,9 @@ already holds or no longer needs).
 
 Only the simulator's clock ends the process: a final ``clock`` counts when
 :class:`fleet.presence.ClockSequence` takes it as the simulator's next and it follows the last tick this
-controller answered, so a forged ``Clock{final: true}`` from another client ends nothing.
+controller answered, so a forged ``Clock{final: true}`` from another client ends nothing; a clock ahead
+of the tick this controller is at is not the simulator's either and is dropped, so that it cannot hide
+the real sequence from ClockSequence.
 
 The map comes from the simulator's ``map`` queryable, not from a file, so a controller can run on
 another machine with only the config. Malformed messages are counted, logged and dropped.
@@ -213,10 +215,12 @@ class ControllerNode:
         try:
             if rel == "clock":
                 clock = wire.decode(pb.Clock, msg.payload)
-                if clock.final and not self.realtime and int(clock.tick) != self.tick:
-                    self.drops.dropped(
-                        rel, f"final clock at tick {clock.tick}, not after tick {self.tick - 1}"
-                    )
+                tick = int(clock.tick)
+                if not self.realtime and (tick > self.tick or (clock.final and tick != self.tick)):
+                    # the simulator's clock(k) needs this controller's cmd(k-1) and its final clock the
+                    # last cmd: any other is not the simulator's (a far-ahead one would hide the real ones)
+                    kind = "final clock" if clock.final else "clock"
+                    self.drops.dropped(rel, f"{kind} at tick {tick} after tick {self.tick - 1} answered")
                     return False
                 if not self.clock.accept(clock):
                     self.drops.dropped(rel, f"clock tick {clock.tick} out of sequence")

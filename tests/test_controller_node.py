@@ -211,6 +211,7 @@ def test_a_gap_heals_duplicates_are_answered_and_forged_clocks_end_nothing(tmp_p
     # forged final clocks: out of sequence, or not after the last tick answered
     sim.publish(keys.clock, wire.encode_clock(tick=0, stamp_ns=0, last_tick=0, final=True))
     sim.publish(keys.clock, wire.encode_clock(tick=5, stamp_ns=0, last_tick=4, final=True))
+    sim.publish(keys.clock, wire.encode_clock(tick=10**6, stamp_ns=0, last_tick=4))  # would hide the real one
     thread.join(0.5)
     assert thread.is_alive()
     sim.publish(keys.clock, wire.encode_clock(tick=2, stamp_ns=200_000_000, last_tick=1, final=True))
