@@ -429,7 +429,10 @@ def test_the_tap_believes_only_the_runs_own_messages():
     assert not tap.final_seen
     cmd = wire.encode_command(tick=0, stamp_ns=0, robot_id="r1", linear_mps=0.1, angular_radps=0.0)
     assert take(keys.cmd("r1"), cmd)
-    assert not take(keys.cmd("r1"), cmd)  # the same tick again
+    assert not take(keys.cmd("r1"), cmd)  # the same message again: a re-send, passed over
+    assert tap.resent == 1
+    again = wire.encode_command(tick=0, stamp_ns=0, robot_id="r1", linear_mps=0.5, angular_radps=0.0)
+    assert not take(keys.cmd("r1"), again)  # another command for a tick already taken
     assert not take(keys.cmd("r2"), cmd)  # r1's command on r2's key
     assert not take(keys.cmd("r1"), b"\xff\xff\xff")  # does not decode
     assert take(clock, wire.encode_clock(tick=1, stamp_ns=10**8, last_tick=9))

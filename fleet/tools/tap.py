@@ -40,7 +40,9 @@ class RunTap:
     names the robot of its key; it is newer than the last one on its channel (every wire channel has one
     message a tick); and a clock follows the simulator's sequence (:class:`fleet.presence.ClockSequence`).
     Anything else is counted (``malformed``, ``rejected``) and dropped, and logged at most once a second
-    per channel, so a flood of garbage neither fills the log nor reaches the MCAP.
+    per channel, so a flood of garbage neither fills the log nor reaches the MCAP. A repeat of one of a
+    channel's two newest messages, byte for byte, is a sender's re-send after a dropped link (a
+    controller re-sends its last two shares): counted in ``resent`` and passed over, not dropped input.
     """
 
     def __init__(self, keys: Keys, log: logging.Logger) -> None:
@@ -52,6 +54,8 @@ class RunTap:
         self.malformed = 0
         self.rejected = 0
         self.tick_of: dict[str, int] = {}  # newest tick per wire channel
+        self.last_payload: dict[str, tuple[bytes, ...]] = {}  # the two newest messages taken per channel
+        self.resent = 0  # repeats of a channel's newest message (re-sends after a dropped link)
         self.drops = DropLog(log)
 
     @property
@@ -77,12 +81,16 @@ class RunTap:
             return None
         if decoded is None:
             return None
+        if msg.payload in self.last_payload.get(rel, ()):
+            self.resent += 1  # a sender healing a dropped link re-sends its last messages, byte for byte
+            return None
         why = self._unbelievable(rel, decoded)
         if why:
             self.rejected += 1
             self.drops.dropped(rel, why)
             return None
         self.count += 1
+        self.last_payload[rel] = (*self.last_payload.get(rel, ())[-1:], msg.payload)
         if not isinstance(decoded, pb.Clock) or not decoded.final:
             self.tick_of[rel] = int(decoded.tick)  # type: ignore[attr-defined]
         return rel, decoded
