@@ -40,6 +40,7 @@ import time
 import numpy as np
 
 from controller.brain import Brain, Detection, Observation, SensorGeometry, Teammate
+from controller.comms import CommsModel, delayed_tick, indices
 from controller.params import BrainParams
 from controller.warmup import warm_up
 from fleet import wire
@@ -110,6 +111,15 @@ class ControllerNode:
         self.realtime = cfg.sim.mode == "realtime"
         self.latest_share: dict[str, pb.Share] = {}  # realtime: act on the newest share of each teammate
         self.skipped = 0  # realtime: sense frames superseded before this controller got to them
+        f = cfg.faults
+        self.comms = CommsModel(
+            seed=cfg.sim.seed,
+            drop_prob=f.share_drop_prob,
+            delay_ticks=f.share_delay_ticks,
+            range_m=f.share_range_m,
+            relay=f.share_relay,
+        )
+        self.robot_index = indices(cfg.robot_ids)
 
     def config_sensor_geometry(self) -> SensorGeometry:
         """The sensors as the config gives them (the simulator's laser: beam 0 at -fov/2)."""
@@ -286,10 +296,22 @@ class ControllerNode:
             fiducial_range_m=self.fid.range_max_m,
         )
 
-    def teammates(self, tick: int) -> list[Teammate]:
+    def teammates(self, tick: int, own_xy: tuple[float, float]) -> list[Teammate]:
+        """The teammates' shares this robot uses at ``tick``, after the comms model (faults): in lockstep
+        those of tick ``tick - 1 - share_delay_ticks`` that the model delivers."""
+        use = delayed_tick(tick, self.comms)
+        held: dict[str, pb.Share] = {}
+        for rid in self.teammate_ids:
+            sh = self.latest_share.get(rid) if self.realtime else self.shares.get((use, rid))
+            if sh is not None:
+                held[rid] = sh
+        if not self.comms.perfect:
+            sent = {self.robot_index[rid]: (sh.pose.x_m, sh.pose.y_m) for rid, sh in held.items()}
+            delivered = set(self.comms.deliver(use, self.index, own_xy, sent))
+            held = {rid: sh for rid, sh in held.items() if self.robot_index[rid] in delivered}
         out = []
         for rid in self.teammate_ids:
-            share = self.latest_share.get(rid) if self.realtime else self.shares.get((tick - 1, rid))
+            share = held.get(rid)
             if share is None:
                 continue
             particles = (
@@ -322,8 +344,8 @@ class ControllerNode:
                 self.sensor_geometry(s),
                 rng_for(self.cfg.sim.seed, Stream.CONTROLLER, self.index),
             )
-        result = self.brain.step(self.observation(s), self.teammates(tick))
-        for key in [k for k in self.shares if k[0] < tick - 1]:
+        result = self.brain.step(self.observation(s), self.teammates(tick, (s.odom.x_m, s.odom.y_m)))
+        for key in [k for k in self.shares if k[0] < delayed_tick(tick, self.comms)]:
             del self.shares[key]
         stamp = int(s.stamp_ns)
         for old in [t for t in self.sent if t <= tick - KEEP_TICKS]:
