@@ -505,6 +505,7 @@ def check_against_map(cfg: FleetConfig) -> None:
                 "move it to free space",
             )
     _check_random_starts(cfg, grid, v)
+    _check_fair_start(cfg, grid, v)
     for i, (x, y) in enumerate(cfg.target.waypoints):
         if not bool(grid.is_free_xy(x, y)):
             v.fail(
@@ -560,6 +561,38 @@ def _check_random_starts(cfg: FleetConfig, grid: Any, v: _Validator) -> None:
         )
         fix = f"lower sim.start_clearance_m to {best:g} or less, or {give}" if best >= radius else give
     v.fail("sim.start_clearance_m", problem, fix)
+
+
+def _check_fair_start(cfg: FleetConfig, grid: Any, v: _Validator) -> None:
+    """Fail on ``target.min_start_distance_m`` when the target starts at random, every robot listed has a
+    fixed start, and no random-start cell (in the first robot's region) is that far by map distance from
+    all of them: the simulator's fair start (``simserver.starts``) would find none. Whether a start is
+    in a searcher's view is left to the simulator's own draw."""
+    from fleet.grid import flood_fill, reachable
+    from fleet.maps import start_cells
+
+    t = cfg.target
+    roster = cfg.roster or cfg.robots
+    if t.min_start_distance_m <= 0 or t.start is not None or t.behaviour == "none":
+        return
+    if any(r.start is None for r in roster) or not roster:
+        return
+    ok = start_cells(grid, random_start_clearance_m(cfg))
+    cells = [grid.cell_of(r.start.x_m, r.start.y_m) for r in roster if r.start is not None]
+    r0, c0 = (int(cells[0][0]), int(cells[0][1]))
+    if not ok[r0, c0]:
+        return  # the simulator then draws in the largest region; it reports there
+    ok &= reachable(~ok, [(r0, c0)])
+    for r, c in cells:
+        fill = flood_fill(grid.blocked, (int(r), int(c)))
+        ok &= (fill < 0) | (fill * grid.cell_m >= t.min_start_distance_m - 1e-9)
+    if not ok.any():
+        v.fail(
+            "target.min_start_distance_m",
+            f"no free cell of {cfg.map.path} with room for the target's random start is "
+            f"{t.min_start_distance_m:g} m of map distance from every robot's start",
+            "lower target.min_start_distance_m or move the robots' starts",
+        )
 
 
 def _inside(grid: Any, pose: PoseConfig) -> bool:

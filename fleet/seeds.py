@@ -21,6 +21,7 @@ class Stream(IntEnum):
     SIM_WORLD = 0  # sensor noise, target behaviour
     SIM_STARTS = 1  # random start poses
     CONTROLLER = 2  # one per robot, indexed by the robot's position in the config
+    SIM_TARGET_START = 3  # the target's fair random start (target.min_start_distance_m > 0)
 
 
 def rng_for(seed: int, stream: Stream, index: int = 0) -> np.random.Generator:
