@@ -294,6 +294,7 @@ class ControllerNode:
                 robot_id=self.robot_id,
                 linear_mps=result.linear_mps,
                 angular_radps=result.angular_radps,
+                map_cleared="map_cleared" in result.events,
             ),
         )
 

@@ -126,14 +126,23 @@ def scan_ranges(msg: pb.SensorFrame) -> NDArray[np.float32]:
 
 
 def encode_command(
-    *, tick: int, stamp_ns: int, robot_id: str, linear_mps: float, angular_radps: float
+    *,
+    tick: int,
+    stamp_ns: int,
+    robot_id: str,
+    linear_mps: float,
+    angular_radps: float,
+    map_cleared: bool = False,
 ) -> bytes:
+    """A Command; ``map_cleared`` (off the wire when false) tells the simulator the brain's cloud was
+    wiped out this tick, for ``sim.stop_when: map_cleared``."""
     return pb.Command(
         tick=tick,
         stamp_ns=stamp_ns,
         robot_id=robot_id,
         linear_mps=float(linear_mps),
         angular_radps=float(angular_radps),
+        map_cleared=bool(map_cleared),
     ).SerializeToString()
 
 

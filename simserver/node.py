@@ -169,6 +169,8 @@ class SimNode:
         self.latest_cmd: dict[str, tuple[float, float]] = {}
         self.latest_cmd_tick: dict[str, int] = {}
         self.wall_s = {"publish": 0.0, "wait": 0.0, "step": 0.0}  # where the wall time of ticks goes
+        self.detected_by: list[str] = []  # robots whose frame of the tick just published has a detection
+        self.cleared: dict[str, int] = {}  # robot -> first tick its brain reported "map cleared"
 
     # -- bus ----------------------------------------------------------------------------------------------
     def declare(self) -> None:
@@ -218,6 +220,8 @@ class SimNode:
             self.malformed += 1
             self.log.warning("dropped command with robot id %r on %s", cmd.robot_id, msg.key)
             return None
+        if cmd.map_cleared:
+            self.cleared.setdefault(rid, int(cmd.tick))
         if self.cfg.sim.mode == "realtime":
             if cmd.tick >= self.latest_cmd_tick.get(rid, -1):
                 self.latest_cmd[rid] = (cmd.linear_mps, cmd.angular_radps)
@@ -235,6 +239,7 @@ class SimNode:
         tick, stamp = w.tick, w.time_ns
         robots, target = w.truth()
         senses = w.sense()
+        self.detected_by = [s.robot_id for s in senses if s.fiducials]
         stalled = {s.robot_id: s.stalled for s in senses}
         self.bus.publish(
             self.keys.truth,
@@ -311,6 +316,23 @@ class SimNode:
                 self.missed[rid] += 1
         return dict(self.latest_cmd)
 
+    def stop_rule_met(self, tick: int) -> str:
+        """Why the run ends after ``tick`` by ``sim.stop_when`` ('' to go on; ``duration``: never early).
+
+        ``first_observation`` (paper 5.4, the time to locate the target): a searcher's sensor frame of
+        ``tick`` has a fiducial detection (the target is the only fiducial). ``map_cleared`` (paper 5.2,
+        A2): a searcher's brain reported every particle eliminated in its command for ``tick`` or
+        earlier. The run then ends as at its time limit: the final clock follows the last tick.
+        """
+        rule = self.cfg.sim.stop_when
+        if rule == "first_observation" and self.detected_by:
+            return f"{', '.join(self.detected_by)} saw the target"
+        if rule == "map_cleared":
+            done = sorted(rid for rid, k in self.cleared.items() if k <= tick)
+            if done:
+                return f"{', '.join(done)} cleared the map"
+        return ""
+
     def warm_up(self) -> None:
         """Compile (or load) the kernels by stepping a copy of the world (``simserver.world.warm_up``)."""
         t0 = time.perf_counter()
@@ -344,6 +366,12 @@ class SimNode:
             self.wall_s["publish"] += t1 - t0
             self.wall_s["wait"] += t2 - t1
             self.wall_s["step"] += t3 - t2
+            why = self.stop_rule_met(tick)
+            if why:
+                self.log.info(
+                    "stopping after tick %d (sim.stop_when %s): %s", tick, self.cfg.sim.stop_when, why
+                )
+                break
         w = self.world
         self.bus.publish(
             self.keys.clock,

@@ -61,18 +61,20 @@ class SensorFrame(_message.Message):
     def __init__(self, tick: _Optional[int] = ..., stamp_ns: _Optional[int] = ..., robot_id: _Optional[str] = ..., odom: _Optional[_Union[Pose2D, _Mapping]] = ..., scan: _Optional[_Union[Scan, _Mapping]] = ..., fiducials: _Optional[_Iterable[_Union[Fiducial, _Mapping]]] = ..., stalled: _Optional[bool] = ..., dt_s: _Optional[float] = ...) -> None: ...
 
 class Command(_message.Message):
-    __slots__ = ("tick", "stamp_ns", "robot_id", "linear_mps", "angular_radps")
+    __slots__ = ("tick", "stamp_ns", "robot_id", "linear_mps", "angular_radps", "map_cleared")
     TICK_FIELD_NUMBER: _ClassVar[int]
     STAMP_NS_FIELD_NUMBER: _ClassVar[int]
     ROBOT_ID_FIELD_NUMBER: _ClassVar[int]
     LINEAR_MPS_FIELD_NUMBER: _ClassVar[int]
     ANGULAR_RADPS_FIELD_NUMBER: _ClassVar[int]
+    MAP_CLEARED_FIELD_NUMBER: _ClassVar[int]
     tick: int
     stamp_ns: int
     robot_id: str
     linear_mps: float
     angular_radps: float
-    def __init__(self, tick: _Optional[int] = ..., stamp_ns: _Optional[int] = ..., robot_id: _Optional[str] = ..., linear_mps: _Optional[float] = ..., angular_radps: _Optional[float] = ...) -> None: ...
+    map_cleared: bool
+    def __init__(self, tick: _Optional[int] = ..., stamp_ns: _Optional[int] = ..., robot_id: _Optional[str] = ..., linear_mps: _Optional[float] = ..., angular_radps: _Optional[float] = ..., map_cleared: _Optional[bool] = ...) -> None: ...
 
 class Share(_message.Message):
     __slots__ = ("tick", "stamp_ns", "robot_id", "pose", "target_seen", "target_x_m", "target_y_m", "particles_xy_m")

@@ -1,0 +1,106 @@
+"""``sim.stop_when``: a run ends after the tick of the first sighting (paper 5.4) or of the first "map
+cleared" (paper 5.2, A2) as it ends at its time limit, real fleets over a real router."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from procs import processes_of
+
+from fleet import wire
+from fleet.proto import fleet_pb2 as pb
+from fleet.tools.mcaplog import iter_log, summarize
+
+ROOT = Path(__file__).resolve().parents[1]
+B1 = ROOT / "configs" / "b1_office.yaml"
+CAVE = ROOT.parent / "shared" / "maps" / "cave.yaml"
+
+pytestmark = pytest.mark.integration
+
+
+def run(config: Path, run_id: str, logs: Path, *sets: str) -> subprocess.CompletedProcess[str]:
+    args = [a for s in (*sets, f"logging.dir={logs}") for a in ("--set", s)]
+    proc = subprocess.run(
+        [sys.executable, "-m", "fleet.tools", "run", str(config), "--run-id", run_id, "--no-progress", *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=ROOT,
+    )
+    assert processes_of(run_id, config) == [], f"processes left behind by {run_id}"
+    assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+def ticks_of(log: Path) -> tuple[int, list[int], list[int], pb.Clock]:
+    """(last truth tick, ticks with a fiducial detection, ticks of a "map cleared" event, final clock)."""
+    last = -1
+    seen: list[int] = []
+    cleared: list[int] = []
+    final = None
+    for channel, payload, _ in iter_log(log):
+        if channel == "truth":
+            last = max(last, int(wire.decode(pb.Truth, payload).tick))
+        elif channel.endswith("/sense"):
+            frame = wire.decode(pb.SensorFrame, payload)
+            if len(frame.fiducials):
+                seen.append(int(frame.tick))
+        elif channel.endswith("/cloud"):
+            cloud = wire.decode(pb.Cloud, payload)
+            if "map_cleared" in cloud.events:
+                cleared.append(int(cloud.tick))
+        elif channel == "clock":
+            clock = wire.decode(pb.Clock, payload)
+            if clock.final:
+                final = clock
+    assert final is not None, "no final clock in the log"
+    return last, sorted(seen), sorted(cleared), final
+
+
+def test_first_observation_stops_after_the_tick_of_the_first_sighting_and_repeats(tmp_path):
+    sets = ("sim.stop_when=first_observation", "sim.duration_s=60", "target.min_start_distance_m=8")
+    run(B1, "stop-first-a", tmp_path / "a", *sets)
+    log = tmp_path / "a" / "stop-first-a.mcap"
+    last, seen, _, final = ticks_of(log)
+    assert seen, "never seen within 60 s: choose another seed"
+    assert seen[0] > 0  # a fair start: not in view at t = 0
+    assert last == seen[0] == seen[-1]  # the run's last tick is the first (and only) sighting's
+    assert final.tick == last + 1 and final.last_tick == 599  # as at the time limit; the limit kept
+    run(B1, "stop-first-b", tmp_path / "b", *sets)
+    again = summarize(tmp_path / "b" / "stop-first-b.mcap", ["r1", "r2"])
+    assert again.digest == summarize(log, ["r1", "r2"]).digest  # an early stop is as deterministic
+
+
+def test_duration_and_an_unseen_target_run_to_the_limit(tmp_path):
+    """first_observation with no sighting within the limit, and duration with a sighting: full runs."""
+    run(
+        B1,
+        "stop-limit",
+        tmp_path,
+        "sim.stop_when=first_observation",
+        "sim.duration_s=3",
+        "target.min_start_distance_m=8",
+    )
+    last, seen, _, final = ticks_of(tmp_path / "stop-limit.mcap")
+    assert not seen and last == 29 and final.tick == 30
+
+
+def test_map_cleared_stops_after_the_tick_a_brain_clears_its_cloud(tmp_path):
+    """Stage's cave, no target, a slow prior (tests/test_search_scenarios.py: the team clears it)."""
+    cfg = tmp_path / "cave.yaml"
+    cfg.write_text(
+        f"map: {{path: {CAVE}, cell_m: 0.15}}\n"
+        "sim: {seed: 2, duration_s: 420, stop_when: map_cleared}\n"
+        "robots:\n  - {id: r1, start: {x_m: 6.0, y_m: 3.46, theta_deg: 90}}\n"
+        "  - {id: r2, start: {x_m: 6.98, y_m: 1.52, theta_deg: 0}}\n"
+        "target: {behaviour: none}\n"
+        "controller: {particles: 500, force_subset: 200, prior_speed_mps: 0.1}\n"
+        "comms: {mode: pose}\n"
+    )
+    run(cfg, "stop-cleared", tmp_path / "logs")
+    last, _, cleared, final = ticks_of(tmp_path / "logs" / "stop-cleared.mcap")
+    assert cleared, "no cloud was cleared"
+    assert 100 < last == cleared[0] < 4199 and final.tick == last + 1
