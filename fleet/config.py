@@ -491,7 +491,7 @@ def check_against_map(cfg: FleetConfig) -> None:
             f"use map.cell_m >= {grid.cell_m:g}",
         )
     poses: list[tuple[str, PoseConfig]] = [
-        (f"robots[{i}].start", r.start) for i, r in enumerate(cfg.robots) if r.start is not None
+        (f"robots[{i}].start", r.start) for i, r in enumerate(cfg.roster or cfg.robots) if r.start is not None
     ]
     if cfg.target.start is not None and cfg.target.behaviour != "none":
         poses.append(("target.start", cfg.target.start))
@@ -523,8 +523,9 @@ def random_start_clearance_m(cfg: FleetConfig) -> float:
 
 def random_starts(cfg: FleetConfig) -> list[str]:
     """The fields that start at random: each robot without ``start``, and a target without ``start``
-    (unless its behaviour is ``none``: then there is no target)."""
-    out = [f"robots[{i}]" for i, r in enumerate(cfg.robots) if r.start is None]
+    (unless its behaviour is ``none``: then there is no target). Every robot listed counts, also those
+    ``sim.team_size`` leaves out: the simulator draws their starts too (the target's is judged against them)."""
+    out = [f"robots[{i}]" for i, r in enumerate(cfg.roster or cfg.robots) if r.start is None]
     if cfg.target.start is None and cfg.target.behaviour != "none":
         out.append("target")
     return out

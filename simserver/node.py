@@ -410,7 +410,12 @@ def main() -> int:
         return EXIT_CONFIG
     stop = StopFlag().install()
     with ZenohBus(args.connect) as bus:
-        return SimNode(cfg, Keys(args.run_id), bus, log, stop).run()
+        try:
+            node = SimNode(cfg, Keys(args.run_id), bus, log, stop)
+        except ValueError as exc:  # no room for the random starts, no fair target start: one line
+            print(f"{args.config}: {exc}", flush=True, file=sys.stderr)
+            return EXIT_CONFIG
+        return node.run()
 
 
 if __name__ == "__main__":
