@@ -59,6 +59,7 @@ from fleet.proc import (
 from fleet.proto import fleet_pb2 as pb
 from fleet.seeds import Stream, rng_for
 from simserver.params import SimParams
+from simserver.starts import fair_target_start
 from simserver.world import Pose, World, random_poses, warm_up
 
 STARTUP_TIMEOUT_S = 120.0
@@ -123,31 +124,63 @@ def _pose(p: PoseConfig) -> Pose:
 
 
 def build_world(
-    cfg: FleetConfig, grid: Grid, rng_world: np.random.Generator, rng_starts: np.random.Generator
+    cfg: FleetConfig,
+    grid: Grid,
+    rng_world: np.random.Generator,
+    rng_starts: np.random.Generator,
+    rng_target_start: np.random.Generator | None = None,
 ) -> World:
     """The simulated world of a config (the one place the config meets the simulator's parameters).
 
     Robots and a target without a configured start get random poses in reachable free space, never
-    overlapping each other (``sim.start_clearance_m`` from walls), drawn from their own seed stream.
+    overlapping each other (``sim.start_clearance_m`` from walls), drawn from their own seed stream
+    (``rng_starts``). Every robot of ``cfg.roster`` draws its start; ``sim.team_size`` then keeps the
+    first k (so a robot starts in the same place in every team size).
+
+    The target's random start: with ``target.min_start_distance_m`` > 0 a fair start
+    (:mod:`simserver.starts`: out of every roster robot's view and at least that far by map distance,
+    the paper's sections 5.3 and 5.4) from a stream of its own (``rng_target_start``, default the seed's
+    ``Stream.SIM_TARGET_START``), so it depends on the seed and the roster's starts only; otherwise, as
+    before, the next draw of ``rng_starts`` after the robots'. The target's wander goals come from a
+    child of ``rng_world`` (:class:`simserver.world.World`), independent of the number of robots.
     """
     tgt = cfg.target
     sp = SimParams.from_config(cfg)
     body, laser, fiducial, target = sp.body, sp.laser, sp.fiducial, sp.target
     clearance = max(cfg.sim.start_clearance_m, body.radius_m)
-    fixed = [_pose(r.start) for r in cfg.robots if r.start is not None]
-    missing = [r.id for r in cfg.robots if r.start is None]
+    # every robot listed draws its start, also those sim.team_size leaves out: robot i starts in the same
+    # place in every team size, and the target's start is judged against all of them (paper 5.4)
+    roster = cfg.roster or cfg.robots
+    fixed = [_pose(r.start) for r in roster if r.start is not None]
+    missing = [r.id for r in roster if r.start is None]
     drawn = (
         iter(random_poses(grid, None, len(missing), clearance, rng_starts, avoid=fixed))
         if missing
         else iter(())
     )
-    robots = [(r.id, _pose(r.start) if r.start is not None else next(drawn)) for r in cfg.robots]
+    starts = [(r.id, _pose(r.start) if r.start is not None else next(drawn)) for r in roster]
+    robots = starts[: len(cfg.robots)]
     target_start: Pose | None = None
     if tgt.behaviour != "none":
         if tgt.start is not None:
             target_start = _pose(tgt.start)
+        elif tgt.min_start_distance_m > 0:
+            if rng_target_start is None:
+                rng_target_start = rng_for(cfg.sim.seed, Stream.SIM_TARGET_START)
+            target_start = Pose(
+                *fair_target_start(
+                    grid,
+                    [(p.x_m, p.y_m, p.theta_rad) for _, p in starts],
+                    clearance,
+                    tgt.min_start_distance_m,
+                    body,
+                    target.radius_m,
+                    fiducial,
+                    rng_target_start,
+                )
+            )
         else:
-            target_start = random_poses(grid, None, 1, clearance, rng_starts, avoid=[p for _, p in robots])[0]
+            target_start = random_poses(grid, None, 1, clearance, rng_starts, avoid=[p for _, p in starts])[0]
     return World(grid, robots, target_start, body, laser, fiducial, target, cfg.sim.dt_s, rng_world)
 
 
@@ -180,6 +213,8 @@ class SimNode:
         self.latest_cmd: dict[str, tuple[float, float]] = {}
         self.latest_cmd_tick: dict[str, int] = {}
         self.wall_s = {"publish": 0.0, "wait": 0.0, "step": 0.0}  # where the wall time of ticks goes
+        self.detected_by: list[str] = []  # robots whose frame of the tick just published has a detection
+        self.cleared: dict[str, int] = {}  # robot -> first tick its brain reported "map cleared"
 
     # -- bus ----------------------------------------------------------------------------------------------
     def declare(self) -> None:
@@ -257,6 +292,8 @@ class SimNode:
             self.malformed += 1
             self.drops.dropped(msg.key, f"command with robot id {cmd.robot_id!r}")
             return None
+        if cmd.map_cleared:
+            self.cleared.setdefault(rid, int(cmd.tick))
         if self.cfg.sim.mode == "realtime":
             if cmd.tick >= self.latest_cmd_tick.get(rid, -1):
                 self.latest_cmd[rid] = (cmd.linear_mps, cmd.angular_radps)
@@ -291,6 +328,7 @@ class SimNode:
         tick, stamp = w.tick, w.time_ns
         robots, target = w.truth()
         senses = w.sense()
+        self.detected_by = [s.robot_id for s in senses if s.fiducials]
         stalled = {s.robot_id: s.stalled for s in senses}
         self._send(
             self.keys.truth,
@@ -404,6 +442,23 @@ class SimNode:
                 self.missed[rid] += 1
         return dict(self.latest_cmd)
 
+    def stop_rule_met(self, tick: int) -> str:
+        """Why the run ends after ``tick`` by ``sim.stop_when`` ('' to go on; ``duration``: never early).
+
+        ``first_observation`` (paper 5.4, the time to locate the target): a searcher's sensor frame of
+        ``tick`` has a fiducial detection (the target is the only fiducial). ``map_cleared`` (paper 5.2,
+        A2): a searcher's brain reported every particle eliminated in its command for ``tick`` or
+        earlier. The run then ends as at its time limit: the final clock follows the last tick.
+        """
+        rule = self.cfg.sim.stop_when
+        if rule == "first_observation" and self.detected_by:
+            return f"{', '.join(self.detected_by)} saw the target"
+        if rule == "map_cleared":
+            done = sorted(rid for rid, k in self.cleared.items() if k <= tick)
+            if done:
+                return f"{', '.join(done)} cleared the map"
+        return ""
+
     def warm_up(self) -> None:
         """Compile (or load) the kernels by stepping a copy of the world (``simserver.world.warm_up``)."""
         t0 = time.perf_counter()
@@ -453,6 +508,12 @@ class SimNode:
             self.wall_s["publish"] += t1 - t0
             self.wall_s["wait"] += t2 - t1
             self.wall_s["step"] += t3 - t2
+            why = self.stop_rule_met(tick)
+            if why:
+                self.log.info(
+                    "stopping after tick %d (sim.stop_when %s): %s", tick, self.cfg.sim.stop_when, why
+                )
+                break
         w = self.world
         self.bus.publish(
             self.keys.clock,
@@ -495,7 +556,12 @@ def main() -> int:
         return EXIT_CONFIG
     stop = StopFlag().install()
     with ZenohBus(args.connect) as bus:
-        return SimNode(cfg, Keys(args.run_id), bus, log, stop).run()
+        try:
+            node = SimNode(cfg, Keys(args.run_id), bus, log, stop)
+        except ValueError as exc:  # no room for the random starts, no fair target start: one line
+            print(f"{args.config}: {exc}", flush=True, file=sys.stderr)
+            return EXIT_CONFIG
+        return node.run()
 
 
 if __name__ == "__main__":
