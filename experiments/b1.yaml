@@ -5,8 +5,9 @@
 # per robot; the pairing is by seed (trial i has the same target start and path in every trial type).
 #
 # The fair start: the paper places the intruder at random; here it is redrawn (deterministically from
-# the seed) until no searcher sees it at t = 0 and it is at least 8 m of map distance from both, the
-# fiducial finder's range: a trial then starts with a search, not with a sighting.
+# the seed) until no searcher could see it at t = 0, whichever way it turns, and it is at least 8 m of
+# map distance from both, the fiducial finder's range: a trial then starts with a search, not with a
+# sighting.
 name: b1
 title: "B1: tracking with and without coordination (two robots)"
 source: "Section 5.3, Tables 1 and 2, Figure 13"

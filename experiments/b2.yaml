@@ -4,8 +4,9 @@
 # the target is the team's first sighting (censored at 400 s when never seen); Tables 3 and 4 are
 # Wilcoxon signed-rank tests paired by seed.
 #
-# The fair start: redrawn until no searcher of the largest team sees the target at t = 0 and it is at
-# least 8 m of map distance (the fiducial finder's range) from each of them, judged against all four
+# The fair start: redrawn until no searcher of the largest team could see the target at t = 0 (whichever
+# way it turns) and it is at least 8 m of map distance (the fiducial finder's range) from each of them,
+# judged against all four
 # robots whatever the team size, so trial i has the same target start and path in every condition.
 # With one robot there is no one to coordinate with: 1/none and 1/pose are the same run (both are
 # kept, so the table has every cell; Table 4 compares coordinated teams with the one robot).

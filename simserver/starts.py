@@ -4,9 +4,10 @@ The paper places the intruder at a random start (sections 5.3 and 5.4) and times
 take to find it. A start drawn next to a searcher, or in its view, makes that time zero by luck. With
 ``target.min_start_distance_m`` > 0 the target's random start is drawn again until
 
-- no searcher sees it at t = 0 by the simulator's own fiducial finder model
-  (:func:`simserver.sensors.sees`: centre within ``range_max_m``, bearing within ``fov/2``, the ray
-  from the sensor reaching the target before any wall), each searcher judged alone, so that whether
+- no searcher could see it at t = 0 by the simulator's own fiducial finder model, whichever way it
+  turns (:func:`simserver.sensors.sees` with a full circle of view: centre within ``range_max_m``, the
+  ray from the sensor reaching the target before any wall; a start a searcher sees by turning on the
+  spot is found in the first second), each searcher judged alone, so that whether
   another robot's body is in the way (a robot that a smaller team does not run) cannot matter; and
 - its map distance (4-connected flood fill, section 3.1, :func:`fleet.grid.flood_fill` on the
   simulator's native grid, steps times the cell size) from every searcher's start is at least
@@ -38,6 +39,7 @@ from simserver.params import BodyParams, FiducialParams
 from simserver.sensors import BodyArrays, sees
 
 FAIR_START_DRAWS = 1000  # redraws of a start in some searcher's view before giving up
+TURN_ON_THE_SPOT_FOV_RAD = 2.0 * math.pi  # the view judged: every bearing, the finder's range and walls
 
 
 def far_cells(
@@ -98,7 +100,9 @@ def seen_by_any(
         )
         obs = np.array([0], np.int64)
         tgt = np.array([1], np.int64)
-        if bool(sees(grid, obs, tgt, bodies, fiducial.range_max_m, fiducial.fov_rad)[0]):
+        # in view whichever way the searcher turns: a start it sees by turning on the spot is found in
+        # the first second (a 120-degree finder turned to a target 8 m off in B1's seed 2, at 1.2 s)
+        if bool(sees(grid, obs, tgt, bodies, fiducial.range_max_m, TURN_ON_THE_SPOT_FOV_RAD)[0]):
             return True
     return False
 
