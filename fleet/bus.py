@@ -26,7 +26,10 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Protocol
+
+from fleet.security import ENV_VAR, Credentials, CredentialsError, RouterSecurity, credentials_from_env
 
 LEASE_MS = 1000  # link lease: a dead process is noticed within about a second
 FIFO_CAPACITY = 1 << 16  # samples zenoh queues for a subscriber while its process is busy
@@ -96,20 +99,38 @@ def _common(conf: Any) -> None:
     conf.insert_json5("timestamping/enabled", "false")
 
 
-def router_config(listen: str) -> Any:
-    """A zenoh router listening on ``listen`` (e.g. ``tcp/127.0.0.1:7447``), no scouting."""
+def router_config(
+    listen: str | list[str], security: RouterSecurity | None = None, site_config: str | Path | None = None
+) -> Any:
+    """A zenoh router listening on ``listen`` (e.g. ``tcp/127.0.0.1:7447``), no scouting.
+
+    ``security``: admit only the identities of its usrpwd dictionary and apply its access control
+    (default deny). ``site_config``: a zenoh JSON5 config file (a site's own router settings) that ours is
+    merged over: the file's settings stay unless the fleet sets the same one.
+    """
     import zenoh
 
-    conf = zenoh.Config()
+    if site_config is not None:
+        try:
+            conf = zenoh.Config.from_file(str(site_config))
+        except (zenoh.ZError, OSError, ValueError) as exc:
+            raise BusError(f"--zenoh-config {site_config}: {str(exc).split(' at /', 1)[0]}") from None
+    else:
+        conf = zenoh.Config()
     conf.insert_json5("mode", json.dumps("router"))
-    conf.insert_json5("listen/endpoints", json.dumps([listen]))
+    conf.insert_json5("listen/endpoints", json.dumps([listen] if isinstance(listen, str) else listen))
     conf.insert_json5("connect/endpoints", "[]")
     _common(conf)
+    if security is not None:
+        conf.insert_json5(
+            "transport/auth/usrpwd", json.dumps({"dictionary_file": str(security.dictionary_file)})
+        )
+        conf.insert_json5("access_control", json.dumps(security.access_control))
     return conf
 
 
-def client_config(connect: str) -> Any:
-    """A zenoh client of the router at ``connect``."""
+def client_config(connect: str, credentials: Credentials | None = None) -> Any:
+    """A zenoh client of the router at ``connect``, authenticated as ``credentials`` if given."""
     import zenoh
 
     conf = zenoh.Config()
@@ -117,7 +138,26 @@ def client_config(connect: str) -> Any:
     conf.insert_json5("connect/endpoints", json.dumps([connect]))
     conf.insert_json5("listen/endpoints", "[]")
     _common(conf)
+    if credentials is not None:
+        conf.insert_json5("transport/auth/usrpwd", json.dumps(credentials.usrpwd()))
     return conf
+
+
+def _answers(endpoint: str, timeout_s: float = 1.0) -> bool:
+    """True if something accepts a TCP connection at a ``tcp/HOST:PORT`` or ``tls/HOST:PORT`` endpoint."""
+    proto, _, addr = endpoint.partition("/")
+    host, _, port = addr.split("#", 1)[0].rpartition(":")
+    if proto not in ("tcp", "tls") or not port.isdigit():
+        return False
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
+            return True
+    except OSError:
+        return False
+
+
+#: ``ZenohBus(connect)`` without ``credentials=``: take them from ``FLEET_ZENOH_CREDENTIALS`` if it is set.
+FROM_ENV: Any = object()
 
 
 class BusError(Exception):
@@ -127,7 +167,13 @@ class BusError(Exception):
 class ZenohBus:
     """A :class:`Bus` over a zenoh client session."""
 
-    def __init__(self, connect: str) -> None:
+    def __init__(self, connect: str, credentials: Credentials | None = FROM_ENV) -> None:
+        """Open a client session of the router at ``connect``.
+
+        ``credentials``: the identity to present (zenoh usrpwd); by default the one named by
+        ``FLEET_ZENOH_CREDENTIALS`` (how the launcher hands each child its own, see
+        :mod:`fleet.security`), else none. ``None``: present none.
+        """
         import zenoh
 
         self._zenoh = zenoh
@@ -135,11 +181,29 @@ class ZenohBus:
             raise BusError(
                 f"--connect {connect}: not a zenoh endpoint; write <protocol>/<host>:<port>, e.g. tcp/127.0.0.1:7447"
             )
+        if credentials is FROM_ENV:
+            try:
+                credentials = credentials_from_env()
+            except CredentialsError as exc:
+                raise BusError(str(exc)) from None
+        self.user = credentials.user if credentials is not None else None
         try:
-            self.session = zenoh.open(client_config(connect))
+            self.session = zenoh.open(client_config(connect, credentials))
         except zenoh.ZError as exc:
             text = str(exc).split(" at /", 1)[0]
             if "Unable to connect" in text:
+                if _answers(connect):  # something listens there: the router turned this session down
+                    who = (
+                        f"the credentials of {credentials.user!r}"
+                        if credentials
+                        else "a session without credentials"
+                    )
+                    fix = (
+                        "check the credentials file"
+                        if credentials
+                        else f"set {ENV_VAR} to a credentials file this router accepts"
+                    )
+                    raise BusError(f"--connect {connect}: the router there refused {who}; {fix}") from None
                 raise BusError(
                     f"--connect {connect}: no zenoh router answers there; start one (zenohd -l {connect}) "
                     "or leave --connect out to let the launcher start its own"
@@ -251,17 +315,31 @@ class ZenohBus:
 
 
 class EmbeddedRouter:
-    """A zenoh router inside this process, on 127.0.0.1 and a free port (the launcher's)."""
+    """A zenoh router inside this process, on 127.0.0.1 and a free port (the launcher's).
 
-    def __init__(self, host: str = "127.0.0.1", port: int | None = None) -> None:
+    ``security`` (:class:`fleet.security.RouterSecurity`): authenticate every session and apply the
+    run's access control; without it the router admits anyone. ``site_config``: see :func:`router_config`.
+    """
+
+    def __init__(
+        self,
+        host: str = "127.0.0.1",
+        port: int | None = None,
+        *,
+        security: RouterSecurity | None = None,
+        site_config: str | Path | None = None,
+        extra_listen: tuple[str, ...] = (),
+    ) -> None:
         import zenoh
 
+        self.secured = security is not None
         last: Exception | None = None
         for _ in range(5):
             self.port = port or free_tcp_port(host)
             self.endpoint = f"tcp/{host}:{self.port}"
             try:
-                self.session = zenoh.open(router_config(self.endpoint))
+                conf = router_config([self.endpoint, *extra_listen], security, site_config)
+                self.session = zenoh.open(conf)
                 return
             except zenoh.ZError as exc:  # the port was taken between probe and bind
                 last = exc

@@ -260,6 +260,16 @@ class LoggingConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
+class SecurityConfig:
+    mode: str = _f(
+        "usrpwd",
+        choices=("usrpwd", "none"),
+        help="usrpwd: the launcher's router admits one fresh identity per process and applies access "
+        "control made from the key space; none: any client may read and write the run",
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
 class FleetConfig:
     map: MapConfig = _f()
     robots: tuple[RobotConfig, ...] = _f()
@@ -269,6 +279,7 @@ class FleetConfig:
     controller: ControllerConfig = _f(factory=ControllerConfig)
     comms: CommsConfig = _f(factory=CommsConfig)
     logging: LoggingConfig = _f(factory=LoggingConfig)
+    security: SecurityConfig = _f(factory=SecurityConfig)
     source: str = field(default="", metadata={"internal": True})
     overrides: tuple[str, ...] = field(default=(), metadata={"internal": True})
     roster: tuple[RobotConfig, ...] = field(default=(), metadata={"internal": True})  # every robot listed

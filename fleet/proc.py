@@ -1,6 +1,8 @@
 """What every fleet process does the same way: command-line plumbing, logging, and exit codes.
 
-A process is started by the launcher as ``python -m <package> --config FILE --run-id ID --connect EP``.
+A process is started by the launcher as ``python -m <package> --config FILE --run-id ID --connect EP``,
+with its zenoh credentials named by ``FLEET_ZENOH_CREDENTIALS`` in its environment, never on the command
+line (:mod:`fleet.security`).
 It exits 0 when the run is over, 2 on a bad config (one line on stderr, before touching the network),
 and 1 on any other failure. It also exits when its parent (the launcher) goes away, so no process is
 ever left behind.
@@ -17,13 +19,22 @@ import threading
 import time
 from collections.abc import Callable
 
+from fleet.security import ENV_VAR
+
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_CONFIG = 2
 
 
+CREDENTIALS_HELP = (
+    f"Credentials are never arguments (a command line is public): {ENV_VAR}=FILE in the environment names "
+    'a file only its user can read, {"user": ..., "password": ...}, that the zenoh session presents to '
+    "the router; the launcher makes one per process and run. Unset: no credentials."
+)
+
+
 def base_parser(prog: str, description: str) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=prog, description=description)
+    p = argparse.ArgumentParser(prog=prog, description=description, epilog=CREDENTIALS_HELP)
     p.add_argument("--config", required=True, help="fleet config YAML")
     p.add_argument("--run-id", required=True, help="run id: keys live under fleet/<run-id>/")
     p.add_argument("--connect", required=True, help="zenoh router endpoint, e.g. tcp/127.0.0.1:7447")

@@ -80,7 +80,11 @@ def test_apply_overrides_leaves_its_input_alone():
         ("controler.particles=10", "controler", "did you mean 'controller'?"),
         ("robots[0].prio=2", "robots[0].prio", "did you mean 'priority'?"),
         ("sim.body.lenght_m=0.5", "sim.body.lenght_m", "did you mean 'length_m'?"),
-        ("source=x", "source", "known keys: map, robots, sim, sensors, target, controller, comms, logging"),
+        (
+            "source=x",
+            "source",
+            "known keys: map, robots, sim, sensors, target, controller, comms, logging, security",
+        ),
     ],
 )
 def test_an_unknown_path_has_did_you_mean(override, field, hint):

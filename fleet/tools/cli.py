@@ -1,6 +1,6 @@
 """The ``fleet`` command: run a fleet, check a config, benchmark the cores.
 
-    fleet run CONFIG [--set PATH=VALUE ...] [--connect ENDPOINT] [--run-id ID] [--no-progress]
+    fleet run CONFIG [--set PATH=VALUE ...] [--connect ENDPOINT | --zenoh-config FILE] [--run-id ID] [--no-progress]
               [--viewer [--viewer-url URL]]
     fleet replay LOG [--rrd OUT | --viewer-url URL]
     fleet replay LOG --bus [--rate X] [--run-id ID] [--connect ENDPOINT] [--wait-s S]
@@ -23,6 +23,8 @@ from fleet.proc import EXIT_CONFIG, EXIT_OK
 
 
 def _cmd_run(ns: argparse.Namespace) -> int:
+    from pathlib import Path
+
     from fleet.tools.launcher import run_command
 
     def run(config: str) -> int:
@@ -33,8 +35,20 @@ def _cmd_run(ns: argparse.Namespace) -> int:
             progress=not ns.no_progress,
             viewer=ns.viewer or ns.viewer_url is not None,
             viewer_url=ns.viewer_url,
+            zenoh_config=ns.zenoh_config,
         )
 
+    if ns.zenoh_config is not None and not Path(ns.zenoh_config).is_file():
+        print(
+            f"--zenoh-config {ns.zenoh_config}: no such file; give a zenoh JSON5 config file", file=sys.stderr
+        )
+        return EXIT_CONFIG
+    if ns.zenoh_config is not None and ns.connect is not None:
+        print(
+            "--zenoh-config configures the launcher's own router; with --connect there is none, leave one out",
+            file=sys.stderr,
+        )
+        return EXIT_CONFIG
     if not ns.set:
         return run(ns.config)
     # Every process of the run reads a config file: give them one with the overrides applied.
@@ -163,6 +177,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--run-id", help="run id (default: <config>-s<seed>-<date>-<pid>); keys live under fleet/<run-id>/"
+    )
+    run.add_argument(
+        "--zenoh-config",
+        metavar="FILE",
+        help="a zenoh JSON5 config file for the launcher's router (a site's own settings); the fleet's "
+        "settings (mode, endpoints, scouting, lease, authentication, access control) are merged over it",
     )
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument(

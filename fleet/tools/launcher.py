@@ -32,12 +32,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from fleet.bus import AliveEvent, BusError, EmbeddedRouter, Inbox, Message, ZenohBus
+from fleet.bus import FROM_ENV, AliveEvent, BusError, EmbeddedRouter, Inbox, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.keys import BRIDGE, RECORDER, SIMSERVER, Keys, controller_name, describe_process, valid_chunk
 from fleet.presence import ClockSequence
 from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK
 from fleet.proto import fleet_pb2 as pb
+from fleet.tools.security import LAUNCHER
 
 POLL_S = 0.1
 STOP_GRACE_S = 5.0
@@ -130,6 +131,7 @@ class RunResult:
     failures: list[str] = field(default_factory=list)
     startup_s: float | None = None  # from the launcher's start to tick 0's clock
     cpu_s: dict[str, float] = field(default_factory=dict)  # per process (role/id): user + system CPU
+    security: str = ""  # how the run's router was secured (Launcher.security)
 
 
 def default_run_id(cfg: FleetConfig) -> str:
@@ -148,6 +150,7 @@ class Launcher:
         progress: bool,
         viewer: bool = False,
         viewer_url: str | None = None,
+        zenoh_config: str | None = None,
         out=sys.stdout,
         err=sys.stderr,
     ) -> None:
@@ -163,6 +166,9 @@ class Launcher:
         self.mcap_path = self.log_dir / f"{self.run_id}.mcap"
         self.viewer = viewer or viewer_url is not None
         self.viewer_url = viewer_url
+        self.zenoh_config = zenoh_config
+        self.security = ""  # how the run was secured, for the summary
+        self.credentials: Any = None  # fleet.tools.security.RunCredentials while the run is on
         self.rrd_path: Path | None = None
         self.children: list[Child] = []
         self.interrupted = False
@@ -235,13 +241,15 @@ class Launcher:
         router: EmbeddedRouter | None = None
         try:
             if self.connect is None:
-                router = EmbeddedRouter()
+                router = self.start_router()
                 endpoint = router.endpoint
             else:
                 endpoint = self.connect
+                self.security = f"as the router at {endpoint} has it (the launcher sets no rules there)"
             env = dict(os.environ)
             env.setdefault("PYTHONUNBUFFERED", "1")
-            with ZenohBus(endpoint) as bus:
+            mine = self.credentials.of(LAUNCHER) if self.credentials else FROM_ENV
+            with ZenohBus(endpoint, credentials=mine) as bus:
                 live = bus.alive_now(self.keys.alive_all(), timeout_s=RUN_ID_PROBE_S)
                 if live:
                     raise RunIdTakenError(
@@ -253,7 +261,7 @@ class Launcher:
                 bus.subscribe(self.keys.clock, clock_inbox)
                 self.children = self.make_children(endpoint)
                 for c in self.children:
-                    c.start(env)
+                    c.start({**env, **self.credentials.env(c.process)} if self.credentials else env)
                     if c.role == "bridge":
                         self.say(f"launcher: viewer: {describe_viewer(c.argv)}")
                         if not self.wait_alive(bus, self.keys.alive_of(c.process), c):
@@ -264,15 +272,36 @@ class Launcher:
             wall_s = time.monotonic() - t0
             startup_s = None if self.first_clock_at is None else self.first_clock_at - t0
             cpu = {c.process: c.cpu_s for c in self.children if c.cpu_s is not None}
-            return RunResult(code, self.run_id, self.mcap_path, wall_s, failures, startup_s, cpu)
+            result = RunResult(code, self.run_id, self.mcap_path, wall_s, failures, startup_s, cpu)
+            result.security = self.security
+            return result
         finally:
             self.stop_all()
             for c in self.children:
                 c.close()
             if router is not None:
                 router.close()
+            if self.credentials is not None:
+                self.credentials.close()
             signal.signal(signal.SIGINT, old_int)
             signal.signal(signal.SIGTERM, old_term)
+
+    def start_router(self) -> EmbeddedRouter:
+        """The run's own router; with ``security.mode: usrpwd``, fresh credentials for each process of the
+        run and access control generated from the key space (:mod:`fleet.tools.security`)."""
+        if self.cfg.security.mode == "none":
+            self.security = "none (security.mode: none): any client of the router may read and write the run"
+            return EmbeddedRouter(site_config=self.zenoh_config)
+        from fleet.tools.security import RunCredentials, access_control, identities
+
+        names = identities(self.cfg.robot_ids, bridge=self.viewer)
+        self.credentials = RunCredentials(self.run_id, names)
+        acl = access_control(self.keys, self.cfg.robot_ids, bridge=self.viewer)
+        self.security = (
+            f"usrpwd: {len(names)} identities, fresh this run; router access control "
+            f"({len(acl['rules'])} rules, default deny)"
+        )
+        return EmbeddedRouter(security=self.credentials.router(acl), site_config=self.zenoh_config)
 
     def supervise(self, clock_inbox: Inbox) -> tuple[int, list[str]]:
         bar = self._bar()
@@ -391,6 +420,8 @@ def format_summary(cfg: FleetConfig, result: RunResult, summary: Any) -> str:
         f"  log              {result.mcap_path}",
         f"  wire digest      {summary.digest}",
     ]
+    if result.security:
+        lines.append(f"  security         {result.security}")
     if summary.truncated:
         lines.append("  (the log ends early: it was read up to its last complete chunk)")
     return "\n".join(lines)
@@ -421,6 +452,7 @@ def run_command(
     progress: bool,
     viewer: bool = False,
     viewer_url: str | None = None,
+    zenoh_config: str | None = None,
 ) -> int:
     """The body of ``fleet run``: returns the exit code."""
     from fleet.tools.mcaplog import read_summary
@@ -441,6 +473,7 @@ def run_command(
         progress=progress,
         viewer=viewer,
         viewer_url=viewer_url,
+        zenoh_config=zenoh_config,
     )
     try:
         result = launcher.run()

@@ -1,0 +1,200 @@
+"""A run's identities, their credentials and the router's access-control rules, all from the key space.
+
+**Who may do what.** :func:`grants` says, for each identity of a run, which keys it puts, subscribes
+to, serves, queries, declares liveliness tokens on and watches, every key built by
+:class:`fleet.keys.Keys` (never written here):
+
+- the simulator puts each robot's ``sense``, ``truth`` and ``clock`` (and ``watchdog``), answers ``map``,
+  and reads each ``robot/<id>/cmd`` (and ``recorded``);
+- ``controller/<id>`` puts its own ``robot/<id>/cmd|share|cloud``, declares its own token, reads its own
+  ``sense``, the ``clock``, its teammates' ``share`` and queries ``map``; never ``truth``, never another
+  robot's ``sense`` or ``cmd``;
+- the recorder and the viewer bridge read the whole run (``fleet/<run>/**``) and query ``map``; the
+  recorder puts ``recorded``;
+- the launcher reads ``clock`` and ``watchdog``;
+- everyone declares its own liveliness token and watches the run's tokens.
+
+Everything else is denied (``default_permission: deny``), and a session without a known identity is
+refused before it opens.
+
+**From grants to zenoh rules.** The router applies rules to messages as they enter (``ingress``, from
+the client) and leave (``egress``, to the client). :data:`VERBS` turns each grant into those messages, as
+measured with zenoh 1.10: to subscribe is to declare a subscriber (ingress) and be sent puts (egress); to
+put is to send puts (ingress) and to be told of subscribers (egress ``declare_subscriber`` on the whole
+run: without it a client publisher never matches, e.g. the recorder's ``fleet/<run>/**``, and sends
+nothing; declarations carry key expressions, never data); to serve is to declare a queryable, be sent
+queries and send replies; to query is the mirror; a token is ``liveliness_token`` ingress; to watch
+tokens is to declare a liveliness subscriber or query (ingress) and be sent tokens (egress). Each
+identity is one subject (its usrpwd user name) with one rule per (message, flow) listing its keys.
+"""
+
+from __future__ import annotations
+
+import secrets
+import shutil
+import tempfile
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+from fleet.keys import BRIDGE, RECORDER, SIMSERVER, Keys, controller_name, process_name
+from fleet.security import ENV_VAR, Credentials, RouterSecurity, save_credentials, write_private
+
+LAUNCHER = process_name("launcher", "main")
+
+#: A grant's verb as the zenoh messages (and their direction at the router) it allows.
+VERBS: dict[str, tuple[tuple[str, str], ...]] = {
+    "put": (("put", "ingress"),),
+    "subscribe": (("declare_subscriber", "ingress"), ("put", "egress")),
+    "serve": (("declare_queryable", "ingress"), ("query", "egress"), ("reply", "ingress")),
+    "query": (("query", "ingress"), ("reply", "egress")),
+    "token": (("liveliness_token", "ingress"),),
+    "watch": (
+        ("declare_liveliness_subscriber", "ingress"),
+        ("liveliness_query", "ingress"),
+        ("liveliness_token", "egress"),
+    ),
+}
+
+Grant = tuple[str, str]  # (verb, key expression)
+
+
+def _key(keys: Keys, name: str) -> str:
+    """A run key that fleet.keys may not name yet (``watchdog``, ``recorded``): its property if it has one."""
+    value = getattr(keys, name, None)
+    return value if isinstance(value, str) else keys.absolute(name)
+
+
+def identities(robot_ids: Sequence[str], *, bridge: bool) -> list[str]:
+    """The process names of a run: the launcher, the simulator, one controller per robot, the recorder
+    and (with a viewer) the bridge."""
+    out = [LAUNCHER, SIMSERVER, *(controller_name(r) for r in robot_ids), RECORDER]
+    return [*out, BRIDGE] if bridge else out
+
+
+def grants(keys: Keys, robot_ids: Sequence[str], *, bridge: bool = True) -> dict[str, list[Grant]]:
+    """What each identity of the run may do (see the module docstring)."""
+    watchdog, recorded = _key(keys, "watchdog"), _key(keys, "recorded")
+    every = [("token", ""), ("watch", keys.alive_all())]  # "" is filled with the identity's own token
+
+    def own(name: str, extra: Iterable[Grant]) -> list[Grant]:
+        return [(verb, ke or keys.alive_of(name)) for verb, ke in every] + list(extra)
+
+    out: dict[str, list[Grant]] = {
+        LAUNCHER: own(LAUNCHER, [("subscribe", keys.clock), ("subscribe", watchdog)]),
+        SIMSERVER: own(
+            SIMSERVER,
+            [
+                *(("put", keys.sense(r)) for r in robot_ids),
+                ("put", keys.truth),
+                ("put", keys.clock),
+                ("put", watchdog),
+                ("serve", keys.map),
+                *(("subscribe", keys.cmd(r)) for r in robot_ids),
+                ("subscribe", recorded),
+            ],
+        ),
+    }
+    for rid in robot_ids:
+        name = controller_name(rid)
+        out[name] = own(
+            name,
+            [
+                ("put", keys.cmd(rid)),
+                ("put", keys.share(rid)),
+                ("put", keys.cloud(rid)),
+                ("subscribe", keys.sense(rid)),
+                ("subscribe", keys.clock),
+                *(("subscribe", keys.share(m)) for m in robot_ids if m != rid),
+                ("query", keys.map),
+            ],
+        )
+    taps = [RECORDER, BRIDGE] if bridge else [RECORDER]
+    for name in taps:
+        out[name] = own(name, [("subscribe", keys.everything), ("query", keys.map)])
+    out[RECORDER].append(("put", recorded))
+    return out
+
+
+def access_control(keys: Keys, robot_ids: Sequence[str], *, bridge: bool = True) -> dict[str, Any]:
+    """The router's ``access_control`` section for a run: default deny, one subject per identity."""
+    rules: list[dict[str, Any]] = []
+    subjects: list[dict[str, Any]] = []
+    policies: list[dict[str, Any]] = []
+    for name, allowed in grants(keys, robot_ids, bridge=bridge).items():
+        by_message: dict[tuple[str, str], list[str]] = {}
+        for verb, ke in allowed:
+            for message, flow in VERBS[verb]:
+                by_message.setdefault((message, flow), []).append(ke)
+            if verb == "put":  # to be told of subscribers, or the publisher never matches
+                by_message.setdefault(("declare_subscriber", "egress"), []).append(keys.everything)
+        ids = []
+        for (message, flow), kes in sorted(by_message.items()):
+            rule_id = f"{name} {message} {flow}"
+            ids.append(rule_id)
+            rules.append(
+                {
+                    "id": rule_id,
+                    "messages": [message],
+                    "flows": [flow],
+                    "permission": "allow",
+                    "key_exprs": sorted(set(kes)),
+                }
+            )
+        subjects.append({"id": name, "usernames": [name]})
+        policies.append({"id": name, "rules": ids, "subjects": [name]})
+    return {
+        "enabled": True,
+        "default_permission": "deny",
+        "rules": rules,
+        "subjects": subjects,
+        "policies": policies,
+    }
+
+
+class RunCredentials:
+    """Fresh credentials for each identity of one run, in a private folder removed by :meth:`close`.
+
+    The folder (0700, under ``$XDG_RUNTIME_DIR`` when there is one, else the temp dir) holds one
+    ``<role>-<id>.json`` per identity and the router's dictionary, each 0600. Passwords are 32 random
+    bytes (URL-safe base64), new every run.
+    """
+
+    def __init__(self, run_id: str, names: Sequence[str], *, base: str | Path | None = None) -> None:
+        import os
+
+        root = base or os.environ.get("XDG_RUNTIME_DIR") or None
+        if root is not None and not Path(root).is_dir():
+            root = None
+        self.folder = Path(tempfile.mkdtemp(prefix=f"fleet-{run_id}-", dir=root))
+        self.folder.chmod(0o700)
+        self.creds = {name: Credentials(name, secrets.token_urlsafe(32)) for name in names}
+        self.files: dict[str, Path] = {}
+        for name, c in self.creds.items():
+            path = self.folder / (name.replace("/", "-") + ".json")
+            save_credentials(c, path)
+            self.files[name] = path
+        self.dictionary = self.folder / "router-users.txt"
+        write_private(self.dictionary, "".join(f"{c.user}:{c.password}\n" for c in self.creds.values()))
+
+    def of(self, name: str) -> Credentials:
+        return self.creds[name]
+
+    def env(self, name: str) -> dict[str, str]:
+        """The environment entry that hands ``name`` its credentials (a path, never the secret)."""
+        return {ENV_VAR: str(self.files[name])}
+
+    def router(self, acl: dict[str, Any]) -> RouterSecurity:
+        return RouterSecurity(self.dictionary, acl)
+
+    def passwords(self) -> list[str]:
+        return [c.password for c in self.creds.values()]
+
+    def close(self) -> None:
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+    def __enter__(self) -> RunCredentials:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
