@@ -1,0 +1,350 @@
+"""Security of a run: identities, credentials and the router's access control, against a real router.
+
+The bus-level tests start a router with the rules a run of robots r1 and r2 gets, and clients with the
+identities the launcher would hand out; what one identity must not do is checked by listening with
+another that may (the recorder's, which reads the whole run; the simulator's, which reads commands). The
+fleet test runs ``fleet run`` and looks at every process's command line, the credentials folder and the
+MCAP while and after it runs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from procs import processes_of
+
+from fleet import wire
+from fleet.bus import BusError, EmbeddedRouter, Inbox, Message, ZenohBus
+from fleet.keys import RECORDER, SIMSERVER, Keys, controller_name
+from fleet.security import ENV_VAR, Credentials, CredentialsError, load_credentials
+from fleet.tools.mcaplog import read_summary
+from fleet.tools.security import LAUNCHER, RunCredentials, access_control, grants, identities
+
+ROOT = Path(__file__).resolve().parents[1]
+A1 = ROOT / "configs" / "maps" / "a1_figure8.yaml"
+ROBOTS = ("r1", "r2")
+SETTLE_S = 0.6  # declarations reach the router and back
+
+
+@pytest.fixture
+def secured(tmp_path: Path):
+    keys = Keys("sec")
+    with RunCredentials("sec", identities(ROBOTS, bridge=True), base=tmp_path) as rc:
+        acl = access_control(keys, ROBOTS, bridge=True)
+        with EmbeddedRouter(security=rc.router(acl)) as router:
+            yield keys, rc, router.endpoint
+
+
+def _received(inbox: Inbox, wait_s: float = SETTLE_S) -> list[Message]:
+    time.sleep(wait_s)
+    return [m for m in inbox.drain() if isinstance(m, Message)]
+
+
+def _wait_matched(bus: ZenohBus, key: str, timeout_s: float = 5.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if bus.matched(key):
+            return True
+        time.sleep(0.02)
+    return False
+
+
+# ------------------------------------------------------------------------------------------------
+# the rules, from the key space
+
+
+def test_rules_come_from_the_key_space() -> None:
+    keys = Keys("demo")
+    acl = access_control(keys, ROBOTS, bridge=True)
+    assert acl["enabled"] is True and acl["default_permission"] == "deny"
+    for rule in acl["rules"]:
+        assert rule["permission"] == "allow"
+        for ke in rule["key_exprs"]:
+            assert ke.startswith(keys.prefix + "/"), ke  # nothing outside the run
+    by_id = {r["id"]: r for r in acl["rules"]}
+
+    def keys_of(name: str, message: str, flow: str) -> set[str]:
+        rule = by_id.get(f"{name} {message} {flow}")
+        return set(rule["key_exprs"]) if rule else set()
+
+    r2 = controller_name("r2")
+    assert keys_of(r2, "put", "ingress") == {keys.cmd("r2"), keys.share("r2"), keys.cloud("r2")}
+    assert keys_of(r2, "declare_subscriber", "ingress") == {keys.sense("r2"), keys.clock, keys.share("r1")}
+    assert keys_of(r2, "liveliness_token", "ingress") == {keys.alive("controller", "r2")}
+    assert keys_of(r2, "query", "ingress") == {keys.map}
+    assert keys_of(SIMSERVER, "put", "ingress") >= {
+        keys.sense("r1"),
+        keys.sense("r2"),
+        keys.truth,
+        keys.clock,
+    }
+    assert keys_of(SIMSERVER, "declare_queryable", "ingress") == {keys.map}
+    assert keys_of(SIMSERVER, "declare_subscriber", "ingress") >= {keys.cmd("r1"), keys.cmd("r2")}
+    assert keys_of(RECORDER, "declare_subscriber", "ingress") == {keys.everything}
+    assert keys_of(LAUNCHER, "declare_subscriber", "ingress") >= {keys.clock}
+    # only the simulator answers the map and puts sense, truth, clock
+    for name in identities(ROBOTS, bridge=True):
+        if name != SIMSERVER:
+            puts = keys_of(name, "put", "ingress")
+            assert not puts & {keys.truth, keys.clock, keys.sense("r1"), keys.sense("r2")}, name
+            assert not keys_of(name, "declare_queryable", "ingress"), name
+    # no controller reads truth or another robot's sense or cmd, even by a wide expression
+    for rid in ROBOTS:
+        subs = keys_of(controller_name(rid), "declare_subscriber", "ingress")
+        assert keys.truth not in subs and keys.everything not in subs
+        assert not {keys.sense(m) for m in ROBOTS if m != rid} & subs
+        assert not {keys.cmd(m) for m in ROBOTS} & subs
+    # one subject and one policy per identity, named by its usrpwd user name
+    assert [s["usernames"] for s in acl["subjects"]] == [[n] for n in grants(keys, ROBOTS)]
+    assert {p["id"] for p in acl["policies"]} == set(grants(keys, ROBOTS))
+
+
+def test_credentials_folder_and_files_are_private(tmp_path: Path) -> None:
+    rc = RunCredentials("x", identities(ROBOTS, bridge=False), base=tmp_path)
+    try:
+        assert stat.S_IMODE(rc.folder.stat().st_mode) == 0o700
+        for path in [*rc.files.values(), rc.dictionary]:
+            assert stat.S_IMODE(path.stat().st_mode) == 0o600
+        creds = load_credentials(rc.files[controller_name("r1")])
+        assert creds == rc.of(controller_name("r1"))
+        assert creds.password not in repr(creds)
+        assert len(set(rc.passwords())) == len(rc.passwords())  # one secret per identity
+        assert rc.env(SIMSERVER) == {ENV_VAR: str(rc.files[SIMSERVER])}
+    finally:
+        rc.close()
+    assert not rc.folder.exists()
+
+
+def test_a_credentials_file_others_can_read_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "me.json"
+    path.write_text(json.dumps({"user": "u", "password": "p"}))
+    path.chmod(0o644)
+    with pytest.raises(CredentialsError, match="chmod 600"):
+        load_credentials(path)
+    path.chmod(0o600)
+    assert load_credentials(path) == Credentials("u", "p")
+
+
+# ------------------------------------------------------------------------------------------------
+# a real router with the run's rules
+
+
+def test_a_client_without_credentials_cannot_open_a_session(secured, monkeypatch) -> None:
+    keys, rc, endpoint = secured
+    monkeypatch.delenv(ENV_VAR, raising=False)
+    with pytest.raises(BusError, match="refused a session without credentials"):
+        ZenohBus(endpoint)
+    with pytest.raises(BusError, match="refused the credentials"):
+        ZenohBus(endpoint, credentials=Credentials(controller_name("r1"), "not-the-password"))
+    with pytest.raises(BusError, match="refused the credentials"):
+        ZenohBus(endpoint, credentials=Credentials("intruder", rc.of(SIMSERVER).password))
+    # nothing to read either: the recorder, which may read everything, stays alone
+    with (
+        ZenohBus(endpoint, credentials=rc.of(RECORDER)) as rec,
+        ZenohBus(endpoint, credentials=rc.of(SIMSERVER)) as sim,
+    ):
+        inbox = Inbox()
+        rec.subscribe(keys.everything, inbox)
+        assert _wait_matched(sim, keys.truth)
+        sim.publish(keys.truth, b"truth")
+        assert [m.key for m in _received(inbox)] == [keys.truth]
+
+
+def test_credentials_from_the_environment(secured, monkeypatch) -> None:
+    _keys, rc, endpoint = secured
+    monkeypatch.setenv(ENV_VAR, str(rc.files[RECORDER]))
+    with ZenohBus(endpoint) as bus:
+        assert bus.user == RECORDER
+
+
+def test_r2_cannot_command_r1_or_end_the_run(secured) -> None:
+    keys, rc, endpoint = secured
+    with (
+        ZenohBus(endpoint, credentials=rc.of(RECORDER)) as rec,
+        ZenohBus(endpoint, credentials=rc.of(SIMSERVER)) as sim,
+        ZenohBus(endpoint, credentials=rc.of(controller_name("r1"))) as r1,
+        ZenohBus(endpoint, credentials=rc.of(controller_name("r2"))) as r2,
+    ):
+        seen_by_rec, seen_by_sim, seen_by_r1 = Inbox(), Inbox(), Inbox()
+        rec.subscribe(keys.everything, seen_by_rec)
+        for rid in ROBOTS:
+            sim.subscribe(keys.cmd(rid), seen_by_sim)
+        r1.subscribe(keys.clock, seen_by_r1)
+        assert _wait_matched(r2, keys.cmd("r2"))  # r2's own command goes through ...
+        final = wire.encode_clock(tick=7, stamp_ns=700_000_000, last_tick=7)
+        r2.publish(keys.cmd("r1"), b"forged command")  # ... but not one for r1,
+        r2.publish(keys.clock, final)  # nor the final clock
+        r2.publish(keys.truth, b"forged truth")
+        r2.publish(keys.share("r1"), b"forged share")
+        r2.publish(keys.cmd("r2"), b"own command")
+        assert _wait_matched(sim, keys.clock)
+        sim.publish(keys.clock, wire.encode_clock(tick=0, stamp_ns=0, last_tick=7))
+        got = _received(seen_by_rec)
+        assert [(m.key, m.payload) for m in got] == [
+            (keys.cmd("r2"), b"own command"),
+            (keys.clock, got[1].payload),
+        ]
+        assert [m.payload for m in _received(seen_by_sim, 0.0)] == [b"own command"]
+        clocks = _received(seen_by_r1, 0.0)
+        assert len(clocks) == 1 and clocks[0].payload != final  # the simulator's tick 0 only
+
+
+def test_r2_subscriptions_outside_its_rules_get_nothing(secured) -> None:
+    keys, rc, endpoint = secured
+    with (
+        ZenohBus(endpoint, credentials=rc.of(SIMSERVER)) as sim,
+        ZenohBus(endpoint, credentials=rc.of(controller_name("r2"))) as r2,
+        ZenohBus(endpoint, credentials=rc.of(RECORDER)) as rec,
+    ):
+        stolen, own, tapped = Inbox(), Inbox(), Inbox()
+        r2.subscribe(keys.truth, stolen)
+        r2.subscribe(keys.sense("r1"), stolen)
+        r2.subscribe(keys.everything, stolen)
+        r2.subscribe(keys.sense("r2"), own)
+        rec.subscribe(keys.everything, tapped)
+        assert _wait_matched(sim, keys.sense("r2"))
+        time.sleep(SETTLE_S)
+        sim.publish(keys.truth, b"truth")
+        sim.publish(keys.sense("r1"), b"r1's scan")
+        sim.publish(keys.sense("r2"), b"r2's scan")
+        assert [m.payload for m in _received(own)] == [b"r2's scan"]
+        # the wide subscription sees what r2 may read anyway (its client session hands its own sense to
+        # every matching subscriber), never truth or r1's scan
+        assert {m.key for m in _received(stolen, 0.0)} <= {keys.sense("r2")}
+        assert len(_received(tapped, 0.0)) == 3
+        # and r2 cannot pose as the simulator
+        with pytest.raises(BusError):
+            ZenohBus(endpoint, credentials=Credentials(SIMSERVER, rc.of(controller_name("r2")).password))
+
+
+def test_the_map_is_answered_by_the_simulator_alone(secured) -> None:
+    keys, rc, endpoint = secured
+    with (
+        ZenohBus(endpoint, credentials=rc.of(controller_name("r1"))) as r1,
+        ZenohBus(endpoint, credentials=rc.of(controller_name("r2"))) as r2,
+    ):
+        r2.serve(keys.map, lambda: b"forged map")
+        time.sleep(SETTLE_S)
+        assert r1.query(keys.map, timeout_s=0.5) is None
+    with (
+        ZenohBus(endpoint, credentials=rc.of(SIMSERVER)) as sim,
+        ZenohBus(endpoint, credentials=rc.of(controller_name("r1"))) as r1,
+    ):
+        sim.serve(keys.map, lambda: b"the map")
+        time.sleep(SETTLE_S)
+        assert r1.query(keys.map, timeout_s=2.0) == b"the map"
+        assert r1.query(keys.truth, timeout_s=0.3) is None
+
+
+# ------------------------------------------------------------------------------------------------
+# a real fleet
+
+
+def _short_config(tmp_path: Path) -> Path:
+    cfg = tmp_path / "secure.yaml"
+    cfg.write_text(
+        f"""
+map: {{path: {A1}, cell_m: 0.15}}
+sim: {{seed: 1, dt_s: 0.1, duration_s: 6.0, mode: lockstep}}
+robots:
+  - {{id: r1, start: {{x_m: 8.5, y_m: 1.1, theta_deg: 180}}}}
+  - {{id: r2, start: {{x_m: 11.5, y_m: 1.1, theta_deg: 0}}}}
+target: {{behaviour: wander, start: {{x_m: 10.0, y_m: 10.9, theta_deg: 0}}}}
+controller: {{particles: 500, force_subset: 50}}
+logging: {{dir: {tmp_path / "logs"}, compression: none}}
+"""
+    )
+    return cfg
+
+
+@pytest.mark.integration
+def test_a_fleet_keeps_its_credentials_off_every_command_line_and_out_of_its_log(tmp_path: Path) -> None:
+    cfg = _short_config(tmp_path)
+    run_id = "secure-run"
+    launcher = subprocess.Popen(
+        [sys.executable, "-m", "fleet.tools", "run", str(cfg), "--run-id", run_id, "--no-progress"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    cmdlines: dict[int, bytes] = {}
+    cred_files: dict[int, str] = {}
+    passwords: set[str] = set()
+    folder: Path | None = None
+    deadline = time.monotonic() + 120.0
+    while launcher.poll() is None and time.monotonic() < deadline:
+        for pid in processes_of(run_id, cfg):
+            try:
+                cmdlines[pid] = Path(f"/proc/{pid}/cmdline").read_bytes()
+                environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            for entry in environ:
+                if entry.startswith(ENV_VAR.encode() + b"="):
+                    cred_files[pid] = entry.split(b"=", 1)[1].decode()
+        for path in set(cred_files.values()):
+            try:
+                passwords.add(load_credentials(path).password)
+                folder = Path(path).parent
+            except CredentialsError:
+                pass  # gone already: the run is ending
+        time.sleep(0.05)
+    out, err = launcher.communicate(timeout=60.0)
+    assert launcher.returncode == 0, err
+    assert "security         usrpwd" in out
+    # every child was handed its own file, and its password was read while the run was on
+    assert len(set(cred_files.values())) == len(cred_files) >= 4, cred_files  # simserver, r1, r2, recorder
+    assert len(passwords) == len(cred_files)
+    assert folder is not None and not folder.exists(), "the credentials folder outlives the run"
+    secrets = [p.encode() for p in passwords]
+    for pid, cmdline in cmdlines.items():
+        assert ENV_VAR.encode() not in cmdline
+        assert not any(s in cmdline for s in secrets), f"a password on the command line of {pid}"
+        assert str(folder).encode() not in cmdline
+    mcap = tmp_path / "logs" / f"{run_id}.mcap"
+    data = mcap.read_bytes()  # uncompressed chunks: the bytes are the messages
+    assert not any(s in data for s in secrets)
+    assert b"password" not in data
+    for log in (tmp_path / "logs" / run_id).iterdir():
+        assert not any(s in log.read_bytes() for s in secrets), log
+    assert not any(s in (out + err).encode() for s in secrets)
+    summary = read_summary(mcap, ROBOTS)
+    assert summary.ticks == 60 and summary.missed_commands == 0
+    assert not processes_of(run_id, cfg)
+
+
+@pytest.mark.integration
+def test_security_none_runs_open_and_says_so(tmp_path: Path) -> None:
+    cfg = _short_config(tmp_path)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "fleet.tools",
+            "run",
+            str(cfg),
+            "--no-progress",
+            "--set",
+            "security.mode=none",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "security         none (security.mode: none)" in proc.stdout
+
+
+def test_env_is_a_path_not_a_secret(secured) -> None:
+    _keys, rc, _endpoint = secured
+    for name in rc.files:
+        (value,) = rc.env(name).values()
+        assert rc.of(name).password not in value
+        assert os.path.isfile(value)
