@@ -348,3 +348,47 @@ def test_env_is_a_path_not_a_secret(secured) -> None:
         (value,) = rc.env(name).values()
         assert rc.of(name).password not in value
         assert os.path.isfile(value)
+
+
+# ------------------------------------------------------------------------------------------------
+# a site's own router settings (fleet run --zenoh-config FILE)
+
+
+def test_a_site_config_is_merged_under_the_fleet_settings(tmp_path: Path, secured) -> None:
+    from fleet.bus import router_config
+
+    _keys, rc, _endpoint = secured
+    site = tmp_path / "site.json5"
+    site.write_text(
+        """{
+  // the site's own settings stay ...
+  metadata: { name: "site-router" },
+  queries_default_timeout: 1234,
+  // ... unless the fleet sets the same one
+  scouting: { multicast: { enabled: true } },
+  listen: { endpoints: ["tcp/0.0.0.0:7447"] },
+}"""
+    )
+    acl = access_control(Keys("sec"), ROBOTS)
+    conf = router_config("tcp/127.0.0.1:0", rc.router(acl), site)
+    assert json.loads(conf.get_json("metadata")) == {"name": "site-router"}
+    assert json.loads(conf.get_json("queries_default_timeout")) == 1234
+    assert json.loads(conf.get_json("scouting/multicast/enabled")) is False
+    assert json.loads(conf.get_json("listen/endpoints")) == ["tcp/127.0.0.1:0"]
+    assert json.loads(conf.get_json("access_control/default_permission")) == "deny"
+    # and a router starts from it, still refusing strangers
+    with EmbeddedRouter(security=rc.router(acl), site_config=site) as router:
+        with pytest.raises(BusError, match="without credentials"):
+            ZenohBus(router.endpoint, credentials=None)
+        with ZenohBus(router.endpoint, credentials=rc.of(RECORDER)):
+            pass
+    bad = tmp_path / "bad.json5"
+    bad.write_text("{ this is not json5")
+    with pytest.raises(BusError, match="--zenoh-config"):
+        router_config("tcp/127.0.0.1:0", None, bad)
+
+
+def test_fleet_run_rejects_a_missing_zenoh_config(tmp_path: Path) -> None:
+    from fleet.tools.cli import main
+
+    assert main(["run", str(_short_config(tmp_path)), "--zenoh-config", str(tmp_path / "nope.json5")]) == 2
