@@ -278,8 +278,8 @@ class FleetConfig:
     target: TargetConfig = _f(factory=TargetConfig)
     controller: ControllerConfig = _f(factory=ControllerConfig)
     comms: CommsConfig = _f(factory=CommsConfig)
-    logging: LoggingConfig = _f(factory=LoggingConfig)
     security: SecurityConfig = _f(factory=SecurityConfig)
+    logging: LoggingConfig = _f(factory=LoggingConfig)
     source: str = field(default="", metadata={"internal": True})
     overrides: tuple[str, ...] = field(default=(), metadata={"internal": True})
     roster: tuple[RobotConfig, ...] = field(default=(), metadata={"internal": True})  # every robot listed

@@ -131,7 +131,6 @@ class RunResult:
     failures: list[str] = field(default_factory=list)
     startup_s: float | None = None  # from the launcher's start to tick 0's clock
     cpu_s: dict[str, float] = field(default_factory=dict)  # per process (role/id): user + system CPU
-    security: str = ""  # how the run's router was secured (Launcher.security)
 
 
 def default_run_id(cfg: FleetConfig) -> str:
@@ -272,9 +271,7 @@ class Launcher:
             wall_s = time.monotonic() - t0
             startup_s = None if self.first_clock_at is None else self.first_clock_at - t0
             cpu = {c.process: c.cpu_s for c in self.children if c.cpu_s is not None}
-            result = RunResult(code, self.run_id, self.mcap_path, wall_s, failures, startup_s, cpu)
-            result.security = self.security
-            return result
+            return RunResult(code, self.run_id, self.mcap_path, wall_s, failures, startup_s, cpu)
         finally:
             self.stop_all()
             for c in self.children:
@@ -420,8 +417,6 @@ def format_summary(cfg: FleetConfig, result: RunResult, summary: Any) -> str:
         f"  log              {result.mcap_path}",
         f"  wire digest      {summary.digest}",
     ]
-    if result.security:
-        lines.append(f"  security         {result.security}")
     if summary.truncated:
         lines.append("  (the log ends early: it was read up to its last complete chunk)")
     return "\n".join(lines)
@@ -484,6 +479,7 @@ def run_command(
         try:
             summary = read_summary(result.mcap_path, cfg.robot_ids)
             print(format_summary(cfg, result, summary), flush=True)
+            print(f"  security         {launcher.security}", flush=True)
             if launcher.rrd_path is not None and launcher.rrd_path.exists():
                 print(f"  viewer recording {launcher.rrd_path}", flush=True)
         except Exception as exc:
