@@ -317,6 +317,16 @@ class LoggingConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
+class SecurityConfig:
+    mode: str = _f(
+        "usrpwd",
+        choices=("usrpwd", "none"),
+        help="usrpwd: the launcher's router admits one fresh identity per process and applies access "
+        "control made from the key space; none: any client may read and write the run",
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
 class FleetConfig:
     map: MapConfig = _f()
     robots: tuple[RobotConfig, ...] = _f()
@@ -325,6 +335,7 @@ class FleetConfig:
     target: TargetConfig = _f(factory=TargetConfig)
     controller: ControllerConfig = _f(factory=ControllerConfig)
     comms: CommsConfig = _f(factory=CommsConfig)
+    security: SecurityConfig = _f(factory=SecurityConfig)
     logging: LoggingConfig = _f(factory=LoggingConfig)
     faults: FaultsConfig = _f(factory=FaultsConfig)
     source: str = field(default="", metadata={"internal": True})

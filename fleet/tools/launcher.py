@@ -38,12 +38,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from fleet.bus import AliveEvent, BusError, EmbeddedRouter, Inbox, Message, ZenohBus
+from fleet.bus import FROM_ENV, AliveEvent, BusError, EmbeddedRouter, Inbox, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.keys import BRIDGE, RECORDER, SIMSERVER, Keys, controller_name, describe_process, valid_chunk
 from fleet.presence import ClockSequence
 from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK
 from fleet.proto import fleet_pb2 as pb
+from fleet.tools.security import LAUNCHER
 
 POLL_S = 0.1
 STOP_GRACE_S = 5.0
@@ -166,6 +167,7 @@ class Launcher:
         progress: bool,
         viewer: bool = False,
         viewer_url: str | None = None,
+        zenoh_config: str | None = None,
         out=sys.stdout,
         err=sys.stderr,
     ) -> None:
@@ -181,6 +183,9 @@ class Launcher:
         self.mcap_path = self.log_dir / f"{self.run_id}.mcap"
         self.viewer = viewer or viewer_url is not None
         self.viewer_url = viewer_url
+        self.zenoh_config = zenoh_config
+        self.security = ""  # how the run was secured, for the summary
+        self.credentials: Any = None  # fleet.tools.security.RunCredentials while the run is on
         self.rrd_path: Path | None = None
         self.children: list[Child] = []
         self.interrupted = False
@@ -257,13 +262,15 @@ class Launcher:
         router: EmbeddedRouter | None = None
         try:
             if self.connect is None:
-                router = EmbeddedRouter()
+                router = self.start_router()
                 endpoint = router.endpoint
             else:
                 endpoint = self.connect
+                self.security = f"as the router at {endpoint} has it (the launcher sets no rules there)"
             env = dict(os.environ)
             env.setdefault("PYTHONUNBUFFERED", "1")
-            with ZenohBus(endpoint) as bus:
+            mine = self.credentials.of(LAUNCHER) if self.credentials else FROM_ENV
+            with ZenohBus(endpoint, credentials=mine) as bus:
                 live = bus.alive_now(self.keys.alive_all(), timeout_s=RUN_ID_PROBE_S)
                 if live:
                     raise RunIdTakenError(
@@ -277,7 +284,7 @@ class Launcher:
                 bus.subscribe(self.keys.watchdog, self.watchdog_inbox)
                 self.children = self.make_children(endpoint)
                 for c in self.children:
-                    c.start(env)
+                    c.start({**env, **self.credentials.env(c.process)} if self.credentials else env)
                     if c.role == "bridge":
                         self.say(f"launcher: viewer: {describe_viewer(c.argv)}")
                         if not self.wait_alive(bus, self.keys.alive_of(c.process), c):
@@ -300,8 +307,27 @@ class Launcher:
                 c.close()
             if router is not None:
                 router.close()
+            if self.credentials is not None:
+                self.credentials.close()
             signal.signal(signal.SIGINT, old_int)
             signal.signal(signal.SIGTERM, old_term)
+
+    def start_router(self) -> EmbeddedRouter:
+        """The run's own router; with ``security.mode: usrpwd``, fresh credentials for each process of the
+        run and access control generated from the key space (:mod:`fleet.tools.security`)."""
+        if self.cfg.security.mode == "none":
+            self.security = "none (security.mode: none): any client of the router may read and write the run"
+            return EmbeddedRouter(site_config=self.zenoh_config)
+        from fleet.tools.security import RunCredentials, access_control, identities
+
+        names = identities(self.cfg.robot_ids, bridge=self.viewer)
+        self.credentials = RunCredentials(self.run_id, names)
+        acl = access_control(self.keys, self.cfg.robot_ids, bridge=self.viewer)
+        self.security = (
+            f"usrpwd: {len(names)} identities, fresh this run; router access control "
+            f"({len(acl['rules'])} rules, default deny)"
+        )
+        return EmbeddedRouter(security=self.credentials.router(acl), site_config=self.zenoh_config)
 
     def supervise(self, clock_inbox: Inbox) -> tuple[int, list[str]]:
         bar = self._bar()
@@ -537,6 +563,7 @@ def run_command(
     progress: bool,
     viewer: bool = False,
     viewer_url: str | None = None,
+    zenoh_config: str | None = None,
 ) -> int:
     """The body of ``fleet run``: returns the exit code."""
     from fleet.tools.mcaplog import read_summary
@@ -557,6 +584,7 @@ def run_command(
         progress=progress,
         viewer=viewer,
         viewer_url=viewer_url,
+        zenoh_config=zenoh_config,
     )
     try:
         result = launcher.run()
@@ -567,6 +595,7 @@ def run_command(
         try:
             summary = read_summary(result.mcap_path, cfg.robot_ids)
             print(format_summary(cfg, result, summary), flush=True)
+            print(f"  security         {launcher.security}", flush=True)
             if launcher.rrd_path is not None and launcher.rrd_path.exists():
                 print(f"  viewer recording {launcher.rrd_path}", flush=True)
         except Exception as exc:
