@@ -59,12 +59,6 @@ VERBS: dict[str, tuple[tuple[str, str], ...]] = {
 Grant = tuple[str, str]  # (verb, key expression)
 
 
-def _key(keys: Keys, name: str) -> str:
-    """A run key that fleet.keys may not name yet (``watchdog``, ``recorded``): its property if it has one."""
-    value = getattr(keys, name, None)
-    return value if isinstance(value, str) else keys.absolute(name)
-
-
 def identities(robot_ids: Sequence[str], *, bridge: bool) -> list[str]:
     """The process names of a run: the launcher, the simulator, one controller per robot, the recorder
     and (with a viewer) the bridge."""
@@ -74,7 +68,7 @@ def identities(robot_ids: Sequence[str], *, bridge: bool) -> list[str]:
 
 def grants(keys: Keys, robot_ids: Sequence[str], *, bridge: bool = True) -> dict[str, list[Grant]]:
     """What each identity of the run may do (see the module docstring)."""
-    watchdog, recorded = _key(keys, "watchdog"), _key(keys, "recorded")
+    watchdog, recorded = keys.watchdog, keys.recorded
     every = [("token", ""), ("watch", keys.alive_all())]  # "" is filled with the identity's own token
 
     def own(name: str, extra: Iterable[Grant]) -> list[Grant]:
