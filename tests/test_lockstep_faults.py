@@ -9,6 +9,7 @@ forged final clock from another client ends nothing. Every fleet is ``fleet run 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import signal
@@ -116,7 +117,9 @@ def pause(
         try:
             time.sleep(seconds)  # the fault itself: a process that does not run for this long
         finally:
-            os.kill(pid, signal.SIGCONT)
+            # the launcher may have ended the run meanwhile (a stall abort lets stopped children go on)
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGCONT)
 
     return during
 

@@ -116,7 +116,10 @@ class Recorder(TapProcess):
     def on_map(self, payload: bytes) -> None:
         """The map view, once: the simulator's ``map`` reply is a foxglove.Grid, logged at sim time 0."""
         self.write_views([self.views.map_view(payload)])
-        self.metrics.set_map(downsample(wire.decode_map(payload), self.cfg.map.cell_m))
+        grid = wire.decode_map(payload)
+        if grid.cell_m < self.cfg.map.cell_m:  # map distances on the planning grid, as the brains see them
+            grid = downsample(grid, self.cfg.map.cell_m)
+        self.metrics.set_map(grid)
 
     def on_message(self, rel: str, decoded: ProtoMessage, payload: bytes) -> None:
         stamp_ns = int(decoded.stamp_ns)  # type: ignore[attr-defined]
