@@ -57,7 +57,11 @@ def test_rows_by_hand():
     for k in range(5):
         events = ()
         if k == 1:
-            events = ("1: r1 collided with target at (1.00, 0.00)", "1: r2 stalled against a wall at (0, 5)")
+            events = (
+                "t=0.100s tick 1: robot r1 collided with the target at (1.00, 0.00)",
+                "t=0.100s tick 1: the target collided with robot r1 at (1.20, 0.00)",
+                "t=0.100s tick 1: robot r2 stalled against a wall at (0.00, 5.00)",
+            )
         m.take("truth", truth(k, events))
         for rid in ("r1", "r2"):
             m.take(f"robot/{rid}/sense", sense(k, rid, k in seen[rid]))

@@ -51,7 +51,11 @@ TEAM = "team"
 SAMPLE_S = 1.0  # coordination measures every this much sim time
 CHASE_M = 3.0  # two robots this near (map distance) and pulled the same way chase the same particles
 VISIT_CELL_M = 1.0  # the cells of overlap_share
-_CONTACT = re.compile(r"^[^:]*: (?P<who>\S+) (?P<verb>stalled against|collided with) (?P<what>.+?) at \(")
+# the simulator's contact lines (simserver.world): "t=49.700s tick 497: robot r2 collided with the target
+# at (18.98, 3.65)", "... robot r1 stalled against a wall at (...)"; the target's own lines are not counted
+_CONTACT = re.compile(
+    r"^[^:]*: robot (?P<who>\S+) (?P<verb>stalled against|collided with) (?P<what>.+?) at \("
+)
 
 
 @dataclass
@@ -146,7 +150,7 @@ class TrialMetrics:
                 r.stalls += 1
             else:
                 r.collisions += 1
-                r.target_collisions += m["what"] == "target"
+                r.target_collisions += m["what"] == "the target"
 
     def _distances(self, xy: list[tuple[float, float]]) -> NDArray[np.float64]:
         """(k, k) map distances between the robots at ``xy`` (straight-line where a fill is impossible)."""
