@@ -120,11 +120,12 @@ class Experiment:
     spec: dict[str, Any] = field(default_factory=dict)
 
     def expand(self, trials: int | None = None) -> list[Trial]:
-        """Every trial, condition by condition; trial i has seed ``seed_base + i`` in every condition."""
+        """Every trial, trial index by trial index (trial 0 of every condition, then trial 1, ...), so an
+        experiment stopped early holds complete pairs; trial i has seed ``seed_base + i`` in every condition."""
         n = self.trials if trials is None else trials
         out = []
-        for cond in self.conditions:
-            for i in range(n):
+        for i in range(n):
+            for cond in self.conditions:
                 seed = self.seed_base + i
                 sets = [*self.overrides, f"sim.seed={seed}", f"sim.stop_when={self.stop}"]
                 sets += [_override(k, v) for k, v in cond.params.items()]
