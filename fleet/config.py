@@ -181,6 +181,12 @@ class SimConfig:
         hi=10_000,
         help="run the first k robots of the list (0: all); the target's random start is judged against all",
     )
+    on_controller_failure: str = _f(
+        "stop",
+        choices=("stop", "continue"),
+        help="a controller process that dies: stop the run (exit 1), or lose that robot and let the team go "
+        "on (paper 6.3): its body holds still, teammates stop waiting for it, the run exits 3",
+    )
     body: BodyConfig = _f(factory=BodyConfig)
 
 

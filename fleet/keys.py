@@ -107,6 +107,12 @@ class Keys:
         return f"{self.prefix}/watchdog"
 
     @property
+    def lost(self) -> str:
+        """The launcher's word that a controller died (``Lost``), for the simulator (``sim.on_controller_failure:
+        continue``); not a wire channel."""
+        return f"{self.prefix}/lost"
+
+    @property
     def recorded(self) -> str:
         """The recorder's progress (``Progress``), for the simulator's bound; not a wire channel."""
         return f"{self.prefix}/recorded"

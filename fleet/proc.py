@@ -4,7 +4,9 @@ A process is started by the launcher as ``python -m <package> --config FILE --ru
 with its zenoh credentials named by ``FLEET_ZENOH_CREDENTIALS`` in its environment, never on the command
 line (:mod:`fleet.security`).
 It exits 0 when the run is over, 2 on a bad config (one line on stderr, before touching the network),
-and 1 on any other failure. It also exits when its parent (the launcher) goes away, so no process is
+and 1 on any other failure. The launcher (``fleet run``) has one more code of its own,
+:data:`EXIT_DEGRADED` (3): the run finished, but without a robot whose controller died
+(``sim.on_controller_failure: continue``, paper section 6.3). It also exits when its parent (the launcher) goes away, so no process is
 ever left behind.
 """
 
@@ -24,6 +26,9 @@ from fleet.security import ENV_VAR
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_CONFIG = 2
+EXIT_DEGRADED = 3
+"""``fleet run`` only: the run reached its last tick, but a controller died on the way and its robot was
+lost (``sim.on_controller_failure: continue``); the summary names it. Neither success nor failure."""
 
 
 CREDENTIALS_HELP = (

@@ -223,8 +223,13 @@ def encode_truth(
     return msg.SerializeToString()
 
 
-def encode_clock(*, tick: int, stamp_ns: int, last_tick: int, final: bool = False) -> bytes:
-    return pb.Clock(tick=tick, stamp_ns=stamp_ns, last_tick=last_tick, final=final).SerializeToString()
+def encode_clock(
+    *, tick: int, stamp_ns: int, last_tick: int, final: bool = False, lost: Sequence[str] = ()
+) -> bytes:
+    """A ``Clock``; ``lost`` (robots out of the run as of this tick) is left off the wire when empty."""
+    return pb.Clock(
+        tick=tick, stamp_ns=stamp_ns, last_tick=last_tick, final=final, lost=list(lost)
+    ).SerializeToString()
 
 
 #: The map's ``occupancy`` values: free, a wall, the outside (``map.exterior: outside``) and an unknown cell

@@ -163,16 +163,18 @@ class Truth(_message.Message):
     def __init__(self, tick: _Optional[int] = ..., stamp_ns: _Optional[int] = ..., robots: _Optional[_Iterable[_Union[BodyState, _Mapping]]] = ..., target_present: _Optional[bool] = ..., target: _Optional[_Union[Pose2D, _Mapping]] = ..., events: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class Clock(_message.Message):
-    __slots__ = ("tick", "stamp_ns", "final", "last_tick")
+    __slots__ = ("tick", "stamp_ns", "final", "last_tick", "lost")
     TICK_FIELD_NUMBER: _ClassVar[int]
     STAMP_NS_FIELD_NUMBER: _ClassVar[int]
     FINAL_FIELD_NUMBER: _ClassVar[int]
     LAST_TICK_FIELD_NUMBER: _ClassVar[int]
+    LOST_FIELD_NUMBER: _ClassVar[int]
     tick: int
     stamp_ns: int
     final: bool
     last_tick: int
-    def __init__(self, tick: _Optional[int] = ..., stamp_ns: _Optional[int] = ..., final: _Optional[bool] = ..., last_tick: _Optional[int] = ...) -> None: ...
+    lost: _containers.RepeatedScalarFieldContainer[str]
+    def __init__(self, tick: _Optional[int] = ..., stamp_ns: _Optional[int] = ..., final: _Optional[bool] = ..., last_tick: _Optional[int] = ..., lost: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class Watchdog(_message.Message):
     __slots__ = ("tick", "waiting_for", "processes", "waited_s", "abort")
@@ -193,3 +195,11 @@ class Progress(_message.Message):
     TICK_FIELD_NUMBER: _ClassVar[int]
     tick: int
     def __init__(self, tick: _Optional[int] = ...) -> None: ...
+
+class Lost(_message.Message):
+    __slots__ = ("robot_id", "why")
+    ROBOT_ID_FIELD_NUMBER: _ClassVar[int]
+    WHY_FIELD_NUMBER: _ClassVar[int]
+    robot_id: str
+    why: str
+    def __init__(self, robot_id: _Optional[str] = ..., why: _Optional[str] = ...) -> None: ...

@@ -5,13 +5,13 @@ to, serves, queries, declares liveliness tokens on and watches, every key built 
 :class:`fleet.keys.Keys` (never written here):
 
 - the simulator puts each robot's ``sense``, ``truth`` and ``clock`` (and ``watchdog``), answers ``map``,
-  and reads each ``robot/<id>/cmd`` (and ``recorded``);
+  and reads each ``robot/<id>/cmd`` (and ``recorded`` and ``lost``);
 - ``controller/<id>`` puts its own ``robot/<id>/cmd|share|cloud``, declares its own token, reads its own
   ``sense``, the ``clock``, its teammates' ``share`` and queries ``map``; never ``truth``, never another
   robot's ``sense`` or ``cmd``;
 - the recorder and the viewer bridge read the whole run (``fleet/<run>/**``) and query ``map``; the
   recorder puts ``recorded``;
-- the launcher reads ``clock`` and ``watchdog``;
+- the launcher reads ``clock`` and ``watchdog`` and puts ``lost`` (read by the simulator);
 - everyone declares its own liveliness token and watches the run's tokens.
 
 Everything else is denied (``default_permission: deny``), and a session without a known identity is
@@ -75,7 +75,7 @@ def grants(keys: Keys, robot_ids: Sequence[str], *, bridge: bool = True) -> dict
         return [(verb, ke or keys.alive_of(name)) for verb, ke in every] + list(extra)
 
     out: dict[str, list[Grant]] = {
-        LAUNCHER: own(LAUNCHER, [("subscribe", keys.clock), ("subscribe", watchdog)]),
+        LAUNCHER: own(LAUNCHER, [("subscribe", keys.clock), ("subscribe", watchdog), ("put", keys.lost)]),
         SIMSERVER: own(
             SIMSERVER,
             [
@@ -86,6 +86,7 @@ def grants(keys: Keys, robot_ids: Sequence[str], *, bridge: bool = True) -> dict
                 ("serve", keys.map),
                 *(("subscribe", keys.cmd(r)) for r in robot_ids),
                 ("subscribe", recorded),
+                ("subscribe", keys.lost),
             ],
         ),
     }
