@@ -11,7 +11,8 @@ lockstep (default)
 
     The wait set is every controller of the config, whether its liveliness token is up or not: a
     controller whose zenoh link dropped (its token goes away) but whose process lives comes back, and a
-    process that dies is the launcher's to report (it stops the run). The wall clock only drives the
+    process that dies is the launcher's to report: by ``sim.on_controller_failure`` it stops the run
+    (``stop``, the default) or the robot is **lost** (``continue``, see below). The wall clock only drives the
     **watchdog** and **catch-up**: a tick that waits ``RESEND_S`` re-sends ``truth(k)``, the waiting
     robots' ``sense(k)`` and ``clock(k)`` (and does so at once when a waited-for controller's token comes
     back), since a process whose link dropped lost what was sent meanwhile; receivers take duplicates
@@ -22,6 +23,17 @@ realtime
     the same messages on a wall-clock timer (``sim.realtime_factor`` sim seconds per wall second);
     each robot drives with the latest command that arrived, and a controller that has not answered the
     previous tick is counted as behind, never waited for.
+
+Losing a robot (``sim.on_controller_failure: continue``, the paper's section 6.3: the team goes on when
+a searcher fails): a robot is lost when the launcher says on ``fleet/<run>/lost`` that its controller
+died (an unplanned death: the wait for the current tick stops waiting for it at once, so the tick it
+takes effect depends on timing), or at the first tick at or after ``at_s`` of a seeded
+``faults.processes`` kill of its controller (the simulator reads the same config and decides the tick
+itself, so a seeded loss is deterministic; the launcher kills the process when it sees that tick's
+clock). From that tick on every ``clock`` lists it in ``lost``, the robot gets no more ``sense``, is
+waited for by nobody, and its body holds still (zero velocity) as an obstacle; one Truth event line says
+so. A clock announcing a loss in the middle of a tick (an unplanned death) is published again for that
+tick, with ``lost``, so that teammates waiting for the dead robot's share learn of it.
 
 After the last tick a final ``clock`` tells everyone the run is over. The ``map`` queryable serves the
 native occupancy grid as a foxglove.Grid so a remote controller needs no copy of the map file.
@@ -215,12 +227,31 @@ class SimNode:
         self.wall_s = {"publish": 0.0, "wait": 0.0, "step": 0.0}  # where the wall time of ticks goes
         self.detected_by: list[str] = []  # robots whose frame of the tick just published has a detection
         self.cleared: dict[str, int] = {}  # robot -> first tick its brain reported "map cleared"
+        self.continue_on_failure = cfg.sim.on_controller_failure == "continue"
+        self.lost: dict[
+            str, int
+        ] = {}  # robot -> the tick it was lost at (sim.on_controller_failure: continue)
+        self.lost_pending: dict[
+            str, str
+        ] = {}  # robot -> why, told by the launcher, to apply at the next tick
+        # seeded kills of a controller: the simulator itself marks the robot lost at the tick of at_s
+        self.seeded_losses: list[tuple[float, str]] = (
+            [
+                (f.at_s, f.process.partition("/")[2])
+                for f in cfg.faults.processes
+                if f.action == "kill" and f.process.startswith("controller/")
+            ]
+            if self.continue_on_failure
+            else []
+        )
 
     # -- bus ----------------------------------------------------------------------------------------------
     def declare(self) -> None:
         for rid in self.robot_ids:
             self.bus.subscribe(self.keys.cmd(rid), self.inbox)
         self.bus.subscribe(self.keys.recorded, self.inbox)
+        if self.continue_on_failure:
+            self.bus.subscribe(self.keys.lost, self.inbox)
         self.bus.watch_alive(self.keys.alive_all(), self.inbox)
         self.bus.serve(self.keys.map, lambda: self.map_payload)
         self.bus.declare_alive(self.keys.alive_of(SIMSERVER))
@@ -277,7 +308,51 @@ class SimNode:
         if msg.key == self.keys.recorded:
             self._take_progress(msg)
             return None
+        if msg.key == self.keys.lost:
+            self._take_lost(msg)
+            return None
         return self._take_cmd(msg, tick)
+
+    def _take_lost(self, msg: Message) -> None:
+        """The launcher's word that a controller died: its robot is lost as soon as the loop can say so."""
+        try:
+            lost = wire.decode(pb.Lost, msg.payload)
+        except wire.WireError as exc:
+            self.malformed += 1
+            self.drops.dropped(self.keys.relative(msg.key), f"malformed: {exc}")
+            return
+        if lost.robot_id not in self.missed:
+            self.drops.dropped(self.keys.relative(msg.key), f"no robot {lost.robot_id!r} in this run")
+            return
+        if lost.robot_id not in self.lost:
+            self.lost_pending.setdefault(lost.robot_id, lost.why or "its controller died")
+
+    def mark_lost(self, rid: str, tick: int, why: str) -> None:
+        """Take ``rid`` out of the run as of ``tick``: no sense, no wait, a body that holds still."""
+        if rid in self.lost or rid not in self.missed:
+            return
+        self.lost[rid] = tick
+        self.lost_pending.pop(rid, None)
+        self.world.hold_still(rid)
+        line = f"{rid} lost at tick {tick} ({why}); its body holds still"
+        self.pending_events.append(line)
+        self.log.warning("%s (sim.on_controller_failure: continue)", line)
+
+    def apply_losses(self, tick: int) -> None:
+        """At a tick boundary, before ``tick`` is published: the launcher's reports and the seeded kills due."""
+        t_s = tick * self.cfg.sim.dt_s
+        for at_s, rid in self.seeded_losses:
+            if t_s >= at_s - 1e-9:
+                self.mark_lost(rid, tick, "its controller is killed: faults.processes")
+        for rid, why in list(self.lost_pending.items()):
+            self.mark_lost(rid, tick, f"its controller died: {why}")
+
+    def clock_payload(self, final: bool = False) -> bytes:
+        w = self.world
+        lost = [r for r in self.robot_ids if r in self.lost]
+        return wire.encode_clock(
+            tick=w.tick, stamp_ns=w.time_ns, last_tick=self.last_tick, final=final, lost=lost
+        )
 
     def _take_cmd(self, msg: Message, tick: int) -> str | None:
         """Decode a command; returns its robot id if it is the one for ``tick``."""
@@ -327,9 +402,10 @@ class SimNode:
         w = self.world
         tick, stamp = w.tick, w.time_ns
         robots, target = w.truth()
-        senses = w.sense()
+        every = w.sense()  # every body's (the noise streams go on alike), sent to the robots not lost
+        senses = [s for s in every if s.robot_id not in self.lost]
         self.detected_by = [s.robot_id for s in senses if s.fiducials]
-        stalled = {s.robot_id: s.stalled for s in senses}
+        stalled = {s.robot_id: s.stalled for s in every}
         self._send(
             self.keys.truth,
             wire.encode_truth(
@@ -361,7 +437,7 @@ class SimNode:
                     stalled=s.stalled,
                 ),
             )
-        self._send(self.keys.clock, wire.encode_clock(tick=tick, stamp_ns=stamp, last_tick=self.last_tick))
+        self._send(self.keys.clock, self.clock_payload())
 
     def _stall_step(self, stall: Stall, tick: int, what: str, missing: list[str], resend: list[str]) -> bool:
         """The wall-clock duties of a wait that still misses ``missing`` (process names): re-send, report,
@@ -405,7 +481,7 @@ class SimNode:
 
     def collect_lockstep(self, tick: int) -> dict[str, tuple[float, float]] | None:
         """Every controller's ``cmd(tick)``, however long it takes; None on stop or after a stall abort."""
-        waiting = set(self.robot_ids)
+        waiting = {r for r in self.robot_ids if r not in self.lost}
         got: dict[str, tuple[float, float]] = {}
         stall = Stall(self.cfg.sim.cmd_timeout_s, self.cfg.sim.stall_abort_s)
         while waiting and not self.stop:
@@ -420,6 +496,14 @@ class SimNode:
                 if rid is not None and rid in waiting:
                     waiting.discard(rid)
                     got[rid] = self.latest_cmd[rid]
+                if self.lost_pending:
+                    # a controller died during this tick: stop waiting for it now and say so in this
+                    # tick's clock again, for teammates that wait for its share
+                    for dead in list(self.lost_pending):
+                        self.mark_lost(dead, tick, f"its controller died: {self.lost_pending[dead]}")
+                        waiting.discard(dead)
+                        got.pop(dead, None)
+                    self._send(self.keys.clock, self.clock_payload())
             if waiting:
                 order = [r for r in self.robot_ids if r in waiting]
                 names = [controller_name(r) for r in order]
@@ -438,9 +522,9 @@ class SimNode:
             elif isinstance(item, Message):
                 self._take_cmd(item, tick)
         for rid in self.robot_ids:
-            if self.latest_cmd_tick.get(rid, -1) < tick - 1:
+            if rid not in self.lost and self.latest_cmd_tick.get(rid, -1) < tick - 1:
                 self.missed[rid] += 1
-        return dict(self.latest_cmd)
+        return {r: vw for r, vw in self.latest_cmd.items() if r not in self.lost}
 
     def stop_rule_met(self, tick: int) -> str:
         """Why the run ends after ``tick`` by ``sim.stop_when`` ('' to go on; ``duration``: never early).
@@ -490,6 +574,7 @@ class SimNode:
             t0 = time.perf_counter()
             if self.cfg.sim.mode == "lockstep" and not self.wait_for_recorder(tick):
                 return self._stopped(tick)
+            self.apply_losses(tick)
             self.publish_tick()
             t1 = time.perf_counter()
             if self.cfg.sim.mode == "lockstep":
@@ -501,6 +586,8 @@ class SimNode:
                 next_tick += period_s
                 cmds = self.collect_realtime(tick, next_tick)
             t2 = time.perf_counter()
+            for rid in self.lost:
+                cmds.pop(rid, None)  # a lost robot's body holds still
             for line in self.world.step(cmds):
                 self.pending_events.append(line)
                 self.log.info(line)
@@ -515,16 +602,14 @@ class SimNode:
                 )
                 break
         w = self.world
-        self.bus.publish(
-            self.keys.clock,
-            wire.encode_clock(tick=w.tick, stamp_ns=w.time_ns, last_tick=self.last_tick, final=True),
-        )
+        self.bus.publish(self.keys.clock, self.clock_payload(final=True))
         self.log.info(
-            "run over after %d ticks; missed commands %s; malformed %d; repeated commands %d",
+            "run over after %d ticks; missed commands %s; malformed %d; repeated commands %d; lost %s",
             w.tick,
             self.missed,
             self.malformed,
             self.duplicates,
+            self.lost or "none",
         )
         if self.cfg.sim.mode == "realtime":
             wall = time.monotonic() - started

@@ -263,6 +263,11 @@ class World:
 
     # -- dynamics ---------------------------------------------------------------------------------
 
+    def hold_still(self, robot_id: str) -> None:
+        """Stop ``robot_id``'s body at once (zero velocity); with no more commands it stays where it is,
+        an obstacle to the others (a robot lost to a dead controller, paper section 6.3)."""
+        self._vel[self._index[robot_id]] = 0.0
+
     def step(self, commands: Mapping[str, tuple[float, float]]) -> list[str]:
         """Apply each robot's (v_mps, w_radps), move the target, advance one ``dt_s``; return log lines."""
         events: list[str] = []
