@@ -1,12 +1,20 @@
 """One searcher's process: decode, call the brain, encode.
 
 The loop of DESIGN's lockstep: on ``sense(k)`` the controller also waits for ``share(k-1)`` from every
-teammate of the config (none in comms mode ``none``: a robot then knows no teammate), for as long as it
-takes, runs one :meth:`controller.brain.Brain.step`, and publishes ``share(k)``, ``cloud(k)`` and
+teammate of the config (none in comms mode ``none``: a robot then knows no teammate) that is not
+lost, for as long as it takes, runs one :meth:`controller.brain.Brain.step`, and publishes ``share(k)``, ``cloud(k)`` and
 ``cmd(k)``, in that order. Its inputs at tick k are exactly ``sense(k)`` and the teammates'
 ``share(k-1)`` whatever the timing, which is what makes a lockstep run deterministic. A teammate whose
 liveliness token goes away stays in the wait set (a link that dropped comes back; a process that died
 is the launcher's to report).
+
+Lost teammates (``sim.on_controller_failure: continue``, the paper's section 6.3): the simulator's
+``clock`` lists the robots whose controllers died (``Clock.lost``). With that policy a controller steps
+tick k only once it also holds ``clock(k)``, and from the tick a clock first lists a teammate it neither
+waits for that teammate's shares nor uses them (eqs. 6-8 then sum over the teammates left), so the tick
+a seeded loss takes effect is the simulator's decision alone and the run stays deterministic. A clock
+that repeats the current tick with a longer ``lost`` (an unplanned death in the middle of a tick) is
+taken for its ``lost`` alone.
 
 Catch-up after a dropped link: the controller keeps what it published for its last two ticks. A
 ``sense`` for a tick it already answered (the simulator re-sends it when a command is late) makes it
@@ -36,6 +44,7 @@ import logging
 import math
 import sys
 import time
+from collections.abc import Iterable
 
 import numpy as np
 
@@ -120,6 +129,11 @@ class ControllerNode:
             relay=f.share_relay,
         )
         self.robot_index = indices(cfg.robot_ids)
+        self.continue_on_failure = cfg.sim.on_controller_failure == "continue" and not self.realtime
+        self.lost: set[str] = (
+            set()
+        )  # teammates out of the run (Clock.lost), from the tick this controller is at
+        self.clock_tick = -1  # the newest tick whose clock this controller holds
 
     def config_sensor_geometry(self) -> SensorGeometry:
         """The sensors as the config gives them (the simulator's laser: beam 0 at -fov/2)."""
@@ -211,6 +225,8 @@ class ControllerNode:
             if rel == "clock":
                 clock = wire.decode(pb.Clock, msg.payload)
                 tick = int(clock.tick)
+                if self.continue_on_failure and not clock.final and tick <= self.tick:
+                    self._note_lost(clock.lost, tick)
                 if not self.realtime and (tick > self.tick or (clock.final and tick != self.tick)):
                     # the simulator's clock(k) needs this controller's cmd(k-1) and its final clock the
                     # last cmd: any other is not the simulator's (a far-ahead one would hide the real ones)
@@ -218,8 +234,11 @@ class ControllerNode:
                     self.drops.dropped(rel, f"{kind} at tick {tick} after tick {self.tick - 1} answered")
                     return False
                 if not self.clock.accept(clock):
-                    self.drops.dropped(rel, f"clock tick {clock.tick} out of sequence")
+                    if not (self.continue_on_failure and clock.lost):  # a loss in mid-tick repeats its clock
+                        self.drops.dropped(rel, f"clock tick {clock.tick} out of sequence")
                     return False
+                if not clock.final:
+                    self.clock_tick = max(self.clock_tick, tick)
                 return self.clock.final
             if rel.endswith("/sense"):
                 sense = wire.decode(pb.SensorFrame, msg.payload)
@@ -250,19 +269,39 @@ class ControllerNode:
             self.drops.dropped(rel, f"malformed: {exc}")
         return False
 
+    def _note_lost(self, lost: Iterable[str], tick: int) -> None:
+        for rid in lost:
+            if rid in self.teammate_ids and rid not in self.lost:
+                self.lost.add(rid)
+                self.log.warning(
+                    "teammate %s lost (clock of tick %d); going on without it from tick %d",
+                    rid,
+                    tick,
+                    self.tick,
+                )
+
+    @property
+    def waited_for(self) -> list[str]:
+        """The teammates whose shares this controller waits for and uses: every one not lost."""
+        return [r for r in self.teammate_ids if r not in self.lost]
+
     def ready(self, tick: int) -> bool:
         if tick not in self.senses:
             return False
+        if self.continue_on_failure and self.clock_tick < tick:
+            return False  # clock(k) says who is lost as of tick k
         if tick == 0:
             return True
-        return all((tick - 1, r) in self.shares for r in self.teammate_ids)
+        return all((tick - 1, r) in self.shares for r in self.waited_for)
 
     def missing(self, tick: int) -> list[str]:
         """What tick ``tick`` still waits for, for the log: ``sense(k)``, ``share(k-1) from r2``."""
         out = [] if tick in self.senses else [f"sense({tick})"]
+        if self.continue_on_failure and self.clock_tick < tick:
+            out.append(f"clock({tick})")
         if tick > 0:
             out += [
-                f"share({tick - 1}) from {r}" for r in self.teammate_ids if (tick - 1, r) not in self.shares
+                f"share({tick - 1}) from {r}" for r in self.waited_for if (tick - 1, r) not in self.shares
             ]
         return out
 
@@ -301,7 +340,7 @@ class ControllerNode:
         those of tick ``tick - 1 - share_delay_ticks`` that the model delivers."""
         use = delayed_tick(tick, self.comms)
         held: dict[str, pb.Share] = {}
-        for rid in self.teammate_ids:
+        for rid in self.waited_for:
             sh = self.latest_share.get(rid) if self.realtime else self.shares.get((use, rid))
             if sh is not None:
                 held[rid] = sh

@@ -89,8 +89,11 @@ class Recorder(TapProcess):
         self.progress_at = 0.0  # monotonic time of that report
 
     def complete_tick(self) -> int:
-        """The newest tick every wire channel holds (-1 if none)."""
-        return min(self.tap.tick_of.get(ch, -1) for ch in self.expected)
+        """The newest tick every wire channel holds (-1 if none); a lost robot's channels are left out."""
+        return min(
+            (self.tap.tick_of.get(ch, -1) for ch in self.expected if not self.tap.of_lost_robot(ch)),
+            default=self.tap.tick_of.get(self.expected[0], -1),
+        )
 
     def take(self, msg: Message) -> None:
         super().take(msg)

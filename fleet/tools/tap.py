@@ -43,6 +43,10 @@ class RunTap:
     per channel, so a flood of garbage neither fills the log nor reaches the MCAP. A repeat of one of a
     channel's two newest messages, byte for byte, is a sender's re-send after a dropped link (a
     controller re-sends its last two shares): counted in ``resent`` and passed over, not dropped input.
+
+    ``lost`` holds the robots the simulator's clocks list as lost (``sim.on_controller_failure:
+    continue``): their channels end early, so :meth:`reached_last_tick` leaves them out. A clock that
+    repeats the newest tick to announce a loss in mid-tick is taken for its ``lost`` and passed over.
     """
 
     def __init__(self, keys: Keys, log: logging.Logger) -> None:
@@ -56,6 +60,7 @@ class RunTap:
         self.tick_of: dict[str, int] = {}  # newest tick per wire channel
         self.last_payload: dict[str, tuple[bytes, ...]] = {}  # the two newest messages taken per channel
         self.resent = 0  # repeats of a channel's newest message (re-sends after a dropped link)
+        self.lost: set[str] = set()  # robots out of the run, from the clocks (Clock.lost)
         self.drops = DropLog(log)
 
     @property
@@ -84,6 +89,16 @@ class RunTap:
         if msg.payload in self.last_payload.get(rel, ()):
             self.resent += 1  # a sender healing a dropped link re-sends its last messages, byte for byte
             return None
+        if (
+            isinstance(decoded, pb.Clock)
+            and decoded.lost
+            and not decoded.final
+            and decoded.tick == self.clock.last_seen
+            and not self.clock.final
+        ):
+            self.lost.update(decoded.lost)  # the simulator announcing a loss in the middle of a tick
+            self.resent += 1
+            return None
         why = self._unbelievable(rel, decoded)
         if why:
             self.rejected += 1
@@ -93,6 +108,8 @@ class RunTap:
         self.last_payload[rel] = (*self.last_payload.get(rel, ())[-1:], msg.payload)
         if not isinstance(decoded, pb.Clock) or not decoded.final:
             self.tick_of[rel] = int(decoded.tick)  # type: ignore[attr-defined]
+        if isinstance(decoded, pb.Clock):
+            self.lost.update(decoded.lost)
         return rel, decoded
 
     def _unbelievable(self, rel: str, decoded: ProtoMessage) -> str:
@@ -109,9 +126,17 @@ class RunTap:
         return ""
 
     def reached_last_tick(self, channels: Iterable[str]) -> bool:
-        """Every one of ``channels`` holds its message of the run's last tick."""
+        """Every one of ``channels`` holds its message of the run's last tick (a lost robot's channels
+        are left out: they ended when it was lost)."""
         last = self.last_tick
-        return last is not None and all(self.tick_of.get(ch, -1) >= last for ch in channels)
+        return last is not None and all(
+            self.tick_of.get(ch, -1) >= last for ch in channels if not self.of_lost_robot(ch)
+        )
+
+    def of_lost_robot(self, channel: str) -> bool:
+        """``channel`` (relative) is a channel of a robot the run lost."""
+        parts = channel.split("/")
+        return len(parts) == 3 and parts[0] == "robot" and parts[1] in self.lost
 
     def senders_left(self) -> bool:
         """No controller and no simulator is up any more."""
