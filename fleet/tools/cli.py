@@ -11,7 +11,8 @@
     fleet bench {controller,sim,fleet} [--json]
 
 Exit codes: 0 success, 1 a run or process failed, 2 a bad config or bad arguments (one line on stderr
-naming the file, the field and the fix).
+naming the file, the field and the fix), 3 (``fleet run`` only) the run finished but lost a robot whose
+controller died (``sim.on_controller_failure: continue``, paper section 6.3; the summary names it).
 """
 
 from __future__ import annotations
@@ -187,7 +188,9 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser(
         "run",
         help="start a router, the simulator, one controller per robot and a recorder",
-        description="Run a fleet from one config; writes logs/<run_id>.mcap and prints a summary.",
+        description="Run a fleet from one config; writes logs/<run_id>.mcap and prints a summary. Exit 0 "
+        "when the run finished, 1 when a process failed or stalled, 2 on a bad config, 3 when it finished "
+        "without a robot whose controller died (sim.on_controller_failure: continue).",
     )
     run.add_argument("config", help="fleet config YAML (e.g. configs/demo.yaml)")
     run.add_argument(

@@ -12,6 +12,18 @@ that dies is reported by role, id and exit status within the poll period (0.1 s)
 fleet is stopped (the recorder finishes its file) and the run exits 1. Each child's stderr goes to
 ``logs/<run_id>/<role>-<id>.log``; the tail is printed when a child fails.
 
+Losing a robot (``sim.on_controller_failure: continue``; the paper's section 6.3, a team that goes on
+when a searcher fails): a controller that dies once the run is going does not stop the fleet. The
+launcher prints who died and when (``launcher: controller r2 died (exit status -9 (SIGKILL)) at t=30.1
+s; the team goes on (sim.on_controller_failure: continue)``) and tells the simulator on
+``fleet/<run>/lost`` (a ``Lost``), which takes the robot out at once and lists it in its clocks from
+then on. A seeded kill of a controller (``faults.processes``, ``action: kill``) is the simulator's to
+time under this policy: it marks the robot lost at the tick of ``at_s`` and the launcher kills the
+process when it sees that tick's clock, so the same seed gives the same digest. The run then goes to
+its last tick, the summary names the lost robots (``lost robots      r2 at 30.1 s``) and the launcher
+exits :data:`fleet.proc.EXIT_DEGRADED` (3). Any other child that dies still stops the run (exit 1), as
+does a controller that dies before tick 0.
+
 Stalls: the simulator's lockstep watchdog reports a tick that waits longer than ``sim.cmd_timeout_s``
 on ``fleet/<run>/watchdog``; the launcher prints each report as one line (``launcher: stalled at tick
 272: waiting for cmd from controller r2 for 10 s``). A report with ``abort`` set (the stall lasted
@@ -42,7 +54,7 @@ from fleet.bus import FROM_ENV, AliveEvent, BusError, EmbeddedRouter, Inbox, Mes
 from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.keys import BRIDGE, RECORDER, SIMSERVER, Keys, controller_name, describe_process, valid_chunk
 from fleet.presence import ClockSequence
-from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK
+from fleet.proc import EXIT_CONFIG, EXIT_DEGRADED, EXIT_FAILED, EXIT_OK
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools.security import LAUNCHER
 
@@ -149,6 +161,7 @@ class RunResult:
     startup_s: float | None = None  # from the launcher's start to tick 0's clock
     cpu_s: dict[str, float] = field(default_factory=dict)  # per process (role/id): user + system CPU
     cpu_run_s: dict[str, float] = field(default_factory=dict)  # the same from tick 0 on (start-up apart)
+    lost: dict[str, float] = field(default_factory=dict)  # robot -> sim time it was lost (exit 3)
 
 
 def default_run_id(cfg: FleetConfig) -> str:
@@ -195,6 +208,11 @@ class Launcher:
         self.own_cpu_at_tick0_s: float | None = None  # this process's CPU (with the router) at tick 0
         self.faults_done: set[int] = set()
         self.resume_at: list[tuple[float, Child]] = []  # stopped children and when to let them go on
+        self.continue_on_failure = cfg.sim.on_controller_failure == "continue"
+        self.lost_at: dict[str, float] = {}  # robot -> sim time of the first clock that lists it as lost
+        self.died_at: dict[str, float] = {}  # robot -> sim time the launcher saw its controller die
+        self.sim_s = 0.0  # the newest sim time seen on the clock
+        self.bus: ZenohBus | None = None
 
     def say(self, text: str) -> None:
         print(text, file=self.err, flush=True)
@@ -278,6 +296,7 @@ class Launcher:
                         f"{endpoint} ({', '.join(sorted(live))}); choose another --run-id"
                     )
                 bus.declare_alive(self.keys.alive("launcher", "main"))
+                self.bus = bus
                 clock_inbox = Inbox()
                 bus.subscribe(self.keys.clock, clock_inbox)
                 self.watchdog_inbox = Inbox()
@@ -300,7 +319,10 @@ class Launcher:
                 for c in self.children
                 if c.cpu_s is not None and c.cpu_at_tick0_s is not None
             }
-            return RunResult(code, self.run_id, self.mcap_path, wall_s, failures, startup_s, cpu, cpu_run)
+            lost = {**{r: t for r, t in self.died_at.items() if r not in self.lost_at}, **self.lost_at}
+            result = RunResult(code, self.run_id, self.mcap_path, wall_s, failures, startup_s, cpu, cpu_run)
+            result.lost = dict(sorted(lost.items()))
+            return result
         finally:
             self.stop_all()
             for c in self.children:
@@ -355,6 +377,8 @@ class Launcher:
                     if status is None or c.reported:
                         continue
                     c.reported = True
+                    if self._lost_controller(c, status):
+                        continue
                     if status == 0 and not self.clock.final:
                         # it may have read the final clock a moment before this process did
                         bar = self._read_clock(clock_inbox, bar, 1.0)
@@ -374,7 +398,7 @@ class Launcher:
                     self.stop_all()
                     return EXIT_FAILED, failures
                 if all(c.poll() is not None for c in self.children):
-                    return EXIT_OK, []
+                    return (EXIT_DEGRADED if self.died_at or self.lost_at else EXIT_OK), []
                 if sim_done_at is not None and time.monotonic() - sim_done_at > END_GRACE_S:
                     late = [c.name for c in self.children if c.poll() is None]
                     self.say(
@@ -386,6 +410,45 @@ class Launcher:
         finally:
             if bar is not None:
                 bar.close()
+
+    def _lost_controller(self, c: Child, status: int) -> bool:
+        """``sim.on_controller_failure: continue``: a controller that died once the run was going is a
+        lost robot, not the end of the run; say so, tell the simulator, and return True."""
+        if not (self.continue_on_failure and c.role == "controller" and self.first_clock_at is not None):
+            return False
+        if status == 0 and self.clock.final:
+            return False  # a normal end
+        rid = c.process.partition("/")[2]
+        why = describe_status(status) if status != 0 else "exit status 0 before the run ended"
+        # a seeded kill: when the simulator took it out; else the newest sim time seen (timing decides)
+        when = self.lost_at.get(rid, self.sim_s)
+        self.died_at.setdefault(rid, when)
+        self.say(
+            f"launcher: {c.name} died ({why}) at t={when:.1f} s; the team goes on "
+            "(sim.on_controller_failure: continue)"
+        )
+        if self.bus is not None:
+            self.bus.publish(self.keys.lost, pb.Lost(robot_id=rid, why=why).SerializeToString())
+        return True
+
+    def _note_lost(self, clock: Any) -> None:
+        """Robots a clock lists as lost: note when, and kill a controller whose seeded kill this is."""
+        for rid in clock.lost:
+            if rid in self.lost_at:
+                continue
+            t = clock.stamp_ns / 1e9
+            self.lost_at[rid] = t
+            for i, fault in enumerate(self.cfg.faults.processes):
+                if i in self.faults_done or fault.action != "kill" or fault.process != controller_name(rid):
+                    continue
+                self.faults_done.add(i)
+                child = next((c for c in self.children if c.process == fault.process), None)
+                if child is not None:
+                    self.say(
+                        f"launcher: fault: killing {child.name} at t={t:.1f} s "
+                        f"(the simulator took {rid} out at tick {clock.tick})"
+                    )
+                    child.signal(signal.SIGKILL)
 
     def _read_watchdog(self, bar: Any) -> list[str]:
         """Print the simulator's stall reports; the failures to stop the run with once one aborts it."""
@@ -426,9 +489,13 @@ class Launcher:
                     clock.ParseFromString(item.payload)
                 except Exception:
                     continue
+                if self.continue_on_failure and clock.lost and not clock.final:
+                    self._note_lost(clock)  # also from a clock repeated to announce a loss in mid-tick
                 if not self.clock.accept(clock):
                     continue  # not the simulator's next tick: it ends nothing
                 now = time.monotonic()
+                if not clock.final:
+                    self.sim_s = max(self.sim_s, clock.stamp_ns / 1e9)
                 self._faults_due(clock.stamp_ns / 1e9, now)
                 if self.first_clock_at is None:
                     self.first_clock_at = now
@@ -449,9 +516,18 @@ class Launcher:
                 inbox.put(item)
 
     def _faults_due(self, sim_s: float, now: float) -> None:
-        """Seeded process faults (``faults.processes``): stop or kill a child once the run reaches its time."""
+        """Seeded process faults (``faults.processes``): stop or kill a child once the run reaches its time.
+
+        With ``sim.on_controller_failure: continue`` a controller's kill waits for the clock that lists
+        its robot as lost (:meth:`_note_lost`): the simulator picks the tick, so the run is deterministic."""
         for i, fault in enumerate(self.cfg.faults.processes):
             if i in self.faults_done or sim_s < fault.at_s:
+                continue
+            if (
+                self.continue_on_failure
+                and fault.action == "kill"
+                and fault.process.startswith("controller/")
+            ):
                 continue
             self.faults_done.add(i)
             child = next((c for c in self.children if c.process == fault.process), None)
@@ -533,6 +609,8 @@ def format_summary(cfg: FleetConfig, result: RunResult, summary: Any) -> str:
         f"  log              {result.mcap_path}",
         f"  wire digest      {summary.digest}",
     ]
+    if result.lost:
+        lines.append(f"  lost robots      {', '.join(f'{r} at {t:.1f} s' for r, t in result.lost.items())}")
     if summary.truncated:
         lines.append("  (the log ends early: it was read up to its last complete chunk)")
     return "\n".join(lines)
@@ -600,6 +678,12 @@ def run_command(
                 print(f"  viewer recording {launcher.rrd_path}", flush=True)
         except Exception as exc:
             print(f"launcher: cannot summarise {result.mcap_path}: {exc}", file=sys.stderr)
-    if result.code != EXIT_OK:
+    if result.code == EXIT_DEGRADED:
+        print(
+            f"run {result.run_id} finished without {', '.join(result.lost)} (exit {EXIT_DEGRADED}: "
+            "sim.on_controller_failure: continue)",
+            file=sys.stderr,
+        )
+    elif result.code != EXIT_OK:
         print(f"run {result.run_id} failed: {'; '.join(result.failures)}", file=sys.stderr)
     return result.code
