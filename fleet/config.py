@@ -283,7 +283,11 @@ class CommsConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class ProcessFault:
-    """One process stopped (SIGSTOP, then SIGCONT) or killed (SIGKILL) when the run reaches a sim time."""
+    """One process stopped (SIGSTOP, then SIGCONT) or killed (SIGKILL) when the run reaches a sim time.
+
+    A controller's kill with ``sim.on_controller_failure: continue`` (paper section 6.3) is timed by the
+    simulator: it takes the robot out at the first tick at or after ``at_s`` and the launcher kills the
+    process when it sees that tick's clock, so the run stays deterministic."""
 
     process: str = _f(help="role/id of the process, e.g. controller/r2 or simserver/sim")
     at_s: float = _f(lo=0.0, hi=1e6, help="sim time at which it happens")
