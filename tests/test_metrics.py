@@ -131,3 +131,30 @@ def test_dispersion_is_map_distance_round_a_wall():
     r1, _r2, _team = m.rows()
     # from cell (0, 4) up 8 rows, across 2 columns, down 8: 18 steps of 1 m, where the straight line is 2 m
     assert r1["dispersion_m"] == 18.0
+
+
+def test_memory_stays_bounded_and_order_within_a_tick_does_not_matter():
+    """A long run keeps only the last FOLD_LAG_TICKS ticks by tick; the rows do not depend on the order in
+    which a tick's messages come."""
+    from fleet.tools.metrics import FOLD_LAG_TICKS
+
+    def feed(m: TrialMetrics, k: int, truth_first: bool) -> None:
+        msgs = [("truth", truth(k))]
+        for rid in ("r1", "r2"):
+            msgs.append((f"robot/{rid}/sense", sense(k, rid, k % 7 == 0)))
+            msgs.append((f"robot/{rid}/cloud", cloud(k, rid, (10.0, 1.0))))
+        for ch, msg in msgs if truth_first else msgs[::-1]:
+            m.take(ch, msg)
+
+    a, b = TrialMetrics(["r1", "r2"], DT_S), TrialMetrics(["r1", "r2"], DT_S)
+    for k in range(2000):
+        feed(a, k, True)
+        feed(b, k, False)
+        assert len(a.r["r1"].poses) <= FOLD_LAG_TICKS + 1 and len(a.truth_pending) <= FOLD_LAG_TICKS + 1
+    rows_a, rows_b = a.rows(), b.rows()
+    assert rows_a == rows_b
+    r1 = rows_a[0]
+    assert r1["first_seen_s"] == 0.0 and r1["unobserved_s"] == pytest.approx(
+        0.1 * (2000 - 286)
+    )  # 286 ticks % 7
+    assert r1["limit_s"] == 200.0

@@ -33,7 +33,6 @@ A tick is ``dt_s`` long: every per-tick sum is a count of ticks times ``dt_s``.
 
 from __future__ import annotations
 
-import itertools
 import math
 import re
 from collections.abc import Sequence
@@ -60,9 +59,28 @@ _CONTACT = re.compile(
 
 @dataclass
 class _Robot:
+    # what the messages of ticks not yet folded in carry, by tick (kept for FOLD_LAG_TICKS at most)
     seen: set[int] = field(default_factory=set)  # ticks with a detection
     cloud_mean: dict[int, tuple[float, float]] = field(default_factory=dict)
     poses: dict[int, tuple[float, float]] = field(default_factory=dict)  # true (x, y) per tick
+    force: dict[int, tuple[float, float]] = field(default_factory=dict)  # the brain's pull per tick
+    live: dict[int, float] = field(default_factory=dict)  # share of particles alive per tick
+    # running sums of the ticks folded in
+    seen_n: int = 0
+    first_seen_tick: int | None = None
+    ticks_from_first: int = 0
+    err_sum_m: float = 0.0
+    err_n: int = 0
+    distance_m: float = 0.0
+    last_xy: tuple[float, float] | None = None
+    live_sum: float = 0.0
+    live_n: int = 0
+    dispersion_sum_m: float = 0.0
+    dispersion_n: int = 0
+    chase_n: int = 0
+    chase_samples: int = 0
+    visited: set[tuple[int, int]] = field(default_factory=set)  # bounded by the map, not by time
+    # counted as they come
     collisions: int = 0
     stalls: int = 0
     target_collisions: int = 0
@@ -70,29 +88,33 @@ class _Robot:
     map_cleared_tick: int | None = None
     cleared_before: bool = False
     missed: int = 0
-    force: dict[int, tuple[float, float]] = field(default_factory=dict)  # the brain's pull per tick
-    live: dict[int, float] = field(default_factory=dict)  # share of particles alive per tick
-    visited: set[tuple[int, int]] = field(default_factory=set)
-    dispersion: list[float] = field(default_factory=list)  # mean distance to teammates, per sample
-    chase: list[bool] = field(default_factory=list)
+
+
+FOLD_LAG_TICKS = 60  # a tick is folded in once the truth is this far ahead (> the recorder's window of 50)
 
 
 class TrialMetrics:
     """One trial's rows, built from the recorded messages (see the module docstring).
 
-    Messages of one tick may come in any order across channels: what each carries is kept per tick
-    and put together in :meth:`rows`.
+    Messages of one tick may come in any order across channels: what each carries is kept by tick
+    until the truth is ``FOLD_LAG_TICKS`` ahead, then folded into running sums, so the memory it
+    takes does not grow with the length of the run.
     """
 
     def __init__(self, robot_ids: Sequence[str], dt_s: float) -> None:
         self.robot_ids = tuple(robot_ids)
         self.dt_s = float(dt_s)
         self.r = {rid: _Robot() for rid in self.robot_ids}
-        self.truth_ticks: set[int] = set()
-        self.target_xy: dict[int, tuple[float, float]] = {}  # ticks with a target
+        self.truth_pending: set[int] = set()  # truth ticks not folded in yet
+        self.target_xy: dict[int, tuple[float, float]] = {}  # pending ticks with a target
         self.target_ever = False
         self.grid: Grid | None = None  # the planning grid, for map distances
         self.sample_every = max(1, round(SAMPLE_S / self.dt_s))
+        self.ticks = 0  # truth ticks folded in
+        self.last_tick = -1
+        self.team_seen_n = 0
+        self.team_first_tick: int | None = None
+        self.team_ticks_from_first = 0
 
     def set_map(self, grid: Grid) -> None:
         """The map (as the simulator serves it), coarsened to the planning grid for map distances."""
@@ -128,7 +150,8 @@ class TrialMetrics:
 
     def _truth(self, t: pb.Truth) -> None:
         tick = int(t.tick)
-        self.truth_ticks.add(tick)
+        self.truth_pending.add(tick)
+        self.last_tick = max(self.last_tick, tick)
         if t.target_present:
             self.target_ever = True
             self.target_xy[tick] = (t.target.x_m, t.target.y_m)
@@ -138,9 +161,6 @@ class TrialMetrics:
                 continue
             r.missed = int(b.missed_commands)
             r.poses[tick] = (b.pose.x_m, b.pose.y_m)
-            r.visited.add((math.floor(b.pose.x_m / VISIT_CELL_M), math.floor(b.pose.y_m / VISIT_CELL_M)))
-        if tick % self.sample_every == 0 and len(self.r) > 1:
-            self._sample(tick)
         for line in t.events:
             m = _CONTACT.match(line)
             if m is None or m["who"] not in self.r:
@@ -151,6 +171,56 @@ class TrialMetrics:
             else:
                 r.collisions += 1
                 r.target_collisions += m["what"] == "the target"
+        self._fold(tick - FOLD_LAG_TICKS)
+
+    def _fold(self, upto: int) -> None:
+        """Fold every pending tick up to ``upto`` into the running sums, in tick order."""
+        for k in sorted(t for t in self.truth_pending if t <= upto):
+            self.truth_pending.discard(k)
+            self._fold_tick(k)
+        for r in self.r.values():
+            for buf in (r.cloud_mean, r.poses, r.force, r.live):
+                for old in [t for t in buf if t <= upto]:
+                    del buf[old]
+            r.seen = {t for t in r.seen if t > upto}
+        for old in [t for t in self.target_xy if t <= upto]:
+            del self.target_xy[old]
+
+    def _fold_tick(self, k: int) -> None:
+        self.ticks += 1
+        team_sees = False
+        target = self.target_xy.get(k)
+        for r in self.r.values():
+            xy = r.poses.get(k)
+            if xy is not None:
+                if r.last_xy is not None:
+                    r.distance_m += math.dist(r.last_xy, xy)
+                r.last_xy = xy
+                r.visited.add((math.floor(xy[0] / VISIT_CELL_M), math.floor(xy[1] / VISIT_CELL_M)))
+            sees = k in r.seen
+            team_sees = team_sees or sees
+            if sees:
+                r.seen_n += 1
+                if r.first_seen_tick is None:
+                    r.first_seen_tick = k
+                mean = r.cloud_mean.get(k)
+                if mean is not None and target is not None:
+                    r.err_sum_m += math.dist(mean, target)
+                    r.err_n += 1
+            if r.first_seen_tick is not None:
+                r.ticks_from_first += 1
+            live = r.live.get(k)
+            if live is not None:
+                r.live_sum += live
+                r.live_n += 1
+        if team_sees:
+            self.team_seen_n += 1
+            if self.team_first_tick is None:
+                self.team_first_tick = k
+        if self.team_first_tick is not None:
+            self.team_ticks_from_first += 1
+        if k % self.sample_every == 0 and len(self.r) > 1:
+            self._sample(k)
 
     def _distances(self, xy: list[tuple[float, float]]) -> NDArray[np.float64]:
         """(k, k) map distances between the robots at ``xy`` (straight-line where a fill is impossible)."""
@@ -178,7 +248,8 @@ class TrialMetrics:
         for i, rid in enumerate(ids):
             r = self.r[rid]
             others = [j for j in range(len(ids)) if j != i]
-            r.dispersion.append(float(np.mean(d[i, others])))
+            r.dispersion_sum_m += float(np.mean(d[i, others]))
+            r.dispersion_n += 1
             fi = r.force.get(tick)
             chased = False
             for j in others:
@@ -188,40 +259,33 @@ class TrialMetrics:
                 ni, nj = math.hypot(*fi), math.hypot(*fj)
                 if ni > 0 and nj > 0 and (fi[0] * fj[0] + fi[1] * fj[1]) / (ni * nj) > math.cos(math.pi / 4):
                     chased = True
-            r.chase.append(chased)
+            r.chase_n += chased
+            r.chase_samples += 1
 
     def _s(self, ticks: float) -> float:
         """``ticks`` ticks as seconds, rounded to the microsecond (97.8, not 97.80000000000001)."""
         return round(ticks * self.dt_s, 6)
 
     def rows(self) -> list[dict[str, Any]]:
-        """One row per robot and one for the team; ``limit_s`` is the run's sim time."""
+        """One row per robot and one for the team; ``limit_s`` is the run's sim time. Folds in every
+        tick still pending: call it once, at the end."""
+        self._fold(self.last_tick)
         sec = self._s
-        ticks = sorted(self.truth_ticks)
-        n = len(ticks)
-        limit_s = sec(ticks[-1] + 1) if ticks else 0.0
+        n = self.ticks
+        limit_s = sec(self.last_tick + 1) if self.last_tick >= 0 else 0.0
         out: list[dict[str, Any]] = []
         for rid, r in self.r.items():
-            seen = sorted(k for k in r.seen if k in self.truth_ticks)
-            first = seen[0] if seen else None
-            after = sum(1 for k in ticks if first is not None and k >= first)
-            errs = [
-                math.hypot(
-                    r.cloud_mean[k][0] - self.target_xy[k][0], r.cloud_mean[k][1] - self.target_xy[k][1]
-                )
-                for k in seen
-                if k in r.cloud_mean and k in self.target_xy
-            ]
-            path = [r.poses[k] for k in ticks if k in r.poses]
+            first = r.first_seen_tick
+            others = set().union(*(o.visited for o in self.r.values() if o is not r))
             out.append(
                 {
                     "robot": rid,
                     "first_seen_s": sec(first) if first is not None else limit_s,
                     "censored": first is None,
-                    "unobserved_s": sec(n - len(seen)),
-                    "tracked_share": len(seen) / after if after else None,
-                    "est_error_m": sum(errs) / len(errs) if errs else None,
-                    "distance_m": sum(math.dist(a, b) for a, b in itertools.pairwise(path)),
+                    "unobserved_s": sec(n - r.seen_n),
+                    "tracked_share": r.seen_n / r.ticks_from_first if r.ticks_from_first else None,
+                    "est_error_m": r.err_sum_m / r.err_n if r.err_n else None,
+                    "distance_m": r.distance_m,
                     "collisions": r.collisions,
                     "stalls": r.stalls,
                     "target_collisions": r.target_collisions,
@@ -229,26 +293,19 @@ class TrialMetrics:
                     "map_cleared_s": sec(r.map_cleared_tick) if r.map_cleared_tick is not None else None,
                     "missed_commands": r.missed,
                     "limit_s": limit_s,
-                    "dispersion_m": _mean(r.dispersion),
+                    "dispersion_m": r.dispersion_sum_m / r.dispersion_n if r.dispersion_n else None,
                     "overlap_share": (
-                        len(r.visited & set().union(*(o.visited for o in self.r.values() if o is not r)))
-                        / len(r.visited)
-                        if r.visited and len(self.r) > 1
-                        else None
+                        len(r.visited & others) / len(r.visited) if r.visited and len(self.r) > 1 else None
                     ),
-                    "live_share": _mean(list(r.live.values())),
-                    "same_chase_share": _mean([float(c) for c in r.chase]),
+                    "live_share": r.live_sum / r.live_n if r.live_n else None,
+                    "same_chase_share": r.chase_n / r.chase_samples if r.chase_samples else None,
                 }
             )
         counts: dict[tuple[int, int], int] = {}
         for r in self.r.values():
             for cell in r.visited:
                 counts[cell] = counts.get(cell, 0) + 1
-        team_seen = (
-            sorted(set().union(*(r.seen for r in self.r.values())) & self.truth_ticks) if self.r else []
-        )
-        first = team_seen[0] if team_seen else None
-        after = sum(1 for k in ticks if first is not None and k >= first)
+        first = self.team_first_tick
         errs = [row["est_error_m"] for row in out if row["est_error_m"] is not None]
         clears = [row["map_cleared_s"] for row in out if row["map_cleared_s"] is not None]
         out.append(
@@ -256,8 +313,10 @@ class TrialMetrics:
                 "robot": TEAM,
                 "first_seen_s": sec(first) if first is not None else limit_s,
                 "censored": first is None,
-                "unobserved_s": sec(n - len(team_seen)),
-                "tracked_share": len(team_seen) / after if after else None,
+                "unobserved_s": sec(n - self.team_seen_n),
+                "tracked_share": self.team_seen_n / self.team_ticks_from_first
+                if self.team_ticks_from_first
+                else None,
                 "est_error_m": sum(errs) / len(errs) if errs else None,
                 "distance_m": sum(row["distance_m"] for row in out),
                 "collisions": sum(row["collisions"] for row in out),
@@ -271,7 +330,7 @@ class TrialMetrics:
                     [row["dispersion_m"] for row in out if row["dispersion_m"] is not None]
                 ),
                 "overlap_share": (
-                    sum(1 for n in counts.values() if n > 1) / len(counts)
+                    sum(1 for c in counts.values() if c > 1) / len(counts)
                     if counts and len(self.r) > 1
                     else None
                 ),
