@@ -40,7 +40,7 @@ from fleet import wire
 from fleet.bus import Bus, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, dump_resolved, load_config
 from fleet.keys import RECORDER, Keys
-from fleet.maps import downsample
+from fleet.maps import planning_grid
 from fleet.proc import EXIT_CONFIG, StopFlag, base_parser, run_main, setup_logging
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools.mcaplog import METRICS_METADATA, SUMMARY_METADATA, McapLog, SummaryBuilder
@@ -120,8 +120,9 @@ class Recorder(TapProcess):
         """The map view, once: the simulator's ``map`` reply is a foxglove.Grid, logged at sim time 0."""
         self.write_views([self.views.map_view(payload)])
         grid = wire.decode_map(payload)
-        if grid.cell_m < self.cfg.map.cell_m:  # map distances on the planning grid, as the brains see them
-            grid = downsample(grid, self.cfg.map.cell_m)
+        m = self.cfg.map
+        if grid.cell_m < m.cell_m:  # map distances on the planning grid, the one the brains plan on
+            grid = planning_grid(grid, m.cell_m, m.min_obstacle_px)
         self.metrics.set_map(grid)
 
     def on_message(self, rel: str, decoded: ProtoMessage, payload: bytes) -> None:
