@@ -139,7 +139,7 @@ def test_memory_stays_bounded_and_order_within_a_tick_does_not_matter():
     from fleet.tools.metrics import FOLD_LAG_TICKS
 
     def feed(m: TrialMetrics, k: int, truth_first: bool) -> None:
-        msgs = [("truth", truth(k))]
+        msgs: list[tuple[str, object]] = [("truth", truth(k))]
         for rid in ("r1", "r2"):
             msgs.append((f"robot/{rid}/sense", sense(k, rid, k % 7 == 0)))
             msgs.append((f"robot/{rid}/cloud", cloud(k, rid, (10.0, 1.0))))
