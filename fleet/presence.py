@@ -9,10 +9,10 @@ those events into the set of processes that are up (:class:`Presence`, by the ``
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Any
 
-from fleet.bus import AliveEvent, Inbox
+from fleet.bus import AliveEvent, Inbox, Message
 from fleet.keys import TAP_ROLES, Keys, process_name
 
 
@@ -50,13 +50,21 @@ class Presence:
         return name, ev.alive
 
 
-def wait_for_taps_to_leave(presence: Presence, inbox: Inbox, timeout_s: float) -> bool:
+def wait_for_taps_to_leave(
+    presence: Presence,
+    inbox: Inbox,
+    timeout_s: float,
+    on_message: Callable[[Message], None] | None = None,
+) -> bool:
     """After the run, block until no recorder or viewer bridge is up, or ``timeout_s`` passes.
 
     A sender that closes its session right after its last messages was seen to cost the recorder one
     of them (the viewer bridge still got it): the router can drop what is in flight from a closing
     session. The taps leave only once they hold the last tick of every channel, so a sender that waits
     for them first loses nothing. True if they left in time.
+
+    Messages that come meanwhile go to ``on_message`` when one is given (the simulator's count of
+    what the recorder holds keeps going up to its last word), and are dropped otherwise.
     """
     deadline = time.monotonic() + timeout_s
     while presence.any_of(TAP_ROLES):
@@ -66,6 +74,8 @@ def wait_for_taps_to_leave(presence: Presence, inbox: Inbox, timeout_s: float) -
         item = inbox.get(min(left, 0.25))
         if isinstance(item, AliveEvent):
             presence.update(item)
+        elif isinstance(item, Message) and on_message is not None:
+            on_message(item)
     return True
 
 

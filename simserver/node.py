@@ -313,6 +313,11 @@ class SimNode:
             return None
         return self._take_cmd(msg, tick)
 
+    def _take_late(self, msg: Message) -> None:
+        """After the final clock only the recorder's progress still counts: it says what the log holds."""
+        if msg.key == self.keys.recorded:
+            self._take_progress(msg)
+
     def _take_lost(self, msg: Message) -> None:
         """The launcher's word that a controller died: its robot is lost as soon as the loop can say so."""
         try:
@@ -626,7 +631,7 @@ class SimNode:
             "wall time per tick: sense+publish %(publish)s, waiting for commands %(wait)s, step %(step)s",
             per_tick,
         )
-        if not wait_for_taps_to_leave(self.alive, self.inbox, TAPS_TIMEOUT_S):
+        if not wait_for_taps_to_leave(self.alive, self.inbox, TAPS_TIMEOUT_S, self._take_late):
             self.log.warning("the recorder was still up %.0f s after the run", TAPS_TIMEOUT_S)
         return EXIT_OK
 
