@@ -460,6 +460,10 @@ class ControllerNode:
                 if isinstance(it, AliveEvent):
                     self._note_alive(it)
                 elif self._take(it):
+                    self.bus.publish(
+                        self.keys.stats(controller_name(self.robot_id)),
+                        self.drops.stats(self.malformed),
+                    )
                     self.log.info(
                         "run over at tick %d; malformed messages dropped: %d; %.2f ms a step; %d frames skipped; "
                         "%d duplicates received; re-published %d times",

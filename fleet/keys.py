@@ -117,6 +117,24 @@ class Keys:
         """The recorder's progress (``Progress``), for the simulator's bound; not a wire channel."""
         return f"{self.prefix}/recorded"
 
+    def stats(self, name: str) -> str:
+        """Where the process ``role/id`` says what it dropped over the run (``ProcessStats``), for the
+        recorder's summary; not a wire channel."""
+        role, _, ident = name.partition("/")
+        self.alive(role, ident)  # the same checks of role and id
+        return f"{self.prefix}/stats/{role}/{ident}"
+
+    def parse_stats(self, key: str) -> str | None:
+        """The process name ``role/id`` of a ``stats`` key of this run, or None.
+
+        >>> Keys("x").parse_stats("fleet/x/stats/controller/r1"), Keys("x").parse_stats("fleet/x/truth")
+        ('controller/r1', None)
+        """
+        parts = key.split("/")
+        if len(parts) == 5 and parts[:3] == ["fleet", self.run_id, "stats"] and parts[3] in ROLES:
+            return process_name(parts[3], parts[4])
+        return None
+
     @property
     def everything(self) -> str:
         """Every data key of the run (liveliness tokens are not data)."""

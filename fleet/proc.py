@@ -21,6 +21,7 @@ import threading
 import time
 from collections.abc import Callable
 
+from fleet.proto import fleet_pb2 as pb
 from fleet.security import ENV_VAR
 
 EXIT_OK = 0
@@ -109,6 +110,13 @@ class DropLog:
     @property
     def total(self) -> int:
         return sum(self.counts.values())
+
+    def stats(self, malformed: int) -> bytes:
+        """What this process dropped, as the ``ProcessStats`` it says at the end of the run
+        (``malformed``: how many of the drops did not decode)."""
+        return pb.ProcessStats(
+            dropped=self.total, malformed=malformed, dropped_by_key=self.counts
+        ).SerializeToString()
 
     def dropped(self, key: str, why: str) -> None:
         self.counts[key] = self.counts.get(key, 0) + 1

@@ -607,6 +607,7 @@ class SimNode:
                 )
                 break
         w = self.world
+        self.bus.publish(self.keys.stats(SIMSERVER), self.drops.stats(self.malformed))
         self.bus.publish(self.keys.clock, self.clock_payload(final=True))
         self.log.info(
             "run over after %d ticks; missed commands %s; malformed %d; repeated commands %d; lost %s",

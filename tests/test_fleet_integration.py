@@ -281,7 +281,9 @@ def test_the_summary_stored_by_the_recorder_is_the_log_read_back(shared_run):
     _proc, _cfg, log = shared_run
     stored = read_summary(log, ["r1", "r2"])
     assert stored == summarize(log, ["r1", "r2"])
-    assert stored.ticks == SHARED_TICKS and stored.dropped == {"recorder": 0}
+    assert stored.ticks == SHARED_TICKS
+    every = {"recorder": 0, "simserver": 0, "controller r1": 0, "controller r2": 0}
+    assert stored.dropped == every and stored.malformed == every
 
 
 @pytest.mark.parametrize(

@@ -10,7 +10,7 @@ import simserver.node
 from fleet import wire
 from fleet.bus import Inbox, MemoryBus, MemoryNetwork, Message
 from fleet.config import load_config
-from fleet.keys import Keys
+from fleet.keys import SIMSERVER, Keys
 from fleet.proc import StopFlag
 from fleet.proto import fleet_pb2 as pb
 from simserver.node import SimNode
@@ -180,8 +180,14 @@ def test_a_stall_past_stall_abort_s_stops_the_simulator_with_exit_1(tmp_path):
 
 
 def test_malformed_commands_are_counted_and_dropped(tmp_path):
-    node, truths, _, _ = run_sim(tmp_path, duration_s=0.5, garbage=True)
+    node, truths, _, msgs = run_sim(tmp_path, duration_s=0.5, garbage=True)
     assert node.malformed == 5
+    # said at the end, for the run's summary: before the final clock, on the simulator's stats key
+    keys = Keys("t")
+    said = [pb.ProcessStats.FromString(m.payload) for m in msgs if m.key == keys.stats(SIMSERVER)]
+    assert [(s.dropped, s.malformed) for s in said] == [(5, 5)]
+    at = [m.key for m in msgs].index(keys.stats(SIMSERVER))
+    assert wire.decode(pb.Clock, msgs[at + 1].payload).final
     assert node.missed == {"r1": 0, "r2": 0}
     assert len(truths) == 5
 

@@ -75,7 +75,12 @@ def test_rules_come_from_the_key_space() -> None:
         return set(rule["key_exprs"]) if rule else set()
 
     r2 = controller_name("r2")
-    assert keys_of(r2, "put", "ingress") == {keys.cmd("r2"), keys.share("r2"), keys.cloud("r2")}
+    assert keys_of(r2, "put", "ingress") == {
+        keys.cmd("r2"),
+        keys.share("r2"),
+        keys.cloud("r2"),
+        keys.stats(r2),
+    }
     assert keys_of(r2, "declare_subscriber", "ingress") == {keys.sense("r2"), keys.clock, keys.share("r1")}
     assert keys_of(r2, "liveliness_token", "ingress") == {keys.alive("controller", "r2")}
     assert keys_of(r2, "query", "ingress") == {keys.map}

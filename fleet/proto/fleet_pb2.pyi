@@ -203,3 +203,20 @@ class Lost(_message.Message):
     robot_id: str
     why: str
     def __init__(self, robot_id: _Optional[str] = ..., why: _Optional[str] = ...) -> None: ...
+
+class ProcessStats(_message.Message):
+    __slots__ = ("dropped", "malformed", "dropped_by_key")
+    class DroppedByKeyEntry(_message.Message):
+        __slots__ = ("key", "value")
+        KEY_FIELD_NUMBER: _ClassVar[int]
+        VALUE_FIELD_NUMBER: _ClassVar[int]
+        key: str
+        value: int
+        def __init__(self, key: _Optional[str] = ..., value: _Optional[int] = ...) -> None: ...
+    DROPPED_FIELD_NUMBER: _ClassVar[int]
+    MALFORMED_FIELD_NUMBER: _ClassVar[int]
+    DROPPED_BY_KEY_FIELD_NUMBER: _ClassVar[int]
+    dropped: int
+    malformed: int
+    dropped_by_key: _containers.ScalarMap[str, int]
+    def __init__(self, dropped: _Optional[int] = ..., malformed: _Optional[int] = ..., dropped_by_key: _Optional[_Mapping[str, int]] = ...) -> None: ...

@@ -3,7 +3,7 @@
 One pass over the log (:func:`fleet.tools.mcaplog.iter_log`, view channels included): the run's id,
 seed, map and robots from its metadata; its duration in sim time; every channel with its message
 count and rate; the robots' and the target's start poses (the first ``truth``); the run's events (the
-``view/log`` channel the recorder writes); missed commands (the last ``truth``); and the resolved
+``view/log`` channel the recorder writes); missed commands (the last ``truth``); each process's dropped input (the stored summary); and the resolved
 config on request. A log cut short or damaged is read up to the damage, with one warning; a file that
 is not MCAP is one line and exit 2.
 """
@@ -20,7 +20,7 @@ from foxglove_schemas_protobuf import Log_pb2
 
 from fleet import wire
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.mcaplog import LogReport, iter_log
+from fleet.tools.mcaplog import SUMMARY_METADATA, LogReport, RunSummary, iter_log
 from fleet.tools.views import TOPIC_LOG
 
 
@@ -115,6 +115,14 @@ def format_info(info: LogInfo, *, config: bool = False, max_events: int = 40) ->
     if info.missed_commands:
         missed = ", ".join(f"{rid} {n}" for rid, n in info.missed_commands.items())
         lines.append(f"missed commands  {missed}")
+    stored = info.metadata.get(SUMMARY_METADATA)
+    if stored is not None:
+        summary = RunSummary.from_metadata(stored)
+        dropped = ", ".join(
+            f"{name} {n}" + (f" ({summary.malformed[name]} malformed)" if summary.malformed.get(name) else "")
+            for name, n in sorted(summary.dropped.items())
+        )
+        lines.append(f"dropped input    {dropped or 'none'}")
     lines.append(f"events           {len(info.events)}")
     for t_ns, text in info.events[:max_events]:
         lines.append(f"  {t_ns / 1e9:7.1f} s  {text}")

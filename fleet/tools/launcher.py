@@ -589,7 +589,13 @@ def format_summary(cfg: FleetConfig, result: RunResult, summary: Any) -> str:
     sim_s = summary.sim_s
     rtf = sim_s / result.wall_s if result.wall_s > 0 else 0.0
 
-    dropped = ", ".join(f"{name} {n}" for name, n in sorted(summary.dropped.items())) or "none"
+    malformed = getattr(summary, "malformed", {})
+
+    def count(name: str, n: int) -> str:
+        bad = malformed.get(name, 0)
+        return f"{name} {n}" + (f" ({bad} malformed)" if bad else "")
+
+    dropped = ", ".join(count(name, n) for name, n in sorted(summary.dropped.items())) or "none"
 
     def t(v: float | None) -> str:
         return "never" if v is None else f"{v:.1f} s"

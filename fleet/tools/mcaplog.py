@@ -205,6 +205,7 @@ class RunSummary:
     digest: str = ""
     truncated: bool = False
     dropped: dict[str, int] = field(default_factory=dict)  # per process: input it counted and dropped
+    malformed: dict[str, int] = field(default_factory=dict)  # per process: of which did not decode
 
     def to_metadata(self) -> dict[str, str]:
         """As MCAP metadata (string to string): what the recorder stores as ``fleet.summary``."""
@@ -272,7 +273,8 @@ def summarize(path: str | Path, robot_ids: Sequence[str]) -> RunSummary:
     out = builder.summary(truncated=report.truncated)
     stored = report.metadata.get(SUMMARY_METADATA)
     if stored is not None:
-        out.dropped = RunSummary.from_metadata(stored).dropped
+        counted = RunSummary.from_metadata(stored)
+        out.dropped, out.malformed = counted.dropped, counted.malformed
     return out
 
 

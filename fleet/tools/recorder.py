@@ -7,7 +7,9 @@ metadata ``fleet.config`` (and the run id, map and seed as ``fleet.run``).
 
 A chunk is closed at least every ``logging.chunk_s`` of sim time and flushed to disk, so a file cut
 short by SIGKILL stays readable up to its last complete chunk (mcap's NonSeekingReader). A payload that
-does not decode as its key's message is counted, logged and dropped.
+does not decode as its key's message is counted, logged and dropped. The simulator and each controller
+say at their end what they dropped (``stats/<role>/<id>``, not a wire channel); those counts go into the
+summary beside the recorder's own, and the recording waits for them from every sender still up.
 
 Beside the wire channels it writes **view channels** (``view/...``, built by :mod:`fleet.tools.views`) in
 Foxglove's well-known schemas, so Foxglove and ``rerun RUN.mcap`` show the run without our code: the map
@@ -39,7 +41,7 @@ from google.protobuf.message import Message as ProtoMessage
 from fleet import wire
 from fleet.bus import Bus, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, dump_resolved, load_config
-from fleet.keys import RECORDER, Keys
+from fleet.keys import RECORDER, SENDER_ROLES, Keys, describe_process
 from fleet.maps import planning_grid
 from fleet.proc import EXIT_CONFIG, StopFlag, base_parser, run_main, setup_logging
 from fleet.proto import fleet_pb2 as pb
@@ -85,6 +87,8 @@ class Recorder(TapProcess):
         self.views = ViewBuilder(ViewParams.from_config(cfg))
         self.summary = SummaryBuilder(cfg.robot_ids)
         self.metrics = TrialMetrics(cfg.robot_ids, cfg.sim.dt_s)
+        self.stats: dict[str, pb.ProcessStats] = {}  # each sender's last word on what it dropped
+        self.stats_malformed = 0
         self.progress_sent = -1  # the newest complete tick reported on ``recorded``
         self.progress_at = 0.0  # monotonic time of that report
 
@@ -96,6 +100,10 @@ class Recorder(TapProcess):
         )
 
     def take(self, msg: Message) -> None:
+        sender = self.keys.parse_stats(msg.key)
+        if sender is not None:
+            self.take_stats(sender, msg)
+            return
         super().take(msg)
         tick = (
             self.tap.tick_of.get(self.keys.relative(msg.key), -1)
@@ -111,6 +119,14 @@ class Recorder(TapProcess):
         ):
             self.progress_sent, self.progress_at = done, now
             self.bus.publish(self.keys.recorded, pb.Progress(tick=done).SerializeToString())
+
+    def take_stats(self, sender: str, msg: Message) -> None:
+        """A process's count of what it dropped, said at its end; a malformed one is counted and dropped."""
+        try:
+            self.stats[sender] = wire.decode(pb.ProcessStats, msg.payload)
+        except wire.WireError as exc:
+            self.stats_malformed += 1
+            self.tap.drops.dropped(self.keys.relative(msg.key), f"malformed: {exc}")
 
     def write_views(self, records: list[ViewRecord]) -> None:
         for r in records:
@@ -145,12 +161,24 @@ class Recorder(TapProcess):
         on a loaded machine a process's last messages were seen to arrive more than a second after its
         token had gone. Only every channel's last tick, or the drain deadline, ends the recording.
         """
-        return self.tap.reached_last_tick(self.expected)
+        return self.tap.reached_last_tick(self.expected) and self.stats_in()
+
+    def stats_in(self) -> bool:
+        """Every sender still up has said what it dropped (one that went away says nothing more)."""
+        senders = (n for n in self.tap.presence.names if n.split("/", 1)[0] in SENDER_ROLES)
+        return all(n in self.stats for n in senders)
 
     def finish(self) -> None:
         self.write_views(self.views.finish())
         summary = self.summary.summary()
-        summary.dropped = {"recorder": self.tap.malformed + self.tap.rejected}
+        summary.dropped = {
+            "recorder": self.tap.malformed + self.tap.rejected + self.stats_malformed,
+            **{describe_process(*n.split("/")): int(st.dropped) for n, st in self.stats.items()},
+        }
+        summary.malformed = {
+            "recorder": self.tap.malformed + self.stats_malformed,
+            **{describe_process(*n.split("/")): int(st.malformed) for n, st in self.stats.items()},
+        }
         self.mcap.metadata(SUMMARY_METADATA, summary.to_metadata())
         self.mcap.metadata(METRICS_METADATA, {"json": json.dumps(self.metrics.rows(), sort_keys=True)})
         self.mcap.finish()

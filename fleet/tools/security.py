@@ -4,9 +4,10 @@
 to, serves, queries, declares liveliness tokens on and watches, every key built by
 :class:`fleet.keys.Keys` (never written here):
 
-- the simulator puts each robot's ``sense``, ``truth`` and ``clock`` (and ``watchdog``), answers ``map``,
+- the simulator puts each robot's ``sense``, ``truth`` and ``clock`` (and ``watchdog`` and its own
+  ``stats``), answers ``map``,
   and reads each ``robot/<id>/cmd`` (and ``recorded`` and ``lost``);
-- ``controller/<id>`` puts its own ``robot/<id>/cmd|share|cloud``, declares its own token, reads its own
+- ``controller/<id>`` puts its own ``robot/<id>/cmd|share|cloud`` and ``stats/controller/<id>``, declares its own token, reads its own
   ``sense``, the ``clock``, its teammates' ``share`` and queries ``map``; never ``truth``, never another
   robot's ``sense`` or ``cmd``;
 - the recorder and the viewer bridge read the whole run (``fleet/<run>/**``) and query ``map``; the
@@ -83,6 +84,7 @@ def grants(keys: Keys, robot_ids: Sequence[str], *, bridge: bool = True) -> dict
                 ("put", keys.truth),
                 ("put", keys.clock),
                 ("put", watchdog),
+                ("put", keys.stats(SIMSERVER)),
                 ("serve", keys.map),
                 *(("subscribe", keys.cmd(r)) for r in robot_ids),
                 ("subscribe", recorded),
@@ -98,6 +100,7 @@ def grants(keys: Keys, robot_ids: Sequence[str], *, bridge: bool = True) -> dict
                 ("put", keys.cmd(rid)),
                 ("put", keys.share(rid)),
                 ("put", keys.cloud(rid)),
+                ("put", keys.stats(name)),
                 ("subscribe", keys.sense(rid)),
                 ("subscribe", keys.clock),
                 *(("subscribe", keys.share(m)) for m in robot_ids if m != rid),
