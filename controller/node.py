@@ -234,7 +234,11 @@ class ControllerNode:
                     self.drops.dropped(rel, f"{kind} at tick {tick} after tick {self.tick - 1} answered")
                     return False
                 if not self.clock.accept(clock):
-                    if not (self.continue_on_failure and clock.lost):  # a loss in mid-tick repeats its clock
+                    if not clock.final and tick == self.clock.last_seen:
+                        self.duplicates += 1  # the simulator's re-send of a tick that waited: not garbage
+                    elif not (
+                        self.continue_on_failure and clock.lost
+                    ):  # a loss in mid-tick repeats its clock
                         self.drops.dropped(rel, f"clock tick {clock.tick} out of sequence")
                     return False
                 if not clock.final:

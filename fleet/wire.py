@@ -207,6 +207,7 @@ def encode_truth(
     robots: Sequence[tuple[str, tuple[float, float, float], bool, int]],
     target_xyt: tuple[float, float, float] | None,
     events: Sequence[str] = (),
+    target_held_by: str = "",
 ) -> bytes:
     msg = pb.Truth(
         tick=tick,
@@ -220,6 +221,7 @@ def encode_truth(
     if target_xyt is not None:
         msg.target_present = True
         msg.target.CopyFrom(pose(*target_xyt))
+        msg.target_held_by = target_held_by
     return msg.SerializeToString()
 
 

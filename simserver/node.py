@@ -411,6 +411,7 @@ class SimNode:
         senses = [s for s in every if s.robot_id not in self.lost]
         self.detected_by = [s.robot_id for s in senses if s.fiducials]
         stalled = {s.robot_id: s.stalled for s in every}
+        status = w.target_status()
         self._send(
             self.keys.truth,
             wire.encode_truth(
@@ -422,6 +423,7 @@ class SimNode:
                 ],
                 target_xyt=None if target is None else (target.x_m, target.y_m, target.theta_rad),
                 events=self.pending_events,
+                target_held_by=status.held_by if status is not None else "",
             ),
         )
         self.pending_events = []

@@ -203,7 +203,9 @@ class TargetParams:
 
     - ``wander``: a random goal reachable with clearance, a shortest path by flood fill, string-pulled;
       a new goal on arrival (within ``goal_tolerance_m``), after ``goal_interval_s``, or after being
-      blocked for ``stuck_s``.
+      blocked for ``stuck_s``. It keeps out of searchers: one whose centre is within ``avoid_m`` (1 m:
+      the Pioneer's half-diagonal 0.32 m, the target's radius 0.2 m and half a metre to spare) ahead of
+      it holds it back, and after ``stuck_s`` held up it plans round them (simserver.target).
     - ``evade``: wanders while it sees no searcher; while it sees one (within ``sight_range_m``, all
       round, walls and bodies occlude), every ``replan_interval_s`` it heads for the cell within
       ``evade_horizon_m`` of path that lies farthest, by map distance, from the searchers it sees.
@@ -227,6 +229,7 @@ class TargetParams:
     plan_cell_m: float = 0.1
     goal_tolerance_m: float = 0.3
     stuck_s: float = 2.0
+    avoid_m: float = 1.0
     sight_range_m: float = _TARGET.sight_range_m
     evade_horizon_m: float = _TARGET.evade_horizon_m
     replan_interval_s: float = 1.0
@@ -256,6 +259,7 @@ class TargetParams:
             "plan_cell_m",
             "goal_tolerance_m",
             "stuck_s",
+            "avoid_m",
             "sight_range_m",
             "evade_horizon_m",
             "replan_interval_s",

@@ -17,6 +17,12 @@ time, a new goal location is selected." (5.4: it moves at 0.3 m/s.) Here:
   fill again from where it stands.
 - A new goal on arrival (within ``goal_tolerance_m``), after ``goal_interval_s``, or after being held
   up by a body for ``stuck_s``.
+- Searchers are obstacles to it, as Stage's robots were to the paper's intruder driving with VFH: it
+  does not drive into a searcher whose centre is within ``avoid_m`` and within ``_AHEAD_RAD`` of its
+  heading (it stops and may turn), and once held up for ``stuck_s`` (pushed against a body or waiting
+  for one ahead) it plans a new random goal with a disc of ``avoid_m`` around every searcher blocked,
+  so it turns away and goes round or back instead of pressing on (when the discs leave it nowhere to
+  go, it plans without them). ``held_by`` names the searcher that held it up this tick.
 - Evade: while it sees searchers, every ``replan_interval_s`` its goal becomes the cell within
   ``evade_horizon_m`` of its own map distance that maximises the map distance from the nearest seen
   searcher (ties: the nearest such cell), i.e. it runs away along free space, around corners.
@@ -44,6 +50,7 @@ from fleet.maps import downsample
 from simserver.params import TargetParams
 
 _LOOKAHEAD_M = 3.0
+_AHEAD_RAD = math.radians(60.0)  # a searcher this near the target's heading is in its way
 _MAX_AIM_ERROR_RAD = math.radians(45.0)
 _WAYPOINT_TOL_M = 1e-3
 _WAYPOINT_ALIGN_RAD = 1e-6
@@ -104,6 +111,8 @@ class TargetMover:
         self._goal_time_s = 0.0
         self._stuck_s = 0.0
         self._blocked = False
+        self._held = False  # waiting for a searcher ahead this tick
+        self.held_by = -1  # index (into the bodies passed to command) of the searcher ahead, else -1
         self._last_replan_s = -math.inf
         self._wp_index = 0
         self._fill: NDArray[np.int32] | None = None
@@ -140,25 +149,64 @@ class TargetMover:
         self._path = np.stack([x, y], axis=1)
         self._aim = 0
 
-    def _go_to(self, goal_rc: tuple[int, int], start_rc: tuple[int, int], t_s: float) -> None:
-        """Flood fill from the goal (section 3.1) and descend it from the target's cell."""
+    def _go_to(
+        self,
+        goal_rc: tuple[int, int],
+        start_rc: tuple[int, int],
+        t_s: float,
+        blocked: NDArray[np.bool_] | None = None,
+    ) -> None:
+        """Flood fill from the goal (section 3.1) over ``blocked`` (the planning grid's own by default)
+        and descend it from the target's cell."""
         assert self.plan is not None
-        self._fill = flood_fill(self.plan.blocked, goal_rc)
+        self._fill = flood_fill(self.plan.blocked if blocked is None else blocked, goal_rc)
         self._set_path(_descend(self._fill, start_rc[0], start_rc[1]))
         self.goal_xy = (float(self._path[-1, 0]), float(self._path[-1, 1]))
         self.goals_set += 1
         self._goal_time_s = t_s
         self._stuck_s = 0.0
 
-    def _new_random_goal(self, x_m: float, y_m: float, t_s: float) -> None:
-        """A goal uniformly among the planning cells the target can reach."""
+    def _new_random_goal(
+        self, x_m: float, y_m: float, t_s: float, around: NDArray[np.float64] | None = None
+    ) -> None:
+        """A goal uniformly among the planning cells the target can reach; with ``around`` (searchers'
+        centres), a disc of ``avoid_m`` around each is blocked for this plan, unless that leaves the
+        target no cell to go to."""
         assert self.plan is not None
         start = self._plan_cell(x_m, y_m)
+        if around is not None and len(around):
+            blocked = self._blocked_around(around)
+            blocked[start] = False
+            region = reachable(blocked, [start])
+            region[start] = False
+            cells = np.flatnonzero(region.ravel())
+            if cells.size:
+                goal = int(cells[self._rng.integers(cells.size)])
+                self._go_to(divmod(goal, self.plan.cols), start, t_s, blocked)
+                return
         if self._region is None or not self._region[start]:
             self._region = reachable(self.plan.blocked, [start])
             self._region_cells = np.flatnonzero(self._region.ravel())
         goal = int(self._region_cells[self._rng.integers(self._region_cells.size)])
         self._go_to(divmod(goal, self.plan.cols), start, t_s)
+
+    def _blocked_around(self, centres: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """The planning grid's blocked cells, and every cell within ``avoid_m`` of one of ``centres``."""
+        assert self.plan is not None
+        plan = self.plan
+        blocked = plan.blocked.copy()
+        reach = math.ceil(self.params.avoid_m / plan.cell_m)
+        for cx, cy in centres:
+            r0, c0 = (int(v) for v in plan.cell_of(float(cx), float(cy)))
+            rows = np.arange(max(0, r0 - reach), min(plan.rows, r0 + reach + 1))
+            cols = np.arange(max(0, c0 - reach), min(plan.cols, c0 + reach + 1))
+            if rows.size == 0 or cols.size == 0:
+                continue
+            rr, cc = np.meshgrid(rows, cols, indexing="ij")
+            x, y = plan.center_of(rr, cc)
+            near = np.hypot(x - cx, y - cy) <= self.params.avoid_m
+            blocked[rr[near], cc[near]] = True
+        return blocked
 
     def _evade_goal(self, x_m: float, y_m: float, seen_xy: NDArray[np.float64], t_s: float) -> None:
         """The cell within the horizon (map distance from the target) farthest, by map distance, from the
@@ -197,15 +245,22 @@ class TargetMover:
     # -- control ----------------------------------------------------------------------------------
 
     def command(
-        self, pose: tuple[float, float, float], t_s: float, seen_xy: NDArray[np.float64]
+        self,
+        pose: tuple[float, float, float],
+        t_s: float,
+        seen_xy: NDArray[np.float64],
+        bodies_xy: NDArray[np.float64] | None = None,
     ) -> tuple[float, float]:
-        """(v, w) for this tick from the target's true pose, the sim time and the searchers it sees."""
+        """(v, w) for this tick from the target's true pose, the sim time, the searchers it sees (evade)
+        and the centres of every searcher's body (``bodies_xy``: the obstacles it keeps out of)."""
         p = self.params
         x, y, th = pose
+        self.held_by, self._held = -1, False
         if p.behaviour == "none":
             return 0.0, 0.0
         if p.behaviour == "waypoints":
             return self._waypoint_command(x, y, th)
+        bodies = np.zeros((0, 2)) if bodies_xy is None else np.asarray(bodies_xy, np.float64)
         if p.behaviour == "evade" and len(seen_xy):
             # in sight of searchers: flee, re-planned every replan_interval_s, and nothing else
             if self.goal_xy is None or t_s - self._last_replan_s >= p.replan_interval_s - 1e-9:
@@ -217,13 +272,26 @@ class TargetMover:
             arrived = math.hypot(gx - x, gy - y) <= p.goal_tolerance_m
             if arrived:
                 self.goals_reached += 1
-            if arrived or t_s - self._goal_time_s >= p.goal_interval_s - 1e-9 or self._stuck_s >= p.stuck_s:
+            if self._stuck_s >= p.stuck_s:
+                self._new_random_goal(x, y, t_s, bodies)  # held up: round the searchers, or back
+            elif arrived or t_s - self._goal_time_s >= p.goal_interval_s - 1e-9:
                 self._new_random_goal(x, y, t_s)
         ax, ay = self._path[self._aim]
         if self._blocked or math.hypot(ax - x, ay - y) < 0.5 * _LOOKAHEAD_M:
             self._update_aim(x, y)
             ax, ay = self._path[self._aim]
-        return self._steer(x, y, th, float(ax), float(ay))
+        v, w = self._steer(x, y, th, float(ax), float(ay))
+        if len(bodies) and v > 0.0:
+            # a searcher in the way after this tick's turn: no driving into it; turning is free
+            dx, dy = bodies[:, 0] - x, bodies[:, 1] - y
+            off = np.abs(wrap_angle_rad(np.arctan2(dy, dx) - (th + w * self.dt_s)))
+            dist = np.hypot(dx, dy)
+            ahead = np.flatnonzero((dist < p.avoid_m) & (off < _AHEAD_RAD))
+            if ahead.size:
+                self.held_by = int(ahead[np.argmin(dist[ahead])])
+                self._held = True
+                return 0.0, w
+        return v, w
 
     def _steer(
         self, x: float, y: float, th: float, ax: float, ay: float, max_err_rad: float = _MAX_AIM_ERROR_RAD
@@ -259,6 +327,7 @@ class TargetMover:
         return self._steer(x, y, th, float(gx), float(gy), _WAYPOINT_ALIGN_RAD)
 
     def after_move(self, blocked: bool) -> None:
-        """Tell the mover whether its last move was cut short by an obstacle."""
-        self._stuck_s = self._stuck_s + self.dt_s if blocked else 0.0
+        """Tell the mover whether its last move was cut short by an obstacle (waiting for a searcher
+        ahead counts the same towards ``stuck_s``)."""
+        self._stuck_s = self._stuck_s + self.dt_s if blocked or self._held else 0.0
         self._blocked = blocked

@@ -98,6 +98,7 @@ class TargetStatus:
     goals_set: int
     goals_reached: int
     stalled: bool
+    held_by: str = ""  # the searcher that held it up in the last tick (its body, or in its way), or ""
 
 
 class World:
@@ -180,6 +181,7 @@ class World:
         self._dvw_max = np.array([body.accel_mps2, body.alpha_radps2]) * self.dt_s
         self._stalled = np.zeros(n, dtype=bool)
         self._last_hit = np.full(n, HIT_NONE, np.int64)
+        self._target_held_by = ""  # the searcher that held the target up in the last tick, if any
         self._odom = pose[:n_rob].copy()
         self._odom_err = np.zeros((n_rob, 3), np.float64)
         if body.odom == "odom":
@@ -307,7 +309,7 @@ class World:
             seen_xy = self._seen_by_target() if self.target_params.behaviour == "evade" else np.zeros((0, 2))
             tp = b.pose[t]
             v_all[t], w_all[t] = self._mover.command(
-                (float(tp[0]), float(tp[1]), float(tp[2])), self.time_ns / 1e9, seen_xy
+                (float(tp[0]), float(tp[1]), float(tp[2])), self.time_ns / 1e9, seen_xy, b.pose[:n_rob, :2]
             )
 
         hit, frac = move_bodies(walls=self._walls, bodies=b.as_tuple(), v=v_all, w=w_all, dt_s=self.dt_s)
@@ -327,6 +329,9 @@ class World:
             vel[self._stalled[:n_rob]] = 0.0
         if self._mover is not None:
             self._mover.after_move(bool(self._stalled[t]))
+            h = int(hit[t])
+            held = h if 0 <= h < n_rob else self._mover.held_by
+            self._target_held_by = self.robot_ids[held] if held >= 0 else ""
         if body.odom == "odom" and n_rob:
             self._integrate_odom(frac[:n_rob], v_all[:n_rob], w_all[:n_rob])
 
@@ -376,7 +381,13 @@ class World:
         if self._mover is None:
             return None
         m = self._mover
-        return TargetStatus(m.goal_xy, m.goals_set, m.goals_reached, bool(self._stalled[self._target_index]))
+        return TargetStatus(
+            m.goal_xy,
+            m.goals_set,
+            m.goals_reached,
+            bool(self._stalled[self._target_index]),
+            self._target_held_by,
+        )
 
     def velocities(self) -> dict[str, tuple[float, float]]:
         """The (v, w) each robot moved with over the last tick (zero after a stall)."""

@@ -190,6 +190,8 @@ def test_a_gap_heals_duplicates_are_answered_and_forged_clocks_end_nothing(tmp_p
     teammate.close()
     sim.publish(keys.clock, wire.encode_clock(tick=1, stamp_ns=100_000_000, last_tick=1))
     sim.publish(keys.sense("r1"), sense(1))
+    # the tick waits: the simulator re-sends its clock, a repeat and no dropped input
+    sim.publish(keys.clock, wire.encode_clock(tick=1, stamp_ns=100_000_000, last_tick=1))
     time.sleep(0.3)
     assert all(m.key != keys.cmd("r1") for m in out.drain())
     # it comes back: r1 re-sends what r2 may have lost (its share of tick 0), then steps on r2's share(0)
@@ -217,6 +219,7 @@ def test_a_gap_heals_duplicates_are_answered_and_forged_clocks_end_nothing(tmp_p
     sim.publish(keys.clock, wire.encode_clock(tick=2, stamp_ns=200_000_000, last_tick=1, final=True))
     thread.join(30)
     assert result == [0]
-    assert node.duplicates >= 2 and node.malformed == 0
+    assert node.duplicates >= 3 and node.malformed == 0
+    assert node.drops.counts == {"clock": 3}  # the forged ones only
     back.close()
     sim.close()

@@ -158,3 +158,27 @@ def test_memory_stays_bounded_and_order_within_a_tick_does_not_matter():
         0.1 * (2000 - 286)
     )  # 286 ticks % 7
     assert r1["limit_s"] == 200.0
+
+
+def test_pinned_intervals_by_hand():
+    """The target held up by r1 at ticks 1-3 and 6, by r2 at 4: the longest unbroken interval is
+    ticks 1-4 (0.4 s, whoever held it), 0.5 s in all; the summary says the same from the same truths."""
+    from fleet.tools.mcaplog import SummaryBuilder
+
+    held = {1: "r1", 2: "r1", 3: "r1", 4: "r2", 6: "r1"}
+    m = TrialMetrics(["r1", "r2"], DT_S)
+    builder = SummaryBuilder(["r1", "r2"])
+    for k in range(8):
+        t = truth(k)
+        t.target_held_by = held.get(k, "")
+        m.take("truth", t)
+        builder.add("truth", t.SerializeToString(), k * 10**8, t)
+        clock = wire.encode_clock(tick=k, stamp_ns=k * 10**8, last_tick=7)
+        builder.add("clock", clock, k * 10**8)
+    final = wire.encode_clock(tick=8, stamp_ns=8 * 10**8, last_tick=7, final=True)
+    builder.add("clock", final, 8 * 10**8)
+    r1, r2, team = m.rows()
+    assert r1["pinned_s"] == pytest.approx(0.4) and r2["pinned_s"] == pytest.approx(0.1)
+    assert team["pinned_s"] == pytest.approx(0.5) and team["pinned_longest_s"] == pytest.approx(0.4)
+    summary = builder.summary()
+    assert (summary.pinned_longest_s, summary.pinned_s) == (0.4, 0.5)

@@ -201,14 +201,36 @@ def test_a_target_blocked_by_a_robot_stops_at_it_and_a_wanderer_gives_up():
     # scripted: it drives up to the robot and stays there, in contact, reported once
     assert t.x_m == pytest.approx(11.8 - 0.2, abs=1e-6) and t.x_m <= 11.8 - 0.2
     assert sum("the target collided with robot r1" in e for e in events) == 1
-    # a wanderer held up for stuck_s = 2 s gives its goal up for another
+
+
+def test_a_wanderer_keeps_out_of_a_searcher_parked_in_its_way_and_turns_back():
+    """The searcher stands across a 1 m corridor: the wanderer stops short of it (no contact), waits at
+    most ``stuck_s`` (2 s) and then plans round it, which here means back the way it came."""
+    blocked = np.zeros((22, 400), dtype=bool)
+    blocked[0, :] = blocked[-1, :] = True
+    blocked[:, 0] = blocked[:, -1] = True
+    grid = Grid(blocked, 0.05)
+    across = ("r1", Pose(12.0, 0.55 - 0.04465, -math.pi / 2))
     params = TargetParams(goal_interval_s=1000.0)
-    world = world_of(grid, [across], Pose(11.0, 0.55, 0.0), params, rng_seed=2)
-    goals_when_stuck = set()
-    for _ in range(1200):
-        world.step({})
-        s = world.target_status()
-        if s.stalled:
-            goals_when_stuck.add(s.goals_set)
-    assert goals_when_stuck  # it was held up at least once
-    assert world.target_status().goals_set > max(goals_when_stuck)  # and then took a new goal
+    held_in = []
+    for seed in range(1, 6):
+        world = world_of(grid, [across], Pose(11.0, 0.55, 0.0), params, rng_seed=seed)
+        events: list[str] = []
+        held_run = longest = 0
+        held_goals: set[int] = set()
+        far = 0.0
+        for _ in range(1200):
+            events += world.step({})
+            s = world.target_status()
+            held_run = held_run + 1 if s.held_by == "r1" else 0
+            longest = max(longest, held_run)
+            if s.held_by:
+                held_goals.add(s.goals_set)
+            far = max(far, 12.0 - world.truth()[1].x_m)
+        assert not any("collided" in e for e in events), (seed, events)  # it never touched the robot
+        assert longest * 0.1 <= params.stuck_s + 0.1 + 1e-9, seed  # never held longer than stuck_s
+        if held_goals:  # held up, it then took a goal that leads away
+            held_in.append(seed)
+            assert world.target_status().goals_set > max(held_goals), seed
+        assert far > 3.0, seed  # it went off elsewhere, not pressed against the robot
+    assert len(held_in) >= 2, held_in  # the robot did stand in its way in these runs

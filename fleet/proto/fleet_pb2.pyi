@@ -147,20 +147,22 @@ class BodyState(_message.Message):
     def __init__(self, id: _Optional[str] = ..., pose: _Optional[_Union[Pose2D, _Mapping]] = ..., stalled: _Optional[bool] = ..., missed_commands: _Optional[int] = ...) -> None: ...
 
 class Truth(_message.Message):
-    __slots__ = ("tick", "stamp_ns", "robots", "target_present", "target", "events")
+    __slots__ = ("tick", "stamp_ns", "robots", "target_present", "target", "events", "target_held_by")
     TICK_FIELD_NUMBER: _ClassVar[int]
     STAMP_NS_FIELD_NUMBER: _ClassVar[int]
     ROBOTS_FIELD_NUMBER: _ClassVar[int]
     TARGET_PRESENT_FIELD_NUMBER: _ClassVar[int]
     TARGET_FIELD_NUMBER: _ClassVar[int]
     EVENTS_FIELD_NUMBER: _ClassVar[int]
+    TARGET_HELD_BY_FIELD_NUMBER: _ClassVar[int]
     tick: int
     stamp_ns: int
     robots: _containers.RepeatedCompositeFieldContainer[BodyState]
     target_present: bool
     target: Pose2D
     events: _containers.RepeatedScalarFieldContainer[str]
-    def __init__(self, tick: _Optional[int] = ..., stamp_ns: _Optional[int] = ..., robots: _Optional[_Iterable[_Union[BodyState, _Mapping]]] = ..., target_present: _Optional[bool] = ..., target: _Optional[_Union[Pose2D, _Mapping]] = ..., events: _Optional[_Iterable[str]] = ...) -> None: ...
+    target_held_by: str
+    def __init__(self, tick: _Optional[int] = ..., stamp_ns: _Optional[int] = ..., robots: _Optional[_Iterable[_Union[BodyState, _Mapping]]] = ..., target_present: _Optional[bool] = ..., target: _Optional[_Union[Pose2D, _Mapping]] = ..., events: _Optional[_Iterable[str]] = ..., target_held_by: _Optional[str] = ...) -> None: ...
 
 class Clock(_message.Message):
     __slots__ = ("tick", "stamp_ns", "final", "last_tick", "lost")

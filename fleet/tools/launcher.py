@@ -611,6 +611,8 @@ def format_summary(cfg: FleetConfig, result: RunResult, summary: Any) -> str:
         f"    {'team':<14} {t(summary.team_first_seen_s)}",
         f"  missed commands  {summary.missed_commands}",
         f"  dropped input    {dropped}",
+        f"  target pinned    longest {summary.pinned_longest_s:.1f} s, {summary.pinned_s:.1f} s in all; "
+        f"{summary.contacts} body contacts",
         f"  messages         {summary.messages} on {len(summary.channels)} channels",
         f"  log              {result.mcap_path}",
         f"  wire digest      {summary.digest}",

@@ -38,6 +38,7 @@ from mcap_protobuf.schema import build_file_descriptor_set
 
 from fleet import wire
 from fleet.proto import fleet_pb2 as pb
+from fleet.tools.metrics import PinnedRuns
 from fleet.tools.views import is_view_topic
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"  # the first 8 bytes of every MCAP file (MCAP spec, "Magic")
@@ -206,6 +207,9 @@ class RunSummary:
     truncated: bool = False
     dropped: dict[str, int] = field(default_factory=dict)  # per process: input it counted and dropped
     malformed: dict[str, int] = field(default_factory=dict)  # per process: of which did not decode
+    pinned_longest_s: float = 0.0  # the longest unbroken time a searcher held the target up
+    pinned_s: float = 0.0  # all the time a searcher held the target up (Truth.target_held_by)
+    contacts: int = 0  # bodies running into bodies: the simulator's "collided with" lines
 
     def to_metadata(self) -> dict[str, str]:
         """As MCAP metadata (string to string): what the recorder stores as ``fleet.summary``."""
@@ -227,6 +231,7 @@ class SummaryBuilder:
         self.s = RunSummary(first_seen_s=dict.fromkeys(robot_ids))
         self.digest = WireDigest()
         self.last_truth: pb.Truth | None = None
+        self.pinned = PinnedRuns(1.0)  # in ticks; seconds at the end
 
     def add(self, channel: str, payload: bytes, t_ns: int, decoded: Any = None) -> None:
         """One wire message; ``decoded`` saves a second parse where the caller has one."""
@@ -240,7 +245,11 @@ class SummaryBuilder:
                 s.ticks += 1
             s.sim_s = max(s.sim_s, t_ns / 1e9)
         elif channel == "truth":
-            self.last_truth = decoded if decoded is not None else wire.decode(pb.Truth, payload)
+            truth = decoded if decoded is not None else wire.decode(pb.Truth, payload)
+            self.last_truth = truth
+            if truth.target_present:
+                self.pinned.take(truth.target_held_by)
+            s.contacts += sum(" collided with " in line for line in truth.events)
         elif channel.endswith("/sense"):
             rid = channel.split("/")[1]
             if s.first_seen_s.get(rid) is None:
@@ -256,6 +265,9 @@ class SummaryBuilder:
         s.team_first_seen_s = min(seen) if seen else None
         if self.last_truth is not None:
             s.missed_commands = sum(int(b.missed_commands) for b in self.last_truth.robots)
+        dt_s = s.sim_s / s.ticks if s.ticks else 0.0  # the final clock's time is ticks x dt exactly
+        s.pinned_longest_s = round(self.pinned.longest_ticks * dt_s, 6)
+        s.pinned_s = round(self.pinned.ticks * dt_s, 6)
         s.truncated = truncated
         s.digest = self.digest.hexdigest()
         return s

@@ -18,6 +18,9 @@ gives, at the end, one row per robot and one for the team (the experiment runner
 - ``false_clears``: "map cleared" (every particle eliminated, section 2.2.2) while a target exists;
   ``map_cleared_s``: when the first "map cleared" came (the A2 measure, no target), for the team the
   earliest;
+- ``pinned_s``: the time the target was held up by this robot (its body stopped the target, or stood
+  in the target's way so that it waited: ``Truth.target_held_by``); the team row has the total and
+  ``pinned_longest_s``, the longest unbroken interval held up by any robot (:class:`PinnedRuns`);
 - ``missed_commands`` from the simulator's last count;
 - what coordination is meant to change (section 4: "each robot selects a subset of its particle cloud
   to visit"), sampled every ``SAMPLE_S`` of sim time: ``dispersion_m``, the mean map distance from a
@@ -55,6 +58,45 @@ VISIT_CELL_M = 1.0  # the cells of overlap_share
 _CONTACT = re.compile(
     r"^[^:]*: robot (?P<who>\S+) (?P<verb>stalled against|collided with) (?P<what>.+?) at \("
 )
+
+
+class PinnedRuns:
+    """The intervals in which the target was held up by a searcher, fed one truth a tick in order.
+
+    >>> runs = PinnedRuns(0.1)
+    >>> for who in ["", "r1", "r1", "r2", "", "r1"]:
+    ...     runs.take(who)
+    >>> runs.longest_s, runs.total_s, runs.by_robot_s
+    (0.3, 0.4, {'r1': 0.30000000000000004, 'r2': 0.1})
+    """
+
+    def __init__(self, dt_s: float) -> None:
+        self.dt_s = float(dt_s)
+        self.run_ticks = 0  # the unbroken interval going on now
+        self.longest_ticks = 0
+        self.ticks = 0
+        self.by_robot: dict[str, int] = {}
+
+    def take(self, held_by: str) -> None:
+        if held_by:
+            self.run_ticks += 1
+            self.ticks += 1
+            self.by_robot[held_by] = self.by_robot.get(held_by, 0) + 1
+            self.longest_ticks = max(self.longest_ticks, self.run_ticks)
+        else:
+            self.run_ticks = 0
+
+    @property
+    def longest_s(self) -> float:
+        return round(self.longest_ticks * self.dt_s, 9)
+
+    @property
+    def total_s(self) -> float:
+        return round(self.ticks * self.dt_s, 9)
+
+    @property
+    def by_robot_s(self) -> dict[str, float]:
+        return {rid: n * self.dt_s for rid, n in self.by_robot.items()}
 
 
 @dataclass
@@ -115,6 +157,7 @@ class TrialMetrics:
         self.team_seen_n = 0
         self.team_first_tick: int | None = None
         self.team_ticks_from_first = 0
+        self.pinned = PinnedRuns(self.dt_s)
 
     def set_map(self, grid: Grid) -> None:
         """The map (as the simulator serves it), coarsened to the planning grid for map distances."""
@@ -155,6 +198,7 @@ class TrialMetrics:
         if t.target_present:
             self.target_ever = True
             self.target_xy[tick] = (t.target.x_m, t.target.y_m)
+            self.pinned.take(t.target_held_by)
         for b in t.robots:
             r = self.r.get(b.id)
             if r is None:
@@ -291,6 +335,8 @@ class TrialMetrics:
                     "target_collisions": r.target_collisions,
                     "false_clears": r.false_clears if self.target_ever else 0,
                     "map_cleared_s": sec(r.map_cleared_tick) if r.map_cleared_tick is not None else None,
+                    "pinned_s": self.pinned.by_robot.get(rid, 0) * self.dt_s,
+                    "pinned_longest_s": None,
                     "missed_commands": r.missed,
                     "limit_s": limit_s,
                     "dispersion_m": r.dispersion_sum_m / r.dispersion_n if r.dispersion_n else None,
@@ -324,6 +370,8 @@ class TrialMetrics:
                 "target_collisions": sum(row["target_collisions"] for row in out),
                 "false_clears": sum(row["false_clears"] for row in out),
                 "map_cleared_s": min(clears) if clears else None,
+                "pinned_s": self.pinned.total_s,
+                "pinned_longest_s": self.pinned.longest_s,
                 "missed_commands": sum(row["missed_commands"] for row in out),
                 "limit_s": limit_s,
                 "dispersion_m": _mean(
