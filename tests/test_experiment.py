@@ -160,3 +160,31 @@ def test_a_bad_experiment_file_is_one_line_and_exit_2(tmp_path, extra, says):
     lines = err.getvalue().strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"{path}: ") and says in lines[0], err.getvalue()
     assert not (tmp_path / "out").exists()
+
+
+def test_a_planned_loss_is_a_valid_trial_and_an_unplanned_one_is_not(tmp_path):
+    """A condition that kills a controller under ``continue`` expects the launcher's exit 3 (the run
+    finished without that robot); under ``stop`` the same kill fails the run, and the trial is invalid."""
+    path = tmp_path / "loss.yaml"
+    path.write_text(
+        f"""
+name: loss
+base: {DEMO}
+set:
+  sim.duration_s: 3
+  controller.particles: 300
+  controller.force_subset: 60
+  faults.processes: [{{process: controller/r2, at_s: 1, action: kill}}]
+conditions:
+  sim.on_controller_failure: [continue, stop]
+trials: 1
+stop: duration
+"""
+    )
+    exp = load_experiment(path)
+    assert {c.id: c.loses_robots for c in exp.conditions} == {"continue": True, "stop": False}
+    by_cond = {}
+    for trial in exp.expand():
+        rows = run_trial(trial, str(exp.base), None)
+        by_cond[trial.condition.id] = {(r["exit_code"], r["valid"]) for r in rows}
+    assert by_cond == {"continue": {(3, True)}, "stop": {(1, False)}}

@@ -27,8 +27,9 @@ how comparisons name them. The number of robots (``robots: k``) is the config's 
 the first k robots of the base config's list run, and the target's random start is judged against all
 of them, so trial i has the same target start in every team size.
 
-A trial is **valid** when its fleet exited 0 and no robot missed a command; the report lists the
-others and leaves them out of every statistic. ``--resume`` skips trials already in ``trials.jsonl``;
+A trial is **valid** when its fleet exited 0 (or 3, a run that lost a robot, when its condition
+kills a controller under ``sim.on_controller_failure: continue``: the loss is the condition) and no
+robot missed a command; the report lists the others and leaves them out of every statistic. ``--resume`` skips trials already in ``trials.jsonl``;
 ``--keep-logs`` keeps each trial's MCAP under ``OUT/logs``. Trials run ``--workers`` at a time on this
 machine, or as tasks on a dask.distributed cluster (``--cluster tcp://HOST:PORT``): the same trial
 function either way, so the rows are the same.
@@ -37,6 +38,7 @@ function either way, so the rows are the same.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import datetime as dt
 import json
 import os
@@ -57,7 +59,7 @@ from typing import Any
 import numpy as np
 
 from fleet.config import ConfigError, did_you_mean, load_config, read_yaml
-from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK
+from fleet.proc import EXIT_CONFIG, EXIT_DEGRADED, EXIT_FAILED, EXIT_OK
 
 STOP_RULES = ("duration", "first_observation", "map_cleared")
 KEYS = (
@@ -85,6 +87,7 @@ class ExperimentError(ValueError):
 class Condition:
     id: str
     params: dict[str, Any]  # config path -> value
+    loses_robots: bool = False  # its config kills a controller with sim.on_controller_failure: continue
 
 
 @dataclass(frozen=True)
@@ -198,12 +201,18 @@ def load_experiment(path: str | Path) -> Experiment:
         Condition("/".join(str(v) for v in combo), dict(zip(fields, combo, strict=True)))
         for combo in product(*(matrix[k] for k in fields))
     ]
+    checked = []
     for cond in conditions:
         sets_c = [*overrides, f"sim.stop_when={stop}", *(_override(k, v) for k, v in cond.params.items())]
         try:
-            load_config(base, sets_c)
+            cfg = load_config(base, sets_c)
         except ConfigError as exc:
             raise ExperimentError(f"{p}: conditions ({cond.id}): {exc}") from None
+        loses = cfg.sim.on_controller_failure == "continue" and any(
+            f.action == "kill" and f.process.startswith("controller/") for f in cfg.faults.processes
+        )
+        checked.append(dataclasses.replace(cond, loses_robots=loses))
+    conditions = checked
     spec: dict[str, Any] = {"name": name}
     for key in ("title", "source", "metrics", "comparisons", "figures"):
         if key in data:
@@ -269,7 +278,11 @@ def run_trial(
             "wall_s": wall_s,
             "exit_code": proc.returncode,
         }
-        why = "" if proc.returncode == 0 else (err.decode(errors="replace").strip().splitlines() or ["?"])[-1]
+        # a run that lost the robots its condition kills on purpose finished as planned (exit 3)
+        finished = proc.returncode == EXIT_OK or (
+            proc.returncode == EXIT_DEGRADED and trial.condition.loses_robots
+        )
+        why = "" if finished else (err.decode(errors="replace").strip().splitlines() or ["?"])[-1]
         if not rows:
             return [
                 {
@@ -281,8 +294,7 @@ def run_trial(
                 }
             ]
         return [
-            {**base_row, **r, "valid": proc.returncode == 0 and int(r["missed_commands"]) == 0, "why": why}
-            for r in rows
+            {**base_row, **r, "valid": finished and int(r["missed_commands"]) == 0, "why": why} for r in rows
         ]
     finally:
         if log_dir is None:
