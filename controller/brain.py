@@ -53,7 +53,7 @@ from controller.resample import (
     systematic_resample,
     uniform_particles,
 )
-from controller.vfh import VFHPlanner, scan_to_bins
+from controller.vfh import VFHPlanner, delta_angle, scan_to_bins
 from controller.weighting import (
     Footprint,
     detection_xy,
@@ -439,9 +439,8 @@ class Brain:
         g = self.sensors
         sx, sy = steer(force, obs.theta_rad, p.inertia_weight)
         desired_deg = 90.0 + math.degrees(wrap_angle_rad(math.atan2(sy, sx) - obs.theta_rad))
-        bins = scan_to_bins(
-            g.scan_angle_min_rad, g.scan_angle_increment_rad, obs.scan_ranges_m, g.scan_range_max_m
-        )
+        ranges, near_m = self._without_target(obs)
+        bins = scan_to_bins(g.scan_angle_min_rad, g.scan_angle_increment_rad, ranges, g.scan_range_max_m)
         dt = float(obs.dt_s)
         speed_now = 0.0
         if self._last_pose is not None and dt > 0:
@@ -449,7 +448,36 @@ class Brain:
             ddy = obs.y_m - self._last_pose[1]
             speed_now = (ddx * math.cos(obs.theta_rad) + ddy * math.sin(obs.theta_rad)) / dt
         self._last_pose = (obs.x_m, obs.y_m)
-        return self.vfh.step(bins, desired_deg, p.lookahead_m, p.vfh_distance_epsilon_m, speed_now, dt)
+        v, w = self.vfh.step(bins, desired_deg, p.lookahead_m, p.vfh_distance_epsilon_m, speed_now, dt)
+        behind = delta_angle(90.0, desired_deg)
+        if abs(behind) > p.turn_in_place_deg:
+            # the pull is behind: stop and turn on the spot towards it (the pull follows map distance, so
+            # behind is where the particles are by free space, not a goal beyond a wall)
+            self.vfh.last_speed_mps = 0.0
+            return 0.0, math.radians(math.copysign(self.vfh.max_turnrate_degps(0.0), behind))
+        if p.standoff_m > 0 and near_m is not None:
+            cap = p.max_speed_mps * min(1.0, max(0.0, (near_m - p.standoff_m) / max(p.standoff_slow_m, 1e-9)))
+            if v > cap:
+                v = cap
+                self.vfh.last_speed_mps = cap
+        return v, w
+
+    def _without_target(self, obs: Observation) -> tuple[NDArray[np.float64], float | None]:
+        """The scan with the beams on the target this robot sees taken out (no return: the target is
+        what the pull aims at, not an obstacle to steer round), and the nearest such target's range
+        (None when it sees none). See ``BrainParams.standoff_m``."""
+        target_id = self.p.target_fiducial_id
+        seen = [d for d in obs.detections if target_id is None or d.target_id == target_id]
+        if not seen:
+            return obs.scan_ranges_m, None
+        g = self.sensors
+        ranges = np.array(obs.scan_ranges_m, dtype=np.float64)
+        angles = g.scan_angle_min_rad + g.scan_angle_increment_rad * np.arange(ranges.size)
+        for d in seen:
+            half = math.asin(min(1.0, (self.p.target_radius_m + 0.15) / max(d.range_m, 1e-6)))
+            on_it = np.abs(wrap_angle_rad(angles - d.bearing_rad)) <= half
+            ranges[on_it & (ranges < d.range_m + self.p.target_radius_m + 0.3)] = np.inf
+        return ranges, min(d.range_m for d in seen)
 
     def _result(
         self,

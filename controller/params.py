@@ -16,13 +16,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
-from fleet.config import BodyConfig, CommsConfig, ControllerConfig, FleetConfig, RobotConfig
+from fleet.config import BodyConfig, CommsConfig, ControllerConfig, FleetConfig, RobotConfig, TargetConfig
 
 COMM_MODES = ("none", "pose", "particles")
 
 # The figures the fleet config exposes take their defaults from it (one default per setting): a brain
 # built with BrainParams() runs what a default config runs (`BrainParams.from_config`).
 _C = ControllerConfig()
+_TARGET = TargetConfig()
 _COMMS = CommsConfig()
 _ROBOT_PRIORITY = RobotConfig(id="r").priority
 _BODY_RADIUS_M = BodyConfig().radius_m
@@ -108,6 +109,20 @@ class BrainParams:
     - ``max_speed_mps`` (Player ``max_speed``, 0.2 m/s, also the paper's searcher speed),
       ``robot_radius_m`` (Player takes half the larger body dimension; 0.3 m covers the 0.511 x 0.4 m
       Pioneer's half-diagonal, 0.32 m, better than Player's 0.256 m).
+    - ``standoff_m``, ``standoff_slow_m``, ``target_radius_m``: tracking (paper B1, Figure 12: the
+      searchers close in on the intruder and keep it in view; they do not ram it). While this robot
+      sees the target, the laser beams that fall on the target's body (its bearing, +/- the angle its
+      ``target_radius_m`` plus 0.15 m subtends) are no obstacle to VFH+, which would otherwise steer
+      round the very thing the pull aims at and drive past it out of view; and the speed falls
+      linearly from ``max_speed_mps`` at ``standoff_m + standoff_slow_m`` to 0 at ``standoff_m``
+      (1.2 m centre to centre: half a metre between the bodies), so the robot turns to keep it in
+      view rather than closing in. 0 turns the standoff off.
+    - ``turn_in_place_deg``: a pull further than this from the heading (90: behind the robot) stops
+      the robot and turns it on the spot towards the pull at the full turn rate. Player's VFH+ masks
+      the rear half-plane and, with anything ahead, drives on through the best front opening: a robot
+      whose cloud (or lost target) lies behind it drove away from it. The pull follows map distance
+      (section 3.1), so behind is where the particles are by free space, not a goal beyond a wall
+      (the brain applies it; the VFH+ port stays Player's). 180 turns this off.
     - ``vfh_*``: Player's defaults, named after Player's options: cell 0.1 m, window 61 cells, sector
       5 degrees, safety distance 0.1 m at 0 and at 1 m/s, acceleration 0.2 m/s^2, turn rate 10 to 40
       degrees/s (40 at 0 and at 1 m/s), weights desired 5 / current 3, free-space and obstacle cutoffs
@@ -144,6 +159,10 @@ class BrainParams:
     # --- robot and VFH+ local planner (Player vfh driver defaults)
     max_speed_mps: float = _C.max_speed_mps
     robot_radius_m: float = _C.robot_radius_m
+    standoff_m: float = _C.standoff_m
+    standoff_slow_m: float = 1.0
+    target_radius_m: float = _TARGET.radius_m
+    turn_in_place_deg: float = _C.turn_in_place_deg
     vfh_cell_size_m: float = 0.1
     vfh_window_diameter: int = 61
     vfh_sector_angle_deg: int = 5
@@ -192,6 +211,9 @@ class BrainParams:
             comm_mode=cfg.comms.mode,
             max_speed_mps=c.max_speed_mps,
             robot_radius_m=c.robot_radius_m,
+            standoff_m=c.standoff_m,
+            target_radius_m=cfg.target.radius_m,
+            turn_in_place_deg=c.turn_in_place_deg,
             body_radius_m=cfg.sim.body.radius_m,
         )
 

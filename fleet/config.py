@@ -264,6 +264,12 @@ class ControllerConfig:
     inertia_weight: float = _f(0.5, lo=0.0, hi=100.0, help="section 6.2 heading term")
     max_speed_mps: float = _f(0.2, lo=0.0, hi=10.0, lo_open=True, help="paper: searchers move at 0.2 m/s")
     robot_radius_m: float = _f(0.3, lo=0.01, hi=5.0)
+    standoff_m: float = _f(
+        1.2, lo=0.0, hi=100.0, help="tracking: no nearer the target it sees than this (centres); 0: no limit"
+    )
+    turn_in_place_deg: float = _f(
+        90.0, lo=0.0, hi=180.0, help="a pull further than this off the heading: stop and turn on the spot"
+    )
     cloud_max_points: int = _f(
         200,
         lo=0,
