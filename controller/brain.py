@@ -53,7 +53,7 @@ from controller.resample import (
     systematic_resample,
     uniform_particles,
 )
-from controller.vfh import VFHPlanner, delta_angle, scan_to_bins
+from controller.vfh import VFHPlanner, scan_to_bins
 from controller.weighting import (
     Footprint,
     detection_xy,
@@ -449,12 +449,6 @@ class Brain:
             speed_now = (ddx * math.cos(obs.theta_rad) + ddy * math.sin(obs.theta_rad)) / dt
         self._last_pose = (obs.x_m, obs.y_m)
         v, w = self.vfh.step(bins, desired_deg, p.lookahead_m, p.vfh_distance_epsilon_m, speed_now, dt)
-        behind = delta_angle(90.0, desired_deg)
-        if abs(behind) > p.turn_in_place_deg:
-            # the pull is behind: stop and turn on the spot towards it (the pull follows map distance, so
-            # behind is where the particles are by free space, not a goal beyond a wall)
-            self.vfh.last_speed_mps = 0.0
-            return 0.0, math.radians(math.copysign(self.vfh.max_turnrate_degps(0.0), behind))
         if p.standoff_m > 0 and near_m is not None:
             cap = p.max_speed_mps * min(1.0, max(0.0, (near_m - p.standoff_m) / max(p.standoff_slow_m, 1e-9)))
             if v > cap:

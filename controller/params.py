@@ -117,12 +117,6 @@ class BrainParams:
       linearly from ``max_speed_mps`` at ``standoff_m + standoff_slow_m`` to 0 at ``standoff_m``
       (1.2 m centre to centre: half a metre between the bodies), so the robot turns to keep it in
       view rather than closing in. 0 turns the standoff off.
-    - ``turn_in_place_deg``: a pull further than this from the heading (90: behind the robot) stops
-      the robot and turns it on the spot towards the pull at the full turn rate. Player's VFH+ masks
-      the rear half-plane and, with anything ahead, drives on through the best front opening: a robot
-      whose cloud (or lost target) lies behind it drove away from it. The pull follows map distance
-      (section 3.1), so behind is where the particles are by free space, not a goal beyond a wall
-      (the brain applies it; the VFH+ port stays Player's). 180 turns this off.
     - ``vfh_*``: Player's defaults, named after Player's options: cell 0.1 m, window 61 cells, sector
       5 degrees, safety distance 0.1 m at 0 and at 1 m/s, acceleration 0.2 m/s^2, turn rate 10 to 40
       degrees/s (40 at 0 and at 1 m/s), weights desired 5 / current 3, free-space and obstacle cutoffs
@@ -162,7 +156,6 @@ class BrainParams:
     standoff_m: float = _C.standoff_m
     standoff_slow_m: float = 1.0
     target_radius_m: float = _TARGET.radius_m
-    turn_in_place_deg: float = _C.turn_in_place_deg
     vfh_cell_size_m: float = 0.1
     vfh_window_diameter: int = 61
     vfh_sector_angle_deg: int = 5
@@ -213,7 +206,6 @@ class BrainParams:
             robot_radius_m=c.robot_radius_m,
             standoff_m=c.standoff_m,
             target_radius_m=cfg.target.radius_m,
-            turn_in_place_deg=c.turn_in_place_deg,
             body_radius_m=cfg.sim.body.radius_m,
         )
 

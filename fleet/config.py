@@ -267,9 +267,6 @@ class ControllerConfig:
     standoff_m: float = _f(
         1.2, lo=0.0, hi=100.0, help="tracking: no nearer the target it sees than this (centres); 0: no limit"
     )
-    turn_in_place_deg: float = _f(
-        90.0, lo=0.0, hi=180.0, help="a pull further than this off the heading: stop and turn on the spot"
-    )
     cloud_max_points: int = _f(
         200,
         lo=0,

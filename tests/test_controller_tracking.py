@@ -1,13 +1,11 @@
-"""Tracking a target in view (controller.brain, BrainParams.standoff_m and turn_in_place_deg): the
-target is no obstacle to steer round, the robot keeps its distance, and a pull behind turns it round."""
+"""Tracking a target in view (controller.brain, BrainParams.standoff_m): the target is no obstacle to
+steer round, and the robot keeps its distance from it."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
-from test_controller_brain import cloud_at, make, observe, room_grid
+from test_controller_brain import make, observe, room_grid
 
 from controller.brain import Detection, Observation
 
@@ -40,17 +38,3 @@ def test_the_robot_slows_to_a_standoff_from_the_target_it_sees(range_m, cap_mps)
     det = Detection(target_id=1, range_m=range_m, bearing_rad=0.0, heading_rad=0.0)
     speeds = [brain.step(observe(g, k, 1.0, 2.2, 0.0, dets=[det]), []).linear_mps for k in range(40)]
     assert max(speeds) == pytest.approx(cap_mps, abs=1e-9)
-
-
-def test_a_pull_from_behind_turns_the_robot_on_the_spot():
-    g = room_grid()
-    brain = make(g)
-    cloud_at(brain, 0.8, 3.0)  # behind the robot and to its left
-    res = brain.step(observe(g, 0, 3.5, 2.2, 0.0), [])
-    assert res.linear_mps == 0.0
-    assert res.angular_radps == pytest.approx(math.radians(40.0))  # full turn rate, to the left
-    # with the rule off (180 degrees) Player's VFH+ alone decides, and it drives on
-    brain = make(g, turn_in_place_deg=180.0)
-    cloud_at(brain, 0.8, 3.0)
-    speeds = [brain.step(observe(g, k, 3.5, 2.2, 0.0), []).linear_mps for k in range(5)]
-    assert max(speeds) > 0.0
