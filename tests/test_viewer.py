@@ -236,6 +236,16 @@ def test_run_logger_entities_values_and_blueprint(tmp_path):
         "team: first observation of the target at t=0.0 s, by r1",
     ]
     assert len(RrdReader(path).blueprints()) == 1
+    # legible at any zoom: each robot has a marker of ROBOT_MIN_PX on screen (a negative radius is ui
+    # points); no text label over the map hides a robot; a metre grid and a scale bar
+    for rid in ROBOTS:
+        marker = c[f"/world/robots/{rid}/marker"]
+        assert marker["Points2D:radii"][0] == [-rerun_log.ROBOT_MIN_PX] and "Points2D:labels" not in marker
+    assert c["/world/robots/r1/marker"]["Points2D:positions"][-1] == [[1.0, -2.0]]
+    assert "Points2D:labels" not in c["/world/target"] and "Points2D:labels" not in c["/world/target/marker"]
+    assert c["/world/target/marker"]["Points2D:radii"][0] == [-rerun_log.TARGET_MIN_PX]
+    assert len(c["/world/grid"]["LineStrips2D:strips"][0]) == 4 + 3  # the 3 m x 2 m map, every metre
+    assert c["/world/scale/label"]["Points2D:labels"][0] == ["1 m"]
 
 
 # ---------------------------------------------------------------------------------------------------

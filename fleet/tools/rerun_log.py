@@ -13,8 +13,15 @@ flipped to match (row 0 of the image is the top, the highest y). Nothing is show
 Entities (``<id>`` a robot id; colours per robot, the target's truth in red)::
 
     world/map                      Image, the occupancy grid (static, under everything)
-    world/target                   Points2D + label: the target's TRUE position (truth; never read by a robot)
+    world/grid                     LineStrips2D: a faint metre grid (every 1 m, or 5 m on a map over 30 m)
+    world/scale                    LineStrips2D + label: a scale bar under the map's lower left corner
+    world/target                   Points2D: the target's TRUE position (truth; never read by a robot), a
+                                   red disc of its radius; world/target/marker, the same in TARGET_MIN_PX on
+                                   screen, under it. No text label, so nothing of it hides a robot
     world/robots/<id>/body         LineStrips2D: the Pioneer's oriented outline and a heading line (true pose)
+    world/robots/<id>/marker       Points2D: a dot of ROBOT_MIN_PX on screen at the robot, whatever the zoom
+                                   (a 0.5 m body is a pixel on a 70 m map), in the robot's colour, which the
+                                   plots' legends name; no text label over the map
     world/robots/<id>/scan         LineStrips2D: the laser beams as rays from the odometry pose
     world/robots/<id>/footprint    LineStrips2D: the fiducial finder's unoccluded footprint (negative information)
     world/robots/<id>/particles    Points2D: the particle cloud (the robot's estimate of the target)
@@ -57,6 +64,10 @@ METRICS: tuple[tuple[str, str], ...] = (
 FREE_GREY, BLOCKED_GREY = 242, 70
 UNKNOWN_GREY, OUTSIDE_GREY = 150, 205  # unknown cells and the outside (map.exterior: outside), not walls
 FLUSH_TIMEOUT_S = 10.0
+ROBOT_MIN_PX = 6.0  # screen radius of a robot's marker (rerun ui points: negative radii)
+TARGET_MIN_PX = 5.0  # screen radius of the target's marker
+GRID_COLOR = (120, 150, 200, 70)
+SCALE_COLOR = (235, 235, 235)  # the scale bar, light on the viewer's dark background
 _LEVEL = {"INFO": "INFO", "WARNING": "WARN", "ERROR": "ERROR"}
 
 
@@ -94,6 +105,28 @@ def map_image(grid: Grid, occupancy: NDArray[np.uint8] | None = None) -> NDArray
 def map_image_translation(grid: Grid) -> tuple[float, float, float]:
     """Where the image's top-left pixel corner goes in the view frame (the map's top-left corner)."""
     return float(grid.origin_x_m), -float(grid.origin_y_m + grid.rows * grid.cell_m), 0.0
+
+
+def _ui_px(px: float) -> float:
+    """A radius in screen points whatever the zoom: rerun reads a negative radius as UI points."""
+    return -float(px)
+
+
+def scale_marks(grid: Grid) -> tuple[list[NDArray[np.float32]], NDArray[np.float32], list[float], str]:
+    """View-frame lines of a metre grid over the map (every 1 m, or 5 m on a map over 30 m across), a
+    scale bar under its lower left corner (a fifth of the width, rounded to 1, 2, 5, 10, 20 or 50 m) and
+    where its label goes."""
+    x0, y0 = float(grid.origin_x_m), float(grid.origin_y_m)
+    x1, y1 = x0 + grid.cols * grid.cell_m, y0 + grid.rows * grid.cell_m
+    step = 1.0 if max(x1 - x0, y1 - y0) <= 30.0 else 5.0
+    lines = [
+        to_view_xy([[x, y0], [x, y1]]) for x in np.arange(math.ceil(x0 / step) * step, x1 + 1e-9, step)
+    ] + [to_view_xy([[x0, y], [x1, y]]) for y in np.arange(math.ceil(y0 / step) * step, y1 + 1e-9, step)]
+    bar_m = next((b for b in (50.0, 20.0, 10.0, 5.0, 2.0) if b <= (x1 - x0) / 5.0), 1.0)
+    below = y0 - max(0.4, 0.02 * (y1 - y0))
+    bar = to_view_xy([[x0, below], [x0 + bar_m, below]])
+    label_xy = [float(x0 + bar_m / 2.0), float(-(below - max(0.4, 0.02 * (y1 - y0))))]
+    return lines, bar, label_xy, f"{bar_m:g} m"
 
 
 def body_outline(
@@ -254,10 +287,15 @@ class RunLogger:
         self._static(
             "world/target",
             rr.Points2D.from_fields(
-                radii=[self.params.target_radius_m],
+                radii=[self.params.target_radius_m], colors=[_rgba(TARGET_COLOR)], draw_order=50.0
+            ),
+        )
+        self._static(
+            "world/target/marker",
+            rr.Points2D.from_fields(
+                radii=[_ui_px(TARGET_MIN_PX)],
                 colors=[_rgba(TARGET_COLOR)],
-                labels=["target (truth)"],
-                draw_order=50.0,
+                draw_order=49.0,
             ),
         )
 
@@ -266,6 +304,14 @@ class RunLogger:
         rgba = _rgba(rgb)
         self._static(
             robot_path(rid, "body"), rr.LineStrips2D.from_fields(colors=[rgba], radii=[0.03], draw_order=40.0)
+        )
+        self._static(
+            robot_path(rid, "marker"),
+            rr.Points2D.from_fields(
+                colors=[rgba],
+                radii=[_ui_px(ROBOT_MIN_PX)],
+                draw_order=45.0,
+            ),
         )
         self._static(
             robot_path(rid, "scan"),
@@ -309,6 +355,30 @@ class RunLogger:
         )
         self.rec.log(
             "world/map", rr.Image(map_image(grid, occupancy), color_model="L", draw_order=-100.0), static=True
+        )
+        grid_lines, bar, label_xy, label = scale_marks(grid)
+        self._static(
+            "world/grid",
+            rr.LineStrips2D.from_fields(
+                strips=grid_lines,
+                colors=[list(GRID_COLOR)],
+                radii=[_ui_px(0.5)],
+                draw_order=-90.0,
+            ),
+        )
+        self._static(
+            "world/scale",
+            rr.LineStrips2D.from_fields(strips=[bar], colors=[_rgba(SCALE_COLOR)], radii=[_ui_px(2.0)]),
+        )
+        self._static(
+            "world/scale/label",
+            rr.Points2D.from_fields(
+                positions=[label_xy],
+                radii=[0.0],
+                labels=[label],
+                show_labels=True,
+                colors=[_rgba((20, 20, 20))],
+            ),
         )
         self.map_logged = True
 
@@ -356,12 +426,14 @@ class RunLogger:
             outline = to_view_xy(body_outline(x, y, th, p.body_length_m, p.body_width_m))
             nose = to_view_xy([[x, y], [x + 0.45 * math.cos(th), y + 0.45 * math.sin(th)]])
             self.rec.log(robot_path(b.id, "body"), rr.LineStrips2D.from_fields(strips=[outline, nose]))
+            self.rec.log(robot_path(b.id, "marker"), rr.Points2D.from_fields(positions=to_view_xy([[x, y]])))
         if t.target_present:
             xy = to_view_xy([[t.target.x_m, t.target.y_m]])
             self.rec.log("world/target", rr.Points2D.from_fields(positions=xy))
+            self.rec.log("world/target/marker", rr.Points2D.from_fields(positions=xy))
             self.target_shown = True
         elif self.target_shown:
-            self.rec.log("world/target", rr.Clear(recursive=False))
+            self.rec.log("world/target", rr.Clear(recursive=True))
             self.target_shown = False
 
     def _sense(self, s: pb.SensorFrame) -> None:
