@@ -54,7 +54,7 @@ from controller.params import BrainParams
 from controller.warmup import warm_up
 from fleet import wire
 from fleet.bus import AliveEvent, Bus, Inbox, Message, ZenohBus
-from fleet.config import ConfigError, FleetConfig, load_config
+from fleet.config import ConfigError, FleetConfig, load_config, view_every_ticks
 from fleet.grid import Grid
 from fleet.keys import SIMSERVER, Keys, controller_name
 from fleet.maps import free_space, planning_grid
@@ -112,6 +112,7 @@ class ControllerNode:
         self.senses: dict[int, pb.SensorFrame] = {}
         self.shares: dict[tuple[int, str], pb.Share] = {}
         self.malformed = 0
+        self.view_every = view_every_ticks(cfg.logging.view_hz, cfg.sim.dt_s)  # cloud points on these ticks
         self.brain: Brain | None = None
         self.grid: Grid | None = None
         self.laser = cfg.sensors.laser
@@ -408,7 +409,11 @@ class ControllerNode:
                 ),
             )
         cloud = result.cloud_xy
-        cap = self.cfg.controller.cloud_max_points
+        everything = cloud.astype(np.float64)
+        mean_xy = (
+            (float(everything[:, 0].mean()), float(everything[:, 1].mean())) if len(cloud) else (0.0, 0.0)
+        )
+        cap = self.cfg.controller.cloud_max_points if tick % self.view_every == 0 else 0
         if len(cloud) > cap:
             cloud = cloud[np.linspace(0, len(cloud) - 1, cap).astype(np.int64)] if cap else cloud[:0]
         m = result.metrics
@@ -429,6 +434,7 @@ class ControllerNode:
                 events=result.events,
                 linear_mps=result.linear_mps,
                 angular_radps=result.angular_radps,
+                mean_xy=mean_xy,
             ),
         )
         self._publish(

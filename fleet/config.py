@@ -312,6 +312,17 @@ class FaultsConfig:
     share_relay: bool = _f(False, help="with share_range_m: teammates in range pass shares on (one hop)")
 
 
+def view_every_ticks(view_hz: float, dt_s: float) -> int:
+    """Every how many ticks the views are drawn (``logging.view_hz`` at ``sim.dt_s``, at least every
+    tick): the recorder's Foxglove channels, the rerun bridge and the cloud points a controller puts on
+    the wire all keep the ticks that are multiples of it.
+
+    >>> view_every_ticks(2.0, 0.1), view_every_ticks(100.0, 0.1)
+    (5, 1)
+    """
+    return max(1, round(1.0 / (view_hz * dt_s)))
+
+
 @dataclass(frozen=True, kw_only=True)
 class LoggingConfig:
     dir: str = _f("logs", help="MCAP output folder, relative to the working directory")
@@ -320,7 +331,7 @@ class LoggingConfig:
         2.0,
         lo=0.01,
         hi=1000.0,
-        help="Foxglove view channels (view/...) at this rate of sim time (the wire channels keep every tick)",
+        help="views at this rate of sim time: the Foxglove channels (view/...), the viewer, and the cloud points on the wire",
     )
     compression: str = _f(
         "zstd",

@@ -178,7 +178,12 @@ def encode_cloud(
     events: Sequence[str] = (),
     linear_mps: float = 0.0,
     angular_radps: float = 0.0,
+    mean_xy: tuple[float, float] | None = None,
 ) -> bytes:
+    """A Cloud; ``mean_xy`` is the whole cloud's mean (default: the mean of ``xy``, or 0 when empty)."""
+    if mean_xy is None:
+        pts = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        mean_xy = (float(pts[:, 0].mean()), float(pts[:, 1].mean())) if len(pts) else (0.0, 0.0)
     msg = pb.Cloud(
         tick=tick,
         stamp_ns=stamp_ns,
@@ -191,6 +196,8 @@ def encode_cloud(
             seen_fraction=float(seen_fraction),
             force_x=float(force_xy[0]),
             force_y=float(force_xy[1]),
+            mean_x_m=float(mean_xy[0]),
+            mean_y_m=float(mean_xy[1]),
         ),
         events=list(events),
         linear_mps=float(linear_mps),

@@ -50,8 +50,9 @@ def test_controller_answers_each_sense_and_drops_malformed_input(tmp_path):
     sim = MemoryBus(net)
     sim.serve(keys.map, lambda: wire.encode_map(load_map(A1).grid))
     sim.declare_alive(keys.alive("simserver", "sim"))
-    cmds = Inbox()
+    cmds, clouds = Inbox(), Inbox()
     sim.subscribe(keys.cmd("r1"), cmds)
+    sim.subscribe(keys.cloud("r1"), clouds)
     alive = Inbox()
     sim.watch_alive(keys.alive("controller", "r1"), alive)
     node = ControllerNode(cfg, "r1", keys, MemoryBus(net), logging.getLogger("test"), StopFlag())
@@ -87,6 +88,11 @@ def test_controller_answers_each_sense_and_drops_malformed_input(tmp_path):
     thread.join(30)
     assert result == [0]
     assert node.malformed == 2
+    # the cloud's points on view ticks only (view_hz 2 at dt 0.1 s: ticks 0, 5, ...), its mean every tick
+    got = [wire.decode(pb.Cloud, m.payload) for m in clouds.drain() if isinstance(m, Message)]
+    assert [c.tick for c in got] == [0, 1]
+    assert len(got[0].xy_m) == 2 * 200 and len(got[1].xy_m) == 0  # cloud_max_points 200 of the 300
+    assert all(c.total_particles == 300 and 0 < c.metrics.mean_x_m < 20 for c in got)
 
 
 def test_controller_declares_its_token_only_after_the_warm_up(tmp_path, monkeypatch):

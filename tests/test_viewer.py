@@ -313,12 +313,12 @@ def test_headless_viewer_run_saves_an_rrd_rerun_verifies(viewer_run):
 def test_live_rrd_holds_every_robots_entities(viewer_run):
     c = rrd_contents(viewer_run["rrd"])
     ticks = entity_ticks(viewer_run["rrd"])
-    everyone = [
-        f"/world/robots/{rid}/{leaf}" for rid in ROBOTS for leaf in ("body", "scan", "footprint", "particles")
-    ]
+    everyone = [f"/world/robots/{rid}/{leaf}" for rid in ROBOTS for leaf in ("body", "scan", "footprint")]
     everyone += [f"/metrics/{metric}/{rid}" for rid in ROBOTS for metric, _title in rerun_log.METRICS]
     for path in [*everyone, "/world/target"]:
         assert ticks[path] <= set(range(TICKS)) and len(ticks[path]) >= MIN_TICKS, path
+    for rid in ROBOTS:  # a cloud's points come at the view rate: every VIEW_EVERY-th tick, every one of them
+        assert ticks[f"/world/robots/{rid}/particles"] == set(range(0, TICKS, VIEW_EVERY)), rid
     assert "Image:buffer" in c["/world/map"]
     assert ticks["/world/robots/r1/sighting"]
     assert any("r1: first observation of the target" in t for t in flat(c["/log"]["TextLog:text"]))
@@ -354,7 +354,7 @@ def test_replay_rrd_has_the_live_entities_and_rows(viewer_run):
     ]:
         a, b = entity_values(viewer_run["rrd"], entity, column), entity_values(out, entity, column)
         both = set(a) & set(b)
-        assert len(both) >= MIN_TICKS, entity
+        assert len(both) >= (TICKS // VIEW_EVERY if entity.endswith("particles") else MIN_TICKS), entity
         assert all(a[k] == b[k] for k in both), entity  # the same code drew the same thing
     firsts = [x for _t, x in timed_texts(viewer_run["rrd"]) if "first observation" in x]
     assert firsts and firsts == [x for _t, x in timed_texts(out) if "first observation" in x]

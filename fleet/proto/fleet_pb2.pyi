@@ -97,20 +97,24 @@ class Share(_message.Message):
     def __init__(self, tick: _Optional[int] = ..., stamp_ns: _Optional[int] = ..., robot_id: _Optional[str] = ..., pose: _Optional[_Union[Pose2D, _Mapping]] = ..., target_seen: _Optional[bool] = ..., target_x_m: _Optional[float] = ..., target_y_m: _Optional[float] = ..., particles_xy_m: _Optional[_Iterable[float]] = ...) -> None: ...
 
 class Metrics(_message.Message):
-    __slots__ = ("live_particles", "ess", "entropy_nats", "seen_fraction", "force_x", "force_y")
+    __slots__ = ("live_particles", "ess", "entropy_nats", "seen_fraction", "force_x", "force_y", "mean_x_m", "mean_y_m")
     LIVE_PARTICLES_FIELD_NUMBER: _ClassVar[int]
     ESS_FIELD_NUMBER: _ClassVar[int]
     ENTROPY_NATS_FIELD_NUMBER: _ClassVar[int]
     SEEN_FRACTION_FIELD_NUMBER: _ClassVar[int]
     FORCE_X_FIELD_NUMBER: _ClassVar[int]
     FORCE_Y_FIELD_NUMBER: _ClassVar[int]
+    MEAN_X_M_FIELD_NUMBER: _ClassVar[int]
+    MEAN_Y_M_FIELD_NUMBER: _ClassVar[int]
     live_particles: int
     ess: float
     entropy_nats: float
     seen_fraction: float
     force_x: float
     force_y: float
-    def __init__(self, live_particles: _Optional[int] = ..., ess: _Optional[float] = ..., entropy_nats: _Optional[float] = ..., seen_fraction: _Optional[float] = ..., force_x: _Optional[float] = ..., force_y: _Optional[float] = ...) -> None: ...
+    mean_x_m: float
+    mean_y_m: float
+    def __init__(self, live_particles: _Optional[int] = ..., ess: _Optional[float] = ..., entropy_nats: _Optional[float] = ..., seen_fraction: _Optional[float] = ..., force_x: _Optional[float] = ..., force_y: _Optional[float] = ..., mean_x_m: _Optional[float] = ..., mean_y_m: _Optional[float] = ...) -> None: ...
 
 class Cloud(_message.Message):
     __slots__ = ("tick", "stamp_ns", "robot_id", "xy_m", "total_particles", "metrics", "events", "linear_mps", "angular_radps")

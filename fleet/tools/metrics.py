@@ -45,7 +45,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from fleet import wire
 from fleet.grid import Grid, flood_fill
 from fleet.proto import fleet_pb2 as pb
 
@@ -178,9 +177,8 @@ class TrialMetrics:
         if r is None:
             return
         tick = int(c.tick)
-        if len(c.xy_m):
-            xy = wire.unpack_xy(c.xy_m)
-            r.cloud_mean[tick] = (float(xy[:, 0].mean()), float(xy[:, 1].mean()))
+        if c.total_particles:
+            r.cloud_mean[tick] = (c.metrics.mean_x_m, c.metrics.mean_y_m)  # the whole cloud's, every tick
         r.force[tick] = (c.metrics.force_x, c.metrics.force_y)
         if c.total_particles:
             r.live[tick] = c.metrics.live_particles / c.total_particles

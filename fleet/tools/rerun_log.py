@@ -459,8 +459,9 @@ class RunLogger:
 
     def _cloud(self, c: pb.Cloud) -> None:
         rid = c.robot_id
-        xy = to_view_xy(np.asarray(c.xy_m, dtype=np.float32).reshape(-1, 2))
-        self.rec.log(robot_path(rid, "particles"), rr.Points2D.from_fields(positions=xy))
+        if int(c.tick) % self.params.view_every_ticks == 0:  # the ticks whose clouds carry their points
+            xy = to_view_xy(np.asarray(c.xy_m, dtype=np.float32).reshape(-1, 2))
+            self.rec.log(robot_path(rid, "particles"), rr.Points2D.from_fields(positions=xy))
         m = c.metrics
         for metric, _title in METRICS:
             self.rec.log(

@@ -55,7 +55,7 @@ from foxglove_schemas_protobuf import SceneUpdate_pb2 as fg_scene
 from google.protobuf.message import Message
 from numpy.typing import NDArray
 
-from fleet.config import FleetConfig
+from fleet.config import FleetConfig, view_every_ticks
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools.events import ERROR, INFO, WARNING, Event, EventTracker
 
@@ -155,7 +155,7 @@ class ViewParams:
             target_radius_m=float(cfg.target.radius_m),
             fiducial_range_m=float(cfg.sensors.fiducial.range_max_m),
             fiducial_fov_rad=math.radians(float(cfg.sensors.fiducial.fov_deg)),
-            view_every_ticks=max(1, round(1.0 / (cfg.logging.view_hz * cfg.sim.dt_s))),
+            view_every_ticks=view_every_ticks(cfg.logging.view_hz, cfg.sim.dt_s),
         )
 
 
