@@ -170,12 +170,12 @@ class TargetMover:
         self, x_m: float, y_m: float, t_s: float, around: NDArray[np.float64] | None = None
     ) -> None:
         """A goal uniformly among the planning cells the target can reach; with ``around`` (searchers'
-        centres), a disc of ``avoid_m`` around each is blocked for this plan, unless that leaves the
-        target no cell to go to."""
+        centres), a disc of ``avoid_m`` around each (its side of it: :meth:`_blocked_around`) is blocked
+        for this plan, unless that leaves the target no cell to go to."""
         assert self.plan is not None
         start = self._plan_cell(x_m, y_m)
         if around is not None and len(around):
-            blocked = self._blocked_around(around)
+            blocked = self._blocked_around(around, x_m, y_m)
             blocked[start] = False
             region = reachable(blocked, [start])
             region[start] = False
@@ -190,8 +190,10 @@ class TargetMover:
         goal = int(self._region_cells[self._rng.integers(self._region_cells.size)])
         self._go_to(divmod(goal, self.plan.cols), start, t_s)
 
-    def _blocked_around(self, centres: NDArray[np.float64]) -> NDArray[np.bool_]:
-        """The planning grid's blocked cells, and every cell within ``avoid_m`` of one of ``centres``."""
+    def _blocked_around(self, centres: NDArray[np.float64], x_m: float, y_m: float) -> NDArray[np.bool_]:
+        """The planning grid's blocked cells, and every cell within ``avoid_m`` of one of ``centres`` that
+        is nearer that searcher than the target at (x_m, y_m): a searcher closer than ``avoid_m`` blocks
+        its own side, never the cells round the target, so the target always has a way to back off."""
         assert self.plan is not None
         plan = self.plan
         blocked = plan.blocked.copy()
@@ -204,7 +206,8 @@ class TargetMover:
                 continue
             rr, cc = np.meshgrid(rows, cols, indexing="ij")
             x, y = plan.center_of(rr, cc)
-            near = np.hypot(x - cx, y - cy) <= self.params.avoid_m
+            d_searcher = np.hypot(x - cx, y - cy)
+            near = (d_searcher <= self.params.avoid_m) & (d_searcher < np.hypot(x - x_m, y - y_m))
             blocked[rr[near], cc[near]] = True
         return blocked
 

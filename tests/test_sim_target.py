@@ -213,8 +213,9 @@ def test_a_wanderer_keeps_out_of_a_searcher_parked_in_its_way_and_turns_back():
     across = ("r1", Pose(12.0, 0.55 - 0.04465, -math.pi / 2))
     params = TargetParams(goal_interval_s=1000.0)
     held_in = []
-    for seed in range(1, 6):
-        world = world_of(grid, [across], Pose(11.0, 0.55, 0.0), params, rng_seed=seed)
+    for seed, start_x in [(1, 11.0), (2, 11.0), (3, 11.3), (4, 11.3), (5, 11.0)]:
+        # 11.3: the robot's centre 0.7 m ahead, well inside avoid_m, and it still gets away
+        world = world_of(grid, [across], Pose(start_x, 0.55, 0.0), params, rng_seed=seed)
         events: list[str] = []
         held_run = longest = 0
         held_goals: set[int] = set()
