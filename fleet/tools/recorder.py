@@ -21,6 +21,12 @@ Progress: every ``PROGRESS_EVERY`` ticks (and at most every ``PROGRESS_REPEAT_S`
 arrive) it publishes on ``fleet/<run>/recorded`` a ``Progress`` with the newest tick it holds on every
 wire channel; the simulator in lockstep keeps within ``simserver.node.RECORDER_WINDOW`` ticks of it.
 
+Memory: what the recorder holds does not grow with the run but for one thing the format needs, the
+MCAP writer's chunk index (kept until the file's summary section is written at the end): about 1.8 kB
+a chunk, one chunk a ``logging.chunk_s`` of sim time, so 2.7 MB over a 15,000-tick run at the default
+(measured with tracemalloc on ``McapLog`` alone: 1.3 MB in ChunkIndex records, 0.8 MB in their message
+index offsets).
+
 The run ends for the recorder when the simulator's final ``clock`` has arrived and every wire channel
 holds its message of the last tick (or, if one never comes, after a drain timeout of
 ``DRAIN_TIMEOUT_S``), or on SIGTERM; either way the file is finished properly.
