@@ -29,7 +29,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-from fleet.security import ENV_VAR, Credentials, CredentialsError, RouterSecurity, credentials_from_env
+from fleet.security import (
+    ENV_VAR,
+    Credentials,
+    CredentialsError,
+    RouterSecurity,
+    TlsFiles,
+    credentials_from_env,
+)
 
 LEASE_MS = 1000  # link lease: a dead process is noticed within about a second
 FIFO_CAPACITY = 1 << 16  # samples zenoh queues for a subscriber while its process is busy
@@ -99,13 +106,29 @@ def _common(conf: Any) -> None:
     conf.insert_json5("timestamping/enabled", "false")
 
 
+def _tls(conf: Any, files: TlsFiles, side: str) -> None:
+    """Mutual TLS on this session's links: check the other side against the CA and present our own
+    certificate (``side``: ``listen`` for a router, ``connect`` for a client)."""
+    conf.insert_json5(
+        "transport/link/tls",
+        json.dumps(
+            {
+                "root_ca_certificate": str(files.root_ca_certificate),
+                "enable_mtls": True,
+                f"{side}_certificate": str(files.certificate),
+                f"{side}_private_key": str(files.private_key),
+            }
+        ),
+    )
+
+
 def router_config(
     listen: str | list[str], security: RouterSecurity | None = None, site_config: str | Path | None = None
 ) -> Any:
     """A zenoh router listening on ``listen`` (e.g. ``tcp/127.0.0.1:7447``), no scouting.
 
-    ``security``: admit only the identities of its usrpwd dictionary and apply its access control
-    (default deny). ``site_config``: a zenoh JSON5 config file (a site's own router settings) that ours is
+    ``security``: admit only the identities of its usrpwd dictionary (or, with ``security.tls``, only
+    clients whose certificate the CA signed: mutual TLS) and apply its access control (default deny). ``site_config``: a zenoh JSON5 config file (a site's own router settings) that ours is
     merged over: the file's settings stay unless the fleet sets the same one.
     """
     import zenoh
@@ -122,10 +145,14 @@ def router_config(
     conf.insert_json5("connect/endpoints", "[]")
     _common(conf)
     if security is not None:
-        conf.insert_json5(
-            "transport/auth/usrpwd", json.dumps({"dictionary_file": str(security.dictionary_file)})
-        )
-        conf.insert_json5("access_control", json.dumps(security.access_control))
+        if security.dictionary_file is not None:
+            conf.insert_json5(
+                "transport/auth/usrpwd", json.dumps({"dictionary_file": str(security.dictionary_file)})
+            )
+        if security.tls is not None:
+            _tls(conf, security.tls, "listen")
+        if security.access_control is not None:
+            conf.insert_json5("access_control", json.dumps(security.access_control))
     return conf
 
 
@@ -138,8 +165,10 @@ def client_config(connect: str, credentials: Credentials | None = None) -> Any:
     conf.insert_json5("connect/endpoints", json.dumps([connect]))
     conf.insert_json5("listen/endpoints", "[]")
     _common(conf)
-    if credentials is not None:
+    if credentials is not None and credentials.password is not None:
         conf.insert_json5("transport/auth/usrpwd", json.dumps(credentials.usrpwd()))
+    if credentials is not None and credentials.tls is not None:
+        _tls(conf, credentials.tls, "connect")
     return conf
 
 
@@ -314,8 +343,23 @@ class ZenohBus:
             self._pumps.clear()
 
 
+def local_endpoint(listen: str) -> str:
+    """Where a process on this machine reaches a router listening on ``listen``: a wildcard address
+    (``0.0.0.0``, ``[::]``) becomes the loopback one, any other stays.
+
+    >>> local_endpoint("tls/0.0.0.0:7447"), local_endpoint("tls/10.0.0.5:7447")
+    ('tls/127.0.0.1:7447', 'tls/10.0.0.5:7447')
+    """
+    proto, _, addr = listen.partition("/")
+    host, _, port = addr.rpartition(":")
+    host = {"0.0.0.0": "127.0.0.1", "[::]": "[::1]"}.get(host, host)
+    return f"{proto}/{host}:{port}"
+
+
 class EmbeddedRouter:
-    """A zenoh router inside this process, on 127.0.0.1 and a free port (the launcher's).
+    """A zenoh router inside this process, on 127.0.0.1 and a free port (the launcher's), or on
+    ``listen`` (an endpoint, e.g. ``tls/0.0.0.0:7447``) alone; ``endpoint`` is where this machine's
+    processes reach it (:func:`local_endpoint`).
 
     ``security`` (:class:`fleet.security.RouterSecurity`): authenticate every session and apply the
     run's access control; without it the router admits anyone. ``site_config``: see :func:`router_config`.
@@ -329,10 +373,20 @@ class EmbeddedRouter:
         security: RouterSecurity | None = None,
         site_config: str | Path | None = None,
         extra_listen: tuple[str, ...] = (),
+        listen: str | None = None,
     ) -> None:
         import zenoh
 
         self.secured = security is not None
+        if listen is not None:
+            self.endpoint = local_endpoint(listen)
+            self.port = int(listen.rpartition(":")[2])
+            try:
+                self.session = zenoh.open(router_config([listen, *extra_listen], security, site_config))
+            except zenoh.ZError as exc:
+                text = str(exc).split(" at /", 1)[0]
+                raise BusError(f"--listen {listen}: the router cannot listen there ({text})") from None
+            return
         last: Exception | None = None
         for _ in range(5):
             self.port = port or free_tcp_port(host)

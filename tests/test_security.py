@@ -115,11 +115,12 @@ def test_credentials_folder_and_files_are_private(tmp_path: Path) -> None:
     rc = RunCredentials("x", identities(ROBOTS, bridge=False), base=tmp_path)
     try:
         assert stat.S_IMODE(rc.folder.stat().st_mode) == 0o700
+        assert rc.dictionary is not None
         for path in [*rc.files.values(), rc.dictionary]:
             assert stat.S_IMODE(path.stat().st_mode) == 0o600
         creds = load_credentials(rc.files[controller_name("r1")])
         assert creds == rc.of(controller_name("r1"))
-        assert creds.password not in repr(creds)
+        assert creds.password is not None and creds.password not in repr(creds)
         assert len(set(rc.passwords())) == len(rc.passwords())  # one secret per identity
         assert rc.env(SIMSERVER) == {ENV_VAR: str(rc.files[SIMSERVER])}
     finally:
@@ -296,7 +297,7 @@ def test_a_fleet_keeps_its_credentials_off_every_command_line_and_out_of_its_log
                     cred_files[pid] = entry.split(b"=", 1)[1].decode()
         for path in set(cred_files.values()):
             try:
-                passwords.add(load_credentials(path).password)
+                passwords.add(load_credentials(path).password or "")
                 folder = Path(path).parent
             except CredentialsError:
                 pass  # gone already: the run is ending

@@ -27,6 +27,14 @@ nothing; declarations carry key expressions, never data); to serve is to declare
 queries and send replies; to query is the mirror; a token is ``liveliness_token`` ingress; to watch
 tokens is to declare a liveliness subscriber or query (ingress) and be sent tokens (egress). Each
 identity is one subject (its usrpwd user name) with one rule per (message, flow) listing its keys.
+
+**Over mutual TLS** (``fleet run --listen tls/...``) the subject is the common name of the client's
+certificate instead (``cert_common_names``, :func:`fleet.tools.certs.common_name`), and there is no
+password on top. Why: a process on another machine (``fleet join``) cannot be handed this run's fresh
+passwords, while its certificate and key are there already; the router admits only certificates its CA
+signed, and zenoh matches a subject by the certificate's common name (checked with zenoh 1.10: a client
+whose certificate names ``controller-r2`` gets controller r2's rules and nothing else). A password on top
+would be a second secret to copy to each machine, proving nothing the private key does not.
 """
 
 from __future__ import annotations
@@ -39,7 +47,7 @@ from pathlib import Path
 from typing import Any
 
 from fleet.keys import BRIDGE, RECORDER, SIMSERVER, Keys, controller_name, process_name
-from fleet.security import ENV_VAR, Credentials, RouterSecurity, save_credentials, write_private
+from fleet.security import ENV_VAR, Credentials, RouterSecurity, TlsFiles, save_credentials, write_private
 
 LAUNCHER = process_name("launcher", "main")
 
@@ -114,8 +122,13 @@ def grants(keys: Keys, robot_ids: Sequence[str], *, bridge: bool = True) -> dict
     return out
 
 
-def access_control(keys: Keys, robot_ids: Sequence[str], *, bridge: bool = True) -> dict[str, Any]:
-    """The router's ``access_control`` section for a run: default deny, one subject per identity."""
+def access_control(
+    keys: Keys, robot_ids: Sequence[str], *, bridge: bool = True, by_certificate: bool = False
+) -> dict[str, Any]:
+    """The router's ``access_control`` section for a run: default deny, one subject per identity (its
+    usrpwd user name, or with ``by_certificate`` its certificate's common name)."""
+    from fleet.tools.certs import common_name
+
     rules: list[dict[str, Any]] = []
     subjects: list[dict[str, Any]] = []
     policies: list[dict[str, Any]] = []
@@ -139,7 +152,10 @@ def access_control(keys: Keys, robot_ids: Sequence[str], *, bridge: bool = True)
                     "key_exprs": sorted(set(kes)),
                 }
             )
-        subjects.append({"id": name, "usernames": [name]})
+        if by_certificate:
+            subjects.append({"id": name, "cert_common_names": [common_name(name)]})
+        else:
+            subjects.append({"id": name, "usernames": [name]})
         policies.append({"id": name, "rules": ids, "subjects": [name]})
     return {
         "enabled": True,
@@ -156,24 +172,46 @@ class RunCredentials:
     The folder (0700, under ``$XDG_RUNTIME_DIR`` when there is one, else the temp dir) holds one
     ``<role>-<id>.json`` per identity and the router's dictionary, each 0600. Passwords are 32 random
     bytes (URL-safe base64), new every run.
+
+    ``certs`` (a folder of :mod:`fleet.tools.certs`, checked by the caller): mutual TLS instead; each
+    file names the identity's certificate and key in that folder, and there is no password or dictionary.
     """
 
-    def __init__(self, run_id: str, names: Sequence[str], *, base: str | Path | None = None) -> None:
+    def __init__(
+        self,
+        run_id: str,
+        names: Sequence[str],
+        *,
+        base: str | Path | None = None,
+        certs: Path | None = None,
+    ) -> None:
         import os
+
+        from fleet.tools.certs import ROUTER, files_of
 
         root = base or os.environ.get("XDG_RUNTIME_DIR") or None
         if root is not None and not Path(root).is_dir():
             root = None
         self.folder = Path(tempfile.mkdtemp(prefix=f"fleet-{run_id}-", dir=root))
         self.folder.chmod(0o700)
-        self.creds = {name: Credentials(name, secrets.token_urlsafe(32)) for name in names}
+        self.certs = certs
+        if certs is None:
+            self.creds = {name: Credentials(name, secrets.token_urlsafe(32)) for name in names}
+        else:
+            self.creds = {
+                name: Credentials(name, tls=TlsFiles(certs / "ca.pem", *files_of(certs, name)))
+                for name in names
+            }
+            self.router_tls = TlsFiles(certs / "ca.pem", *files_of(certs, ROUTER))
         self.files: dict[str, Path] = {}
         for name, c in self.creds.items():
             path = self.folder / (name.replace("/", "-") + ".json")
             save_credentials(c, path)
             self.files[name] = path
-        self.dictionary = self.folder / "router-users.txt"
-        write_private(self.dictionary, "".join(f"{c.user}:{c.password}\n" for c in self.creds.values()))
+        self.dictionary: Path | None = None
+        if certs is None:
+            self.dictionary = self.folder / "router-users.txt"
+            write_private(self.dictionary, "".join(f"{c.user}:{c.password}\n" for c in self.creds.values()))
 
     def of(self, name: str) -> Credentials:
         return self.creds[name]
@@ -182,11 +220,11 @@ class RunCredentials:
         """The environment entry that hands ``name`` its credentials (a path, never the secret)."""
         return {ENV_VAR: str(self.files[name])}
 
-    def router(self, acl: dict[str, Any]) -> RouterSecurity:
-        return RouterSecurity(self.dictionary, acl)
+    def router(self, acl: dict[str, Any] | None) -> RouterSecurity:
+        return RouterSecurity(self.dictionary, acl, self.router_tls if self.certs is not None else None)
 
     def passwords(self) -> list[str]:
-        return [c.password for c in self.creds.values()]
+        return [c.password for c in self.creds.values() if c.password is not None]
 
     def close(self) -> None:
         shutil.rmtree(self.folder, ignore_errors=True)
