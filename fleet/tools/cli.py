@@ -2,6 +2,9 @@
 
     fleet run CONFIG [--set PATH=VALUE ...] [--connect ENDPOINT | --zenoh-config FILE] [--run-id ID] [--no-progress]
               [--viewer [--viewer-url URL]]
+              [--listen tls/ADDR:PORT --certs DIR [--remote-robots r3,r4]]
+    fleet join CONFIG --connect tls/HOST:PORT --robots r3,r4 --certs DIR --run-id ID
+    fleet certs DIR (--config CONFIG | --robots r1,r2) [--host ADDR ...] [--viewer]
     fleet replay LOG [--rrd OUT | --viewer-url URL]
     fleet replay LOG --bus [--rate X] [--run-id ID] [--connect ENDPOINT] [--wait-s S]
     fleet info LOG [--config]
@@ -38,6 +41,9 @@ def _cmd_run(ns: argparse.Namespace) -> int:
             viewer=ns.viewer or ns.viewer_url is not None,
             viewer_url=ns.viewer_url,
             zenoh_config=ns.zenoh_config,
+            listen=ns.listen,
+            certs=ns.certs,
+            remote_robots=ns.remote_robots,
         )
 
     if ns.zenoh_config is not None and not Path(ns.zenoh_config).is_file():
@@ -65,6 +71,18 @@ def _cmd_run(ns: argparse.Namespace) -> int:
         return EXIT_CONFIG
     with tempfile.TemporaryDirectory(prefix="fleet-set-") as folder:
         return run(str(write_resolved(cfg, folder)))
+
+
+def _cmd_join(ns: argparse.Namespace) -> int:
+    from fleet.tools.join import join_command
+
+    return join_command(ns.config, connect=ns.connect, robots=ns.robots, certs=ns.certs, run_id=ns.run_id)
+
+
+def _cmd_certs(ns: argparse.Namespace) -> int:
+    from fleet.tools.certs import certs_command
+
+    return certs_command(ns.dir, ns.config, ns.robots, ns.host, ns.viewer)
 
 
 def _cmd_replay(ns: argparse.Namespace) -> int:
@@ -208,6 +226,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="a zenoh JSON5 config file for the launcher's router (a site's own settings); the fleet's "
         "settings (mode, endpoints, scouting, lease, authentication, access control) are merged over it",
     )
+    run.add_argument(
+        "--listen",
+        metavar="ENDPOINT",
+        help="where the launcher's router listens, e.g. tls/0.0.0.0:7447 for other machines (off loopback "
+        "TLS only, with --certs; every process then uses mutual TLS)",
+    )
+    run.add_argument(
+        "--certs", metavar="DIR", help="the run's CA and certificates for --listen tls/... (fleet certs DIR)"
+    )
+    run.add_argument(
+        "--remote-robots",
+        metavar="IDS",
+        help="robots whose controllers fleet join starts on another machine (comma separated); the "
+        "launcher waits for them to join",
+    )
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument(
         "--viewer",
@@ -222,6 +255,42 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_set(run)
     run.set_defaults(fn=_cmd_run)
+
+    join = sub.add_parser(
+        "join",
+        help="start some robots' controllers here, as clients of a fleet run on another machine",
+        description="Start the controllers of --robots on this machine, each a zenoh client (mutual TLS, "
+        "its certificate from --certs) of the router of a `fleet run --listen tls/... --remote-robots ...`; "
+        "exits when they do: 0 when all finished the run, 1 when one failed, 2 on bad arguments.",
+    )
+    join.add_argument("config", help="the same fleet config YAML as the run's")
+    join.add_argument("--connect", required=True, metavar="ENDPOINT", help="the run's router, tls/HOST:PORT")
+    join.add_argument("--robots", required=True, metavar="IDS", help="robot ids, comma separated (r3,r4)")
+    join.add_argument(
+        "--certs", required=True, metavar="DIR", help="the run's CA and these robots' certificates"
+    )
+    join.add_argument("--run-id", required=True, help="the run id the launcher printed")
+    join.set_defaults(fn=_cmd_join)
+
+    certs = sub.add_parser(
+        "certs",
+        help="make a development CA and a key and certificate per identity of a run (for --listen tls/...)",
+        description="Write DIR (new, 0700): ca.pem and ca.key, router.pem/key and <role>-<id>.pem/key for "
+        "each process of the run, every file 0600. Copy DIR without ca.key to the machines that join.",
+    )
+    certs.add_argument("dir", help="a new folder")
+    certs.add_argument("--config", help="the fleet config whose robots to certify")
+    certs.add_argument("--robots", metavar="IDS", help="robot ids instead of --config (r1,r2)")
+    certs.add_argument(
+        "--host",
+        action="append",
+        default=[],
+        metavar="ADDR",
+        help="an address or name the router is reached by (repeatable; localhost, 127.0.0.1 and this "
+        "host's name are always in)",
+    )
+    certs.add_argument("--viewer", action="store_true", help="also certify the rerun bridge")
+    certs.set_defaults(fn=_cmd_certs)
 
     replay = sub.add_parser(
         "replay",

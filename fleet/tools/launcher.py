@@ -33,6 +33,15 @@ With ``--viewer`` the rerun bridge (:mod:`fleet.tools.bridge`) is one more child
 for (its liveliness token follows its subscription) so it misses no tick: it spawns a viewer when there
 is a display ($DISPLAY or $WAYLAND_DISPLAY), else streams to ``--viewer-url`` if given, else saves
 ``logs/<run_id>.rrd``.
+
+Several machines (``--listen tls/ADDR:PORT --certs DIR --remote-robots r3,r4``): the router listens on
+that endpoint alone, with mutual TLS (every process, this machine's children too, presents the
+certificate of its identity from DIR, :mod:`fleet.tools.certs`; the access control names subjects by
+certificate common name, see :mod:`fleet.tools.security`). Off loopback a listen endpoint must be
+``tls/``. The controllers of ``--remote-robots`` are not started here: ``fleet join`` starts them on
+another machine (:mod:`fleet.tools.join`), and the launcher waits for their liveliness tokens (up to
+:data:`JOIN_TIMEOUT_S`, naming who is missing) before the run is under way. The summary says where each
+process ran.
 """
 
 from __future__ import annotations
@@ -42,6 +51,7 @@ import datetime as dt
 import os
 import resource
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -62,6 +72,7 @@ POLL_S = 0.1
 STOP_GRACE_S = 5.0
 END_GRACE_S = 30.0
 BRIDGE_UP_S = 60.0
+JOIN_TIMEOUT_S = 110.0  # joiners must be up before the simulator's own start-up wait (120 s) ends
 RUN_ID_PROBE_S = 1.0  # how long the launcher asks the router for processes of its run id before starting
 
 
@@ -162,6 +173,7 @@ class RunResult:
     cpu_s: dict[str, float] = field(default_factory=dict)  # per process (role/id): user + system CPU
     cpu_run_s: dict[str, float] = field(default_factory=dict)  # the same from tick 0 on (start-up apart)
     lost: dict[str, float] = field(default_factory=dict)  # robot -> sim time it was lost (exit 3)
+    where: dict[str, list[str]] = field(default_factory=dict)  # where -> the processes that ran there
 
 
 def default_run_id(cfg: FleetConfig) -> str:
@@ -181,6 +193,9 @@ class Launcher:
         viewer: bool = False,
         viewer_url: str | None = None,
         zenoh_config: str | None = None,
+        listen: str | None = None,
+        certs: Path | None = None,
+        remote_robots: tuple[str, ...] = (),
         out=sys.stdout,
         err=sys.stderr,
     ) -> None:
@@ -197,6 +212,10 @@ class Launcher:
         self.viewer = viewer or viewer_url is not None
         self.viewer_url = viewer_url
         self.zenoh_config = zenoh_config
+        self.listen = listen
+        self.certs = certs
+        self.remote_robots = tuple(remote_robots)
+        self.joined: set[str] = set()  # remote controllers (process names) seen alive
         self.security = ""  # how the run was secured, for the summary
         self.credentials: Any = None  # fleet.tools.security.RunCredentials while the run is on
         self.rrd_path: Path | None = None
@@ -230,6 +249,8 @@ class Launcher:
             )
         ]
         for rid in self.cfg.robot_ids:
+            if rid in self.remote_robots:
+                continue  # started by fleet join elsewhere
             kids.append(
                 Child(
                     controller_name(rid),
@@ -255,6 +276,40 @@ class Launcher:
             if isinstance(item, AliveEvent) and item.alive:
                 return True
         return False
+
+    def wait_joiners(self, bus: ZenohBus, endpoint: str) -> list[str]:
+        """Wait for the controllers of ``--remote-robots`` to declare their tokens (``fleet join`` on
+        another machine); the process names still missing after :data:`JOIN_TIMEOUT_S` (said in one
+        line), or [] once all are up. A local child that dies meanwhile ends the wait (supervise reports it)."""
+        wanted = {controller_name(r) for r in self.remote_robots}
+        if not wanted:
+            return []
+        self.say(
+            f"launcher: waiting for {', '.join(_person(w) for w in sorted(wanted))} to join: "
+            f"fleet join CONFIG --connect {self.listen or endpoint} --robots {','.join(self.remote_robots)} "
+            f"--run-id {self.run_id} --certs DIR"
+        )
+        inbox = Inbox()
+        bus.watch_alive(self.keys.alive_all(), inbox)
+        deadline = time.monotonic() + JOIN_TIMEOUT_S
+        while not wanted <= self.joined:
+            if time.monotonic() >= deadline:
+                missing = sorted(wanted - self.joined)
+                self.say(
+                    f"launcher: {', '.join(_person(m) for m in missing)} did not join within "
+                    f"{JOIN_TIMEOUT_S:.0f} s (run fleet join on its machine); stopping the fleet"
+                )
+                return missing
+            if self.interrupted or any(c.poll() is not None for c in self.children):
+                return []
+            item = inbox.get(POLL_S)
+            if isinstance(item, AliveEvent):
+                for name in wanted:
+                    if item.key == self.keys.alive_of(name):
+                        if item.alive and name not in self.joined:
+                            self.say(f"launcher: {_person(name)} joined")
+                        (self.joined.add if item.alive else self.joined.discard)(name)
+        return []
 
     def stop_all(self) -> None:
         for c in self.children:
@@ -310,7 +365,11 @@ class Launcher:
                             self.say(
                                 "launcher: the rerun bridge did not come up; the run goes on without waiting"
                             )
-                code, failures = self.supervise(clock_inbox)
+                missing = self.wait_joiners(bus, endpoint)
+                if missing:
+                    code, failures = EXIT_FAILED, [f"{_person(m)}: did not join" for m in missing]
+                else:
+                    code, failures = self.supervise(clock_inbox)
             wall_s = time.monotonic() - t0
             startup_s = None if self.first_clock_at is None else self.first_clock_at - t0
             cpu = {c.process: c.cpu_s for c in self.children if c.cpu_s is not None}
@@ -322,6 +381,14 @@ class Launcher:
             lost = {**{r: t for r, t in self.died_at.items() if r not in self.lost_at}, **self.lost_at}
             result = RunResult(code, self.run_id, self.mcap_path, wall_s, failures, startup_s, cpu, cpu_run)
             result.lost = dict(sorted(lost.items()))
+            here = [LAUNCHER, *(c.process for c in self.children)]
+            result.where[f"here ({socket.gethostname()})"] = [_person(p) for p in here]
+            if self.remote_robots:
+                result.where["joined (fleet join)"] = [
+                    _person(controller_name(r))
+                    for r in self.remote_robots
+                    if controller_name(r) in self.joined
+                ]
             return result
         finally:
             self.stop_all()
@@ -337,10 +404,24 @@ class Launcher:
     def start_router(self) -> EmbeddedRouter:
         """The run's own router; with ``security.mode: usrpwd``, fresh credentials for each process of the
         run and access control generated from the key space (:mod:`fleet.tools.security`)."""
+        from fleet.tools.security import RunCredentials, access_control, identities
+
+        if self.certs is not None:  # mutual TLS: the certificate is the identity
+            names = [n for n in identities(self.cfg.robot_ids, bridge=self.viewer)]
+            local = [n for n in names if n not in {controller_name(r) for r in self.remote_robots}]
+            self.credentials = RunCredentials(self.run_id, local, certs=self.certs)
+            acl = None
+            rules = "no access control (security.mode: none)"
+            if self.cfg.security.mode != "none":
+                acl = access_control(self.keys, self.cfg.robot_ids, bridge=self.viewer, by_certificate=True)
+                rules = f"router access control by certificate name ({len(acl['rules'])} rules, default deny)"
+            self.security = f"mutual TLS on {self.listen}: {len(names)} identities, certificates from {self.certs}; {rules}"
+            return EmbeddedRouter(
+                listen=self.listen, security=self.credentials.router(acl), site_config=self.zenoh_config
+            )
         if self.cfg.security.mode == "none":
             self.security = "none (security.mode: none): any client of the router may read and write the run"
-            return EmbeddedRouter(site_config=self.zenoh_config)
-        from fleet.tools.security import RunCredentials, access_control, identities
+            return EmbeddedRouter(site_config=self.zenoh_config, listen=self.listen)
 
         names = identities(self.cfg.robot_ids, bridge=self.viewer)
         self.credentials = RunCredentials(self.run_id, names)
@@ -349,7 +430,9 @@ class Launcher:
             f"usrpwd: {len(names)} identities, fresh this run; router access control "
             f"({len(acl['rules'])} rules, default deny)"
         )
-        return EmbeddedRouter(security=self.credentials.router(acl), site_config=self.zenoh_config)
+        return EmbeddedRouter(
+            security=self.credentials.router(acl), site_config=self.zenoh_config, listen=self.listen
+        )
 
     def supervise(self, clock_inbox: Inbox) -> tuple[int, list[str]]:
         bar = self._bar()
@@ -619,6 +702,8 @@ def format_summary(cfg: FleetConfig, result: RunResult, summary: Any) -> str:
     ]
     if result.lost:
         lines.append(f"  lost robots      {', '.join(f'{r} at {t:.1f} s' for r, t in result.lost.items())}")
+    for i, (place, procs) in enumerate(result.where.items()):
+        lines.append(f"  {'processes' if i == 0 else '':<16} {place}: {', '.join(procs) or 'none'}")
     if summary.truncated:
         lines.append("  (the log ends early: it was read up to its last complete chunk)")
     return "\n".join(lines)
@@ -650,6 +735,9 @@ def run_command(
     viewer: bool = False,
     viewer_url: str | None = None,
     zenoh_config: str | None = None,
+    listen: str | None = None,
+    certs: str | None = None,
+    remote_robots: str | None = None,
 ) -> int:
     """The body of ``fleet run``: returns the exit code."""
     from fleet.tools.mcaplog import read_summary
@@ -662,6 +750,13 @@ def run_command(
     if run_id is not None and not valid_chunk(run_id):
         print(f"--run-id {run_id!r}: use letters, digits, '_', '-' or '.'", file=sys.stderr)
         return EXIT_CONFIG
+    try:
+        remote, certs_dir = check_network(
+            cfg, connect, listen, certs, remote_robots, viewer or viewer_url is not None
+        )
+    except ValueError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_CONFIG
     launcher = Launcher(
         cfg,
         Path(config),
@@ -671,6 +766,9 @@ def run_command(
         viewer=viewer,
         viewer_url=viewer_url,
         zenoh_config=zenoh_config,
+        listen=listen,
+        certs=certs_dir,
+        remote_robots=remote,
     )
     try:
         result = launcher.run()
@@ -695,3 +793,71 @@ def run_command(
     elif result.code != EXIT_OK:
         print(f"run {result.run_id} failed: {'; '.join(result.failures)}", file=sys.stderr)
     return result.code
+
+
+def _is_loopback(endpoint: str) -> bool:
+    import ipaddress
+
+    host = endpoint.partition("/")[2].rpartition(":")[0].strip("[]")
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def check_network(
+    cfg: FleetConfig,
+    connect: str | None,
+    listen: str | None,
+    certs: str | None,
+    remote_robots: str | None,
+    viewer: bool,
+) -> tuple[tuple[str, ...], Path | None]:
+    """Check ``--listen``, ``--certs`` and ``--remote-robots`` together: the remote robots and the
+    certificates folder (resolved), or ValueError with one line naming the flag and the fix.
+
+    """
+    from fleet.tools.certs import ROUTER, CertsError, check_folder
+    from fleet.tools.security import identities
+
+    remote = tuple(r for r in (remote_robots or "").split(",") if r)
+    if listen is not None:
+        if connect is not None:
+            raise ValueError(
+                "--listen sets where the launcher's own router listens; with --connect there is none, leave one out"
+            )
+        proto, _, addr = listen.partition("/")
+        host, _, port = addr.rpartition(":")
+        if proto not in ("tcp", "tls") or not host or not port.isdigit() or not 0 < int(port) < 65536:
+            raise ValueError(f"--listen {listen}: write tls/<address>:<port>, e.g. tls/0.0.0.0:7447")
+        if proto != "tls" and not _is_loopback(listen):
+            raise ValueError(
+                f"--listen {listen}: off loopback the router takes TLS only; write tls/{addr} and give "
+                "--certs DIR (fleet certs DIR --config CONFIG)"
+            )
+        if proto == "tls" and certs is None:
+            raise ValueError(
+                f"--listen {listen}: TLS needs --certs DIR (make one with fleet certs DIR --config CONFIG)"
+            )
+    if certs is not None and (listen is None or not listen.startswith("tls/")):
+        raise ValueError("--certs is for the router's TLS: give --listen tls/<address>:<port> with it")
+    unknown = [r for r in remote if r not in cfg.robot_ids]
+    if unknown:
+        raise ValueError(
+            f"--remote-robots {remote_robots}: {', '.join(unknown)} not in the config's robots ({', '.join(cfg.robot_ids)})"
+        )
+    if remote and certs is None:
+        raise ValueError(
+            f"--remote-robots {remote_robots}: joiners reach the router over TLS; give --listen tls/<address>:<port> --certs DIR"
+        )
+    if certs is None:
+        return remote, None
+    local = [
+        n for n in identities(cfg.robot_ids, bridge=viewer) if n not in {controller_name(r) for r in remote}
+    ]
+    try:
+        return remote, check_folder(certs, [ROUTER, *local])
+    except CertsError as exc:
+        raise ValueError(str(exc)) from None
