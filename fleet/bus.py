@@ -401,6 +401,23 @@ class EmbeddedRouter:
                     break
         raise RuntimeError(f"cannot start a zenoh router on {host}: {last}")
 
+    def clients(self, timeout_s: float = 1.0) -> dict[str, str]:
+        """Who is connected, as the router's admin space says: each link's authenticated identity (the
+        certificate common name under mutual TLS, the usrpwd user) -> the address it comes from."""
+        zid = str(self.session.zid())
+        out: dict[str, str] = {}
+        for reply in self.session.get(f"@/{zid}/session/transport/unicast/*/link/*", timeout=timeout_s):
+            if reply.ok is None:
+                continue
+            try:
+                link = json.loads(reply.ok.payload.to_string())
+            except ValueError:
+                continue
+            who, dst = link.get("auth_identifier"), str(link.get("dst") or "")
+            if who:
+                out[str(who)] = dst.partition("/")[2].rpartition(":")[0].strip("[]") or dst
+        return out
+
     def __enter__(self) -> EmbeddedRouter:
         return self
 

@@ -149,6 +149,7 @@ def test_mtls_admits_certified_identities_only(certs: Path, tmp_path: Path) -> N
             assert router.endpoint.startswith("tls/127.0.0.1:")
             with ZenohBus(router.endpoint, credentials=rc.of(controller_name("r1"))) as bus:
                 assert bus.alive_now(keys.alive_all(), timeout_s=0.5) == set()
+                assert router.clients() == {"controller-r1": "127.0.0.1"}  # who, from where
             with pytest.raises(BusError, match="refused a session without credentials"):
                 ZenohBus(router.endpoint, credentials=None)
 
@@ -260,7 +261,7 @@ def test_two_machines_over_mtls_give_the_same_digest(certs: Path, tmp_path: Path
     assert launcher.returncode == 0, "".join(said) + err
     assert joiner.returncode == 0, jerr
     assert "controller r1 joined" in err and "controller r2 joined" in err
-    assert "joined (fleet join): controller r1, controller r2" in out
+    assert "joined from 10.201.0.2: controller r1, controller r2" in out, out
     assert "mutual TLS on tls/10.201.0.1:7447" in out
     assert _digest(out) == _digest(ref.stdout)
     # no key on any command line, in the log or the process logs

@@ -216,6 +216,8 @@ class Launcher:
         self.certs = certs
         self.remote_robots = tuple(remote_robots)
         self.joined: set[str] = set()  # remote controllers (process names) seen alive
+        self.joined_from: dict[str, str] = {}  # remote controller -> the address it joined from
+        self.router: EmbeddedRouter | None = None
         self.security = ""  # how the run was secured, for the summary
         self.credentials: Any = None  # fleet.tools.security.RunCredentials while the run is on
         self.rrd_path: Path | None = None
@@ -309,6 +311,13 @@ class Launcher:
                         if item.alive and name not in self.joined:
                             self.say(f"launcher: {_person(name)} joined")
                         (self.joined.add if item.alive else self.joined.discard)(name)
+        if self.router is not None:
+            from fleet.tools.certs import common_name
+
+            links = self.router.clients()
+            for name in wanted:
+                if common_name(name) in links:
+                    self.joined_from[name] = links[common_name(name)]
         return []
 
     def stop_all(self) -> None:
@@ -335,7 +344,7 @@ class Launcher:
         router: EmbeddedRouter | None = None
         try:
             if self.connect is None:
-                router = self.start_router()
+                router = self.router = self.start_router()
                 endpoint = router.endpoint
             else:
                 endpoint = self.connect
@@ -383,12 +392,11 @@ class Launcher:
             result.lost = dict(sorted(lost.items()))
             here = [LAUNCHER, *(c.process for c in self.children)]
             result.where[f"here ({socket.gethostname()})"] = [_person(p) for p in here]
-            if self.remote_robots:
-                result.where["joined (fleet join)"] = [
-                    _person(controller_name(r))
-                    for r in self.remote_robots
-                    if controller_name(r) in self.joined
-                ]
+            for r in self.remote_robots:
+                name = controller_name(r)
+                if name in self.joined:
+                    place = f"joined from {self.joined_from.get(name, 'another machine')}"
+                    result.where.setdefault(place, []).append(_person(name))
             return result
         finally:
             self.stop_all()
