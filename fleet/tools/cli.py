@@ -3,7 +3,7 @@
     fleet run CONFIG [--set PATH=VALUE ...] [--connect ENDPOINT | --zenoh-config FILE] [--run-id ID] [--no-progress]
               [--viewer [--viewer-url URL]]
               [--listen tls/ADDR:PORT --certs DIR [--remote-robots r3,r4]]
-    fleet join CONFIG --connect tls/HOST:PORT --robots r3,r4 --certs DIR --run-id ID
+    fleet join CONFIG --connect tls/HOST:PORT --robots r3,r4 --certs DIR --run-id ID [--set PATH=VALUE ...]
     fleet certs DIR (--config CONFIG | --robots r1,r2) [--host ADDR ...] [--viewer]
     fleet replay LOG [--rrd OUT | --viewer-url URL]
     fleet replay LOG --bus [--rate X] [--run-id ID] [--connect ENDPOINT] [--wait-s S]
@@ -76,7 +76,23 @@ def _cmd_run(ns: argparse.Namespace) -> int:
 def _cmd_join(ns: argparse.Namespace) -> int:
     from fleet.tools.join import join_command
 
-    return join_command(ns.config, connect=ns.connect, robots=ns.robots, certs=ns.certs, run_id=ns.run_id)
+    def join(config: str) -> int:
+        return join_command(config, connect=ns.connect, robots=ns.robots, certs=ns.certs, run_id=ns.run_id)
+
+    if not ns.set:
+        return join(ns.config)
+    # the controllers read a config file: the run's, with the same overrides as the launcher's
+    import tempfile
+
+    from fleet.config import ConfigError, load_config, write_resolved
+
+    try:
+        cfg = load_config(ns.config, ns.set)
+    except ConfigError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_CONFIG
+    with tempfile.TemporaryDirectory(prefix="fleet-set-") as folder:
+        return join(str(write_resolved(cfg, folder)))
 
 
 def _cmd_certs(ns: argparse.Namespace) -> int:
@@ -270,6 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--certs", required=True, metavar="DIR", help="the run's CA and these robots' certificates"
     )
     join.add_argument("--run-id", required=True, help="the run id the launcher printed")
+    _add_set(join)  # the same --set as the run's: both sides must run the same config
     join.set_defaults(fn=_cmd_join)
 
     certs = sub.add_parser(
