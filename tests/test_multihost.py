@@ -154,6 +154,26 @@ def test_mtls_admits_certified_identities_only(certs: Path, tmp_path: Path) -> N
                 ZenohBus(router.endpoint, credentials=None)
 
 
+def test_fleet_join_asks_for_the_run_before_starting_anything(
+    certs: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from fleet.tools.join import join_command
+
+    names = identities(ROBOTS, bridge=False)
+    acl = access_control(Keys("nobody"), ROBOTS, bridge=False, by_certificate=True)
+    with (
+        RunCredentials("nobody", names, base=tmp_path, certs=certs) as rc,
+        EmbeddedRouter(listen=f"tls/127.0.0.1:{free_tcp_port()}", security=rc.router(acl)) as router,
+    ):
+        code = join_command(
+            str(_config(tmp_path)), connect=router.endpoint, robots="r2", certs=str(certs), run_id="nobody"
+        )
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "no fleet run with this run id" in err
+    assert not (tmp_path / "logs" / "nobody").exists()  # nothing was started
+
+
 # ------------------------------------------------------------------------------------------------
 # two machines: two network namespaces
 
