@@ -154,6 +154,21 @@ def test_mtls_admits_certified_identities_only(certs: Path, tmp_path: Path) -> N
                 ZenohBus(router.endpoint, credentials=None)
 
 
+@pytest.mark.integration
+def test_the_launcher_names_a_robot_that_does_not_join(certs: Path, tmp_path: Path) -> None:
+    cfg = _config(tmp_path)
+    proc = subprocess.run(
+        [sys.executable, "-m", "fleet.tools", "run", str(cfg), "--listen", f"tls/127.0.0.1:{free_tcp_port()}",
+         "--certs", str(certs), "--remote-robots", "r2", "--join-timeout-s", "3", "--run-id", "lonely",
+         "--no-progress"],
+        capture_output=True, text=True, timeout=180,
+    )  # fmt: skip
+    assert proc.returncode == 1, proc.stderr
+    assert "controller r2 did not join within 3 s" in proc.stderr
+    assert "run lonely failed: controller r2: did not join" in proc.stderr
+    assert not processes_of("lonely", cfg)
+
+
 def test_fleet_join_asks_for_the_run_before_starting_anything(
     certs: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

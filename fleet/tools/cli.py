@@ -44,6 +44,7 @@ def _cmd_run(ns: argparse.Namespace) -> int:
             listen=ns.listen,
             certs=ns.certs,
             remote_robots=ns.remote_robots,
+            join_timeout_s=ns.join_timeout_s,
         )
 
     if ns.zenoh_config is not None and not Path(ns.zenoh_config).is_file():
@@ -256,6 +257,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="IDS",
         help="robots whose controllers fleet join starts on another machine (comma separated); the "
         "launcher waits for them to join",
+    )
+    run.add_argument(
+        "--join-timeout-s",
+        type=float,
+        default=110.0,
+        metavar="S",
+        help="how long the launcher waits for the --remote-robots to join (default 110)",
     )
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument(

@@ -40,7 +40,7 @@ certificate of its identity from DIR, :mod:`fleet.tools.certs`; the access contr
 certificate common name, see :mod:`fleet.tools.security`). Off loopback a listen endpoint must be
 ``tls/``. The controllers of ``--remote-robots`` are not started here: ``fleet join`` starts them on
 another machine (:mod:`fleet.tools.join`), and the launcher waits for their liveliness tokens (up to
-:data:`JOIN_TIMEOUT_S`, naming who is missing) before the run is under way. The summary says where each
+``--join-timeout-s``, default :data:`JOIN_TIMEOUT_S`, naming who is missing) before the run is under way. The summary says where each
 process ran.
 """
 
@@ -196,6 +196,7 @@ class Launcher:
         listen: str | None = None,
         certs: Path | None = None,
         remote_robots: tuple[str, ...] = (),
+        join_timeout_s: float = JOIN_TIMEOUT_S,
         out=sys.stdout,
         err=sys.stderr,
     ) -> None:
@@ -215,6 +216,7 @@ class Launcher:
         self.listen = listen
         self.certs = certs
         self.remote_robots = tuple(remote_robots)
+        self.join_timeout_s = join_timeout_s
         self.joined: set[str] = set()  # remote controllers (process names) seen alive
         self.joined_from: dict[str, str] = {}  # remote controller -> the address it joined from
         self.router: EmbeddedRouter | None = None
@@ -281,7 +283,7 @@ class Launcher:
 
     def wait_joiners(self, bus: ZenohBus, endpoint: str) -> list[str]:
         """Wait for the controllers of ``--remote-robots`` to declare their tokens (``fleet join`` on
-        another machine); the process names still missing after :data:`JOIN_TIMEOUT_S` (said in one
+        another machine); the process names still missing after ``join_timeout_s`` (said in one
         line), or [] once all are up. A local child that dies meanwhile ends the wait (supervise reports it)."""
         wanted = {controller_name(r) for r in self.remote_robots}
         if not wanted:
@@ -293,13 +295,13 @@ class Launcher:
         )
         inbox = Inbox()
         bus.watch_alive(self.keys.alive_all(), inbox)
-        deadline = time.monotonic() + JOIN_TIMEOUT_S
+        deadline = time.monotonic() + self.join_timeout_s
         while not wanted <= self.joined:
             if time.monotonic() >= deadline:
                 missing = sorted(wanted - self.joined)
                 self.say(
                     f"launcher: {', '.join(_person(m) for m in missing)} did not join within "
-                    f"{JOIN_TIMEOUT_S:.0f} s (run fleet join on its machine); stopping the fleet"
+                    f"{self.join_timeout_s:g} s (run fleet join on its machine); stopping the fleet"
                 )
                 return missing
             if self.interrupted or any(c.poll() is not None for c in self.children):
@@ -746,6 +748,7 @@ def run_command(
     listen: str | None = None,
     certs: str | None = None,
     remote_robots: str | None = None,
+    join_timeout_s: float = JOIN_TIMEOUT_S,
 ) -> int:
     """The body of ``fleet run``: returns the exit code."""
     from fleet.tools.mcaplog import read_summary
@@ -765,6 +768,13 @@ def run_command(
     except ValueError as exc:
         print(exc, file=sys.stderr)
         return EXIT_CONFIG
+    if not 0 < join_timeout_s <= JOIN_TIMEOUT_S:
+        print(
+            f"--join-timeout-s {join_timeout_s:g}: give 0 < S <= {JOIN_TIMEOUT_S:g} (the simulator waits "
+            "120 s for the whole fleet)",
+            file=sys.stderr,
+        )
+        return EXIT_CONFIG
     launcher = Launcher(
         cfg,
         Path(config),
@@ -777,6 +787,7 @@ def run_command(
         listen=listen,
         certs=certs_dir,
         remote_robots=remote,
+        join_timeout_s=join_timeout_s,
     )
     try:
         result = launcher.run()
