@@ -2,7 +2,7 @@
 
     fleet run CONFIG [--set PATH=VALUE ...] [--connect ENDPOINT | --zenoh-config FILE] [--run-id ID] [--no-progress]
               [--viewer [--viewer-url URL]]
-              [--listen tls/ADDR:PORT --certs DIR [--remote-robots r3,r4]]
+              [--listen tls/ADDR:PORT --certs DIR [--remote-robots r3,r4 [--join-timeout-s S]]]
     fleet join CONFIG --connect tls/HOST:PORT --robots r3,r4 --certs DIR --run-id ID [--set PATH=VALUE ...]
     fleet certs DIR (--config CONFIG | --robots r1,r2) [--host ADDR ...] [--viewer]
     fleet replay LOG [--rrd OUT | --viewer-url URL]
