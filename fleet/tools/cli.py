@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import subprocess
 import sys
+from collections.abc import Callable
 
 from fleet.proc import EXIT_CONFIG, EXIT_OK
 
@@ -58,20 +59,25 @@ def _cmd_run(ns: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return EXIT_CONFIG
-    if not ns.set:
-        return run(ns.config)
-    # Every process of the run reads a config file: give them one with the overrides applied.
+    return _with_overrides(ns.config, ns.set, run)
+
+
+def _with_overrides(config: str, sets: list[str] | None, fn: Callable[[str], int]) -> int:
+    """``fn(config)``, or with ``--set`` overrides ``fn`` of a resolved copy: every process of the run
+    reads a config file, so they get one with the overrides applied (a bad override: one line, exit 2)."""
+    if not sets:
+        return fn(config)
     import tempfile
 
     from fleet.config import ConfigError, load_config, write_resolved
 
     try:
-        cfg = load_config(ns.config, ns.set)
+        cfg = load_config(config, sets)
     except ConfigError as exc:
         print(exc, file=sys.stderr)
         return EXIT_CONFIG
     with tempfile.TemporaryDirectory(prefix="fleet-set-") as folder:
-        return run(str(write_resolved(cfg, folder)))
+        return fn(str(write_resolved(cfg, folder)))
 
 
 def _cmd_join(ns: argparse.Namespace) -> int:
@@ -80,20 +86,7 @@ def _cmd_join(ns: argparse.Namespace) -> int:
     def join(config: str) -> int:
         return join_command(config, connect=ns.connect, robots=ns.robots, certs=ns.certs, run_id=ns.run_id)
 
-    if not ns.set:
-        return join(ns.config)
-    # the controllers read a config file: the run's, with the same overrides as the launcher's
-    import tempfile
-
-    from fleet.config import ConfigError, load_config, write_resolved
-
-    try:
-        cfg = load_config(ns.config, ns.set)
-    except ConfigError as exc:
-        print(exc, file=sys.stderr)
-        return EXIT_CONFIG
-    with tempfile.TemporaryDirectory(prefix="fleet-set-") as folder:
-        return join(str(write_resolved(cfg, folder)))
+    return _with_overrides(ns.config, ns.set, join)  # the same overrides as the launcher's
 
 
 def _cmd_certs(ns: argparse.Namespace) -> int:
