@@ -70,6 +70,7 @@ from fleet.proc import (
 )
 from fleet.proto import fleet_pb2 as pb
 from fleet.seeds import Stream, rng_for
+from fleet.wire import M
 from simserver.params import SimParams
 from simserver.starts import fair_target_start
 from simserver.world import Pose, World, random_poses, warm_up
@@ -275,14 +276,19 @@ class SimNode:
     def live_controllers(self) -> list[str]:
         return [rid for rid in self.robot_ids if controller_name(rid) in self.alive]
 
-    def _take_progress(self, msg: Message) -> None:
+    def _decode(self, cls: type[M], msg: Message) -> M | None:
+        """``msg`` as a ``cls``, or None: a payload that does not decode is counted and dropped."""
         try:
-            progress = wire.decode(pb.Progress, msg.payload)
+            return wire.decode(cls, msg.payload)
         except wire.WireError as exc:
             self.malformed += 1
             self.drops.dropped(self.keys.relative(msg.key), f"malformed: {exc}")
-            return
-        self.recorded = max(self.recorded, int(progress.tick))
+            return None
+
+    def _take_progress(self, msg: Message) -> None:
+        progress = self._decode(pb.Progress, msg)
+        if progress is not None:
+            self.recorded = max(self.recorded, int(progress.tick))
 
     def wait_for_fleet(self) -> bool:
         """Block until every controller and the recorder are up and subscribed."""
@@ -320,11 +326,8 @@ class SimNode:
 
     def _take_lost(self, msg: Message) -> None:
         """The launcher's word that a controller died: its robot is lost as soon as the loop can say so."""
-        try:
-            lost = wire.decode(pb.Lost, msg.payload)
-        except wire.WireError as exc:
-            self.malformed += 1
-            self.drops.dropped(self.keys.relative(msg.key), f"malformed: {exc}")
+        lost = self._decode(pb.Lost, msg)
+        if lost is None:
             return
         if lost.robot_id not in self.missed:
             self.drops.dropped(self.keys.relative(msg.key), f"no robot {lost.robot_id!r} in this run")
