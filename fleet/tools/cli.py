@@ -24,8 +24,12 @@ import argparse
 import subprocess
 import sys
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from fleet.proc import EXIT_CONFIG, EXIT_OK
+
+if TYPE_CHECKING:
+    from fleet.config import FleetConfig
 
 
 def _cmd_run(ns: argparse.Namespace) -> int:
@@ -62,6 +66,17 @@ def _cmd_run(ns: argparse.Namespace) -> int:
     return _with_overrides(ns.config, ns.set, run)
 
 
+def _load(config: str, sets: list[str] | None) -> FleetConfig | None:
+    """The validated config with its overrides, or None after its one line on stderr."""
+    from fleet.config import ConfigError, load_config
+
+    try:
+        return load_config(config, sets or ())
+    except ConfigError as exc:
+        print(exc, file=sys.stderr)
+        return None
+
+
 def _with_overrides(config: str, sets: list[str] | None, fn: Callable[[str], int]) -> int:
     """``fn(config)``, or with ``--set`` overrides ``fn`` of a resolved copy: every process of the run
     reads a config file, so they get one with the overrides applied (a bad override: one line, exit 2)."""
@@ -69,12 +84,10 @@ def _with_overrides(config: str, sets: list[str] | None, fn: Callable[[str], int
         return fn(config)
     import tempfile
 
-    from fleet.config import ConfigError, load_config, write_resolved
+    from fleet.config import write_resolved
 
-    try:
-        cfg = load_config(config, sets)
-    except ConfigError as exc:
-        print(exc, file=sys.stderr)
+    cfg = _load(config, sets)
+    if cfg is None:
         return EXIT_CONFIG
     with tempfile.TemporaryDirectory(prefix="fleet-set-") as folder:
         return fn(str(write_resolved(cfg, folder)))
@@ -152,12 +165,8 @@ def _cmd_experiment(ns: argparse.Namespace) -> int:
 
 
 def _cmd_check(ns: argparse.Namespace) -> int:
-    from fleet.config import ConfigError, load_config
-
-    try:
-        cfg = load_config(ns.config, ns.set)
-    except ConfigError as exc:
-        print(exc, file=sys.stderr)
+    cfg = _load(ns.config, ns.set)
+    if cfg is None:
         return EXIT_CONFIG
     print(
         f"{ns.config}: ok ({len(cfg.robots)} robots, map {cfg.map.path}, {cfg.ticks} ticks of {cfg.sim.dt_s:g} s, "
@@ -171,13 +180,10 @@ def _cmd_check(ns: argparse.Namespace) -> int:
 
 
 def _cmd_map(ns: argparse.Namespace) -> int:
-    from fleet.config import ConfigError, load_config
     from fleet.tools.mapreport import draw_png, report
 
-    try:
-        cfg = load_config(ns.config, ns.set)
-    except ConfigError as exc:
-        print(exc, file=sys.stderr)
+    cfg = _load(ns.config, ns.set)
+    if cfg is None:
         return EXIT_CONFIG
     for line in report(cfg).lines():
         print(line)
