@@ -18,8 +18,11 @@ time, a new goal location is selected." (5.4: it moves at 0.3 m/s.) Here:
 - A new goal on arrival (within ``goal_tolerance_m``), after ``goal_interval_s``, or after being held
   up by a body for ``stuck_s``.
 - Searchers are obstacles to it, as Stage's robots were to the paper's intruder driving with VFH: it
-  does not drive into a searcher whose centre is within ``avoid_m`` and within ``_AHEAD_RAD`` of its
-  heading (it stops and may turn), and once held up for ``stuck_s`` (pushed against a body or waiting
+  does not drive into a searcher whose centre is within ``avoid_m`` and in the lane its body would
+  sweep: ahead of it and less than ``radius_m`` + the Pioneer's half-diagonal + ``clearance_m`` (0.62 m)
+  to the side of its heading (it stops and may turn). A searcher it passes abeam does not hold it: with
+  a cone of 60 degrees instead of the lane, a searcher 1 m off at 61 degrees held the target in a B1
+  corridor for 10 s, the path round the searcher's disc never leaving the cone. Once held up for ``stuck_s`` (pushed against a body or waiting
   for one ahead) it plans a new random goal with a disc of ``avoid_m`` around every searcher blocked,
   so it turns away and goes round or back instead of pressing on (when the discs leave it nowhere to
   go, it plans without them). ``held_by`` names the searcher that held it up this tick.
@@ -39,6 +42,7 @@ so the planner's clearance is a preference and the collision test the guarantee.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numba
@@ -50,7 +54,7 @@ from fleet.maps import downsample
 from simserver.params import TargetParams
 
 _LOOKAHEAD_M = 3.0
-_AHEAD_RAD = math.radians(60.0)  # a searcher this near the target's heading is in its way
+_SEARCHER_REACH_M = 0.32  # a Pioneer-3DX's half-diagonal: how far its body reaches from its centre
 _MAX_AIM_ERROR_RAD = math.radians(45.0)
 _WAYPOINT_TOL_M = 1e-3
 _WAYPOINT_ALIGN_RAD = 1e-6
@@ -119,6 +123,7 @@ class TargetMover:
         self._region: NDArray[np.bool_] | None = None
         self._region_cells = np.zeros(0, np.int64)
         self.plan: Grid | None = None
+        self._route: Grid | None = None  # what the current path was planned over (plan, or plan + discs)
         if params.behaviour in ("wander", "evade"):
             self.plan = planning_grid(
                 grid, clear_lb_m, params.radius_m + params.clearance_m, params.plan_cell_m
@@ -159,7 +164,8 @@ class TargetMover:
         """Flood fill from the goal (section 3.1) over ``blocked`` (the planning grid's own by default)
         and descend it from the target's cell."""
         assert self.plan is not None
-        self._fill = flood_fill(self.plan.blocked if blocked is None else blocked, goal_rc)
+        self._route = self.plan if blocked is None else dataclasses.replace(self.plan, blocked=blocked)
+        self._fill = flood_fill(self._route.blocked, goal_rc)
         self._set_path(_descend(self._fill, start_rc[0], start_rc[1]))
         self.goal_xy = (float(self._path[-1, 0]), float(self._path[-1, 1]))
         self.goals_set += 1
@@ -231,13 +237,15 @@ class TargetMover:
         self._last_replan_s = t_s
 
     def _update_aim(self, x_m: float, y_m: float) -> None:
-        """Aim at the farthest path point ahead in line of sight on the planning grid. If none is (the
-        target was pushed off its path), descend the goal's fill again from where it stands."""
+        """Aim at the farthest path point ahead in line of sight on the grid the path was planned over
+        (with the searchers' discs when it plans round them: on the bare planning grid the line of sight
+        cuts back through the searcher the path goes round, and the target is held again at once). If
+        none is (the target was pushed off its path), descend the goal's fill again from where it stands."""
         assert self.plan is not None
         n = self._path.shape[0]
         ahead = int(_LOOKAHEAD_M / self.plan.cell_m)
         idx = np.arange(self._aim, min(n, self._aim + ahead + 1))
-        ok = line_of_sight(self.plan, x_m, y_m, self._path[idx, 0], self._path[idx, 1])
+        ok = line_of_sight(self._route or self.plan, x_m, y_m, self._path[idx, 0], self._path[idx, 1])
         if ok.any():
             self._aim = int(idx[np.flatnonzero(ok)[-1]])
             return
@@ -287,9 +295,12 @@ class TargetMover:
         if len(bodies) and v > 0.0:
             # a searcher in the way after this tick's turn: no driving into it; turning is free
             dx, dy = bodies[:, 0] - x, bodies[:, 1] - y
-            off = np.abs(wrap_angle_rad(np.arctan2(dy, dx) - (th + w * self.dt_s)))
+            heading = th + w * self.dt_s
+            along = dx * math.cos(heading) + dy * math.sin(heading)
+            across = np.abs(dy * math.cos(heading) - dx * math.sin(heading))
             dist = np.hypot(dx, dy)
-            ahead = np.flatnonzero((dist < p.avoid_m) & (off < _AHEAD_RAD))
+            lane_m = p.radius_m + _SEARCHER_REACH_M + p.clearance_m
+            ahead = np.flatnonzero((dist < p.avoid_m) & (along > 0.0) & (across < lane_m))
             if ahead.size:
                 self.held_by = int(ahead[np.argmin(dist[ahead])])
                 self._held = True

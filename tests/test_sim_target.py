@@ -235,3 +235,43 @@ def test_a_wanderer_keeps_out_of_a_searcher_parked_in_its_way_and_turns_back():
             assert world.target_status().goals_set > max(held_goals), seed
         assert far > 3.0, seed  # it went off elsewhere, not pressed against the robot
     assert len(held_in) >= 2, held_in  # the robot did stand in its way in these runs
+
+
+def test_a_wanderer_held_by_a_searcher_between_it_and_the_door_goes_round_it():
+    """From a B1 trial (configs/b1_office, seed 5, no coordination): the target in the room east of
+    the ring's south-east corridor, a searcher parked 0.99 m from it between it and the room's door,
+    watching it. Most random goals are outside the room, so the path round the searcher's disc heads
+    for the door past it; aiming along that path by line of sight on the bare planning grid cut back
+    through the searcher, and the target stood held for 32 to 42 s. It must be held at most
+    ``stuck_s`` at a time, and get past."""
+    grid = load_map(Path(__file__).resolve().parents[1] / "configs" / "maps" / "b1_office.yaml").grid
+    params = TargetParams(goal_interval_s=1000.0)
+    searcher = ("r1", Pose(14.68, 12.67, math.radians(-157)))
+    for seed in range(5):
+        world = world_of(grid, [searcher], Pose(13.75, 12.33, math.radians(-6)), params, rng_seed=seed)
+        run = longest = 0
+        for _ in range(600):
+            world.step({})
+            run = run + 1 if world.target_status().held_by else 0
+            longest = max(longest, run)
+        assert longest * 0.1 <= params.stuck_s + 0.1 + 1e-9, (seed, longest)
+
+
+def test_a_wanderer_passes_a_searcher_abeam_without_being_held():
+    """From a B1 trial (configs/b1_office, seed 20, pose): the target in the ring's north corridor
+    heading west, two searchers parked just south of it in the opening of a north-south corridor,
+    one 0.99 m off at 61 degrees. Its path west runs past that searcher about 0.9 m abeam; a cone of
+    60 degrees around the heading held it there for 10 s, the lane its body sweeps does not."""
+    grid = load_map(Path(__file__).resolve().parents[1] / "configs" / "maps" / "b1_office.yaml").grid
+    params = TargetParams(goal_interval_s=1000.0)
+    searchers = [("r1", Pose(18.57, 14.06, math.radians(98))), ("r2", Pose(17.63, 14.21, math.radians(61)))]
+    for seed in range(8):
+        world = world_of(grid, searchers, Pose(18.10, 15.08, math.radians(-179)), params, rng_seed=seed)
+        run = longest = 0
+        events: list[str] = []
+        for _ in range(600):
+            events += world.step({})
+            run = run + 1 if world.target_status().held_by else 0
+            longest = max(longest, run)
+        assert longest * 0.1 <= params.stuck_s + 0.1 + 1e-9, (seed, longest)
+        assert not any("collided" in e for e in events), (seed, events)
