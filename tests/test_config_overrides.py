@@ -1,5 +1,6 @@
 """``--set PATH=VALUE`` overrides: applied to the file's mapping, validated by the same schema."""
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -193,3 +194,19 @@ def test_fleet_run_processes_see_the_overrides(tmp_path):
     recorded = yaml.safe_load(metadata["fleet.config"]["yaml"])
     assert recorded["sim"]["seed"] == 3 and recorded["comms"]["mode"] == "none"
     assert recorded["sim"]["duration_s"] == 2 and recorded["controller"]["particles"] == 500
+
+
+def test_fleet_check_into_a_closed_pipe_ends_quietly():
+    # ``fleet check CONFIG | head -1``: the reader has gone before fleet writes (the read end is closed
+    # before the child starts, so this does not depend on timing): exit 141 as a shell's SIGPIPE, no
+    # traceback
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        proc = subprocess.run(
+            [*FLEET, "check", str(DEMO)], stdout=write_end, stderr=subprocess.PIPE, text=True
+        )
+    finally:
+        os.close(write_end)
+    assert proc.returncode == 141
+    assert proc.stderr == ""

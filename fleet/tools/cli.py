@@ -21,12 +21,15 @@ controller died (``sim.on_controller_failure: continue``, paper section 6.3; the
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from fleet.proc import EXIT_CONFIG, EXIT_OK
+
+EXIT_BROKEN_PIPE = 141  # what a shell reports for a program killed by SIGPIPE (128 + 13)
 
 if TYPE_CHECKING:
     from fleet.config import FleetConfig
@@ -434,6 +437,13 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return EXIT_CONFIG
+    except BrokenPipeError:
+        # the reader went away (``fleet check CONFIG | head``): no traceback, and none at exit either
+        # when Python flushes stdout into the closed pipe
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+        return EXIT_BROKEN_PIPE
 
 
 if __name__ == "__main__":
