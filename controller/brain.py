@@ -207,6 +207,7 @@ class _Weights:
     ess: float
     weights: NDArray[np.float64] | None
     alive: NDArray[np.bool_] | None
+    support: float = 1.0  # positive information: the cloud's mean position likelihood, peak 1
 
 
 @dataclass(frozen=True)
@@ -365,11 +366,18 @@ class Brain:
             log_w += observation_log_likelihood(
                 self.particles, xy, p.obs_noise_m, heading, p.obs_heading_noise_rad
             )
+        position = np.zeros(self.particles.shape[0])
+        for xy in [xy for xy, _ in sightings.own] + list(sightings.mates):
+            position += observation_log_likelihood(self.particles, xy, p.obs_noise_m)
         for xy in sightings.mates:
             log_w += observation_log_likelihood(self.particles, xy, p.obs_noise_m)
         w = normalise_log_weights(log_w)
         return _Weights(
-            live=int(np.count_nonzero(w > 0)), ess=effective_sample_size(w), weights=w, alive=None
+            live=int(np.count_nonzero(w > 0)),
+            ess=effective_sample_size(w),
+            weights=w,
+            alive=None,
+            support=float(np.exp(position).mean()),
         )
 
     def _resample(self, weights: _Weights, sightings: _Sightings, footprints: list[Footprint]) -> list[str]:
@@ -379,7 +387,8 @@ class Brain:
         if weights.live == 0:
             self.particles = self._uniform(n, footprints)
             return ["map_cleared"]
-        if weights.weights is not None and weights.ess < self.p.reseed_min_ess:
+        far = weights.support < math.exp(-0.5 * self.p.reseed_support_sigmas**2)
+        if weights.weights is not None and (weights.ess < self.p.reseed_min_ess or far):
             self.particles = self._from_observation(n, sightings.own, sightings.mates)
         elif weights.weights is not None:
             self.particles = self.particles[systematic_resample(weights.weights, self.rng)]

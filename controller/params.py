@@ -62,6 +62,16 @@ class BrainParams:
     - ``reseed_min_ess``: when positive information leaves fewer effective particles than this (the target
       turned up where the cloud had almost nothing), the whole cloud is redrawn from the observation
       Gaussian instead (factored sampling with a degenerate prior). 20.
+    - ``reseed_support_sigmas``: the cloud is also redrawn from the observation when the particles' mean
+      position likelihood (the Gaussian's peak taken as 1) is below that of a cloud lying this many
+      ``obs_noise_m`` from the measured position: 2, so exp(-2) = 0.135. The ESS alone misses a tight
+      cloud lying off the observation: every particle is about as far from it, the weights are even and
+      the ESS is high, so resampling leaves the cloud where it is. Seen in an A1 run (seed 4, pose):
+      after a teammate's first sighting 7.98 m off, the cloud collapsed 0.9 m short of the target
+      (ESS 1800 of 2000) and stayed there, pressed on a wall, until the target turned a corner; the
+      teammate's next footprint then covered every particle, a false "map cleared". The paper does
+      not say how a cloud that misses the target recovers; this is sensor resetting (Lenser and
+      Veloso 2000) with an all-or-nothing redraw, since a fiducial detection is never false.
     - ``teammate_rays``: rays cast over a teammate's field of view to rebuild its unoccluded footprint
       from its shared pose (section 2.2.2 case 1, DESIGN step 2). 181: one per degree over 180 degrees,
       about a cell apart at 8 m on the 15 cm grid.
@@ -136,6 +146,7 @@ class BrainParams:
     obs_noise_m: float = _C.obs_noise_m
     obs_heading_noise_rad: float = 0.5
     reseed_min_ess: float = 20.0
+    reseed_support_sigmas: float = 2.0
     teammate_rays: int = 181
     footprint_margin_m: float = 0.05
     body_radius_m: float = _BODY_RADIUS_M
@@ -230,6 +241,7 @@ class BrainParams:
             "sigma_m",
             "obs_noise_m",
             "obs_heading_noise_rad",
+            "reseed_support_sigmas",
             "max_speed_mps",
             "robot_radius_m",
             "vfh_cell_size_m",

@@ -57,3 +57,23 @@ def test_a_teammate_still_clears_what_it_can_see_past_a_body():
     blocker = mate("r2", 3.3, 3.0, math.pi)
     res = brain.step(observe(g, 0, 1.0, 0.6, -math.pi / 2), [viewer, blocker])
     assert "map_cleared" in res.events
+
+
+def test_a_tight_cloud_off_a_teammates_sighting_is_redrawn_at_the_sighting():
+    # A1, seed 4, pose, tick 882: r1's first sighting put r2's cloud in a tight clump 0.9 m short of
+    # the target (the nearest of the old cloud's particles); every particle then lay about as far from
+    # each new sighting, the weights were even (ESS 1800 of 2000), and the clump stayed put until the
+    # target turned a corner and r1's next footprint covered all of it: "map cleared" with the target
+    # 1 m away. Mean position likelihood here: exp(-0.5 * (0.9 / 0.3)^2) = exp(-4.5) = 0.011, under
+    # exp(-2) = 0.135 (reseed_support_sigmas 2): the cloud is redrawn around the sighting.
+    g = room_grid()
+    brain = make(g)
+    cloud_at(brain, 4.0, 3.0, spread_m=0.05)
+    seen = Teammate("r1", 1.0, 3.0, 0.0, math.pi, 8.0, 1.0, (3.1, 3.0), None)
+    res = brain.step(observe(g, 0, 1.0, 0.6, -math.pi / 2), [seen])  # self faces the wall
+    mean = res.cloud_xy.mean(axis=0)
+    assert math.hypot(mean[0] - 3.1, mean[1] - 3.0) < 0.1
+    # a cloud already about the sighting (0.3 m off: exp(-0.5) = 0.61) is reweighted, not redrawn
+    cloud_at(brain, 3.4, 3.0, spread_m=0.05)
+    res = brain.step(observe(g, 1, 1.0, 0.6, -math.pi / 2), [seen])
+    assert res.cloud_xy[:, 0].min() > 3.3 - 0.1
