@@ -210,3 +210,9 @@ def test_fleet_check_into_a_closed_pipe_ends_quietly():
         os.close(write_end)
     assert proc.returncode == 141
     assert proc.stderr == ""
+
+
+def test_python_dash_m_fleet_is_the_fleet_command():
+    proc = subprocess.run([sys.executable, "-m", "fleet", "check", str(DEMO)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith(f"{DEMO}: ok (2 robots")

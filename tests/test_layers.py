@@ -47,7 +47,12 @@ def importers(prefix: str) -> list[str]:
     )
 
 
-KERNEL = [p for p in sources("fleet") if "tools" not in p.relative_to(ROOT / "fleet").parts]
+# fleet/__main__.py is ``python -m fleet``: the command's entry point (the tools), not the kernel
+KERNEL = [
+    p
+    for p in sources("fleet")
+    if "tools" not in p.relative_to(ROOT / "fleet").parts and p != ROOT / "fleet" / "__main__.py"
+]
 
 
 @pytest.mark.parametrize("path", KERNEL, ids=rel)
