@@ -19,12 +19,14 @@ time, a new goal location is selected." (5.4: it moves at 0.3 m/s.) Here:
   up by a body for ``stuck_s``.
 - Searchers are obstacles to it, as Stage's robots were to the paper's intruder driving with VFH: it
   does not drive into a searcher whose centre is within ``avoid_m`` and in the lane its body would
-  sweep: ahead of it and less than ``radius_m`` + the Pioneer's half-diagonal + ``clearance_m`` (0.62 m)
-  to the side of its heading (it stops and may turn). A searcher it passes abeam does not hold it: with
-  a cone of 60 degrees instead of the lane, a searcher 1 m off at 61 degrees held the target in a B1
-  corridor for 10 s, the path round the searcher's disc never leaving the cone. Once held up for ``stuck_s`` (pushed against a body or waiting
-  for one ahead) it plans a new random goal with a disc of ``avoid_m`` around every searcher blocked,
-  so it turns away and goes round or back instead of pressing on (when the discs leave it nowhere to
+  sweep on this leg: ahead of it, and less than ``radius_m`` + the Pioneer's half-diagonal +
+  ``clearance_m`` (0.62 m) from the segment to its aim point (it stops and may turn). A searcher it
+  passes abeam does not hold it: with a cone of 60 degrees instead of the lane, a searcher 1 m off at
+  61 degrees held the target in a B1 corridor for 10 s, the path round the searcher's disc never
+  leaving the cone. Once held up for ``stuck_s`` (pushed against a body or waiting
+  for one ahead) it plans a new random goal with every searcher's own side of a disc of ``avoid_m``,
+  and the whole of a disc of the lane width, blocked (:meth:`TargetMover._blocked_around`), so it
+  turns away and goes round or back instead of pressing on (when the discs leave it nowhere to
   go, it plans without them). ``held_by`` names the searcher that held it up this tick.
 - Evade: while it sees searchers, every ``replan_interval_s`` its goal becomes the cell within
   ``evade_horizon_m`` of its own map distance that maximises the map distance from the nearest seen
@@ -122,6 +124,8 @@ class TargetMover:
         self._fill: NDArray[np.int32] | None = None
         self._region: NDArray[np.bool_] | None = None
         self._region_cells = np.zeros(0, np.int64)
+        # a searcher's centre nearer the target's path than this is in its way (``command``)
+        self._lane_m = params.radius_m + _SEARCHER_REACH_M + params.clearance_m
         self.plan: Grid | None = None
         self._route: Grid | None = None  # what the current path was planned over (plan, or plan + discs)
         if params.behaviour in ("wander", "evade"):
@@ -199,7 +203,11 @@ class TargetMover:
     def _blocked_around(self, centres: NDArray[np.float64], x_m: float, y_m: float) -> NDArray[np.bool_]:
         """The planning grid's blocked cells, and every cell within ``avoid_m`` of one of ``centres`` that
         is nearer that searcher than the target at (x_m, y_m): a searcher closer than ``avoid_m`` blocks
-        its own side, never the cells round the target, so the target always has a way to back off."""
+        its own side, never the cells round the target, so the target always has a way to back off.
+        Every cell within the lane width (0.62 m) of a searcher is blocked too, whichever side: a path
+        that squeezed past nearer than that was one the target would be held on (a B1 trial: in a 1 m
+        door, a searcher 0.93 m off beside the door's far side, the path out ran 0.48 m from it, and
+        the target stood in the door for 26 s)."""
         assert self.plan is not None
         plan = self.plan
         blocked = plan.blocked.copy()
@@ -214,6 +222,8 @@ class TargetMover:
             x, y = plan.center_of(rr, cc)
             d_searcher = np.hypot(x - cx, y - cy)
             near = (d_searcher <= self.params.avoid_m) & (d_searcher < np.hypot(x - x_m, y - y_m))
+            # nor past it within the lane: any point of a free cell is then at least lane_m from it
+            near |= d_searcher < self._lane_m + plan.cell_m * math.sqrt(0.5)
             blocked[rr[near], cc[near]] = True
         return blocked
 
@@ -293,14 +303,16 @@ class TargetMover:
             ax, ay = self._path[self._aim]
         v, w = self._steer(x, y, th, float(ax), float(ay))
         if len(bodies) and v > 0.0:
-            # a searcher in the way after this tick's turn: no driving into it; turning is free
+            # a searcher in the way of this leg (towards the aim point, after this tick's turn): no
+            # driving into it; turning is free
             dx, dy = bodies[:, 0] - x, bodies[:, 1] - y
             heading = th + w * self.dt_s
+            leg_m = min(math.hypot(ax - x, ay - y), p.avoid_m)
             along = dx * math.cos(heading) + dy * math.sin(heading)
-            across = np.abs(dy * math.cos(heading) - dx * math.sin(heading))
+            across = dy * math.cos(heading) - dx * math.sin(heading)
+            off_leg = np.hypot(np.maximum(along - leg_m, 0.0), across)  # centre to the leg's segment
             dist = np.hypot(dx, dy)
-            lane_m = p.radius_m + _SEARCHER_REACH_M + p.clearance_m
-            ahead = np.flatnonzero((dist < p.avoid_m) & (along > 0.0) & (across < lane_m))
+            ahead = np.flatnonzero((dist < p.avoid_m) & (along > 0.0) & (off_leg < self._lane_m))
             if ahead.size:
                 self.held_by = int(ahead[np.argmin(dist[ahead])])
                 self._held = True

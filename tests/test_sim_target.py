@@ -212,27 +212,29 @@ def test_a_wanderer_keeps_out_of_a_searcher_parked_in_its_way_and_turns_back():
     grid = Grid(blocked, 0.05)
     across = ("r1", Pose(12.0, 0.55 - 0.04465, -math.pi / 2))
     params = TargetParams(goal_interval_s=1000.0)
-    held_in = []
+    held_in: list[int] = []
     for seed, start_x in [(1, 11.0), (2, 11.0), (3, 11.3), (4, 11.3), (5, 11.0)]:
         # 11.3: the robot's centre 0.7 m ahead, well inside avoid_m, and it still gets away
         world = world_of(grid, [across], Pose(start_x, 0.55, 0.0), params, rng_seed=seed)
         events: list[str] = []
         held_run = longest = 0
-        held_goals: set[int] = set()
+        goals_when_held = -1
         far = 0.0
         for _ in range(1200):
             events += world.step({})
             s = world.target_status()
+            if s.held_by == "r1" and held_run == 0:
+                goals_when_held = s.goals_set
+            elif not s.held_by and held_run:
+                # the robot never moves: the target got free by taking a new goal, round it or back
+                assert s.goals_set > goals_when_held, seed
+                if seed not in held_in:
+                    held_in.append(seed)
             held_run = held_run + 1 if s.held_by == "r1" else 0
             longest = max(longest, held_run)
-            if s.held_by:
-                held_goals.add(s.goals_set)
             far = max(far, 12.0 - world.truth()[1].x_m)
         assert not any("collided" in e for e in events), (seed, events)  # it never touched the robot
         assert longest * 0.1 <= params.stuck_s + 0.1 + 1e-9, seed  # never held longer than stuck_s
-        if held_goals:  # held up, it then took a goal that leads away
-            held_in.append(seed)
-            assert world.target_status().goals_set > max(held_goals), seed
         assert far > 3.0, seed  # it went off elsewhere, not pressed against the robot
     assert len(held_in) >= 2, held_in  # the robot did stand in its way in these runs
 
@@ -270,6 +272,28 @@ def test_a_wanderer_passes_a_searcher_abeam_without_being_held():
         run = longest = 0
         events: list[str] = []
         for _ in range(600):
+            events += world.step({})
+            run = run + 1 if world.target_status().held_by else 0
+            longest = max(longest, run)
+        assert longest * 0.1 <= params.stuck_s + 0.1 + 1e-9, (seed, longest)
+        assert not any("collided" in e for e in events), (seed, events)
+
+
+def test_a_wanderer_in_a_door_with_a_searcher_beside_its_far_side_gets_out():
+    """From a B1 trial (configs/b1_office, seed 6, pose): the target in the 1 m door of a room north
+    of the ring's north corridor, heading out; a searcher 0.93 m off, beside the door's far side.
+    The way out south passes 0.48 m from the searcher's centre: too near for the target's body and
+    the searcher's. Planning round the searcher only on its own side left that squeeze open, and the
+    target, aiming a short step down it, stood held in the door for 36 to 40 s. With every cell within
+    the lane width of the searcher blocked for the plan, it goes back into the room or round."""
+    grid = load_map(Path(__file__).resolve().parents[1] / "configs" / "maps" / "b1_office.yaml").grid
+    params = TargetParams(goal_interval_s=1000.0)
+    searchers = [("r1", Pose(8.46, 14.72, 0.0)), ("r2", Pose(14.69, 14.74, math.radians(40)))]
+    for seed in range(4):
+        world = world_of(grid, searchers, Pose(15.19, 15.52, math.radians(-95)), params, rng_seed=seed)
+        run = longest = 0
+        events: list[str] = []
+        for _ in range(400):
             events += world.step({})
             run = run + 1 if world.target_status().held_by else 0
             longest = max(longest, run)
