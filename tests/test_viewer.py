@@ -315,15 +315,15 @@ def test_live_rrd_holds_every_robots_entities(viewer_run):
     ticks = entity_ticks(viewer_run["rrd"])
     everyone = [f"/world/robots/{rid}/{leaf}" for rid in ROBOTS for leaf in ("body", "scan", "footprint")]
     everyone += [f"/metrics/{metric}/{rid}" for rid in ROBOTS for metric, _title in rerun_log.METRICS]
-    for path in [*everyone, "/world/target"]:
-        assert ticks[path] <= set(range(TICKS)) and len(ticks[path]) >= MIN_TICKS, path
-    for rid in ROBOTS:  # a cloud's points come at the view rate: every VIEW_EVERY-th tick, every one of them
-        assert ticks[f"/world/robots/{rid}/particles"] == set(range(0, TICKS, VIEW_EVERY)), rid
+    # everything but the events comes at the view rate: every VIEW_EVERY-th tick, every one of them
+    for path in [*everyone, "/world/target", *(f"/world/robots/{rid}/particles" for rid in ROBOTS)]:
+        assert ticks[path] == set(range(0, TICKS, VIEW_EVERY)), path
     assert "Image:buffer" in c["/world/map"]
     assert ticks["/world/robots/r1/sighting"]
     assert any("r1: first observation of the target" in t for t in flat(c["/log"]["TextLog:text"]))
-    # the truth's last target pose, y flipped
-    last = [wire.decode(pb.Truth, p) for ch, p, _t in iter_log(viewer_run["mcap"]) if ch == "truth"][-1]
+    # the truth's target pose at the last view tick, y flipped
+    truths = [wire.decode(pb.Truth, p) for ch, p, _t in iter_log(viewer_run["mcap"]) if ch == "truth"]
+    last = [t for t in truths if t.tick % VIEW_EVERY == 0][-1]
     assert c["/world/target"]["Points2D:positions"][-1][0] == pytest.approx(
         [last.target.x_m, -last.target.y_m], abs=1e-5
     )
@@ -354,7 +354,7 @@ def test_replay_rrd_has_the_live_entities_and_rows(viewer_run):
     ]:
         a, b = entity_values(viewer_run["rrd"], entity, column), entity_values(out, entity, column)
         both = set(a) & set(b)
-        assert len(both) >= (TICKS // VIEW_EVERY if entity.endswith("particles") else MIN_TICKS), entity
+        assert len(both) == TICKS // VIEW_EVERY, entity
         assert all(a[k] == b[k] for k in both), entity  # the same code drew the same thing
     firsts = [x for _t, x in timed_texts(viewer_run["rrd"]) if "first observation" in x]
     assert firsts and firsts == [x for _t, x in timed_texts(out) if "first observation" in x]

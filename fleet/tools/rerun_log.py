@@ -396,14 +396,20 @@ class RunLogger:
         return True
 
     def take(self, channel: str, msg: Message) -> None:
+        """Log one wire message: poses, scans, clouds and the plots every ``view_every_ticks`` ticks,
+        as the Foxglove views (:mod:`fleet.tools.views`) and the cloud's points on the wire come;
+        events always."""
         stamp = int(getattr(msg, "stamp_ns", 0))
         self._time(stamp)
-        if isinstance(msg, pb.Truth):
-            self._truth(msg)
-        elif isinstance(msg, pb.SensorFrame):
-            self._sense(msg)
-        elif isinstance(msg, pb.Cloud):
-            self._cloud(msg)
+        if isinstance(msg, pb.SensorFrame):
+            self.robot_xy[msg.robot_id] = (msg.odom.x_m, msg.odom.y_m)
+        if int(getattr(msg, "tick", 0)) % self.params.view_every_ticks == 0:
+            if isinstance(msg, pb.Truth):
+                self._truth(msg)
+            elif isinstance(msg, pb.SensorFrame):
+                self._sense(msg)
+            elif isinstance(msg, pb.Cloud):
+                self._cloud(msg)
         self.log_events(self.events.take(channel, msg))
 
     def process_left(self, role: str, ident: str) -> None:
@@ -438,7 +444,6 @@ class RunLogger:
 
     def _sense(self, s: pb.SensorFrame) -> None:
         rid = s.robot_id
-        self.robot_xy[rid] = (s.odom.x_m, s.odom.y_m)
         if len(s.scan.ranges_m):
             origin = to_view_xy([s.odom.x_m, s.odom.y_m])
             ends = to_view_xy(scan_endpoints(s))
@@ -459,9 +464,8 @@ class RunLogger:
 
     def _cloud(self, c: pb.Cloud) -> None:
         rid = c.robot_id
-        if int(c.tick) % self.params.view_every_ticks == 0:  # the ticks whose clouds carry their points
-            xy = to_view_xy(np.asarray(c.xy_m, dtype=np.float32).reshape(-1, 2))
-            self.rec.log(robot_path(rid, "particles"), rr.Points2D.from_fields(positions=xy))
+        xy = to_view_xy(np.asarray(c.xy_m, dtype=np.float32).reshape(-1, 2))
+        self.rec.log(robot_path(rid, "particles"), rr.Points2D.from_fields(positions=xy))
         m = c.metrics
         for metric, _title in METRICS:
             self.rec.log(
