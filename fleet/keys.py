@@ -89,6 +89,12 @@ class Keys:
     def all_shares(self) -> str:
         return f"{self.prefix}/robot/*/share"
 
+    def all_robots(self, leaf: str) -> str:
+        """Every robot's ``leaf`` channel (``sense``, ``cmd``, ``share``, ``cloud``) of the run."""
+        if leaf not in ("sense", "cmd", "share", "cloud"):
+            raise ValueError(f"no robot channel {leaf!r}")
+        return f"{self.prefix}/robot/*/{leaf}"
+
     @property
     def truth(self) -> str:
         return f"{self.prefix}/truth"

@@ -488,13 +488,18 @@ def test_bridge_over_a_memory_bus_waits_for_the_last_clouds(tmp_path):
         sim.publish(keys.clock, wire.encode_clock(tick=k, stamp_ns=k * 10**8, last_tick=1))
         if k == 0:
             ctl.publish(keys.cloud("r1"), cloud_payload(0))
+        # commands are not the viewer's: the bridge does not even take them
+        ctl.publish(
+            keys.cmd("r1"),
+            wire.encode_command(tick=k, stamp_ns=k * 10**8, robot_id="r1", linear_mps=0.1, angular_radps=0.0),
+        )
     ctl.close()
     sim.publish(keys.clock, wire.encode_clock(tick=2, stamp_ns=2 * 10**8, last_tick=1, final=True))
     ctl.publish(keys.cloud("r1"), cloud_payload(1))  # overtaken by the token's removal
     thread.join(20)
     assert not thread.is_alive()
     sim.close()
-    assert bridge.count == 7 and bridge.all_in()  # 2 truth, 3 clock, 2 cloud
+    assert bridge.count == 7 and bridge.all_in()  # 2 truth, 3 clock, 2 cloud, and no command
     rows = rows_per_entity(rrd)
     assert rows["/world/robots/r1/particles"] == 2 and rows["/world/robots/r1/body"] == 2
     assert "Image:buffer" in rrd_contents(rrd)["/world/map"]

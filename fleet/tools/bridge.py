@@ -61,6 +61,12 @@ class Bridge(TapProcess):
     def count(self) -> int:
         return self.tap.count
 
+    def subscriptions(self) -> list[str]:
+        """What the viewer draws and its events come from: the clock, the truth, every robot's sense
+        and cloud; not the commands and shares, which it would only decode and drop."""
+        k = self.keys
+        return [k.clock, k.truth, k.all_robots("sense"), k.all_robots("cloud")]
+
     def on_message(self, rel: str, decoded: ProtoMessage, payload: bytes) -> None:
         self.logger.take(rel, decoded)
 

@@ -232,8 +232,13 @@ class TapProcess:
             return
         self.on_map(payload)
 
+    def subscriptions(self) -> list[str]:
+        """The key expressions this tap takes (default: every data key of the run)."""
+        return [self.keys.everything]
+
     def run(self) -> int:
-        self.bus.subscribe(self.keys.everything, self.inbox)
+        for key_expr in self.subscriptions():
+            self.bus.subscribe(key_expr, self.inbox)
         self.bus.watch_alive(self.keys.alive_all(), self.inbox)
         self.bus.declare_alive(self.keys.alive_of(self.name))
         drain_deadline: float | None = None
