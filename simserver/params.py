@@ -205,7 +205,10 @@ class TargetParams:
       a new goal on arrival (within ``goal_tolerance_m``), after ``goal_interval_s``, or after being
       blocked for ``stuck_s``. It keeps out of searchers: one whose centre is within ``avoid_m`` (1 m:
       the Pioneer's half-diagonal 0.32 m, the target's radius 0.2 m and half a metre to spare) ahead of
-      it holds it back, and after ``stuck_s`` held up it plans round them (simserver.target).
+      it holds it back, and after ``stuck_s`` held up it plans round them (simserver.target). A
+      searcher holds it only inside the lane its body sweeps: ``radius_m`` + ``searcher_reach_m`` (how
+      far a searcher's body reaches from its centre: 0.32 m, the Pioneer's half-diagonal) +
+      ``clearance_m`` from its leg to the aim point.
     - ``evade``: wanders while it sees no searcher; while it sees one (within ``sight_range_m``, all
       round, walls and bodies occlude), every ``replan_interval_s`` it heads for the cell within
       ``evade_horizon_m`` of path that lies farthest, by map distance, from the searchers it sees.
@@ -230,6 +233,7 @@ class TargetParams:
     goal_tolerance_m: float = 0.3
     stuck_s: float = 2.0
     avoid_m: float = 1.0
+    searcher_reach_m: float = 0.32
     sight_range_m: float = _TARGET.sight_range_m
     evade_horizon_m: float = _TARGET.evade_horizon_m
     replan_interval_s: float = 1.0
@@ -264,7 +268,7 @@ class TargetParams:
             "evade_horizon_m",
             "replan_interval_s",
         )
-        _check_positive(self, "speed_mps", "clearance_m", allow_zero=True)
+        _check_positive(self, "speed_mps", "clearance_m", "searcher_reach_m", allow_zero=True)
         if (
             isinstance(self.fiducial_id, bool)
             or not isinstance(self.fiducial_id, int)

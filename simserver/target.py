@@ -19,8 +19,8 @@ time, a new goal location is selected." (5.4: it moves at 0.3 m/s.) Here:
   up by a body for ``stuck_s``.
 - Searchers are obstacles to it, as Stage's robots were to the paper's intruder driving with VFH: it
   does not drive into a searcher whose centre is within ``avoid_m`` and in the lane its body would
-  sweep on this leg: ahead of it, and less than ``radius_m`` + the Pioneer's half-diagonal +
-  ``clearance_m`` (0.62 m) from the segment to its aim point (it stops and may turn). A searcher it
+  sweep on this leg: ahead of it, and less than ``radius_m`` + ``searcher_reach_m`` (the Pioneer's
+  half-diagonal) + ``clearance_m`` (0.62 m) from the segment to its aim point (it stops and may turn). A searcher it
   passes abeam does not hold it: with a cone of 60 degrees instead of the lane, a searcher 1 m off at
   61 degrees held the target in a B1 corridor for 10 s, the path round the searcher's disc never
   leaving the cone. Once held up for ``stuck_s`` (pushed against a body or waiting
@@ -56,7 +56,6 @@ from fleet.maps import downsample
 from simserver.params import TargetParams
 
 _LOOKAHEAD_M = 3.0
-_SEARCHER_REACH_M = 0.32  # a Pioneer-3DX's half-diagonal: how far its body reaches from its centre
 _MAX_AIM_ERROR_RAD = math.radians(45.0)
 _WAYPOINT_TOL_M = 1e-3
 _WAYPOINT_ALIGN_RAD = 1e-6
@@ -125,7 +124,7 @@ class TargetMover:
         self._region: NDArray[np.bool_] | None = None
         self._region_cells = np.zeros(0, np.int64)
         # a searcher's centre nearer the target's path than this is in its way (``command``)
-        self._lane_m = params.radius_m + _SEARCHER_REACH_M + params.clearance_m
+        self._lane_m = params.radius_m + params.searcher_reach_m + params.clearance_m
         self.plan: Grid | None = None
         self._route: Grid | None = None  # what the current path was planned over (plan, or plan + discs)
         if params.behaviour in ("wander", "evade"):
