@@ -57,6 +57,7 @@ from controller.vfh import VFHPlanner, scan_to_bins
 from controller.weighting import (
     Footprint,
     detection_xy,
+    heading_log_likelihood,
     observation_log_likelihood,
     own_footprint,
     seen_by_any,
@@ -362,15 +363,15 @@ class Brain:
         """Step 3, section 2.2.2 case 2: a Gaussian around each measured target position (and heading)."""
         p = self.p
         log_w = np.zeros(self.particles.shape[0])
+        position = np.zeros(self.particles.shape[0])  # the position terms alone, for ``support``
         for xy, heading in sightings.own:
-            log_w += observation_log_likelihood(
-                self.particles, xy, p.obs_noise_m, heading, p.obs_heading_noise_rad
-            )
-        position = np.zeros(self.particles.shape[0])
-        for xy in [xy for xy, _ in sightings.own] + list(sightings.mates):
-            position += observation_log_likelihood(self.particles, xy, p.obs_noise_m)
+            at = observation_log_likelihood(self.particles, xy, p.obs_noise_m)
+            position += at
+            log_w += at + heading_log_likelihood(self.particles, heading, p.obs_heading_noise_rad)
         for xy in sightings.mates:
-            log_w += observation_log_likelihood(self.particles, xy, p.obs_noise_m)
+            at = observation_log_likelihood(self.particles, xy, p.obs_noise_m)
+            position += at
+            log_w += at
         w = normalise_log_weights(log_w)
         return _Weights(
             live=int(np.count_nonzero(w > 0)),

@@ -280,9 +280,16 @@ def observation_log_likelihood(
     dy = particles[:, 1] - target_xy[1]
     out = -0.5 * (dx * dx + dy * dy) / (noise_m * noise_m)
     if target_heading_rad is not None:
-        dth = wrap_angle_rad(particles[:, 2] - target_heading_rad)
-        out -= 0.5 * dth * dth / (heading_noise_rad * heading_noise_rad)
+        out += heading_log_likelihood(particles, target_heading_rad, heading_noise_rad)
     return out
+
+
+def heading_log_likelihood(
+    particles: NDArray[np.float64], target_heading_rad: float, heading_noise_rad: float
+) -> NDArray[np.float64]:
+    """The heading part of :func:`observation_log_likelihood`: a Gaussian in the wrapped difference."""
+    dth = wrap_angle_rad(particles[:, 2] - target_heading_rad)
+    return -0.5 * dth * dth / (heading_noise_rad * heading_noise_rad)
 
 
 # --------------------------------------------------------------------------------------------------
