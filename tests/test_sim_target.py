@@ -16,6 +16,7 @@ from simserver.params import BodyParams, FiducialParams, LaserParams, TargetPara
 from simserver.world import Pose, World, random_poses
 
 MAPS = Path(__file__).resolve().parents[2] / "shared" / "maps"
+B1_OFFICE = Path(__file__).resolve().parents[1] / "configs" / "maps" / "b1_office.yaml"
 
 
 def world_of(grid, robots, target, params, rng_seed=0, dt_s=0.1):
@@ -30,6 +31,18 @@ def world_of(grid, robots, target, params, rng_seed=0, dt_s=0.1):
         dt_s,
         np.random.default_rng(rng_seed),
     )
+
+
+def longest_hold_s(world, ticks: int) -> tuple[float, list[str]]:
+    """Step ``world`` ``ticks`` times with no commands: the longest unbroken time the target was held
+    by a searcher (s) and the world's events."""
+    run = longest = 0
+    events: list[str] = []
+    for _ in range(ticks):
+        events += world.step({})
+        run = run + 1 if world.target_status().held_by else 0
+        longest = max(longest, run)
+    return longest * world.dt_s, events
 
 
 def box(rows, cols, cell_m):
@@ -246,17 +259,13 @@ def test_a_wanderer_held_by_a_searcher_between_it_and_the_door_goes_round_it():
     for the door past it; aiming along that path by line of sight on the bare planning grid cut back
     through the searcher, and the target stood held for 32 to 42 s. It must be held at most
     ``stuck_s`` at a time, and get past."""
-    grid = load_map(Path(__file__).resolve().parents[1] / "configs" / "maps" / "b1_office.yaml").grid
+    grid = load_map(B1_OFFICE).grid
     params = TargetParams(goal_interval_s=1000.0)
     searcher = ("r1", Pose(14.68, 12.67, math.radians(-157)))
     for seed in range(5):
         world = world_of(grid, [searcher], Pose(13.75, 12.33, math.radians(-6)), params, rng_seed=seed)
-        run = longest = 0
-        for _ in range(600):
-            world.step({})
-            run = run + 1 if world.target_status().held_by else 0
-            longest = max(longest, run)
-        assert longest * 0.1 <= params.stuck_s + 0.1 + 1e-9, (seed, longest)
+        held_s, _ = longest_hold_s(world, 600)
+        assert held_s <= params.stuck_s + 0.1 + 1e-9, (seed, held_s)
 
 
 def test_a_wanderer_passes_a_searcher_abeam_without_being_held():
@@ -264,18 +273,13 @@ def test_a_wanderer_passes_a_searcher_abeam_without_being_held():
     heading west, two searchers parked just south of it in the opening of a north-south corridor,
     one 0.99 m off at 61 degrees. Its path west runs past that searcher about 0.9 m abeam; a cone of
     60 degrees around the heading held it there for 10 s, the lane its body sweeps does not."""
-    grid = load_map(Path(__file__).resolve().parents[1] / "configs" / "maps" / "b1_office.yaml").grid
+    grid = load_map(B1_OFFICE).grid
     params = TargetParams(goal_interval_s=1000.0)
     searchers = [("r1", Pose(18.57, 14.06, math.radians(98))), ("r2", Pose(17.63, 14.21, math.radians(61)))]
     for seed in range(8):
         world = world_of(grid, searchers, Pose(18.10, 15.08, math.radians(-179)), params, rng_seed=seed)
-        run = longest = 0
-        events: list[str] = []
-        for _ in range(600):
-            events += world.step({})
-            run = run + 1 if world.target_status().held_by else 0
-            longest = max(longest, run)
-        assert longest * 0.1 <= params.stuck_s + 0.1 + 1e-9, (seed, longest)
+        held_s, events = longest_hold_s(world, 600)
+        assert held_s <= params.stuck_s + 0.1 + 1e-9, (seed, held_s)
         assert not any("collided" in e for e in events), (seed, events)
 
 
@@ -286,16 +290,11 @@ def test_a_wanderer_in_a_door_with_a_searcher_beside_its_far_side_gets_out():
     the searcher's. Planning round the searcher only on its own side left that squeeze open, and the
     target, aiming a short step down it, stood held in the door for 36 to 40 s. With every cell within
     the lane width of the searcher blocked for the plan, it goes back into the room or round."""
-    grid = load_map(Path(__file__).resolve().parents[1] / "configs" / "maps" / "b1_office.yaml").grid
+    grid = load_map(B1_OFFICE).grid
     params = TargetParams(goal_interval_s=1000.0)
     searchers = [("r1", Pose(8.46, 14.72, 0.0)), ("r2", Pose(14.69, 14.74, math.radians(40)))]
     for seed in range(4):
         world = world_of(grid, searchers, Pose(15.19, 15.52, math.radians(-95)), params, rng_seed=seed)
-        run = longest = 0
-        events: list[str] = []
-        for _ in range(400):
-            events += world.step({})
-            run = run + 1 if world.target_status().held_by else 0
-            longest = max(longest, run)
-        assert longest * 0.1 <= params.stuck_s + 0.1 + 1e-9, (seed, longest)
+        held_s, events = longest_hold_s(world, 400)
+        assert held_s <= params.stuck_s + 0.1 + 1e-9, (seed, held_s)
         assert not any("collided" in e for e in events), (seed, events)
