@@ -403,7 +403,7 @@ class RunLogger:
         self._time(stamp)
         if isinstance(msg, pb.SensorFrame):
             self.robot_xy[msg.robot_id] = (msg.odom.x_m, msg.odom.y_m)
-        if int(getattr(msg, "tick", 0)) % self.params.view_every_ticks == 0:
+        if self.params.on_view_tick(msg):
             if isinstance(msg, pb.Truth):
                 self._truth(msg)
             elif isinstance(msg, pb.SensorFrame):

@@ -158,6 +158,10 @@ class ViewParams:
             view_every_ticks=view_every_ticks(cfg.logging.view_hz, cfg.sim.dt_s),
         )
 
+    def on_view_tick(self, msg: Message) -> bool:
+        """Whether ``msg`` is of a tick the views draw (every ``view_every_ticks``-th)."""
+        return int(getattr(msg, "tick", 0)) % self.view_every_ticks == 0
+
 
 # ---------------------------------------------------------------------------------------------------
 # foxglove messages
@@ -287,7 +291,7 @@ class ViewBuilder:
         tracked on every message.
         """
         out: list[ViewRecord] = []
-        if int(getattr(msg, "tick", 0)) % self.params.view_every_ticks:
+        if not self.params.on_view_tick(msg):
             pass
         elif isinstance(msg, pb.Truth):
             out.extend(self._truth(msg))
