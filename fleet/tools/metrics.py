@@ -177,10 +177,9 @@ class TrialMetrics:
         if r is None:
             return
         tick = int(c.tick)
-        if c.total_particles:
-            r.cloud_mean[tick] = (c.metrics.mean_x_m, c.metrics.mean_y_m)  # the whole cloud's, every tick
         r.force[tick] = (c.metrics.force_x, c.metrics.force_y)
         if c.total_particles:
+            r.cloud_mean[tick] = (c.metrics.mean_x_m, c.metrics.mean_y_m)  # the whole cloud's, every tick
             r.live[tick] = c.metrics.live_particles / c.total_particles
         cleared = "map_cleared" in c.events
         if cleared and not r.cleared_before:
