@@ -134,7 +134,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from fleet.maps import MapError, load_map
 
     default = Path(__file__).resolve().parents[2] / "shared" / "maps" / "hospital_section.yaml"
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m simserver.bench", description=__doc__.splitlines()[0])
     ap.add_argument("map", nargs="?", default=str(default), help="ROS map_server YAML")
     ap.add_argument("--seconds", type=float, default=60.0, help="simulated seconds per team size")
     ap.add_argument("--robots", type=int, nargs="+", default=[1, 4, 16, 40])

@@ -1,5 +1,6 @@
 """``--set PATH=VALUE`` overrides: applied to the file's mapping, validated by the same schema."""
 
+import json
 import os
 import subprocess
 import sys
@@ -216,3 +217,21 @@ def test_python_dash_m_fleet_is_the_fleet_command():
     proc = subprocess.run([sys.executable, "-m", "fleet", "check", str(DEMO)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.startswith(f"{DEMO}: ok (2 robots")
+
+
+def test_fleet_bench_passes_the_benchmarks_own_options_on():
+    """``fleet bench WHAT ...``: what follows the benchmark's name reaches the benchmark (its map, team
+    sizes, length), and ``--help`` there is the benchmark's own."""
+    proc = subprocess.run(
+        [*FLEET, "bench", "sim", "--json", str(A1), "--seconds", "2", "--robots", "1", "2"],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    rows = [json.loads(line)["sim"] for line in proc.stdout.splitlines()]
+    assert [(r["map"], r["robots"], r["ticks"]) for r in rows] == [
+        ("a1_figure8", 1, 20),
+        ("a1_figure8", 2, 20),
+    ]
+    helped = subprocess.run([*FLEET, "bench", "fleet", "--help"], capture_output=True, text=True)
+    assert helped.returncode == 0 and "--robots" in helped.stdout and "--ticks" in helped.stdout

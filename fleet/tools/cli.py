@@ -11,7 +11,7 @@
     fleet experiment FILE [--trials N] [--workers K] [--out DIR] [--resume] [--keep-logs] [--cluster ADDR]
     fleet check CONFIG [--set PATH=VALUE ...]
     fleet map CONFIG [--png OUT] [--set PATH=VALUE ...]
-    fleet bench {controller,sim,fleet} [--json]
+    fleet bench {controller,sim,fleet} [--json] [the benchmark's own options]
 
 Exit codes: 0 success, 1 a run or process failed, 2 a bad config or bad arguments (one line on stderr
 naming the file, the field and the fix), 3 (``fleet run`` only) the run finished but lost a robot whose
@@ -200,7 +200,7 @@ def _cmd_bench(ns: argparse.Namespace) -> int:
     module = {"controller": "controller.bench", "sim": "simserver.bench", "fleet": "fleet.tools.fleetbench"}[
         ns.what
     ]
-    argv = [sys.executable, "-m", module] + (["--json"] if ns.json else [])
+    argv = [sys.executable, "-m", module, *(["--json"] if ns.json else []), *ns.options]
     return subprocess.call(argv)
 
 
@@ -404,6 +404,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("what", choices=("controller", "sim", "fleet"))
     bench.add_argument("--json", action="store_true", help="print one JSON object")
+    bench.add_argument(
+        "options",
+        nargs=argparse.REMAINDER,
+        help="the benchmark's own options, passed on (fleet bench WHAT --help lists them; e.g. "
+        "fleet bench fleet --robots 4 --ticks 600)",
+    )
     bench.set_defaults(fn=_cmd_bench)
     return p
 

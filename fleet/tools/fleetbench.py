@@ -116,7 +116,7 @@ def bench_one(robots: int, ticks: int) -> dict[str, object]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="fleet bench fleet", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m fleet.tools.fleetbench", description=__doc__.split("\n\n")[0])
     p.add_argument(
         "--ticks", type=int, default=300, help="ticks per fleet run (default 300: 30 s of sim time)"
     )
