@@ -118,6 +118,7 @@ class ControllerNode:
         self.laser = cfg.sensors.laser
         self.fid = cfg.sensors.fiducial
         self.step_wall_s = 0.0  # wall time spent in step(): decode, brain, encode, publish
+        self.step_cpu_s = 0.0  # the same on this thread's CPU clock (what a step costs on a shared machine)
         self.realtime = cfg.sim.mode == "realtime"
         self.latest_share: dict[str, pb.Share] = {}  # realtime: act on the newest share of each teammate
         self.skipped = 0  # realtime: sense frames superseded before this controller got to them
@@ -475,11 +476,13 @@ class ControllerNode:
                         self.drops.stats(self.malformed),
                     )
                     self.log.info(
-                        "run over at tick %d; malformed messages dropped: %d; %.2f ms a step; %d frames skipped; "
+                        "run over at tick %d; malformed messages dropped: %d; %.2f ms a step (%.2f ms of CPU); "
+                        "%d frames skipped; "
                         "%d duplicates received; re-published %d times",
                         self.tick,
                         self.malformed,
                         1e3 * self.step_wall_s / max(1, steps),
+                        1e3 * self.step_cpu_s / max(1, steps),
                         self.skipped,
                         self.duplicates,
                         self.repeats,
@@ -494,9 +497,10 @@ class ControllerNode:
                 self.tick = newest
             stepped = False
             while self.ready(self.tick) or (self.realtime and self.tick in self.senses):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.thread_time()
                 self.step(self.tick)
                 self.step_wall_s += time.perf_counter() - t0
+                self.step_cpu_s += time.thread_time() - c0
                 steps += 1
                 self.tick += 1
                 stepped = True

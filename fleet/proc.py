@@ -136,13 +136,16 @@ def run_main(fn: Callable[[], int]) -> None:
 
     With ``FLEET_PROFILE=DIR`` in the environment the process runs under cProfile and writes
     ``DIR/<prog>-<pid>.prof`` (read it with ``python -m pstats``), for finding where a tick goes.
+    The clock is the process's CPU time (every thread's, zenoh's own included), not the wall: on a
+    shared machine, and in lockstep where most of a process's wall time is waiting, only CPU time says
+    what a tick costs. CPU the zenoh threads spend while Python waits is charged to the wait.
     """
     profile_dir = os.environ.get("FLEET_PROFILE")
     profiler = None
     if profile_dir:
         import cProfile
 
-        profiler = cProfile.Profile()
+        profiler = cProfile.Profile(time.process_time)
         profiler.enable()
     try:
         code = fn()
