@@ -9,6 +9,7 @@ and that the MCAP's Foxglove view channels come out of ``rerun mcap convert`` as
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import subprocess
@@ -125,13 +126,27 @@ def test_map_image_puts_the_highest_row_on_top():
     assert rerun_log.map_image_translation(grid) == (-1.0, 0.5, 0.0)
 
 
-def test_body_outline_turns_with_the_heading():
-    poly = rerun_log.body_outline(1.0, 2.0, math.pi / 2, 2.0, 1.0)
-    assert poly.shape == (5, 2)
-    # local front-left corner (1, 0.5) turned by 90 deg is (-0.5, 1)
-    assert poly[0] == pytest.approx([0.5, 3.0])
-    assert poly[2] == pytest.approx([1.5, 1.0])  # rear-right (-1, -0.5) -> (0.5, -1)
-    assert poly[4] == pytest.approx(poly[0])
+def test_body_strip_is_the_outline_and_the_heading_mark_turned_by_the_heading():
+    strip = rerun_log.body_strip(1.0, 2.0, math.pi / 2, 2.0, 1.0, nose_m=1.5)
+    assert strip.shape == (8, 2)
+    segments = {
+        tuple(sorted((tuple(np.round(a, 9)), tuple(np.round(b, 9))))) for a, b in itertools.pairwise(strip)
+    }
+    # turned by 90 deg, local (u, v) -> (1 - v, 2 + u): front-left (1, 0.5) -> (0.5, 3), and so on
+    fl, rl, rr_, fr = (0.5, 3.0), (0.5, 1.0), (1.5, 1.0), (1.5, 3.0)
+    front_mid, centre, tip = (1.0, 3.0), (1.0, 2.0), (1.0, 3.5)
+    assert segments == {
+        tuple(sorted(pair))
+        for pair in [
+            (centre, front_mid),
+            (front_mid, fl),
+            (fl, rl),
+            (rl, rr_),
+            (rr_, fr),
+            (fr, front_mid),
+            (front_mid, tip),
+        ]
+    }
 
 
 def _sense(fov_beams=(1.0, 2.0, 8.0), fiducials=()) -> pb.SensorFrame:

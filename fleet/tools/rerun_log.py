@@ -129,12 +129,20 @@ def scale_marks(grid: Grid) -> tuple[list[NDArray[np.float32]], NDArray[np.float
     return lines, bar, label_xy, f"{bar_m:g} m"
 
 
-def body_outline(
-    x_m: float, y_m: float, theta_rad: float, length_m: float, width_m: float
+NOSE_M = 0.45  # the heading mark: from the body's centre this far ahead
+
+
+def body_strip(
+    x_m: float, y_m: float, theta_rad: float, length_m: float, width_m: float, nose_m: float = NOSE_M
 ) -> NDArray[np.float64]:
-    """The closed outline (5, 2) of a length x width box centred at (x, y) and turned by theta; map frame."""
+    """The body's outline and its heading mark as one line strip (8, 2), map frame: from the centre to
+    the middle of the front edge, round the outline back to it, then on to the nose's tip. The same
+    segments as the closed outline and a centre-to-tip line, in one strip that rerun takes as one
+    array (a list of strips costs a conversion each)."""
     hl, hw = 0.5 * length_m, 0.5 * width_m
-    local = np.array([[hl, hw], [-hl, hw], [-hl, -hw], [hl, -hw], [hl, hw]])
+    local = np.array(
+        [[0.0, 0.0], [hl, 0.0], [hl, hw], [-hl, hw], [-hl, -hw], [hl, -hw], [hl, 0.0], [nose_m, 0.0]]
+    )
     c, s = math.cos(theta_rad), math.sin(theta_rad)
     return np.column_stack([x_m + c * local[:, 0] - s * local[:, 1], y_m + s * local[:, 0] + c * local[:, 1]])
 
@@ -399,11 +407,10 @@ class RunLogger:
         """Log one wire message: poses, scans, clouds and the plots every ``view_every_ticks`` ticks,
         as the Foxglove views (:mod:`fleet.tools.views`) and the cloud's points on the wire come;
         events always."""
-        stamp = int(getattr(msg, "stamp_ns", 0))
-        self._time(stamp)
         if isinstance(msg, pb.SensorFrame):
             self.robot_xy[msg.robot_id] = (msg.odom.x_m, msg.odom.y_m)
-        if self.params.on_view_tick(msg):
+        if self.params.on_view_tick(msg) and isinstance(msg, pb.Truth | pb.SensorFrame | pb.Cloud):
+            self._time(int(msg.stamp_ns))  # events set their own times: nothing else is drawn now
             if isinstance(msg, pb.Truth):
                 self._truth(msg)
             elif isinstance(msg, pb.SensorFrame):
@@ -429,9 +436,8 @@ class RunLogger:
         p = self.params
         for b in t.robots:
             x, y, th = b.pose.x_m, b.pose.y_m, b.pose.theta_rad
-            outline = to_view_xy(body_outline(x, y, th, p.body_length_m, p.body_width_m))
-            nose = to_view_xy([[x, y], [x + 0.45 * math.cos(th), y + 0.45 * math.sin(th)]])
-            self.rec.log(robot_path(b.id, "body"), rr.LineStrips2D.from_fields(strips=[outline, nose]))
+            body = to_view_xy(body_strip(x, y, th, p.body_length_m, p.body_width_m))
+            self.rec.log(robot_path(b.id, "body"), rr.LineStrips2D.from_fields(strips=body[np.newaxis]))
             self.rec.log(robot_path(b.id, "marker"), rr.Points2D.from_fields(positions=to_view_xy([[x, y]])))
         if t.target_present:
             xy = to_view_xy([[t.target.x_m, t.target.y_m]])
@@ -447,12 +453,15 @@ class RunLogger:
         if len(s.scan.ranges_m):
             origin = to_view_xy([s.odom.x_m, s.odom.y_m])
             ends = to_view_xy(scan_endpoints(s))
-            rays = np.stack([np.broadcast_to(origin, ends.shape), ends], axis=1)
-            self.rec.log(robot_path(rid, "scan"), rr.LineStrips2D.from_fields(strips=rays))
+            # every beam a line from the robot to its end, drawn as one strip there and back (origin,
+            # end 0, origin, end 1, ...): the same lines as a strip a beam, at one conversion, not 180
+            rays = np.empty((2 * len(ends), 2), dtype=np.float32)
+            rays[0::2], rays[1::2] = origin, ends
+            self.rec.log(robot_path(rid, "scan"), rr.LineStrips2D.from_fields(strips=rays[np.newaxis]))
             poly = to_view_xy(
                 footprint_polygon(s, self.params.fiducial_range_m, self.params.fiducial_fov_rad)
             )
-            self.rec.log(robot_path(rid, "footprint"), rr.LineStrips2D.from_fields(strips=[poly]))
+            self.rec.log(robot_path(rid, "footprint"), rr.LineStrips2D.from_fields(strips=poly[np.newaxis]))
         if len(s.fiducials):
             self.rec.log(
                 robot_path(rid, "sighting"), rr.Points2D.from_fields(positions=to_view_xy(sighting_xy(s)))
