@@ -229,6 +229,15 @@ class Brain:
     ``grid`` is the planning grid (the paper's 15 cm) with its blocked cells; ``free`` the reachable free
     space the target can occupy (bool, the grid's shape); ``sensors`` the robot's sensor geometry for
     the run. All randomness is drawn from ``rng``.
+
+    ``sight_grid`` is the map the sensors see: the simulator's own map at its resolution (default:
+    ``grid``). The footprints this robot cannot take from its own scan, its teammates' above all, are
+    ray cast on it, so that the footprint it models for a teammate is what that teammate's sensor saw.
+    On the planning grid a model misses part of it: downsampling keeps thin walls closed by growing
+    them, so a fan of rays past a wall's end stops at the grown cell. Over 300 random poses in B1 the
+    model on the 15 cm grid missed a median 2.6 % of the cells the robot's own scan saw (up to 62 %,
+    beside a wall's end), on the 5 cm map 0 % (at most 1 %); the particles a teammate's sensor cleared
+    stayed in this robot's cloud, and in ``particles`` mode came back to the teammate in the next share.
     """
 
     def __init__(
@@ -238,6 +247,7 @@ class Brain:
         params: BrainParams,
         sensors: SensorGeometry,
         rng: np.random.Generator,
+        sight_grid: Grid | None = None,
     ) -> None:
         free = np.asarray(free, dtype=bool)
         if free.shape != grid.blocked.shape:
@@ -246,6 +256,7 @@ class Brain:
         if not free.any():
             raise ValueError("free has no free cell: the target would have nowhere to be")
         self.grid = grid
+        self.sight_grid = grid if sight_grid is None else sight_grid
         self.free = free
         self.p = params
         self.sensors = sensors
@@ -336,7 +347,7 @@ class Brain:
         footprint stops at them)."""
         g = self.sensors
         own = own_footprint(
-            self.grid,
+            self.sight_grid,
             obs.x_m,
             obs.y_m,
             obs.theta_rad,
@@ -349,7 +360,9 @@ class Brain:
         )
         poses = [(m.x_m, m.y_m, m.theta_rad, m.fov_rad, m.range_m) for m in mates]
         bodies = np.array([(obs.x_m, obs.y_m), *((m.x_m, m.y_m) for m in mates)], dtype=np.float64)
-        mate_fps = teammate_footprints(self.grid, poses, self.p.teammate_rays, bodies, self.p.body_radius_m)
+        mate_fps = teammate_footprints(
+            self.sight_grid, poses, self.p.teammate_rays, bodies, self.p.body_radius_m
+        )
         return [own, *mate_fps]
 
     def _negative_information(self, footprints: list[Footprint]) -> _Weights:

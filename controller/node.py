@@ -115,6 +115,7 @@ class ControllerNode:
         self.view_every = view_every_ticks(cfg.logging.view_hz, cfg.sim.dt_s)  # cloud points on these ticks
         self.brain: Brain | None = None
         self.grid: Grid | None = None
+        self.sight_grid: Grid | None = None  # the simulator's map as it sent it (Brain's sight_grid)
         self.laser = cfg.sensors.laser
         self.fid = cfg.sensors.fiducial
         self.step_wall_s = 0.0  # wall time spent in step(): decode, brain, encode, publish
@@ -162,7 +163,8 @@ class ControllerNode:
         self.bus.watch_alive(self.keys.alive_all(), self.inbox)
 
     def fetch_map(self) -> Grid | None:
-        """Wait for the simulator's liveliness token, then query its map."""
+        """Wait for the simulator's liveliness token, then query its map: the planning grid made from
+        it is returned, the map itself kept as ``sight_grid`` (what the sensors see, :class:`Brain`)."""
         deadline = time.monotonic() + MAP_TIMEOUT_S
         while not self.stop and time.monotonic() < deadline:
             if SIMSERVER not in self.alive:
@@ -175,9 +177,8 @@ class ControllerNode:
                 self.log.error("the simulator is up but did not answer the map query")
                 return None
             try:
-                return planning_grid(
-                    wire.decode_map(payload), self.cfg.map.cell_m, self.cfg.map.min_obstacle_px
-                )
+                self.sight_grid = wire.decode_map(payload)
+                return planning_grid(self.sight_grid, self.cfg.map.cell_m, self.cfg.map.min_obstacle_px)
             except wire.WireError as exc:
                 self.log.error("the simulator's map does not decode: %s", exc)
                 return None
@@ -388,6 +389,7 @@ class ControllerNode:
                 self.params,
                 self.sensor_geometry(s),
                 rng_for(self.cfg.sim.seed, Stream.CONTROLLER, self.index),
+                sight_grid=self.sight_grid,
             )
         result = self.brain.step(self.observation(s), self.teammates(tick, (s.odom.x_m, s.odom.y_m)))
         for key in [k for k in self.shares if k[0] < delayed_tick(tick, self.comms)]:
