@@ -8,8 +8,8 @@
 # way it turns) and it is at least 8 m of map distance (the fiducial finder's range) from each of them,
 # judged against all four
 # robots whatever the team size, so trial i has the same target start and path in every condition.
-# With one robot there is no one to coordinate with: 1/none and 1/pose are the same run (both are
-# kept, so the table has every cell; Table 4 compares coordinated teams with the one robot).
+# With one robot there is no one to coordinate with (see `exclude`); Table 4 compares coordinated
+# teams with the one robot.
 name: b2
 title: "B2: locating the target with 1 to 4 robots, with and without coordination"
 source: "Section 5.4, Tables 3 and 4, Figure 15"
@@ -20,6 +20,10 @@ set:
 conditions:
   robots: [1, 2, 3, 4]
   comms.mode: [none, pose]
+# One robot has no teammate to share with: 1/none and 1/pose are the same search (the same first
+# sighting, path and contacts in all 30 seeds of an earlier run), so the paper's seven conditions;
+# 1/pose is the one the comparisons name.
+exclude: [1/none]
 trials: 50
 seed_base: 1
 stop: first_observation

@@ -188,3 +188,32 @@ stop: duration
         rows = run_trial(trial, str(exp.base), None)
         by_cond[trial.condition.id] = {(r["exit_code"], r["valid"]) for r in rows}
     assert by_cond == {"continue": {(3, True)}, "stop": {(1, False)}}
+
+
+def test_exclude_leaves_conditions_out_of_the_matrix(tmp_path):
+    path = write_experiment(tmp_path, extra="exclude: [none]\n")
+    path.write_text(path.read_text().replace("a: none, b: pose", "a: pose, b: pose"))
+    assert [c.id for c in load_experiment(path).conditions] == ["pose"]
+
+
+def test_the_paper_b2_has_its_seven_conditions():
+    e = load_experiment(ROOT / "experiments" / "b2.yaml")
+    ids = [c.id for c in e.conditions]
+    assert len(ids) == 7 and "1/none" not in ids and "1/pose" in ids
+
+
+@pytest.mark.parametrize(
+    ("exclude", "says"),
+    [
+        ("[nope]", "exclude[0]: 'nope' is no condition of the matrix; its conditions are none, pose"),
+        ("[none, pose]", "exclude: excludes every condition of the matrix"),
+        ("none", "exclude: expected a list of condition ids"),
+    ],
+)
+def test_a_bad_exclude_is_one_line(tmp_path, exclude, says):
+    from fleet.tools.experiment import ExperimentError
+
+    path = write_experiment(tmp_path, extra=f"exclude: {exclude}\n")
+    with pytest.raises(ExperimentError) as info:
+        load_experiment(path)
+    assert str(info.value).startswith(f"{path}: ") and says in str(info.value), str(info.value)

@@ -15,6 +15,8 @@ The file::
     set: {sim.duration_s: 300}                # overrides for every trial (config paths, as --set)
     conditions:                               # the matrix: every combination is one condition
       comms.mode: [none, pose, particles]     # any config path; `robots: [1, 2]` = the first k robots
+    exclude: []                               # optional: condition ids left out of the matrix, e.g.
+                                              # [1/none] where 1/pose is the same run (one robot)
     trials: 10                                # trial i runs with seed seed_base + i in every condition
     seed_base: 1                              # (paired: the same target start and path everywhere)
     stop: duration                            # duration | first_observation | map_cleared
@@ -69,6 +71,7 @@ KEYS = (
     "base",
     "set",
     "conditions",
+    "exclude",
     "trials",
     "seed_base",
     "stop",
@@ -201,6 +204,16 @@ def load_experiment(path: str | Path) -> Experiment:
         Condition("/".join(str(v) for v in combo), dict(zip(fields, combo, strict=True)))
         for combo in product(*(matrix[k] for k in fields))
     ]
+    exclude = data.get("exclude", []) or []
+    if not isinstance(exclude, list):
+        raise bad("exclude", "expected a list of condition ids, e.g. [1/none]")
+    for i, cid in enumerate(exclude):
+        if str(cid) not in {c.id for c in conditions}:
+            names = ", ".join(c.id for c in conditions)
+            raise bad(f"exclude[{i}]", f"{cid!r} is no condition of the matrix; its conditions are {names}")
+    conditions = [c for c in conditions if c.id not in {str(cid) for cid in exclude}]
+    if not conditions:
+        raise bad("exclude", "excludes every condition of the matrix; leave at least one")
     checked = []
     for cond in conditions:
         sets_c = [*overrides, f"sim.stop_when={stop}", *(_override(k, v) for k, v in cond.params.items())]
