@@ -93,6 +93,12 @@ def test_controller_answers_each_sense_and_drops_malformed_input(tmp_path):
     assert [c.tick for c in got] == [0, 1]
     assert len(got[0].xy_m) == 2 * 200 and len(got[1].xy_m) == 0  # cloud_max_points 200 of the 300
     assert all(c.total_particles == 300 and 0 < c.metrics.mean_x_m < 20 for c in got)
+    # the brain plans on the 15 cm grid and casts footprints on the map the simulator sent (5 cm)
+    assert node.brain is not None
+    assert (
+        node.brain.grid.cell_m == cfg.map.cell_m and node.brain.sight_grid.cell_m == load_map(A1).grid.cell_m
+    )
+    assert np.array_equal(node.brain.sight_grid.blocked, load_map(A1).grid.blocked)
 
 
 def test_controller_declares_its_token_only_after_the_warm_up(tmp_path, monkeypatch):
