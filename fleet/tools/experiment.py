@@ -207,11 +207,13 @@ def load_experiment(path: str | Path) -> Experiment:
     exclude = data.get("exclude", []) or []
     if not isinstance(exclude, list):
         raise bad("exclude", "expected a list of condition ids, e.g. [1/none]")
+    matrix_ids = [c.id for c in conditions]
     for i, cid in enumerate(exclude):
-        if str(cid) not in {c.id for c in conditions}:
-            names = ", ".join(c.id for c in conditions)
+        if str(cid) not in matrix_ids:
+            names = ", ".join(matrix_ids)
             raise bad(f"exclude[{i}]", f"{cid!r} is no condition of the matrix; its conditions are {names}")
-    conditions = [c for c in conditions if c.id not in {str(cid) for cid in exclude}]
+    excluded = {str(cid) for cid in exclude}
+    conditions = [c for c in conditions if c.id not in excluded]
     if not conditions:
         raise bad("exclude", "excludes every condition of the matrix; leave at least one")
     checked = []
