@@ -53,8 +53,14 @@ class BrainParams:
       paper's experiments: 1/3 and 1). While the target is seen both sides use sigma2 (the paper:
       "when the target is observed sigma1 would be equal to sigma2").
     - ``heading_noise_rad``: standard deviation of the Gaussian added to each particle's heading every tick.
-      17 degrees (0.2967 rad, the config's ``controller.heading_noise_deg``) per 0.1 s tick: headings decorrelate within about a second, so a lost target's
-      cloud fills a corridor junction in every direction rather than shooting straight on.
+      8 degrees (the config's ``controller.heading_noise_deg``) per 0.1 s tick. After k ticks a heading
+      keeps exp(-k sigma^2 / 2) of its direction: about ten seconds at 8 degrees, about two at 17 (the
+      value used before). Section 2.2.1 expects "the current motion of the target [to be] the same as
+      its previously observed motion"; with 17 degrees the cloud of a target lost walking away only
+      diffused, fell metres behind it within 20 s, and the footprints then swept it away as a false
+      "map cleared" (a B2 tracking trial, seed 5; ``tests/test_controller_lost_walker.py``: 1-2 % of the
+      cloud within 1.5 m of the walker after 20 s at 17 degrees, 12-15 % at 8). A particle stopped by
+      a wall turns away from it as its heading wanders: 90 degrees takes about (90 / 8)^2 ticks, 13 s.
     - ``obs_noise_m``: standard deviation of the positive-information Gaussian around a measured target
       position (section 2.2.2, case 2). 0.3 m: the target's radius plus fiducial noise.
     - ``obs_heading_noise_rad``: standard deviation of the Gaussian on a particle's heading against the

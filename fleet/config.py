@@ -259,7 +259,7 @@ class ControllerConfig:
     prior_speed_mps: float = _f(0.3, lo=0.0, hi=10.0, help="r_t/dt before any observation")
     sigma1_ratio: float = _f(1.0 / 3.0, lo=0.0, hi=10.0, help="sigma1 = ratio * mu (paper: 1/3)")
     sigma2_ratio: float = _f(1.0, lo=0.0, hi=10.0, help="sigma2 = ratio * mu (paper: 1)")
-    heading_noise_deg: float = _f(17.0, lo=0.0, hi=180.0)
+    heading_noise_deg: float = _f(8.0, lo=0.0, hi=180.0, help="Gaussian on each particle's heading, per tick")
     obs_noise_m: float = _f(0.3, lo=0.001, hi=100.0, help="Gaussian of positive information")
     inertia_weight: float = _f(0.5, lo=0.0, hi=100.0, help="section 6.2 heading term")
     max_speed_mps: float = _f(0.2, lo=0.0, hi=10.0, lo_open=True, help="paper: searchers move at 0.2 m/s")

@@ -22,7 +22,7 @@ def default_config(tmp_path: Path, overrides: tuple[str, ...] = ()) -> FleetConf
 def test_the_default_config_maps_to_the_documented_brain_values(tmp_path):
     p = BrainParams.from_config(default_config(tmp_path), "r2")
     assert p == BrainParams()  # the benchmark and the brain tests run what a real run runs
-    assert p.heading_noise_rad == pytest.approx(math.radians(17.0)) == pytest.approx(0.2967, abs=1e-4)
+    assert p.heading_noise_rad == pytest.approx(math.radians(8.0)) == pytest.approx(0.1396, abs=1e-4)
     assert (p.particles, p.force_subset, p.sigma_m, p.lookahead_m) == (2000, 200, 3.0, 0.8)
     assert (p.prior_speed_mps, p.sigma1_ratio, p.sigma2_ratio, p.obs_noise_m) == (0.3, 1.0 / 3.0, 1.0, 0.3)
     assert (p.inertia_weight, p.max_speed_mps, p.robot_radius_m) == (0.5, 0.2, 0.3)

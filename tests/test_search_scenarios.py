@@ -64,12 +64,13 @@ def test_two_coordinated_robots_find_a_wandering_target(tmp_path):
 def test_with_no_target_the_robots_clear_the_map_and_say_so(tmp_path):
     # A target that could be anywhere and as fast as 0.3 m/s outruns two searchers at 0.2 m/s on a map
     # with loops (the cloud regrows behind them); the paper's A2 corridors are easier. A prior speed of
-    # 0.1 m/s models a slower intruder, and the team then clears the cave (seed 2: both by 396 s).
+    # 0.1 m/s models a slower intruder, and the team then clears the cave (seed 2: r1 at 281 s, r2 at
+    # 451 s; at 17 degrees of heading noise a tick both by 396 s, the cloud then diffusing more slowly).
     log = run(
         tmp_path,
         "cave-empty",
         "{behaviour: none}",
-        420.0,
+        500.0,
         "{particles: 500, force_subset: 200, prior_speed_mps: 0.1}",
     )
     cleared_at: dict[str, float] = {}
