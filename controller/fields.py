@@ -48,7 +48,6 @@ from dataclasses import dataclass, field
 
 import numba
 import numpy as np
-import scipy.ndimage
 from numpy.typing import NDArray
 
 from fleet.grid import Grid, cast_rays_unchecked, cell_center_m, cell_index, flood_fill
@@ -176,10 +175,9 @@ class FieldCache:
         self.lookahead_m = lookahead_m
         self.sight_range_m = sight_range_m
         self.sight_rays = sight_rays
-        # nearest free cell of every cell (itself when free), for snapping a robot's pose
-        _, idx = scipy.ndimage.distance_transform_edt(self.blocked, return_indices=True)
-        self._near_r = idx[0].astype(np.int64)
-        self._near_c = idx[1].astype(np.int64)
+        # nearest free cell of every cell, for snapping a robot's pose: built the first time a robot
+        # stands in a cell outside the free space (rare), so scipy is imported only then
+        self._near: tuple[NDArray[np.int64], NDArray[np.int64]] | None = None
         self._fields: dict[str, MapField] = {}
         self.fills = 0
 
@@ -188,7 +186,14 @@ class FieldCache:
         g = self.grid
         r = min(max(cell_index(y_m, g.origin_y_m, g.cell_m), 0), g.rows - 1)
         c = min(max(cell_index(x_m, g.origin_x_m, g.cell_m), 0), g.cols - 1)
-        return int(self._near_r[r, c]), int(self._near_c[r, c])
+        if not self.blocked[r, c]:
+            return r, c
+        if self._near is None:
+            import scipy.ndimage  # here, not at the top: its import costs every process 0.2 s of CPU
+
+            _, idx = scipy.ndimage.distance_transform_edt(self.blocked, return_indices=True)
+            self._near = (idx[0].astype(np.int64), idx[1].astype(np.int64))
+        return int(self._near[0][r, c]), int(self._near[1][r, c])
 
     def get(self, key: str, x_m: float, y_m: float, slack_steps: int = 0) -> MapField:
         """The fill for robot ``key`` at (x_m, y_m), recomputed only if its source cell changed.

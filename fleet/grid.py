@@ -44,7 +44,7 @@ other work running; the benchmark is a throwaway script, never a unit test):
 
 - ``flood_fill`` of a 467 x 127 grid (70 m x 19 m at 0.15 m, 59,309 cells; walls with doors, all
   55,722 free cells reached, up to 678 steps): 0.28-0.30 ms (0.26 ms with no walls).
-- ``reachable`` on the same grid: 0.27 ms. ``distance_transform_m`` (scipy): 2.1 ms.
+- ``reachable`` on the same grid: 0.27 ms. ``distance_transform_m``: 2.1 ms with scipy's transform (since replaced by the kernel here).
 - ``cast_rays``, 720 rays of 8 m on a 0.05 m grid (all misses, so every ray walks its full ~200 cells):
   0.24 ms; ``cast_scan`` of 180 beams: 0.07 ms.
 - ``line_of_sight``, 4000 segments of up to 8 m on the 0.15 m grid: 0.41 ms.
@@ -61,7 +61,6 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-import scipy.ndimage
 from numpy.typing import ArrayLike, NDArray
 
 
@@ -338,14 +337,131 @@ def reachable(blocked: NDArray[np.bool_], seeds_rc: Sequence[tuple[int, int]]) -
 def distance_transform_m(blocked: NDArray[np.bool_], cell_m: float) -> NDArray[np.float64]:
     """Metres from each cell centre to the nearest blocked cell centre (0 on blocked cells).
 
-    scipy's exact Euclidean distance transform. The array is padded with one ring of blocked cells first,
+    The exact Euclidean distance transform (:func:`_squared_edt_kernel`, the same values as scipy's). The array is padded with one ring of blocked cells first,
     because outside the grid counts as blocked: a free cell on the border is ``cell_m`` from the outside.
     """
     blocked = _check_blocked(blocked)
     cell = _check_finite_scalar(cell_m, "cell_m", positive=True)
-    padded = np.pad(~blocked, 1, mode="constant", constant_values=False)
-    edt = scipy.ndimage.distance_transform_edt(padded)
+    padded = np.pad(blocked, 1, mode="constant", constant_values=True)
+    edt = np.sqrt(_squared_edt_kernel(padded))
     return np.ascontiguousarray(edt[1:-1, 1:-1] * cell, dtype=np.float64)
+
+
+@numba.njit(cache=True)
+def _squared_edt_kernel(blocked: NDArray[np.bool_]) -> NDArray[np.float64]:
+    """Exact squared Euclidean distance, in cells, from each cell to the nearest ``blocked`` cell
+    (Felzenszwalb and Huttenlocher 2012: a 1-D lower envelope of parabolas along the rows, then along the
+    columns). Every value is an integer held exactly in a float64, so its square root is the same
+    number scipy's ``distance_transform_edt`` gives; a grid with nothing blocked reads inf."""
+    rows, cols = blocked.shape
+    inf = np.inf
+    g = np.empty((rows, cols), np.float64)
+    for r in range(rows):
+        for c in range(cols):
+            g[r, c] = 0.0 if blocked[r, c] else inf
+    n = max(rows, cols)
+    f = np.empty(n, np.float64)
+    d = np.empty(n, np.float64)
+    v = np.empty(n, np.int64)
+    z = np.empty(n + 1, np.float64)
+    for c in range(cols):  # along each column first (any order gives the same exact values)
+        for r in range(rows):
+            f[r] = g[r, c]
+        _envelope(f, rows, d, v, z)
+        for r in range(rows):
+            g[r, c] = d[r]
+    for r in range(rows):
+        for c in range(cols):
+            f[c] = g[r, c]
+        _envelope(f, cols, d, v, z)
+        for c in range(cols):
+            g[r, c] = d[c]
+    return g
+
+
+@numba.njit(cache=True)
+def _envelope(f, n, d, v, z):
+    """d[q] = min over p of (q - p)^2 + f[p], for q < n; f may hold inf (no site)."""
+    k = -1
+    for q in range(n):
+        if f[q] == np.inf:
+            continue
+        if k < 0:
+            k = 0
+            v[0] = q
+            z[0] = -np.inf
+            z[1] = np.inf
+            continue
+        while True:
+            p = v[k]
+            s = ((f[q] + q * q) - (f[p] + p * p)) / (2.0 * (q - p))
+            if s <= z[k]:
+                k -= 1
+                if k < 0:
+                    break
+            else:
+                break
+        k += 1
+        v[k] = q
+        z[k] = s if k > 0 else -np.inf
+        z[k + 1] = np.inf
+    if k < 0:
+        for q in range(n):
+            d[q] = np.inf
+        return
+    j = 0
+    for q in range(n):
+        while z[j + 1] < q:
+            j += 1
+        p = v[j]
+        d[q] = (q - p) * (q - p) + f[p]
+
+
+def label_regions(mask: NDArray[np.bool_], eight: bool = False) -> tuple[NDArray[np.int32], int]:
+    """Connected regions of ``mask``: (labels, count), 0 outside ``mask`` and 1..count inside, numbered in
+    row-major order of each region's first cell, as ``scipy.ndimage.label`` numbers them. 4-connected,
+    or 8-connected with ``eight``. A numba flood fill: it spares every process scipy's import."""
+    m = np.ascontiguousarray(mask, dtype=np.bool_)
+    if m.ndim != 2:
+        raise ValueError(f"label_regions: mask must be 2-D (got shape {m.shape})")
+    labels = np.zeros(m.shape, np.int32)
+    count = _label_kernel(m, labels, eight)
+    return labels, int(count)
+
+
+@numba.njit(cache=True)
+def _label_kernel(mask: NDArray[np.bool_], labels: NDArray[np.int32], eight: bool) -> int:
+    rows, cols = mask.shape
+    queue = np.empty(rows * cols, np.int64)
+    count = 0
+    for start in range(rows * cols):
+        r0 = start // cols
+        c0 = start - r0 * cols
+        if not mask[r0, c0] or labels[r0, c0] != 0:
+            continue
+        count += 1
+        labels[r0, c0] = count
+        head = 0
+        tail = 1
+        queue[0] = start
+        while head < tail:
+            i = queue[head]
+            head += 1
+            r = i // cols
+            c = i - r * cols
+            for dr in range(-1, 2):
+                for dc in range(-1, 2):
+                    if dr == 0 and dc == 0:
+                        continue
+                    if not eight and dr != 0 and dc != 0:
+                        continue
+                    rr = r + dr
+                    cc = c + dc
+                    if 0 <= rr < rows and 0 <= cc < cols and mask[rr, cc] and labels[rr, cc] == 0:
+                        labels[rr, cc] = count
+                        queue[tail] = rr * cols + cc
+                        tail += 1
+    return count
 
 
 # --------------------------------------------------------------------------------------------------

@@ -45,9 +45,8 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 from PIL import Image, UnidentifiedImageError
-from scipy import ndimage
 
-from fleet.grid import Grid, distance_transform_m
+from fleet.grid import Grid, distance_transform_m, label_regions
 
 __all__ = [
     "CELL_FREE",
@@ -75,7 +74,6 @@ DEFAULT_FREE_THRESH = 0.196
 MODES = ("trinary", "scale", "raw")
 _KNOWN_FIELDS = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode")
 _INTEGER_MULTIPLE_TOL = 1e-6
-_FOUR_CONNECTED = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=bool)
 
 
 class MapError(ValueError):
@@ -371,7 +369,7 @@ def free_space(grid: Grid, seeds_xy: Iterable[Sequence[float]]) -> NDArray[np.bo
     seeds = np.asarray(list(seeds_xy), dtype=np.float64).reshape(-1, 2)
     if seeds.shape[0] == 0:
         raise ValueError("free_space: give at least one seed point (x_m, y_m) in free space")
-    labels, _ = ndimage.label(~np.asarray(grid.blocked, dtype=bool), structure=_FOUR_CONNECTED)
+    labels, _ = label_regions(~np.asarray(grid.blocked, dtype=bool))
     row, col = grid.cell_of(seeds[:, 0], seeds[:, 1])
     inside = grid.inside(row, col)
     seed_labels = []
@@ -427,7 +425,6 @@ def start_cells(grid: Grid, clearance_m: float) -> NDArray[np.bool_]:
 CELL_FREE, CELL_WALL, CELL_UNKNOWN, CELL_OUTSIDE = 0, 1, 2, 3
 EXTERIOR_MODES = ("free", "outside")
 UNKNOWN_MODES = ("blocked", "free")
-_EIGHT_CONNECTED = np.ones((3, 3), dtype=bool)
 
 
 def border_free_cells(free: NDArray[np.bool_]) -> int:
@@ -443,7 +440,7 @@ def border_free_cells(free: NDArray[np.bool_]) -> int:
 def exterior(free: NDArray[np.bool_]) -> NDArray[np.bool_]:
     """bool[rows, cols]: the free cells 4-connected to the image border (an exterior drawn as free)."""
     f = np.asarray(free, dtype=bool)
-    labels, _ = ndimage.label(f, structure=_FOUR_CONNECTED)
+    labels, _ = label_regions(f)
     edge = np.concatenate([labels[0, :], labels[-1, :], labels[:, 0], labels[:, -1]])
     edge = np.unique(edge[edge > 0])
     return np.isin(labels, edge) if edge.size else np.zeros_like(f)
@@ -459,7 +456,7 @@ def despeckle(occupied: NDArray[np.bool_], min_px: int) -> NDArray[np.bool_]:
     occ = np.asarray(occupied, dtype=bool)
     if min_px <= 1 or not occ.any():
         return occ.copy()
-    labels, n = ndimage.label(occ, structure=_EIGHT_CONNECTED)
+    labels, n = label_regions(occ, eight=True)
     sizes = np.bincount(labels.ravel(), minlength=n + 1)
     small = sizes < min_px
     small[0] = False
@@ -587,7 +584,7 @@ def map_report(
         "unknown": float(np.count_nonzero((kind == CELL_UNKNOWN) & ~free)) / total,
         "outside": float(np.count_nonzero(kind == CELL_OUTSIDE)) / total,
     }
-    labels, n = ndimage.label(free, structure=_FOUR_CONNECTED)
+    labels, n = label_regions(free)
     sizes = np.bincount(labels.ravel(), minlength=n + 1)[1:] if n else np.zeros(0, dtype=np.int64)
     largest = int(sizes.max()) if n else 0
     seed_labels = set()

@@ -36,10 +36,9 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.ndimage
 from numpy.typing import NDArray
 
-from fleet.grid import Grid, distance_transform_m, reachable, wrap_angle_rad
+from fleet.grid import Grid, distance_transform_m, label_regions, reachable, wrap_angle_rad
 from simserver.geometry import (
     DISC,
     HIT_NONE,
@@ -461,7 +460,7 @@ def random_poses(
 
 def _largest_region(ok: NDArray[np.bool_]) -> NDArray[np.bool_]:
     """The largest 4-connected region of ``ok`` (ties: the lowest label, i.e. first in row-major order)."""
-    labels, count = scipy.ndimage.label(ok)
+    labels, count = label_regions(ok)
     sizes = np.bincount(labels.ravel(), minlength=count + 1)
     sizes[0] = 0
     return labels == int(np.argmax(sizes))

@@ -14,6 +14,7 @@ With 8 degrees the headings hold for about ten seconds, and part of the cloud wa
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -57,8 +58,9 @@ def walker_at(tick: int) -> tuple[float, float]:
 def share_near_the_walker(heading_noise_deg: float | None, seed: int) -> float:
     """The share of the cloud within 1.5 m of the walker after its 20 s out of sight."""
     fine, plan, free = b2_maps()
-    kw = {} if heading_noise_deg is None else {"heading_noise_rad": math.radians(heading_noise_deg)}
-    params = BrainParams(comm_mode="none", **kw)
+    params = BrainParams(comm_mode="none")
+    if heading_noise_deg is not None:
+        params = dataclasses.replace(params, heading_noise_rad=math.radians(heading_noise_deg))
     brain = Brain(plan, free, params, sensors(), np.random.default_rng(seed), sight_grid=fine)
     x, y, th = SEARCHER
     for tick in range(SEEN_TICKS + LOST_TICKS):
