@@ -48,7 +48,7 @@ other work running; the benchmark is a throwaway script, never a unit test):
 - ``cast_rays``, 720 rays of 8 m on a 0.05 m grid (all misses, so every ray walks its full ~200 cells):
   0.24 ms; ``cast_scan`` of 180 beams: 0.07 ms.
 - ``line_of_sight``, 4000 segments of up to 8 m on the 0.15 m grid: 0.41 ms.
-- Process start: ``import fleet.grid`` 0.35-0.45 s; loading its kernels from numba's cache 0.2 s
+- Process start: ``import fleet.grid`` 0.35-0.45 s (measured when it still imported scipy.ndimage); loading its kernels from numba's cache 0.2 s
   (about 2-3 s the first time, when they are compiled and cached).
 """
 
