@@ -392,18 +392,15 @@ def _envelope(f, n, d, v, z):
             z[0] = -np.inf
             z[1] = np.inf
             continue
-        while True:
+        while True:  # z[0] is -inf, so k never drops below 0
             p = v[k]
             s = ((f[q] + q * q) - (f[p] + p * p)) / (2.0 * (q - p))
-            if s <= z[k]:
-                k -= 1
-                if k < 0:
-                    break
-            else:
+            if s > z[k]:
                 break
+            k -= 1
         k += 1
         v[k] = q
-        z[k] = s if k > 0 else -np.inf
+        z[k] = s
         z[k + 1] = np.inf
     if k < 0:
         for q in range(n):

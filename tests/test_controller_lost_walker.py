@@ -20,12 +20,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from shipped_maps import config_maps
 
 from controller.brain import Brain, Detection, Observation, SensorGeometry
 from controller.params import BrainParams
-from fleet.config import load_config
 from fleet.grid import Grid, cast_scan, wrap_angle_rad
-from fleet.maps import free_space, load_map, planning_grid, resolve
 
 B2 = Path(__file__).resolve().parents[1] / "configs" / "b2_tasc.yaml"
 FOV_RAD = math.radians(120.0)
@@ -40,11 +39,7 @@ LOST_TICKS = 200  # then 20 s out of sight
 
 
 def b2_maps() -> tuple[Grid, Grid, np.ndarray]:
-    cfg = load_config(B2)
-    fine = resolve(load_map(cfg.map_path), cfg.map.exterior, cfg.map.unknown).grid
-    plan = planning_grid(fine, cfg.map.cell_m, cfg.map.min_obstacle_px)
-    free = free_space(plan, [(r.start.x_m, r.start.y_m) for r in cfg.robots if r.start is not None])
-    return fine, plan, free
+    return config_maps(B2)
 
 
 def sensors() -> SensorGeometry:

@@ -14,13 +14,12 @@ import math
 from pathlib import Path
 
 import numpy as np
+from shipped_maps import config_maps
 
 from controller.brain import Brain, Observation, SensorGeometry, Teammate
 from controller.params import BrainParams
 from controller.weighting import own_footprint, seen_by_any
-from fleet.config import load_config
 from fleet.grid import Grid, cast_rays, cast_scan
-from fleet.maps import free_space, load_map, planning_grid, resolve
 
 B1 = Path(__file__).resolve().parents[1] / "configs" / "b1_office.yaml"
 FOV_RAD = math.radians(120.0)  # B1's laser and fiducial finder
@@ -31,11 +30,7 @@ SELF = (5.025, 12.825, math.radians(-108.3))  # this robot: another room, facing
 
 
 def b1_maps() -> tuple[Grid, Grid, np.ndarray]:
-    cfg = load_config(B1)
-    fine = resolve(load_map(cfg.map_path), cfg.map.exterior, cfg.map.unknown).grid
-    plan = planning_grid(fine, cfg.map.cell_m, cfg.map.min_obstacle_px)
-    free = free_space(plan, [(r.start.x_m, r.start.y_m) for r in cfg.robots if r.start is not None])
-    return fine, plan, free
+    return config_maps(B1)
 
 
 def sensors() -> SensorGeometry:

@@ -33,6 +33,14 @@ def scipy_edt_m(blocked: np.ndarray, cell_m: float) -> np.ndarray:
     return scipy.ndimage.distance_transform_edt(padded)[1:-1, 1:-1] * cell_m
 
 
+def assert_regions_equal_scipys(mask: np.ndarray) -> None:
+    for eight, structure in ((False, FOUR), (True, EIGHT)):
+        mine, n = label_regions(mask, eight=eight)
+        theirs, m = scipy.ndimage.label(mask, structure=structure)
+        assert n == m
+        np.testing.assert_array_equal(mine, theirs)
+
+
 def test_there_are_maps_to_check():
     assert len(MAPS) >= 6, MAPS
 
@@ -41,22 +49,14 @@ def test_there_are_maps_to_check():
 def test_regions_and_distances_equal_scipys_on_a_real_map(path):
     blocked = load_map(path).grid.blocked
     for mask in (~blocked, blocked):
-        for eight, structure in ((False, FOUR), (True, EIGHT)):
-            mine, n = label_regions(mask, eight=eight)
-            theirs, m = scipy.ndimage.label(mask, structure=structure)
-            assert n == m
-            np.testing.assert_array_equal(mine, theirs)
+        assert_regions_equal_scipys(mask)
     np.testing.assert_array_equal(distance_transform_m(blocked, 0.05), scipy_edt_m(blocked, 0.05))
 
 
 @pytest.mark.parametrize("k", range(8))
 def test_regions_and_distances_equal_scipys_on_random_masks(k):
     mask = masks()[k]
-    for eight, structure in ((False, FOUR), (True, EIGHT)):
-        mine, n = label_regions(mask, eight=eight)
-        theirs, m = scipy.ndimage.label(mask, structure=structure)
-        assert n == m
-        np.testing.assert_array_equal(mine, theirs)
+    assert_regions_equal_scipys(mask)
     np.testing.assert_array_equal(distance_transform_m(mask, 0.15), scipy_edt_m(mask, 0.15))
 
 
