@@ -67,6 +67,7 @@ from fleet.proc import (
     StopFlag,
     base_parser,
     run_main,
+    serve_trials,
     setup_logging,
 )
 from fleet.proto import fleet_pb2 as pb
@@ -526,25 +527,36 @@ class ControllerNode:
         return EXIT_OK
 
 
+def run_one(
+    config: str, robot_id: str, run_id: str, connect: str, log: logging.Logger, stop: StopFlag
+) -> int:
+    """One run of this robot's controller: its config, a fresh brain and zenoh session, to the end."""
+    try:
+        cfg = load_config(config, check_map=False)
+    except ConfigError as exc:
+        print(exc, file=sys.stderr, flush=True)
+        return EXIT_CONFIG
+    if robot_id not in cfg.robot_ids:
+        print(
+            f"{config}: robots: no robot {robot_id!r}; use one of {', '.join(cfg.robot_ids)}",
+            file=sys.stderr,
+        )
+        return EXIT_CONFIG
+    with ZenohBus(connect) as bus:
+        return ControllerNode(cfg, robot_id, Keys(run_id), bus, log, stop).run()
+
+
 def main() -> int:
     parser = base_parser("controller", "Searchfleet searcher: one robot's particle filter, field and planner")
     parser.add_argument("--robot", required=True, help="robot id from the config")
     args = parser.parse_args()
     log = setup_logging(f"controller[{args.robot}]", args.log_level)
-    try:
-        cfg = load_config(args.config, check_map=False)
-    except ConfigError as exc:
-        print(exc, file=sys.stderr, flush=True)
-        return EXIT_CONFIG
-    if args.robot not in cfg.robot_ids:
-        print(
-            f"{args.config}: robots: no robot {args.robot!r}; use one of {', '.join(cfg.robot_ids)}",
-            file=sys.stderr,
-        )
-        return EXIT_CONFIG
     stop = StopFlag().install()
-    with ZenohBus(args.connect) as bus:
-        return ControllerNode(cfg, args.robot, Keys(args.run_id), bus, log, stop).run()
+    if args.pool:
+        return serve_trials(
+            lambda req: run_one(req.config, args.robot, req.run_id, req.connect, log, stop), stop, log
+        )
+    return run_one(args.config, args.robot, args.run_id, args.connect, log, stop)
 
 
 if __name__ == "__main__":

@@ -3,6 +3,8 @@
 A process is started by the launcher as ``python -m <package> --config FILE --run-id ID --connect EP``,
 with its zenoh credentials named by ``FLEET_ZENOH_CREDENTIALS`` in its environment, never on the command
 line (:mod:`fleet.security`).
+With ``--pool`` it is one of a reusable fleet's processes instead (:func:`serve_trials`): it keeps its
+imports and compiled kernels and runs one trial after another, each read as a JSON line on stdin.
 It exits 0 when the run is over, 2 on a bad config (one line on stderr, before touching the network),
 and 1 on any other failure. The launcher (``fleet run``) has one more code of its own,
 :data:`EXIT_DEGRADED` (3): the run finished, but without a robot whose controller died
@@ -13,6 +15,9 @@ ever left behind.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import dataclasses
+import json
 import logging
 import os
 import signal
@@ -20,6 +25,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 from fleet.proto import fleet_pb2 as pb
 from fleet.security import ENV_VAR
@@ -39,13 +45,109 @@ CREDENTIALS_HELP = (
 )
 
 
+class _Parser(argparse.ArgumentParser):
+    """A process's parser: ``--config``, ``--run-id`` and ``--connect`` are required unless ``--pool``."""
+
+    def parse_args(self, args=None, namespace=None):  # type: ignore[no-untyped-def, override]
+        ns = super().parse_args(args, namespace)
+        if not ns.pool:
+            missing = [f"--{name.replace('_', '-')}" for name in TRIAL_ARGS if getattr(ns, name) is None]
+            if missing:
+                self.error(f"the following arguments are required: {', '.join(missing)} (or --pool)")
+        return ns
+
+
+TRIAL_ARGS = ("config", "run_id", "connect")
+
+
 def base_parser(prog: str, description: str) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=prog, description=description, epilog=CREDENTIALS_HELP)
-    p.add_argument("--config", required=True, help="fleet config YAML")
-    p.add_argument("--run-id", required=True, help="run id: keys live under fleet/<run-id>/")
-    p.add_argument("--connect", required=True, help="zenoh router endpoint, e.g. tcp/127.0.0.1:7447")
+    p = _Parser(prog=prog, description=description, epilog=CREDENTIALS_HELP)
+    p.add_argument("--config", help="fleet config YAML")
+    p.add_argument("--run-id", help="run id: keys live under fleet/<run-id>/")
+    p.add_argument("--connect", help="zenoh router endpoint, e.g. tcp/127.0.0.1:7447")
+    p.add_argument(
+        "--pool",
+        action="store_true",
+        help="a reusable fleet's process: run the trials given on stdin, one JSON line each "
+        "(config, run id, endpoint), one after another without restarting; each trial's result is a "
+        "JSON line on stdout (fleet.tools.pool starts processes this way)",
+    )
     p.add_argument("--log-level", default=os.environ.get("FLEET_LOG_LEVEL", "INFO"), help="logging level")
     return p
+
+
+@dataclass(frozen=True)
+class TrialRequest:
+    """One trial for a pooled process: what its command line says for a process of one run."""
+
+    config: str
+    run_id: str
+    connect: str
+    env: dict[str, str]  # e.g. the credentials file for this trial (a path, never the secret)
+    log: str | None = None  # this trial's log file; None: the process's stderr
+    out: str | None = None  # the recorder's MCAP
+
+    @classmethod
+    def from_line(cls, line: str) -> TrialRequest:
+        d = json.loads(line)
+        return cls(
+            config=str(d["config"]),
+            run_id=str(d["run_id"]),
+            connect=str(d["connect"]),
+            env={str(k): str(v) for k, v in d.get("env", {}).items()},
+            log=None if d.get("log") is None else str(d["log"]),
+            out=None if d.get("out") is None else str(d["out"]),
+        )
+
+    def to_line(self) -> str:
+        return json.dumps(dataclasses.asdict(self), sort_keys=True) + "\n"
+
+
+def serve_trials(run_one: Callable[[TrialRequest], int], stop: StopFlag, log: logging.Logger) -> int:
+    """A pooled process's life: read a :class:`TrialRequest` per line on stdin, run it with ``run_one``
+    (which builds the trial's node afresh: its own zenoh session, config, seed and world), write
+    ``{"run_id": ..., "code": ...}`` on stdout, and wait for the next; end at EOF (the pool closed) or
+    once stopped (SIGTERM, or the parent gone).
+
+    Only the process outlives a trial: its imports, compiled kernels and caches of pure functions.
+    Everything a trial computes is made from its request, so a trial's wire bytes are the same whether it
+    ran first or tenth (tests/test_pool.py). Each trial's log lines go to the request's ``log`` file, as a
+    fresh process's would; the pool's own lines and anything unexpected go to stderr.
+    """
+    out = sys.stdout
+    streams = [h for h in logging.getLogger().handlers if isinstance(h, logging.StreamHandler)]
+    for line in sys.stdin:
+        if not line.strip():
+            continue
+        try:
+            req = TrialRequest.from_line(line)
+        except (ValueError, KeyError, TypeError, AttributeError) as exc:
+            log.error("a malformed trial request (%s): %r; dropped", exc, line[:200])
+            out.write(json.dumps({"run_id": None, "code": EXIT_CONFIG}) + "\n")
+            out.flush()
+            continue
+        os.environ.update(req.env)
+        trial_log = open(req.log, "a", encoding="utf-8") if req.log else None  # noqa: SIM115
+        before = [h.setStream(trial_log) for h in streams] if trial_log is not None else []
+        try:
+            with contextlib.redirect_stderr(trial_log) if trial_log is not None else contextlib.nullcontext():
+                code = run_one(req)
+        except Exception:
+            log.exception("trial %s failed", req.run_id)
+            code = EXIT_FAILED
+        finally:
+            if trial_log is not None:
+                for h, stream in zip(streams, before, strict=True):
+                    h.setStream(stream)
+                trial_log.close()
+            for k in req.env:
+                os.environ.pop(k, None)
+        out.write(json.dumps({"run_id": req.run_id, "code": code}) + "\n")
+        out.flush()
+        if stop:
+            log.info("pool process stopping: %s", stop.reason)
+            break
+    return EXIT_OK
 
 
 def setup_logging(name: str, level: str) -> logging.Logger:

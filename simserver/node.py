@@ -66,6 +66,7 @@ from fleet.proc import (
     StopFlag,
     base_parser,
     run_main,
+    serve_trials,
     setup_logging,
 )
 from fleet.proto import fleet_pb2 as pb
@@ -642,22 +643,29 @@ class SimNode:
         return EXIT_OK
 
 
-def main() -> int:
-    args = base_parser("simserver", "Searchfleet simulator server").parse_args()
-    log = setup_logging("simserver", args.log_level)
+def run_one(config: str, run_id: str, connect: str, log: logging.Logger, stop: StopFlag) -> int:
+    """One run of the simulator: its config, a fresh world and zenoh session, to the last tick."""
     try:
-        cfg = load_config(args.config)
+        cfg = load_config(config)
     except ConfigError as exc:
         print(exc, flush=True, file=sys.stderr)
         return EXIT_CONFIG
-    stop = StopFlag().install()
-    with ZenohBus(args.connect) as bus:
+    with ZenohBus(connect) as bus:
         try:
-            node = SimNode(cfg, Keys(args.run_id), bus, log, stop)
+            node = SimNode(cfg, Keys(run_id), bus, log, stop)
         except ValueError as exc:  # no room for the random starts, no fair target start: one line
-            print(f"{args.config}: {exc}", flush=True, file=sys.stderr)
+            print(f"{config}: {exc}", flush=True, file=sys.stderr)
             return EXIT_CONFIG
         return node.run()
+
+
+def main() -> int:
+    args = base_parser("simserver", "Searchfleet simulator server").parse_args()
+    log = setup_logging("simserver", args.log_level)
+    stop = StopFlag().install()
+    if args.pool:
+        return serve_trials(lambda req: run_one(req.config, req.run_id, req.connect, log, stop), stop, log)
+    return run_one(args.config, args.run_id, args.connect, log, stop)
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@
     fleet replay LOG [--rrd OUT | --viewer-url URL]
     fleet replay LOG --bus [--rate X] [--run-id ID] [--connect ENDPOINT] [--wait-s S]
     fleet info LOG [--config]
-    fleet experiment FILE [--trials N] [--workers K] [--out DIR] [--resume] [--keep-logs] [--cluster ADDR]
+    fleet experiment FILE [--trials N] [--workers K] [--out DIR] [--resume] [--keep-logs] [--cluster ADDR] [--fresh-fleets]
     fleet check CONFIG [--set PATH=VALUE ...]
     fleet map CONFIG [--png OUT] [--set PATH=VALUE ...]
     fleet bench {controller,sim,fleet} [--json] [the benchmark's own options]
@@ -164,6 +164,7 @@ def _cmd_experiment(ns: argparse.Namespace) -> int:
         keep_logs=ns.keep_logs,
         cluster=ns.cluster,
         progress=not ns.no_progress,
+        reuse=not ns.fresh_fleets,
     )
 
 
@@ -379,6 +380,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--cluster",
         metavar="ADDRESS",
         help="run the trials on a dask.distributed scheduler (tcp://HOST:PORT)",
+    )
+    exp.add_argument(
+        "--fresh-fleets",
+        action="store_true",
+        help="start a new fleet (every process) for each trial; by default each worker keeps one fleet "
+        "whose processes run its trials one after another (the same rows, without the start-up)",
     )
     exp.add_argument("--no-progress", action="store_true", help="no progress bar")
     exp.set_defaults(fn=_cmd_experiment)

@@ -252,33 +252,106 @@ _RUNNING: set[subprocess.Popen[bytes]] = set()
 _RUNNING_LOCK = threading.Lock()
 
 
+class FleetPool:
+    """One worker's reusable fleet (:mod:`fleet.tools.pool`): its trials run one after another on the
+    same processes, so only the first pays for start-up. Started on the first trial, and again after
+    one that took it down; :meth:`close` ends it and its processes."""
+
+    def __init__(self, python: str = sys.executable) -> None:
+        self.python = python
+        self.proc: subprocess.Popen[bytes] | None = None
+        self.folder: Path | None = None
+        self.stderr: Any = None
+
+    def _start(self) -> subprocess.Popen[bytes]:
+        self.close()
+        self.folder = Path(tempfile.mkdtemp(prefix="fleet-pool-"))
+        self.stderr = (self.folder / "pool.log").open("ab")
+        self.proc = subprocess.Popen(
+            [self.python, "-m", "fleet.tools.pool", "--log-dir", str(self.folder)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=self.stderr,
+            start_new_session=True,
+        )
+        return self.proc
+
+    def run(self, base: str, sets: Sequence[str], run_id: str, timeout_s: float) -> tuple[int, str]:
+        """One trial: ``fleet run``'s exit code for it and, for a failed one, why."""
+        import select
+
+        proc = self.proc if self.proc is not None and self.proc.poll() is None else self._start()
+        assert proc.stdin is not None and proc.stdout is not None
+        with _RUNNING_LOCK:
+            _RUNNING.add(proc)
+        try:
+            line = json.dumps({"config": base, "sets": list(sets), "run_id": run_id}) + "\n"
+            try:
+                proc.stdin.write(line.encode())
+                proc.stdin.flush()
+            except BrokenPipeError:
+                pass
+            ready, _, _ = select.select([proc.stdout], [], [], timeout_s)
+            if not ready:
+                os.killpg(proc.pid, signal.SIGINT)  # the trial stops and is answered for; the pool ends
+            answer = proc.stdout.readline()
+        finally:
+            with _RUNNING_LOCK:
+                _RUNNING.discard(proc)
+        try:
+            reply = json.loads(answer)
+            return int(reply["code"]), str(reply.get("why") or "")
+        except (ValueError, KeyError, TypeError):
+            status = proc.wait()
+            log = self.folder / "pool.log" if self.folder is not None else "its log"
+            self.proc = None
+            return EXIT_FAILED, f"the trial pool exited (exit status {status}); see {log}"
+
+    def close(self) -> None:
+        proc, self.proc = self.proc, None
+        if proc is not None:
+            with contextlib.suppress(OSError):
+                if proc.stdin is not None:
+                    proc.stdin.close()
+            try:
+                proc.wait(60)
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+            if proc.stdout is not None:
+                proc.stdout.close()
+        if self.stderr is not None:
+            self.stderr.close()
+            self.stderr = None
+        if self.folder is not None:
+            shutil.rmtree(self.folder, ignore_errors=True)
+            self.folder = None
+
+
 def run_trial(
-    trial: Trial, base: str, log_dir: str | None, python: str = sys.executable
+    trial: Trial,
+    base: str,
+    log_dir: str | None,
+    python: str = sys.executable,
+    pool: FleetPool | None = None,
 ) -> list[dict[str, Any]]:
     """Run one trial as a real fleet and return its rows (one per robot and the team).
 
     The same function runs here and on a dask worker. ``log_dir`` keeps the trial's MCAP and process
-    logs there; None puts them in a temporary folder removed afterwards.
+    logs there; None puts them in a temporary folder removed afterwards. With ``pool`` the trial runs on
+    that reusable fleet's processes, else as ``fleet run`` in a process of its own; the rows are the same.
     """
     from fleet.tools.mcaplog import METRICS_METADATA, read_metadata
 
     folder = Path(log_dir) if log_dir is not None else Path(tempfile.mkdtemp(prefix="fleet-trial-"))
     folder.mkdir(parents=True, exist_ok=True)
-    argv = [python, "-m", "fleet.tools", "run", base, "--run-id", trial.run_id, "--no-progress"]
-    for s in (*trial.overrides, f"logging.dir={json.dumps(str(folder))}"):
-        argv += ["--set", s]
+    sets = (*trial.overrides, f"logging.dir={json.dumps(str(folder))}")
     t0 = time.monotonic()
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
-    with _RUNNING_LOCK:
-        _RUNNING.add(proc)
-    try:
-        _out, err = proc.communicate(timeout=TRIAL_TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGINT)
-        _out, err = proc.communicate()
-    finally:
-        with _RUNNING_LOCK:
-            _RUNNING.discard(proc)
+    if pool is not None:
+        code, why = pool.run(base, sets, trial.run_id, TRIAL_TIMEOUT_S)
+    else:
+        code, why = _fresh_fleet(trial, base, sets, python)
     wall_s = time.monotonic() - t0
     mcap = folder / f"{trial.run_id}.mcap"
     stored = read_metadata(mcap, METRICS_METADATA) if mcap.exists() else None
@@ -291,13 +364,11 @@ def run_trial(
             "trial": trial.index,
             "seed": trial.seed,
             "wall_s": wall_s,
-            "exit_code": proc.returncode,
+            "exit_code": code,
         }
         # a run that lost the robots its condition kills on purpose finished as planned (exit 3)
-        finished = proc.returncode == EXIT_OK or (
-            proc.returncode == EXIT_DEGRADED and trial.condition.loses_robots
-        )
-        why = "" if finished else (err.decode(errors="replace").strip().splitlines() or ["?"])[-1]
+        finished = code == EXIT_OK or (code == EXIT_DEGRADED and trial.condition.loses_robots)
+        why = "" if finished else (why or "?")
         if not rows:
             return [
                 {
@@ -314,6 +385,25 @@ def run_trial(
     finally:
         if log_dir is None:
             shutil.rmtree(folder, ignore_errors=True)
+
+
+def _fresh_fleet(trial: Trial, base: str, sets: Sequence[str], python: str) -> tuple[int, str]:
+    """``fleet run`` for one trial in a process of its own: its exit code and its last line on stderr."""
+    argv = [python, "-m", "fleet.tools", "run", base, "--run-id", trial.run_id, "--no-progress"]
+    for s in sets:
+        argv += ["--set", s]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    with _RUNNING_LOCK:
+        _RUNNING.add(proc)
+    try:
+        _out, err = proc.communicate(timeout=TRIAL_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGINT)
+        _out, err = proc.communicate()
+    finally:
+        with _RUNNING_LOCK:
+            _RUNNING.discard(proc)
+    return proc.returncode, (err.decode(errors="replace").strip().splitlines() or ["?"])[-1]
 
 
 def stop_running_trials() -> None:
@@ -352,8 +442,24 @@ def default_workers() -> int:
 
 
 def _local(
-    trials: Sequence[Trial], base: str, logs: str | None, workers: int
+    trials: Sequence[Trial], base: str, logs: str | None, workers: int, reuse: bool = True
 ) -> Iterator[list[dict[str, Any]]]:
+    """The trials ``workers`` at a time; with ``reuse`` each worker thread keeps one :class:`FleetPool`
+    (a reusable fleet) for all its trials, else every trial is a fresh ``fleet run``."""
+    local = threading.local()
+    fleets: list[FleetPool] = []
+    lock = threading.Lock()
+
+    def one(t: Trial) -> list[dict[str, Any]]:
+        if not reuse:
+            return run_trial(t, base, _trial_logs(logs, t))
+        fleet = getattr(local, "fleet", None)
+        if fleet is None:
+            fleet = local.fleet = FleetPool()
+            with lock:
+                fleets.append(fleet)
+        return run_trial(t, base, _trial_logs(logs, t), pool=fleet)
+
     with ThreadPoolExecutor(max_workers=workers) as pool:
         pending: set[Future[list[dict[str, Any]]]] = set()
         queue = list(trials)
@@ -361,7 +467,7 @@ def _local(
             while queue or pending:
                 while queue and len(pending) < workers:
                     t = queue.pop(0)
-                    pending.add(pool.submit(run_trial, t, base, _trial_logs(logs, t)))
+                    pending.add(pool.submit(one, t))
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for f in done:
                     yield f.result()
@@ -369,6 +475,9 @@ def _local(
             queue.clear()
             stop_running_trials()
             raise
+        finally:
+            for fleet in fleets:
+                fleet.close()
 
 
 def _cluster(
@@ -401,6 +510,7 @@ def run_experiment(
     cluster: str | None = None,
     progress: bool = True,
     err: Any = None,
+    reuse: bool = True,
 ) -> int:
     """The body of ``fleet experiment``: returns the exit code."""
     from fleet.tools.report import write_report
@@ -443,7 +553,11 @@ def run_experiment(
         from tqdm import tqdm
 
         bar = tqdm(total=len(todo), unit="trial", file=err, dynamic_ncols=True, desc=exp.name)
-    source = _cluster(todo, str(exp.base), logs, cluster) if cluster else _local(todo, str(exp.base), logs, k)
+    source = (
+        _cluster(todo, str(exp.base), logs, cluster)
+        if cluster
+        else _local(todo, str(exp.base), logs, k, reuse)
+    )
     try:
         with results.open("a") as f:
             for trial_rows in source:

@@ -58,7 +58,7 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 from fleet.bus import FROM_ENV, AliveEvent, BusError, EmbeddedRouter, Inbox, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, load_config
@@ -67,6 +67,9 @@ from fleet.presence import ClockSequence
 from fleet.proc import EXIT_CONFIG, EXIT_DEGRADED, EXIT_FAILED, EXIT_OK
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools.security import LAUNCHER
+
+if TYPE_CHECKING:
+    from fleet.tools.pool import ProcessPool
 
 POLL_S = 0.1
 STOP_GRACE_S = 5.0
@@ -140,6 +143,16 @@ class Child:
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(self.proc.pid, sig)
 
+    def wait_stopped(self, deadline: float) -> None:
+        """Wait until it has exited (SIGKILL at ``deadline``)."""
+        if self.proc is None:
+            return
+        try:
+            self.proc.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            self.signal(signal.SIGKILL)
+            self.proc.wait()
+
     def close(self) -> None:
         if self.log_file is not None:
             self.log_file.close()
@@ -199,6 +212,7 @@ class Launcher:
         join_timeout_s: float = JOIN_TIMEOUT_S,
         out=sys.stdout,
         err=sys.stderr,
+        pool: ProcessPool | None = None,
     ) -> None:
         self.cfg = cfg
         self.config_path = config_path.resolve()
@@ -236,6 +250,9 @@ class Launcher:
         self.died_at: dict[str, float] = {}  # robot -> sim time the launcher saw its controller die
         self.sim_s = 0.0  # the newest sim time seen on the clock
         self.bus: ZenohBus | None = None
+        self.pool = pool  # a reusable fleet's processes (fleet.tools.pool): this run is one of its trials
+        if pool is not None and (self.viewer or self.remote_robots or connect is not None):
+            raise ValueError("a pooled trial runs on its own router, with no viewer and no remote robots")
 
     def say(self, text: str) -> None:
         print(text, file=self.err, flush=True)
@@ -243,26 +260,40 @@ class Launcher:
     def make_children(self, endpoint: str) -> list[Child]:
         proc_dir = self.log_dir / self.run_id
         proc_dir.mkdir(parents=True, exist_ok=True)
-        common = ["--config", str(self.config_path), "--run-id", self.run_id, "--connect", endpoint]
         py = sys.executable
-        kids = [
-            Child(
-                RECORDER,
-                [py, "-m", "fleet.tools.recorder", *common, "--out", str(self.mcap_path)],
-                proc_dir / "recorder.log",
-            )
+        # (process, its module and fixed flags, its log, the MCAP it writes)
+        specs: list[tuple[str, list[str], Path, str | None]] = [
+            (RECORDER, ["-m", "fleet.tools.recorder"], proc_dir / "recorder.log", str(self.mcap_path))
         ]
         for rid in self.cfg.robot_ids:
             if rid in self.remote_robots:
                 continue  # started by fleet join elsewhere
-            kids.append(
-                Child(
+            specs.append(
+                (
                     controller_name(rid),
-                    [py, "-m", "controller", *common, "--robot", rid],
+                    ["-m", "controller", "--robot", rid],
                     proc_dir / f"controller-{rid}.log",
+                    None,
                 )
             )
-        kids.append(Child(SIMSERVER, [py, "-m", "simserver", *common], proc_dir / "simserver.log"))
+        specs.append((SIMSERVER, ["-m", "simserver"], proc_dir / "simserver.log", None))
+        if self.pool is not None:
+            from fleet.proc import TrialRequest
+
+            return [
+                self.pool.child(
+                    name,
+                    [py, *module, "--pool"],
+                    log,
+                    TrialRequest(str(self.config_path), self.run_id, endpoint, {}, str(log), out),
+                )
+                for name, module, log, out in specs
+            ]
+        common = ["--config", str(self.config_path), "--run-id", self.run_id, "--connect", endpoint]
+        kids = [
+            Child(name, [py, *module, *common, *(["--out", out] if out else [])], log)
+            for name, module, log, out in specs
+        ]
         if self.viewer:
             where = viewer_args(os.environ, self.viewer_url, self.log_dir / f"{self.run_id}.rrd")
             self.rrd_path = Path(where[1]) if where[0] == "--rrd" else None
@@ -328,13 +359,7 @@ class Launcher:
             c.signal(signal.SIGCONT)  # a stopped child (a fault) must run to take its SIGTERM
         deadline = time.monotonic() + STOP_GRACE_S
         for c in self.children:
-            if c.proc is None:
-                continue
-            try:
-                c.proc.wait(max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                c.signal(signal.SIGKILL)
-                c.proc.wait()
+            c.wait_stopped(deadline)
 
     def _on_sigint(self, _signum: int, _frame: object) -> None:
         self.interrupted = True

@@ -49,7 +49,7 @@ from fleet.bus import Bus, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, dump_resolved, load_config
 from fleet.keys import RECORDER, SENDER_ROLES, Keys, describe_process
 from fleet.maps import planning_grid
-from fleet.proc import EXIT_CONFIG, StopFlag, base_parser, run_main, setup_logging
+from fleet.proc import EXIT_CONFIG, StopFlag, TrialRequest, base_parser, run_main, serve_trials, setup_logging
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools.mcaplog import METRICS_METADATA, SUMMARY_METADATA, McapLog, SummaryBuilder
 from fleet.tools.metrics import TrialMetrics
@@ -199,21 +199,37 @@ class Recorder(TapProcess):
         )
 
 
+def run_one(config: str, run_id: str, connect: str, out: str, log: logging.Logger, stop: StopFlag) -> int:
+    """One run's recording: its config, a fresh MCAP at ``out`` and zenoh session, to the end."""
+    try:
+        cfg = load_config(config, check_map=False)
+    except ConfigError as exc:
+        print(exc, file=sys.stderr, flush=True)
+        return EXIT_CONFIG
+    with ZenohBus(connect) as bus:
+        return Recorder(cfg, Keys(run_id), bus, Path(out), log, stop).run()
+
+
 def main() -> int:
     parser = base_parser(
         "fleet.tools.recorder", "Searchfleet recorder: every wire message of a run into MCAP"
     )
-    parser.add_argument("--out", required=True, help="MCAP file to write")
+    parser.add_argument("--out", help="MCAP file to write (with --pool: each trial names its own)")
     args = parser.parse_args()
+    if not args.pool and args.out is None:
+        parser.error("the following arguments are required: --out")
     log = setup_logging("recorder", args.log_level)
-    try:
-        cfg = load_config(args.config, check_map=False)
-    except ConfigError as exc:
-        print(exc, file=sys.stderr, flush=True)
-        return EXIT_CONFIG
     stop = StopFlag().install()
-    with ZenohBus(args.connect) as bus:
-        return Recorder(cfg, Keys(args.run_id), bus, Path(args.out), log, stop).run()
+
+    def trial(req: TrialRequest) -> int:
+        if req.out is None:
+            log.error("trial %s names no MCAP file (out); not run", req.run_id)
+            return EXIT_CONFIG
+        return run_one(req.config, req.run_id, req.connect, req.out, log, stop)
+
+    if args.pool:
+        return serve_trials(trial, stop, log)
+    return run_one(args.config, args.run_id, args.connect, args.out, log, stop)
 
 
 if __name__ == "__main__":

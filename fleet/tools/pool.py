@@ -1,0 +1,282 @@
+"""A reusable fleet: one set of processes that runs trial after trial without restarting.
+
+Starting a fleet costs more than a short trial: every process imports numpy, numba and zenoh and loads
+its compiled kernels (about 5 s of wall and 8 s of CPU for a 4-robot fleet on the 2-core development
+machine, before tick 0). The experiment runner (:mod:`fleet.tools.experiment`) therefore keeps a pool
+per worker: ``python -m fleet.tools.pool`` reads one trial per JSON line on stdin, runs it as
+``fleet run`` would, and answers with one JSON line on stdout.
+
+What a trial shares with the one before it is the processes and nothing else:
+
+- each trial has its own router (started in this process, on a new port), its own access-control rules
+  and fresh credentials for its run id, exactly as ``fleet run`` makes them;
+- each pooled process (``--pool``, :func:`fleet.proc.serve_trials`) opens a new zenoh session for the
+  trial and builds its node afresh from the trial's config and seed: a new world, new brains, a new MCAP;
+- the launcher's supervision is per trial (:class:`fleet.tools.launcher.Launcher` with this pool): a
+  process that reports its trial's exit code counts as exited; one that dies is reported by role as in a
+  fresh fleet, the trial fails, and the next trial starts that process again.
+
+So a trial's wire digest is the same whether it ran first or tenth (``tests/test_pool.py`` checks it
+against a fresh fleet's). Each trial's process logs are in ``logs/<run_id>/`` as a fresh fleet's; a
+pooled process's own lines (and anything it prints outside a trial) go to ``--log-dir``.
+
+The protocol, one line each way per trial::
+
+    -> {"config": "configs/b2_tasc.yaml", "sets": ["sim.seed=3", ...], "run_id": "b2-4-pose-t2"}
+    <- {"run_id": "b2-4-pose-t2", "code": 0, "why": ""}
+
+``code`` is ``fleet run``'s exit code for that trial; ``why`` the reason of a failed one. EOF on stdin
+closes the pool (its processes are told by EOF too, and stopped if they linger); SIGINT stops the
+running trial's fleet, answers for it and closes the pool.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import os
+import queue
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import IO, Any
+
+from fleet.proc import EXIT_CONFIG, EXIT_FAILED, TrialRequest
+from fleet.security import ENV_VAR
+from fleet.tools.launcher import STOP_GRACE_S, Child
+
+CLOSE_GRACE_S = 5.0  # how long a pooled process has to exit after EOF before it is killed
+
+
+@dataclass
+class PooledChild(Child):
+    """A fleet process that outlives its trial: :meth:`start` hands it the next trial on stdin, and
+    :meth:`poll` returns that trial's exit code once the process reports it (or the process's own exit
+    status if it died). CPU figures are the trial's (from :meth:`start`), not the process's life."""
+
+    pool_log: Path | None = None  # the process's own stderr, across trials
+    request: TrialRequest | None = None
+    code: int | None = None  # this trial's, once reported
+    done: queue.SimpleQueue[tuple[str | None, int]] = field(default_factory=queue.SimpleQueue)
+    cpu_base_s: float = 0.0
+    reader: threading.Thread | None = None
+
+    def assign(self, request: TrialRequest, log_path: Path) -> None:
+        self.request = request
+        self.log_path = log_path
+        self.code = None
+        self.reported = False
+        self.cpu_s = self.cpu_at_tick0_s = None
+
+    def running(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
+
+    def start(self, env: dict[str, str]) -> None:
+        assert self.request is not None, "assign a trial first"
+        if not self.running():
+            self._spawn({k: v for k, v in env.items() if k != ENV_VAR})
+        self.cpu_base_s = 0.0
+        self.cpu_base_s = self.cpu_now_s() or 0.0
+        own = {ENV_VAR: env[ENV_VAR]} if ENV_VAR in env else {}
+        assert self.proc is not None and self.proc.stdin is not None
+        try:
+            self.proc.stdin.write(replace(self.request, env=own).to_line().encode())
+            self.proc.stdin.flush()
+        except (BrokenPipeError, ValueError):
+            pass  # it died: poll() reports its exit status
+
+    def _spawn(self, env: dict[str, str]) -> None:
+        if self.proc is not None:  # it died in a trial: let its pipe go before the new one
+            if self.reader is not None:
+                self.reader.join(CLOSE_GRACE_S)
+            if self.proc.stdout is not None:
+                self.proc.stdout.close()
+        if self.log_file is None and self.pool_log is not None:
+            self.log_file = open(self.pool_log, "ab")  # noqa: SIM115 - closed in shut()
+        self.proc = subprocess.Popen(
+            self.argv,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=self.log_file if self.log_file is not None else subprocess.DEVNULL,
+            env=env,
+            start_new_session=True,
+        )
+        self.done = queue.SimpleQueue()
+        self.reader = threading.Thread(target=self._read, args=(self.proc.stdout, self.done), daemon=True)
+        self.reader.start()
+
+    @staticmethod
+    def _read(stream: IO[bytes], done: queue.SimpleQueue[tuple[str | None, int]]) -> None:
+        for line in stream:
+            try:
+                d = json.loads(line)
+                done.put((d.get("run_id"), int(d["code"])))
+            except (ValueError, KeyError, TypeError):
+                continue  # a pooled process writes nothing else on stdout; ignore what is not a result
+
+    def cpu_now_s(self) -> float | None:
+        now = super().cpu_now_s()
+        return None if now is None else now - self.cpu_base_s
+
+    def poll(self) -> int | None:
+        if self.proc is None:
+            return None
+        while self.code is None:
+            try:
+                run_id, code = self.done.get_nowait()
+            except queue.Empty:
+                break
+            if self.request is not None and run_id == self.request.run_id:
+                self.code = code
+                self.cpu_s = self.cpu_now_s()
+        if self.code is not None:
+            return self.code
+        return self.proc.poll()
+
+    def signal(self, sig: int) -> None:
+        if self.code is None and self.running():
+            assert self.proc is not None
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(self.proc.pid, sig)
+
+    def wait_stopped(self, deadline: float) -> None:
+        while self.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+        if self.poll() is None:
+            self.signal(signal.SIGKILL)
+            if self.proc is not None:
+                self.proc.wait()
+
+    def close(self) -> None:
+        """The trial's end: the process and its log stay for the next one (:meth:`shut` ends them)."""
+
+    def shut(self) -> None:
+        """End the process: EOF on its stdin, then SIGTERM and SIGKILL if it lingers."""
+        if self.proc is not None:
+            with contextlib.suppress(OSError, ValueError):
+                if self.proc.stdin is not None:
+                    self.proc.stdin.close()
+            try:
+                self.proc.wait(CLOSE_GRACE_S)
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(self.proc.pid, signal.SIGTERM)
+                try:
+                    self.proc.wait(STOP_GRACE_S)
+                except subprocess.TimeoutExpired:
+                    with contextlib.suppress(ProcessLookupError):
+                        os.killpg(self.proc.pid, signal.SIGKILL)
+                    self.proc.wait()
+            if self.reader is not None:
+                self.reader.join(CLOSE_GRACE_S)  # it ends at the pipe's EOF, now the process is gone
+            if self.proc.stdout is not None:
+                self.proc.stdout.close()
+        if self.log_file is not None:
+            self.log_file.close()
+            self.log_file = None
+
+
+class ProcessPool:
+    """The pooled processes by name (``simserver/sim``, ``controller/r1``, ...), started on first use.
+
+    A trial takes the processes its config names; the others wait idle on stdin (a 2-robot trial after a
+    4-robot one leaves ``controller/r3`` and ``r4`` waiting), so one pool serves every team size."""
+
+    def __init__(self, log_dir: Path) -> None:
+        self.log_dir = log_dir
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.children: dict[str, PooledChild] = {}
+
+    def child(self, process: str, argv: list[str], log_path: Path, request: TrialRequest) -> PooledChild:
+        c = self.children.get(process)
+        if c is not None and c.argv != argv:
+            c.shut()
+            c = None
+        if c is None:
+            pool_log = self.log_dir / (process.replace("/", "-") + ".log")
+            c = self.children[process] = PooledChild(process, argv, log_path, pool_log=pool_log)
+        c.assign(request, log_path)
+        return c
+
+    def pids(self) -> dict[str, int]:
+        return {name: c.proc.pid for name, c in self.children.items() if c.proc is not None and c.running()}
+
+    def close(self) -> None:
+        for c in self.children.values():
+            c.shut()
+        self.children.clear()
+
+
+def run_pooled(request: dict[str, Any], pool: ProcessPool) -> tuple[int, str]:
+    """One trial on the pool's processes, as ``fleet run CONFIG --set ... --run-id ID`` would run it:
+    its exit code and, for a failed one, why (one line)."""
+    from fleet.config import ConfigError, load_config, write_resolved
+    from fleet.tools.launcher import Launcher
+
+    try:
+        config = str(request["config"])
+        sets = [str(s) for s in request.get("sets", [])]
+        run_id = str(request["run_id"])
+    except (KeyError, TypeError) as exc:
+        return EXIT_CONFIG, f"a malformed trial request: {exc}"
+    try:
+        cfg = load_config(config, sets)
+    except ConfigError as exc:
+        return EXIT_CONFIG, str(exc)
+    err = io.StringIO()
+    with tempfile.TemporaryDirectory(prefix="fleet-pool-") as folder:
+        path = write_resolved(cfg, folder)
+        launcher = Launcher(cfg, path, run_id=run_id, connect=None, progress=False, pool=pool, err=err)
+        try:
+            result = launcher.run()
+        except Exception as exc:  # the router or the bus would not start: this trial fails, the pool goes on
+            return EXIT_FAILED, f"{type(exc).__name__}: {exc}"
+    sys.stderr.write(err.getvalue())
+    return result.code, "; ".join(result.failures)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m fleet.tools.pool", description=__doc__.split("\n\n")[0])
+    p.add_argument("--log-dir", required=True, help="where the pooled processes' own logs go")
+    args = p.parse_args(argv)
+    pool = ProcessPool(Path(args.log_dir))
+    interrupted = False
+
+    def on_sigint(_signum: int, _frame: object) -> None:
+        nonlocal interrupted
+        interrupted = True
+
+    try:
+        for line in sys.stdin:
+            if not line.strip():
+                continue
+            try:
+                request = json.loads(line)
+                if not isinstance(request, dict):
+                    raise ValueError("not an object")
+            except ValueError as exc:
+                print(
+                    json.dumps({"run_id": None, "code": EXIT_CONFIG, "why": f"malformed: {exc}"}), flush=True
+                )
+                continue
+            code, why = run_pooled(request, pool)
+            print(json.dumps({"run_id": request.get("run_id"), "code": code, "why": why}), flush=True)
+            if code == 130:  # the trial was interrupted: the pool ends with it
+                break
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        signal.signal(signal.SIGINT, on_sigint)  # a second Ctrl-C must not cut the close short
+        pool.close()
+    return 130 if interrupted else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
