@@ -144,6 +144,9 @@ def router_config(
     conf.insert_json5("listen/endpoints", json.dumps([listen] if isinstance(listen, str) else listen))
     conf.insert_json5("connect/endpoints", "[]")
     _common(conf)
+    # A router opens only after waiting this long for peers to scout (500 ms by default); with
+    # scouting off there is no one to wait for, and the wait was a quarter of a short trial's start.
+    conf.insert_json5("scouting/delay", "0")
     if security is not None:
         if security.dictionary_file is not None:
             conf.insert_json5(

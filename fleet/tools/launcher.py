@@ -524,7 +524,8 @@ class Launcher:
                     )
                     self.stop_all()
                     return EXIT_FAILED, [f"{n}: did not exit" for n in late]
-                time.sleep(POLL_S)
+                # once the final clock is out the processes end within moments: look more often
+                time.sleep(POLL_S if not self.clock.final else POLL_S / 10)
         finally:
             if bar is not None:
                 bar.close()

@@ -67,6 +67,7 @@ class PooledChild(Child):
     done: queue.SimpleQueue[tuple[str | None, int]] = field(default_factory=queue.SimpleQueue)
     cpu_base_s: float = 0.0
     reader: threading.Thread | None = None
+    doomed: bool = False  # signalled to stop during a trial: it exits once it has answered
 
     def assign(self, request: TrialRequest, log_path: Path) -> None:
         self.request = request
@@ -80,6 +81,8 @@ class PooledChild(Child):
 
     def start(self, env: dict[str, str]) -> None:
         assert self.request is not None, "assign a trial first"
+        if self.doomed:  # told to stop in the last trial: it ends after answering; never hand it another
+            self.retire()
         if not self.running():
             self._spawn({k: v for k, v in env.items() if k != ENV_VAR})
         self.cpu_base_s = 0.0
@@ -143,8 +146,22 @@ class PooledChild(Child):
     def signal(self, sig: int) -> None:
         if self.code is None and self.running():
             assert self.proc is not None
+            self.doomed = self.doomed or sig in (signal.SIGTERM, signal.SIGKILL, signal.SIGINT)
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(self.proc.pid, sig)
+
+    def retire(self) -> None:
+        """Wait for a stopped process to exit (SIGKILL after :data:`CLOSE_GRACE_S`); the next
+        :meth:`start` starts a new one."""
+        self.doomed = False
+        if self.proc is None:
+            return
+        try:
+            self.proc.wait(CLOSE_GRACE_S)
+        except subprocess.TimeoutExpired:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            self.proc.wait()
 
     def wait_stopped(self, deadline: float) -> None:
         while self.poll() is None and time.monotonic() < deadline:
