@@ -1,10 +1,16 @@
 """``fleet experiment FILE``: the paper's experiments as paired trials of real fleets, and their report.
 
 An experiment file (``experiments/*.yaml``) names a base config and a matrix of conditions over any
-config field; the runner expands it into trials, runs every trial as a real fleet (``fleet run`` in a
-process of its own: own run id, own embedded router, own processes), reads the trial's rows from the
-metadata the recorder wrote (:mod:`fleet.tools.metrics`, never re-reading the log), and writes
+config field; the runner expands it into trials, runs every trial as a real fleet (own run id, own
+router, access control and credentials, every process's node built afresh), reads the trial's rows from
+the metadata the recorder wrote (:mod:`fleet.tools.metrics`, never re-reading the log), and writes
 ``trials.jsonl`` as trials finish, then the report (:func:`fleet.tools.report.write_report`).
+
+Each local worker keeps one reusable fleet (:class:`FleetPool`, :mod:`fleet.tools.pool`): its processes
+run the worker's trials one after another, so a trial starts in a fraction of a second instead of the
+seconds every process spends importing numpy, numba and zenoh. The rows are the same as a fresh
+fleet's (``tests/test_pool.py`` compares wire digests); ``--fresh-fleets`` runs every trial as ``fleet
+run`` in a process of its own instead, and so do the trials on a dask cluster.
 
 The file::
 

@@ -6,7 +6,7 @@ on, through the embedded router, exactly as ``fleet run`` starts it. One JSON li
 
     {"fleet": {"robots": R, "ticks": N, "rtf": X, "cpu_ms_per_tick": {"simserver": ..., "controller": ...,
      "recorder": ...}, "ideal_rtf": Y, "efficiency": X / Y, "startup_s": S, "summary_s": T,
-     "mcap_mb_per_sim_s": M}}
+     "mcap_mb_per_sim_s": M, "startup_reused_s": U}}
 
 - ``rtf``: sim time over the wall time from tick 0's clock to the final clock (start-up apart);
 - ``cpu_ms_per_tick``: each process's user + system CPU from tick 0 to its exit (start-up and
@@ -16,7 +16,10 @@ on, through the embedded router, exactly as ``fleet run`` starts it. One JSON li
   waited; ``efficiency`` = rtf / ideal_rtf;
 - ``startup_s``: from the launcher's start to tick 0; ``summary_s``: from the final clock to the
   summary printed (every process done, the summary read);
-- ``mcap_mb_per_sim_s``: the log's size per simulated second.
+- ``mcap_mb_per_sim_s``: the log's size per simulated second;
+- ``startup_reused_s``: from the launcher's start to tick 0 for a trial on a reusable fleet
+  (:mod:`fleet.tools.pool`, as the experiment runner runs trials) whose processes ran a trial before:
+  its own router, credentials and nodes, no process started.
 
 CPU figures hold still on a shared machine where wall-clock ones swing: compare them, side by side in
 one run.
@@ -115,6 +118,35 @@ def bench_one(robots: int, ticks: int) -> dict[str, object]:
         }
 
 
+def reused_startup_s(robots: int, ticks: int = 10) -> float:
+    """Start-up to tick 0 of the second of two short trials on one reusable fleet."""
+    from fleet.config import write_resolved
+    from fleet.tools.pool import ProcessPool
+
+    with tempfile.TemporaryDirectory(prefix="fleet-bench-pool-") as tmp:
+        folder = Path(tmp)
+        pool = ProcessPool(folder / "pool")
+        try:
+            startup = 0.0
+            for i in range(2):
+                cfg = load_config(B2, overrides(robots, ticks, folder / "logs"))
+                (folder / f"t{i}").mkdir()
+                path = write_resolved(cfg, folder / f"t{i}")
+                run_id = f"bench-pool-r{robots}-{i}"
+                launcher = Launcher(
+                    cfg, path, run_id=run_id, connect=None, progress=False, err=io.StringIO(), pool=pool
+                )
+                result = launcher.run()
+                if result.code != EXIT_OK or launcher.first_clock_at is None:
+                    raise RuntimeError(
+                        f"the reused fleet of {robots} robots failed: {'; '.join(result.failures)}"
+                    )
+                startup = launcher.first_clock_at - launcher.started_at
+            return startup
+        finally:
+            pool.close()
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m fleet.tools.fleetbench", description=__doc__.split("\n\n")[0])
     p.add_argument(
@@ -124,7 +156,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", action="store_true", help="one JSON line per team size (the default output too)")
     ns = p.parse_args(argv)
     for r in ns.robots:
-        print(json.dumps(bench_one(r, ns.ticks)), flush=True)
+        line = bench_one(r, ns.ticks)
+        line["fleet"]["startup_reused_s"] = round(reused_startup_s(r), 3)  # type: ignore[index]
+        print(json.dumps(line), flush=True)
     return EXIT_OK
 
 

@@ -74,6 +74,7 @@ if TYPE_CHECKING:
 POLL_S = 0.1
 STOP_GRACE_S = 5.0
 END_GRACE_S = 30.0
+END_CHECK_S = 10.0  # a process that exits 0 before the final clock: how long to wait for the run's end
 BRIDGE_UP_S = 60.0
 JOIN_TIMEOUT_S = 110.0  # joiners must be up before the simulator's own start-up wait (120 s) ends
 RUN_ID_PROBE_S = 1.0  # how long the launcher asks the router for processes of its run id before starting
@@ -249,6 +250,7 @@ class Launcher:
         self.lost_at: dict[str, float] = {}  # robot -> sim time of the first clock that lists it as lost
         self.died_at: dict[str, float] = {}  # robot -> sim time the launcher saw its controller die
         self.sim_s = 0.0  # the newest sim time seen on the clock
+        self.missed_final = False  # the simulator finished but its final clock never reached us
         self.bus: ZenohBus | None = None
         self.pool = pool  # a reusable fleet's processes (fleet.tools.pool): this run is one of its trials
         if pool is not None and (self.viewer or self.remote_robots or connect is not None):
@@ -497,10 +499,17 @@ class Launcher:
                     c.reported = True
                     if self._lost_controller(c, status):
                         continue
-                    if status == 0 and not self.clock.final:
-                        # it may have read the final clock a moment before this process did
-                        bar = self._read_clock(clock_inbox, bar, 1.0)
-                    if status != 0 or not self.clock.final:
+                    if status == 0 and not self.clock.final and not failures:
+                        # it may have read the final clock a moment before this process did, or this
+                        # process missed it: then the simulator's own clean exit says the run is over
+                        bar = self._await_end(clock_inbox, bar, END_CHECK_S)
+                        if not self.clock.final and self._sim_finished() and not self.missed_final:
+                            self.missed_final = True
+                            self.say(
+                                f"launcher: the final clock never reached the launcher (last tick seen "
+                                f"{self.clock.last_seen}, {self.clock.gaps} gaps); the simulator finished the run"
+                            )
+                    if status != 0 or not (self.clock.final or self._sim_finished()):
                         why = describe_status(status) if status != 0 else "exit status 0 before the run ended"
                         failures.append(f"{c.name}: {why}")
                         if bar is not None:
@@ -529,6 +538,17 @@ class Launcher:
         finally:
             if bar is not None:
                 bar.close()
+
+    def _sim_finished(self) -> bool:
+        """Whether the simulator has exited 0: it does so only once its final clock is out."""
+        return any(c.role == "simserver" and c.poll() == 0 for c in self.children)
+
+    def _await_end(self, inbox: Inbox, bar: Any, wait_s: float) -> Any:
+        """Wait up to ``wait_s`` for the final clock, or for the simulator to finish."""
+        deadline = time.monotonic() + wait_s
+        while not self.clock.final and not self._sim_finished() and time.monotonic() < deadline:
+            bar = self._read_clock(inbox, bar, POLL_S / 2)
+        return bar
 
     def _lost_controller(self, c: Child, status: int) -> bool:
         """``sim.on_controller_failure: continue``: a controller that died once the run was going is a
