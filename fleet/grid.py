@@ -55,13 +55,47 @@ other work running; the benchmark is a throwaway script, never a unit test):
 from __future__ import annotations
 
 import functools
+import importlib.abc
 import math
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+
+class _RefuseScipyLinalg(importlib.abc.MetaPathFinder):
+    """An import hook that fails ``scipy.linalg`` (and below), for :func:`_load_numba_arrays` alone."""
+
+    def find_spec(self, fullname: str, path: object = None, target: object = None) -> None:
+        if fullname == "scipy.linalg" or fullname.startswith("scipy.linalg."):
+            raise ImportError(f"{fullname}: not while numba probes for BLAS (fleet.grid)")
+        return None
+
+
+def _load_numba_arrays() -> None:
+    """Load numba's array library without its BLAS probe, once per process.
+
+    The first time numba compiles or loads a kernel it imports ``numba.np.arraymath``, whose import
+    probes for BLAS by importing ``scipy.linalg.cython_blas``: all of scipy.linalg, about 0.28 s of CPU,
+    in every process of a fleet before tick 0. No kernel of the project calls BLAS (``np.dot`` or
+    ``np.linalg`` inside a kernel), so here the probe fails and numba notes that there is no BLAS; a
+    kernel that did call it would fail to compile with numba's message naming scipy. scipy.linalg still
+    imports as usual afterwards, and a process that imported it earlier keeps numba's BLAS.
+    """
+    if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
+        return
+    refuse = _RefuseScipyLinalg()
+    sys.meta_path.insert(0, refuse)
+    try:
+        import numba.np.arraymath  # noqa: F401  (its import is the probe)
+    finally:
+        sys.meta_path.remove(refuse)
+
+
+_load_numba_arrays()
 
 
 @dataclass(frozen=True, eq=False)

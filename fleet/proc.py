@@ -24,8 +24,9 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 
 from fleet.proto import fleet_pb2 as pb
 from fleet.security import ENV_VAR
@@ -43,6 +44,27 @@ CREDENTIALS_HELP = (
     'a file only its user can read, {"user": ..., "password": ...}, that the zenoh session presents to '
     "the router; the launcher makes one per process and run. Unset: no credentials."
 )
+
+
+CODE_ROOT = str(Path(__file__).resolve().parents[1])
+"""The folder this process's ``fleet``, ``controller`` and ``simserver`` packages are in."""
+
+
+def python_module(module: str, python: str = sys.executable) -> list[str]:
+    """The command that runs ``python -m module`` from this process's own code (with :func:`child_env`).
+
+    ``python -m`` puts the working directory first on ``sys.path``, so a child started in a folder
+    that holds another copy of the project (a second checkout, a worktree) would run that copy's
+    controller or simulator beside this process's launcher. ``-P`` leaves the working directory out and
+    :func:`child_env` puts :data:`CODE_ROOT` first, so every process of a run runs the same code.
+    """
+    return [python, "-P", "-m", module]
+
+
+def child_env(env: Mapping[str, str]) -> dict[str, str]:
+    """``env`` for a child started with :func:`python_module`: :data:`CODE_ROOT` first on PYTHONPATH."""
+    rest = [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p and p != CODE_ROOT]
+    return {**env, "PYTHONPATH": os.pathsep.join([CODE_ROOT, *rest])}
 
 
 class _Parser(argparse.ArgumentParser):

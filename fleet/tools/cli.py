@@ -201,8 +201,10 @@ def _cmd_bench(ns: argparse.Namespace) -> int:
     module = {"controller": "controller.bench", "sim": "simserver.bench", "fleet": "fleet.tools.fleetbench"}[
         ns.what
     ]
-    argv = [sys.executable, "-m", module, *(["--json"] if ns.json else []), *ns.options]
-    return subprocess.call(argv)
+    from fleet.proc import child_env, python_module
+
+    argv = [*python_module(module), *(["--json"] if ns.json else []), *ns.options]
+    return subprocess.call(argv, env=child_env(os.environ))
 
 
 def _add_set(parser: argparse.ArgumentParser) -> None:

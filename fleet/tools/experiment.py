@@ -67,7 +67,7 @@ from typing import Any
 import numpy as np
 
 from fleet.config import ConfigError, did_you_mean, load_config, read_yaml
-from fleet.proc import EXIT_CONFIG, EXIT_DEGRADED, EXIT_FAILED, EXIT_OK
+from fleet.proc import EXIT_CONFIG, EXIT_DEGRADED, EXIT_FAILED, EXIT_OK, child_env, python_module
 
 STOP_RULES = ("duration", "first_observation", "map_cleared")
 KEYS = (
@@ -274,7 +274,8 @@ class FleetPool:
         self.folder = Path(tempfile.mkdtemp(prefix="fleet-pool-"))
         self.stderr = (self.folder / "pool.log").open("ab")
         self.proc = subprocess.Popen(
-            [self.python, "-m", "fleet.tools.pool", "--log-dir", str(self.folder)],
+            [*python_module("fleet.tools.pool", self.python), "--log-dir", str(self.folder)],
+            env=child_env(os.environ),
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=self.stderr,
@@ -395,10 +396,16 @@ def run_trial(
 
 def _fresh_fleet(trial: Trial, base: str, sets: Sequence[str], python: str) -> tuple[int, str]:
     """``fleet run`` for one trial in a process of its own: its exit code and its last line on stderr."""
-    argv = [python, "-m", "fleet.tools", "run", base, "--run-id", trial.run_id, "--no-progress"]
+    argv = [*python_module("fleet.tools", python), "run", base, "--run-id", trial.run_id, "--no-progress"]
     for s in sets:
         argv += ["--set", s]
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    proc = subprocess.Popen(
+        argv,
+        env=child_env(os.environ),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
     with _RUNNING_LOCK:
         _RUNNING.add(proc)
     try:

@@ -24,7 +24,7 @@ from pathlib import Path
 from fleet.bus import BusError, ZenohBus
 from fleet.config import ConfigError, load_config
 from fleet.keys import Keys, controller_name, valid_chunk
-from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK
+from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK, child_env, python_module
 from fleet.tools.launcher import POLL_S, STOP_GRACE_S, Child, describe_status
 from fleet.tools.security import LAUNCHER
 
@@ -80,10 +80,10 @@ class Joiner:
                 folder = self.log_dir / self.run_id
                 folder.mkdir(parents=True, exist_ok=True)
                 common = ["--config", str(self.config), "--run-id", self.run_id, "--connect", self.connect]
-                env = dict(os.environ)
+                env = child_env(os.environ)
                 env.setdefault("PYTHONUNBUFFERED", "1")
                 for rid, name in zip(self.robots, names, strict=True):
-                    argv = [sys.executable, "-m", "controller", *common, "--robot", rid]
+                    argv = [*python_module("controller"), *common, "--robot", rid]
                     child = Child(name, argv, folder / f"controller-{rid}.log")
                     self.children.append(child)
                     child.start({**env, **creds.env(name)})

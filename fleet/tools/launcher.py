@@ -64,7 +64,7 @@ from fleet.bus import FROM_ENV, AliveEvent, BusError, EmbeddedRouter, Inbox, Mes
 from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.keys import BRIDGE, RECORDER, SIMSERVER, Keys, controller_name, describe_process, valid_chunk
 from fleet.presence import ClockSequence
-from fleet.proc import EXIT_CONFIG, EXIT_DEGRADED, EXIT_FAILED, EXIT_OK
+from fleet.proc import EXIT_CONFIG, EXIT_DEGRADED, EXIT_FAILED, EXIT_OK, child_env, python_module
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools.security import LAUNCHER
 
@@ -265,7 +265,7 @@ class Launcher:
         py = sys.executable
         # (process, its module and fixed flags, its log, the MCAP it writes)
         specs: list[tuple[str, list[str], Path, str | None]] = [
-            (RECORDER, ["-m", "fleet.tools.recorder"], proc_dir / "recorder.log", str(self.mcap_path))
+            (RECORDER, ["fleet.tools.recorder"], proc_dir / "recorder.log", str(self.mcap_path))
         ]
         for rid in self.cfg.robot_ids:
             if rid in self.remote_robots:
@@ -273,19 +273,19 @@ class Launcher:
             specs.append(
                 (
                     controller_name(rid),
-                    ["-m", "controller", "--robot", rid],
+                    ["controller", "--robot", rid],
                     proc_dir / f"controller-{rid}.log",
                     None,
                 )
             )
-        specs.append((SIMSERVER, ["-m", "simserver"], proc_dir / "simserver.log", None))
+        specs.append((SIMSERVER, ["simserver"], proc_dir / "simserver.log", None))
         if self.pool is not None:
             from fleet.proc import TrialRequest
 
             return [
                 self.pool.child(
                     name,
-                    [py, *module, "--pool"],
+                    [*python_module(module[0], py), *module[1:], "--pool"],
                     log,
                     TrialRequest(str(self.config_path), self.run_id, endpoint, {}, str(log), out),
                 )
@@ -293,13 +293,17 @@ class Launcher:
             ]
         common = ["--config", str(self.config_path), "--run-id", self.run_id, "--connect", endpoint]
         kids = [
-            Child(name, [py, *module, *common, *(["--out", out] if out else [])], log)
+            Child(
+                name,
+                [*python_module(module[0], py), *module[1:], *common, *(["--out", out] if out else [])],
+                log,
+            )
             for name, module, log, out in specs
         ]
         if self.viewer:
             where = viewer_args(os.environ, self.viewer_url, self.log_dir / f"{self.run_id}.rrd")
             self.rrd_path = Path(where[1]) if where[0] == "--rrd" else None
-            bridge = [py, "-m", "fleet.tools.bridge", *common, *where]
+            bridge = [*python_module("fleet.tools.bridge", py), *common, *where]
             kids.insert(0, Child(BRIDGE, bridge, proc_dir / "bridge.log"))
         return kids
 
@@ -378,7 +382,7 @@ class Launcher:
             else:
                 endpoint = self.connect
                 self.security = f"as the router at {endpoint} has it (the launcher sets no rules there)"
-            env = dict(os.environ)
+            env = child_env(os.environ)
             env.setdefault("PYTHONUNBUFFERED", "1")
             mine = self.credentials.of(LAUNCHER) if self.credentials else FROM_ENV
             with ZenohBus(endpoint, credentials=mine) as bus:
