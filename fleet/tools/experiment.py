@@ -320,12 +320,9 @@ class FleetPool:
             with contextlib.suppress(OSError):
                 if proc.stdin is not None:
                     proc.stdin.close()
-            try:
-                proc.wait(60)
-            except subprocess.TimeoutExpired:
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
+            from fleet.tools.pool import end_process
+
+            end_process(proc, (60.0, signal.SIGKILL))
             if proc.stdout is not None:
                 proc.stdout.close()
         if self.stderr is not None:

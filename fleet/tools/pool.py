@@ -55,6 +55,19 @@ from fleet.tools.launcher import STOP_GRACE_S, Child
 CLOSE_GRACE_S = 5.0  # how long a pooled process has to exit after EOF before it is killed
 
 
+def end_process(proc: subprocess.Popen[bytes], *steps: tuple[float, int]) -> None:
+    """Wait for ``proc`` to exit: after each ``(seconds, signal)`` step whose wait runs out, send the
+    signal to its process group; then wait for good."""
+    for wait_s, sig in steps:
+        try:
+            proc.wait(wait_s)
+            return
+        except subprocess.TimeoutExpired:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, sig)
+    proc.wait()
+
+
 @dataclass
 class PooledChild(Child):
     """A fleet process that outlives its trial: :meth:`start` hands it the next trial on stdin, and
@@ -85,7 +98,7 @@ class PooledChild(Child):
             self.retire()
         if not self.running():
             self._spawn({k: v for k, v in env.items() if k != ENV_VAR})
-        self.cpu_base_s = 0.0
+        self.cpu_base_s = 0.0  # so that cpu_now_s() reads the process's whole CPU, the new trial's base
         self.cpu_base_s = self.cpu_now_s() or 0.0
         own = {ENV_VAR: env[ENV_VAR]} if ENV_VAR in env else {}
         assert self.proc is not None and self.proc.stdin is not None
@@ -154,14 +167,8 @@ class PooledChild(Child):
         """Wait for a stopped process to exit (SIGKILL after :data:`CLOSE_GRACE_S`); the next
         :meth:`start` starts a new one."""
         self.doomed = False
-        if self.proc is None:
-            return
-        try:
-            self.proc.wait(CLOSE_GRACE_S)
-        except subprocess.TimeoutExpired:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(self.proc.pid, signal.SIGKILL)
-            self.proc.wait()
+        if self.proc is not None:
+            end_process(self.proc, (CLOSE_GRACE_S, signal.SIGKILL))
 
     def wait_stopped(self, deadline: float) -> None:
         while self.poll() is None and time.monotonic() < deadline:
@@ -180,17 +187,7 @@ class PooledChild(Child):
             with contextlib.suppress(OSError, ValueError):
                 if self.proc.stdin is not None:
                     self.proc.stdin.close()
-            try:
-                self.proc.wait(CLOSE_GRACE_S)
-            except subprocess.TimeoutExpired:
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(self.proc.pid, signal.SIGTERM)
-                try:
-                    self.proc.wait(STOP_GRACE_S)
-                except subprocess.TimeoutExpired:
-                    with contextlib.suppress(ProcessLookupError):
-                        os.killpg(self.proc.pid, signal.SIGKILL)
-                    self.proc.wait()
+            end_process(self.proc, (CLOSE_GRACE_S, signal.SIGTERM), (STOP_GRACE_S, signal.SIGKILL))
             if self.reader is not None:
                 self.reader.join(CLOSE_GRACE_S)  # it ends at the pipe's EOF, now the process is gone
             if self.proc.stdout is not None:
