@@ -79,7 +79,7 @@ def _load_numba_arrays() -> None:
     """Load numba's array library without its BLAS probe, once per process.
 
     The first time numba compiles or loads a kernel it imports ``numba.np.arraymath``, whose import
-    probes for BLAS by importing ``scipy.linalg.cython_blas``: all of scipy.linalg, about 0.28 s of CPU,
+    probes for BLAS by importing ``scipy.linalg.cython_blas``: all of scipy.linalg, about 0.23 s of CPU,
     in every process of a fleet before tick 0. No kernel of the project calls BLAS (``np.dot`` or
     ``np.linalg`` inside a kernel), so here the probe fails and numba notes that there is no BLAS; a
     kernel that did call it would fail to compile with numba's message naming scipy. scipy.linalg still

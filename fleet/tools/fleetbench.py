@@ -127,11 +127,10 @@ def reused_startup_s(robots: int, ticks: int = 10) -> float:
         folder = Path(tmp)
         pool = ProcessPool(folder / "pool")
         try:
+            cfg = load_config(B2, overrides(robots, ticks, folder / "logs"))
+            path = write_resolved(cfg, folder)
             startup = 0.0
             for i in range(2):
-                cfg = load_config(B2, overrides(robots, ticks, folder / "logs"))
-                (folder / f"t{i}").mkdir()
-                path = write_resolved(cfg, folder / f"t{i}")
                 run_id = f"bench-pool-r{robots}-{i}"
                 launcher = Launcher(
                     cfg, path, run_id=run_id, connect=None, progress=False, err=io.StringIO(), pool=pool

@@ -1,8 +1,8 @@
 """A reusable fleet: one set of processes that runs trial after trial without restarting.
 
 Starting a fleet costs more than a short trial: every process imports numpy, numba and zenoh and loads
-its compiled kernels (about 5 s of wall and 8 s of CPU for a 4-robot fleet on the 2-core development
-machine, before tick 0). The experiment runner (:mod:`fleet.tools.experiment`) therefore keeps a pool
+its compiled kernels (a 2-tick 4-robot ``fleet run``, start-up and shut-down, takes about 3.5 s of wall
+and 6.2 s of CPU on the 2-core development machine; on a reused fleet the same trial starts in 0.2 s). The experiment runner (:mod:`fleet.tools.experiment`) therefore keeps a pool
 per worker: ``python -m fleet.tools.pool`` reads one trial per JSON line on stdin, runs it as
 ``fleet run`` would, and answers with one JSON line on stdout.
 
@@ -109,11 +109,7 @@ class PooledChild(Child):
             pass  # it died: poll() reports its exit status
 
     def _spawn(self, env: dict[str, str]) -> None:
-        if self.proc is not None:  # it died in a trial: let its pipe go before the new one
-            if self.reader is not None:
-                self.reader.join(CLOSE_GRACE_S)
-            if self.proc.stdout is not None:
-                self.proc.stdout.close()
+        self._release_pipe()  # of a process that died in a trial, before the new one's
         if self.log_file is None and self.pool_log is not None:
             self.log_file = open(self.pool_log, "ab")  # noqa: SIM115 - closed in shut()
         self.proc = subprocess.Popen(
@@ -127,6 +123,15 @@ class PooledChild(Child):
         self.done = queue.SimpleQueue()
         self.reader = threading.Thread(target=self._read, args=(self.proc.stdout, self.done), daemon=True)
         self.reader.start()
+
+    def _release_pipe(self) -> None:
+        """Close the stdout pipe of a process that has exited, once its reader has seen the EOF."""
+        if self.proc is None:
+            return
+        if self.reader is not None:
+            self.reader.join(CLOSE_GRACE_S)
+        if self.proc.stdout is not None:
+            self.proc.stdout.close()
 
     @staticmethod
     def _read(stream: IO[bytes], done: queue.SimpleQueue[tuple[str | None, int]]) -> None:
@@ -188,10 +193,7 @@ class PooledChild(Child):
                 if self.proc.stdin is not None:
                     self.proc.stdin.close()
             end_process(self.proc, (CLOSE_GRACE_S, signal.SIGTERM), (STOP_GRACE_S, signal.SIGKILL))
-            if self.reader is not None:
-                self.reader.join(CLOSE_GRACE_S)  # it ends at the pipe's EOF, now the process is gone
-            if self.proc.stdout is not None:
-                self.proc.stdout.close()
+            self._release_pipe()
         if self.log_file is not None:
             self.log_file.close()
             self.log_file = None
@@ -218,9 +220,6 @@ class ProcessPool:
             c = self.children[process] = PooledChild(process, argv, log_path, pool_log=pool_log)
         c.assign(request, log_path)
         return c
-
-    def pids(self) -> dict[str, int]:
-        return {name: c.proc.pid for name, c in self.children.items() if c.proc is not None and c.running()}
 
     def close(self) -> None:
         for c in self.children.values():
