@@ -60,6 +60,7 @@ import math
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numba
 import numpy as np
@@ -95,7 +96,39 @@ def _load_numba_arrays() -> None:
         sys.meta_path.remove(refuse)
 
 
+def _lean_cache_loads() -> None:
+    """Load a cached kernel without rebuilding numba's compiler first, once per process.
+
+    Before it loads a kernel from its cache, numba refreshes its whole compiler context: it imports
+    and installs every typing and lowering registry it has (about 0.1 s of CPU, in every process of a
+    fleet before tick 0). Loading needs none of it, only numba's runtime (``rtsys``), which allocates
+    the kernels' arrays; a kernel that is not in the cache is compiled by numba's compiler, which
+    refreshes the context itself. So here a cache load starts the runtime and loads. The replacement
+    is made only where ``Cache.load_overload`` is the method it replaces (it calls the same three names
+    as numba 0.68's); a numba whose method differs is left as it is.
+    """
+    from numba.core import caching
+    from numba.core.runtime import nrt
+
+    cache = caching.Cache
+    if cache.load_overload.__code__.co_names != (
+        "refresh",
+        "_guard_against_spurious_io_errors",
+        "_load_overload",
+    ):
+        return
+
+    def load_overload(self: Any, sig: Any, target_context: Any) -> Any:
+        nrt.rtsys.initialize(target_context)
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+        return None  # the guard swallowed an I/O error: numba compiles instead
+
+    cache.load_overload = load_overload  # type: ignore[method-assign]
+
+
 _load_numba_arrays()
+_lean_cache_loads()
 
 
 @dataclass(frozen=True, eq=False)

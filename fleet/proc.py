@@ -61,10 +61,19 @@ def python_module(module: str, python: str = sys.executable) -> list[str]:
     return [python, "-P", "-m", module]
 
 
+BLAS_THREADS = "OPENBLAS_NUM_THREADS"
+
+
 def child_env(env: Mapping[str, str]) -> dict[str, str]:
-    """``env`` for a child started with :func:`python_module`: :data:`CODE_ROOT` first on PYTHONPATH."""
+    """``env`` for a child started with :func:`python_module`: :data:`CODE_ROOT` first on PYTHONPATH,
+    and numpy's BLAS on one thread unless ``env`` says otherwise (:data:`BLAS_THREADS`).
+
+    numpy's OpenBLAS starts a thread per core when numpy is imported; a fleet's R + 2 processes share
+    the cores already, and no process makes a matrix product big enough to split. One thread saves
+    about 0.12 s of CPU per process before tick 0 (numpy's and numba's imports).
+    """
     rest = [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p and p != CODE_ROOT]
-    return {**env, "PYTHONPATH": os.pathsep.join([CODE_ROOT, *rest])}
+    return {BLAS_THREADS: "1", **env, "PYTHONPATH": os.pathsep.join([CODE_ROOT, *rest])}
 
 
 class _Parser(argparse.ArgumentParser):

@@ -28,6 +28,11 @@ def test_child_env_puts_this_code_first_once():
     assert python_module("controller", "py") == ["py", "-P", "-m", "controller"]
 
 
+def test_child_env_gives_blas_one_thread_unless_told():
+    assert child_env({})["OPENBLAS_NUM_THREADS"] == "1"
+    assert child_env({"OPENBLAS_NUM_THREADS": "4"})["OPENBLAS_NUM_THREADS"] == "4"
+
+
 @pytest.mark.integration
 def test_a_run_in_a_folder_with_other_packages_runs_its_own(tmp_path):
     for pkg in ("controller", "simserver"):

@@ -1,5 +1,7 @@
 """fleet.grid loads numba's array library without its BLAS probe (scipy.linalg, ~0.28 s of CPU a
-process), and leaves scipy.linalg importable and numba's BLAS alone in a process that loaded it first.
+process), and leaves scipy.linalg importable and numba's BLAS alone in a process that loaded it first;
+it loads a cached kernel without installing numba's compiler registries, and a kernel that is not
+cached still compiles after such a load.
 
 Each case is a fresh interpreter: what is imported is process-wide.
 """
@@ -48,3 +50,19 @@ def test_a_process_that_loaded_scipy_linalg_first_keeps_numbas_blas():
         + "from numba.np import arraymath\nprint(arraymath._HAVE_BLAS)\n"
     )
     assert out == ["13", "True"]
+
+
+def test_a_cached_kernel_loads_without_the_compiler_and_a_new_one_still_compiles():
+    run("from fleet import grid\n" + KERNEL)  # the kernel is in numba's cache from here on
+    out = run(
+        "import sys\nfrom fleet import grid\n"
+        + KERNEL
+        + "print('numba.typed.typeddict' in sys.modules)\n"
+        + "import numba\n"
+        + "@numba.njit\n"
+        + "def fresh(x):\n    return np.zeros(3).sum() + x.sum() * 2\n"
+        + "print(fresh(np.arange(4.0)))\n"
+        + "print('numba.typed.typeddict' in sys.modules)\n"
+    )
+    # the registries (numba.typed among them) are installed by the compile, not by the cache load
+    assert out == ["13", "False", "12.0", "True"]
