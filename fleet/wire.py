@@ -20,7 +20,7 @@ from foxglove_schemas_protobuf import PackedElementField_pb2 as fg_field
 from google.protobuf.message import DecodeError, Message
 from numpy.typing import NDArray
 
-from fleet.grid import Grid
+from fleet.occupancy import Grid
 from fleet.proto import fleet_pb2 as pb
 
 M = TypeVar("M", bound=Message)

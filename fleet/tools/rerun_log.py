@@ -47,7 +47,7 @@ from numpy.typing import ArrayLike, NDArray
 from rerun.blueprint.encodings import TextLogColumn
 
 from fleet import wire
-from fleet.grid import Grid
+from fleet.occupancy import Grid
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools.events import Event, EventTracker
 from fleet.tools.views import TARGET_COLOR, ViewParams, robot_color
