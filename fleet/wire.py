@@ -45,15 +45,6 @@ def message_type_for(relative_key: str) -> type[Message] | None:
     return MESSAGE_BY_LEAF.get(relative_key.rsplit("/", 1)[-1])
 
 
-def decode_relative(relative_key: str, payload: bytes) -> Message | None:
-    """Decode the message a key (relative to the run) carries; None for a key that carries none.
-
-    WireError if the payload is not that message. For taps of the whole run (recorder, viewer bridge).
-    """
-    cls = message_type_for(relative_key)
-    return None if cls is None else decode(cls, payload)
-
-
 def decode(cls: type[M], payload: bytes) -> M:
     """Parse ``payload`` as ``cls``; WireError if it is not one."""
     msg = cls()

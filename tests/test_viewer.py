@@ -263,6 +263,107 @@ def test_run_logger_entities_values_and_blueprint(tmp_path):
     assert c["/world/scale/label"]["Points2D:labels"][0] == ["1 m"]
 
 
+def _log_scripted_run(logger: rerun_log.RunLogger, ticks: int) -> None:
+    """Ticks that take every path of a view tick: the target hidden (ticks 3-4), r1's sighting on and
+    off, a cloud of no points (tick 4), a zero force (no arrow) on r2's even ticks."""
+    logger.log_map(Grid(np.zeros((4, 6), dtype=bool), 0.5))
+    for k in range(ticks):
+        stamp = k * 100_000_000
+        robots = [
+            ("r1", (1.0 + 0.1 * k, 2.0, 0.1 * k), False, 0),
+            ("r2", (4.0, 2.0 - 0.1 * k, math.pi), False, 0),
+        ]
+        target = None if k in (3, 4) else (2.5 + 0.1 * k, 3.0, 0.0)
+        logger.take_payload(
+            "truth", wire.encode_truth(tick=k, stamp_ns=stamp, robots=robots, target_xyt=target)
+        )
+        for rid, xyt, _s, _m in robots:
+            fid = [(1, 1.5, 0.1 * k, 0.0)] if rid == "r1" and k in (1, 2, 5) else []
+            logger.take_payload(
+                f"robot/{rid}/sense",
+                wire.encode_sense(
+                    tick=k,
+                    stamp_ns=stamp,
+                    robot_id=rid,
+                    dt_s=0.1,
+                    odom_xyt=xyt,
+                    angle_min_rad=-1.0,
+                    angle_increment_rad=1.0,
+                    range_max_m=8.0,
+                    ranges_m=np.array([1.0, 2.0 + 0.1 * k, 1.0]),
+                    fiducials=fid,
+                ),
+            )
+            n = 0 if k == 4 else k + 1
+            logger.take_payload(
+                f"robot/{rid}/cloud",
+                wire.encode_cloud(
+                    tick=k,
+                    stamp_ns=stamp,
+                    robot_id=rid,
+                    xy=np.arange(2 * n, dtype=float).reshape(n, 2) * 0.1,
+                    total_particles=10,
+                    live_particles=n,
+                    ess=1.0 + k,
+                    entropy_nats=0.5,
+                    seen_fraction=0.1 * k,
+                    force_xy=(0.0, 0.0) if rid == "r2" and k % 2 == 0 else (1.0, 2.0),
+                ),
+            )
+    logger.close()
+
+
+def _rows_by_time(path: Path) -> dict[tuple[str, str], dict[object, list]]:
+    """(entity, component) -> sim time (None: static) -> its values, whatever chunks carried them; the
+    recording's own properties (its wall-clock start) left out."""
+    out: dict[tuple[str, str], dict[object, list]] = {}
+    for ch in RrdReader(path).store().stream().to_chunks():
+        if str(ch.entity_path).startswith("/__properties"):
+            continue
+        batch = ch.to_record_batch()
+        times = [None] * batch.num_rows if ch.is_static else batch.column("sim_time").to_pylist()
+        for name in batch.schema.names:
+            if ":" in name:
+                rows = out.setdefault((str(ch.entity_path), name), {})
+                for t, v in zip(times, batch.column(name).to_pylist(), strict=True):
+                    if v is not None:
+                        rows.setdefault(t, []).append(v)
+    return out
+
+
+def test_a_batched_logger_records_the_same_rows_as_one_sent_a_tick_at_a_time(tmp_path):
+    paths = {}
+    for batch in (1, 3, 200):
+        paths[batch] = tmp_path / f"batch{batch}.rrd"
+        rec = rerun_log.open_recording("unit", ROBOTS, rrd_path=paths[batch])
+        _log_scripted_run(rerun_log.RunLogger(rec, views.ViewParams(ROBOTS), batch), ticks=8)
+        assert (
+            subprocess.run([str(RERUN), "rrd", "verify", str(paths[batch])], capture_output=True).returncode
+            == 0
+        )
+    one = _rows_by_time(paths[1])
+    assert one == _rows_by_time(paths[3]) == _rows_by_time(paths[200])
+    # and the rows are the scripted ones: 8 bodies a robot, a cloud of none at tick 4, clears where hidden
+    assert len(one[("/world/robots/r1/body", "LineStrips2D:strips")]) == 8
+    at = {
+        round(t.total_seconds() * 10): v
+        for t, v in one[("/world/robots/r1/particles", "Points2D:positions")].items()
+    }
+    assert at[4] == [[]] and len(at[2][0]) == 3
+
+    def ticks(entity: str, component: str) -> list[int]:
+        return sorted(round(t.total_seconds() * 10) for t in one[(entity, component)])
+
+    assert ticks("/world/target", "Clear:is_recursive") == [3]  # hidden at 3, still hidden at 4
+    assert ticks("/world/target", "Points2D:positions") == [0, 1, 2, 5, 6, 7]
+    assert ticks("/world/robots/r1/sighting", "Clear:is_recursive") == [3, 6]
+    assert ticks("/world/robots/r2/force", "Arrows2D:vectors") == [1, 3, 5, 7]
+    with pytest.raises(ValueError, match="batch_view_ticks"):
+        rerun_log.RunLogger(
+            rerun_log.open_recording("x", ROBOTS, rrd_path=tmp_path / "x.rrd"), views.ViewParams(ROBOTS), 0
+        )
+
+
 # ---------------------------------------------------------------------------------------------------
 # a real headless run with --viewer
 

@@ -34,7 +34,7 @@ from fleet.bus import Bus, ZenohBus
 from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.keys import BRIDGE, Keys
 from fleet.proc import EXIT_CONFIG, StopFlag, base_parser, run_main, setup_logging
-from fleet.tools.rerun_log import RunLogger, open_recording
+from fleet.tools.rerun_log import LIVE_BATCH_VIEW_TICKS, RunLogger, open_recording
 from fleet.tools.tap import TapProcess
 from fleet.tools.views import ViewParams
 
@@ -131,7 +131,9 @@ def main() -> int:
     rec = open_recording(
         args.run_id, params.robot_ids, rrd_path=args.rrd, spawn=args.spawn, viewer_url=args.viewer_url
     )
-    logger = RunLogger(rec, params)
+    # a lockstep run goes faster than anyone watches: send the viewer a batch of view ticks at a time
+    batch = LIVE_BATCH_VIEW_TICKS if cfg.sim.mode == "lockstep" else 1
+    logger = RunLogger(rec, params, batch)
     stop = StopFlag().install()
     try:
         with ZenohBus(args.connect) as bus:

@@ -125,7 +125,7 @@ def replay_rerun(
         viewer_url=viewer_url,
         name=f"{run_id} (replay)",
     )
-    logger = rerun_log.RunLogger(rec, params)
+    logger = rerun_log.RunLogger(rec, params, rerun_log.REPLAY_BATCH_VIEW_TICKS)
     report = LogReport()
     count = 0
     try:

@@ -64,6 +64,8 @@ METRICS: tuple[tuple[str, str], ...] = (
 FREE_GREY, BLOCKED_GREY = 242, 70
 UNKNOWN_GREY, OUTSIDE_GREY = 150, 205  # unknown cells and the outside (map.exterior: outside), not walls
 FLUSH_TIMEOUT_S = 10.0
+LIVE_BATCH_VIEW_TICKS = 10  # a lockstep run's bridge sends rerun 10 view ticks at a time (5 s of sim at 2 Hz)
+REPLAY_BATCH_VIEW_TICKS = 200  # a replay has no one waiting: larger batches
 ROBOT_MIN_PX = 6.0  # screen radius of a robot's marker (rerun ui points: negative radii)
 TARGET_MIN_PX = 5.0  # screen radius of the target's marker
 GRID_COLOR = (120, 150, 200, 70)
@@ -264,16 +266,58 @@ def open_recording(
     return rec
 
 
+class _Rows:
+    """One entity's rows on the timeline that have not gone to rerun yet (:meth:`RunLogger.flush`).
+
+    ``kind`` names the archetype: ``points`` (Points2D positions, any number a row), ``strip`` (one
+    LineStrips2D strip a row), ``scalar`` (Scalars) or ``arrow`` (Arrows2D, one origin and vector a row).
+    """
+
+    def __init__(self, kind: str) -> None:
+        self.kind = kind
+        self.times_ns: list[int] = []
+        self.values: list[NDArray[np.float32]] = []
+
+    def add(self, stamp_ns: int, value: NDArray[np.float32]) -> None:
+        self.times_ns.append(stamp_ns)
+        self.values.append(value)
+
+    def columns(self) -> Any:
+        """The rows as rerun component columns, one row per time."""
+        v = self.values
+        if self.kind == "points":
+            return rr.Points2D.columns(positions=np.concatenate(v)).partition([len(a) for a in v])
+        if self.kind == "strip":
+            return rr.LineStrips2D.columns(strips=v)
+        if self.kind == "scalar":
+            return rr.Scalars.columns(scalars=np.concatenate(v))
+        both = np.stack(v)  # (rows, 2, 2): origin, vector
+        return rr.Arrows2D.columns(origins=both[:, 0], vectors=both[:, 1])
+
+
 class RunLogger:
     """Decoded wire messages of one run -> rerun entities on ``rec`` (see the module docstring).
 
     Colours, radii and draw orders never change, so they are logged once, static, and each tick logs
     only positions: rerun joins the two at query time, and the per-tick cost halves.
+
+    The positions, scans, clouds and plots of ``batch_view_ticks`` view ticks go to rerun together,
+    as columns (``send_columns``, one call an entity), not one ``log`` call an entity a tick: rerun's
+    per-call work is most of what a view tick costs. The rows and their times are the same either way;
+    what changes is when they reach the viewer, at most ``batch_view_ticks`` view ticks late (the
+    bridge sends every view tick at once in a real-time run, :data:`LIVE_BATCH_VIEW_TICKS` in a
+    lockstep one, a fraction of a wall second there). Events, clears and the map go at once.
     """
 
-    def __init__(self, rec: rr.RecordingStream, params: ViewParams) -> None:
+    def __init__(self, rec: rr.RecordingStream, params: ViewParams, batch_view_ticks: int = 1) -> None:
+        if batch_view_ticks < 1:
+            raise ValueError(f"batch_view_ticks must be at least 1 (got {batch_view_ticks})")
         self.rec = rec
         self.params = params
+        self.batch_view_ticks = batch_view_ticks
+        self._rows: dict[str, _Rows] = {}
+        self._batch_stamps: set[int] = set()  # the view ticks in the rows not yet sent
+        self._stamp_ns = 0  # the view tick being drawn
         self.events = EventTracker(params.robot_ids)
         self.map_logged = False
         self.target_shown = False
@@ -410,7 +454,7 @@ class RunLogger:
         if isinstance(msg, pb.SensorFrame):
             self.robot_xy[msg.robot_id] = (msg.odom.x_m, msg.odom.y_m)
         if self.params.on_view_tick(msg) and isinstance(msg, pb.Truth | pb.SensorFrame | pb.Cloud):
-            self._time(int(msg.stamp_ns))  # events set their own times: nothing else is drawn now
+            self._start_view_tick(int(msg.stamp_ns))
             if isinstance(msg, pb.Truth):
                 self._truth(msg)
             elif isinstance(msg, pb.SensorFrame):
@@ -431,21 +475,55 @@ class RunLogger:
             color = None if ev.source not in self.params.robot_ids else _rgba(self.color(ev.source))
             self.rec.log("log", rr.TextLog(ev.text, level=_LEVEL.get(ev.level, "INFO"), color=color))
 
+    # -- batched rows ------------------------------------------------------------------------------
+    def _start_view_tick(self, stamp_ns: int) -> None:
+        """Rows of ``stamp_ns`` follow; a new view tick past a full batch sends the batch first."""
+        self._stamp_ns = stamp_ns
+        if stamp_ns not in self._batch_stamps:
+            if len(self._batch_stamps) >= self.batch_view_ticks:
+                self.flush()
+            self._batch_stamps.add(stamp_ns)
+
+    def _add(self, path: str, kind: str, value: ArrayLike) -> None:
+        rows = self._rows.get(path)
+        if rows is None:
+            rows = self._rows[path] = _Rows(kind)
+        rows.add(self._stamp_ns, np.asarray(value, dtype=np.float32))
+
+    def _clear(self, path: str, recursive: bool) -> None:
+        """Clear ``path`` at the current view tick, at once: rerun orders rows by sim time, not arrival."""
+        self._time(self._stamp_ns)
+        self.rec.log(path, rr.Clear(recursive=recursive))
+
+    def flush(self) -> None:
+        """Send every row not sent yet: one ``send_columns`` call an entity."""
+        for path, rows in self._rows.items():
+            if rows.times_ns:
+                times = np.asarray(rows.times_ns, dtype=np.int64).astype("timedelta64[ns]")
+                self.rec.send_columns(
+                    path, indexes=[rr.TimeColumn(TIMELINE, duration=times)], columns=rows.columns()
+                )
+                rows.times_ns, rows.values = [], []
+        self._batch_stamps.clear()
+
     # -- per message ------------------------------------------------------------------------------
     def _truth(self, t: pb.Truth) -> None:
         p = self.params
         for b in t.robots:
             x, y, th = b.pose.x_m, b.pose.y_m, b.pose.theta_rad
-            body = to_view_xy(body_strip(x, y, th, p.body_length_m, p.body_width_m))
-            self.rec.log(robot_path(b.id, "body"), rr.LineStrips2D.from_fields(strips=body[np.newaxis]))
-            self.rec.log(robot_path(b.id, "marker"), rr.Points2D.from_fields(positions=to_view_xy([[x, y]])))
+            self._add(
+                robot_path(b.id, "body"),
+                "strip",
+                to_view_xy(body_strip(x, y, th, p.body_length_m, p.body_width_m)),
+            )
+            self._add(robot_path(b.id, "marker"), "points", to_view_xy([[x, y]]))
         if t.target_present:
             xy = to_view_xy([[t.target.x_m, t.target.y_m]])
-            self.rec.log("world/target", rr.Points2D.from_fields(positions=xy))
-            self.rec.log("world/target/marker", rr.Points2D.from_fields(positions=xy))
+            self._add("world/target", "points", xy)
+            self._add("world/target/marker", "points", xy)
             self.target_shown = True
         elif self.target_shown:
-            self.rec.log("world/target", rr.Clear(recursive=True))
+            self._clear("world/target", recursive=True)
             self.target_shown = False
 
     def _sense(self, s: pb.SensorFrame) -> None:
@@ -457,43 +535,36 @@ class RunLogger:
             # end 0, origin, end 1, ...): the same lines as a strip a beam, at one conversion, not 180
             rays = np.empty((2 * len(ends), 2), dtype=np.float32)
             rays[0::2], rays[1::2] = origin, ends
-            self.rec.log(robot_path(rid, "scan"), rr.LineStrips2D.from_fields(strips=rays[np.newaxis]))
-            poly = to_view_xy(
-                footprint_polygon(s, self.params.fiducial_range_m, self.params.fiducial_fov_rad)
-            )
-            self.rec.log(robot_path(rid, "footprint"), rr.LineStrips2D.from_fields(strips=poly[np.newaxis]))
+            self._add(robot_path(rid, "scan"), "strip", rays)
+            poly = footprint_polygon(s, self.params.fiducial_range_m, self.params.fiducial_fov_rad)
+            self._add(robot_path(rid, "footprint"), "strip", to_view_xy(poly))
         if len(s.fiducials):
-            self.rec.log(
-                robot_path(rid, "sighting"), rr.Points2D.from_fields(positions=to_view_xy(sighting_xy(s)))
-            )
+            self._add(robot_path(rid, "sighting"), "points", to_view_xy(sighting_xy(s)))
             self.sighting_shown[rid] = True
         elif self.sighting_shown.get(rid):
-            self.rec.log(robot_path(rid, "sighting"), rr.Clear(recursive=False))
+            self._clear(robot_path(rid, "sighting"), recursive=False)
             self.sighting_shown[rid] = False
 
     def _cloud(self, c: pb.Cloud) -> None:
         rid = c.robot_id
         xy = to_view_xy(np.asarray(c.xy_m, dtype=np.float32).reshape(-1, 2))
-        self.rec.log(robot_path(rid, "particles"), rr.Points2D.from_fields(positions=xy))
+        self._add(robot_path(rid, "particles"), "points", xy)
         m = c.metrics
         for metric, _title in METRICS:
-            self.rec.log(
-                metric_path(metric, rid), rr.Scalars.from_fields(scalars=[float(getattr(m, metric))])
-            )
+            self._add(metric_path(metric, rid), "scalar", [float(getattr(m, metric))])
         fx, fy = m.force_x, m.force_y
         norm = math.hypot(fx, fy)
         origin = self.robot_xy.get(rid)
         if origin is not None and norm > 0 and math.isfinite(norm):
             # direction only: the force's magnitude has no unit worth drawing
-            vec = to_view_xy([[fx / norm, fy / norm]])
-            self.rec.log(
-                robot_path(rid, "force"), rr.Arrows2D.from_fields(origins=to_view_xy([origin]), vectors=vec)
-            )
+            arrow = np.concatenate([to_view_xy([origin]), to_view_xy([[fx / norm, fy / norm]])])
+            self._add(robot_path(rid, "force"), "arrow", arrow)
 
     def close(self) -> None:
         """Flush everything to the sink (at most FLUSH_TIMEOUT_S) and disconnect (an .rrd gets its footer)."""
         if not self.closed:
             self.closed = True
+            self.flush()
             self.log_events(self.events.finish())
             # bounded: a viewer that went away (or never was at --viewer-url) must not hold the run up
             try:

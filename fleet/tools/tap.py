@@ -19,6 +19,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Iterable
+from dataclasses import dataclass
 
 from google.protobuf.message import Message as ProtoMessage
 
@@ -31,6 +32,16 @@ from fleet.proto import fleet_pb2 as pb
 
 DRAIN_TIMEOUT_S = 10.0  # after the final clock, how long a tap waits for the last messages at most
 MAP_QUERY_TIMEOUT_S = 5.0
+CHANNELS_KNOWN = 4096  # keys a tap remembers what they are; past that (keys made up by a stranger) it works them out each time
+
+
+@dataclass(frozen=True)
+class _Channel:
+    """A wire key of the run: relative channel, message class, robot id (None if not a robot's)."""
+
+    rel: str
+    cls: type[ProtoMessage]
+    robot: str | None
 
 
 class RunTap:
@@ -62,6 +73,7 @@ class RunTap:
         self.resent = 0  # repeats of a channel's newest message (re-sends after a dropped link)
         self.lost: set[str] = set()  # robots out of the run, from the clocks (Clock.lost)
         self.drops = DropLog(log)
+        self._channels: dict[str, _Channel] = {}  # key -> what it is (_channel)
 
     @property
     def final_seen(self) -> bool:
@@ -72,19 +84,36 @@ class RunTap:
         """The run's last tick, from the simulator's final clock."""
         return self.clock.last_tick
 
-    def decode(self, msg: Message) -> tuple[str, ProtoMessage] | None:
-        """(channel relative to the run, decoded message), or None for anything that is not one."""
+    def _channel(self, key: str) -> _Channel | None:
+        """What a key is: its channel relative to the run, the message it carries, the robot it names;
+        None for a key outside the run or one that carries no wire message. Worked out once a key (a
+        run has a few channels a robot), for at most :data:`CHANNELS_KNOWN` keys."""
+        info = self._channels.get(key)
+        if info is not None:
+            return info
         try:
-            rel = self.keys.relative(msg.key)
+            rel = self.keys.relative(key)
         except ValueError:
             return None
+        cls = wire.message_type_for(rel)
+        if cls is None:
+            return None
+        info = _Channel(rel, cls, self.keys.robot_of(key))
+        if len(self._channels) < CHANNELS_KNOWN:
+            self._channels[key] = info
+        return info
+
+    def decode(self, msg: Message) -> tuple[str, ProtoMessage] | None:
+        """(channel relative to the run, decoded message), or None for anything that is not one."""
+        info = self._channel(msg.key)
+        if info is None:
+            return None
+        rel = info.rel
         try:
-            decoded = wire.decode_relative(rel, msg.payload)
+            decoded = wire.decode(info.cls, msg.payload)
         except wire.WireError as exc:
             self.malformed += 1
             self.drops.dropped(rel, f"malformed: {exc}")
-            return None
-        if decoded is None:
             return None
         if msg.payload in self.last_payload.get(rel, ()):
             self.resent += 1  # a sender healing a dropped link re-sends its last messages, byte for byte
@@ -99,7 +128,7 @@ class RunTap:
             self.lost.update(decoded.lost)  # the simulator announcing a loss in the middle of a tick
             self.resent += 1
             return None
-        why = self._unbelievable(rel, decoded)
+        why = self._unbelievable(rel, decoded, info.robot)
         if why:
             self.rejected += 1
             self.drops.dropped(rel, why)
@@ -112,11 +141,11 @@ class RunTap:
             self.lost.update(decoded.lost)
         return rel, decoded
 
-    def _unbelievable(self, rel: str, decoded: ProtoMessage) -> str:
-        """Why ``decoded`` on channel ``rel`` cannot be the run's own message ('' if it can)."""
+    def _unbelievable(self, rel: str, decoded: ProtoMessage, robot: str | None) -> str:
+        """Why ``decoded`` on channel ``rel`` (of ``robot``, if a robot's) cannot be the run's own
+        message ('' if it can)."""
         if isinstance(decoded, pb.Clock):
             return "" if self.clock.accept(decoded) else f"clock tick {decoded.tick} out of sequence"
-        robot = self.keys.robot_of(self.keys.absolute(rel))
         sender = getattr(decoded, "robot_id", None)
         if robot is not None and sender is not None and sender != robot:
             return f"names robot {sender!r} on {robot}'s channel"
