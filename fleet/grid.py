@@ -1,6 +1,7 @@
 """Grid geometry shared by the simulator and the searchers.
 
-One implementation of everything that reasons about cells: the occupancy grid itself, world/cell
+One implementation of everything that reasons about cells: the occupancy grid itself
+(:class:`Grid`, which lives in :mod:`fleet.occupancy` without numba and is imported here), world/cell
 conversion, the 4-connected flood fill of the paper's section 3.1 (map distance), ray casting for the
 laser and for a teammate's sensor footprint, and line of sight. The simulator's SICK scans, bodies and
 fiducial occlusion, the target's path planning and the searchers' fields and footprints all call these
@@ -48,8 +49,9 @@ other work running; the benchmark is a throwaway script, never a unit test):
 - ``cast_rays``, 720 rays of 8 m on a 0.05 m grid (all misses, so every ray walks its full ~200 cells):
   0.24 ms; ``cast_scan`` of 180 beams: 0.07 ms.
 - ``line_of_sight``, 4000 segments of up to 8 m on the 0.15 m grid: 0.41 ms.
-- Process start: ``import fleet.grid`` 0.35-0.45 s (measured when it still imported scipy.ndimage); loading its kernels from numba's cache 0.2 s
-  (about 2-3 s the first time, when they are compiled and cached).
+- Process start: ``import fleet.grid`` 0.35-0.45 s (measured when it still imported scipy.ndimage); loading a
+  controller's kernels from numba's cache 0.1 s of CPU (0.2 s before :func:`_lean_cache_loads`; about
+  2-3 s the first time, when they are compiled and cached).
 """
 
 from __future__ import annotations
