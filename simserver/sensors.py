@@ -4,8 +4,9 @@ Paper section 5: each searcher carries Stage's SICK LMS-200 (8 m, 180 deg, here 
 "fiducialfinder" that detects the target. Walls come from fleet.grid's exact grid traversal
 (``cast_rays``, one implementation shared with the searchers' footprints); the bodies of the other
 robots and of the target are intersected analytically (:func:`simserver.geometry.cast_bodies`), and a
-beam reads the nearer of the two. All beams of all robots go through one ``cast_rays`` call and one
-compiled body pass.
+beam reads the nearer of the two. All beams of all robots go through one ``cast_rays_unchecked`` call
+(the ray arrays are built here, finite and flat, so the checks of ``cast_rays`` would only cost about
+30 us a tick) and one compiled body pass.
 
 Laser (Stage ``model_ranger.cc``): beam ``i`` at ``theta - fov/2 + i fov/(samples-1)``; a miss reads
 ``range_max_m``; the optional noise, on hits only, is Stage's ``noise [const prop angular]``: Gaussian
@@ -30,7 +31,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from fleet.grid import Grid, cast_rays, wrap_angle_rad
+from fleet.grid import Grid, cast_rays_unchecked, wrap_angle_rad
 from simserver.geometry import HIT_NONE, cast_bodies
 from simserver.params import FiducialParams, LaserParams
 
@@ -128,7 +129,7 @@ def observe(
     Returns ``ranges float64[len(sensors), samples]`` and, per sensor, ``(id, range_m, bearing_rad,
     heading_rad)`` of the target (body ``target``; -1: no target) if seen, else None; ``id`` is
     ``fiducial_id`` when the true range is below ``range_max_id_m``, else -1. Each sensor ignores its own
-    body. Every beam and every sensor's ray towards the target go through one ``cast_rays`` call and one
+    body. Every beam and every sensor's ray towards the target go through one ``cast_rays_unchecked`` call and one
     :func:`~simserver.geometry.cast_bodies` call. Randomness (noise only) from the two generators.
     """
     n_rob = int(sensors.size)
@@ -142,7 +143,7 @@ def observe(
         jitter = laser.angle_increment_rad * laser.noise_angle * 0.5
         angle[:n_beams] += jitter * rng_laser.uniform(-1.0, 1.0, n_beams)
     cast_max = max(laser.range_max_m, fiducial.range_max_m) if target >= 0 else laser.range_max_m
-    ranges = cast_rays(grid, ox, oy, angle, cast_max)
+    ranges = cast_rays_unchecked(grid, ox, oy, angle, cast_max)  # arrays _rays built: finite, 1-D
     np.minimum(ranges[:n_beams], laser.range_max_m, out=ranges[:n_beams])
     hit = _hit_bodies(bodies, ox, oy, angle, owner, ranges)
     beams = ranges[:n_beams]
@@ -205,7 +206,7 @@ def sees(
         ox = pose[observers[idx], 0]
         oy = pose[observers[idx], 1]
         ang = world_bearing[idx]
-        ranges = cast_rays(grid, ox, oy, ang, range_max_m)
+        ranges = cast_rays_unchecked(grid, ox, oy, ang, range_max_m)
         hit = _hit_bodies(bodies, ox, oy, ang, observers[idx].astype(np.int64), ranges)
         seen[idx] = hit == targets[idx]
     return seen
