@@ -183,6 +183,40 @@ def test_scan_footprint_and_sighting_in_the_map_frame():
 # RunLogger into an .rrd
 
 
+def _sense_payload(
+    k: int, rid: str, xyt: tuple[float, float, float], ranges: list[float], fid: list
+) -> bytes:
+    """A 3-beam sense frame of tick ``k`` (beams at -1, 0 and 1 rad)."""
+    return wire.encode_sense(
+        tick=k,
+        stamp_ns=k * 100_000_000,
+        robot_id=rid,
+        dt_s=0.1,
+        odom_xyt=xyt,
+        angle_min_rad=-1.0,
+        angle_increment_rad=1.0,
+        range_max_m=8.0,
+        ranges_m=np.array(ranges),
+        fiducials=fid,
+    )
+
+
+def _cloud_payload(k: int, rid: str, xy: np.ndarray, live: int, ess: float, seen: float, force_xy) -> bytes:
+    """A cloud of tick ``k`` (entropy 0.5 nats)."""
+    return wire.encode_cloud(
+        tick=k,
+        stamp_ns=k * 100_000_000,
+        robot_id=rid,
+        xy=xy,
+        total_particles=max(1, len(xy)),
+        live_particles=live,
+        ess=ess,
+        entropy_nats=0.5,
+        seen_fraction=seen,
+        force_xy=force_xy,
+    )
+
+
 def test_run_logger_entities_values_and_blueprint(tmp_path):
     path = tmp_path / "unit.rrd"
     params = views.ViewParams(ROBOTS)
@@ -197,36 +231,9 @@ def test_run_logger_entities_values_and_blueprint(tmp_path):
         )
         for rid, xyt, _s, _m in robots:
             fid = [(1, 1.5, 0.0, 0.0)] if rid == "r1" else []
-            logger.take_payload(
-                f"robot/{rid}/sense",
-                wire.encode_sense(
-                    tick=k,
-                    stamp_ns=stamp,
-                    robot_id=rid,
-                    dt_s=0.1,
-                    odom_xyt=xyt,
-                    angle_min_rad=-1.0,
-                    angle_increment_rad=1.0,
-                    range_max_m=8.0,
-                    ranges_m=np.array([1.0, 1.0, 1.0]),
-                    fiducials=fid,
-                ),
-            )
-            logger.take_payload(
-                f"robot/{rid}/cloud",
-                wire.encode_cloud(
-                    tick=k,
-                    stamp_ns=stamp,
-                    robot_id=rid,
-                    xy=np.array([[0.5, 0.25]]),
-                    total_particles=1,
-                    live_particles=7 + k,
-                    ess=1.0,
-                    entropy_nats=0.5,
-                    seen_fraction=0.1,
-                    force_xy=(0.0, 2.0),
-                ),
-            )
+            logger.take_payload(f"robot/{rid}/sense", _sense_payload(k, rid, xyt, [1.0, 1.0, 1.0], fid))
+            xy = np.array([[0.5, 0.25]])
+            logger.take_payload(f"robot/{rid}/cloud", _cloud_payload(k, rid, xy, 7 + k, 1.0, 0.1, (0.0, 2.0)))
     assert not logger.take_payload("robot/r1/cloud", b"\xff\xff")  # malformed: refused, not raised
     logger.close()
     assert subprocess.run([str(RERUN), "rrd", "verify", str(path)], capture_output=True).returncode == 0
@@ -280,36 +287,12 @@ def _log_scripted_run(logger: rerun_log.RunLogger, ticks: int) -> None:
         for rid, xyt, _s, _m in robots:
             fid = [(1, 1.5, 0.1 * k, 0.0)] if rid == "r1" and k in (1, 2, 5) else []
             logger.take_payload(
-                f"robot/{rid}/sense",
-                wire.encode_sense(
-                    tick=k,
-                    stamp_ns=stamp,
-                    robot_id=rid,
-                    dt_s=0.1,
-                    odom_xyt=xyt,
-                    angle_min_rad=-1.0,
-                    angle_increment_rad=1.0,
-                    range_max_m=8.0,
-                    ranges_m=np.array([1.0, 2.0 + 0.1 * k, 1.0]),
-                    fiducials=fid,
-                ),
+                f"robot/{rid}/sense", _sense_payload(k, rid, xyt, [1.0, 2.0 + 0.1 * k, 1.0], fid)
             )
             n = 0 if k == 4 else k + 1
-            logger.take_payload(
-                f"robot/{rid}/cloud",
-                wire.encode_cloud(
-                    tick=k,
-                    stamp_ns=stamp,
-                    robot_id=rid,
-                    xy=np.arange(2 * n, dtype=float).reshape(n, 2) * 0.1,
-                    total_particles=10,
-                    live_particles=n,
-                    ess=1.0 + k,
-                    entropy_nats=0.5,
-                    seen_fraction=0.1 * k,
-                    force_xy=(0.0, 0.0) if rid == "r2" and k % 2 == 0 else (1.0, 2.0),
-                ),
-            )
+            xy = np.arange(2 * n, dtype=float).reshape(n, 2) * 0.1
+            force = (0.0, 0.0) if rid == "r2" and k % 2 == 0 else (1.0, 2.0)
+            logger.take_payload(f"robot/{rid}/cloud", _cloud_payload(k, rid, xy, n, 1.0 + k, 0.1 * k, force))
     logger.close()
 
 
