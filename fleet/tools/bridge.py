@@ -5,7 +5,10 @@
 It is one more zenoh client of the run's router (DESIGN, "Processes"): it subscribes to
 ``fleet/<run>/**``, watches the run's liveliness tokens, queries the simulator's ``map`` once the
 simulator is up, and hands every message to a :class:`fleet.tools.rerun_log.RunLogger` (the same entities and
-blueprint as ``fleet replay``). The controllers and the simulator never import rerun.
+blueprint as ``fleet replay``). The controllers and the simulator never import rerun, and the bridge
+never imports numba. In a lockstep run the logger sends rerun
+:data:`~fleet.tools.rerun_log.LIVE_BATCH_VIEW_TICKS` view ticks at a time (a fraction of a wall second
+at a lockstep run's speed), in a real-time run each message's rows as they are drawn.
 
 The zenoh callbacks only queue ``(key, payload)`` (:class:`fleet.bus.Inbox`); decoding and logging run
 on the main loop. Where the recording goes is decided before the zenoh session opens (spawning a

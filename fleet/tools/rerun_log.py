@@ -304,9 +304,10 @@ class RunLogger:
     The positions, scans, clouds and plots of ``batch_view_ticks`` view ticks go to rerun together,
     as columns (``send_columns``, one call an entity), not one ``log`` call an entity a tick: rerun's
     per-call work is most of what a view tick costs. The rows and their times are the same either way;
-    what changes is when they reach the viewer, at most ``batch_view_ticks`` view ticks late (the
-    bridge sends every view tick at once in a real-time run, :data:`LIVE_BATCH_VIEW_TICKS` in a
-    lockstep one, a fraction of a wall second there). Events, clears and the map go at once.
+    what changes is when they reach the viewer: up to ``batch_view_ticks`` view ticks late (the
+    bridge batches :data:`LIVE_BATCH_VIEW_TICKS` in a lockstep run, a fraction of a wall second there).
+    With ``batch_view_ticks=1`` (a real-time run's bridge) each message's rows go as it is drawn, at
+    about twice the CPU of a batch. Events, clears and the map go at once.
     """
 
     def __init__(self, rec: rr.RecordingStream, params: ViewParams, batch_view_ticks: int = 1) -> None:
@@ -461,6 +462,8 @@ class RunLogger:
                 self._sense(msg)
             elif isinstance(msg, pb.Cloud):
                 self._cloud(msg)
+            if self.batch_view_ticks == 1:
+                self.flush()  # no batch: what was drawn goes now
         self.log_events(self.events.take(channel, msg))
 
     def process_left(self, role: str, ident: str) -> None:
