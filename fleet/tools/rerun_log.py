@@ -306,8 +306,9 @@ class RunLogger:
     per-call work is most of what a view tick costs. The rows and their times are the same either way;
     what changes is when they reach the viewer: up to ``batch_view_ticks`` view ticks late (the
     bridge batches :data:`LIVE_BATCH_VIEW_TICKS` in a lockstep run, a fraction of a wall second there).
-    With ``batch_view_ticks=1`` (a real-time run's bridge) each message's rows go as it is drawn, at
-    about twice the CPU of a batch. Events, clears and the map go at once.
+    With ``batch_view_ticks=1`` (a real-time run's bridge) each message's rows go as it is drawn:
+    about three times the CPU of one ``log`` call a row, which a real-time run has to spare (about 2 %
+    of a core for the demo's two robots). Events, clears and the map go at once.
     """
 
     def __init__(self, rec: rr.RecordingStream, params: ViewParams, batch_view_ticks: int = 1) -> None:
