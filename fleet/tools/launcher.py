@@ -263,9 +263,14 @@ class Launcher:
         proc_dir = self.log_dir / self.run_id
         proc_dir.mkdir(parents=True, exist_ok=True)
         py = sys.executable
-        # (process, its module and fixed flags, its log, the MCAP it writes)
+        # (process, its command and fixed flags, its log, the MCAP it writes)
         specs: list[tuple[str, list[str], Path, str | None]] = [
-            (RECORDER, ["fleet.tools.recorder"], proc_dir / "recorder.log", str(self.mcap_path))
+            (
+                RECORDER,
+                python_module("fleet.tools.recorder", py),
+                proc_dir / "recorder.log",
+                str(self.mcap_path),
+            )
         ]
         for rid in self.cfg.robot_ids:
             if rid in self.remote_robots:
@@ -273,32 +278,28 @@ class Launcher:
             specs.append(
                 (
                     controller_name(rid),
-                    ["controller", "--robot", rid],
+                    [*python_module("controller", py), "--robot", rid],
                     proc_dir / f"controller-{rid}.log",
                     None,
                 )
             )
-        specs.append((SIMSERVER, ["simserver"], proc_dir / "simserver.log", None))
+        specs.append((SIMSERVER, python_module("simserver", py), proc_dir / "simserver.log", None))
         if self.pool is not None:
             from fleet.proc import TrialRequest
 
             return [
                 self.pool.child(
                     name,
-                    [*python_module(module[0], py), *module[1:], "--pool"],
+                    [*argv, "--pool"],
                     log,
                     TrialRequest(str(self.config_path), self.run_id, endpoint, {}, str(log), out),
                 )
-                for name, module, log, out in specs
+                for name, argv, log, out in specs
             ]
         common = ["--config", str(self.config_path), "--run-id", self.run_id, "--connect", endpoint]
         kids = [
-            Child(
-                name,
-                [*python_module(module[0], py), *module[1:], *common, *(["--out", out] if out else [])],
-                log,
-            )
-            for name, module, log, out in specs
+            Child(name, [*argv, *common, *(["--out", out] if out else [])], log)
+            for name, argv, log, out in specs
         ]
         if self.viewer:
             where = viewer_args(os.environ, self.viewer_url, self.log_dir / f"{self.run_id}.rrd")

@@ -2,8 +2,8 @@
 
 Starting a fleet costs more than a short trial: every process imports numpy, numba and zenoh and loads
 its compiled kernels (a 2-tick 4-robot ``fleet run``, start-up and shut-down, takes about 3.5 s of wall
-and 6.2 s of CPU on the 2-core development machine; on a reused fleet the same trial starts in 0.2 s). The experiment runner (:mod:`fleet.tools.experiment`) therefore keeps a pool
-per worker: ``python -m fleet.tools.pool`` reads one trial per JSON line on stdin, runs it as
+and 6.2 s of CPU on the 2-core development machine; on a reused fleet the same trial starts in 0.2 s).
+The experiment runner (:mod:`fleet.tools.experiment`) therefore keeps a pool per worker: ``python -m fleet.tools.pool`` reads one trial per JSON line on stdin, runs it as
 ``fleet run`` would, and answers with one JSON line on stdout.
 
 What a trial shares with the one before it is the processes and nothing else:
