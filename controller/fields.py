@@ -73,9 +73,13 @@ class MapField:
     _rays: NDArray[np.float64] | None = field(default=None, init=False, repr=False)
 
     def distance_m(self, rows: NDArray[np.int64], cols: NDArray[np.int64]) -> NDArray[np.float64]:
-        """Map distance Delta in metres at the cells; ``inf`` where unreachable."""
-        steps = self.dist_steps[rows, cols]
-        return np.where(steps >= 0, steps * self.cell_m, np.inf)
+        """Map distance Delta in metres at the cells; ``inf`` where unreachable or outside the grid
+        (:func:`distances_at`)."""
+        r = np.ascontiguousarray(rows, dtype=np.int64)
+        c = np.ascontiguousarray(cols, dtype=np.int64)
+        out = np.empty(r.shape, dtype=np.float64)
+        distances_at(self.dist_steps, r.reshape(-1), c.reshape(-1), float(self.cell_m), out.reshape(-1))
+        return out
 
     def entries(
         self, rows: NDArray[np.int64], cols: NDArray[np.int64]
@@ -228,6 +232,24 @@ class FieldCache:
 
 # --------------------------------------------------------------------------------------------------
 # The compiled loops of MapField
+
+
+@numba.njit(cache=True)
+def distances_at(
+    dist: NDArray[np.int32],
+    rows: NDArray[np.int64],
+    cols: NDArray[np.int64],
+    cell_m: float,
+    out: NDArray[np.float64],
+) -> None:
+    """``out[k]``: the fill's steps at (rows[k], cols[k]) times ``cell_m``; ``inf`` where the fill has
+    -1 (unreachable) or the cell is outside the grid."""
+    n_rows, n_cols = dist.shape
+    for k in range(rows.size):
+        r = rows[k]
+        c = cols[k]
+        steps = dist[r, c] if 0 <= r < n_rows and 0 <= c < n_cols else -1
+        out[k] = steps * cell_m if steps >= 0 else math.inf
 
 
 @numba.njit(cache=True)

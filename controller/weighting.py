@@ -45,7 +45,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from fleet.grid import Grid, cast_rays_unchecked, fold_angle_rad, wrap_angle_rad
+from fleet.grid import Grid, cast_ray_m, cast_rays_unchecked, fold_angle_rad, wrap_angle_rad
 
 
 @dataclass(frozen=True)
@@ -148,22 +148,23 @@ def shade_by_discs(
 ) -> NDArray[np.float64]:
     """``ranges_m`` shortened where ray i (from ``(x_m[i], y_m[i])`` at ``angle_rad[i]``) meets a disc of
     ``radius_m`` around a row of ``discs_xy`` first. A disc holding a ray's origin (the caster's own
-    body) does not shade that ray."""
-    out = np.asarray(ranges_m, dtype=np.float64).copy()
-    d = np.asarray(discs_xy, dtype=np.float64).reshape(-1, 2)
+    body) does not shade that ray. The arithmetic is one compiled pass (:func:`shade_kernel`); the
+    rays' cosines and sines are numpy's."""
+    out = np.array(ranges_m, dtype=np.float64).reshape(-1)
+    d = np.ascontiguousarray(discs_xy, dtype=np.float64).reshape(-1, 2)
     if d.shape[0] == 0 or out.size == 0:
         return out
-    r2 = float(radius_m) ** 2
-    wx = d[None, :, 0] - np.asarray(x_m, dtype=np.float64)[:, None]  # (rays, discs)
-    wy = d[None, :, 1] - np.asarray(y_m, dtype=np.float64)[:, None]
-    c = np.cos(angle_rad)[:, None]
-    s = np.sin(angle_rad)[:, None]
-    along = wx * c + wy * s
-    across2 = wx * wx + wy * wy - along * along
-    own = wx * wx + wy * wy <= r2
-    meets = (~own) & (along > 0.0) & (across2 < r2)
-    entry = np.where(meets, along - np.sqrt(np.maximum(r2 - across2, 0.0)), np.inf)
-    return np.minimum(out, np.maximum(entry.min(axis=1), 0.0))
+    angle = np.asarray(angle_rad, dtype=np.float64).reshape(-1)
+    shade_kernel(
+        np.ascontiguousarray(x_m, dtype=np.float64).reshape(-1),
+        np.ascontiguousarray(y_m, dtype=np.float64).reshape(-1),
+        np.cos(angle),
+        np.sin(angle),
+        out,
+        d,
+        float(radius_m) ** 2,
+    )
+    return out
 
 
 def teammate_footprints(
@@ -182,36 +183,37 @@ def teammate_footprints(
     """
     if not poses:
         return []
-    k = np.arange(rays)
-    rels = []
-    for _, _, _, fov, _ in poses:
-        inc = float(fov) / (rays - 1)
-        rels.append(-0.5 * float(fov) + inc * k)
-    rel = np.concatenate(rels)
-    ox = np.repeat([float(q[0]) for q in poses], rays)
-    oy = np.repeat([float(q[1]) for q in poses], rays)
-    th = np.repeat([float(q[2]) for q in poses], rays)
-    rng_m = np.repeat([float(q[4]) for q in poses], rays)
-    # one cast to the longest range, each fan clipped to its own
-    ranges = np.minimum(cast_rays_unchecked(grid, ox, oy, th + rel, float(rng_m.max())), rng_m)
-    if bodies_xy is not None and body_radius_m > 0.0:
-        ranges = shade_by_discs(ox, oy, th + rel, ranges, bodies_xy, body_radius_m)
-    out = []
-    for i, (x, y, theta, fov, r) in enumerate(poses):
-        sl = slice(i * rays, (i + 1) * rays)
-        out.append(
-            Footprint(
-                x_m=float(x),
-                y_m=float(y),
-                theta_rad=float(theta),
-                half_fov_rad=0.5 * float(fov),
-                range_m=float(r),
-                angle_min_rad=float(rels[i][0]),
-                angle_increment_rad=float(fov) / (rays - 1),
-                ranges_m=ranges[sl],
-            )
+    m = len(poses)
+    pose = np.array(poses, dtype=np.float64).reshape(m, 5)  # x, y, theta, fov, range
+    shade = bodies_xy is not None and body_radius_m > 0.0
+    discs = np.ascontiguousarray(bodies_xy if shade else np.zeros((0, 2)), dtype=np.float64).reshape(-1, 2)
+    ranges = np.empty((m, rays), dtype=np.float64)
+    teammate_fans(
+        grid._padded_flat,
+        grid.rows,
+        grid.cols,
+        float(grid.cell_m),
+        float(grid.origin_x_m),
+        float(grid.origin_y_m),
+        pose,
+        int(rays),
+        discs,
+        float(body_radius_m) ** 2,
+        ranges,
+    )
+    return [
+        Footprint(
+            x_m=float(x),
+            y_m=float(y),
+            theta_rad=float(theta),
+            half_fov_rad=0.5 * float(fov),
+            range_m=float(r),
+            angle_min_rad=-0.5 * float(fov),
+            angle_increment_rad=float(fov) / (rays - 1),
+            ranges_m=ranges[i],
         )
-    return out
+        for i, (x, y, theta, fov, r) in enumerate(poses)
+    ]
 
 
 def seen_by_any(
@@ -293,7 +295,91 @@ def heading_log_likelihood(
 
 
 # --------------------------------------------------------------------------------------------------
-# The compiled loop of seen_by_any
+# The compiled loops of shade_by_discs, teammate_footprints and seen_by_any
+
+
+@numba.njit(cache=True)
+def _shaded_m(
+    x_m: float,
+    y_m: float,
+    c: float,
+    s: float,
+    range_m: float,
+    discs_xy: NDArray[np.float64],
+    radius2_m2: float,
+) -> float:
+    """One ray's range, from (x_m, y_m) along (c, s), stopped where it enters the first disc of squared
+    radius ``radius2_m2`` that does not hold its origin (at ``along - sqrt(r^2 - across^2)``, never
+    below 0)."""
+    first = math.inf
+    for j in range(discs_xy.shape[0]):
+        wx = discs_xy[j, 0] - x_m
+        wy = discs_xy[j, 1] - y_m
+        along = wx * c + wy * s
+        w2 = wx * wx + wy * wy
+        across2 = w2 - along * along
+        if w2 > radius2_m2 and along > 0.0 and across2 < radius2_m2:
+            gap = radius2_m2 - across2
+            entry = along - math.sqrt(gap if gap > 0.0 else 0.0)
+            if entry < first:
+                first = entry
+    if first < 0.0:
+        first = 0.0
+    return first if first < range_m else range_m
+
+
+@numba.njit(cache=True)
+def shade_kernel(
+    x_m: NDArray[np.float64],
+    y_m: NDArray[np.float64],
+    cos_a: NDArray[np.float64],
+    sin_a: NDArray[np.float64],
+    ranges_m: NDArray[np.float64],
+    discs_xy: NDArray[np.float64],
+    radius2_m2: float,
+) -> None:
+    """:func:`shade_by_discs` in place on ``ranges_m``: ray i from ``(x_m[i], y_m[i])`` along
+    ``(cos_a[i], sin_a[i])`` (:func:`_shaded_m`)."""
+    for i in range(ranges_m.size):
+        ranges_m[i] = _shaded_m(x_m[i], y_m[i], cos_a[i], sin_a[i], ranges_m[i], discs_xy, radius2_m2)
+
+
+@numba.njit(cache=True)
+def teammate_fans(
+    flat: NDArray[np.bool_],
+    rows: int,
+    cols: int,
+    cell_m: float,
+    origin_x_m: float,
+    origin_y_m: float,
+    pose: NDArray[np.float64],
+    rays: int,
+    discs_xy: NDArray[np.float64],
+    radius2_m2: float,
+    out: NDArray[np.float64],
+) -> None:
+    """:func:`teammate_footprints`' ranges: ``out[f, k]`` for fan f (``pose[f]`` = x, y, theta, fov,
+    range) and ray k at ``theta - fov/2 + k * fov/(rays - 1)``, cast on the grid (``flat`` is its
+    ``_padded_flat``) to the longest fan's range, clipped to the fan's own, then stopped at the discs
+    (none: no shading)."""
+    reach_m = 0.0
+    for f in range(pose.shape[0]):
+        if pose[f, 4] > reach_m:
+            reach_m = pose[f, 4]
+    for f in range(pose.shape[0]):
+        x = pose[f, 0]
+        y = pose[f, 1]
+        fov = pose[f, 3]
+        inc = fov / (rays - 1)
+        lo = -0.5 * fov
+        for k in range(rays):
+            a = pose[f, 2] + (lo + inc * k)
+            d = cast_ray_m(flat, rows, cols, cell_m, origin_x_m, origin_y_m, x, y, a, reach_m)
+            if pose[f, 4] < d:
+                d = pose[f, 4]
+            if discs_xy.shape[0]:
+                d = _shaded_m(x, y, math.cos(a), math.sin(a), d, discs_xy, radius2_m2)
+            out[f, k] = d
 
 
 @numba.njit(cache=True)

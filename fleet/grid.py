@@ -25,6 +25,8 @@ Public API::
     cell_center_m(index, origin_m, cell_m) -> float       (numba; Grid.center_of is its array form)
     wrap_angle_rad(angle_rad) -> float or float64[N]      (numba; scalars and arrays)
     fold_angle_rad(angle_rad) -> float                    (numba)
+    cast_ray_m(flat, rows, cols, cell_m, origin_x_m, origin_y_m, x_m, y_m, angle_rad,
+               range_max_m) -> float                      (numba: one ray, for other compiled loops)
     flood_fill(blocked, start_rc) -> int32[R, C]
     reachable(blocked, seeds_rc) -> bool[R, C]
     distance_transform_m(blocked, cell_m) -> float64[R, C]
@@ -237,52 +239,61 @@ def _float_arrays(
 
 @numba.njit(cache=True)
 def _bfs_kernel(blocked: NDArray[np.bool_], seeds_r: NDArray[np.int64], seeds_c: NDArray[np.int64]):
-    """Multi-source 4-connected BFS; seeds must be free. Neighbour order: top (row+1, y up), bottom,
-    left, right. Returns int32 steps, -1 for blocked or unreachable cells."""
+    """Multi-source 4-connected BFS. Returns int32 steps, -1 for blocked or unreachable cells.
+
+    The search runs on a copy of the grid with a border of one blocked cell all round, in which every
+    cell holds its state: -2 blocked (or border), -1 free and not reached, else its steps. So a
+    neighbour costs one load and one compare, with no bounds test. A BFS gives every cell its unique
+    shortest step count whatever order it visits them in, so the result is the plain search's.
+    """
     rows, cols = blocked.shape
-    n = rows * cols
-    flat = blocked.ravel()
-    dist = np.full(n, -1, np.int32)
-    queue = np.empty(n, np.int32)
+    stride = cols + 2
+    state = np.full((rows + 2) * stride, -2, np.int32)
+    for r in range(rows):
+        base = (r + 1) * stride + 1
+        for c in range(cols):
+            if not blocked[r, c]:
+                state[base + c] = -1
+    queue = np.empty(rows * cols, np.int32)
     head = 0
     tail = 0
     for k in range(seeds_r.size):
-        i = seeds_r[k] * cols + seeds_c[k]
-        if dist[i] < 0:
-            dist[i] = 0
+        i = (seeds_r[k] + 1) * stride + seeds_c[k] + 1
+        if state[i] < 0:
+            state[i] = 0
             queue[tail] = i
             tail += 1
     while head < tail:
         i = queue[head]
         head += 1
-        r = i // cols
-        c = i - r * cols
-        d = dist[i] + 1
-        if r + 1 < rows:
-            j = i + cols
-            if dist[j] < 0 and not flat[j]:
-                dist[j] = d
-                queue[tail] = j
-                tail += 1
-        if r > 0:
-            j = i - cols
-            if dist[j] < 0 and not flat[j]:
-                dist[j] = d
-                queue[tail] = j
-                tail += 1
-        if c > 0:
-            j = i - 1
-            if dist[j] < 0 and not flat[j]:
-                dist[j] = d
-                queue[tail] = j
-                tail += 1
-        if c + 1 < cols:
-            j = i + 1
-            if dist[j] < 0 and not flat[j]:
-                dist[j] = d
-                queue[tail] = j
-                tail += 1
-    return dist.reshape((rows, cols))
+        d = state[i] + 1
+        j = i + stride
+        if state[j] == -1:
+            state[j] = d
+            queue[tail] = j
+            tail += 1
+        j = i - stride
+        if state[j] == -1:
+            state[j] = d
+            queue[tail] = j
+            tail += 1
+        j = i - 1
+        if state[j] == -1:
+            state[j] = d
+            queue[tail] = j
+            tail += 1
+        j = i + 1
+        if state[j] == -1:
+            state[j] = d
+            queue[tail] = j
+            tail += 1
+    dist = np.empty((rows, cols), np.int32)
+    for r in range(rows):
+        base = (r + 1) * stride + 1
+        for c in range(cols):
+            v = state[base + c]
+            dist[r, c] = v if v >= 0 else -1
+    return dist
 
 
 def flood_fill(blocked: NDArray[np.bool_], start_rc: tuple[int, int]) -> NDArray[np.int32]:
@@ -522,19 +533,39 @@ def _traverse(flat, rows, cols, x_cells, y_cells, dir_x, dir_y, t_end):
 
 
 @numba.njit(cache=True)
+def cast_ray_m(flat, rows, cols, cell_m, origin_x_m, origin_y_m, x_m, y_m, angle_rad, range_max_m):
+    """Range (m) of one ray from (x_m, y_m) at angle_rad to the first blocked cell, at most range_max_m.
+
+    The step of every cast here, for compiled loops elsewhere that cast rays of their own making;
+    ``flat`` is ``Grid._padded_flat`` and the other grid arguments are the grid's.
+    """
+    t_end = range_max_m / cell_m
+    x_cells = grid_units(x_m, origin_x_m, cell_m)
+    y_cells = grid_units(y_m, origin_y_m, cell_m)
+    t = _traverse(flat, rows, cols, x_cells, y_cells, math.cos(angle_rad), math.sin(angle_rad), t_end)
+    return range_max_m if t >= t_end else t * cell_m
+
+
+@numba.njit(cache=True)
 def _cast_kernel(
     flat, rows, cols, cell_m, origin_x_m, origin_y_m, ray_x_m, ray_y_m, ray_angle_rad, range_max_m
 ):
     """Range (m) of each ray from (ray_x_m, ray_y_m) at ray_angle_rad to the first blocked cell."""
     n = ray_x_m.size
     out = np.empty(n, np.float64)
-    t_end = range_max_m / cell_m
     for k in range(n):
-        x_cells = grid_units(ray_x_m[k], origin_x_m, cell_m)
-        y_cells = grid_units(ray_y_m[k], origin_y_m, cell_m)
-        a = ray_angle_rad[k]
-        t = _traverse(flat, rows, cols, x_cells, y_cells, math.cos(a), math.sin(a), t_end)
-        out[k] = range_max_m if t >= t_end else t * cell_m
+        out[k] = cast_ray_m(
+            flat,
+            rows,
+            cols,
+            cell_m,
+            origin_x_m,
+            origin_y_m,
+            ray_x_m[k],
+            ray_y_m[k],
+            ray_angle_rad[k],
+            range_max_m,
+        )
     return out
 
 

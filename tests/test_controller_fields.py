@@ -45,6 +45,10 @@ def test_flood_fill_equals_the_hand_count():
         assert f.dist_steps[row].tolist() == want
     assert f.distance_m(np.array([1]), np.array([3])) == pytest.approx([12 * 0.15])
     assert np.isinf(f.distance_m(np.array([0]), np.array([0]))[0])
+    # outside the grid is unreachable, not a wrapped index
+    rows, cols = b.shape
+    out = f.distance_m(np.array([-1, 1, rows, 1]), np.array([3, -1, 3, cols]))
+    assert np.isinf(out).all()
 
 
 def l_corridor():

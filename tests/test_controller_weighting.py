@@ -16,7 +16,7 @@ from controller.weighting import (
     teammate_footprint,
     teammate_footprints,
 )
-from fleet.grid import Grid, cast_scan
+from fleet.grid import Grid, cast_rays, cast_scan
 
 CELL = 0.1
 
@@ -126,11 +126,38 @@ def test_batched_teammate_footprints_match_one_by_one():
     batch = teammate_footprints(g, poses, 181)
     for fp, (x, y, th, fov, r) in zip(batch, poses, strict=True):
         one = teammate_footprint(g, x, y, th, fov, r, 181)
-        assert np.allclose(fp.ranges_m, one.ranges_m, atol=1e-12)
+        assert np.array_equal(fp.ranges_m, one.ranges_m)  # to the bit: the same rays, cast alike
         assert (fp.angle_min_rad, fp.angle_increment_rad, fp.range_m) == pytest.approx(
             (one.angle_min_rad, one.angle_increment_rad, one.range_m)
         )
     assert teammate_footprints(g, [], 181) == []
+
+
+def test_shaded_teammate_footprints_equal_cast_then_shade_to_the_bit():
+    """The compiled fans (cast, clip, shade in one loop) against the array functions one after another."""
+    from controller.weighting import shade_by_discs
+
+    g = room(True)
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        m = int(rng.integers(1, 5))
+        poses = [
+            (
+                float(rng.uniform(0.3, 11.7)),
+                float(rng.uniform(0.3, 7.7)),
+                float(rng.uniform(-4, 4)),
+                float(rng.choice([math.pi, 2.0, 2 * math.pi])),
+                float(rng.choice([8.0, 3.0, 0.5])),
+            )
+            for _ in range(m)
+        ]
+        bodies = np.array([(x, y) for x, y, *_ in poses] + [(6.0, 4.0)])
+        got = teammate_footprints(g, poses, 61, bodies, 0.25)
+        for fp, (x, y, th, fov, r) in zip(got, poses, strict=True):
+            rel = -0.5 * fov + (fov / 60) * np.arange(61)
+            cast = np.minimum(cast_rays(g, x, y, th + rel, max(p[4] for p in poses)), r)
+            want = shade_by_discs(np.full(61, x), np.full(61, y), th + rel, cast, bodies, 0.25)
+            assert np.array_equal(fp.ranges_m, want)
 
 
 def test_a_body_shades_a_teammate_footprint():
