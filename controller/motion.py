@@ -22,11 +22,14 @@ region the target can occupy.
 r_t comes from successive observations of the target (:class:`SpeedEstimator`); before the first, the
 prior is the target's top speed (``BrainParams.prior_speed_mps``).
 
-The arithmetic runs in two compiled loops (numba, ``cache=True``), :func:`advance_particles` and
-:func:`settle_particles`. Measured on the 467 x 127 grid (b2_tasc at 0.15 m) with 4000 particles, the
-numpy version they replaced (two normal draws, then about twenty array passes: noise, wrap, cos, sin,
+The arithmetic runs in one compiled loop (numba, ``cache=True``), :func:`advance_particles`, which
+also walks the grid for the segments that may meet a wall (:func:`fleet.grid.cast_ray_m`, the ray
+casts' own traversal). Measured on the 467 x 127 grid (b2_tasc at 0.15 m) with 4000 particles, the
+numpy version it replaced (two normal draws, then about twenty array passes: noise, wrap, cos, sin,
 cell tests before and after, the ray casts' gathers and scatters) took 350 to 570 us of the brain's
-1 ms budget.
+1 ms budget. (Until the walls' part joined it, the risky segments went to a separate cast, each to the
+longest one's length, and a second loop; the stops are the same to the bit, since a hit beyond a
+segment's end stops nothing either way.)
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from fleet.grid import Grid, cast_rays_unchecked, cell_index, fold_angle_rad
+from fleet.grid import Grid, cast_ray_m, cell_index, fold_angle_rad
 
 
 def sample_distances(
@@ -76,21 +79,18 @@ def predict(
 
     Walls: a segment that stays inside its start cell, or a free convex block of cells, cannot cross
     one; a segment into a blocked side neighbour meets it at their shared edge. Every other segment goes
-    through the exact grid traversal of :func:`fleet.grid.cast_rays`, which finds where it first enters
-    a blocked cell. A stopped particle stops a hair (1e-6 cell) short of the blocked cell, in the last
+    through the exact grid traversal of :func:`fleet.grid.cast_rays` (its per-ray step,
+    :func:`fleet.grid.cast_ray_m`), which finds where it first enters a blocked cell. A stopped particle stops a hair (1e-6 cell) short of the blocked cell, in the last
     free cell. A final check puts back any particle that rounding would leave in a blocked
     cell, so the invariant "every particle in a free cell, no segment through a wall" holds exactly.
-    The arithmetic runs in :func:`advance_particles` and :func:`settle_particles`.
+    The arithmetic runs in :func:`advance_particles`.
     """
     n = particles.shape[0]
     p = np.ascontiguousarray(particles, dtype=np.float64)
     z = rng.standard_normal((2, n), dtype=np.float32)  # noise: single precision is plenty, and faster
     out = np.empty((n, 3), dtype=np.float64)
-    move_dir = np.empty(n, dtype=np.float64)
-    travel = np.empty(n, dtype=np.float64)
     g = target_grid
-    cell, ox, oy = float(g.cell_m), float(g.origin_x_m), float(g.origin_y_m)
-    risky = advance_particles(
+    advance_particles(
         particles=p,
         z=z,
         mu_m=float(mu_m),
@@ -98,31 +98,12 @@ def predict(
         sigma2_m=float(sigma2_m),
         heading_noise_rad=float(heading_noise_rad),
         blocked=g.blocked,
-        cell_m=cell,
-        origin_x_m=ox,
-        origin_y_m=oy,
+        flat=g._padded_flat,
+        cell_m=float(g.cell_m),
+        origin_x_m=float(g.origin_x_m),
+        origin_y_m=float(g.origin_y_m),
         out=out,
-        move_dir=move_dir,
-        travel=travel,
     )
-    idx = np.flatnonzero(risky)
-    if idx.size:
-        x = p[:, 0]
-        y = p[:, 1]
-        hit_m = cast_rays_unchecked(g, x[idx], y[idx], move_dir[idx], float(travel[idx].max()) + 1e-9)
-        settle_particles(
-            x=np.ascontiguousarray(x),
-            y=np.ascontiguousarray(y),
-            out=out,
-            idx=idx,
-            hit_m=hit_m,
-            move_dir=move_dir,
-            travel=travel,
-            blocked=g.blocked,
-            cell_m=cell,
-            origin_x_m=ox,
-            origin_y_m=oy,
-        )
     return out
 
 
@@ -182,26 +163,27 @@ def advance_particles(
     sigma2_m: float,
     heading_noise_rad: float,
     blocked: NDArray[np.bool_],
+    flat: NDArray[np.bool_],
     cell_m: float,
     origin_x_m: float,
     origin_y_m: float,
     out: NDArray[np.float64],
-    move_dir: NDArray[np.float64],
-    travel: NDArray[np.float64],
-) -> NDArray[np.bool_]:
-    """The motion model's arithmetic (:func:`predict`) before walls.
+) -> None:
+    """The motion model's arithmetic (:func:`predict`): fills ``out`` (N, 3) with the new poses.
 
-    ``z`` is (2, N) standard normals (float32 or float64): row 0 the distance draw, row 1 the heading noise. Fills ``out``
-    (N, 3) with the unobstructed new poses, ``move_dir`` and ``travel`` with each segment's direction
-    and length, and returns True where the segment needs the exact grid traversal. It does not when it
-    ends in its start cell, or in a free 4-neighbour (the two cells form a convex rectangle), or in a
-    free diagonal neighbour whose two shared neighbours are free too (a free convex 2 x 2 block). One
-    that ends in a *blocked* 4-neighbour crosses exactly one edge, the one the two cells share, so the
-    stop is computed here (a third of a cloud can be pressing on walls, section 2.2.1's rule keeps their
-    headings). Every other segment is flagged.
+    ``z`` is (2, N) standard normals (float32 or float64): row 0 the distance draw, row 1 the heading
+    noise. ``blocked`` is the target grid's cells, ``flat`` the same grid's ``_padded_flat`` for the ray
+    traversal. A segment needs no traversal when it ends in its start cell, or in a free 4-neighbour
+    (the two cells form a convex rectangle), or in a free diagonal neighbour whose two shared neighbours
+    are free too (a free convex 2 x 2 block). One that ends in a *blocked* 4-neighbour crosses exactly
+    one edge, the one the two cells share, so the stop is computed here (a third of a cloud can be
+    pressing on walls, section 2.2.1's rule keeps their headings). Every other segment goes through
+    the exact traversal (:func:`fleet.grid.cast_ray_m`, cast a hair past its length) and stops
+    1e-6 cell short of the blocked cell it meets; one that rounding would leave in a blocked cell
+    stays put.
     """
     n = particles.shape[0]
-    risky = np.zeros(n, np.bool_)
+    eps = 1e-6 * cell_m
     for i in range(n):
         x = particles[i, 0]
         y = particles[i, 1]
@@ -216,8 +198,6 @@ def advance_particles(
         out[i, 0] = nx
         out[i, 1] = ny
         out[i, 2] = t
-        move_dir[i] = a
-        travel[i] = length
         # divisions, exactly as Grid.cell_of, so that "same cell" agrees with the grid to the last bit
         c0 = cell_index(x, origin_x_m, cell_m)
         r0 = cell_index(y, origin_y_m, cell_m)
@@ -228,22 +208,22 @@ def advance_particles(
         if dr == 0 and dc == 0:
             continue
         if abs(dr) > 1 or abs(dc) > 1:
-            risky[i] = True
+            risky = True
         elif dr != 0 and dc != 0:
             # a diagonal step: free only if the 2 x 2 block is; else the exact traversal decides
-            risky[i] = (
+            risky = (
                 _blocked_at(blocked, r1, c1) or _blocked_at(blocked, r0, c1) or _blocked_at(blocked, r1, c0)
             )
         elif _blocked_at(blocked, r1, c1):
             # into a blocked 4-neighbour: the segment leaves the start cell through the shared edge and
-            # that edge is where it meets the obstacle; stop a hair (1e-6 cell) short, as settle_particles
+            # that edge is where it meets the obstacle; stop a hair (1e-6 cell) short
             if dc != 0:
                 edge = origin_x_m + (c0 + (1 if dc > 0 else 0)) * cell_m
                 t_hit = (edge - x) / ca
             else:
                 edge = origin_y_m + (r0 + (1 if dr > 0 else 0)) * cell_m
                 t_hit = (edge - y) / sa
-            t_stop = max(t_hit - 1e-6 * cell_m, 0.0)
+            t_stop = max(t_hit - eps, 0.0)
             sx = x + t_stop * ca
             sy = y + t_stop * sa
             if cell_index(sx, origin_x_m, cell_m) == c0 and cell_index(sy, origin_y_m, cell_m) == r0:
@@ -252,42 +232,22 @@ def advance_particles(
             else:
                 out[i, 0] = x
                 out[i, 1] = y
-    return risky
-
-
-@numba.njit(cache=True)
-def settle_particles(
-    x: NDArray[np.float64],
-    y: NDArray[np.float64],
-    out: NDArray[np.float64],
-    idx: NDArray[np.int64],
-    hit_m: NDArray[np.float64],
-    move_dir: NDArray[np.float64],
-    travel: NDArray[np.float64],
-    blocked: NDArray[np.bool_],
-    cell_m: float,
-    origin_x_m: float,
-    origin_y_m: float,
-) -> None:
-    """Stop the particles ``idx`` a hair (1e-6 cell) short of where their segment meets a blocked cell
-    (``hit_m``, from ``fleet.grid.cast_rays_unchecked``); any that rounding would leave in a blocked cell stays put."""
-    rows, cols = blocked.shape
-    eps = 1e-6 * cell_m
-    for k in range(idx.size):
-        i = idx[k]
-        t = travel[i]
-        if hit_m[k] < t:
-            t = max(hit_m[k] - eps, 0.0)
-            nx = x[i] + t * math.cos(move_dir[i])
-            ny = y[i] + t * math.sin(move_dir[i])
+            continue
         else:
-            nx = out[i, 0]
-            ny = out[i, 1]
-        c = cell_index(nx, origin_x_m, cell_m)
-        r = cell_index(ny, origin_y_m, cell_m)
-        if 0 <= r < rows and 0 <= c < cols and not blocked[r, c]:
+            risky = False
+        if not risky:
+            continue
+        # the exact traversal; a blocked cell beyond the segment's end reads as "no hit"
+        hit_m = cast_ray_m(
+            flat, blocked.shape[0], blocked.shape[1], cell_m, origin_x_m, origin_y_m, x, y, a, length + 1e-9
+        )
+        if hit_m < length:
+            stop = max(hit_m - eps, 0.0)
+            nx = x + stop * math.cos(a)
+            ny = y + stop * math.sin(a)
+        if _blocked_at(blocked, cell_index(ny, origin_y_m, cell_m), cell_index(nx, origin_x_m, cell_m)):
+            out[i, 0] = x
+            out[i, 1] = y
+        else:
             out[i, 0] = nx
             out[i, 1] = ny
-        else:
-            out[i, 0] = x[i]
-            out[i, 1] = y[i]

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from controller.motion import SpeedEstimator, half_gaussian, predict, sample_distances
-from fleet.grid import Grid, line_of_sight
+from fleet.grid import Grid, cast_rays, line_of_sight
 
 
 def test_half_gaussians_have_the_configured_sigma_each_side():
@@ -144,3 +144,98 @@ def test_walls_do_stop_particles_on_a_dense_map():
     assert np.all(moved <= 0.2 + 1e-12)
     assert np.all(g.is_free_xy(out[:, 0], out[:, 1]))
     assert np.all(line_of_sight(g, p[:, 0], p[:, 1], out[:, 0], out[:, 1]))
+
+
+def _two_pass_predict(p, z, mu, s1, s2, noise, g):
+    """The motion model as it ran before its wall part joined the compiled loop, in plain Python: first
+    every particle's unobstructed move (an edge stop for a blocked side neighbour), then one cast of all
+    the risky segments to the longest one's length, then the stops."""
+
+    def cell(v, o):
+        return math.floor((v - o) / g.cell_m)
+
+    def blocked_at(r, c):
+        return r < 0 or r >= g.rows or c < 0 or c >= g.cols or bool(g.blocked[r, c])
+
+    def fold(a):
+        while a >= math.pi:
+            a -= 2.0 * math.pi
+        while a < -math.pi:
+            a += 2.0 * math.pi
+        return a
+
+    n = p.shape[0]
+    out = np.empty((n, 3))
+    move_dir = np.empty(n)
+    travel = np.empty(n)
+    risky = []
+    ox, oy, eps = g.origin_x_m, g.origin_y_m, 1e-6 * g.cell_m
+    for i in range(n):
+        x, y = float(p[i, 0]), float(p[i, 1])
+        z0, z1 = float(z[0, i]), float(z[1, i])
+        d = mu + (s2 if z0 > 0.0 else s1) * z0
+        t = fold(float(p[i, 2]) + noise * z1)
+        a = t + math.pi if d < 0.0 else t
+        length = abs(d)
+        ca, sa = math.cos(a), math.sin(a)
+        nx, ny = x + length * ca, y + length * sa
+        out[i] = (nx, ny, t)
+        move_dir[i], travel[i] = a, length
+        c0, r0, c1, r1 = cell(x, ox), cell(y, oy), cell(nx, ox), cell(ny, oy)
+        dr, dc = r1 - r0, c1 - c0
+        if dr == 0 and dc == 0:
+            continue
+        if abs(dr) > 1 or abs(dc) > 1:
+            risky.append(i)
+        elif dr != 0 and dc != 0:
+            if blocked_at(r1, c1) or blocked_at(r0, c1) or blocked_at(r1, c0):
+                risky.append(i)
+        elif blocked_at(r1, c1):
+            if dc != 0:
+                t_hit = (ox + (c0 + (1 if dc > 0 else 0)) * g.cell_m - x) / ca
+            else:
+                t_hit = (oy + (r0 + (1 if dr > 0 else 0)) * g.cell_m - y) / sa
+            stop = max(t_hit - eps, 0.0)
+            sx, sy = x + stop * ca, y + stop * sa
+            out[i, :2] = (sx, sy) if (cell(sx, ox), cell(sy, oy)) == (c0, r0) else (x, y)
+    if risky:
+        idx = np.array(risky)
+        hit = cast_rays(g, p[idx, 0], p[idx, 1], move_dir[idx], float(travel[idx].max()) + 1e-9)
+        for k, i in enumerate(idx):
+            x, y = float(p[i, 0]), float(p[i, 1])
+            if hit[k] < travel[i]:
+                stop = max(hit[k] - eps, 0.0)
+                nx, ny = x + stop * math.cos(move_dir[i]), y + stop * math.sin(move_dir[i])
+            else:
+                nx, ny = out[i, 0], out[i, 1]
+            out[i, :2] = (x, y) if blocked_at(cell(ny, oy), cell(nx, ox)) else (nx, ny)
+    return out
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_compiled_motion_model_equals_the_two_pass_one_to_the_bit(seed):
+    """Casting each risky segment to its own length inside the loop stops every particle where the
+    separate cast to the longest segment's length did."""
+    rng = np.random.default_rng(seed)
+    b = rng.random((40, 50)) < 0.3
+    g = Grid(b, 0.15, -1.0, 2.0)
+    r, c = np.nonzero(~b)
+    k = rng.integers(0, r.size, 3000)
+    p = np.stack(
+        [
+            -1.0 + (c[k] + rng.random(3000)) * 0.15,
+            2.0 + (r[k] + rng.random(3000)) * 0.15,
+            rng.uniform(-4, 4, 3000),
+        ],
+        axis=1,
+    )
+    for mu, s1, s2, noise in [(0.05, 0.0167, 0.05, 0.3), (0.4, 0.1, 0.4, 1.0), (0.0, 0.2, 0.2, 0.1)]:
+        state = rng.bit_generator.state
+        got = predict(p, mu, s1, s2, noise, g, rng)
+        again = np.random.default_rng()
+        again.bit_generator.state = state
+        z = again.standard_normal((2, p.shape[0]), dtype=np.float32)
+        want = _two_pass_predict(p, z, mu, s1, s2, noise, g)
+        assert got.tobytes() == want.tobytes()
+        assert np.count_nonzero(got[:, :2] != p[:, :2] + 0.0) > 0
+        p = got
