@@ -247,7 +247,7 @@ class VFHPlanner:
         elif 180.0 < picked < 270.0:
             turn = max_turn
         else:
-            turn = float(np.clip((picked - 90.0) / 75.0 * max_turn, -max_turn, max_turn))
+            turn = min(max((picked - 90.0) / 75.0 * max_turn, -max_turn), max_turn)  # np.clip's value
         self.last_speed_mps = chosen
         return chosen, math.radians(turn)
 

@@ -234,20 +234,22 @@ def seen_by_any(
     ranges = np.zeros((k, max(int(nb.max()), 1)), dtype=np.float64)
     for i, fp in enumerate(footprints):
         ranges[i, : nb[i]] = fp.ranges_m
-    out = footprint_hits(
-        point_x_m=x,
-        point_y_m=y,
-        origin_x_m=np.array([fp.x_m for fp in footprints]),
-        origin_y_m=np.array([fp.y_m for fp in footprints]),
-        heading_rad=np.array([fp.theta_rad for fp in footprints]),
-        half_fov_rad=np.array([fp.half_fov_rad for fp in footprints]),
-        range_m=np.array([fp.range_m for fp in footprints]),
-        beam0_rad=np.array([fp.angle_min_rad for fp in footprints]),
-        beam_step_rad=np.array([fp.angle_increment_rad for fp in footprints]),
-        beam_ranges_m=ranges,
-        beam_count=nb,
-        margin_m=float(margin_m),
+    params = np.array(
+        [
+            (
+                fp.x_m,
+                fp.y_m,
+                fp.theta_rad,
+                fp.half_fov_rad,
+                fp.range_m,
+                fp.angle_min_rad,
+                fp.angle_increment_rad,
+            )
+            for fp in footprints
+        ],
+        dtype=np.float64,
     )
+    out = footprint_hits(x, y, params, ranges, nb, float(margin_m))
     return out.reshape(np.shape(x_m))
 
 
@@ -386,40 +388,36 @@ def teammate_fans(
 def footprint_hits(
     point_x_m: NDArray[np.float64],
     point_y_m: NDArray[np.float64],
-    origin_x_m: NDArray[np.float64],
-    origin_y_m: NDArray[np.float64],
-    heading_rad: NDArray[np.float64],
-    half_fov_rad: NDArray[np.float64],
-    range_m: NDArray[np.float64],
-    beam0_rad: NDArray[np.float64],
-    beam_step_rad: NDArray[np.float64],
+    footprints: NDArray[np.float64],
     beam_ranges_m: NDArray[np.float64],
     beam_count: NDArray[np.int64],
     margin_m: float,
 ) -> NDArray[np.bool_]:
-    """True for each point inside any footprint k (see :class:`Footprint`), one array entry per footprint.
+    """True for each point inside any footprint k (see :class:`Footprint`), one row per footprint.
 
-    Footprint k: origin ``(origin_x_m[k], origin_y_m[k])``, heading ``heading_rad[k]``, half field of
-    view ``half_fov_rad[k]``, range ``range_m[k]``, and a beam fan starting at ``beam0_rad[k]`` (relative
-    to the heading) every ``beam_step_rad[k]``, with ranges ``beam_ranges_m[k, :beam_count[k]]``. A point
-    is inside when within the range and the field of view and nearer than the beam range at its bearing
-    (linearly interpolated between the two beams either side) plus ``margin_m``.
+    Footprint k, ``footprints[k]``: origin x, origin y, heading, half field of view, range, the beam
+    fan's first bearing (relative to the heading) and its step; its ranges are ``beam_ranges_m[k,
+    :beam_count[k]]``. A point is inside when within the range and the field of view and nearer than
+    the beam range at its bearing (linearly interpolated between the two beams either side) plus
+    ``margin_m``.
     """
     n = point_x_m.size
-    n_fp = origin_x_m.size
+    n_fp = footprints.shape[0]
     out = np.zeros(n, np.bool_)
     for i in range(n):
         for k in range(n_fp):
-            dx = point_x_m[i] - origin_x_m[k]
-            dy = point_y_m[i] - origin_y_m[k]
+            dx = point_x_m[i] - footprints[k, 0]
+            dy = point_y_m[i] - footprints[k, 1]
             d2 = dx * dx + dy * dy
-            if d2 > range_m[k] * range_m[k]:
+            reach = footprints[k, 4]
+            if d2 > reach * reach:
                 continue
-            rel = fold_angle_rad(math.atan2(dy, dx) - heading_rad[k])
-            if abs(rel) > half_fov_rad[k]:
+            rel = fold_angle_rad(math.atan2(dy, dx) - footprints[k, 2])
+            if abs(rel) > footprints[k, 3]:
                 continue
             nb = beam_count[k]
-            f = (rel - beam0_rad[k]) / beam_step_rad[k] if beam_step_rad[k] > 0.0 else 0.0
+            step = footprints[k, 6]
+            f = (rel - footprints[k, 5]) / step if step > 0.0 else 0.0
             if f <= 0.0:
                 beam = beam_ranges_m[k, 0]
             elif f >= nb - 1:
