@@ -46,8 +46,12 @@ Measured on the 2-core development machine (numpy 2.4, numba 0.68, compiled; bes
 other work running; the benchmark is a throwaway script, never a unit test):
 
 - ``flood_fill`` of a 467 x 127 grid (70 m x 19 m at 0.15 m, 59,309 cells; walls with doors, all
-  55,722 free cells reached, up to 678 steps): 0.28-0.30 ms (0.26 ms with no walls).
-- ``reachable`` on the same grid: 0.27 ms. ``distance_transform_m``: 2.1 ms with scipy's transform (since replaced by the kernel here).
+  55,722 free cells reached, up to 678 steps): 0.28-0.30 ms (0.26 ms with no walls), measured with
+  the search that tested bounds at every neighbour. The search on a bordered copy of the grid, one
+  load and compare a neighbour, against that one on ``configs/b2_tasc.yaml``'s planning grid (467 x
+  127, 50,330 free cells), one after the other on a busier machine: 0.30 ms against 0.43 ms.
+- ``reachable`` on the same grid: 0.27 ms (the b2_tasc grid on the busier machine: 0.31 ms against
+  0.44 ms). ``distance_transform_m``: 2.1 ms with scipy's transform (since replaced by the kernel here).
 - ``cast_rays``, 720 rays of 8 m on a 0.05 m grid (all misses, so every ray walks its full ~200 cells):
   0.24 ms; ``cast_scan`` of 180 beams: 0.07 ms.
 - ``line_of_sight``, 4000 segments of up to 8 m on the 0.15 m grid: 0.41 ms.
