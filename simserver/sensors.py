@@ -31,7 +31,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from fleet.grid import Grid, cast_rays_unchecked, wrap_angle_rad
+from fleet.grid import Grid, cast_ray_m, cast_rays_unchecked, wrap_angle_rad
 from simserver.geometry import HIT_NONE, cast_bodies
 from simserver.params import FiducialParams, LaserParams
 
@@ -113,6 +113,76 @@ def _rays(pose, sensors, rel, target):
     return ox, oy, angle, owner, dist, bearing, heading
 
 
+@numba.njit(cache=True)
+def sense_kernel(
+    flat,
+    rows,
+    cols,
+    cell_m,
+    origin_x_m,
+    origin_y_m,
+    pose,
+    kind,
+    off,
+    hx,
+    hy,
+    rad,
+    present,
+    sensors,
+    rel,
+    target,
+    jitter_rad,
+    u_angle,
+    cast_max_m,
+    range_max_m,
+    noise_prop,
+    u_prop,
+    gauss_m,
+):
+    """One sense pass (:func:`observe`) in one compiled call, its noise drawn beforehand.
+
+    The rays of :func:`_rays`; beam k's angle plus ``jitter_rad * u_angle[k]`` (no jitter when
+    ``u_angle`` is empty); each ray cast on the grid (``flat`` is its ``_padded_flat``) to
+    ``cast_max_m``, the beams clipped to ``range_max_m``, every ray shortened at the first body it
+    meets (:func:`~simserver.geometry.cast_bodies`); then each beam with a return gets
+    ``range * noise_prop * u_prop[k]`` and ``gauss_m[k]`` added (each when its array is not empty),
+    clipped to [0, range_max_m]. Returns the beams, the body hit by each sensor's ray towards the
+    target, and the target's range, bearing and heading per sensor.
+    """
+    ox, oy, angle, owner, dist, bearing, heading = _rays(pose, sensors, rel, target)
+    n_beams = sensors.size * rel.size
+    if u_angle.size:
+        for k in range(n_beams):
+            angle[k] += jitter_rad * u_angle[k]
+    n = ox.size
+    ranges = np.empty(n, np.float64)
+    for k in range(n):
+        ranges[k] = cast_ray_m(
+            flat, rows, cols, cell_m, origin_x_m, origin_y_m, ox[k], oy[k], angle[k], cast_max_m
+        )
+    for k in range(n_beams):
+        if ranges[k] > range_max_m:
+            ranges[k] = range_max_m
+    hit = np.full(n, HIT_NONE, np.int64)
+    cast_bodies(ox, oy, angle, owner, ranges, hit, pose, kind, off, hx, hy, rad, present)
+    beams = ranges[:n_beams].copy()
+    if u_prop.size or gauss_m.size:
+        for k in range(n_beams):
+            b = beams[k]
+            if b < range_max_m:
+                noisy = b
+                if u_prop.size:
+                    noisy += b * noise_prop * u_prop[k]
+                if gauss_m.size:
+                    noisy += gauss_m[k]
+                if noisy < 0.0:
+                    noisy = 0.0
+                if noisy > range_max_m:
+                    noisy = range_max_m
+                beams[k] = noisy
+    return beams, hit[n_beams:].copy(), dist, bearing, heading
+
+
 def observe(
     grid: Grid,
     sensors: NDArray[np.int64],
@@ -137,28 +207,36 @@ def observe(
     if n_rob == 0:
         return np.zeros((0, samples), np.float64), []
     rel = laser.angle_min_rad + laser.angle_increment_rad * np.arange(samples, dtype=np.float64)
-    ox, oy, angle, owner, dist, bearing, heading = _rays(bodies.pose, sensors, rel, target)
     n_beams = n_rob * samples
-    if laser.noise_angle > 0.0:
-        jitter = laser.angle_increment_rad * laser.noise_angle * 0.5
-        angle[:n_beams] += jitter * rng_laser.uniform(-1.0, 1.0, n_beams)
+    none = np.zeros(0, np.float64)
+    # the noise in the order it was always drawn (angles, then proportional, then Gaussian range noise)
+    u_angle = rng_laser.uniform(-1.0, 1.0, n_beams) if laser.noise_angle > 0.0 else none
+    u_prop = rng_laser.uniform(-1.0, 1.0, n_beams) if laser.noise_prop > 0.0 else none
+    gauss = rng_laser.normal(0.0, laser.noise_std_m, n_beams) if laser.noise_std_m > 0.0 else none
     cast_max = max(laser.range_max_m, fiducial.range_max_m) if target >= 0 else laser.range_max_m
-    ranges = cast_rays_unchecked(grid, ox, oy, angle, cast_max)  # arrays _rays built: finite, 1-D
-    np.minimum(ranges[:n_beams], laser.range_max_m, out=ranges[:n_beams])
-    hit = _hit_bodies(bodies, ox, oy, angle, owner, ranges)
-    beams = ranges[:n_beams]
-    if laser.noise_std_m > 0.0 or laser.noise_prop > 0.0:
-        hits = beams < laser.range_max_m
-        noisy = beams.copy()
-        if laser.noise_prop > 0.0:
-            noisy += beams * laser.noise_prop * rng_laser.uniform(-1.0, 1.0, n_beams)
-        if laser.noise_std_m > 0.0:
-            noisy += rng_laser.normal(0.0, laser.noise_std_m, n_beams)
-        beams = np.where(hits, np.clip(noisy, 0.0, laser.range_max_m), beams)
+    beams, target_hit, dist, bearing, heading = sense_kernel(
+        grid._padded_flat,
+        grid.rows,
+        grid.cols,
+        float(grid.cell_m),
+        float(grid.origin_x_m),
+        float(grid.origin_y_m),
+        *bodies.as_tuple(),
+        sensors,
+        rel,
+        target,
+        laser.angle_increment_rad * laser.noise_angle * 0.5,
+        u_angle,
+        float(cast_max),
+        float(laser.range_max_m),
+        float(laser.noise_prop),
+        u_prop,
+        gauss,
+    )
     readings: list[tuple[int, float, float, float] | None] = [None] * n_rob
     if target >= 0:
         seen = (dist <= fiducial.range_max_m) & (np.abs(bearing) <= 0.5 * fiducial.fov_rad + 1e-12)
-        seen &= hit[n_beams:] == target
+        seen &= target_hit == target
         for k in np.flatnonzero(seen):
             readings[k] = _reading(
                 fiducial_id if dist[k] < fiducial.range_max_id_m else -1,

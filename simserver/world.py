@@ -478,3 +478,9 @@ def warm_up(world: World, ticks: int = 3) -> None:
     for _ in range(ticks):
         twin.sense()
         twin.step(dict.fromkeys(twin.robot_ids, (0.3, 0.3)))
+    if twin.robot_ids and twin._has_target:
+        # the target's sight (``sees``: a ray cast and a bodies pass called from Python) runs only once
+        # a searcher is in its range, and no other call compiles those two for it: look once all round
+        g = twin.grid
+        reach_m = float(g.rows + g.cols) * float(g.cell_m)
+        sees(g, np.array([twin._target_index]), np.array([0]), twin._bodies, reach_m, 2 * math.pi)

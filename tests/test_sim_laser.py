@@ -132,3 +132,79 @@ def test_noise_is_only_on_hits_and_clipped():
     assert 0.03 < np.std(err) < 0.07
     assert np.all(noisy[misses] == 8.0)  # Stage adds noise to hits only
     assert np.all(noisy <= 8.0)
+
+
+def _numpy_observe(grid, sensors, target, bodies, laser, fiducial, rng_laser):
+    """The beams of one sense pass as the simulator computed them in numpy array steps before the
+    pass became one compiled call: the reference for the compiled one's bits."""
+    from fleet.grid import cast_rays_unchecked
+    from simserver.sensors import _hit_bodies, _rays
+
+    samples = laser.samples
+    rel = laser.angle_min_rad + laser.angle_increment_rad * np.arange(samples, dtype=np.float64)
+    ox, oy, angle, owner, dist, bearing, _heading = _rays(bodies.pose, sensors, rel, target)
+    n_beams = sensors.size * samples
+    if laser.noise_angle > 0.0:
+        jitter = laser.angle_increment_rad * laser.noise_angle * 0.5
+        angle[:n_beams] += jitter * rng_laser.uniform(-1.0, 1.0, n_beams)
+    cast_max = max(laser.range_max_m, fiducial.range_max_m) if target >= 0 else laser.range_max_m
+    ranges = cast_rays_unchecked(grid, ox, oy, angle, cast_max)
+    np.minimum(ranges[:n_beams], laser.range_max_m, out=ranges[:n_beams])
+    hit = _hit_bodies(bodies, ox, oy, angle, owner, ranges)
+    beams = ranges[:n_beams]
+    if laser.noise_std_m > 0.0 or laser.noise_prop > 0.0:
+        hits = beams < laser.range_max_m
+        noisy = beams.copy()
+        if laser.noise_prop > 0.0:
+            noisy += beams * laser.noise_prop * rng_laser.uniform(-1.0, 1.0, n_beams)
+        if laser.noise_std_m > 0.0:
+            noisy += rng_laser.normal(0.0, laser.noise_std_m, n_beams)
+        beams = np.where(hits, np.clip(noisy, 0.0, laser.range_max_m), beams)
+    return beams.reshape(sensors.size, samples), hit[n_beams:], dist, bearing
+
+
+@pytest.mark.parametrize(
+    "laser",
+    [
+        LaserParams(),
+        LaserParams(noise_std_m=0.02),
+        LaserParams(noise_prop=0.05),
+        LaserParams(noise_std_m=0.3, noise_prop=0.2, noise_angle=0.5),  # big enough to clip at 0 and 8 m
+    ],
+)
+def test_the_compiled_sense_pass_equals_the_array_steps_to_the_bit(laser):
+    from simserver.sensors import observe
+
+    grid = box_room(120, 160, 0.05)
+    grid.blocked[40:80, 70:74] = True  # a pillar, so that beams end on walls, bodies and the pillar
+    robots = [("r1", Pose(1.0, 3.0, 0.3)), ("r2", Pose(1.8, 4.4, 2.0)), ("r3", Pose(6.5, 1.2, -2.5))]
+    world = make_world(grid, robots, target=Pose(2.4, 3.1, 1.0), laser=laser)
+    fid = FiducialParams()
+    sightings = 0
+    for k in range(5):
+        a, b = np.random.default_rng(k), np.random.default_rng(k)
+        got, readings = observe(
+            world.grid,
+            world._sensors,
+            world._target_index,
+            1,
+            world._bodies,
+            laser,
+            fid,
+            a,
+            np.random.default_rng(0),
+        )
+        want, target_hit, dist, bearing = _numpy_observe(
+            world.grid, world._sensors, world._target_index, world._bodies, laser, fid, b
+        )
+        assert got.tobytes() == want.tobytes()
+        assert a.bit_generator.state == b.bit_generator.state  # the same draws, no more
+        seen = (
+            (dist <= fid.range_max_m)
+            & (np.abs(bearing) <= 0.5 * fid.fov_rad + 1e-12)
+            & (target_hit == world._target_index)
+        )
+        assert [r is not None for r in readings] == seen.tolist()
+        sightings += int(seen.sum())
+        world.step({"r1": (0.3, 0.4), "r2": (0.2, -0.3), "r3": (0.4, 0.1)})
+    assert sightings > 0
