@@ -45,7 +45,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from fleet.grid import Grid, cast_ray_m, cast_rays_unchecked, fold_angle_rad, wrap_angle_rad
+from fleet.grid import Grid, cast_ray_m, cast_rays_unchecked, fold_angle_rad, ray_grid, wrap_angle_rad
 
 
 @dataclass(frozen=True)
@@ -189,12 +189,7 @@ def teammate_footprints(
     discs = np.ascontiguousarray(bodies_xy if shade else np.zeros((0, 2)), dtype=np.float64).reshape(-1, 2)
     ranges = np.empty((m, rays), dtype=np.float64)
     teammate_fans(
-        grid._padded_flat,
-        grid.rows,
-        grid.cols,
-        float(grid.cell_m),
-        float(grid.origin_x_m),
-        float(grid.origin_y_m),
+        *ray_grid(grid),
         pose,
         int(rays),
         discs,

@@ -27,6 +27,7 @@ Public API::
     fold_angle_rad(angle_rad) -> float                    (numba)
     cast_ray_m(flat, rows, cols, cell_m, origin_x_m, origin_y_m, x_m, y_m, angle_rad,
                range_max_m) -> float                      (numba: one ray, for other compiled loops)
+    ray_grid(grid) -> (flat, rows, cols, cell_m, origin_x_m, origin_y_m)   (cast_ray_m's grid arguments)
     flood_fill(blocked, start_rc) -> int32[R, C]
     reachable(blocked, seeds_rc) -> bool[R, C]
     distance_transform_m(blocked, cell_m) -> float64[R, C]
@@ -534,6 +535,19 @@ def _traverse(flat, rows, cols, x_cells, y_cells, dir_x, dir_y, t_end):
             return t_end
         if flat[idx]:
             return t
+
+
+def ray_grid(grid: Grid) -> tuple[NDArray[np.bool_], int, int, float, float, float]:
+    """``grid`` as :func:`cast_ray_m` and the compiled loops that call it take it: the padded flat
+    cells, rows, cols, cell size and origin."""
+    return (
+        grid._padded_flat,
+        grid.rows,
+        grid.cols,
+        float(grid.cell_m),
+        float(grid.origin_x_m),
+        float(grid.origin_y_m),
+    )
 
 
 @numba.njit(cache=True)

@@ -31,7 +31,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from fleet.grid import Grid, cast_ray_m, cast_rays_unchecked, wrap_angle_rad
+from fleet.grid import Grid, cast_ray_m, cast_rays_unchecked, ray_grid, wrap_angle_rad
 from simserver.geometry import HIT_NONE, cast_bodies
 from simserver.params import FiducialParams, LaserParams
 
@@ -215,12 +215,7 @@ def observe(
     gauss = rng_laser.normal(0.0, laser.noise_std_m, n_beams) if laser.noise_std_m > 0.0 else none
     cast_max = max(laser.range_max_m, fiducial.range_max_m) if target >= 0 else laser.range_max_m
     beams, target_hit, dist, bearing, heading = sense_kernel(
-        grid._padded_flat,
-        grid.rows,
-        grid.cols,
-        float(grid.cell_m),
-        float(grid.origin_x_m),
-        float(grid.origin_y_m),
+        *ray_grid(grid),
         *bodies.as_tuple(),
         sensors,
         rel,
