@@ -35,6 +35,7 @@ Public API::
     cast_scan(grid, x_m, y_m, theta_rad, fov_rad, samples, range_max_m) -> float64[samples]
     scan_angles_rad(theta_rad, fov_rad, samples) -> float64[samples]
     line_of_sight(grid, x0_m, y0_m, x1_m, y1_m) -> bool[N]
+    line_of_sight_unchecked(grid, x0_m, y0_m, x1_m, y1_m) -> bool[N]   (one origin, no checks)
     cast_rays_unchecked(grid, origin_x_m, origin_y_m, angle_rad, range_max_m) -> float64[N]
 
 The breadth-first search and the grid traversal are numba kernels (``cache=True``, so a process after
@@ -694,6 +695,16 @@ def cast_rays_unchecked(
         ray_angle_rad=np.ascontiguousarray(ang).reshape(-1),
         range_max_m=float(range_max_m),
     ).reshape(shape)
+
+
+def line_of_sight_unchecked(
+    grid: Grid, x0_m: float, y0_m: float, x1_m: NDArray[np.float64], y1_m: NDArray[np.float64]
+) -> NDArray[np.bool_]:
+    """:func:`line_of_sight` from one point to many, without its argument checks (finite, broadcastable,
+    contiguous copies): for callers that build their arrays themselves. Same traversal, same result."""
+    x1 = np.ascontiguousarray(x1_m, dtype=np.float64).reshape(-1)
+    y1 = np.ascontiguousarray(y1_m, dtype=np.float64).reshape(-1)
+    return _los_kernel(*ray_grid(grid), np.full(x1.size, float(x0_m)), np.full(x1.size, float(y0_m)), x1, y1)
 
 
 def cast_scan(

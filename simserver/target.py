@@ -51,7 +51,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from fleet.grid import Grid, flood_fill, line_of_sight, reachable, wrap_angle_rad
+from fleet.grid import Grid, flood_fill, line_of_sight_unchecked, reachable, wrap_angle_rad
 from fleet.maps import downsample
 from simserver.params import TargetParams
 
@@ -254,7 +254,9 @@ class TargetMover:
         n = self._path.shape[0]
         ahead = int(_LOOKAHEAD_M / self.plan.cell_m)
         idx = np.arange(self._aim, min(n, self._aim + ahead + 1))
-        ok = line_of_sight(self._route or self.plan, x_m, y_m, self._path[idx, 0], self._path[idx, 1])
+        ok = line_of_sight_unchecked(
+            self._route or self.plan, x_m, y_m, self._path[idx, 0], self._path[idx, 1]
+        )
         if ok.any():
             self._aim = int(idx[np.flatnonzero(ok)[-1]])
             return
@@ -304,16 +306,20 @@ class TargetMover:
         if len(bodies) and v > 0.0:
             # a searcher in the way of this leg (towards the aim point, after this tick's turn): no
             # driving into it; turning is free
-            dx, dy = bodies[:, 0] - x, bodies[:, 1] - y
             heading = th + w * self.dt_s
             leg_m = min(math.hypot(ax - x, ay - y), p.avoid_m)
-            along = dx * math.cos(heading) + dy * math.sin(heading)
-            across = dy * math.cos(heading) - dx * math.sin(heading)
-            off_leg = np.hypot(np.maximum(along - leg_m, 0.0), across)  # centre to the leg's segment
-            dist = np.hypot(dx, dy)
-            ahead = np.flatnonzero((dist < p.avoid_m) & (along > 0.0) & (off_leg < self._lane_m))
-            if ahead.size:
-                self.held_by = int(ahead[np.argmin(dist[ahead])])
+            ahead = _nearest_ahead(
+                np.ascontiguousarray(bodies, dtype=np.float64),
+                x,
+                y,
+                math.cos(heading),
+                math.sin(heading),
+                leg_m,
+                p.avoid_m,
+                self._lane_m,
+            )
+            if ahead >= 0:
+                self.held_by = ahead
                 self._held = True
                 return 0.0, w
         return v, w
@@ -356,3 +362,32 @@ class TargetMover:
         ahead counts the same towards ``stuck_s``)."""
         self._stuck_s = self._stuck_s + self.dt_s if blocked or self._held else 0.0
         self._blocked = blocked
+
+
+@numba.njit(cache=True)
+def _nearest_ahead(
+    bodies_xy: NDArray[np.float64],
+    x_m: float,
+    y_m: float,
+    cos_h: float,
+    sin_h: float,
+    leg_m: float,
+    avoid_m: float,
+    lane_m: float,
+) -> int:
+    """The nearest body (index; -1 for none) within ``avoid_m`` of (x_m, y_m), ahead along the heading
+    (cos_h, sin_h), whose centre is within ``lane_m`` of the leg's segment (``leg_m`` long)."""
+    best = -1
+    best_m = math.inf
+    for j in range(bodies_xy.shape[0]):
+        dx = bodies_xy[j, 0] - x_m
+        dy = bodies_xy[j, 1] - y_m
+        along = dx * cos_h + dy * sin_h
+        across = dy * cos_h - dx * sin_h
+        beyond = along - leg_m
+        off_leg = math.hypot(beyond if beyond > 0.0 else 0.0, across)  # centre to the leg's segment
+        dist = math.hypot(dx, dy)
+        if dist < avoid_m and along > 0.0 and off_leg < lane_m and dist < best_m:
+            best = j
+            best_m = dist
+    return best

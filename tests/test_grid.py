@@ -31,6 +31,7 @@ from fleet.grid import (
     fold_angle_rad,
     grid_units,
     line_of_sight,
+    line_of_sight_unchecked,
     reachable,
     scan_angles_rad,
     wrap_angle_rad,
@@ -531,3 +532,14 @@ def test_unchecked_cast_equals_the_public_cast() -> None:
     # one origin, many angles (broadcast), as the footprints use it
     fan = np.linspace(-math.pi / 2, math.pi / 2, 181)
     assert np.array_equal(cast_rays_unchecked(g, 5.0, 6.0, fan, 8.0), cast_rays(g, 5.0, 6.0, fan, 8.0))
+
+
+def test_unchecked_line_of_sight_equals_the_public_one() -> None:
+    rng = np.random.default_rng(1)
+    g = Grid(rng.random((60, 80)) < 0.2, 0.15, origin_x_m=-1.0, origin_y_m=2.0)
+    x1 = rng.uniform(-1.5, 11.5, 800)
+    y1 = rng.uniform(1.5, 11.5, 800)
+    for x0, y0 in [(5.0, 6.0), (0.1, 2.2), (-3.0, 0.0)]:  # the last one outside the grid
+        got = line_of_sight_unchecked(g, x0, y0, x1, y1)
+        assert np.array_equal(got, line_of_sight(g, x0, y0, x1, y1))
+    assert got.dtype == bool and got.shape == (800,)

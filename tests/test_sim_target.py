@@ -298,3 +298,27 @@ def test_a_wanderer_in_a_door_with_a_searcher_beside_its_far_side_gets_out():
         held_s, events = longest_hold_s(world, 400)
         assert held_s <= params.stuck_s + 0.1 + 1e-9, (seed, held_s)
         assert not any("collided" in e for e in events), (seed, events)
+
+
+def test_the_compiled_body_ahead_test_picks_what_the_array_steps_picked():
+    """``_nearest_ahead`` against the numpy steps it replaced, on random bodies round the target."""
+    from simserver.target import _nearest_ahead
+
+    rng = np.random.default_rng(3)
+    picked = 0
+    for _ in range(2000):
+        k = int(rng.integers(0, 6))
+        bodies = rng.uniform(-2.0, 2.0, (k, 2))
+        x, y, heading = (float(v) for v in rng.uniform(-0.5, 0.5, 3))
+        leg_m, avoid_m, lane_m = float(rng.uniform(0.0, 1.5)), 1.5, 0.62
+        dx, dy = bodies[:, 0] - x, bodies[:, 1] - y
+        along = dx * math.cos(heading) + dy * math.sin(heading)
+        across = dy * math.cos(heading) - dx * math.sin(heading)
+        off_leg = np.hypot(np.maximum(along - leg_m, 0.0), across)
+        dist = np.hypot(dx, dy)
+        ahead = np.flatnonzero((dist < avoid_m) & (along > 0.0) & (off_leg < lane_m))
+        want = int(ahead[np.argmin(dist[ahead])]) if ahead.size else -1
+        got = _nearest_ahead(bodies, x, y, math.cos(heading), math.sin(heading), leg_m, avoid_m, lane_m)
+        assert got == want
+        picked += want >= 0
+    assert picked > 200
