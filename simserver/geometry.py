@@ -350,6 +350,25 @@ def _collides(
 
 
 @numba.njit(cache=True)
+def bound_velocities(cmd, vel, vw_max, dvw_max):
+    """Stage's velocity_bounds, then its acceleration_bounds, in place: ``cmd[i, k]`` clipped to
+    ``+-vw_max[k]``, then ``vel[i, k]`` moved towards it by at most ``dvw_max[k]`` (numpy's
+    maximum/minimum rule for each clip: the first value when they are equal)."""
+    for i in range(cmd.shape[0]):
+        for k in range(2):
+            c = cmd[i, k]
+            lo = -vw_max[k]
+            c = c if c >= lo else lo
+            c = c if c <= vw_max[k] else vw_max[k]
+            cmd[i, k] = c
+            d = c - vel[i, k]
+            lo = -dvw_max[k]
+            d = d if d >= lo else lo
+            d = d if d <= dvw_max[k] else dvw_max[k]
+            vel[i, k] += d
+
+
+@numba.njit(cache=True)
 def move_bodies(walls, bodies, v, w, dt_s):
     """Move every present body along its arc (v[i], w[i]) for dt_s, in index order, stopping at contact.
 

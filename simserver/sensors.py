@@ -24,6 +24,7 @@ on range, bearing and heading (Stage has none).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -206,7 +207,7 @@ def observe(
     samples = laser.samples
     if n_rob == 0:
         return np.zeros((0, samples), np.float64), []
-    rel = laser.angle_min_rad + laser.angle_increment_rad * np.arange(samples, dtype=np.float64)
+    rel = _beam_angles(laser.angle_min_rad, laser.angle_increment_rad, samples)
     n_beams = n_rob * samples
     none = np.zeros(0, np.float64)
     # the noise in the order it was always drawn (angles, then proportional, then Gaussian range noise)
@@ -230,18 +231,22 @@ def observe(
     )
     readings: list[tuple[int, float, float, float] | None] = [None] * n_rob
     if target >= 0:
-        seen = (dist <= fiducial.range_max_m) & (np.abs(bearing) <= 0.5 * fiducial.fov_rad + 1e-12)
-        seen &= target_hit == target
-        for k in np.flatnonzero(seen):
-            readings[k] = _reading(
-                fiducial_id if dist[k] < fiducial.range_max_id_m else -1,
-                float(dist[k]),
-                float(bearing[k]),
-                float(heading[k]),
-                fiducial,
-                rng_fiducial,
-            )
+        half_fov = 0.5 * fiducial.fov_rad + 1e-12
+        hits = target_hit.tolist()
+        for k, (r, b, h) in enumerate(zip(dist.tolist(), bearing.tolist(), heading.tolist(), strict=True)):
+            if r <= fiducial.range_max_m and abs(b) <= half_fov and hits[k] == target:
+                readings[k] = _reading(
+                    fiducial_id if r < fiducial.range_max_id_m else -1, r, b, h, fiducial, rng_fiducial
+                )
     return beams.reshape(n_rob, samples), readings
+
+
+@functools.lru_cache(maxsize=8)
+def _beam_angles(angle_min_rad: float, angle_increment_rad: float, samples: int) -> NDArray[np.float64]:
+    """The beams' angles from the heading (made once per laser geometry; read-only)."""
+    rel = angle_min_rad + angle_increment_rad * np.arange(samples, dtype=np.float64)
+    rel.setflags(write=False)
+    return rel
 
 
 def _reading(

@@ -44,6 +44,7 @@ from simserver.geometry import (
     HIT_NONE,
     HIT_WALL,
     RECT,
+    bound_velocities,
     clearance_lower_bound,
     footprint_hits_grid,
     footprints_overlap,
@@ -272,30 +273,32 @@ class World:
     def step(self, commands: Mapping[str, tuple[float, float]]) -> list[str]:
         """Apply each robot's (v_mps, w_radps), move the target, advance one ``dt_s``; return log lines."""
         events: list[str] = []
-        stamp = f"t={self.time_ns / 1e9:.3f}s tick {self.tick}"
+
+        def stamp() -> str:  # formatted only for a tick that has something to say
+            return f"t={self.time_ns / 1e9:.3f}s tick {self.tick}"
+
         body = self.body
         n_rob = len(self.robot_ids)
         cmd = np.zeros((n_rob, 2), np.float64)
         for rid, vw in commands.items():
             k = self._index.get(rid)
             if k is None:
-                events.append(f"{stamp}: command for unknown robot {rid!r} ignored")
+                events.append(f"{stamp()}: command for unknown robot {rid!r} ignored")
                 continue
             try:
                 v_cmd, w_cmd = float(vw[0]), float(vw[1])
             except (TypeError, ValueError, IndexError):
-                events.append(f"{stamp}: robot {rid}: command {vw!r} is not a (v, w) pair; holding still")
+                events.append(f"{stamp()}: robot {rid}: command {vw!r} is not a (v, w) pair; holding still")
                 continue
             if not (math.isfinite(v_cmd) and math.isfinite(w_cmd)):
                 events.append(
-                    f"{stamp}: robot {rid}: command ({v_cmd}, {w_cmd}) is not finite; holding still"
+                    f"{stamp()}: robot {rid}: command ({v_cmd}, {w_cmd}) is not finite; holding still"
                 )
                 continue
             cmd[k] = (v_cmd, w_cmd)
         # velocity bounds, then acceleration bounds (Stage's velocity_bounds / acceleration_bounds)
         vel = self._vel
-        np.minimum(np.maximum(cmd, -self._vw_max), self._vw_max, out=cmd)
-        vel += np.minimum(np.maximum(cmd - vel, -self._dvw_max), self._dvw_max)
+        bound_velocities(cmd, vel, self._vw_max, self._dvw_max)
 
         b = self._bodies
         n = b.pose.shape[0]
@@ -320,7 +323,7 @@ class World:
                 what = "a wall" if h == HIT_WALL else self._names[h]
                 verb = "stalled against" if h == HIT_WALL else "collided with"
                 events.append(
-                    f"{stamp}: {self._names[j]} {verb} {what} at ({b.pose[j, 0]:.2f}, {b.pose[j, 1]:.2f})"
+                    f"{stamp()}: {self._names[j]} {verb} {what} at ({b.pose[j, 0]:.2f}, {b.pose[j, 1]:.2f})"
                 )
             self._stalled[j] = h != HIT_NONE
         self._last_hit = hit
