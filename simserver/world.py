@@ -317,18 +317,20 @@ class World:
         hit, frac = move_bodies(walls=self._walls, bodies=b.as_tuple(), v=v_all, w=w_all, dt_s=self.dt_s)
         b.pose[:, 2] = wrap_angle_rad(b.pose[:, 2])
 
-        for j in np.flatnonzero((hit != HIT_NONE) | self._stalled):
-            h = int(hit[j])
+        stalled = self._stalled
+        for j, h in enumerate(hit.tolist()):
+            if h == HIT_NONE and not stalled[j]:
+                continue
             if h != HIT_NONE and h != self._last_hit[j]:
                 what = "a wall" if h == HIT_WALL else self._names[h]
                 verb = "stalled against" if h == HIT_WALL else "collided with"
                 events.append(
                     f"{stamp()}: {self._names[j]} {verb} {what} at ({b.pose[j, 0]:.2f}, {b.pose[j, 1]:.2f})"
                 )
-            self._stalled[j] = h != HIT_NONE
+            stalled[j] = h != HIT_NONE
+            if h != HIT_NONE and j < n_rob:
+                vel[j] = 0.0  # a stalled robot stops
         self._last_hit = hit
-        if n_rob:
-            vel[self._stalled[:n_rob]] = 0.0
         if self._mover is not None:
             self._mover.after_move(bool(self._stalled[t]))
             h = int(hit[t])
