@@ -308,7 +308,7 @@ class TargetMover:
             # driving into it; turning is free
             heading = th + w * self.dt_s
             leg_m = min(math.hypot(ax - x, ay - y), p.avoid_m)
-            ahead = _nearest_ahead(
+            ahead = nearest_ahead(
                 np.ascontiguousarray(bodies, dtype=np.float64),
                 x,
                 y,
@@ -365,7 +365,7 @@ class TargetMover:
 
 
 @numba.njit(cache=True)
-def _nearest_ahead(
+def nearest_ahead(
     bodies_xy: NDArray[np.float64],
     x_m: float,
     y_m: float,

@@ -52,7 +52,7 @@ from simserver.geometry import (
 )
 from simserver.params import BodyParams, FiducialParams, LaserParams, TargetParams
 from simserver.sensors import BodyArrays, observe, sees
-from simserver.target import TargetMover
+from simserver.target import TargetMover, nearest_ahead
 
 
 @dataclass(frozen=True)
@@ -489,3 +489,5 @@ def warm_up(world: World, ticks: int = 3) -> None:
         g = twin.grid
         reach_m = float(g.rows + g.cols) * float(g.cell_m)
         sees(g, np.array([twin._target_index]), np.array([0]), twin._bodies, reach_m, 2 * math.pi)
+        # and its test for a searcher in its way, which runs only while it drives
+        nearest_ahead(np.ascontiguousarray(twin._bodies.pose[:1, :2]), 0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 1.0)

@@ -301,8 +301,8 @@ def test_a_wanderer_in_a_door_with_a_searcher_beside_its_far_side_gets_out():
 
 
 def test_the_compiled_body_ahead_test_picks_what_the_array_steps_picked():
-    """``_nearest_ahead`` against the numpy steps it replaced, on random bodies round the target."""
-    from simserver.target import _nearest_ahead
+    """``nearest_ahead`` against the numpy steps it replaced, on random bodies round the target."""
+    from simserver.target import nearest_ahead
 
     rng = np.random.default_rng(3)
     picked = 0
@@ -318,7 +318,7 @@ def test_the_compiled_body_ahead_test_picks_what_the_array_steps_picked():
         dist = np.hypot(dx, dy)
         ahead = np.flatnonzero((dist < avoid_m) & (along > 0.0) & (off_leg < lane_m))
         want = int(ahead[np.argmin(dist[ahead])]) if ahead.size else -1
-        got = _nearest_ahead(bodies, x, y, math.cos(heading), math.sin(heading), leg_m, avoid_m, lane_m)
+        got = nearest_ahead(bodies, x, y, math.cos(heading), math.sin(heading), leg_m, avoid_m, lane_m)
         assert got == want
         picked += want >= 0
     assert picked > 200

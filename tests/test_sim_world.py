@@ -187,8 +187,9 @@ def test_bench_reports_one_row_per_team_size():
     assert all(r["sim"]["map"] == "cave" and r["sim"]["rtf_median"] > 0 for r in rows)
 
 
-def noisy_evader_world(seed: int) -> World:
-    """Three Pioneers with odometry error and noisy sensors, an evading target, on the cave."""
+def noisy_evader_world(seed: int, behaviour: str = "evade") -> World:
+    """Three Pioneers with odometry error and noisy sensors, an evading target (or ``behaviour``), on the
+    cave."""
     grid = load_map(MAPS / "cave.yaml").grid
     poses = random_poses(grid, None, 4, 0.5, np.random.default_rng(seed))
     return World(
@@ -198,7 +199,7 @@ def noisy_evader_world(seed: int) -> World:
         BodyParams(odom="odom"),
         LaserParams(noise_std_m=0.01, noise_prop=0.01, noise_angle=0.1),
         FiducialParams(noise_range_m=0.05, noise_bearing_rad=0.01, noise_heading_rad=0.01),
-        TargetParams(behaviour="evade"),
+        TargetParams(behaviour=behaviour),
         0.1,
         np.random.default_rng(seed),
     )
@@ -238,13 +239,14 @@ def signatures():
             for m in MODULES for name, d in vars(m).items()
             if isinstance(d, numba.core.dispatcher.Dispatcher)}}
 
-world = noisy_evader_world(5)
-warm_up(world)
-before = signatures()
-run_world(world, 100)
-after = signatures()
-new = {{k: after[k] - before[k] for k in after if after[k] != before[k]}}
-assert not new, f"compiled after the warm-up: {{new}}"
+for behaviour in ("evade", "wander"):
+    world = noisy_evader_world(5, behaviour)
+    warm_up(world)
+    before = signatures()
+    run_world(world, 100)
+    after = signatures()
+    new = {{k: after[k] - before[k] for k in after if after[k] != before[k]}}
+    assert not new, f"{{behaviour}}: compiled after the warm-up: {{new}}"
 print("no new signatures")
 """
 
