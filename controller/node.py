@@ -86,6 +86,11 @@ def brain_params(cfg: FleetConfig, robot_id: str) -> BrainParams:
     return BrainParams.from_config(cfg, robot_id)
 
 
+def _finite(*values: float) -> bool:
+    """Every value a real number (no NaN, no infinity)."""
+    return all(math.isfinite(v) for v in values)
+
+
 class ControllerNode:
     def __init__(
         self, cfg: FleetConfig, robot_id: str, keys: Keys, bus: Bus, log: logging.Logger, stop: StopFlag
@@ -252,6 +257,8 @@ class ControllerNode:
                 sense = wire.decode(pb.SensorFrame, msg.payload)
                 if len(sense.scan.ranges_m) < 2:
                     raise wire.WireError("scan has fewer than 2 beams")
+                if not _finite(sense.odom.x_m, sense.odom.y_m, sense.odom.theta_rad):
+                    raise wire.WireError("odometry is not finite")
                 tick = int(sense.tick)
                 if not self.realtime and tick < self.tick:
                     # answered already: the simulator did not get the answer (a dropped link); say it again
@@ -266,6 +273,10 @@ class ControllerNode:
                     raise wire.WireError(f"share on {rel} claims robot {share.robot_id!r}")
                 if len(share.particles_xy_m) % 2:
                     raise wire.WireError("odd particle list")
+                if not _finite(share.pose.x_m, share.pose.y_m, share.pose.theta_rad):
+                    raise wire.WireError("pose is not finite")  # the brain's grid walks need real numbers
+                if share.target_seen and not _finite(share.target_x_m, share.target_y_m):
+                    raise wire.WireError("target position is not finite")
                 if not self.realtime and int(share.tick) < self.tick - 1:
                     self.duplicates += 1  # needed by a tick already stepped: a teammate catching up
                     return False

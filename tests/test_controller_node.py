@@ -68,6 +68,15 @@ def test_controller_answers_each_sense_and_drops_malformed_input(tmp_path):
             tick=0, stamp_ns=0, robot_id="r3", pose_xyt=(1, 1, 0), target_xy=None, particles_xy=None
         ),
     )  # lies about its sender
+    sim.publish(
+        keys.share("r2"),
+        wire.encode_share(
+            tick=0, stamp_ns=0, robot_id="r2", pose_xyt=(math.nan, 1, 0), target_xy=None, particles_xy=None
+        ),
+    )  # no real pose: the brain's grid walks would read garbage
+    nan_sense = wire.decode(pb.SensorFrame, sense(0))
+    nan_sense.odom.x_m = math.inf
+    sim.publish(keys.sense("r1"), nan_sense.SerializeToString())  # nor a real odometry
     sim.publish(keys.clock, wire.encode_clock(tick=0, stamp_ns=0, last_tick=1))
     sim.publish(keys.sense("r1"), sense(0))
     first = cmds.get(30)
@@ -87,7 +96,7 @@ def test_controller_answers_each_sense_and_drops_malformed_input(tmp_path):
     sim.publish(keys.clock, wire.encode_clock(tick=2, stamp_ns=200_000_000, last_tick=1, final=True))
     thread.join(30)
     assert result == [0]
-    assert node.malformed == 2
+    assert node.malformed == 4
     # the cloud's points on view ticks only (view_hz 2 at dt 0.1 s: ticks 0, 5, ...), its mean every tick
     got = [wire.decode(pb.Cloud, m.payload) for m in clouds.drain() if isinstance(m, Message)]
     assert [c.tick for c in got] == [0, 1]
