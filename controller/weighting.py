@@ -148,23 +148,23 @@ def shade_by_discs(
 ) -> NDArray[np.float64]:
     """``ranges_m`` shortened where ray i (from ``(x_m[i], y_m[i])`` at ``angle_rad[i]``) meets a disc of
     ``radius_m`` around a row of ``discs_xy`` first. A disc holding a ray's origin (the caster's own
-    body) does not shade that ray. The arithmetic is one compiled pass (:func:`shade_kernel`); the
-    rays' cosines and sines are numpy's."""
-    out = np.array(ranges_m, dtype=np.float64).reshape(-1)
-    d = np.ascontiguousarray(discs_xy, dtype=np.float64).reshape(-1, 2)
+    body) does not shade that ray. The array form of what :func:`teammate_fans` does ray by ray
+    (:func:`_shaded_m`), for rays of any origin; the tests hold one against the other."""
+    out = np.asarray(ranges_m, dtype=np.float64).copy()
+    d = np.asarray(discs_xy, dtype=np.float64).reshape(-1, 2)
     if d.shape[0] == 0 or out.size == 0:
         return out
-    angle = np.asarray(angle_rad, dtype=np.float64).reshape(-1)
-    shade_kernel(
-        np.ascontiguousarray(x_m, dtype=np.float64).reshape(-1),
-        np.ascontiguousarray(y_m, dtype=np.float64).reshape(-1),
-        np.cos(angle),
-        np.sin(angle),
-        out,
-        d,
-        float(radius_m) ** 2,
-    )
-    return out
+    r2 = float(radius_m) ** 2
+    wx = d[None, :, 0] - np.asarray(x_m, dtype=np.float64)[:, None]  # (rays, discs)
+    wy = d[None, :, 1] - np.asarray(y_m, dtype=np.float64)[:, None]
+    c = np.cos(angle_rad)[:, None]
+    s = np.sin(angle_rad)[:, None]
+    along = wx * c + wy * s
+    across2 = wx * wx + wy * wy - along * along
+    own = wx * wx + wy * wy <= r2
+    meets = (~own) & (along > 0.0) & (across2 < r2)
+    entry = np.where(meets, along - np.sqrt(np.maximum(r2 - across2, 0.0)), np.inf)
+    return np.minimum(out, np.maximum(entry.min(axis=1), 0.0))
 
 
 def teammate_footprints(
@@ -292,7 +292,7 @@ def heading_log_likelihood(
 
 
 # --------------------------------------------------------------------------------------------------
-# The compiled loops of shade_by_discs, teammate_footprints and seen_by_any
+# The compiled loops of teammate_footprints and seen_by_any
 
 
 @numba.njit(cache=True)
@@ -323,22 +323,6 @@ def _shaded_m(
     if first < 0.0:
         first = 0.0
     return first if first < range_m else range_m
-
-
-@numba.njit(cache=True)
-def shade_kernel(
-    x_m: NDArray[np.float64],
-    y_m: NDArray[np.float64],
-    cos_a: NDArray[np.float64],
-    sin_a: NDArray[np.float64],
-    ranges_m: NDArray[np.float64],
-    discs_xy: NDArray[np.float64],
-    radius2_m2: float,
-) -> None:
-    """:func:`shade_by_discs` in place on ``ranges_m``: ray i from ``(x_m[i], y_m[i])`` along
-    ``(cos_a[i], sin_a[i])`` (:func:`_shaded_m`)."""
-    for i in range(ranges_m.size):
-        ranges_m[i] = _shaded_m(x_m[i], y_m[i], cos_a[i], sin_a[i], ranges_m[i], discs_xy, radius2_m2)
 
 
 @numba.njit(cache=True)
