@@ -644,12 +644,7 @@ def cast_rays(
         ("origin_x_m", "origin_y_m", "angle_rad"), origin_x_m, origin_y_m, angle_rad
     )
     out = _cast_kernel(
-        flat=grid._padded_flat,
-        rows=grid.rows,
-        cols=grid.cols,
-        cell_m=float(grid.cell_m),
-        origin_x_m=float(grid.origin_x_m),
-        origin_y_m=float(grid.origin_y_m),
+        *ray_grid(grid),
         ray_x_m=ox,
         ray_y_m=oy,
         ray_angle_rad=angle,
@@ -684,12 +679,7 @@ def cast_rays_unchecked(
     )
     shape = ang.shape
     return _cast_kernel(
-        flat=grid._padded_flat,
-        rows=grid.rows,
-        cols=grid.cols,
-        cell_m=float(grid.cell_m),
-        origin_x_m=float(grid.origin_x_m),
-        origin_y_m=float(grid.origin_y_m),
+        *ray_grid(grid),
         ray_x_m=np.ascontiguousarray(ox).reshape(-1),
         ray_y_m=np.ascontiguousarray(oy).reshape(-1),
         ray_angle_rad=np.ascontiguousarray(ang).reshape(-1),
@@ -746,12 +736,7 @@ def line_of_sight(
         raise ValueError(f"grid must be a fleet.grid.Grid (got {type(grid).__name__})")
     shape, (x0, y0, x1, y1) = _float_arrays(("x0_m", "y0_m", "x1_m", "y1_m"), x0_m, y0_m, x1_m, y1_m)
     out = _los_kernel(
-        flat=grid._padded_flat,
-        rows=grid.rows,
-        cols=grid.cols,
-        cell_m=float(grid.cell_m),
-        origin_x_m=float(grid.origin_x_m),
-        origin_y_m=float(grid.origin_y_m),
+        *ray_grid(grid),
         x0_m=x0,
         y0_m=y0,
         x1_m=x1,
