@@ -80,9 +80,10 @@ def predict(
     Walls: a segment that stays inside its start cell, or a free convex block of cells, cannot cross
     one; a segment into a blocked side neighbour meets it at their shared edge. Every other segment goes
     through the exact grid traversal of :func:`fleet.grid.cast_rays` (its per-ray step,
-    :func:`fleet.grid.cast_ray_m`), which finds where it first enters a blocked cell. A stopped particle stops a hair (1e-6 cell) short of the blocked cell, in the last
-    free cell. A final check puts back any particle that rounding would leave in a blocked
-    cell, so the invariant "every particle in a free cell, no segment through a wall" holds exactly.
+    :func:`fleet.grid.cast_ray_m`), which finds where it first enters a blocked cell. A stopped
+    particle stops a hair (1e-6 cell) short of the blocked cell, in the last free cell. A final check
+    puts back any particle that rounding would leave in a blocked cell, so the invariant "every
+    particle in a free cell, no segment through a wall" holds exactly.
     The arithmetic runs in :func:`advance_particles`.
     """
     n = particles.shape[0]
@@ -208,12 +209,13 @@ def advance_particles(
         if dr == 0 and dc == 0:
             continue
         if abs(dr) > 1 or abs(dc) > 1:
-            risky = True
+            pass  # more than a neighbour away: the exact traversal decides
         elif dr != 0 and dc != 0:
             # a diagonal step: free only if the 2 x 2 block is; else the exact traversal decides
-            risky = (
+            if not (
                 _blocked_at(blocked, r1, c1) or _blocked_at(blocked, r0, c1) or _blocked_at(blocked, r1, c0)
-            )
+            ):
+                continue
         elif _blocked_at(blocked, r1, c1):
             # into a blocked 4-neighbour: the segment leaves the start cell through the shared edge and
             # that edge is where it meets the obstacle; stop a hair (1e-6 cell) short
@@ -234,9 +236,7 @@ def advance_particles(
                 out[i, 1] = y
             continue
         else:
-            risky = False
-        if not risky:
-            continue
+            continue  # into a free 4-neighbour: the two cells form a convex rectangle
         # the exact traversal; a blocked cell beyond the segment's end reads as "no hit"
         hit_m = cast_ray_m(
             flat, blocked.shape[0], blocked.shape[1], cell_m, origin_x_m, origin_y_m, x, y, a, length + 1e-9
