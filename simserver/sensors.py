@@ -4,9 +4,9 @@ Paper section 5: each searcher carries Stage's SICK LMS-200 (8 m, 180 deg, here 
 "fiducialfinder" that detects the target. Walls come from fleet.grid's exact grid traversal
 (``cast_rays``, one implementation shared with the searchers' footprints); the bodies of the other
 robots and of the target are intersected analytically (:func:`simserver.geometry.cast_bodies`), and a
-beam reads the nearer of the two. All beams of all robots go through one ``cast_rays_unchecked`` call
-(the ray arrays are built here, finite and flat, so the checks of ``cast_rays`` would only cost about
-30 us a tick) and one compiled body pass.
+beam reads the nearer of the two. A sense pass of all robots is one compiled call
+(:func:`sense_kernel`: the rays, the wall cast of each through ``fleet.grid.cast_ray_m``, the body
+pass and the range noise, drawn beforehand).
 
 Laser (Stage ``model_ranger.cc``): beam ``i`` at ``theta - fov/2 + i fov/(samples-1)``; a miss reads
 ``range_max_m``; the optional noise, on hits only, is Stage's ``noise [const prop angular]``: Gaussian
@@ -200,8 +200,8 @@ def observe(
     Returns ``ranges float64[len(sensors), samples]`` and, per sensor, ``(id, range_m, bearing_rad,
     heading_rad)`` of the target (body ``target``; -1: no target) if seen, else None; ``id`` is
     ``fiducial_id`` when the true range is below ``range_max_id_m``, else -1. Each sensor ignores its own
-    body. Every beam and every sensor's ray towards the target go through one ``cast_rays_unchecked`` call and one
-    :func:`~simserver.geometry.cast_bodies` call. Randomness (noise only) from the two generators.
+    body. Every beam and every sensor's ray towards the target go through one :func:`sense_kernel`
+    call. Randomness (noise only) from the two generators.
     """
     n_rob = int(sensors.size)
     samples = laser.samples
