@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 
 from controller.weighting import (
     detection_xy,
@@ -133,10 +134,37 @@ def test_batched_teammate_footprints_match_one_by_one():
     assert teammate_footprints(g, [], 181) == []
 
 
+def shade_by_discs(
+    x_m: NDArray[np.float64],
+    y_m: NDArray[np.float64],
+    angle_rad: NDArray[np.float64],
+    ranges_m: NDArray[np.float64],
+    discs_xy: NDArray[np.float64],
+    radius_m: float,
+) -> NDArray[np.float64]:
+    """``ranges_m`` shortened where ray i (from ``(x_m[i], y_m[i])`` at ``angle_rad[i]``) meets a disc of
+    ``radius_m`` around a row of ``discs_xy`` first. A disc holding a ray's origin (the caster's own
+    body) does not shade that ray. The array form of what ``controller.weighting.teammate_fans`` does
+    ray by ray (``_shaded_m``), for rays of any origin: the reference the compiled fans are held to."""
+    out = np.asarray(ranges_m, dtype=np.float64).copy()
+    d = np.asarray(discs_xy, dtype=np.float64).reshape(-1, 2)
+    if d.shape[0] == 0 or out.size == 0:
+        return out
+    r2 = float(radius_m) ** 2
+    wx = d[None, :, 0] - np.asarray(x_m, dtype=np.float64)[:, None]  # (rays, discs)
+    wy = d[None, :, 1] - np.asarray(y_m, dtype=np.float64)[:, None]
+    c = np.cos(angle_rad)[:, None]
+    s = np.sin(angle_rad)[:, None]
+    along = wx * c + wy * s
+    across2 = wx * wx + wy * wy - along * along
+    own = wx * wx + wy * wy <= r2
+    meets = (~own) & (along > 0.0) & (across2 < r2)
+    entry = np.where(meets, along - np.sqrt(np.maximum(r2 - across2, 0.0)), np.inf)
+    return np.minimum(out, np.maximum(entry.min(axis=1), 0.0))
+
+
 def test_shaded_teammate_footprints_equal_cast_then_shade_to_the_bit():
     """The compiled fans (cast, clip, shade in one loop) against the array functions one after another."""
-    from controller.weighting import shade_by_discs
-
     g = room(True)
     rng = np.random.default_rng(7)
     for _ in range(50):
@@ -161,8 +189,6 @@ def test_shaded_teammate_footprints_equal_cast_then_shade_to_the_bit():
 
 
 def test_a_body_shades_a_teammate_footprint():
-    from controller.weighting import shade_by_discs
-
     g = room(False)
     poses = [(2.0, 4.05, 0.0, math.pi, 8.0)]
     bare = teammate_footprints(g, poses, 181)[0]
