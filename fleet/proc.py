@@ -102,7 +102,7 @@ def base_parser(prog: str, description: str) -> argparse.ArgumentParser:
         action="store_true",
         help="a reusable fleet's process: run the trials given on stdin, one JSON line each "
         "(config, run id, endpoint), one after another without restarting; each trial's result is a "
-        "JSON line on stdout (fleet.tools.pool starts processes this way)",
+        "JSON line on stdout (fleet.tools.run.pool starts processes this way)",
     )
     p.add_argument("--log-level", default=os.environ.get("FLEET_LOG_LEVEL", "INFO"), help="logging level")
     return p

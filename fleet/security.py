@@ -2,7 +2,7 @@
 
 With ``security.mode: usrpwd`` (the default) the launcher makes one identity per process per run (the
 simulator, each ``controller/<id>``, the recorder, the viewer bridge and the launcher itself) and its
-router admits only those identities, each with its own access-control rules (:mod:`fleet.tools.security`).
+router admits only those identities, each with its own access-control rules (:mod:`fleet.tools.access.security`).
 
 Credentials never travel on a command line (anyone on the machine can read ``/proc/<pid>/cmdline``):
 the launcher writes each identity to a file only its user can read (0600) in a per-run folder only its
@@ -13,7 +13,7 @@ session. The launcher removes the folder when the run ends.
 The file is JSON, ``{"user": "...", "password": "..."}``. A process run by hand against a router that
 wants credentials is given the same way: ``FLEET_ZENOH_CREDENTIALS=me.json python -m controller ...``.
 
-Over mutual TLS (``fleet run --listen tls/...``, :mod:`fleet.tools.certs`) the identity is the
+Over mutual TLS (``fleet run --listen tls/...``, :mod:`fleet.tools.access.certs`) the identity is the
 certificate's common name instead of a user name and password, and the file names the files instead:
 ``{"user": "controller/r1", "tls": {"root_ca_certificate": PATH, "certificate": PATH, "private_key":
 PATH}}`` (paths; the private key stays in its own 0600 file).

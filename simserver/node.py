@@ -86,7 +86,7 @@ Before it publishes ``sense(k)`` the simulator waits until the recorder's ``reco
 newest tick it holds on every wire channel) is at least ``k - RECORDER_WINDOW``. A recorder that falls
 behind (a slow disk, a loaded machine) then holds the fleet back instead of queueing an unbounded
 backlog in zenoh and in its own inbox; 50 ticks is far more than the recorder's progress period
-(``fleet.tools.recorder.PROGRESS_EVERY``), so a recorder that keeps up never makes the fleet wait.
+(``fleet.tools.taps.recorder.PROGRESS_EVERY``), so a recorder that keeps up never makes the fleet wait.
 """
 
 RESEND_S = 1.0

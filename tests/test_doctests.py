@@ -8,12 +8,20 @@ import fleet.keys
 import fleet.presence
 import fleet.proc
 import fleet.seeds
-import fleet.tools.mcaplog
+import fleet.tools.formats.mcaplog
+import fleet.tools.run.summary
 
 
 @pytest.mark.parametrize(
     "module",
-    [fleet.keys, fleet.seeds, fleet.presence, fleet.proc, fleet.tools.mcaplog],
+    [
+        fleet.keys,
+        fleet.seeds,
+        fleet.presence,
+        fleet.proc,
+        fleet.tools.formats.mcaplog,
+        fleet.tools.run.summary,
+    ],
     ids=lambda m: m.__name__,
 )
 def test_docstring_examples(module):

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from fleet.tools.experiment import Trial, load_experiment, read_results, run_trial
+from fleet.tools.experiments.runner import Trial, load_experiment, read_results, run_trial
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "configs" / "demo.yaml"
@@ -114,7 +114,7 @@ def test_the_dask_path_gives_the_local_rows(tiny, tmp_path):
     exp, out, _proc = tiny
     local = [r for r in read_results(out / "trials.jsonl") if r["condition"] == "pose" and r["trial"] == 0]
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
-        from fleet.tools.experiment import run_experiment
+        from fleet.tools.experiments.runner import run_experiment
 
         code = run_experiment(
             exp, trials=1, out=tmp_path / "d", cluster=cluster.scheduler_address, progress=False
@@ -153,7 +153,7 @@ def test_a_bad_experiment_file_is_one_line_and_exit_2(tmp_path, extra, says):
         says = "did you mean"
     import io
 
-    from fleet.tools.experiment import run_experiment
+    from fleet.tools.experiments.runner import run_experiment
 
     err = io.StringIO()
     assert run_experiment(path, out=tmp_path / "out", progress=False, err=err) == 2
@@ -211,7 +211,7 @@ def test_the_paper_b2_has_its_seven_conditions():
     ],
 )
 def test_a_bad_exclude_is_one_line(tmp_path, exclude, says):
-    from fleet.tools.experiment import ExperimentError
+    from fleet.tools.experiments.runner import ExperimentError
 
     path = write_experiment(tmp_path, extra=f"exclude: {exclude}\n")
     with pytest.raises(ExperimentError) as info:

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from procs import processes_of
 
-from fleet.tools.mcaplog import iter_log, summarize
+from fleet.tools.formats.mcaplog import iter_log, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "configs" / "demo.yaml"

@@ -23,7 +23,7 @@ from procs import processes_of
 from fleet import wire
 from fleet.maps import load_map
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.mcaplog import LogReport, iter_log, read_summary, summarize
+from fleet.tools.formats.mcaplog import LogReport, iter_log, read_summary, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
 A1 = ROOT / "configs" / "maps" / "a1_figure8.yaml"

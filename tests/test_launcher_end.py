@@ -18,8 +18,10 @@ from fleet.config import load_config
 from fleet.keys import RECORDER, SIMSERVER, controller_name
 from fleet.proc import EXIT_FAILED, EXIT_OK
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools import launcher as launcher_mod
-from fleet.tools.launcher import Child, Launcher
+from fleet.tools.run import launcher as launcher_mod
+from fleet.tools.run.children import Child
+from fleet.tools.run.launcher import Launcher
+from fleet.tools.run.options import RunOptions
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "configs" / "demo.yaml"
@@ -57,7 +59,7 @@ def clocks(ticks: list[int], final_tick: int | None) -> Inbox:
 def supervise(children: list[Child], inbox: Inbox) -> tuple[tuple[int, list[str]], str]:
     cfg = load_config(DEMO)
     err = io.StringIO()
-    launcher = Launcher(cfg, DEMO, run_id="end-test", connect=None, progress=False, err=err)
+    launcher = Launcher(RunOptions(cfg=cfg, config_path=DEMO, run_id="end-test"), err=err)
     launcher.children = children
     return launcher.supervise(inbox), err.getvalue()
 

@@ -2,8 +2,8 @@
 
 The kernel (``fleet/`` outside ``fleet/tools/``) never imports the tools or the processes;
 ``controller/`` and ``simserver/`` stand side by side on the kernel and never import each other or the
-tools; rerun is reached through ``fleet/tools/rerun_log.py`` alone and MCAP through
-``fleet/tools/mcaplog.py`` alone; and a robot-side process never loads mcap, rerun, matplotlib or dask.
+tools; rerun is reached through ``fleet/tools/formats/rerun_log.py`` alone and MCAP through
+``fleet/tools/formats/mcaplog.py`` alone; and a robot-side process never loads mcap, rerun, matplotlib or dask.
 """
 
 from __future__ import annotations
@@ -71,8 +71,8 @@ def test_the_processes_stand_on_the_kernel_alone(folder, forbidden):
 
 
 def test_rerun_and_mcap_each_have_one_home():
-    assert importers("rerun") == ["fleet/tools/rerun_log.py"]
-    assert importers("mcap") == ["fleet/tools/mcaplog.py"]
+    assert importers("rerun") == ["fleet/tools/formats/rerun_log.py"]
+    assert importers("mcap") == ["fleet/tools/formats/mcaplog.py"]
 
 
 def test_a_robot_side_process_loads_no_tool_library():
@@ -87,6 +87,6 @@ def test_a_robot_side_process_loads_no_tool_library():
 
 def test_the_viewer_bridge_and_the_wire_load_no_numba():
     """The bridge only carries maps (fleet.occupancy): importing numba would cost it ~0.3 s of CPU."""
-    code = "import sys, fleet.wire, fleet.tools.bridge\nprint('numba' in sys.modules)\n"
+    code = "import sys, fleet.wire, fleet.tools.taps.bridge\nprint('numba' in sys.modules)\n"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
     assert out.stdout.strip() == "False"

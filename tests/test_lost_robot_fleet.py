@@ -24,7 +24,7 @@ from test_lockstep_faults import controller_pid
 from fleet import wire
 from fleet.proc import EXIT_DEGRADED, EXIT_FAILED
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.mcaplog import iter_log
+from fleet.tools.formats.mcaplog import iter_log
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "configs" / "demo.yaml"

@@ -166,7 +166,7 @@ def test_fleet_check_prints_the_map_report(shared_maps, tmp_path, capsys):
 
 def test_the_wire_map_carries_unknown_and_outside_and_the_viewer_draws_them(tmp_path):
     from fleet import wire
-    from fleet.tools import rerun_log
+    from fleet.tools.formats import rerun_log
 
     img = np.full((40, 60), 255, dtype=np.uint8)
     img[5:35, 5:7] = img[5:35, 53:55] = img[5:7, 5:55] = img[33:35, 5:55] = 0  # a closed room

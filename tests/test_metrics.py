@@ -1,4 +1,4 @@
-"""fleet.tools.metrics: a trial's rows from the messages the recorder takes, checked by hand."""
+"""fleet.tools.observe.metrics: a trial's rows from the messages the recorder takes, checked by hand."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 
 from fleet import wire
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.metrics import TrialMetrics
+from fleet.tools.observe.metrics import TrialMetrics
 
 DT_S = 0.1
 
@@ -136,7 +136,7 @@ def test_dispersion_is_map_distance_round_a_wall():
 def test_memory_stays_bounded_and_order_within_a_tick_does_not_matter():
     """A long run keeps only the last FOLD_LAG_TICKS ticks by tick; the rows do not depend on the order in
     which a tick's messages come."""
-    from fleet.tools.metrics import FOLD_LAG_TICKS
+    from fleet.tools.observe.metrics import FOLD_LAG_TICKS
 
     def feed(m: TrialMetrics, k: int, truth_first: bool) -> None:
         msgs: list[tuple[str, object]] = [("truth", truth(k))]
@@ -163,7 +163,7 @@ def test_memory_stays_bounded_and_order_within_a_tick_does_not_matter():
 def test_pinned_intervals_by_hand():
     """The target held up by r1 at ticks 1-3 and 6, by r2 at 4: the longest unbroken interval is
     ticks 1-4 (0.4 s, whoever held it), 0.5 s in all; the summary says the same from the same truths."""
-    from fleet.tools.mcaplog import SummaryBuilder
+    from fleet.tools.formats.mcaplog import SummaryBuilder
 
     held = {1: "r1", 2: "r1", 3: "r1", 4: "r2", 6: "r1"}
     m = TrialMetrics(["r1", "r2"], DT_S)

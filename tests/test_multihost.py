@@ -27,9 +27,10 @@ from fleet.bus import BusError, EmbeddedRouter, ZenohBus, free_tcp_port
 from fleet.config import load_config
 from fleet.keys import SIMSERVER, Keys, controller_name
 from fleet.security import ENV_VAR, load_credentials
-from fleet.tools.certs import ROUTER, CertsError, check_folder, common_name, make_certs
-from fleet.tools.launcher import check_network
-from fleet.tools.security import RunCredentials, access_control, identities
+from fleet.tools.access.certs import CertsError, check_folder, make_certs
+from fleet.tools.access.names import ROUTER, common_name, identities
+from fleet.tools.access.security import RunCredentials, access_control
+from fleet.tools.run.options import check_network
 
 ROOT = Path(__file__).resolve().parents[1]
 A1 = ROOT / "configs" / "maps" / "a1_figure8.yaml"
@@ -172,7 +173,7 @@ def test_the_launcher_names_a_robot_that_does_not_join(certs: Path, tmp_path: Pa
 def test_fleet_join_asks_for_the_run_before_starting_anything(
     certs: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from fleet.tools.join import join_command
+    from fleet.tools.run.join import join_command
 
     names = identities(ROBOTS, bridge=False)
     acl = access_control(Keys("nobody"), ROBOTS, bridge=False, by_certificate=True)

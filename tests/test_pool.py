@@ -1,4 +1,4 @@
-"""A reusable fleet (fleet.tools.pool): trials back to back on the same processes, each the same run as
+"""A reusable fleet (fleet.tools.run.pool): trials back to back on the same processes, each the same run as
 a fresh fleet's, byte for byte on the wire; a process lost in a trial comes back for the next.
 
 Real processes over real zenoh routers (one per trial), on the demo map, a few seconds of sim time each.
@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 
 from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK, TrialRequest
-from fleet.tools.experiment import FleetPool
-from fleet.tools.mcaplog import read_summary
+from fleet.tools.experiments.runner import FleetPool
+from fleet.tools.formats.mcaplog import read_summary
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "configs" / "demo.yaml"

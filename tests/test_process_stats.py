@@ -17,9 +17,9 @@ from fleet.grid import Grid
 from fleet.keys import SIMSERVER, Keys, controller_name
 from fleet.proc import DropLog, StopFlag
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.info import format_info, read_info
-from fleet.tools.mcaplog import read_summary
-from fleet.tools.recorder import Recorder
+from fleet.tools.formats.mcaplog import read_summary
+from fleet.tools.logs.info import format_info, read_info
+from fleet.tools.taps.recorder import Recorder
 
 A1 = Path(__file__).resolve().parents[1] / "configs" / "maps" / "a1_figure8.yaml"
 

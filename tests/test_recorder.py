@@ -6,7 +6,7 @@ from mcap.stream_reader import StreamReader
 
 from fleet import wire
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.mcaplog import McapLog, iter_log
+from fleet.tools.formats.mcaplog import McapLog, iter_log
 
 
 @pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])

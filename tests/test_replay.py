@@ -1,7 +1,7 @@
 """``fleet replay``: back onto zenoh in the log's order, into rerun, and from a log cut short.
 
-The logs here are written by the recorder's own :class:`fleet.tools.mcaplog.McapLog` and
-:class:`fleet.tools.views.ViewBuilder` from messages built with fleet.wire (30 ticks of 0.1 s, two robots),
+The logs here are written by the recorder's own :class:`fleet.tools.formats.mcaplog.McapLog` and
+:class:`fleet.tools.observe.views.ViewBuilder` from messages built with fleet.wire (30 ticks of 0.1 s, two robots),
 so every count is known by hand: a tick is 6 wire messages (truth, 2 sense, 2 cloud, clock), and the
 recorder closes a chunk every simulated second, so chunks hold ticks 0-9, 10-19, 20-29 and the final
 clock. The bus tests run ``fleet replay --bus`` as a process against a router started by the test and
@@ -25,9 +25,9 @@ from fleet.bus import EmbeddedRouter, Inbox, Message, ZenohBus
 from fleet.grid import Grid
 from fleet.keys import Keys
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools import views
-from fleet.tools.mcaplog import LogReport, McapLog, iter_log, summarize
-from fleet.tools.replay import scan_log
+from fleet.tools.formats.mcaplog import LogReport, McapLog, iter_log, summarize
+from fleet.tools.logs.replay import scan_log
+from fleet.tools.observe import views
 
 TICKS = 30
 PER_TICK = 6

@@ -1,4 +1,4 @@
-"""fleet.tools.report: every number in report.md recomputed from trials.csv; the PNGs are real PNGs."""
+"""fleet.tools.experiments.report: every number in report.md recomputed from trials.csv; the PNGs are real PNGs."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from fleet.tools import stats
-from fleet.tools.report import (
+from fleet.tools.experiments import stats
+from fleet.tools.experiments.report import (
     COLUMNS,
     PAPER,
     cell_rng,
@@ -406,7 +406,7 @@ def test_experiment_without_spec_gets_descriptives(tmp_path: Path):
 def test_docstring_examples():
     import doctest
 
-    import fleet.tools.report
+    import fleet.tools.experiments.report
 
-    result = doctest.testmod(fleet.tools.report)
+    result = doctest.testmod(fleet.tools.experiments.report)
     assert result.attempted > 0 and result.failed == 0

@@ -14,7 +14,7 @@ import pytest
 
 from fleet import wire
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.mcaplog import iter_log, summarize
+from fleet.tools.formats.mcaplog import iter_log, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
 CAVE = ROOT.parent / "shared" / "maps" / "cave.yaml"

@@ -24,8 +24,9 @@ from fleet import wire
 from fleet.bus import BusError, EmbeddedRouter, Inbox, Message, ZenohBus
 from fleet.keys import RECORDER, SIMSERVER, Keys, controller_name
 from fleet.security import ENV_VAR, Credentials, CredentialsError, load_credentials
-from fleet.tools.mcaplog import read_summary
-from fleet.tools.security import LAUNCHER, RunCredentials, access_control, grants, identities
+from fleet.tools.access.names import LAUNCHER, identities
+from fleet.tools.access.security import RunCredentials, access_control, grants
+from fleet.tools.formats.mcaplog import read_summary
 
 ROOT = Path(__file__).resolve().parents[1]
 A1 = ROOT / "configs" / "maps" / "a1_figure8.yaml"

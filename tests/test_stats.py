@@ -1,4 +1,4 @@
-"""fleet.tools.stats against small cases worked out by hand, and against the paper's Tables 3 and 4."""
+"""fleet.tools.experiments.stats against small cases worked out by hand, and against the paper's Tables 3 and 4."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import scipy.stats as st
 
-from fleet.tools.stats import (
+from fleet.tools.experiments.stats import (
     BOOTSTRAP_RESAMPLES,
     CONFIDENCE,
     censor_at_limit,
@@ -204,7 +204,7 @@ def test_censor_at_limit_per_value_limits():
 def test_docstring_examples():
     import doctest
 
-    import fleet.tools.stats
+    import fleet.tools.experiments.stats
 
-    result = doctest.testmod(fleet.tools.stats)
+    result = doctest.testmod(fleet.tools.experiments.stats)
     assert result.attempted > 0 and result.failed == 0

@@ -12,7 +12,7 @@ from procs import processes_of
 
 from fleet import wire
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.mcaplog import iter_log, summarize
+from fleet.tools.formats.mcaplog import iter_log, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
 B1 = ROOT / "configs" / "b1_office.yaml"

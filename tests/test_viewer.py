@@ -1,4 +1,4 @@
-"""The rerun side: fleet.tools.rerun_log's geometry and entities, and a headless ``fleet run --viewer``.
+"""The rerun side: fleet.tools.formats.rerun_log's geometry and entities, and a headless ``fleet run --viewer``.
 
 The unit tests log hand-made messages into an .rrd and read it back with ``rerun.chunk.RrdReader``.
 The integration tests run one short real fleet (10 s of sim time, 500 particles) with ``--viewer`` and
@@ -26,8 +26,9 @@ from rerun.chunk import RrdReader
 from fleet import wire
 from fleet.grid import Grid
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools import rerun_log, views
-from fleet.tools.mcaplog import iter_log
+from fleet.tools.formats import rerun_log
+from fleet.tools.formats.mcaplog import iter_log
+from fleet.tools.observe import views
 
 ROOT = Path(__file__).resolve().parents[1]
 A1 = ROOT / "configs" / "maps" / "a1_figure8.yaml"
@@ -542,7 +543,7 @@ def test_bridge_over_a_memory_bus_waits_for_the_last_clouds(tmp_path):
     from fleet.config import load_config
     from fleet.keys import Keys
     from fleet.proc import StopFlag
-    from fleet.tools.bridge import Bridge
+    from fleet.tools.taps.bridge import Bridge
 
     cfg_path = tmp_path / "c.yaml"
     cfg_path.write_text(f"map: {{path: {A1}}}\nrobots:\n  - {{id: r1, start: {{x_m: 8.5, y_m: 1.1}}}}\n")

@@ -1,4 +1,4 @@
-"""fleet.tools.views: wire messages -> Foxglove view messages and run events; the recorder's view channels.
+"""fleet.tools.observe.views: wire messages -> Foxglove view messages and run events; the recorder's view channels.
 
 Messages are built with fleet.wire's encoders, the views decoded back and compared with numbers worked
 out by hand. The MCAP tests decode every view channel with mcap's own protobuf decoder, as Foxglove and
@@ -24,9 +24,9 @@ from fleet.grid import Grid
 from fleet.keys import Keys
 from fleet.proc import StopFlag
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools import events, views
-from fleet.tools.mcaplog import LogReport, McapLog, iter_log
-from fleet.tools.recorder import Recorder
+from fleet.tools.formats.mcaplog import LogReport, McapLog, iter_log
+from fleet.tools.observe import events, views
+from fleet.tools.taps.recorder import Recorder
 
 ROOT = Path(__file__).resolve().parents[1]
 A1 = ROOT / "configs" / "maps" / "a1_figure8.yaml"
@@ -415,7 +415,7 @@ def test_the_tap_believes_only_the_runs_own_messages():
     """Garbage that happens to decode never reaches the log: a clock out of sequence (a forged final),
     a robot message naming another robot, a tick that is not newer than its channel's last."""
     from fleet.bus import Message
-    from fleet.tools.tap import RunTap
+    from fleet.tools.taps.tap import RunTap
 
     keys = Keys("t")
     tap = RunTap(keys, _quiet_log())

@@ -28,6 +28,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from fleet.proc import EXIT_CONFIG, EXIT_OK
+from fleet.tools.run.options import add_arguments as add_run_arguments
 
 EXIT_BROKEN_PIPE = 141  # what a shell reports for a program killed by SIGPIPE (128 + 13)
 
@@ -36,37 +37,22 @@ if TYPE_CHECKING:
 
 
 def _cmd_run(ns: argparse.Namespace) -> int:
-    from pathlib import Path
+    from fleet.tools.run.launcher import run_command
+    from fleet.tools.run.options import OptionsError, RunOptions
 
-    from fleet.tools.launcher import run_command
+    cfg = _load(ns.config, ns.set)
+    if cfg is None:
+        return EXIT_CONFIG
 
     def run(config: str) -> int:
-        return run_command(
-            config,
-            run_id=ns.run_id,
-            connect=ns.connect,
-            progress=not ns.no_progress,
-            viewer=ns.viewer or ns.viewer_url is not None,
-            viewer_url=ns.viewer_url,
-            zenoh_config=ns.zenoh_config,
-            listen=ns.listen,
-            certs=ns.certs,
-            remote_robots=ns.remote_robots,
-            join_timeout_s=ns.join_timeout_s,
-        )
+        try:
+            options = RunOptions.from_args(ns, cfg, config)
+        except OptionsError as exc:
+            print(exc, file=sys.stderr)
+            return EXIT_CONFIG
+        return run_command(options)
 
-    if ns.zenoh_config is not None and not Path(ns.zenoh_config).is_file():
-        print(
-            f"--zenoh-config {ns.zenoh_config}: no such file; give a zenoh JSON5 config file", file=sys.stderr
-        )
-        return EXIT_CONFIG
-    if ns.zenoh_config is not None and ns.connect is not None:
-        print(
-            "--zenoh-config configures the launcher's own router; with --connect there is none, leave one out",
-            file=sys.stderr,
-        )
-        return EXIT_CONFIG
-    return _with_overrides(ns.config, ns.set, run)
+    return _with_overrides(ns.config, ns.set, run, cfg)
 
 
 def _load(config: str, sets: list[str] | None) -> FleetConfig | None:
@@ -80,16 +66,19 @@ def _load(config: str, sets: list[str] | None) -> FleetConfig | None:
         return None
 
 
-def _with_overrides(config: str, sets: list[str] | None, fn: Callable[[str], int]) -> int:
+def _with_overrides(
+    config: str, sets: list[str] | None, fn: Callable[[str], int], cfg: FleetConfig | None = None
+) -> int:
     """``fn(config)``, or with ``--set`` overrides ``fn`` of a resolved copy: every process of the run
-    reads a config file, so they get one with the overrides applied (a bad override: one line, exit 2)."""
+    reads a config file, so they get one with the overrides applied (a bad override: one line, exit 2).
+    ``cfg`` is the config already loaded with ``sets``, if the caller has it."""
     if not sets:
         return fn(config)
     import tempfile
 
     from fleet.config import write_resolved
 
-    cfg = _load(config, sets)
+    cfg = cfg or _load(config, sets)
     if cfg is None:
         return EXIT_CONFIG
     with tempfile.TemporaryDirectory(prefix="fleet-set-") as folder:
@@ -97,7 +86,7 @@ def _with_overrides(config: str, sets: list[str] | None, fn: Callable[[str], int
 
 
 def _cmd_join(ns: argparse.Namespace) -> int:
-    from fleet.tools.join import join_command
+    from fleet.tools.run.join import join_command
 
     def join(config: str) -> int:
         return join_command(config, connect=ns.connect, robots=ns.robots, certs=ns.certs, run_id=ns.run_id)
@@ -106,7 +95,7 @@ def _cmd_join(ns: argparse.Namespace) -> int:
 
 
 def _cmd_certs(ns: argparse.Namespace) -> int:
-    from fleet.tools.certs import certs_command
+    from fleet.tools.access.certs import certs_command
 
     return certs_command(ns.dir, ns.config, ns.robots, ns.host, ns.viewer)
 
@@ -115,7 +104,7 @@ def _cmd_replay(ns: argparse.Namespace) -> int:
     from pathlib import Path
 
     from fleet.keys import valid_chunk
-    from fleet.tools.replay import replay_bus, replay_rerun
+    from fleet.tools.logs.replay import replay_bus, replay_rerun
 
     if not Path(ns.log).is_file():
         print(
@@ -142,7 +131,7 @@ def _cmd_replay(ns: argparse.Namespace) -> int:
 def _cmd_info(ns: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from fleet.tools.info import info_command
+    from fleet.tools.logs.info import info_command
 
     if not Path(ns.log).is_file():
         print(
@@ -153,7 +142,7 @@ def _cmd_info(ns: argparse.Namespace) -> int:
 
 
 def _cmd_experiment(ns: argparse.Namespace) -> int:
-    from fleet.tools.experiment import run_experiment
+    from fleet.tools.experiments.runner import run_experiment
 
     return run_experiment(
         ns.file,
@@ -198,9 +187,11 @@ def _cmd_map(ns: argparse.Namespace) -> int:
 
 def _cmd_bench(ns: argparse.Namespace) -> int:
     # fleet/ reaches the cores only as processes (DESIGN, "Layout"), benchmarks included.
-    module = {"controller": "controller.bench", "sim": "simserver.bench", "fleet": "fleet.tools.fleetbench"}[
-        ns.what
-    ]
+    module = {
+        "controller": "controller.bench",
+        "sim": "simserver.bench",
+        "fleet": "fleet.tools.experiments.bench",
+    }[ns.what]
     from fleet.proc import child_env, python_module
 
     argv = [*python_module(module), *(["--json"] if ns.json else []), *ns.options]
@@ -233,55 +224,7 @@ def build_parser() -> argparse.ArgumentParser:
         "without a robot whose controller died (sim.on_controller_failure: continue).",
     )
     run.add_argument("config", help="fleet config YAML (e.g. configs/demo.yaml)")
-    run.add_argument(
-        "--connect",
-        metavar="ENDPOINT",
-        help="use an existing zenoh router (e.g. tcp/127.0.0.1:7447) "
-        "instead of starting one inside the launcher",
-    )
-    run.add_argument(
-        "--run-id", help="run id (default: <config>-s<seed>-<date>-<pid>); keys live under fleet/<run-id>/"
-    )
-    run.add_argument(
-        "--zenoh-config",
-        metavar="FILE",
-        help="a zenoh JSON5 config file for the launcher's router (a site's own settings); the fleet's "
-        "settings (mode, endpoints, scouting, lease, authentication, access control) are merged over it",
-    )
-    run.add_argument(
-        "--listen",
-        metavar="ENDPOINT",
-        help="where the launcher's router listens, e.g. tls/0.0.0.0:7447 for other machines (off loopback "
-        "TLS only, with --certs; every process then uses mutual TLS)",
-    )
-    run.add_argument(
-        "--certs", metavar="DIR", help="the run's CA and certificates for --listen tls/... (fleet certs DIR)"
-    )
-    run.add_argument(
-        "--remote-robots",
-        metavar="IDS",
-        help="robots whose controllers fleet join starts on another machine (comma separated); the "
-        "launcher waits for them to join",
-    )
-    run.add_argument(
-        "--join-timeout-s",
-        type=float,
-        default=110.0,
-        metavar="S",
-        help="how long the launcher waits for the --remote-robots to join (default 110)",
-    )
-    run.add_argument("--no-progress", action="store_true", help="no progress bar")
-    run.add_argument(
-        "--viewer",
-        action="store_true",
-        help="stream the run to rerun: spawn a viewer if there is a display, else connect to --viewer-url "
-        "if given, else save logs/<run_id>.rrd",
-    )
-    run.add_argument(
-        "--viewer-url",
-        metavar="URL",
-        help="a running rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy (implies --viewer)",
-    )
+    add_run_arguments(run)
     _add_set(run)
     run.set_defaults(fn=_cmd_run)
 
@@ -435,7 +378,7 @@ TOOL_MODULES = (
 
 
 def main(argv: list[str] | None = None) -> int:
-    from fleet.tools.mcaplog import NotMcapError
+    from fleet.tools.formats.mcaplog import NotMcapError
 
     ns = build_parser().parse_args(argv)
     try:

@@ -14,8 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from fleet import wire
-from fleet.tools.mcaplog import LogReport, iter_log
-from fleet.tools.views import is_view_topic
+from fleet.tools.formats.mcaplog import LogReport, iter_log
+from fleet.tools.observe.views import is_view_topic
 
 # ---------------------------------------------------------------------------------------------------
 # fleet replay LOG: into rerun (same entities and blueprint as the live bridge), or back onto zenoh
@@ -34,7 +34,7 @@ class LogContents:
 
 
 def scan_log(path: str | Path) -> LogContents:
-    from fleet.tools.views import TOPIC_MAP
+    from fleet.tools.observe.views import TOPIC_MAP
 
     out = LogContents()
     report = LogReport()
@@ -56,7 +56,7 @@ def view_params_from_metadata(metadata: dict[str, dict[str, str]], channels: lis
     import yaml
 
     from fleet.config import ConfigError, parse_config
-    from fleet.tools.views import ViewParams
+    from fleet.tools.observe.views import ViewParams
 
     meta = metadata.get("fleet.config", {})
     if "yaml" in meta:
@@ -95,15 +95,15 @@ def replay_rerun(
 ) -> int:
     """Log a recorded run into rerun: a spawned viewer, a running one (``viewer_url``) or a file (``rrd``).
 
-    The same :class:`fleet.tools.rerun_log.RunLogger` as the live bridge, so the same entities and blueprint.
+    The same :class:`fleet.tools.formats.rerun_log.RunLogger` as the live bridge, so the same entities and blueprint.
     The map comes from the ``view/map`` channel, process deaths from ``view/log``; everything else from
     the wire channels.
     """
     import sys
 
-    from fleet.tools import rerun_log
-    from fleet.tools.events import ALIVE_SOURCE
-    from fleet.tools.views import TOPIC_LOG, TOPIC_MAP, event_from_log
+    from fleet.tools.formats import rerun_log
+    from fleet.tools.observe.events import ALIVE_SOURCE
+    from fleet.tools.observe.views import TOPIC_LOG, TOPIC_MAP, event_from_log
 
     err = err if err is not None else sys.stderr
     head = scan_log(path)

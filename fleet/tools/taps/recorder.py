@@ -11,7 +11,7 @@ does not decode as its key's message is counted, logged and dropped. The simulat
 say at their end what they dropped (``stats/<role>/<id>``, not a wire channel); those counts go into the
 summary beside the recorder's own, and the recording waits for them from every sender still up.
 
-Beside the wire channels it writes **view channels** (``view/...``, built by :mod:`fleet.tools.views`) in
+Beside the wire channels it writes **view channels** (``view/...``, built by :mod:`fleet.tools.observe.views`) in
 Foxglove's well-known schemas, so Foxglove and ``rerun RUN.mcap`` show the run without our code: the map
 (queried once from the simulator's ``map`` queryable when its liveliness token appears), poses,
 transforms, scans, particle clouds, bodies and the event log (including a process whose token went
@@ -31,7 +31,7 @@ The run ends for the recorder when the simulator's final ``clock`` has arrived a
 holds its message of the last tick (or, if one never comes, after a drain timeout of
 ``DRAIN_TIMEOUT_S``), or on SIGTERM; either way the file is finished properly.
 
-    python -m fleet.tools.recorder --config C --run-id ID --connect EP --out logs/ID.mcap
+    python -m fleet.tools.taps.recorder --config C --run-id ID --connect EP --out logs/ID.mcap
 """
 
 from __future__ import annotations
@@ -51,17 +51,17 @@ from fleet.keys import RECORDER, SENDER_ROLES, Keys, describe_process
 from fleet.maps import planning_grid
 from fleet.proc import EXIT_CONFIG, StopFlag, TrialRequest, base_parser, run_main, serve_trials, setup_logging
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.mcaplog import METRICS_METADATA, SUMMARY_METADATA, McapLog, SummaryBuilder
-from fleet.tools.metrics import TrialMetrics
-from fleet.tools.tap import DRAIN_TIMEOUT_S, TapProcess
-from fleet.tools.views import ViewBuilder, ViewParams, ViewRecord
+from fleet.tools.formats.mcaplog import METRICS_METADATA, SUMMARY_METADATA, McapLog, SummaryBuilder
+from fleet.tools.observe.metrics import TrialMetrics
+from fleet.tools.observe.views import ViewBuilder, ViewParams, ViewRecord
+from fleet.tools.taps.tap import DRAIN_TIMEOUT_S, TapProcess
 
 PROGRESS_EVERY = 10  # ticks between two progress reports (well inside the simulator's window)
 PROGRESS_REPEAT_S = 1.0  # a report lost to a dropped link is said again this long after, on the next message
 
 
 class Recorder(TapProcess):
-    """Every wire message into an :class:`~fleet.tools.mcaplog.McapLog`, with the view channels beside them."""
+    """Every wire message into an :class:`~fleet.tools.formats.mcaplog.McapLog`, with the view channels beside them."""
 
     def __init__(
         self,
@@ -212,7 +212,7 @@ def run_one(config: str, run_id: str, connect: str, out: str, log: logging.Logge
 
 def main() -> int:
     parser = base_parser(
-        "fleet.tools.recorder", "Searchfleet recorder: every wire message of a run into MCAP"
+        "fleet.tools.taps.recorder", "Searchfleet recorder: every wire message of a run into MCAP"
     )
     parser.add_argument("--out", help="MCAP file to write (with --pool: each trial names its own)")
     args = parser.parse_args()

@@ -1,6 +1,6 @@
 """``fleet info LOG``: what a recorded run holds, at a glance (as ``ros2 bag info`` is for a bag).
 
-One pass over the log (:func:`fleet.tools.mcaplog.iter_log`, view channels included): the run's id,
+One pass over the log (:func:`fleet.tools.formats.mcaplog.iter_log`, view channels included): the run's id,
 seed, map and robots from its metadata; its duration in sim time; every channel with its message
 count and rate; the robots' and the target's start poses (the first ``truth``); the run's events (the
 ``view/log`` channel the recorder writes); missed commands (the last ``truth``); each process's dropped input (the stored summary); and the resolved
@@ -20,8 +20,8 @@ from foxglove_schemas_protobuf import Log_pb2
 
 from fleet import wire
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.mcaplog import SUMMARY_METADATA, LogReport, RunSummary, iter_log
-from fleet.tools.views import TOPIC_LOG
+from fleet.tools.formats.mcaplog import SUMMARY_METADATA, LogReport, RunSummary, iter_log
+from fleet.tools.observe.views import TOPIC_LOG
 
 
 @dataclass

@@ -1,13 +1,13 @@
 """The live rerun bridge: one process that watches a run on the bus and streams it to rerun.
 
-    python -m fleet.tools.bridge --config C --run-id ID --connect EP [--viewer-url URL | --rrd OUT | --spawn]
+    python -m fleet.tools.taps.bridge --config C --run-id ID --connect EP [--viewer-url URL | --rrd OUT | --spawn]
 
 It is one more zenoh client of the run's router (DESIGN, "Processes"): it subscribes to
 ``fleet/<run>/**``, watches the run's liveliness tokens, queries the simulator's ``map`` once the
-simulator is up, and hands every message to a :class:`fleet.tools.rerun_log.RunLogger` (the same entities and
+simulator is up, and hands every message to a :class:`fleet.tools.formats.rerun_log.RunLogger` (the same entities and
 blueprint as ``fleet replay``). The controllers and the simulator never import rerun, and the bridge
 never imports numba. In a lockstep run the logger sends rerun
-:data:`~fleet.tools.rerun_log.LIVE_BATCH_VIEW_TICKS` view ticks at a time (a fraction of a wall second
+:data:`~fleet.tools.formats.rerun_log.LIVE_BATCH_VIEW_TICKS` view ticks at a time (a fraction of a wall second
 at a lockstep run's speed), in a real-time run each message's rows as they are drawn.
 
 The zenoh callbacks only queue ``(key, payload)`` (:class:`fleet.bus.Inbox`); decoding and logging run
@@ -37,15 +37,15 @@ from fleet.bus import Bus, ZenohBus
 from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.keys import BRIDGE, Keys
 from fleet.proc import EXIT_CONFIG, StopFlag, base_parser, run_main, setup_logging
-from fleet.tools.rerun_log import LIVE_BATCH_VIEW_TICKS, RunLogger, open_recording
-from fleet.tools.tap import TapProcess
-from fleet.tools.views import ViewParams
+from fleet.tools.formats.rerun_log import LIVE_BATCH_VIEW_TICKS, RunLogger, open_recording
+from fleet.tools.observe.views import ViewParams
+from fleet.tools.taps.tap import TapProcess
 
 LINGER_S = 5.0  # after the last sender left, how long the bus must stay quiet before the bridge ends
 
 
 class Bridge(TapProcess):
-    """Every message of a run handed to a :class:`~fleet.tools.rerun_log.RunLogger`."""
+    """Every message of a run handed to a :class:`~fleet.tools.formats.rerun_log.RunLogger`."""
 
     def __init__(
         self,
@@ -113,7 +113,7 @@ class Bridge(TapProcess):
 
 def main() -> int:
     parser = base_parser(
-        "fleet.tools.bridge", "Searchfleet rerun bridge: stream a run from the bus to a rerun viewer"
+        "fleet.tools.taps.bridge", "Searchfleet rerun bridge: stream a run from the bus to a rerun viewer"
     )
     where = parser.add_mutually_exclusive_group()
     where.add_argument(

@@ -15,7 +15,7 @@
   team size and mode, and a box plot per condition with the points over it, one PNG per metric
   (a panel per robot and one per team).
 
-Every number in report.md is computable from trials.csv with ``fleet.tools.stats``: invalid trials are
+Every number in report.md is computable from trials.csv with ``fleet.tools.experiments.stats``: invalid trials are
 dropped (a trial is invalid when any of its rows has ``valid`` false or ``missed_commands`` > 0); a
 per-robot sample is the rows with robot != "team", a per-team sample the team rows; rows whose metric is
 empty are left out; ``first_seen_s`` and ``unobserved_s`` are censored at the limit for rows with
@@ -37,7 +37,7 @@ THE SPEC (one dict per experiment, or a list of them; the runner builds it from 
           "table": "table1",               # groups rows under one of the paper's tables
           "label": "Shared observation and pose",
           "metric": "first_seen_s", "a": cond_id, "b": cond_id,
-          "test": "paired_t" | "welch_t" | "wilcoxon",   # Wilcoxon: d = b - a (see fleet.tools.stats)
+          "test": "paired_t" | "welch_t" | "wilcoxon",   # Wilcoxon: d = b - a (see fleet.tools.experiments.stats)
           "per": "robot" | "team",
           "paper": {"a_mean": 175.7, "a_sd": 99.5, "b_mean": 106.5, "b_sd": 85.3, "p": 0.0076}
                    # or {"z", "p", "neg_ranks", "pos_ranks"} for Wilcoxon, or a reference "table1.pose"
@@ -70,7 +70,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from fleet.tools import stats
+from fleet.tools.experiments import stats
 
 COLUMNS: tuple[str, ...] = (
     "experiment",
@@ -924,7 +924,7 @@ and listed at the end of each experiment. Per robot = the rows with robot != "te
 rows. `first_seen_s` and `unobserved_s` of a trial in which the target was never seen (`censored`) enter
 at the trial's limit `limit_s`; "censored" columns count them. sd has ddof = 1. The CI is the
 `scipy.stats.bootstrap` {method} {conf:.0f} % interval of the mean, {resamples} resamples, generator
-`numpy.random.default_rng([{seed}, crc32("experiment/metric/per/condition")])` (`fleet.tools.report.cell_rng`).
+`numpy.random.default_rng([{seed}, crc32("experiment/metric/per/condition")])` (`fleet.tools.experiments.report.cell_rng`).
 t-tests are two-sided (`scipy.stats.ttest_rel` paired by (seed, robot) per robot and by seed per team,
 `ttest_ind(equal_var=False)` for Welch). Wilcoxon: d = b - a paired the same way, zero d dropped, average
 ranks for ties; negative ranks are pairs where b < a; z and p are the normal approximation with

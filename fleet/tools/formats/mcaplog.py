@@ -2,7 +2,7 @@
 
 A run's log holds every wire message verbatim, each on a channel named by its key relative to the
 run (``robot/r1/sense``), with its protobuf schema and log time = the message's sim time, plus the
-Foxglove view channels (``view/...``, :mod:`fleet.tools.views`) and metadata (``fleet.config``,
+Foxglove view channels (``view/...``, :mod:`fleet.tools.observe.views`) and metadata (``fleet.config``,
 ``fleet.run``). This module is the only one that touches the MCAP format:
 
 - :class:`McapLog` writes it, closing a chunk at least every ``chunk_ns`` of log time (mcap's
@@ -38,8 +38,8 @@ from mcap_protobuf.schema import build_file_descriptor_set
 
 from fleet import wire
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.metrics import PinnedRuns
-from fleet.tools.views import is_view_topic
+from fleet.tools.observe.metrics import PinnedRuns
+from fleet.tools.observe.views import is_view_topic
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"  # the first 8 bytes of every MCAP file (MCAP spec, "Magic")
 
@@ -49,7 +49,7 @@ class NotMcapError(Exception):
 
 
 SUMMARY_METADATA = "fleet.summary"  # the recorder's RunSummary of what it wrote
-METRICS_METADATA = "fleet.metrics"  # the recorder's trial rows (fleet.tools.metrics), as JSON
+METRICS_METADATA = "fleet.metrics"  # the recorder's trial rows (fleet.tools.observe.metrics), as JSON
 
 COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 

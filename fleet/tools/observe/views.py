@@ -4,7 +4,7 @@ The MCAP log holds every wire message verbatim (so it can be re-published) and, 
 channels** in Foxglove's well-known schemas (``foxglove-schemas-protobuf``) so that Foxglove, and
 ``rerun run.mcap``, show a run without any of this project's code (DESIGN, "Key space and messages").
 This module builds those view messages. It is pure: no zenoh, no MCAP, no rerun; the recorder feeds it
-decoded messages and writes what it returns, and :mod:`fleet.tools.rerun_log` shares its event tracking and
+decoded messages and writes what it returns, and :mod:`fleet.tools.formats.rerun_log` shares its event tracking and
 colours so the live viewer, a replay and the MCAP tell the same story.
 
 View channels (every name starts with ``view/``, so none can be mistaken for a wire channel, and
@@ -57,7 +57,7 @@ from numpy.typing import NDArray
 
 from fleet.config import FleetConfig, view_every_ticks
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.events import ERROR, INFO, WARNING, Event, EventTracker
+from fleet.tools.observe.events import ERROR, INFO, WARNING, Event, EventTracker
 
 VIEW_PREFIX = "view/"
 MAP_FRAME = "map"

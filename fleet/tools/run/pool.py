@@ -3,7 +3,7 @@
 Starting a fleet costs more than a short trial: every process imports numpy, numba and zenoh and loads
 its compiled kernels (a 2-tick 4-robot ``fleet run``, start-up and shut-down, takes about 3.5 s of wall
 and 6.2 s of CPU on the 2-core development machine; on a reused fleet the same trial starts in 0.2 s).
-The experiment runner (:mod:`fleet.tools.experiment`) therefore keeps a pool per worker: ``python -m fleet.tools.pool`` reads one trial per JSON line on stdin, runs it as
+The experiment runner (:mod:`fleet.tools.experiments.runner`) therefore keeps a pool per worker: ``python -m fleet.tools.run.pool_server`` (:mod:`fleet.tools.run.pool_server`) reads one trial per JSON line on stdin, runs it as
 ``fleet run`` would, and answers with one JSON line on stdout.
 
 What a trial shares with the one before it is the processes and nothing else:
@@ -12,7 +12,7 @@ What a trial shares with the one before it is the processes and nothing else:
   and fresh credentials for its run id, exactly as ``fleet run`` makes them;
 - each pooled process (``--pool``, :func:`fleet.proc.serve_trials`) opens a new zenoh session for the
   trial and builds its node afresh from the trial's config and seed: a new world, new brains, a new MCAP;
-- the launcher's supervision is per trial (:class:`fleet.tools.launcher.Launcher` with this pool): a
+- the launcher's supervision is per trial (:class:`fleet.tools.run.launcher.Launcher` with this pool): a
   process that reports its trial's exit code counts as exited; one that dies is reported by role as in a
   fresh fleet, the trial fails, and the next trial starts that process again.
 
@@ -32,25 +32,21 @@ running trial's fleet, answers for it and closes the pool.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
-import io
 import json
 import os
 import queue
 import signal
 import subprocess
-import sys
-import tempfile
 import threading
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import IO, Any
+from typing import IO
 
-from fleet.proc import EXIT_CONFIG, EXIT_FAILED, TrialRequest
+from fleet.proc import TrialRequest
 from fleet.security import ENV_VAR
-from fleet.tools.launcher import STOP_GRACE_S, Child
+from fleet.tools.run.children import STOP_GRACE_S, Child
 
 CLOSE_GRACE_S = 5.0  # how long a pooled process has to exit after EOF before it is killed
 
@@ -225,71 +221,3 @@ class ProcessPool:
         for c in self.children.values():
             c.shut()
         self.children.clear()
-
-
-def run_pooled(request: dict[str, Any], pool: ProcessPool) -> tuple[int, str]:
-    """One trial on the pool's processes, as ``fleet run CONFIG --set ... --run-id ID`` would run it:
-    its exit code and, for a failed one, why (one line)."""
-    from fleet.config import ConfigError, load_config, write_resolved
-    from fleet.tools.launcher import Launcher
-
-    try:
-        config = str(request["config"])
-        sets = [str(s) for s in request.get("sets", [])]
-        run_id = str(request["run_id"])
-    except (KeyError, TypeError) as exc:
-        return EXIT_CONFIG, f"a malformed trial request: {exc}"
-    try:
-        cfg = load_config(config, sets)
-    except ConfigError as exc:
-        return EXIT_CONFIG, str(exc)
-    err = io.StringIO()
-    with tempfile.TemporaryDirectory(prefix="fleet-pool-") as folder:
-        path = write_resolved(cfg, folder)
-        launcher = Launcher(cfg, path, run_id=run_id, connect=None, progress=False, pool=pool, err=err)
-        try:
-            result = launcher.run()
-        except Exception as exc:  # the router or the bus would not start: this trial fails, the pool goes on
-            return EXIT_FAILED, f"{type(exc).__name__}: {exc}"
-    sys.stderr.write(err.getvalue())
-    return result.code, "; ".join(result.failures)
-
-
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m fleet.tools.pool", description=__doc__.split("\n\n")[0])
-    p.add_argument("--log-dir", required=True, help="where the pooled processes' own logs go")
-    args = p.parse_args(argv)
-    pool = ProcessPool(Path(args.log_dir))
-    interrupted = False
-
-    def on_sigint(_signum: int, _frame: object) -> None:
-        nonlocal interrupted
-        interrupted = True
-
-    try:
-        for line in sys.stdin:
-            if not line.strip():
-                continue
-            try:
-                request = json.loads(line)
-                if not isinstance(request, dict):
-                    raise ValueError("not an object")
-            except ValueError as exc:
-                print(
-                    json.dumps({"run_id": None, "code": EXIT_CONFIG, "why": f"malformed: {exc}"}), flush=True
-                )
-                continue
-            code, why = run_pooled(request, pool)
-            print(json.dumps({"run_id": request.get("run_id"), "code": code, "why": why}), flush=True)
-            if code == 130:  # the trial was interrupted: the pool ends with it
-                break
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        signal.signal(signal.SIGINT, on_sigint)  # a second Ctrl-C must not cut the close short
-        pool.close()
-    return 130 if interrupted else 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

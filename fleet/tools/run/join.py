@@ -3,7 +3,7 @@
 ``fleet join CONFIG --connect tls/HOST:PORT --robots r3,r4 --certs DIR --run-id ID`` starts one
 controller per robot, each its own OS process and a zenoh client of the router of ``fleet run --listen
 tls/... --remote-robots r3,r4`` on another machine, over mutual TLS with the certificate of its own
-identity (``DIR/controller-r3.pem`` and ``.key``, :mod:`fleet.tools.certs`). As with the launcher, the
+identity (``DIR/controller-r3.pem`` and ``.key``, :mod:`fleet.tools.access.certs`). As with the launcher, the
 certificate's paths reach each child through a 0600 file named by ``FLEET_ZENOH_CREDENTIALS``, never its
 command line.
 
@@ -25,8 +25,8 @@ from fleet.bus import BusError, ZenohBus
 from fleet.config import ConfigError, load_config
 from fleet.keys import Keys, controller_name, valid_chunk
 from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK, child_env, python_module
-from fleet.tools.launcher import POLL_S, STOP_GRACE_S, Child, describe_status
-from fleet.tools.security import LAUNCHER
+from fleet.tools.access.names import LAUNCHER
+from fleet.tools.run.children import POLL_S, STOP_GRACE_S, Child, describe_status
 
 PROBE_S = 2.0  # how long to ask the router for the run's launcher and these robots
 
@@ -66,7 +66,7 @@ class Joiner:
         return None
 
     def run(self) -> int:
-        from fleet.tools.security import RunCredentials
+        from fleet.tools.access.security import RunCredentials
 
         names = [controller_name(r) for r in self.robots]
         old_int = signal.signal(signal.SIGINT, self._on_signal)
@@ -139,7 +139,7 @@ class Joiner:
 
 def join_command(config: str, *, connect: str, robots: str, certs: str, run_id: str) -> int:
     """The body of ``fleet join``: returns the exit code."""
-    from fleet.tools.certs import CertsError, check_folder
+    from fleet.tools.access.certs import CertsError, check_folder
 
     try:
         cfg = load_config(config)

@@ -3,10 +3,10 @@
 An experiment file (``experiments/*.yaml``) names a base config and a matrix of conditions over any
 config field; the runner expands it into trials, runs every trial as a real fleet (own run id, own
 router, access control and credentials, every process's node built afresh), reads the trial's rows from
-the metadata the recorder wrote (:mod:`fleet.tools.metrics`, never re-reading the log), and writes
-``trials.jsonl`` as trials finish, then the report (:func:`fleet.tools.report.write_report`).
+the metadata the recorder wrote (:mod:`fleet.tools.observe.metrics`, never re-reading the log), and writes
+``trials.jsonl`` as trials finish, then the report (:func:`fleet.tools.experiments.report.write_report`).
 
-Each local worker keeps one reusable fleet (:class:`FleetPool`, :mod:`fleet.tools.pool`): its processes
+Each local worker keeps one reusable fleet (:class:`FleetPool`, :mod:`fleet.tools.run.pool`): its processes
 run the worker's trials one after another, so a trial starts in a fraction of a second instead of the
 seconds every process spends importing numpy, numba and zenoh. The rows are the same as a fresh
 fleet's (``tests/test_pool.py`` compares wire digests); ``--fresh-fleets`` runs every trial as ``fleet
@@ -27,7 +27,7 @@ The file::
     seed_base: 1                              # (paired: the same target start and path everywhere)
     stop: duration                            # duration | first_observation | map_cleared
     metrics: [first_seen_s, unobserved_s]     # optional: what the report shows (default: all)
-    comparisons: [...]                        # the report spec's comparisons (fleet.tools.report)
+    comparisons: [...]                        # the report spec's comparisons (fleet.tools.experiments.report)
     figures: [...]                            # the report spec's figures
 
 A condition's id is its values joined by ``/`` in the matrix's order (``pose``, ``4/none``), which is
@@ -259,7 +259,7 @@ _RUNNING_LOCK = threading.Lock()
 
 
 class FleetPool:
-    """One worker's reusable fleet (:mod:`fleet.tools.pool`): its trials run one after another on the
+    """One worker's reusable fleet (:mod:`fleet.tools.run.pool`): its trials run one after another on the
     same processes, so only the first pays for start-up. Started on the first trial, and again after
     one that took it down; :meth:`close` ends it and its processes."""
 
@@ -274,7 +274,7 @@ class FleetPool:
         self.folder = Path(tempfile.mkdtemp(prefix="fleet-pool-"))
         self.stderr = (self.folder / "pool.log").open("ab")
         self.proc = subprocess.Popen(
-            [*python_module("fleet.tools.pool", self.python), "--log-dir", str(self.folder)],
+            [*python_module("fleet.tools.run.pool_server", self.python), "--log-dir", str(self.folder)],
             env=child_env(os.environ),
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
@@ -320,7 +320,7 @@ class FleetPool:
             with contextlib.suppress(OSError):
                 if proc.stdin is not None:
                     proc.stdin.close()
-            from fleet.tools.pool import end_process
+            from fleet.tools.run.pool import end_process
 
             end_process(proc, (60.0, signal.SIGKILL))
             if proc.stdout is not None:
@@ -346,7 +346,7 @@ def run_trial(
     logs there; None puts them in a temporary folder removed afterwards. With ``pool`` the trial runs on
     that reusable fleet's processes, else as ``fleet run`` in a process of its own; the rows are the same.
     """
-    from fleet.tools.mcaplog import METRICS_METADATA, read_metadata
+    from fleet.tools.formats.mcaplog import METRICS_METADATA, read_metadata
 
     folder = Path(log_dir) if log_dir is not None else Path(tempfile.mkdtemp(prefix="fleet-trial-"))
     folder.mkdir(parents=True, exist_ok=True)
@@ -523,7 +523,7 @@ def run_experiment(
     reuse: bool = True,
 ) -> int:
     """The body of ``fleet experiment``: returns the exit code."""
-    from fleet.tools.report import write_report
+    from fleet.tools.experiments.report import write_report
 
     err = err if err is not None else sys.stderr
     try:

@@ -29,7 +29,7 @@ tokens is to declare a liveliness subscriber or query (ingress) and be sent toke
 identity is one subject (its usrpwd user name) with one rule per (message, flow) listing its keys.
 
 **Over mutual TLS** (``fleet run --listen tls/...``) the subject is the common name of the client's
-certificate instead (``cert_common_names``, :func:`fleet.tools.certs.common_name`), and there is no
+certificate instead (``cert_common_names``, :func:`fleet.tools.access.names.common_name`), and there is no
 password on top. Why: a process on another machine (``fleet join``) cannot be handed this run's fresh
 passwords, while its certificate and key are there already; the router admits only certificates its CA
 signed, and zenoh matches a subject by the certificate's common name (checked with zenoh 1.10: a client
@@ -46,10 +46,9 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from fleet.keys import BRIDGE, RECORDER, SIMSERVER, Keys, controller_name, process_name
+from fleet.keys import BRIDGE, RECORDER, SIMSERVER, Keys, controller_name
 from fleet.security import ENV_VAR, Credentials, RouterSecurity, TlsFiles, save_credentials, write_private
-
-LAUNCHER = process_name("launcher", "main")
+from fleet.tools.access.names import LAUNCHER, ROUTER, common_name, files_of
 
 #: A grant's verb as the zenoh messages (and their direction at the router) it allows.
 VERBS: dict[str, tuple[tuple[str, str], ...]] = {
@@ -66,13 +65,6 @@ VERBS: dict[str, tuple[tuple[str, str], ...]] = {
 }
 
 Grant = tuple[str, str]  # (verb, key expression)
-
-
-def identities(robot_ids: Sequence[str], *, bridge: bool) -> list[str]:
-    """The process names of a run: the launcher, the simulator, one controller per robot, the recorder
-    and (with a viewer) the bridge."""
-    out = [LAUNCHER, SIMSERVER, *(controller_name(r) for r in robot_ids), RECORDER]
-    return [*out, BRIDGE] if bridge else out
 
 
 def grants(keys: Keys, robot_ids: Sequence[str], *, bridge: bool = True) -> dict[str, list[Grant]]:
@@ -127,7 +119,6 @@ def access_control(
 ) -> dict[str, Any]:
     """The router's ``access_control`` section for a run: default deny, one subject per identity (its
     usrpwd user name, or with ``by_certificate`` its certificate's common name)."""
-    from fleet.tools.certs import common_name
 
     rules: list[dict[str, Any]] = []
     subjects: list[dict[str, Any]] = []
@@ -173,7 +164,7 @@ class RunCredentials:
     ``<role>-<id>.json`` per identity and the router's dictionary, each 0600. Passwords are 32 random
     bytes (URL-safe base64), new every run.
 
-    ``certs`` (a folder of :mod:`fleet.tools.certs`, checked by the caller): mutual TLS instead; each
+    ``certs`` (a folder of :mod:`fleet.tools.access.certs`, checked by the caller): mutual TLS instead; each
     file names the identity's certificate and key in that folder, and there is no password or dictionary.
     """
 
@@ -186,8 +177,6 @@ class RunCredentials:
         certs: Path | None = None,
     ) -> None:
         import os
-
-        from fleet.tools.certs import ROUTER, files_of
 
         root = base or os.environ.get("XDG_RUNTIME_DIR") or None
         if root is not None and not Path(root).is_dir():

@@ -18,7 +18,7 @@ on, through the embedded router, exactly as ``fleet run`` starts it. One JSON li
   summary printed (every process done, the summary read);
 - ``mcap_mb_per_sim_s``: the log's size per simulated second;
 - ``startup_reused_s``: from the launcher's start to tick 0 for a trial on a reusable fleet
-  (:mod:`fleet.tools.pool`, as the experiment runner runs trials) whose processes ran a trial before:
+  (:mod:`fleet.tools.run.pool`, as the experiment runner runs trials) whose processes ran a trial before:
   its own router, credentials and nodes, no process started.
 
 CPU figures hold still on a shared machine where wall-clock ones swing: compare them, side by side in
@@ -39,10 +39,11 @@ from pathlib import Path
 
 from fleet.config import load_config
 from fleet.proc import EXIT_OK
-from fleet.tools.launcher import Launcher
-from fleet.tools.mcaplog import read_summary
+from fleet.tools.formats.mcaplog import read_summary
+from fleet.tools.run.launcher import Launcher
+from fleet.tools.run.options import RunOptions
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 B2 = ROOT / "configs" / "b2_tasc.yaml"
 # The first four are b2_tasc.yaml's own; four more further along the two corridors.
 EXTRA_STARTS = ((17.0, 5.35, 180.0), (29.0, 5.35, 0.0), (17.0, 13.65, 180.0), (29.0, 13.65, 0.0))
@@ -73,7 +74,7 @@ def bench_one(robots: int, ticks: int) -> dict[str, object]:
 
         path = write_resolved(cfg, folder)
         launcher = Launcher(
-            cfg, path, run_id=f"bench-r{robots}", connect=None, progress=False, err=io.StringIO()
+            RunOptions(cfg=cfg, config_path=path, run_id=f"bench-r{robots}"), err=io.StringIO()
         )
         result = launcher.run()
         after = resource.getrusage(resource.RUSAGE_SELF)
@@ -121,7 +122,7 @@ def bench_one(robots: int, ticks: int) -> dict[str, object]:
 def reused_startup_s(robots: int, ticks: int = 10) -> float:
     """Start-up to tick 0 of the second of two short trials on one reusable fleet."""
     from fleet.config import write_resolved
-    from fleet.tools.pool import ProcessPool
+    from fleet.tools.run.pool import ProcessPool
 
     with tempfile.TemporaryDirectory(prefix="fleet-bench-pool-") as tmp:
         folder = Path(tmp)
@@ -132,9 +133,8 @@ def reused_startup_s(robots: int, ticks: int = 10) -> float:
             startup = 0.0
             for i in range(2):
                 run_id = f"bench-pool-r{robots}-{i}"
-                launcher = Launcher(
-                    cfg, path, run_id=run_id, connect=None, progress=False, err=io.StringIO(), pool=pool
-                )
+                options = RunOptions(cfg=cfg, config_path=path, run_id=run_id)
+                launcher = Launcher(options, err=io.StringIO(), pool=pool)
                 result = launcher.run()
                 if result.code != EXIT_OK or launcher.first_clock_at is None:
                     raise RuntimeError(
@@ -147,7 +147,9 @@ def reused_startup_s(robots: int, ticks: int = 10) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m fleet.tools.fleetbench", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        prog="python -m fleet.tools.experiments.bench", description=__doc__.split("\n\n")[0]
+    )
     p.add_argument(
         "--ticks", type=int, default=300, help="ticks per fleet run (default 300: 30 s of sim time)"
     )

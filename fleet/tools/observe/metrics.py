@@ -2,7 +2,7 @@
 
 :class:`TrialMetrics` is fed every believable wire message in the order the recorder writes it and
 gives, at the end, one row per robot and one for the team (the experiment runner's trial rows, see
-:mod:`fleet.tools.report`), so an experiment never re-reads a log:
+:mod:`fleet.tools.experiments.report`), so an experiment never re-reads a log:
 
 - ``first_seen_s``: sim time of the first sensor frame with a fiducial detection of the target (for
   the team, the earliest robot's); censored at the run's end when never seen (``censored`` true, the

@@ -4,8 +4,8 @@
 :class:`Event` lines (paper section 5: a robot's first observation of the target, losing and regaining
 sight of it, a brain's "map cleared" of section 2.2.2, the simulator's stall, collision and
 missed-command lines, a process that died). The recorder writes them to ``view/log``
-(:mod:`fleet.tools.views`), the live viewer and a replay show them in rerun
-(:mod:`fleet.tools.rerun_log`): one tracker, so all three tell the same story.
+(:mod:`fleet.tools.observe.views`), the live viewer and a replay show them in rerun
+(:mod:`fleet.tools.formats.rerun_log`): one tracker, so all three tell the same story.
 """
 
 from __future__ import annotations

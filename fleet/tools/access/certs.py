@@ -3,7 +3,7 @@
 A fleet spread over several machines talks to one router over TLS with mutual authentication
 (``fleet run --listen tls/ADDR:PORT --certs DIR``, ``fleet join ... --certs DIR``). Each process presents
 the certificate of its identity; the router admits only certificates signed by the run's CA and applies
-the access control of :mod:`fleet.tools.security` to the certificate's common name.
+the access control of :mod:`fleet.tools.access.security` to the certificate's common name.
 
 The folder holds, each 0600 in a 0700 folder:
 
@@ -11,7 +11,7 @@ The folder holds, each 0600 in a 0700 folder:
   it stays on the machine that made the folder, no process reads it);
 - ``router.pem`` / ``router.key``: the router's, for the names it is reached by (``localhost``,
   ``127.0.0.1``, this machine's host name and every ``--host``);
-- ``<role>-<id>.pem`` / ``.key`` per process name of :func:`fleet.tools.security.identities`, common name
+- ``<role>-<id>.pem`` / ``.key`` per process name of :func:`fleet.tools.access.names.identities`, common name
   :func:`common_name` (``controller/r1`` -> ``controller-r1``).
 
 A site with its own CA writes the same file names itself. Certificates are made with the ``openssl``
@@ -30,24 +30,13 @@ import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
-CA = "ca"
-ROUTER = "router"
+from fleet.tools.access.names import ROUTER, common_name, files_of, identities
+
 DAYS = 30  # a development CA: short-lived on purpose
 
 
 class CertsError(Exception):
     """A certificates folder that cannot be made or used. One line, with the fix."""
-
-
-def common_name(process: str) -> str:
-    """The certificate common name (and file stem) of a process name: ``controller/r1`` -> ``controller-r1``."""
-    return process.replace("/", "-")
-
-
-def files_of(folder: Path, process: str) -> tuple[Path, Path]:
-    """(certificate, key) of ``process`` (or ``router``) in a certificates folder."""
-    stem = common_name(process)
-    return folder / f"{stem}.pem", folder / f"{stem}.key"
 
 
 def check_folder(folder: str | Path, processes: Iterable[str], flag: str = "--certs") -> Path:
@@ -163,7 +152,6 @@ def certs_command(
 
     from fleet.config import ConfigError, load_config
     from fleet.proc import EXIT_CONFIG, EXIT_OK
-    from fleet.tools.security import identities
 
     if config is not None:
         try:

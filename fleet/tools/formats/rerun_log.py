@@ -1,8 +1,8 @@
-"""A run as rerun entities: the one place (with :mod:`fleet.tools.bridge`) that imports rerun.
+"""A run as rerun entities: the one place (with :mod:`fleet.tools.taps.bridge`) that imports rerun.
 
 The live bridge and ``fleet replay`` both hand decoded wire messages to a :class:`RunLogger`, so a
 recording looks the same whether it was streamed from the bus or read back from an MCAP log: same
-entities, same colours (:data:`fleet.tools.views.ROBOT_COLORS`), same events (:class:`fleet.tools.events.EventTracker`),
+entities, same colours (:data:`fleet.tools.observe.views.ROBOT_COLORS`), same events (:class:`fleet.tools.observe.events.EventTracker`),
 same default :func:`blueprint`, all on one ``sim_time`` timeline (a duration, in sim time; the wall
 clock is never logged, so a lockstep run gives the same recording every time).
 
@@ -49,8 +49,8 @@ from rerun.blueprint.encodings import TextLogColumn
 from fleet import wire
 from fleet.occupancy import Grid
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.events import Event, EventTracker
-from fleet.tools.views import TARGET_COLOR, ViewParams, robot_color
+from fleet.tools.observe.events import Event, EventTracker
+from fleet.tools.observe.views import TARGET_COLOR, ViewParams, robot_color
 
 APP_ID = "searchfleet"
 TIMELINE = "sim_time"
@@ -451,7 +451,7 @@ class RunLogger:
 
     def take(self, channel: str, msg: Message) -> None:
         """Log one wire message: poses, scans, clouds and the plots every ``view_every_ticks`` ticks,
-        as the Foxglove views (:mod:`fleet.tools.views`) and the cloud's points on the wire come;
+        as the Foxglove views (:mod:`fleet.tools.observe.views`) and the cloud's points on the wire come;
         events always."""
         if isinstance(msg, pb.SensorFrame):
             self.robot_xy[msg.robot_id] = (msg.odom.x_m, msg.odom.y_m)

@@ -1,0 +1,198 @@
+"""The processes of one run: each a :class:`Child` with its command, its log and its CPU time.
+
+:func:`make_children` lists a run's processes from its :class:`~fleet.tools.run.options.RunOptions`:
+the recorder first (so it misses no message), one controller per local robot, then the simulator, and
+with a viewer the rerun bridge before them all. Each child runs in its own session (process group), so a
+Ctrl-C reaches the launcher alone, and its stdout and stderr go to ``logs/<run_id>/<role>-<id>.log``.
+A pooled run (:mod:`fleet.tools.run.pool`) takes its children from the pool instead, the same commands
+with ``--pool``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, TYPE_CHECKING
+
+from fleet.keys import BRIDGE, RECORDER, SIMSERVER, controller_name, describe_process
+from fleet.proc import TrialRequest, python_module
+
+if TYPE_CHECKING:
+    from fleet.tools.run.options import RunOptions
+    from fleet.tools.run.pool import ProcessPool
+
+POLL_S = 0.1
+STOP_GRACE_S = 5.0
+
+
+@dataclass
+class Child:
+    """One process of the run: started with :meth:`start`, reaped with its CPU time by :meth:`poll`."""
+
+    process: str  # its name in the run: ``role/id`` (fleet.keys.process_name)
+    argv: list[str]
+    log_path: Path
+    proc: subprocess.Popen[bytes] | None = None
+    log_file: IO[bytes] | None = None
+    reported: bool = False
+    cpu_s: float | None = None  # user + system CPU of the whole run, once it has exited
+    cpu_at_tick0_s: float | None = None  # user + system CPU when tick 0 came (start-up and warm-up)
+
+    def cpu_now_s(self) -> float | None:
+        """User + system CPU so far, from /proc (None once it has exited or where there is no /proc)."""
+        if self.proc is None:
+            return None
+        try:
+            fields = Path(f"/proc/{self.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            return None
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+    @property
+    def role(self) -> str:
+        return self.process.split("/")[0]
+
+    @property
+    def name(self) -> str:
+        """How the launcher names it to a person: ``controller r1``, ``simserver``."""
+        return describe_process(*self.process.split("/"))
+
+    def start(self, env: dict[str, str]) -> None:
+        self.log_file = open(self.log_path, "wb")  # noqa: SIM115 - closed in close()
+        self.proc = subprocess.Popen(
+            self.argv,
+            stdin=subprocess.DEVNULL,
+            stdout=self.log_file,
+            stderr=subprocess.STDOUT,
+            env=env,
+            start_new_session=True,
+        )
+
+    def poll(self) -> int | None:
+        """The exit code once the process has ended, else None; reaps it with its CPU time (``cpu_s``)."""
+        if self.proc is None:
+            return None
+        if self.proc.returncode is None:
+            try:
+                pid, status, usage = os.wait4(self.proc.pid, os.WNOHANG)
+            except ChildProcessError:
+                return self.proc.poll()
+            if pid:
+                self.proc.returncode = os.waitstatus_to_exitcode(status)
+                self.cpu_s = usage.ru_utime + usage.ru_stime
+        return self.proc.returncode
+
+    def signal(self, sig: int) -> None:
+        if self.proc is not None and self.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(self.proc.pid, sig)
+
+    def wait_stopped(self, deadline: float) -> None:
+        """Wait until it has exited (SIGKILL at ``deadline``)."""
+        if self.proc is None:
+            return
+        try:
+            self.proc.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            self.signal(signal.SIGKILL)
+            self.proc.wait()
+
+    def close(self) -> None:
+        if self.log_file is not None:
+            self.log_file.close()
+            self.log_file = None
+
+    def tail(self, lines: int = 12) -> str:
+        try:
+            text = self.log_path.read_text(errors="replace").splitlines()
+        except OSError:
+            return ""
+        return "\n".join("    " + line for line in text[-lines:])
+
+
+def describe_status(code: int) -> str:
+    """``exit status -9 (SIGKILL)`` for a process killed by a signal, ``exit status 1`` otherwise."""
+    if code < 0:
+        try:
+            return f"exit status {code} ({signal.Signals(-code).name})"
+        except ValueError:
+            return f"exit status {code}"
+    return f"exit status {code}"
+
+
+def person(process: str) -> str:
+    """``controller/r2`` -> ``controller r2`` (anything else as it is)."""
+    role, sep, ident = process.partition("/")
+    return describe_process(role, ident) if sep and ident else process
+
+
+def make_children(
+    options: RunOptions, endpoint: str, pool: ProcessPool | None = None
+) -> tuple[list[Child], Path | None]:
+    """The run's processes, not yet started, and the ``.rrd`` the bridge saves (None: no recording)."""
+    log_dir = Path(options.cfg.logging.dir)
+    proc_dir = log_dir / options.run_id
+    proc_dir.mkdir(parents=True, exist_ok=True)
+    mcap_path = log_dir / f"{options.run_id}.mcap"
+    config_path = options.config_path.resolve()
+    py = sys.executable
+    # (process, its command and fixed flags, its log, the MCAP it writes)
+    specs: list[tuple[str, list[str], Path, str | None]] = [
+        (RECORDER, python_module("fleet.tools.taps.recorder", py), proc_dir / "recorder.log", str(mcap_path))
+    ]
+    for rid in options.local_robots:  # the others are started by fleet join elsewhere
+        specs.append(
+            (
+                controller_name(rid),
+                [*python_module("controller", py), "--robot", rid],
+                proc_dir / f"controller-{rid}.log",
+                None,
+            )
+        )
+    specs.append((SIMSERVER, python_module("simserver", py), proc_dir / "simserver.log", None))
+    if pool is not None:
+        return [
+            pool.child(
+                name,
+                [*argv, "--pool"],
+                log,
+                TrialRequest(str(config_path), options.run_id, endpoint, {}, str(log), out),
+            )
+            for name, argv, log, out in specs
+        ], None
+    common = ["--config", str(config_path), "--run-id", options.run_id, "--connect", endpoint]
+    kids = [
+        Child(name, [*argv, *common, *(["--out", out] if out else [])], log) for name, argv, log, out in specs
+    ]
+    rrd_path = None
+    if options.viewer:
+        where = viewer_args(os.environ, options.viewer_url, log_dir / f"{options.run_id}.rrd")
+        rrd_path = Path(where[1]) if where[0] == "--rrd" else None
+        bridge = [*python_module("fleet.tools.taps.bridge", py), *common, *where]
+        kids.insert(0, Child(BRIDGE, bridge, proc_dir / "bridge.log"))
+    return kids, rrd_path
+
+
+def viewer_args(env: Mapping[str, str], viewer_url: str | None, rrd_path: Path) -> list[str]:
+    """Where the bridge sends the run: a spawned viewer on a display, else ``viewer_url``, else an .rrd."""
+    if env.get("DISPLAY") or env.get("WAYLAND_DISPLAY"):
+        return ["--spawn"]
+    if viewer_url:
+        return ["--viewer-url", viewer_url]
+    return ["--rrd", str(rrd_path)]
+
+
+def describe_viewer(argv: list[str]) -> str:
+    """What the bridge of ``argv`` does with the run, in the launcher's words."""
+    if "--spawn" in argv:
+        return "spawning a rerun viewer"
+    if "--viewer-url" in argv:
+        return f"streaming to the rerun viewer at {argv[argv.index('--viewer-url') + 1]}"
+    return f"no display: saving the recording to {argv[argv.index('--rrd') + 1]} (open it with `rerun FILE`)"
