@@ -90,3 +90,46 @@ def test_the_viewer_bridge_and_the_wire_load_no_numba():
     code = "import sys, fleet.wire, fleet.tools.taps.bridge\nprint('numba' in sys.modules)\n"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
     assert out.stdout.strip() == "False"
+
+
+# The wings of fleet/tools/, bottom floor first: a wing imports only wings below it (and itself); the
+# command's faces (cli.py, mapreport.py, __main__.py) stand above them all.
+WINGS = ("observe", "formats", "access", "taps", "logs", "run", "experiments")
+FLOOR = {"observe": 0, "formats": 1, "access": 1, "taps": 2, "logs": 2, "run": 3, "experiments": 4}
+
+
+def wing_of(module: str) -> str | None:
+    parts = module.split(".")
+    if parts[:2] != ["fleet", "tools"] or len(parts) < 3:
+        return None
+    return parts[2] if parts[2] in FLOOR else "faces"
+
+
+def test_the_tools_are_in_wings():
+    loose = sorted(p.name for p in (ROOT / "fleet" / "tools").glob("*.py"))
+    assert loose == ["__init__.py", "__main__.py", "cli.py", "mapreport.py"]
+    for wing in WINGS:
+        assert (ROOT / "fleet" / "tools" / wing / "__init__.py").read_text().startswith('"""'), wing
+
+
+@pytest.mark.parametrize("wing", WINGS)
+def test_a_wing_imports_only_the_wings_below_it(wing):
+    bad = {}
+    for path in sources(f"fleet/tools/{wing}"):
+        for name in imports_of(path):
+            other = wing_of(name)
+            if other is None or other == wing:
+                continue
+            if other == "faces" or FLOOR[other] >= FLOOR[wing]:
+                bad.setdefault(rel(path), set()).add(name)
+    assert not bad, bad
+
+
+def test_no_source_file_over_600_lines():
+    long = {
+        rel(p): n
+        for d in ("fleet", "controller", "simserver")
+        for p in sources(d)
+        if (n := len(p.read_text().splitlines())) > 600
+    }
+    assert not long, long

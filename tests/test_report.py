@@ -13,16 +13,10 @@ import pytest
 from PIL import Image
 
 from fleet.tools.experiments import stats
-from fleet.tools.experiments.report import (
-    COLUMNS,
-    PAPER,
-    cell_rng,
-    fmt,
-    fmt_p,
-    paper_comparison,
-    read_trials_csv,
-    write_report,
-)
+from fleet.tools.experiments.markdown import fmt, fmt_p
+from fleet.tools.experiments.paper import PAPER, paper_comparison
+from fleet.tools.experiments.report import write_report
+from fleet.tools.experiments.trials import COLUMNS, cell_rng, read_trials_csv
 
 LIMIT_S = 300.0
 A, B = "comms=none", "comms=pose"
@@ -406,7 +400,7 @@ def test_experiment_without_spec_gets_descriptives(tmp_path: Path):
 def test_docstring_examples():
     import doctest
 
-    import fleet.tools.experiments.report
+    import fleet.tools.experiments.paper
 
-    result = doctest.testmod(fleet.tools.experiments.report)
+    result = doctest.testmod(fleet.tools.experiments.paper)
     assert result.attempted > 0 and result.failed == 0

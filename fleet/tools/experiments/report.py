@@ -10,7 +10,7 @@
   (Tables 1, 2: t-tests on B1; Tables 3, 4: Wilcoxon signed-rank on B2), the numbers behind Figure 13,
   a descriptive table per metric (each condition's n, censored, mean, sd, median, bootstrap 95 % CI),
   the plots, and the invalid trials with their reason.
-- PNGs (matplotlib, Agg): Figure 13's stacked bars (per condition: mean % of the trial before the first
+- PNGs (:mod:`fleet.tools.experiments.figures`): Figure 13's stacked bars (per condition: mean % of the trial before the first
   sighting + mean % unobserved after it), Figure 15's histograms of the time to locate the target per
   team size and mode, and a box plot per condition with the points over it, one PNG per metric
   (a panel per robot and one per team).
@@ -50,355 +50,36 @@ THE SPEC (one dict per experiment, or a list of them; the runner builds it from 
       ],
     }
 
-``PAPER`` holds the paper's published numbers with the section and table each comes from.
+``PAPER`` (:mod:`fleet.tools.experiments.paper`, from ``paper.yaml``) holds the paper's published numbers
+with the section and table each comes from; the rows and ``trials.csv`` are :mod:`fleet.tools.experiments.trials`'.
 """
 
 from __future__ import annotations
 
-import csv
 import json
-import math
-import zlib
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 
 from fleet.tools.experiments import stats
-
-COLUMNS: tuple[str, ...] = (
-    "experiment",
-    "condition",
-    "params",
-    "trial",
-    "seed",
-    "robot",
-    "first_seen_s",
-    "censored",
-    "unobserved_s",
-    "tracked_share",
-    "est_error_m",
-    "distance_m",
-    "collisions",
-    "stalls",
-    "false_clears",
-    "map_cleared_s",
-    "missed_commands",
-    "valid",
-    "wall_s",
-    "limit_s",
-    "target_collisions",
-    "dispersion_m",
-    "overlap_share",
-    "live_share",
-    "same_chase_share",
+from fleet.tools.experiments.figures import box_plot, figure_histogram, figure_stacked
+from fleet.tools.experiments.markdown import DASH, fmt, fmt_p, md_table
+from fleet.tools.experiments.paper import PAPER, paper_comparison
+from fleet.tools.experiments.trials import (
+    METRICS,
+    PERS,
+    TESTS,
+    cell_rng,
+    invalid_trials,
+    pair,
+    select,
+    sorted_rows,
+    trial_key,
+    write_trials_csv,
 )
-INT_COLUMNS = frozenset(
-    {"trial", "seed", "collisions", "stalls", "false_clears", "missed_commands", "target_collisions"}
-)
-FLOAT_COLUMNS = frozenset(
-    {
-        "first_seen_s",
-        "unobserved_s",
-        "tracked_share",
-        "est_error_m",
-        "distance_m",
-        "map_cleared_s",
-        "wall_s",
-        "limit_s",
-        "dispersion_m",
-        "overlap_share",
-        "live_share",
-        "same_chase_share",
-    }
-)
-BOOL_COLUMNS = frozenset({"censored", "valid"})
-METRICS: tuple[str, ...] = (
-    "first_seen_s",
-    "unobserved_s",
-    "tracked_share",
-    "est_error_m",
-    "distance_m",
-    "collisions",
-    "stalls",
-    "false_clears",
-    "map_cleared_s",
-    "wall_s",
-    "target_collisions",
-    "dispersion_m",
-    "overlap_share",
-    "live_share",
-    "same_chase_share",
-)
-CENSORED_AT_LIMIT = frozenset({"first_seen_s", "unobserved_s"})  # a never-seen row holds the limit here
-TEAM = "team"
-PERS = ("robot", "team")
-TESTS = ("paired_t", "welch_t", "wilcoxon")
-
-_B1_LIMIT_S = 300.0  # "10 trials of five minutes of tracking" (section 5.3)
-
-PAPER: dict[str, dict[str, Any]] = {
-    "table1": {
-        "source": "Section 5.3 (experiment B1), Table 1",
-        "title": "Time that the searchers had no observation before the first observation of the target",
-        "metric": "first_seen_s",
-        "per": "robot",  # "two robots in 10 trials ... (20 samples for each experiment in total)"
-        "test": "t-test, kind not stated; p against No coordination",
-        "limit_s": _B1_LIMIT_S,
-        "n": 20,
-        "baseline": "none",
-        "rows": {
-            "none": {"label": "No coordination", "mean_s": 175.7, "sd_s": 99.5, "p": None},
-            "pose": {"label": "Shared observation and pose", "mean_s": 106.5, "sd_s": 85.3, "p": 0.0076},
-            "particles": {
-                "label": "Shared observation, pose and particles",
-                "mean_s": 85.7,
-                "sd_s": 54.5,
-                "p": 0.0009,
-            },
-        },
-    },
-    "table2": {
-        "source": "Section 5.3 (experiment B1), Table 2",
-        "title": "The total time that the searchers had no observation of the target",
-        "metric": "unobserved_s",
-        "per": "robot",
-        "test": "t-test, kind not stated; p against No coordination",
-        "limit_s": _B1_LIMIT_S,
-        "n": 20,
-        "baseline": "none",
-        "rows": {
-            "none": {"label": "No coordination", "mean_s": 215.8, "sd_s": 70.3, "p": None},
-            "pose": {"label": "Shared observation and pose", "mean_s": 164.6, "sd_s": 63.7, "p": 0.0208},
-            "particles": {
-                "label": "Shared observation, pose and particles",
-                "mean_s": 153.4,
-                "sd_s": 53.3,
-                "p": 0.0046,
-            },
-        },
-    },
-    "table3": {
-        "source": "Section 5.4 (experiment B2), Table 3",
-        "title": "Wilcoxon test results for checking the difference between coordinated and "
-        "non-coordinated cases for different population sizes",
-        "metric": "first_seen_s",
-        "per": "team",  # the time taken to locate the target; the trial ends when found or at 400 s
-        "test": "wilcoxon",
-        "limit_s": 400.0,
-        "n_trials": 50,
-        "a": "coordinated (comms.mode pose)",
-        "b": "uncoordinated (comms.mode none)",
-        "rows": {
-            "4": {"label": "Four", "z": -4.518, "p": 0.000, "neg_ranks": 59.00, "pos_ranks": 682.00},
-            "3": {"label": "Three", "z": -2.540, "p": 0.011, "neg_ranks": 234.50, "pos_ranks": 626.50},
-            "2": {"label": "Two", "z": -0.942, "p": 0.346, "neg_ranks": 475.00, "pos_ranks": 653.00},
-        },
-    },
-    "table4": {
-        "source": "Section 5.4 (experiment B2), Table 4",
-        "title": "Pairwise Wilcoxon test results to check if there is any advantage in increasing the "
-        "population size",
-        "metric": "first_seen_s",
-        "per": "team",
-        "test": "wilcoxon",
-        "limit_s": 400.0,
-        "n_trials": 50,
-        "a": "the larger team (coordinated)",
-        "b": "the smaller team (coordinated; one robot alone has no one to coordinate with)",
-        "rows": {
-            "4v3": {"label": "4 vs. 3", "z": -4.283, "p": 0.000, "neg_ranks": 170.50, "pos_ranks": 1005.50},
-            "4v2": {"label": "4 vs. 2", "z": -4.949, "p": 0.000, "neg_ranks": 105.50, "pos_ranks": 1070.50},
-            "4v1": {"label": "4 vs. 1", "z": -6.144, "p": 0.000, "neg_ranks": 1.00, "pos_ranks": 1274.00},
-            "3v2": {"label": "3 vs. 2", "z": -2.241, "p": 0.025, "neg_ranks": 369.50, "pos_ranks": 806.50},
-            "3v1": {"label": "3 vs. 1", "z": -4.614, "p": 0.000, "neg_ranks": 159.50, "pos_ranks": 1115.50},
-            "2v1": {"label": "2 vs. 1", "z": -3.171, "p": 0.002, "neg_ranks": 309.00, "pos_ranks": 966.00},
-        },
-    },
-    "figure13": {
-        "source": "Section 5.3 (experiment B1), Figure 13, derived from Tables 1 and 2",
-        "title": "Mean % of the trial before the first sighting and unobserved after it",
-        "note": "the figure prints no numbers; the text says its two areas add up to Table 2's total "
-        "and the light one is Table 1's, so before = Table 1 / 300 s, after = (Table 2 - Table 1) / 300 s",
-        "per": "robot",
-        "limit_s": _B1_LIMIT_S,
-        "rows": {
-            mode: {
-                "before_pct": 100.0 * t1 / _B1_LIMIT_S,
-                "after_pct": 100.0 * (t2 - t1) / _B1_LIMIT_S,
-            }
-            for mode, t1, t2 in (("none", 175.7, 215.8), ("pose", 106.5, 164.6), ("particles", 85.7, 153.4))
-        },
-    },
-    "figure15": {
-        "source": "Section 5.4 (experiment B2), Figure 15",
-        "title": "Histograms of the time spent finding the target, per team size, with and without "
-        "coordination",
-        "metric": "first_seen_s",
-        "per": "team",
-        "note": "histograms only; no numbers printed",
-    },
-}
-
-
-def paper_comparison(ref: str, baseline: str | None = None) -> dict[str, float]:
-    """The ``paper`` dict of a comparison from a reference into PAPER, "table.row".
-
-    Tables 1 and 2 give a = the table's baseline (No coordination) and b = the row; Tables 3 and 4 give
-    the row's z, p and rank sums.
-
-    >>> paper_comparison("table1.pose")
-    {'a_mean': 175.7, 'a_sd': 99.5, 'b_mean': 106.5, 'b_sd': 85.3, 'p': 0.0076}
-    >>> paper_comparison("table3.4")["pos_ranks"]
-    682.0
-    """
-    table_id, _, row_id = ref.partition(".")
-    table = PAPER[table_id]
-    row = table["rows"][row_id]
-    if "mean_s" in row:
-        base = table["rows"][baseline or table["baseline"]]
-        out = {"a_mean": base["mean_s"], "a_sd": base["sd_s"], "b_mean": row["mean_s"], "b_sd": row["sd_s"]}
-        if row["p"] is not None:
-            out["p"] = row["p"]
-        return out
-    return {k: float(row[k]) for k in ("z", "p", "neg_ranks", "pos_ranks") if k in row}
-
-
-# ---------------------------------------------------------------- trials.csv
-
-
-def _encode(value: Any) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, bool | np.bool_):
-        return "true" if value else "false"
-    if isinstance(value, dict):
-        return json.dumps(value, sort_keys=True, separators=(",", ":"))
-    if isinstance(value, float | np.floating):
-        return repr(float(value))
-    if isinstance(value, int | np.integer):
-        return str(int(value))
-    return str(value)
-
-
-def _decode(column: str, text: str) -> Any:
-    if column == "params":
-        return json.loads(text) if text else {}
-    if text == "":
-        return None
-    if column in BOOL_COLUMNS:
-        return text == "true"
-    if column in INT_COLUMNS:
-        return int(text)
-    if column in FLOAT_COLUMNS:
-        return float(text)
-    return text
-
-
-def _robot_order(robot: str) -> tuple[int, str]:
-    return (1, "") if robot == TEAM else (0, robot)
-
-
-def sorted_rows(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """The rows in trials.csv order: experiment, condition, trial, robot (the team row last)."""
-    return sorted(
-        (dict(r) for r in rows),
-        key=lambda r: (str(r["experiment"]), str(r["condition"]), int(r["trial"]), _robot_order(r["robot"])),
-    )
-
-
-def write_trials_csv(rows: Sequence[Mapping[str, Any]], path: Path) -> list[str]:
-    """Write the rows to ``path``; returns the columns (COLUMNS, then extra keys sorted)."""
-    extra = sorted({k for r in rows for k in r} - set(COLUMNS))
-    columns = [*COLUMNS, *extra]
-    with path.open("w", newline="") as f:
-        w = csv.writer(f, lineterminator="\n")
-        w.writerow(columns)
-        for r in sorted_rows(rows):
-            w.writerow([_encode(r.get(c)) for c in columns])
-    return columns
-
-
-def read_trials_csv(path: Path) -> list[dict[str, Any]]:
-    """The rows of a trials.csv, typed as the runner wrote them."""
-    with path.open(newline="") as f:
-        return [{k: _decode(k, v) for k, v in r.items()} for r in csv.DictReader(f)]
-
-
-# ---------------------------------------------------------------- selection
-
-
-def trial_key(row: Mapping[str, Any]) -> tuple[str, str, int]:
-    return (str(row["experiment"]), str(row["condition"]), int(row["trial"]))
-
-
-def invalid_trials(rows: Iterable[Mapping[str, Any]]) -> dict[tuple[str, str, int], str]:
-    """Trials with a row that is not valid or missed commands, and why (per robot)."""
-    reasons: dict[tuple[str, str, int], list[str]] = {}
-    for r in sorted_rows(rows):
-        missed = int(r.get("missed_commands") or 0)
-        why = []
-        if missed > 0:
-            why.append(f"{missed} missed command{'s' if missed != 1 else ''}")
-        if not r.get("valid", True):
-            extra = r.get("invalid_reason")
-            why.append(f"marked invalid ({extra})" if extra else "marked invalid")
-        if why:
-            reasons.setdefault(trial_key(r), []).append(f"{r['robot']}: {', '.join(why)}")
-    return {k: "; ".join(v) for k, v in reasons.items()}
-
-
-@dataclass(frozen=True)
-class Sample:
-    """The values of one metric for one condition, per robot or per team, with their pairing keys."""
-
-    values: np.ndarray
-    censored: np.ndarray
-    keys: tuple[tuple[int, str], ...]
-
-
-def select(rows: Iterable[Mapping[str, Any]], condition: str, metric: str, per: str) -> Sample:
-    """The sample of ``metric`` for ``condition`` from valid rows (the caller drops invalid trials)."""
-    if per not in PERS:
-        raise ValueError(f"per must be one of {PERS}, got {per!r}")
-    vals, cens, keys = [], [], []
-    for r in sorted_rows(rows):
-        if r["condition"] != condition or (r["robot"] == TEAM) != (per == TEAM):
-            continue
-        v = r.get(metric)
-        if v is None:
-            continue
-        c = bool(r.get("censored")) and metric in CENSORED_AT_LIMIT
-        vals.append(float(r["limit_s"]) if c else float(v))
-        cens.append(c)
-        keys.append((int(r["seed"]), str(r["robot"]) if per == "robot" else TEAM))
-    return Sample(np.asarray(vals, dtype=float), np.asarray(cens, dtype=bool), tuple(keys))
-
-
-def pair(a: Sample, b: Sample) -> tuple[Sample, Sample, int]:
-    """a and b restricted to their common keys, in key order, and how many values had no partner."""
-    ia = {k: i for i, k in enumerate(a.keys)}
-    ib = {k: i for i, k in enumerate(b.keys)}
-    common = sorted(set(ia) & set(ib))
-    sa = [ia[k] for k in common]
-    sb = [ib[k] for k in common]
-    unpaired = len(a.keys) + len(b.keys) - 2 * len(common)
-    return (
-        Sample(a.values[sa], a.censored[sa], tuple(common)),
-        Sample(b.values[sb], b.censored[sb], tuple(common)),
-        unpaired,
-    )
-
-
-def cell_rng(base_seed: int, *key: str) -> np.random.Generator:
-    """The generator of one report cell: independent of the order in which cells are computed."""
-    return np.random.default_rng([int(base_seed), zlib.crc32("/".join(key).encode())])
 
 
 def run_comparison(
@@ -416,37 +97,6 @@ def run_comparison(
     if test == "wilcoxon":
         return stats.wilcoxon_signed_rank(pa.values, pb.values, pa.censored, pb.censored), unpaired
     raise ValueError(f"unknown test {test!r}; expected one of {TESTS}")
-
-
-# ---------------------------------------------------------------- formatting
-
-DASH = "—"
-
-
-def fmt(x: Any, digits: int = 3) -> str:
-    """A number as report.md prints it: fixed ``digits`` decimals, ints as ints, None/nan as a dash."""
-    if x is None:
-        return DASH
-    if isinstance(x, int | np.integer) and not isinstance(x, bool):
-        return str(int(x))
-    xf = float(x)
-    return DASH if math.isnan(xf) else f"{xf:.{digits}f}"
-
-
-def fmt_p(p: Any) -> str:
-    """A p-value: four decimals, or two significant digits below 0.0001."""
-    if p is None or math.isnan(float(p)):
-        return DASH
-    return f"{float(p):.4f}" if float(p) >= 1e-4 or float(p) == 0.0 else f"{float(p):.1e}"
-
-
-def _md_table(header: Sequence[str], body: Iterable[Sequence[str]]) -> list[str]:
-    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    out += ["| " + " | ".join(cells) + " |" for cells in body]
-    return [*out, ""]
-
-
-# ---------------------------------------------------------------- the report
 
 
 @dataclass
@@ -524,7 +174,7 @@ def _comparison_tables(
                         str(unpaired),
                     ]
                 )
-            out += _md_table(
+            out += md_table(
                 [
                     "comparison",
                     "a",
@@ -584,7 +234,7 @@ def _comparison_tables(
                         str(unpaired),
                     ]
                 )
-            out += _md_table(
+            out += md_table(
                 [
                     "comparison",
                     "a",
@@ -643,215 +293,10 @@ def _descriptives(
                     ]
                 )
             out += [f"#### {metric} (per {per})", ""]
-            out += _md_table(
+            out += md_table(
                 ["condition", "label", "n", "censored", "mean", "sd", "median", "CI95 low", "CI95 high"], body
             )
     return out, shown
-
-
-def stacked_percentages(
-    rows: Sequence[Mapping[str, Any]], condition: str, per: str
-) -> tuple[float, float, int]:
-    """Figure 13's two bars for a condition: mean % of the limit before the first sighting, after it.
-
-    Per row: before = 100 first_seen_s / limit_s, after = 100 (unobserved_s - first_seen_s) / limit_s.
-    """
-    before, after = [], []
-    for r in sorted_rows(rows):
-        if r["condition"] != condition or (r["robot"] == TEAM) != (per == TEAM):
-            continue
-        if r.get("first_seen_s") is None or r.get("unobserved_s") is None:
-            continue
-        limit = float(r["limit_s"])
-        first = limit if r.get("censored") else float(r["first_seen_s"])
-        unobserved = limit if r.get("censored") else float(r["unobserved_s"])
-        before.append(100.0 * first / limit)
-        after.append(100.0 * (unobserved - first) / limit)
-    if not before:
-        return float("nan"), float("nan"), 0
-    return float(np.mean(before)), float(np.mean(after)), len(before)
-
-
-def _figure_stacked(
-    name: str,
-    idx: int,
-    fig_spec: Mapping[str, Any],
-    rows: Sequence[Mapping[str, Any]],
-    labels: Mapping[str, str],
-    out_dir: Path,
-) -> tuple[list[str], Path]:
-    per = str(fig_spec.get("per", "robot"))
-    conds = [str(c) for c in (fig_spec.get("conditions") or list(labels))]
-    paper = fig_spec.get("paper") or {}
-    if isinstance(paper, str):
-        paper = PAPER[paper]["rows"]
-    ours = {c: stacked_percentages(rows, c, per) for c in conds}
-    fig, ax = plt.subplots(figsize=(1.6 + 1.5 * len(conds), 4.0))
-    x = np.arange(len(conds), dtype=float)
-    width = 0.38 if paper else 0.6
-    b0 = [ours[c][0] for c in conds]
-    b1 = [ours[c][1] for c in conds]
-    ax.bar(x, b0, width, color="0.8", edgecolor="k", label="before first sighting (ours)")
-    ax.bar(x, b1, width, bottom=b0, color="0.35", edgecolor="k", label="unobserved after it (ours)")
-    if paper:
-        p0 = [paper.get(c, {}).get("before_pct", np.nan) for c in conds]
-        p1 = [paper.get(c, {}).get("after_pct", np.nan) for c in conds]
-        ax.bar(x + width, p0, width, color="0.8", edgecolor="k", hatch="//", label="before (paper)")
-        ax.bar(
-            x + width, p1, width, bottom=p0, color="0.35", edgecolor="k", hatch="//", label="after (paper)"
-        )
-        ax.set_xticks(x + width / 2)
-    else:
-        ax.set_xticks(x)
-    ax.set_xticklabels([labels.get(c, c) for c in conds], fontsize=8, rotation=10)
-    ax.set_ylabel("% of trial time")
-    ax.set_ylim(0, 100)
-    ax.set_title(str(fig_spec.get("title", f"{name}: time unobserved (Figure 13)")), fontsize=10)
-    ax.legend(fontsize=7, loc="upper right")
-    fig.tight_layout()
-    path = out_dir / str(fig_spec.get("file", f"{name}_figure{idx}_unobserved_stacked.png"))
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    body = []
-    for c in conds:
-        before, after, n = ours[c]
-        pr = paper.get(c, {})
-        pb, pa = pr.get("before_pct"), pr.get("after_pct")
-        body.append(
-            [
-                f"`{c}`",
-                labels.get(c, c),
-                str(n),
-                fmt(pb, 1),
-                fmt(before, 1),
-                fmt(pa, 1),
-                fmt(after, 1),
-                fmt(None if pb is None or pa is None else pb + pa, 1),
-                fmt(before + after, 1),
-            ]
-        )
-    md = [f"#### Figure: {path.name} (per {per})", "", f"![{path.stem}]({path.name})", ""]
-    md += _md_table(
-        [
-            "condition",
-            "label",
-            "n",
-            "before % paper",
-            "before % ours",
-            "after % paper",
-            "after % ours",
-            "total % paper",
-            "total % ours",
-        ],
-        body,
-    )
-    return md, path
-
-
-def _param(row: Mapping[str, Any], key: str | None) -> str:
-    if key is None:
-        return ""
-    return str((row.get("params") or {}).get(key, DASH))
-
-
-def _figure_histogram(
-    name: str,
-    idx: int,
-    fig_spec: Mapping[str, Any],
-    rows: Sequence[Mapping[str, Any]],
-    out_dir: Path,
-) -> tuple[list[str], Path]:
-    metric = str(fig_spec.get("metric", "first_seen_s"))
-    per = str(fig_spec.get("per", TEAM))
-    rkey, ckey = fig_spec.get("rows"), fig_spec.get("cols")
-    bins = int(fig_spec.get("bins", 10))
-    panels: dict[tuple[str, str], list[tuple[float, bool]]] = {}
-    hi = 0.0
-    for r in sorted_rows(rows):
-        if (r["robot"] == TEAM) != (per == TEAM) or r.get(metric) is None:
-            continue
-        c = bool(r.get("censored")) and metric in CENSORED_AT_LIMIT
-        v = float(r["limit_s"]) if c else float(r[metric])
-        hi = max(hi, float(r["limit_s"]) if metric in CENSORED_AT_LIMIT else v)
-        panels.setdefault((_param(r, rkey), _param(r, ckey)), []).append((v, c))
-
-    def order(s: str) -> tuple[int, float | str]:
-        try:
-            return (0, float(s))
-        except ValueError:
-            return (1, s)
-
-    rvals = sorted({k[0] for k in panels}, key=order)
-    cvals = sorted({k[1] for k in panels}, key=order)
-    nr, nc = max(1, len(rvals)), max(1, len(cvals))
-    fig, axes = plt.subplots(nr, nc, figsize=(3.0 * nc, 2.2 * nr), squeeze=False, sharex=True)
-    edges = np.linspace(0.0, hi if hi > 0 else 1.0, bins + 1)
-    body = []
-    for i, rv in enumerate(rvals):
-        for j, cv in enumerate(cvals):
-            ax = axes[i][j]
-            pts = panels.get((rv, cv), [])
-            vals = np.array([v for v, _ in pts], dtype=float)
-            ax.hist(vals, bins=edges, color="0.5", edgecolor="k")
-            ax.set_title(f"{rkey}={rv} {ckey}={cv}" if rkey or ckey else name, fontsize=8)
-            ax.tick_params(labelsize=7)
-            if i == nr - 1:
-                ax.set_xlabel(metric, fontsize=8)
-            body.append(
-                [
-                    str(rv),
-                    str(cv),
-                    str(vals.size),
-                    str(sum(c for _, c in pts)),
-                    fmt(np.mean(vals) if vals.size else None),
-                ]
-            )
-    fig.suptitle(str(fig_spec.get("title", f"{name}: {metric} (Figure 15)")), fontsize=10)
-    fig.tight_layout()
-    path = out_dir / str(fig_spec.get("file", f"{name}_figure{idx}_histogram_{metric}.png"))
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    md = [
-        f"#### Figure: {path.name} (per {per}, {bins} bins over 0–{fmt(hi, 1)})",
-        "",
-        f"![{path.stem}]({path.name})",
-        "",
-    ]
-    md += _md_table([str(rkey), str(ckey), "n", "censored", f"mean {metric}"], body)
-    return md, path
-
-
-def _box_plot(
-    name: str,
-    metric: str,
-    pers: Sequence[str],
-    rows: Sequence[Mapping[str, Any]],
-    labels: Mapping[str, str],
-    out_dir: Path,
-    base_seed: int,
-) -> Path:
-    """One PNG per metric: a box per condition with the values over it, one panel per robot/team."""
-    fig, axes = plt.subplots(
-        1, len(pers), figsize=(len(pers) * (1.8 + 1.1 * len(labels)), 3.6), squeeze=False
-    )
-    for ax, per in zip(axes[0], pers, strict=True):
-        samples = [select(rows, c, metric, per) for c in labels]
-        ax.boxplot([s.values for s in samples], showfliers=False)
-        jitter_rng = cell_rng(base_seed, name, metric, per, "jitter")
-        for i, s in enumerate(samples, start=1):
-            xs = i + jitter_rng.uniform(-0.15, 0.15, size=s.values.size)
-            ax.scatter(xs[~s.censored], s.values[~s.censored], s=10, color="k", alpha=0.6)
-            ax.scatter(xs[s.censored], s.values[s.censored], s=14, marker="x", color="tab:red", alpha=0.8)
-        ax.set_xticks(range(1, len(labels) + 1))
-        ax.set_xticklabels(list(labels.values()), fontsize=7, rotation=15)
-        ax.set_ylabel(metric)
-        ax.set_title(f"per {per}", fontsize=9)
-    fig.suptitle(f"{name}: {metric} (x: censored at the limit)", fontsize=10)
-    fig.tight_layout()
-    path = out_dir / f"{name}_{metric}.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
 
 
 def _experiment_section(
@@ -883,7 +328,7 @@ def _experiment_section(
             ]
         )
     out += ["### Conditions", ""]
-    out += _md_table(["condition", "label", "params", "valid trials", "invalid trials"], body)
+    out += md_table(["condition", "label", "params", "valid trials", "invalid trials"], body)
     out += _comparison_tables(spec, rows, labels)
     metrics = [str(m) for m in (spec.get("metrics") or METRICS)]
     desc, shown = _descriptives(name, rows, labels, metrics, base_seed)
@@ -892,16 +337,16 @@ def _experiment_section(
     for idx, f in enumerate(spec.get("figures") or [], start=1):
         kind = f.get("kind")
         if kind == "unobserved_stacked":
-            md, path = _figure_stacked(name, idx, f, rows, labels, out_dir)
+            md, path = figure_stacked(name, idx, f, rows, labels, out_dir)
         elif kind == "histogram":
-            md, path = _figure_histogram(name, idx, f, rows, out_dir)
+            md, path = figure_histogram(name, idx, f, rows, out_dir)
         else:
             raise ValueError(f"unknown figure kind {kind!r}; expected unobserved_stacked or histogram")
         figs_md += md
         pngs.append(path)
     for metric in dict.fromkeys(m for m, _ in shown):
         pers = [per for m, per in shown if m == metric]
-        path = _box_plot(name, metric, pers, rows, labels, out_dir, base_seed)
+        path = box_plot(name, metric, pers, rows, labels, out_dir, base_seed)
         figs_md += [f"![{metric} per {' and per '.join(pers)}]({path.name})", ""]
         pngs.append(path)
     out += figs_md + desc
@@ -909,7 +354,7 @@ def _experiment_section(
     bad_rows = sorted((k, v) for k, v in invalid.items() if k[0] == name)
     if bad_rows:
         seeds = {trial_key(r): r["seed"] for r in exp_rows}
-        out += _md_table(
+        out += md_table(
             ["condition", "trial", "seed", "reason"],
             [[f"`{k[1]}`", str(k[2]), str(seeds.get(k, DASH)), why] for k, why in bad_rows],
         )
@@ -924,7 +369,7 @@ and listed at the end of each experiment. Per robot = the rows with robot != "te
 rows. `first_seen_s` and `unobserved_s` of a trial in which the target was never seen (`censored`) enter
 at the trial's limit `limit_s`; "censored" columns count them. sd has ddof = 1. The CI is the
 `scipy.stats.bootstrap` {method} {conf:.0f} % interval of the mean, {resamples} resamples, generator
-`numpy.random.default_rng([{seed}, crc32("experiment/metric/per/condition")])` (`fleet.tools.experiments.report.cell_rng`).
+`numpy.random.default_rng([{seed}, crc32("experiment/metric/per/condition")])` (`fleet.tools.experiments.trials.cell_rng`).
 t-tests are two-sided (`scipy.stats.ttest_rel` paired by (seed, robot) per robot and by seed per team,
 `ttest_ind(equal_var=False)` for Welch). Wilcoxon: d = b - a paired the same way, zero d dropped, average
 ranks for ties; negative ranks are pairs where b < a; z and p are the normal approximation with
