@@ -19,14 +19,13 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, TYPE_CHECKING
+from typing import IO, TYPE_CHECKING, Protocol
 
 from fleet.keys import BRIDGE, RECORDER, SIMSERVER, controller_name, describe_process
 from fleet.proc import TrialRequest, python_module
 
 if TYPE_CHECKING:
     from fleet.tools.run.options import RunOptions
-    from fleet.tools.run.pool import ProcessPool
 
 POLL_S = 0.1
 STOP_GRACE_S = 5.0
@@ -133,8 +132,14 @@ def person(process: str) -> str:
     return describe_process(role, ident) if sep and ident else process
 
 
+class ChildSource(Protocol):
+    """Where a pooled run takes its children from (:class:`fleet.tools.run.pool.ProcessPool`)."""
+
+    def child(self, process: str, argv: list[str], log_path: Path, request: TrialRequest) -> Child: ...
+
+
 def make_children(
-    options: RunOptions, endpoint: str, pool: ProcessPool | None = None
+    options: RunOptions, endpoint: str, pool: ChildSource | None = None
 ) -> tuple[list[Child], Path | None]:
     """The run's processes, not yet started, and the ``.rrd`` the bridge saves (None: no recording)."""
     log_dir = Path(options.cfg.logging.dir)
