@@ -186,14 +186,6 @@ class WireDigest:
         return top.hexdigest()
 
 
-def wire_digest(path: str | Path) -> str:
-    """The :class:`WireDigest` of a log file's wire channels."""
-    digest = WireDigest()
-    for channel, payload, _t in iter_log(path):
-        digest.add(channel, payload)
-    return digest.hexdigest()
-
-
 @dataclass
 class RunSummary:
     ticks: int = 0
