@@ -1,9 +1,10 @@
-"""The house's floors, read from the code's own imports (DESIGN, "Layout").
+"""The house's floors, read from the code's own imports (docs/architecture.md, "Layout").
 
 The kernel (``fleet/`` outside ``fleet/tools/``) never imports the tools or the processes;
 ``controller/`` and ``simserver/`` stand side by side on the kernel and never import each other or the
 tools; rerun is reached through ``fleet/tools/formats/rerun_log.py`` alone and MCAP through
-``fleet/tools/formats/mcaplog.py`` alone; and a robot-side process never loads mcap, rerun, matplotlib or dask.
+``fleet/tools/formats/mcaplog.py`` alone; a robot-side process never loads mcap, rerun, matplotlib or dask;
+inside ``fleet/tools/`` each wing imports only the wings below it; and no source file is over 600 lines.
 """
 
 from __future__ import annotations

@@ -186,7 +186,7 @@ def _cmd_map(ns: argparse.Namespace) -> int:
 
 
 def _cmd_bench(ns: argparse.Namespace) -> int:
-    # fleet/ reaches the cores only as processes (DESIGN, "Layout"), benchmarks included.
+    # fleet/ reaches the cores only as processes (docs/architecture.md, "Layout"), benchmarks included.
     module = {
         "controller": "controller.bench",
         "sim": "simserver.bench",

@@ -2,7 +2,7 @@
 
 The MCAP log holds every wire message verbatim (so it can be re-published) and, beside them, **view
 channels** in Foxglove's well-known schemas (``foxglove-schemas-protobuf``) so that Foxglove, and
-``rerun run.mcap``, show a run without any of this project's code (DESIGN, "Key space and messages").
+``rerun run.mcap``, show a run without any of this project's code (docs/architecture.md, "Key space and messages").
 This module builds those view messages. It is pure: no zenoh, no MCAP, no rerun; the recorder feeds it
 decoded messages and writes what it returns, and :mod:`fleet.tools.formats.rerun_log` shares its event tracking and
 colours so the live viewer, a replay and the MCAP tell the same story.

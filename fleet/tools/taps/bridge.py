@@ -2,7 +2,7 @@
 
     python -m fleet.tools.taps.bridge --config C --run-id ID --connect EP [--viewer-url URL | --rrd OUT | --spawn]
 
-It is one more zenoh client of the run's router (DESIGN, "Processes"): it subscribes to
+It is one more zenoh client of the run's router (docs/architecture.md, "Processes"): it subscribes to
 ``fleet/<run>/**``, watches the run's liveliness tokens, queries the simulator's ``map`` once the
 simulator is up, and hands every message to a :class:`fleet.tools.formats.rerun_log.RunLogger` (the same entities and
 blueprint as ``fleet replay``). The controllers and the simulator never import rerun, and the bridge
