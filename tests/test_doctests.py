@@ -4,6 +4,7 @@ import doctest
 
 import pytest
 
+import fleet.config.schema
 import fleet.keys
 import fleet.presence
 import fleet.proc
@@ -13,7 +14,7 @@ import fleet.tools.mcaplog
 
 @pytest.mark.parametrize(
     "module",
-    [fleet.keys, fleet.seeds, fleet.presence, fleet.proc, fleet.tools.mcaplog],
+    [fleet.config.schema, fleet.keys, fleet.seeds, fleet.presence, fleet.proc, fleet.tools.mcaplog],
     ids=lambda m: m.__name__,
 )
 def test_docstring_examples(module):

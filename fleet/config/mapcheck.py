@@ -1,0 +1,150 @@
+"""The config against its map: start poses in free space, room for random starts, a fair start.
+
+:func:`check_against_map` loads the map a config names (``fleet.maps``, imported when called, so that
+reading a config costs no map code) and checks every configured pose, the target's waypoints, that a
+random start has ``sim.start_clearance_m`` of room (:func:`random_start_clearance_m`) and that the
+target's fair start (``target.min_start_distance_m``) can be met. :func:`random_starts` names what the
+simulator will place at random.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from fleet.config.schema import FleetConfig, PoseConfig
+from fleet.config.validate import Validator
+
+
+def check_against_map(cfg: FleetConfig) -> None:
+    """Load the map and check every configured pose, and that random starts fit; raises ConfigError."""
+    from fleet.maps import KIND_WORDS, MapError, cell_kind_at, load_map, resolve
+
+    v = Validator(cfg.source)
+    path = cfg.map_path
+    if not path.exists():
+        v.fail(
+            "map.path",
+            f"map file {path} does not exist",
+            "point map.path at a ROS map_server YAML (relative to the config file)",
+        )
+    try:
+        info = load_map(path)
+    except MapError as exc:
+        v.fail("map.path", f"cannot load the map: {exc}", "fix the map file or choose another map")
+    resolved = resolve(info, cfg.map.exterior, cfg.map.unknown)
+    grid = resolved.grid
+    if cfg.map.cell_m < grid.cell_m - 1e-9:
+        v.fail(
+            "map.cell_m",
+            f"{cfg.map.cell_m:g} m is finer than the map's resolution {grid.cell_m:g} m",
+            f"use map.cell_m >= {grid.cell_m:g}",
+        )
+    poses: list[tuple[str, PoseConfig]] = [
+        (f"robots[{i}].start", r.start) for i, r in enumerate(cfg.roster or cfg.robots) if r.start is not None
+    ]
+    if cfg.target.start is not None and cfg.target.behaviour != "none":
+        poses.append(("target.start", cfg.target.start))
+    for name, pose in poses:
+        if not bool(grid.is_free_xy(pose.x_m, pose.y_m)):
+            kind = cell_kind_at(resolved, pose.x_m, pose.y_m)
+            where = f"({pose.x_m:.2f}, {pose.y_m:.2f})"
+            if kind is None:
+                problem = f"{where} is outside the map {cfg.map.path}"
+            else:
+                problem = f"{where} is {KIND_WORDS.get(kind, 'inside a wall')} of {cfg.map.path}"
+                if kind == 2:
+                    problem += " (map.unknown: blocked)"
+                elif kind == 3:
+                    problem += " (map.exterior: outside: free space connected to the image border)"
+            v.fail(name, problem, "move it to free space")
+    _check_random_starts(cfg, grid, v)
+    _check_fair_start(cfg, grid, v)
+    for i, (x, y) in enumerate(cfg.target.waypoints):
+        if not bool(grid.is_free_xy(x, y)):
+            v.fail(
+                f"target.waypoints[{i}]",
+                f"({x:.2f}, {y:.2f}) is not in free space of {cfg.map.path}",
+                "move it to free space",
+            )
+
+
+def random_start_clearance_m(cfg: FleetConfig) -> float:
+    """The clearance from walls a random start gets: ``sim.start_clearance_m``, but never less than the
+    body's circumscribed radius (:attr:`BodyConfig.radius_m`), as the simulator places random starts."""
+    return max(cfg.sim.start_clearance_m, cfg.sim.body.radius_m)
+
+
+def random_starts(cfg: FleetConfig) -> list[str]:
+    """The fields that start at random: each robot without ``start``, and a target without ``start``
+    (unless its behaviour is ``none``: then there is no target). Every robot listed counts, also those
+    ``sim.team_size`` leaves out: the simulator draws their starts too (the target's is judged against them)."""
+    out = [f"robots[{i}]" for i, r in enumerate(cfg.roster or cfg.robots) if r.start is None]
+    if cfg.target.start is None and cfg.target.behaviour != "none":
+        out.append("target")
+    return out
+
+
+def _check_random_starts(cfg: FleetConfig, grid: Any, v: Validator) -> None:
+    """Fail on ``sim.start_clearance_m`` when something starts at random and no cell of the map (at its
+    native resolution, the simulator's grid) has the clearance a random start needs."""
+    from fleet.maps import start_cells, start_clearance
+
+    who = random_starts(cfg)
+    if not who:
+        return
+    clearance = random_start_clearance_m(cfg)
+    if bool(start_cells(grid, clearance).any()):
+        return
+    room = start_clearance(grid)
+    best = float(room[~grid.blocked].max()) if bool((~grid.blocked).any()) else 0.0
+    best = math.floor(best * 100.0) / 100.0  # shown and suggested: a value that works
+    named = who[:3] + ([f"{len(who) - 3} more"] if len(who) > 3 else [])
+    starts = named[0] if len(named) == 1 else ", ".join(named[:-1]) + " and " + named[-1]
+    give = f"give {starts} a 'start:' pose in free space"
+    radius = cfg.sim.body.radius_m
+    if clearance > cfg.sim.start_clearance_m:
+        problem = (
+            f"no free cell of {cfg.map.path} has {clearance:.2f} m clearance (the body's radius) "
+            f"for the random start of {starts}; the most is {best:g} m"
+        )
+        fix = give
+    else:
+        problem = (
+            f"no free cell of {cfg.map.path} has {clearance:g} m clearance for the random start of "
+            f"{starts}; the most is {best:g} m"
+        )
+        fix = f"lower sim.start_clearance_m to {best:g} or less, or {give}" if best >= radius else give
+    v.fail("sim.start_clearance_m", problem, fix)
+
+
+def _check_fair_start(cfg: FleetConfig, grid: Any, v: Validator) -> None:
+    """Fail on ``target.min_start_distance_m`` when the target starts at random, every robot listed has a
+    fixed start, and no random-start cell (in the first robot's region) is that far by map distance from
+    all of them: the simulator's fair start (``simserver.starts``) would find none. Whether a start is
+    in a searcher's view is left to the simulator's own draw."""
+    from fleet.grid import flood_fill, reachable
+    from fleet.maps import start_cells
+
+    t = cfg.target
+    roster = cfg.roster or cfg.robots
+    if t.min_start_distance_m <= 0 or t.start is not None or t.behaviour == "none":
+        return
+    if any(r.start is None for r in roster) or not roster:
+        return
+    ok = start_cells(grid, random_start_clearance_m(cfg))
+    cells = [grid.cell_of(r.start.x_m, r.start.y_m) for r in roster if r.start is not None]
+    r0, c0 = (int(cells[0][0]), int(cells[0][1]))
+    if not ok[r0, c0]:
+        return  # the simulator then draws in the largest region; it reports there
+    ok &= reachable(~ok, [(r0, c0)])
+    for r, c in cells:
+        fill = flood_fill(grid.blocked, (int(r), int(c)))
+        ok &= (fill < 0) | (fill * grid.cell_m >= t.min_start_distance_m - 1e-9)
+    if not ok.any():
+        v.fail(
+            "target.min_start_distance_m",
+            f"no free cell of {cfg.map.path} with room for the target's random start is "
+            f"{t.min_start_distance_m:g} m of map distance from every robot's start",
+            "lower target.min_start_distance_m or move the robots' starts",
+        )

@@ -1,0 +1,410 @@
+"""The config's schema: one frozen dataclass per section, each field one setting with its default.
+
+A field is declared with :func:`setting`, which records its bounds, its words and its help next to the
+default; the validator (:mod:`fleet.config.validate`) reads them, so a setting is declared in one place.
+Every figure the paper gives is the default; the paper's symbol is named in the field help.
+
+Sections (the keys of :class:`FleetConfig`):
+
+- ``map``: the ROS map_server YAML and the planning cell size (paper: 15 cm).
+- ``sim``: seed, step, time limit, lockstep or real time, the Pioneer-3DX body.
+- ``robots``: the searchers, each with an id, optional start pose (random when omitted) and priority w_i.
+- ``sensors``: SICK LMS-200 laser and fiducial finder (Stage defaults).
+- ``target``: the intruder's behaviour.
+- ``controller``: the searcher's brain (particle filter, potential field, local planner).
+- ``comms``: what teammates share (paper section 5.3: none, pose, particles).
+- ``security``: the router's access control.
+- ``logging``: where the MCAP goes.
+- ``faults``: processes stopped or killed, shares lost, late or out of range (paper section 6.3).
+
+The processes read some sections whole: ``controller.params.BrainParams`` is a ``ControllerConfig``
+with the brain's own figures added, ``simserver.params`` does the same for the body, the sensors and
+the target, so a setting reaches them by its field name. This module imports nothing of the package.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+#: pioneer.inc's ``origin [-0.04465 0 0 0]``: the centre of rotation sits this far behind the body's centre.
+#: The simulator's ``BodyParams.offset_x_m`` default; tests/test_config_starts.py keeps the two equal.
+PIONEER_OFFSET_X_M = -0.04465
+
+
+def setting(
+    default: Any = dataclasses.MISSING,
+    *,
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+    choices: tuple[str, ...] | None = None,
+    help: str = "",
+    factory: Any = None,
+) -> Any:
+    """Declare one config setting: a dataclass field with its default and what the validator checks.
+
+    ``lo``/``hi`` bound a number (``lo_open``: the bound itself is out), ``choices`` lists the words a
+    string may be, ``help`` is the text an error's fix quotes. No ``default`` (and no ``factory``, the
+    default of a nested section): the key is required. The bounds and words live in the field's
+    metadata, read by :class:`fleet.config.validate.Validator`; the field's name is the YAML key and,
+    for the sections a process reads whole, the name of the process's own parameter
+    (``controller.params.BrainParams``, ``simserver.params``).
+    """
+    meta = {"lo": lo, "hi": hi, "lo_open": lo_open, "choices": choices, "help": help}
+    if factory is not None:
+        return field(default_factory=factory, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True, kw_only=True)
+class PoseConfig:
+    x_m: float = setting(help="x in the map frame, metres")
+    y_m: float = setting(help="y in the map frame, metres")
+    theta_deg: float = setting(0.0, lo=-360.0, hi=360.0, help="heading, degrees counter-clockwise from +x")
+
+    @property
+    def theta_rad(self) -> float:
+        return math.radians(self.theta_deg)
+
+
+@dataclass(frozen=True, kw_only=True)
+class MapConfig:
+    path: str = setting(help="ROS map_server YAML, relative to the config file")
+    cell_m: float = setting(0.15, lo=0.01, hi=2.0, help="planning grid cell size (paper: 15 cm)")
+    exterior: str = setting(
+        "free",
+        choices=("free", "outside"),
+        help="free: every free pixel is floor; outside: free space connected to the image border (white "
+        "around a building) is neither searched nor driven (blocked, reported as outside, not as walls)",
+    )
+    unknown: str = setting(
+        "blocked",
+        choices=("blocked", "free"),
+        help="what the map's unknown pixels (between free_thresh and occupied_thresh) are",
+    )
+    min_obstacle_px: int = setting(
+        0,
+        lo=0,
+        hi=1_000_000,
+        help="planning grid only: drop obstacle blobs (8-connected) of fewer pixels than this, the speckle "
+        "of a scanned map (0: keep all; the simulated laser still sees them)",
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class BodyConfig:
+    """Pioneer-3DX as Stage's pioneer.inc models it."""
+
+    length_m: float = setting(0.511, lo=0.05, hi=5.0, lo_open=True)
+    width_m: float = setting(0.4, lo=0.05, hi=5.0, lo_open=True)
+    v_max_mps: float = setting(0.5, lo=0.0, hi=10.0, lo_open=True, help="linear velocity bound")
+    w_max_dps: float = setting(90.0, lo=0.0, hi=720.0, lo_open=True, help="angular velocity bound")
+    accel_mps2: float = setting(
+        0.5, lo=0.0, hi=100.0, lo_open=True, help="linear acceleration limit (pioneer.inc)"
+    )
+    alpha_dps2: float = setting(
+        90.0, lo=0.0, hi=10000.0, lo_open=True, help="angular acceleration limit (pioneer.inc)"
+    )
+    odom: str = setting("gps", choices=("gps", "odom"), help="gps: true pose; odom: integrated with error")
+    odom_error: tuple[float, float, float] = setting(
+        (0.03, 0.03, 0.05), help="odom only: error fractions of x, y, theta (Stage's odom_error)"
+    )
+
+    @property
+    def radius_m(self) -> float:
+        """Circumscribed radius about the centre of rotation, as the simulator computes it for this body
+        (``simserver.params.BodyParams.radius_m`` with pioneer.inc's origin offset): the least clearance
+        a random start gets, whatever ``sim.start_clearance_m`` says."""
+        return math.hypot(abs(PIONEER_OFFSET_X_M) + 0.5 * self.length_m, 0.5 * self.width_m)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SimConfig:
+    seed: int = setting(1, lo=0, hi=2**63 - 1, help="run seed; every random draw derives from it")
+    dt_s: float = setting(0.1, lo=0.001, hi=1.0, help="simulation step (Stage interval_sim: 100 ms)")
+    duration_s: float = setting(
+        120.0, lo=0.0, hi=1e6, lo_open=True, help="time limit of the run, sim seconds"
+    )
+    mode: str = setting(
+        "lockstep",
+        choices=("lockstep", "realtime"),
+        help="lockstep: deterministic, as fast as the CPUs allow; realtime: ticks on the wall clock",
+    )
+    realtime_factor: float = setting(
+        1.0, lo=0.01, hi=1000.0, help="realtime only: sim seconds per wall second"
+    )
+    cmd_timeout_s: float = setting(
+        10.0,
+        lo=0.01,
+        hi=600.0,
+        help="lockstep watchdog: a tick that waits this long (wall seconds) is reported as stalled, naming "
+        "who it waits for, and again every cmd_timeout_s; it never decides a tick",
+    )
+    stall_abort_s: float = setting(
+        60.0,
+        lo=0.1,
+        hi=86400.0,
+        help="lockstep: a tick stalled this long (wall seconds) stops the run, naming who it waited for (exit 1)",
+    )
+    start_clearance_m: float = setting(
+        0.5,
+        lo=0.0,
+        hi=10.0,
+        help="random starts: minimum clearance from walls (never below the body's radius)",
+    )
+    stop_when: str = setting(
+        "duration",
+        choices=("duration", "first_observation", "map_cleared"),
+        help="end the run at its time limit, or after the tick a searcher first sees the target, or after "
+        "the tick a searcher's cloud is first eliminated (map cleared, the paper's A2)",
+    )
+    team_size: int = setting(
+        0,
+        lo=0,
+        hi=10_000,
+        help="run the first k robots of the list (0: all); the target's random start is judged against all",
+    )
+    on_controller_failure: str = setting(
+        "stop",
+        choices=("stop", "continue"),
+        help="a controller process that dies: stop the run (exit 1), or lose that robot and let the team go "
+        "on (paper 6.3): its body holds still, teammates stop waiting for it, the run exits 3",
+    )
+    body: BodyConfig = setting(factory=BodyConfig)
+
+
+@dataclass(frozen=True, kw_only=True)
+class RobotConfig:
+    id: str = setting(help="robot id: letters, digits, '_', '-', '.'")
+    start: PoseConfig | None = setting(None, help="start pose; omitted: random in reachable free space")
+    priority: float = setting(1.0, lo=0.0, hi=1e6, lo_open=True, help="w_i of the paper's eq. 6")
+
+
+@dataclass(frozen=True, kw_only=True)
+class LaserConfig:
+    """SICK LMS-200 as Stage's sick.inc models it."""
+
+    range_max_m: float = setting(8.0, lo=0.1, hi=100.0)
+    fov_deg: float = setting(180.0, lo=1.0, hi=360.0, help="field of view (paper B1: 120)")
+    samples: int = setting(180, lo=2, hi=4096, help="beams, spaced fov/(samples-1)")
+    noise_std_m: float = setting(0.0, lo=0.0, hi=1.0, help="Stage ranger noise: constant part")
+    noise_prop: float = setting(0.0, lo=0.0, hi=1.0, help="Stage ranger noise: proportional to range")
+    noise_angle_deg: float = setting(0.0, lo=0.0, hi=10.0, help="Stage ranger noise: beam angle")
+
+
+@dataclass(frozen=True, kw_only=True)
+class FiducialConfig:
+    """Stage's fiducial finder (model_fiducial.cc defaults)."""
+
+    range_max_m: float = setting(8.0, lo=0.1, hi=100.0)
+    range_max_id_m: float = setting(5.0, lo=0.0, hi=100.0, help="ids are readable up to this range")
+    fov_deg: float = setting(180.0, lo=1.0, hi=360.0)
+    noise_range_m: float = setting(0.0, lo=0.0, hi=1.0)
+    noise_bearing_deg: float = setting(0.0, lo=0.0, hi=10.0)
+    noise_heading_deg: float = setting(0.0, lo=0.0, hi=180.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorsConfig:
+    laser: LaserConfig = setting(factory=LaserConfig)
+    fiducial: FiducialConfig = setting(factory=FiducialConfig)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TargetConfig:
+    behaviour: str = setting(
+        "wander", choices=("wander", "evade", "waypoints", "none"), help="none: no target (the paper's A2)"
+    )
+    speed_mps: float = setting(0.3, lo=0.0, hi=5.0, help="paper: the target moves at 0.3 m/s")
+    goal_interval_s: float = setting(30.0, lo=0.1, hi=1e5, help="wander: a new goal after this long")
+    start: PoseConfig | None = setting(None, help="omitted: random in reachable free space")
+    waypoints: tuple[tuple[float, float], ...] = setting((), help="waypoints: [[x_m, y_m], ...]")
+    fiducial_id: int = setting(1, lo=0, hi=1_000_000)
+    radius_m: float = setting(0.2, lo=0.05, hi=2.0)
+    sight_range_m: float = setting(8.0, lo=0.0, hi=100.0, help="evade: sees searchers this far")
+    evade_horizon_m: float = setting(5.0, lo=0.1, hi=100.0, help="evade: how far ahead it plans its escape")
+    min_start_distance_m: float = setting(
+        0.0,
+        lo=0.0,
+        hi=10_000.0,
+        help="random start: redrawn until no searcher sees it and every searcher is at least this far by map distance",
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class ControllerConfig:
+    """The searcher's brain. The paper gives none of these figures but sigma1/sigma2; see controller/."""
+
+    particles: int = setting(2000, lo=1, hi=1_000_000, help="N_p")
+    force_subset: int = setting(200, lo=1, hi=1_000_000, help="N_s, particles drawn for the forces")
+    sigma_m: float = setting(3.0, lo=0.01, hi=1000.0, help="sigma of eq. 5, metres of map distance")
+    lookahead_m: float = setting(0.8, lo=0.0, hi=100.0, help="direction-field circle (a few robot radii)")
+    prior_speed_mps: float = setting(0.3, lo=0.0, hi=10.0, help="r_t/dt before any observation")
+    sigma1_ratio: float = setting(1.0 / 3.0, lo=0.0, hi=10.0, help="sigma1 = ratio * mu (paper: 1/3)")
+    sigma2_ratio: float = setting(1.0, lo=0.0, hi=10.0, help="sigma2 = ratio * mu (paper: 1)")
+    heading_noise_deg: float = setting(
+        8.0, lo=0.0, hi=180.0, help="Gaussian on each particle's heading, per tick"
+    )
+    obs_noise_m: float = setting(0.3, lo=0.001, hi=100.0, help="Gaussian of positive information")
+    inertia_weight: float = setting(0.5, lo=0.0, hi=100.0, help="section 6.2 heading term")
+    max_speed_mps: float = setting(
+        0.2, lo=0.0, hi=10.0, lo_open=True, help="paper: searchers move at 0.2 m/s"
+    )
+    robot_radius_m: float = setting(0.3, lo=0.01, hi=5.0)
+    standoff_m: float = setting(
+        1.2, lo=0.0, hi=100.0, help="tracking: no nearer the target it sees than this (centres); 0: no limit"
+    )
+    cloud_max_points: int = setting(
+        200,
+        lo=0,
+        hi=1_000_000,
+        help="cloud messages (for viewing only) carry at most this many, evenly spaced",
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class CommsConfig:
+    mode: str = setting(
+        "pose",
+        choices=("none", "pose", "particles"),
+        help="paper 5.3: none, pose+observation, or also the force particles",
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class ProcessFault:
+    """One process stopped (SIGSTOP, then SIGCONT) or killed (SIGKILL) when the run reaches a sim time.
+
+    A controller's kill with ``sim.on_controller_failure: continue`` (paper section 6.3) is timed by the
+    simulator: it takes the robot out at the first tick at or after ``at_s`` and the launcher kills the
+    process when it sees that tick's clock, so the run stays deterministic."""
+
+    process: str = setting(help="role/id of the process, e.g. controller/r2 or simserver/sim")
+    at_s: float = setting(lo=0.0, hi=1e6, help="sim time at which it happens")
+    action: str = setting(
+        "stop", choices=("stop", "kill"), help="stop: frozen for for_s wall seconds; kill: gone"
+    )
+    for_s: float = setting(3.0, lo=0.0, hi=3600.0, help="stop only: how long it stays frozen, wall seconds")
+
+
+@dataclass(frozen=True, kw_only=True)
+class FaultsConfig:
+    """Seeded, deterministic faults (paper section 6.3): processes stopped or killed, shares lost, late or
+    out of range. The comms model is controller.comms; its draws are keyed by (seed, tick, sender, receiver)."""
+
+    processes: tuple[ProcessFault, ...] = setting(
+        (), help="[{process: controller/r2, at_s: 30, action: stop, for_s: 3}]"
+    )
+    share_drop_prob: float = setting(0.0, lo=0.0, hi=1.0, help="each share is lost with this probability")
+    share_delay_ticks: int = setting(0, lo=0, hi=10_000, help="a share of tick t is used at tick t + delay")
+    share_range_m: float = setting(0.0, lo=0.0, hi=1e6, help="shares travel at most this far (0: no limit)")
+    share_relay: bool = setting(False, help="with share_range_m: teammates in range pass shares on (one hop)")
+
+
+def view_every_ticks(view_hz: float, dt_s: float) -> int:
+    """Every how many ticks the views are drawn (``logging.view_hz`` at ``sim.dt_s``, at least every
+    tick): the recorder's Foxglove channels, the rerun bridge and the cloud points a controller puts on
+    the wire all keep the ticks that are multiples of it.
+
+    >>> view_every_ticks(2.0, 0.1), view_every_ticks(100.0, 0.1)
+    (5, 1)
+    """
+    return max(1, round(1.0 / (view_hz * dt_s)))
+
+
+@dataclass(frozen=True, kw_only=True)
+class LoggingConfig:
+    dir: str = setting("logs", help="MCAP output folder, relative to the working directory")
+    chunk_s: float = setting(1.0, lo=0.01, hi=60.0, help="close an MCAP chunk at least this often (sim time)")
+    view_hz: float = setting(
+        2.0,
+        lo=0.01,
+        hi=1000.0,
+        help="views at this rate of sim time: the Foxglove channels (view/...), the viewer, and the cloud points on the wire",
+    )
+    compression: str = setting(
+        "zstd",
+        choices=("zstd", "lz4", "none"),
+        help="MCAP chunk compression: zstd is about half the size of lz4, lz4 costs the recorder less CPU",
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class SecurityConfig:
+    mode: str = setting(
+        "usrpwd",
+        choices=("usrpwd", "none"),
+        help="usrpwd: the launcher's router admits one fresh identity per process and applies access "
+        "control made from the key space; none: any client may read and write the run",
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class FleetConfig:
+    map: MapConfig = setting()
+    robots: tuple[RobotConfig, ...] = setting()
+    sim: SimConfig = setting(factory=SimConfig)
+    sensors: SensorsConfig = setting(factory=SensorsConfig)
+    target: TargetConfig = setting(factory=TargetConfig)
+    controller: ControllerConfig = setting(factory=ControllerConfig)
+    comms: CommsConfig = setting(factory=CommsConfig)
+    security: SecurityConfig = setting(factory=SecurityConfig)
+    logging: LoggingConfig = setting(factory=LoggingConfig)
+    faults: FaultsConfig = setting(factory=FaultsConfig)
+    source: str = field(default="", metadata={"internal": True})
+    overrides: tuple[str, ...] = field(default=(), metadata={"internal": True})
+    roster: tuple[RobotConfig, ...] = field(default=(), metadata={"internal": True})  # every robot listed
+
+    @property
+    def map_path(self) -> Path:
+        """The map YAML, resolved against the config file's folder."""
+        p = Path(self.map.path)
+        return p if p.is_absolute() else Path(self.source).resolve().parent / p
+
+    @property
+    def robot_ids(self) -> tuple[str, ...]:
+        return tuple(r.id for r in self.robots)
+
+    @property
+    def ticks(self) -> int:
+        """Number of ticks of the run: duration over dt, rounded."""
+        return max(1, round(self.sim.duration_s / self.sim.dt_s))
+
+
+# ---------------------------------------------------------------------------------------------------------
+# reading the schema: what the validator, the overrides and the writers share
+
+
+def join_path(path: str, name: str) -> str:
+    """A field's path as errors name it: ``sim`` and ``seed`` give ``sim.seed``."""
+    return f"{path}.{name}" if path else name
+
+
+def type_hints(cls: type) -> dict[str, Any]:
+    """The resolved type of every field of ``cls`` (the annotations are strings here)."""
+    return typing.get_type_hints(cls)
+
+
+def settings_of(cls: type) -> dict[str, dataclasses.Field[Any]]:
+    """The fields of section ``cls`` a config file may give, by name (not those the loader fills in)."""
+    return {f.name: f for f in dataclasses.fields(cls) if not f.metadata.get("internal")}
+
+
+def setting_values(section: Any) -> dict[str, Any]:
+    """Every field of a config section (a dataclass instance) by name, the values as they are (nested
+    sections stay dataclasses): what a process's parameters built on that section take over whole."""
+    return {f.name: getattr(section, f.name) for f in dataclasses.fields(section)}
+
+
+def plain(obj: Any) -> Any:
+    """Plain YAML data of ``dataclasses.asdict`` output: tuples as lists, all the way down."""
+    if isinstance(obj, dict):
+        return {k: plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [plain(v) for v in obj]
+    return obj
