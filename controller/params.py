@@ -2,11 +2,16 @@
 
 The paper (Mottaghi & Vaughan) fixes only a few of them: the motion model's sigma2 = mu and
 sigma1 = mu / 3 (section 5), the searchers' 0.2 m/s (section 5.4) and the 15 cm grid (the planning grid
-is built by the caller). Everything else is a choice this module documents next to its default. The
-fleet config (``fleet.config.ControllerConfig``) feeds the figures it exposes; the rest keep these
-defaults.
+is built by the caller). Everything else is a choice this module documents next to its default.
 
-Units are in the names: ``_m`` metres, ``_mps`` metres per second, ``_rad`` radians, ``_s`` seconds.
+:class:`BrainParams` is the config's ``controller:`` section (``fleet.config.ControllerConfig``) with
+the brain's own figures added: a setting of that section is declared once, in the config schema, with
+its default, bounds and help, and reaches the brain by its name (``BrainParams.from_config``); its
+documentation is here with the others. The figures the brain takes from other sections (the comms
+mode, a robot's priority, the target's and the body's radius) are named in ``from_config``.
+
+Units are in the names: ``_m`` metres, ``_mps`` metres per second, ``_rad`` radians, ``_deg`` degrees,
+``_s`` seconds; a setting the config gives in degrees is also read in radians (``heading_noise_rad``).
 The local planner's figures keep Player's ``vfh`` driver's names and units (degrees, because its
 histogram is in whole degrees), with ``vfh_`` in front; their defaults are that driver's defaults.
 """
@@ -16,22 +21,28 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
-from fleet.config import BodyConfig, CommsConfig, ControllerConfig, FleetConfig, RobotConfig, TargetConfig
+from fleet.config import (
+    BodyConfig,
+    CommsConfig,
+    ControllerConfig,
+    FleetConfig,
+    RobotConfig,
+    TargetConfig,
+    choices_of,
+    default_of,
+    setting_values,
+)
 
-COMM_MODES = ("none", "pose", "particles")
-
-# The figures the fleet config exposes take their defaults from it (one default per setting): a brain
-# built with BrainParams() runs what a default config runs (`BrainParams.from_config`).
-_C = ControllerConfig()
-_TARGET = TargetConfig()
-_COMMS = CommsConfig()
-_ROBOT_PRIORITY = RobotConfig(id="r").priority
-_BODY_RADIUS_M = BodyConfig().radius_m
+COMM_MODES = choices_of(CommsConfig, "mode")
 
 
 @dataclass(frozen=True, kw_only=True)
-class BrainParams:
+class BrainParams(ControllerConfig):
     """Parameters of :class:`controller.brain.Brain` (all keyword-only, all with defaults).
+
+    The fields of ``ControllerConfig`` (the config's ``controller:`` section) are inherited, with their
+    defaults, and listed below with the brain's own figures. ``cloud_max_points`` is one of them though
+    the brain does not read it: it caps the cloud messages ``controller.node`` publishes.
 
     Particle filter (paper section 2.2):
 
@@ -52,15 +63,15 @@ class BrainParams:
     - ``sigma1_ratio``, ``sigma2_ratio``: sigma1 = ratio * mu below r_t, sigma2 = ratio * mu above (the
       paper's experiments: 1/3 and 1). While the target is seen both sides use sigma2 (the paper:
       "when the target is observed sigma1 would be equal to sigma2").
-    - ``heading_noise_rad``: standard deviation of the Gaussian added to each particle's heading every tick.
-      8 degrees (the config's ``controller.heading_noise_deg``) per 0.1 s tick. After k ticks a heading
-      keeps exp(-k sigma^2 / 2) of its direction: about ten seconds at 8 degrees, about two at 17 (the
-      value used before). Section 2.2.1 expects "the current motion of the target [to be] the same as
-      its previously observed motion"; with 17 degrees the cloud of a target lost walking away only
-      diffused, fell metres behind it within 20 s, and the footprints then swept it away as a false
-      "map cleared" (a B2 tracking trial, seed 5; ``tests/test_controller_lost_walker.py``: 1-2 % of the
-      cloud within 1.5 m of the walker after 20 s at 17 degrees, 12-15 % at 8). A particle stopped by
-      a wall turns away from it as its heading wanders: 90 degrees takes about (90 / 8)^2 ticks, 13 s.
+    - ``heading_noise_deg``: standard deviation of the Gaussian added to each particle's heading every
+      tick, 8 degrees per 0.1 s tick (read in radians as ``heading_noise_rad``). After k ticks a heading
+      keeps exp(-k sigma^2 / 2) of its direction: about ten seconds at 8 degrees. Section 2.2.1 expects
+      "the current motion of the target [to be] the same as its previously observed motion", and the
+      headings must hold long enough for that: with much more noise the cloud of a target lost walking
+      away only diffuses, falls metres behind it, and the footprints then sweep it away as a false "map
+      cleared" (``tests/test_controller_lost_walker.py`` compares 8 and 17 degrees). A particle
+      stopped by a wall turns away from it as its heading wanders: 90 degrees takes about (90 / 8)^2
+      ticks, 13 s.
     - ``obs_noise_m``: standard deviation of the positive-information Gaussian around a measured target
       position (section 2.2.2, case 2). 0.3 m: the target's radius plus fiducial noise.
     - ``obs_heading_noise_rad``: standard deviation of the Gaussian on a particle's heading against the
@@ -72,21 +83,21 @@ class BrainParams:
       position likelihood (the Gaussian's peak taken as 1) is below that of a cloud lying this many
       ``obs_noise_m`` from the measured position: 2, so exp(-2) = 0.135. The ESS alone misses a tight
       cloud lying off the observation: every particle is about as far from it, the weights are even and
-      the ESS is high, so resampling leaves the cloud where it is. Seen in an A1 run (seed 4, pose):
-      after a teammate's first sighting 7.98 m off, the cloud collapsed 0.9 m short of the target
-      (ESS 1800 of 2000) and stayed there, pressed on a wall, until the target turned a corner; the
-      teammate's next footprint then covered every particle, a false "map cleared". The paper does
-      not say how a cloud that misses the target recovers; this is sensor resetting (Lenser and
-      Veloso 2000) with an all-or-nothing redraw, since a fiducial detection is never false.
+      the ESS is high, so resampling leaves the cloud where it is: a cloud that collapsed short of the
+      target after a teammate's first sighting from far off would stay there, pressed on a wall, until
+      a footprint covered every particle, a false "map cleared". The paper does not say how a cloud
+      that misses the target recovers; this is sensor resetting (Lenser and Veloso 2000) with an
+      all-or-nothing redraw, since a fiducial detection is never false.
     - ``teammate_rays``: rays cast over a teammate's field of view to rebuild its unoccluded footprint
-      from its shared pose (section 2.2.2 case 1, DESIGN step 2). 181: one per degree over 180 degrees,
-      about a cell apart at 8 m on the 15 cm grid.
+      from its shared pose (section 2.2.2 case 1; docs/architecture.md, "The searcher's brain", step 2).
+      181: one per degree over 180 degrees, about a cell apart at 8 m on the 15 cm grid.
     - ``footprint_margin_m``: a particle counts as seen when nearer than the beam range at its bearing
       (interpolated) plus this margin; 5 cm, a third of a planning cell (see ``controller.weighting``).
     - ``body_radius_m``: a teammate's footprint stops at the robot bodies in its way (this robot's and the
       other teammates', from their poses), discs of this radius: the body's circumscribed radius
-      (``sim.body``, a Pioneer's 0.361 m: half its 0.511 m length plus the 4.5 cm origin offset, and half its width), the cautious size, since a shadow drawn too small wipes out a
-      target standing in it (``controller.weighting``).
+      (``sim.body``, a Pioneer's 0.361 m: half its 0.511 m length plus the 4.5 cm origin offset, and
+      half its width), the cautious size, since a shadow drawn too small wipes out a target standing
+      in it (``controller.weighting``).
     - ``target_fiducial_id``: only fiducials with this id are the target; ``None`` (the default) takes every
       detection. Keep ``None`` while the target is the only fiducial: Stage's finder reads id -1 beyond
       ``range_max_id`` (5 m) of its 8 m range, and dropping those would let the 8 m footprint "see" the
@@ -106,12 +117,14 @@ class BrainParams:
     - ``teammate_fill_slack_steps``: a teammate's flood fill is reused until it is more than this many
       steps (map distance) from the fill's source; its distances are then off by at most that much,
       2 steps = 0.3 m, a tenth of sigma. The robot's own fill is always exact. 0: refill on every cell
-      change (DESIGN's rule), which with three teammates puts a 0.3 ms fill in every other tick.
+      change (docs/architecture.md, "The searcher's brain"), which with three teammates puts a 0.3 ms
+      fill in every other tick.
     - ``coordination_contrast``: kappa of the normalised eq. 7, ``F = exp(-(kappa (V - V_min) / |V_min|)^2)``
-      (controller.forces.eq7_scale). The paper's eq. 7 on raw V has no contrast at all (DESIGN: V spans
-      ~0.2 at sigma = 2 m); measured from V_min in units of |V_min|, this robot's own particles pull by
-      how near they are, a far particle nobody is near (V ~ 0) with e^-kappa^2 = 1.8 % of the most
-      desirable one's pull at kappa = 2, a teammate's particles with less.
+      (controller.forces.eq7_scale). The paper's eq. 7 on raw V has no contrast at all (V spans ~0.2 at
+      sigma = 2 m; docs/architecture.md, "The searcher's brain"); measured from V_min in units of
+      |V_min|, this robot's own particles pull by how near they are, a far particle nobody is near
+      (V ~ 0) with e^-kappa^2 = 1.8 % of the most desirable one's pull at kappa = 2, a teammate's
+      particles with less.
     - ``inertia_weight``: lambda of section 6.2, the heading term added to the coherence-normalised force
       (see :func:`controller.forces.steer`). 0.5: to turn the robot round, the cloud behind must pull at
       least three times harder than the cloud ahead.
@@ -140,39 +153,28 @@ class BrainParams:
       means ``max_speed_mps`` (Player's default).
     """
 
+    # The config's controller section comes first, inherited from ControllerConfig. Below: the brain's
+    # own figures, which no config exposes, and four figures from other sections of the config.
     # --- particle filter (section 2.2)
-    particles: int = _C.particles
-    force_subset: int = _C.force_subset
-    prior_speed_mps: float = _C.prior_speed_mps
     min_speed_mps: float = 0.05
     speed_window_s: float = 1.0
-    sigma1_ratio: float = _C.sigma1_ratio
-    sigma2_ratio: float = _C.sigma2_ratio
-    heading_noise_rad: float = math.radians(_C.heading_noise_deg)
-    obs_noise_m: float = _C.obs_noise_m
     obs_heading_noise_rad: float = 0.5
     reseed_min_ess: float = 20.0
     reseed_support_sigmas: float = 2.0
     teammate_rays: int = 181
     footprint_margin_m: float = 0.05
-    body_radius_m: float = _BODY_RADIUS_M
+    body_radius_m: float = BodyConfig().radius_m  # sim.body
     target_fiducial_id: int | None = None
     # --- fields, forces and coordination (sections 3, 4, 6.2)
-    sigma_m: float = _C.sigma_m
-    lookahead_m: float = _C.lookahead_m
     sight_range_m: float = 5.0
     sight_rays: int = 360
     teammate_fill_slack_steps: int = 2
     coordination_contrast: float = 2.0
-    inertia_weight: float = _C.inertia_weight
-    priority: float = _ROBOT_PRIORITY
-    comm_mode: str = _COMMS.mode
+    priority: float = default_of(RobotConfig, "priority")  # robots[i].priority
+    comm_mode: str = default_of(CommsConfig, "mode")  # comms.mode
     # --- robot and VFH+ local planner (Player vfh driver defaults)
-    max_speed_mps: float = _C.max_speed_mps
-    robot_radius_m: float = _C.robot_radius_m
-    standoff_m: float = _C.standoff_m
     standoff_slow_m: float = 1.0
-    target_radius_m: float = _TARGET.radius_m
+    target_radius_m: float = default_of(TargetConfig, "radius_m")  # target.radius_m
     vfh_cell_size_m: float = 0.1
     vfh_window_diameter: int = 61
     vfh_sector_angle_deg: int = 5
@@ -193,35 +195,30 @@ class BrainParams:
     vfh_weight_current_dir: float = 3.0
     vfh_distance_epsilon_m: float = 0.5
 
+    @property
+    def heading_noise_rad(self) -> float:
+        """``heading_noise_deg`` in radians, as the motion model takes it."""
+        return math.radians(self.heading_noise_deg)
+
     @classmethod
     def from_config(cls, cfg: FleetConfig, robot_id: str | None = None) -> BrainParams:
-        """The brain's parameters from a validated fleet config (the one place the two schemas meet):
-        ``controller.*``, ``comms.mode`` and the priority of ``robot_id`` (the first robot's when None).
-        The rest keep the defaults documented above."""
-        c = cfg.controller
+        """The brain's parameters from a validated fleet config (the one place the two meet).
+
+        Every setting of ``controller:`` is copied by its name (a BrainParams is a ControllerConfig);
+        the figures from other sections are named here: ``comms.mode``, ``target.radius_m``, the body's
+        circumscribed radius (``sim.body``) and the priority of ``robot_id`` (the first robot's when
+        None). The brain's own figures keep the defaults documented above."""
         robots = cfg.robots or cfg.roster
         robot = next((r for r in robots if r.id == robot_id), None) if robot_id is not None else None
         if robot_id is not None and robot is None:
             raise ValueError(f"BrainParams.from_config: no robot {robot_id!r} in the config")
-        priority = (
-            robot.priority if robot is not None else (robots[0].priority if robots else _ROBOT_PRIORITY)
-        )
+        if robot is None and robots:
+            robot = robots[0]
+        priority = robot.priority if robot is not None else default_of(RobotConfig, "priority")
         return cls(
-            particles=c.particles,
-            force_subset=c.force_subset,
-            sigma_m=c.sigma_m,
-            lookahead_m=c.lookahead_m,
-            prior_speed_mps=c.prior_speed_mps,
-            sigma1_ratio=c.sigma1_ratio,
-            sigma2_ratio=c.sigma2_ratio,
-            heading_noise_rad=math.radians(c.heading_noise_deg),
-            obs_noise_m=c.obs_noise_m,
-            inertia_weight=c.inertia_weight,
+            **setting_values(cfg.controller),
             priority=priority,
             comm_mode=cfg.comms.mode,
-            max_speed_mps=c.max_speed_mps,
-            robot_radius_m=c.robot_radius_m,
-            standoff_m=c.standoff_m,
             target_radius_m=cfg.target.radius_m,
             body_radius_m=cfg.sim.body.radius_m,
         )

@@ -55,7 +55,7 @@ def share_near_the_walker(heading_noise_deg: float | None, seed: int) -> float:
     fine, plan, free = b2_maps()
     params = BrainParams(comm_mode="none")
     if heading_noise_deg is not None:
-        params = dataclasses.replace(params, heading_noise_rad=math.radians(heading_noise_deg))
+        params = dataclasses.replace(params, heading_noise_deg=heading_noise_deg)
     brain = Brain(plan, free, params, sensors(), np.random.default_rng(seed), sight_grid=fine)
     x, y, th = SEARCHER
     for tick in range(SEEN_TICKS + LOST_TICKS):

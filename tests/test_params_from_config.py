@@ -3,13 +3,15 @@ the validated config by one constructor each, and their dataclass defaults are t
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from controller.params import BrainParams
-from fleet.config import FleetConfig, load_config
+from fleet.config import ControllerConfig, FleetConfig, load_config
 from simserver.params import BodyParams, FiducialParams, LaserParams, SimParams, TargetParams
 
 
@@ -40,6 +42,53 @@ def test_config_values_reach_the_brain(tmp_path):
     assert BrainParams.from_config(cfg, "r1").priority == 1.0
     with pytest.raises(ValueError, match="no robot"):
         BrainParams.from_config(cfg, "r9")
+
+
+def other_value(f: dataclasses.Field[Any]) -> Any:
+    """A value of setting ``f`` other than its default, inside its bounds and words."""
+    default, meta = f.default, f.metadata
+    if isinstance(default, bool):
+        return not default
+    if isinstance(default, str):
+        return next(c for c in meta["choices"] if c != default)
+    lo, hi = meta.get("lo"), meta.get("hi")
+    if isinstance(default, int):
+        return default + 1 if hi is None or default + 1 <= hi else default - 1
+    assert isinstance(default, float), f"{f.name}: a setting of a type this test does not know"
+    value = default * 1.5 if default else 0.5
+    if hi is not None and value > hi:
+        value = 0.5 * (default + (lo or 0.0))
+    return value
+
+
+def test_every_controller_setting_is_a_brain_parameter_with_its_default():
+    brain = {f.name: f for f in dataclasses.fields(BrainParams)}
+    for f in dataclasses.fields(ControllerConfig):
+        assert f.name in brain, f"controller.{f.name} is no BrainParams field"
+        assert brain[f.name].default == f.default, f.name
+        assert getattr(BrainParams(), f.name) == getattr(ControllerConfig(), f.name), f.name
+
+
+def test_every_controller_setting_reaches_the_brain_by_name(tmp_path):
+    settings = dataclasses.fields(ControllerConfig)
+    changed = {f.name: other_value(f) for f in settings}
+    cfg = default_config(tmp_path, tuple(f"controller.{name}={value!r}" for name, value in changed.items()))
+    p = BrainParams.from_config(cfg, "r1")
+    for f in settings:
+        assert getattr(cfg.controller, f.name) == changed[f.name] != f.default, f.name
+        assert getattr(p, f.name) == changed[f.name], f"controller.{f.name} does not reach the brain"
+    assert p.heading_noise_rad == math.radians(changed["heading_noise_deg"])  # the one unit conversion
+
+
+def test_the_figures_from_other_sections_reach_the_brain(tmp_path):
+    cfg = default_config(
+        tmp_path,
+        ("comms.mode=particles", "robots[0].priority=3", "target.radius_m=0.25", "sim.body.length_m=0.6"),
+    )
+    p = BrainParams.from_config(cfg)  # no robot named: the first robot's priority
+    assert (p.comm_mode, p.priority, p.target_radius_m) == ("particles", 3.0, 0.25)
+    assert p.body_radius_m == cfg.sim.body.radius_m != BrainParams().body_radius_m
+    assert p.body_radius_m == pytest.approx(math.hypot(0.04465 + 0.3, 0.2))
 
 
 def test_the_default_config_maps_to_the_documented_simulator_values(tmp_path):

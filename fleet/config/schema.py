@@ -238,7 +238,11 @@ class TargetConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class ControllerConfig:
-    """The searcher's brain. The paper gives none of these figures but sigma1/sigma2; see controller/."""
+    """The searcher's brain. The paper gives none of these figures but sigma1/sigma2.
+
+    ``controller.params.BrainParams`` is this class with the brain's own figures added, so a field
+    declared here reaches the brain by its name; its documentation is with the others in BrainParams'
+    docstring. ``cloud_max_points`` is the node's (``controller.node``), not the brain's."""
 
     particles: int = setting(2000, lo=1, hi=1_000_000, help="N_p")
     force_subset: int = setting(200, lo=1, hi=1_000_000, help="N_s, particles drawn for the forces")
@@ -393,6 +397,29 @@ def type_hints(cls: type) -> dict[str, Any]:
 def settings_of(cls: type) -> dict[str, dataclasses.Field[Any]]:
     """The fields of section ``cls`` a config file may give, by name (not those the loader fills in)."""
     return {f.name: f for f in dataclasses.fields(cls) if not f.metadata.get("internal")}
+
+
+def default_of(cls: type, name: str) -> Any:
+    """The default of setting ``name`` of section ``cls`` (a section's default is built from its factory).
+
+    >>> default_of(CommsConfig, "mode")
+    'pose'
+    """
+    f = settings_of(cls)[name]
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    if f.default is dataclasses.MISSING:
+        raise KeyError(f"{cls.__name__}.{name} has no default: a config must give it")
+    return f.default
+
+
+def choices_of(cls: type, name: str) -> tuple[str, ...]:
+    """The words setting ``name`` of section ``cls`` may be, as declared with :func:`setting`.
+
+    >>> choices_of(CommsConfig, "mode")
+    ('none', 'pose', 'particles')
+    """
+    return tuple(settings_of(cls)[name].metadata["choices"])
 
 
 def setting_values(section: Any) -> dict[str, Any]:
