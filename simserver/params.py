@@ -25,6 +25,11 @@ What Stage does not fix, and what we chose:
 - The target's footprint is a disc of ``radius_m`` (0.2 m, half a Pioneer's width): a disc turns on the
   spot without ever touching a wall, so the target's planner needs only a clearance, not a heading.
 
+Each class is its config section (``fleet.config``: ``sim.body``, ``sensors.laser``, ``sensors.fiducial``,
+``target``) with the simulator's own figures added: a setting is declared once, in the config schema,
+and ``from_config`` copies every one by its name. A setting the config gives in degrees the simulator
+reads in radians through a property (``w_max_radps`` of ``w_max_dps``, ``fov_rad`` of ``fov_deg``).
+
 All classes are frozen, keyword-only, validated in ``__post_init__`` (``ValueError`` naming the field).
 """
 
@@ -40,18 +45,12 @@ from fleet.config import (
     FleetConfig,
     LaserConfig,
     TargetConfig,
+    choices_of,
+    setting_values,
 )
 
-# The figures the fleet config exposes take their defaults from it (one default per setting): the
-# dataclasses below read them from default config sections, and ``from_config`` is the one constructor
-# from a validated config.
-_BODY = BodyConfig()
-_LASER = LaserConfig()
-_FID = FiducialConfig()
-_TARGET = TargetConfig()
-
-BEHAVIOURS = ("wander", "evade", "waypoints", "none")
-ODOM_MODES = ("gps", "odom")
+BEHAVIOURS = choices_of(TargetConfig, "behaviour")
+ODOM_MODES = choices_of(BodyConfig, "odom")
 
 
 def _check_positive(obj: object, *names: str, allow_zero: bool = False) -> None:
@@ -65,39 +64,32 @@ def _check_positive(obj: object, *names: str, allow_zero: bool = False) -> None:
 
 
 @dataclass(frozen=True, kw_only=True)
-class BodyParams:
+class BodyParams(BodyConfig):
     """A Pioneer-3DX (Stage ``pioneer3dx``): an oriented rectangle on a differential drive.
 
     The pose of a body is its centre of rotation; the rectangle's centre is ``offset_x_m`` ahead of it
     along the heading (Stage's ``origin``; negative: the box extends further behind the axle).
     """
 
-    length_m: float = _BODY.length_m
-    width_m: float = _BODY.width_m
     offset_x_m: float = PIONEER_OFFSET_X_M
-    v_max_mps: float = _BODY.v_max_mps
-    w_max_radps: float = math.radians(_BODY.w_max_dps)
-    accel_mps2: float = _BODY.accel_mps2
-    alpha_radps2: float = math.radians(_BODY.alpha_dps2)
-    odom: str = _BODY.odom
-    odom_error: tuple[float, float, float] = _BODY.odom_error
 
     @classmethod
     def from_config(cls, b: BodyConfig) -> BodyParams:
-        """From the config's ``sim.body``."""
-        return cls(
-            length_m=b.length_m,
-            width_m=b.width_m,
-            v_max_mps=b.v_max_mps,
-            w_max_radps=math.radians(b.w_max_dps),
-            accel_mps2=b.accel_mps2,
-            alpha_radps2=math.radians(b.alpha_dps2),
-            odom=b.odom,
-            odom_error=b.odom_error,
-        )
+        """From the config's ``sim.body``, every setting by its name."""
+        return cls(**setting_values(b))
+
+    @property
+    def w_max_radps(self) -> float:
+        """``w_max_dps`` in radians per second."""
+        return math.radians(self.w_max_dps)
+
+    @property
+    def alpha_radps2(self) -> float:
+        """``alpha_dps2`` in radians per second squared."""
+        return math.radians(self.alpha_dps2)
 
     def __post_init__(self) -> None:
-        _check_positive(self, "length_m", "width_m", "v_max_mps", "w_max_radps", "accel_mps2", "alpha_radps2")
+        _check_positive(self, "length_m", "width_m", "v_max_mps", "w_max_dps", "accel_mps2", "alpha_dps2")
         if not math.isfinite(self.offset_x_m) or abs(self.offset_x_m) >= 0.5 * self.length_m:
             raise ValueError(
                 f"BodyParams.offset_x_m must be finite and inside the body, |offset| < length/2 "
@@ -125,33 +117,30 @@ class BodyParams:
 
 
 @dataclass(frozen=True, kw_only=True)
-class LaserParams:
+class LaserParams(LaserConfig):
     """A SICK LMS-200 as Stage models it, mounted at the body's centre of rotation, facing forward."""
-
-    range_max_m: float = _LASER.range_max_m
-    fov_rad: float = math.radians(_LASER.fov_deg)
-    samples: int = _LASER.samples
-    noise_std_m: float = _LASER.noise_std_m
-    noise_prop: float = _LASER.noise_prop
-    noise_angle: float = math.radians(_LASER.noise_angle_deg)
 
     @classmethod
     def from_config(cls, las: LaserConfig) -> LaserParams:
-        """From the config's ``sensors.laser``."""
-        return cls(
-            range_max_m=las.range_max_m,
-            fov_rad=math.radians(las.fov_deg),
-            samples=las.samples,
-            noise_std_m=las.noise_std_m,
-            noise_prop=las.noise_prop,
-            noise_angle=math.radians(las.noise_angle_deg),
-        )
+        """From the config's ``sensors.laser``, every setting by its name."""
+        return cls(**setting_values(las))
+
+    @property
+    def fov_rad(self) -> float:
+        """``fov_deg`` in radians."""
+        return math.radians(self.fov_deg)
+
+    @property
+    def noise_angle(self) -> float:
+        """``noise_angle_deg`` in radians; the sense pass scales the beam increment by it (Stage's
+        ``angular``, simserver.sensors)."""
+        return math.radians(self.noise_angle_deg)
 
     def __post_init__(self) -> None:
-        _check_positive(self, "range_max_m", "fov_rad")
-        _check_positive(self, "noise_std_m", "noise_prop", "noise_angle", allow_zero=True)
+        _check_positive(self, "range_max_m", "fov_deg")
+        _check_positive(self, "noise_std_m", "noise_prop", "noise_angle_deg", allow_zero=True)
         if self.fov_rad > 2.0 * math.pi:
-            raise ValueError(f"LaserParams.fov_rad must be <= 2 pi (got {self.fov_rad!r})")
+            raise ValueError(f"LaserParams.fov_deg must be <= 360 (got {self.fov_deg!r})")
         if isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 1:
             raise ValueError(f"LaserParams.samples must be an int >= 1 (got {self.samples!r})")
 
@@ -165,39 +154,40 @@ class LaserParams:
 
 
 @dataclass(frozen=True, kw_only=True)
-class FiducialParams:
+class FiducialParams(FiducialConfig):
     """Stage's fiducial finder, at the body's centre of rotation, facing forward."""
-
-    range_max_m: float = _FID.range_max_m
-    range_max_id_m: float = _FID.range_max_id_m
-    fov_rad: float = math.radians(_FID.fov_deg)
-    noise_range_m: float = _FID.noise_range_m
-    noise_bearing_rad: float = math.radians(_FID.noise_bearing_deg)
-    noise_heading_rad: float = math.radians(_FID.noise_heading_deg)
 
     @classmethod
     def from_config(cls, fid: FiducialConfig) -> FiducialParams:
-        """From the config's ``sensors.fiducial``."""
-        return cls(
-            range_max_m=fid.range_max_m,
-            range_max_id_m=fid.range_max_id_m,
-            fov_rad=math.radians(fid.fov_deg),
-            noise_range_m=fid.noise_range_m,
-            noise_bearing_rad=math.radians(fid.noise_bearing_deg),
-            noise_heading_rad=math.radians(fid.noise_heading_deg),
-        )
+        """From the config's ``sensors.fiducial``, every setting by its name."""
+        return cls(**setting_values(fid))
+
+    @property
+    def fov_rad(self) -> float:
+        """``fov_deg`` in radians."""
+        return math.radians(self.fov_deg)
+
+    @property
+    def noise_bearing_rad(self) -> float:
+        """``noise_bearing_deg`` in radians."""
+        return math.radians(self.noise_bearing_deg)
+
+    @property
+    def noise_heading_rad(self) -> float:
+        """``noise_heading_deg`` in radians."""
+        return math.radians(self.noise_heading_deg)
 
     def __post_init__(self) -> None:
-        _check_positive(self, "range_max_m", "fov_rad")
+        _check_positive(self, "range_max_m", "fov_deg")
         _check_positive(
-            self, "range_max_id_m", "noise_range_m", "noise_bearing_rad", "noise_heading_rad", allow_zero=True
+            self, "range_max_id_m", "noise_range_m", "noise_bearing_deg", "noise_heading_deg", allow_zero=True
         )
         if self.fov_rad > 2.0 * math.pi:
-            raise ValueError(f"FiducialParams.fov_rad must be <= 2 pi (got {self.fov_rad!r})")
+            raise ValueError(f"FiducialParams.fov_deg must be <= 360 (got {self.fov_deg!r})")
 
 
 @dataclass(frozen=True, kw_only=True)
-class TargetParams:
+class TargetParams(TargetConfig):
     """The intruder (paper section 5.3: random goal, planned path, new goal after a fixed interval,
     0.3 m/s) and the other behaviours the issue asks for.
 
@@ -217,16 +207,11 @@ class TargetParams:
 
     Paths are planned on a grid of about ``plan_cell_m`` (a whole number of native cells) in which a
     cell is free only if every point in it is at least ``radius_m + clearance_m`` from a wall of the
-    native map.
+    native map. The section's ``start`` and ``min_start_distance_m`` come along; the node places the
+    target with them (simserver.node, simserver.starts).
     """
 
-    behaviour: str = _TARGET.behaviour
-    speed_mps: float = _TARGET.speed_mps
     w_max_radps: float = math.radians(90.0)
-    goal_interval_s: float = _TARGET.goal_interval_s
-    radius_m: float = _TARGET.radius_m
-    fiducial_id: int = _TARGET.fiducial_id
-    waypoints: tuple[tuple[float, float], ...] = _TARGET.waypoints
     waypoints_loop: bool = False
     clearance_m: float = 0.1
     plan_cell_m: float = 0.1
@@ -234,23 +219,12 @@ class TargetParams:
     stuck_s: float = 2.0
     avoid_m: float = 1.0
     searcher_reach_m: float = 0.32
-    sight_range_m: float = _TARGET.sight_range_m
-    evade_horizon_m: float = _TARGET.evade_horizon_m
     replan_interval_s: float = 1.0
 
     @classmethod
     def from_config(cls, tgt: TargetConfig) -> TargetParams:
-        """From the config's ``target``."""
-        return cls(
-            behaviour=tgt.behaviour,
-            speed_mps=tgt.speed_mps,
-            goal_interval_s=tgt.goal_interval_s,
-            radius_m=tgt.radius_m,
-            fiducial_id=tgt.fiducial_id,
-            waypoints=tgt.waypoints,
-            sight_range_m=tgt.sight_range_m,
-            evade_horizon_m=tgt.evade_horizon_m,
-        )
+        """From the config's ``target``, every setting by its name."""
+        return cls(**setting_values(tgt))
 
     def __post_init__(self) -> None:
         if self.behaviour not in BEHAVIOURS:

@@ -1,17 +1,31 @@
-"""One default per setting (issue 11, item 3): the brain's and the simulator's parameters are built from
-the validated config by one constructor each, and their dataclass defaults are the config's defaults."""
+"""One declaration per setting: the brain's and the simulator's parameters are their config sections
+(``controller``, ``sim.body``, ``sensors.laser``, ``sensors.fiducial``, ``target``) with their own figures
+added, built from the validated config by one constructor each; every setting of a section reaches them
+by its name with the config's default, the settings in degrees are read in radians, and the figures the
+brain takes from other sections are named."""
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import json
 import math
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 import pytest
 
 from controller.params import BrainParams
-from fleet.config import ControllerConfig, FleetConfig, load_config
+from fleet.config import (
+    BodyConfig,
+    ControllerConfig,
+    FiducialConfig,
+    FleetConfig,
+    LaserConfig,
+    TargetConfig,
+    load_config,
+)
 from simserver.params import BodyParams, FiducialParams, LaserParams, SimParams, TargetParams
 
 
@@ -44,40 +58,83 @@ def test_config_values_reach_the_brain(tmp_path):
         BrainParams.from_config(cfg, "r9")
 
 
+def other_number(default: float, meta: Mapping[str, Any]) -> float:
+    lo, hi = meta.get("lo"), meta.get("hi")
+    value = default * 1.5 if default else 0.5
+    return 0.5 * (default + (lo or 0.0)) if hi is not None and value > hi else value
+
+
 def other_value(f: dataclasses.Field[Any]) -> Any:
-    """A value of setting ``f`` other than its default, inside its bounds and words."""
+    """A value of setting ``f`` other than its default, inside its bounds and words, as plain data."""
     default, meta = f.default, f.metadata
+    if default is None:  # an optional pose
+        return {"x_m": 1.0, "y_m": 2.0}
+    if isinstance(default, tuple):
+        return [[1.0, 2.0]] if not default else [other_number(v, {}) for v in default]
     if isinstance(default, bool):
         return not default
     if isinstance(default, str):
         return next(c for c in meta["choices"] if c != default)
-    lo, hi = meta.get("lo"), meta.get("hi")
     if isinstance(default, int):
+        hi = meta.get("hi")
         return default + 1 if hi is None or default + 1 <= hi else default - 1
     assert isinstance(default, float), f"{f.name}: a setting of a type this test does not know"
-    value = default * 1.5 if default else 0.5
-    if hi is not None and value > hi:
-        value = 0.5 * (default + (lo or 0.0))
-    return value
+    return other_number(default, meta)
 
 
-def test_every_controller_setting_is_a_brain_parameter_with_its_default():
-    brain = {f.name: f for f in dataclasses.fields(BrainParams)}
-    for f in dataclasses.fields(ControllerConfig):
-        assert f.name in brain, f"controller.{f.name} is no BrainParams field"
-        assert brain[f.name].default == f.default, f.name
-        assert getattr(BrainParams(), f.name) == getattr(ControllerConfig(), f.name), f.name
+#: Each config section a process takes over whole, its parameters' class, and how the process builds
+#: them from a config.
+SECTIONS: list[tuple[str, type, type, Callable[[FleetConfig], Any]]] = [
+    ("controller", ControllerConfig, BrainParams, lambda cfg: BrainParams.from_config(cfg, "r1")),
+    ("sim.body", BodyConfig, BodyParams, lambda cfg: SimParams.from_config(cfg).body),
+    ("sensors.laser", LaserConfig, LaserParams, lambda cfg: SimParams.from_config(cfg).laser),
+    ("sensors.fiducial", FiducialConfig, FiducialParams, lambda cfg: SimParams.from_config(cfg).fiducial),
+    ("target", TargetConfig, TargetParams, lambda cfg: SimParams.from_config(cfg).target),
+]
+IDS = [s[0] for s in SECTIONS]
 
 
-def test_every_controller_setting_reaches_the_brain_by_name(tmp_path):
-    settings = dataclasses.fields(ControllerConfig)
+@pytest.mark.parametrize(("prefix", "section", "params", "build"), SECTIONS, ids=IDS)
+def test_every_setting_of_a_section_is_a_parameter_with_its_default(tmp_path, prefix, section, params, build):
+    own = {f.name: f for f in dataclasses.fields(params)}
+    for f in dataclasses.fields(section):
+        assert f.name in own, f"{prefix}.{f.name} is no {params.__name__} field"
+        assert own[f.name].default == f.default, f.name
+        assert getattr(params(), f.name) == getattr(section(), f.name), f.name
+    assert build(default_config(tmp_path)) == params()  # and a default config builds the defaults
+
+
+@pytest.mark.parametrize(("prefix", "section", "params", "build"), SECTIONS, ids=IDS)
+def test_every_setting_of_a_section_reaches_its_process_by_name(tmp_path, prefix, section, params, build):
+    settings = dataclasses.fields(section)
     changed = {f.name: other_value(f) for f in settings}
-    cfg = default_config(tmp_path, tuple(f"controller.{name}={value!r}" for name, value in changed.items()))
-    p = BrainParams.from_config(cfg, "r1")
+    cfg = default_config(tmp_path, tuple(f"{prefix}.{k}={json.dumps(v)}" for k, v in changed.items()))
+    given = functools.reduce(getattr, prefix.split("."), cfg)
+    p = build(cfg)
     for f in settings:
-        assert getattr(cfg.controller, f.name) == changed[f.name] != f.default, f.name
-        assert getattr(p, f.name) == changed[f.name], f"controller.{f.name} does not reach the brain"
-    assert p.heading_noise_rad == math.radians(changed["heading_noise_deg"])  # the one unit conversion
+        assert getattr(given, f.name) != f.default, f"{prefix}.{f.name}: the override did not take"
+        assert getattr(p, f.name) == getattr(given, f.name), f"{prefix}.{f.name} does not reach the process"
+    assert isinstance(p, params)
+
+
+def test_the_settings_in_degrees_are_read_in_radians(tmp_path):
+    degrees = (
+        "controller.heading_noise_deg=12",
+        "sim.body.w_max_dps=45",
+        "sim.body.alpha_dps2=60",
+        "sensors.laser.fov_deg=120",
+        "sensors.laser.noise_angle_deg=2",
+        "sensors.fiducial.fov_deg=90",
+        "sensors.fiducial.noise_bearing_deg=3",
+        "sensors.fiducial.noise_heading_deg=4",
+    )
+    cfg = default_config(tmp_path, degrees)
+    brain, sp = BrainParams.from_config(cfg), SimParams.from_config(cfg)
+    assert brain.heading_noise_rad == math.radians(12.0)
+    assert (sp.body.w_max_radps, sp.body.alpha_radps2) == (math.radians(45.0), math.radians(60.0))
+    assert (sp.laser.fov_rad, sp.laser.noise_angle) == (math.radians(120.0), math.radians(2.0))
+    f = sp.fiducial
+    assert (f.fov_rad, f.noise_bearing_rad, f.noise_heading_rad) == tuple(map(math.radians, (90.0, 3.0, 4.0)))
 
 
 def test_the_figures_from_other_sections_reach_the_brain(tmp_path):

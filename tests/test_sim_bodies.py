@@ -78,7 +78,7 @@ def in_wall(points: np.ndarray, blocked: np.ndarray, cell_m: float) -> np.ndarra
 
 def test_a_command_beyond_the_bounds_is_clamped():
     # no acceleration limit to speak of: the bounds alone decide
-    body = BodyParams(accel_mps2=100.0, alpha_radps2=100.0)
+    body = BodyParams(accel_mps2=100.0, alpha_dps2=math.degrees(100.0))
     world = world_of(room(100, 100, 0.05), 0.05, [("r1", Pose(2.5, 2.5, 0.0))], body=body)
     world.step({"r1": (3.0, 10.0)})
     assert world.velocities()["r1"] == pytest.approx((0.5, math.pi / 2))
@@ -135,7 +135,7 @@ def test_full_speed_into_a_thin_wall_stops_outside_it(dt_s):
 
 def test_a_body_driven_into_a_corner_at_an_angle_never_enters_it():
     blocked = room(80, 80, 0.05)
-    body = BodyParams(accel_mps2=100.0, alpha_radps2=100.0)
+    body = BodyParams(accel_mps2=100.0, alpha_dps2=math.degrees(100.0))
     world = world_of(blocked, 0.05, [("r1", Pose(2.0, 2.0, math.radians(40)))], body=body, dt_s=0.5)
     events = []
     for k in range(60):
@@ -253,7 +253,7 @@ _CMD = st.tuples(st.floats(-1.0, 1.0), st.floats(-3.0, 3.0))
     hold=st.integers(1, 5),
 )
 def test_bodies_never_overlap_under_random_commands(commands, dt_s, hold):
-    body = BodyParams(accel_mps2=5.0, alpha_radps2=20.0)
+    body = BodyParams(accel_mps2=5.0, alpha_dps2=math.degrees(20.0))
     world = world_of(_BLOCKED, 0.05, [(f"r{i}", p) for i, p in enumerate(_STARTS)], body=body, dt_s=dt_s)
     for cmd in commands:
         for _ in range(hold):

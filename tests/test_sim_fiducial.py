@@ -95,9 +95,9 @@ def test_not_outside_the_field_of_view():
     robot = Pose(10.0, 10.0, 0.0)
     behind = Pose(7.0, 10.0, 0.0)
     assert detections(grid, robot, behind) == ()  # bearing 180 deg, FOV 180 deg
-    assert len(detections(grid, robot, behind, fiducial=FiducialParams(fov_rad=2 * math.pi))) == 1
+    assert len(detections(grid, robot, behind, fiducial=FiducialParams(fov_deg=360.0))) == 1
     # paper B1: a 120 degree sensor; a target at bearing 70 deg is out, at 50 deg in
-    fov120 = FiducialParams(fov_rad=math.radians(120))
+    fov120 = FiducialParams(fov_deg=120.0)
     at70 = Pose(10.0 + 3 * math.cos(math.radians(70)), 10.0 + 3 * math.sin(math.radians(70)), 0.0)
     at50 = Pose(10.0 + 3 * math.cos(math.radians(50)), 10.0 + 3 * math.sin(math.radians(50)), 0.0)
     assert detections(grid, robot, at70, fiducial=fov120) == ()
@@ -107,7 +107,7 @@ def test_not_outside_the_field_of_view():
 
 def test_noise_perturbs_range_and_bearing():
     grid = open_room()
-    noisy = FiducialParams(noise_range_m=0.1, noise_bearing_rad=0.05)
+    noisy = FiducialParams(noise_range_m=0.1, noise_bearing_deg=math.degrees(0.05))
     ranges, bearings = [], []
     for seed in range(40):
         world = World(

@@ -169,7 +169,9 @@ def _numpy_observe(grid, sensors, target, bodies, laser, fiducial, rng_laser):
         LaserParams(),
         LaserParams(noise_std_m=0.02),
         LaserParams(noise_prop=0.05),
-        LaserParams(noise_std_m=0.3, noise_prop=0.2, noise_angle=0.5),  # big enough to clip at 0 and 8 m
+        LaserParams(
+            noise_std_m=0.3, noise_prop=0.2, noise_angle_deg=math.degrees(0.5)
+        ),  # big enough to clip at 0 and 8 m
     ],
 )
 def test_the_compiled_sense_pass_equals_the_array_steps_to_the_bit(laser):

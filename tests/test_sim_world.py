@@ -197,8 +197,10 @@ def noisy_evader_world(seed: int, behaviour: str = "evade") -> World:
         [(f"r{i}", p) for i, p in enumerate(poses[:3])],
         poses[3],
         BodyParams(odom="odom"),
-        LaserParams(noise_std_m=0.01, noise_prop=0.01, noise_angle=0.1),
-        FiducialParams(noise_range_m=0.05, noise_bearing_rad=0.01, noise_heading_rad=0.01),
+        LaserParams(noise_std_m=0.01, noise_prop=0.01, noise_angle_deg=math.degrees(0.1)),
+        FiducialParams(
+            noise_range_m=0.05, noise_bearing_deg=math.degrees(0.01), noise_heading_deg=math.degrees(0.01)
+        ),
         TargetParams(behaviour=behaviour),
         0.1,
         np.random.default_rng(seed),
@@ -267,7 +269,7 @@ def test_after_the_warm_up_the_run_compiles_nothing():
         (BodyParams, {"odom": "slam"}, "odom"),
         (BodyParams, {"offset_x_m": 0.3}, "offset_x_m"),
         (LaserParams, {"samples": 0}, "samples"),
-        (LaserParams, {"fov_rad": 7.0}, "fov_rad"),
+        (LaserParams, {"fov_deg": 400.0}, "fov_deg"),
         (FiducialParams, {"range_max_id_m": -1.0}, "range_max_id_m"),
         (TargetParams, {"behaviour": "flee"}, "behaviour"),
         (TargetParams, {"behaviour": "waypoints"}, "waypoints"),

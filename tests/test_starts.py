@@ -123,7 +123,7 @@ def test_a_start_always_in_view_gives_up_after_n_draws():
     blocked = np.zeros((60, 60), dtype=bool)
     blocked[0, :] = blocked[-1, :] = blocked[:, 0] = blocked[:, -1] = True
     grid = Grid(blocked, 0.1, 0.0, 0.0)
-    fid = FiducialParams(range_max_m=20.0, fov_rad=2 * math.pi)
+    fid = FiducialParams(range_max_m=20.0, fov_deg=360.0)
     rng = np.random.default_rng(0)
     with pytest.raises(ValueError, match="in 50 draws"):
         fair_target_start(grid, [(3.0, 3.0, 0.0)], 0.5, 1.0, BodyParams(), 0.2, fid, rng, draws=50)

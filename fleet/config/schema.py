@@ -31,8 +31,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-#: pioneer.inc's ``origin [-0.04465 0 0 0]``: the centre of rotation sits this far behind the body's centre.
-#: The simulator's ``BodyParams.offset_x_m`` default; tests/test_config_starts.py keeps the two equal.
+#: pioneer.inc's ``origin [-0.04465 0 0 0]``: the body's centre lies this far ahead of the centre of
+#: rotation (negative: 4.5 cm behind it). The simulator's ``BodyParams.offset_x_m`` default.
 PIONEER_OFFSET_X_M = -0.04465
 
 
