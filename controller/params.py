@@ -47,7 +47,8 @@ class BrainParams(ControllerConfig):
     Particle filter (paper section 2.2):
 
     - ``particles`` N_p. The paper gives no figure. 2000 covers a 70 m x 19 m floor at about one particle
-      per 0.5 m^2 and keeps a step well inside the 1 ms budget.
+      per 0.5 m^2 and keeps a step well inside the 1 ms budget (docs/architecture.md, "Performance
+      budget").
     - ``force_subset`` N_s (section 3): particles drawn at random each tick for the forces. 200: the force
       direction's sampling error is then a few degrees, and the paper says only "a small set".
     - ``prior_speed_mps``: r_t / dt before the target has ever been seen. The target's top speed (0.3 m/s in

@@ -20,8 +20,8 @@ Every figure below comes from Stage's own files unless it says otherwise:
 
 What Stage does not fix, and what we chose:
 
-- Stage 4's velocity mode ignores ``acceleration_bounds``; the issue asks for acceleration limits, so we
-  enforce the bounds pioneer.inc declares (0.5 m/s^2, 90 deg/s^2).
+- Stage 4's velocity mode ignores ``acceleration_bounds``; the fleet's bodies have acceleration limits,
+  the bounds pioneer.inc declares (0.5 m/s^2, 90 deg/s^2).
 - The target's footprint is a disc of ``radius_m`` (0.2 m, half a Pioneer's width): a disc turns on the
   spot without ever touching a wall, so the target's planner needs only a clearance, not a heading.
 
@@ -189,7 +189,7 @@ class FiducialParams(FiducialConfig):
 @dataclass(frozen=True, kw_only=True)
 class TargetParams(TargetConfig):
     """The intruder (paper section 5.3: random goal, planned path, new goal after a fixed interval,
-    0.3 m/s) and the other behaviours the issue asks for.
+    0.3 m/s) and the other behaviours a config may choose (``target.behaviour``).
 
     - ``wander``: a random goal reachable with clearance, a shortest path by flood fill, string-pulled;
       a new goal on arrival (within ``goal_tolerance_m``), after ``goal_interval_s``, or after being

@@ -98,7 +98,8 @@ class MapConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class BodyConfig:
-    """Pioneer-3DX as Stage's pioneer.inc models it."""
+    """Pioneer-3DX as Stage's pioneer.inc models it. ``simserver.params.BodyParams`` is this section with
+    the simulator's own figures added: a field declared here reaches the simulator by its name."""
 
     length_m: float = setting(0.511, lo=0.05, hi=5.0, lo_open=True)
     width_m: float = setting(0.4, lo=0.05, hi=5.0, lo_open=True)
@@ -187,7 +188,7 @@ class RobotConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class LaserConfig:
-    """SICK LMS-200 as Stage's sick.inc models it."""
+    """SICK LMS-200 as Stage's sick.inc models it (``simserver.params.LaserParams`` is this section)."""
 
     range_max_m: float = setting(8.0, lo=0.1, hi=100.0)
     fov_deg: float = setting(180.0, lo=1.0, hi=360.0, help="field of view (paper B1: 120)")
@@ -199,7 +200,8 @@ class LaserConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class FiducialConfig:
-    """Stage's fiducial finder (model_fiducial.cc defaults)."""
+    """Stage's fiducial finder (model_fiducial.cc defaults; ``simserver.params.FiducialParams`` is this
+    section)."""
 
     range_max_m: float = setting(8.0, lo=0.1, hi=100.0)
     range_max_id_m: float = setting(5.0, lo=0.0, hi=100.0, help="ids are readable up to this range")
@@ -217,6 +219,9 @@ class SensorsConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class TargetConfig:
+    """The intruder. ``simserver.params.TargetParams`` is this section with the simulator's own figures
+    added (its planner's); the behaviours are documented there."""
+
     behaviour: str = setting(
         "wander", choices=("wander", "evade", "waypoints", "none"), help="none: no target (the paper's A2)"
     )
