@@ -4,6 +4,7 @@ import doctest
 
 import pytest
 
+import fleet.config.schema
 import fleet.keys
 import fleet.presence
 import fleet.proc
@@ -15,6 +16,7 @@ import fleet.tools.run.summary
 @pytest.mark.parametrize(
     "module",
     [
+        fleet.config.schema,
         fleet.keys,
         fleet.seeds,
         fleet.presence,
