@@ -22,7 +22,7 @@ CHECK = textwrap.dedent(
     import numpy as np
     sys.path.insert(0, {tests!r})
     import controller.fields, controller.forces, controller.metrics, controller.motion
-    import controller.resample, controller.vfh, controller.weighting, fleet.grid
+    import controller.resample, controller.vfh, controller.weighting, fleet.cells, fleet.flood, fleet.rays
     from controller.brain import Brain, Detection, SensorGeometry, Teammate
     from controller.params import BrainParams
     from controller.warmup import warm_up
@@ -32,7 +32,8 @@ CHECK = textwrap.dedent(
     from test_controller_scenario import CAVE, DT, STARTS, TARGET_START, observation
 
     MODULES = [controller.fields, controller.forces, controller.metrics, controller.motion,
-               controller.resample, controller.vfh, controller.weighting, fleet.grid]
+               controller.resample, controller.vfh, controller.weighting, fleet.cells, fleet.flood,
+               fleet.rays]
 
     def signatures():
         return {{f"{{m.__name__}}.{{name}}": tuple(map(str, d.signatures))

@@ -228,11 +228,11 @@ CHECK = """
 import sys
 import numba
 sys.path.insert(0, {tests!r})
-import fleet.grid, simserver.geometry, simserver.sensors, simserver.target
+import fleet.cells, fleet.flood, fleet.rays, simserver.geometry, simserver.sensors, simserver.target
 from simserver.world import warm_up
 from test_sim_world import noisy_evader_world, run_world
 
-MODULES = [fleet.grid, simserver.geometry, simserver.sensors, simserver.target]
+MODULES = [fleet.cells, fleet.flood, fleet.rays, simserver.geometry, simserver.sensors, simserver.target]
 
 def signatures():
     return {{f"{{m.__name__}}.{{name}}": set(map(str, d.signatures))
