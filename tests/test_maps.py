@@ -1,4 +1,5 @@
-"""Tests for fleet/maps.py (ROS map loading, downsampling, reachable free space) and the drawn maps."""
+"""Tests for fleet/mapfile.py (ROS map loading), fleet/maps.py (downsampling, reachable free space)
+and the drawn maps."""
 
 from __future__ import annotations
 
