@@ -11,6 +11,7 @@ Pure cores, no network, no clock:
 - :mod:`simserver.world` -- :class:`~simserver.world.World`: ``sense()`` / ``step(commands)`` / ``truth()``;
 - :mod:`simserver.bench` -- simulated seconds per wall second of the core alone.
 
-``simserver/node.py`` is the process around them (zenoh, lockstep and real time); ``python -m simserver``
-runs it.
+``simserver/node.py`` is the process around them (zenoh, lockstep and real time), with
+:mod:`simserver.build` (the world of a config), :mod:`simserver.starts` (the target's fair start) and
+:mod:`simserver.stall` (the wall-clock side of a lockstep wait); ``python -m simserver`` runs it.
 """

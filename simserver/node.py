@@ -12,11 +12,11 @@ lockstep (default)
     The wait set is every controller of the config, whether its liveliness token is up or not: a
     controller whose zenoh link dropped (its token goes away) but whose process lives comes back, and a
     process that dies is the launcher's to report: by ``sim.on_controller_failure`` it stops the run
-    (``stop``, the default) or the robot is **lost** (``continue``, see below). The wall clock only drives the
-    **watchdog** and **catch-up**: a tick that waits ``RESEND_S`` re-sends ``truth(k)``, the waiting
-    robots' ``sense(k)`` and ``clock(k)`` (and does so at once when a waited-for controller's token comes
-    back), since a process whose link dropped lost what was sent meanwhile; receivers take duplicates
-    idempotently. After ``sim.cmd_timeout_s`` the simulator publishes a ``Watchdog`` report on
+    (``stop``, the default) or the robot is **lost** (``continue``, see below). The wall clock only drives
+    the **watchdog** and **catch-up** (:mod:`simserver.stall`): a tick that waits ``RESEND_S`` re-sends
+    ``truth(k)``, the waiting robots' ``sense(k)`` and ``clock(k)`` (and does so at once when a
+    waited-for controller's token comes back), since a process whose link dropped lost what was sent
+    meanwhile; receivers take duplicates idempotently. After ``sim.cmd_timeout_s`` the simulator publishes a ``Watchdog`` report on
     ``fleet/<run>/watchdog`` (who, which tick, waiting for what; again every ``cmd_timeout_s``), and after
     ``sim.stall_abort_s`` a last report with ``abort`` set, and exits 1.
 realtime
@@ -49,12 +49,9 @@ import logging
 import sys
 import time
 
-import numpy as np
-
 from fleet import wire
 from fleet.bus import AliveEvent, Bus, Inbox, Message, ZenohBus
-from fleet.config import ConfigError, FleetConfig, PoseConfig, load_config
-from fleet.grid import Grid
+from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.keys import RECORDER, SIMSERVER, Keys, controller_name
 from fleet.maps import load_map, resolve
 from fleet.presence import Presence, wait_for_taps_to_leave
@@ -72,9 +69,9 @@ from fleet.proc import (
 from fleet.proto import fleet_pb2 as pb
 from fleet.seeds import Stream, rng_for
 from fleet.wire import M
-from simserver.params import SimParams
-from simserver.starts import fair_target_start
-from simserver.world import Pose, World, random_poses, warm_up
+from simserver.build import build_world
+from simserver.stall import Stall
+from simserver.world import warm_up
 
 STARTUP_TIMEOUT_S = 120.0
 TAPS_TIMEOUT_S = 15.0  # after the run, how long to wait for the recorder to leave before closing
@@ -89,116 +86,17 @@ backlog in zenoh and in its own inbox; 50 ticks is far more than the recorder's 
 (``fleet.tools.recorder.PROGRESS_EVERY``), so a recorder that keeps up never makes the fleet wait.
 """
 
-RESEND_S = 1.0
-"""Lockstep catch-up: a tick that has waited this long (wall seconds) re-sends its messages to whoever
-it still waits for, and again every RESEND_S. It decides nothing: a receiver drops a tick it holds."""
-
 ABORT_GRACE_S = 5.0  # after the abort report, how long to wait for the launcher to stop the process
 
 
-class Stall:
-    """The wall-clock side of one lockstep wait: when to re-send, report and give up.
-
-    >>> s = Stall(report_s=10.0, abort_s=60.0, now=0.0)
-    >>> s.wake_in(0.0), s.resend_due(0.5), s.resend_due(1.0), s.report_due(10.0), s.abort_due(59.0)
-    (1.0, False, True, True, False)
-    """
-
-    def __init__(self, report_s: float, abort_s: float, now: float | None = None) -> None:
-        self.started = time.monotonic() if now is None else now
-        self.report_s = report_s
-        self.next_resend = self.started + RESEND_S
-        self.next_report = self.started + report_s
-        self.abort_at = self.started + abort_s
-
-    def waited(self, now: float) -> float:
-        return now - self.started
-
-    def wake_in(self, now: float) -> float:
-        return max(0.0, min(self.next_resend, self.next_report, self.abort_at) - now)
-
-    def resend_due(self, now: float) -> bool:
-        if now < self.next_resend:
-            return False
-        self.next_resend = now + RESEND_S
-        return True
-
-    def report_due(self, now: float) -> bool:
-        if now < self.next_report:
-            return False
-        self.next_report += self.report_s
-        return True
-
-    def abort_due(self, now: float) -> bool:
-        return now >= self.abort_at
-
-
-def _pose(p: PoseConfig) -> Pose:
-    return Pose(p.x_m, p.y_m, p.theta_rad)
-
-
-def build_world(
-    cfg: FleetConfig,
-    grid: Grid,
-    rng_world: np.random.Generator,
-    rng_starts: np.random.Generator,
-    rng_target_start: np.random.Generator | None = None,
-) -> World:
-    """The simulated world of a config (the one place the config meets the simulator's parameters).
-
-    Robots and a target without a configured start get random poses in reachable free space, never
-    overlapping each other (``sim.start_clearance_m`` from walls), drawn from their own seed stream
-    (``rng_starts``). Every robot of ``cfg.roster`` draws its start; ``sim.team_size`` then keeps the
-    first k (so a robot starts in the same place in every team size).
-
-    The target's random start: with ``target.min_start_distance_m`` > 0 a fair start
-    (:mod:`simserver.starts`: out of every roster robot's view and at least that far by map distance,
-    the paper's sections 5.3 and 5.4) from a stream of its own (``rng_target_start``, default the seed's
-    ``Stream.SIM_TARGET_START``), so it depends on the seed and the roster's starts only; otherwise, as
-    before, the next draw of ``rng_starts`` after the robots'. The target's wander goals come from a
-    child of ``rng_world`` (:class:`simserver.world.World`), independent of the number of robots.
-    """
-    tgt = cfg.target
-    sp = SimParams.from_config(cfg)
-    body, laser, fiducial, target = sp.body, sp.laser, sp.fiducial, sp.target
-    clearance = max(cfg.sim.start_clearance_m, body.radius_m)
-    # every robot listed draws its start, also those sim.team_size leaves out: robot i starts in the same
-    # place in every team size, and the target's start is judged against all of them (paper 5.4)
-    roster = cfg.roster or cfg.robots
-    fixed = [_pose(r.start) for r in roster if r.start is not None]
-    missing = [r.id for r in roster if r.start is None]
-    drawn = (
-        iter(random_poses(grid, None, len(missing), clearance, rng_starts, avoid=fixed))
-        if missing
-        else iter(())
-    )
-    starts = [(r.id, _pose(r.start) if r.start is not None else next(drawn)) for r in roster]
-    robots = starts[: len(cfg.robots)]
-    target_start: Pose | None = None
-    if tgt.behaviour != "none":
-        if tgt.start is not None:
-            target_start = _pose(tgt.start)
-        elif tgt.min_start_distance_m > 0:
-            if rng_target_start is None:
-                rng_target_start = rng_for(cfg.sim.seed, Stream.SIM_TARGET_START)
-            target_start = Pose(
-                *fair_target_start(
-                    grid,
-                    [(p.x_m, p.y_m, p.theta_rad) for _, p in starts],
-                    clearance,
-                    tgt.min_start_distance_m,
-                    body,
-                    target.radius_m,
-                    fiducial,
-                    rng_target_start,
-                )
-            )
-        else:
-            target_start = random_poses(grid, None, 1, clearance, rng_starts, avoid=[p for _, p in starts])[0]
-    return World(grid, robots, target_start, body, laser, fiducial, target, cfg.sim.dt_s, rng_world)
-
-
 class SimNode:
+    """The simulator process of one run: its world, its bus and the tick loop (:meth:`run`).
+
+    Built from the run's config (the map, the world of :func:`simserver.build.build_world`); filing what
+    arrives (commands, the recorder's progress, the launcher's word of a lost robot, liveliness) and
+    publishing each tick are the loop's two halves.
+    """
+
     def __init__(self, cfg: FleetConfig, keys: Keys, bus: Bus, log: logging.Logger, stop: StopFlag) -> None:
         self.cfg = cfg
         self.keys = keys

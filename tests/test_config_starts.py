@@ -15,7 +15,7 @@ from fleet.config import (
     random_starts,
 )
 from fleet.maps import load_map, start_cells
-from simserver.node import build_world
+from simserver.build import build_world
 from simserver.params import BodyParams
 
 A1 = Path(__file__).resolve().parents[1] / "configs" / "maps" / "a1_figure8.yaml"

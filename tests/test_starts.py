@@ -12,7 +12,7 @@ from fleet.config import ConfigError, load_config
 from fleet.grid import Grid, flood_fill
 from fleet.maps import load_map
 from fleet.seeds import Stream, rng_for
-from simserver.node import build_world
+from simserver.build import build_world
 from simserver.params import BodyParams, FiducialParams
 from simserver.starts import fair_target_start, far_cells
 from simserver.world import World
