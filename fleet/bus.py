@@ -380,7 +380,6 @@ class EmbeddedRouter:
     ) -> None:
         import zenoh
 
-        self.secured = security is not None
         if listen is not None:
             self.endpoint = local_endpoint(listen)
             self.port = int(listen.rpartition(":")[2])

@@ -86,9 +86,6 @@ class Keys:
     def cloud(self, robot_id: str) -> str:
         return self._robot(robot_id, "cloud")
 
-    def all_shares(self) -> str:
-        return f"{self.prefix}/robot/*/share"
-
     def all_robots(self, leaf: str) -> str:
         """Every robot's ``leaf`` channel (``sense``, ``cmd``, ``share``, ``cloud``) of the run."""
         if leaf not in ("sense", "cmd", "share", "cloud"):

@@ -112,10 +112,6 @@ def encode_sense(
     return msg.SerializeToString()
 
 
-def scan_ranges(msg: pb.SensorFrame) -> NDArray[np.float32]:
-    return np.asarray(msg.scan.ranges_m, dtype=np.float32)
-
-
 def encode_command(
     *,
     tick: int,

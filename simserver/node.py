@@ -172,9 +172,6 @@ class SimNode:
             return name
         return None
 
-    def live_controllers(self) -> list[str]:
-        return [rid for rid in self.robot_ids if controller_name(rid) in self.alive]
-
     def _decode(self, cls: type[M], msg: Message) -> M | None:
         """``msg`` as a ``cls``, or None: a payload that does not decode is counted and dropped."""
         try:

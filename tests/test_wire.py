@@ -29,7 +29,7 @@ def test_sense_round_trip():
     assert (
         msg.scan.angle_min_rad == -1.5 and msg.scan.angle_increment_rad == 1.5 and msg.scan.range_max_m == 8.0
     )
-    np.testing.assert_array_equal(wire.scan_ranges(msg), ranges)
+    np.testing.assert_array_equal(np.asarray(msg.scan.ranges_m, dtype=np.float32), ranges)
     f = msg.fiducials[0]
     assert (f.fiducial_id, f.range_m, f.bearing_rad, f.heading_rad) == (1, 3.0, 0.25, -0.5)
     assert msg.stalled
