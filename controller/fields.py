@@ -143,22 +143,6 @@ class MapField:
         )
 
 
-def compute_field(
-    blocked: NDArray[np.bool_],
-    source_rc: tuple[int, int],
-    cell_m: float,
-    lookahead_m: float,
-    sight_range_m: float = 5.0,
-    sight_rays: int = 360,
-    origin_xy_m: tuple[float, float] = (0.0, 0.0),
-) -> MapField:
-    """A :class:`MapField` from ``source_rc`` (a free cell of ``~blocked``); ``sight_range_m = 0``: no sight."""
-    sight = Grid(blocked, cell_m, origin_xy_m[0], origin_xy_m[1]) if sight_range_m > 0 else None
-    return MapField(
-        source_rc, cell_m, lookahead_m, flood_fill(blocked, source_rc), sight, sight_range_m, sight_rays
-    )
-
-
 class FieldCache:
     """Flood fills per robot, reused until the robot's cell changes (section 3.1, DESIGN step 5).
 

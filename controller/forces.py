@@ -17,8 +17,8 @@ and eq. 8 sums the vectors.
 
 Eq. 7 as printed is not scale-free (DESIGN): V is a sum of eq. 5 values, at most 1/(sigma sqrt(2 pi))
 each, so with sigma = 3 m V spans about +-0.13 and every exp(-(V - V_min)^2) lies within 2 % of 1: each
-robot would feel the whole cloud, uncoordinated. :func:`eq7_magnitudes` therefore normalises V before the
-exponential, by the depth of this robot's most desirable particle:
+robot would feel the whole cloud, uncoordinated. Eq. 7 is therefore normalised here before the
+exponential, by the depth of this robot's most desirable particle (:func:`eq7_scale`):
 ``F_n,j = exp(-(kappa (V_n - V_min) / |V_min|)^2)``, with kappa = ``coordination_contrast``.
 The sign of V is the allocation of section 4 ("each robot selects a subset of its particle cloud to
 visit, and ignores the rest"): negative for this robot's particles (nearer to it than to any teammate),
@@ -54,45 +54,11 @@ from numpy.typing import NDArray
 SQRT_2PI = float(np.sqrt(2.0 * np.pi))
 
 
-def eq5_force(distance_m: NDArray[np.float64], sigma_m: float) -> NDArray[np.float64]:
-    """Eq. 5: the Gaussian force magnitude at map distance ``distance_m`` (0 where infinite)."""
-    d = np.asarray(distance_m, dtype=np.float64)
-    return np.exp((-0.5 / (sigma_m * sigma_m)) * (d * d)) / (sigma_m * SQRT_2PI)  # exp(-inf) = 0
-
-
-def eq6_values(
-    own_distance_m: NDArray[np.float64],
-    mate_distances_m: NDArray[np.float64],
-    mate_priorities: NDArray[np.float64],
-    sigma_m: float,
-) -> NDArray[np.float64]:
-    """Eq. 6: V_n,j for the n particles, robot j (own) against the k teammates.
-
-    ``mate_distances_m`` is (k, n): Delta_i of each particle from teammate i; ``mate_priorities`` the w_i.
-    """
-    f_own = eq5_force(own_distance_m, sigma_m)
-    w = np.asarray(mate_priorities, dtype=np.float64)[:, None]
-    mine = mate_distances_m > own_distance_m[None, :]
-    terms = np.where(mine, -w * f_own[None, :], w * eq5_force(mate_distances_m, sigma_m))
-    return terms.sum(axis=0)
-
-
+@numba.njit(cache=True)
 def eq7_scale(v_min: float, v_max: float) -> float:
     """What V - V_min is measured in: |V_min| where this robot has particles of its own (V_min < 0),
     else the spread V_max - V_min (0: all V equal)."""
     return -v_min if v_min < 0.0 else v_max - v_min
-
-
-def eq7_magnitudes(values: NDArray[np.float64], contrast: float) -> NDArray[np.float64]:
-    """Eq. 7 normalised (see the module docstring): ``exp(-(contrast (V - V_min) / eq7_scale)^2)``."""
-    if values.size == 0:
-        return values.copy()
-    v_min = float(values.min())
-    scale = eq7_scale(v_min, float(values.max()))
-    if not scale > 0:
-        return np.ones_like(values)
-    z = contrast * (values - v_min) / scale
-    return np.exp(-z * z)
 
 
 @dataclass(frozen=True)
@@ -135,8 +101,7 @@ def coordinated_force(
     """Eqs. 6, 7 (normalised) and 8: the pull on this robot in the presence of its teammates.
 
     Particles this robot cannot reach (infinite own distance) are left out. Computed in one compiled
-    pass (:func:`coordinated_pull`), the arithmetic of :func:`eq6_values` and
-    :func:`eq7_magnitudes` summed as eq. 8.
+    pass (:func:`coordinated_pull`).
     """
     sx, sy, total = coordinated_pull(
         own_distance_m=np.ascontiguousarray(own_distance_m, dtype=np.float64),
@@ -179,9 +144,10 @@ def coordinated_pull(
 ) -> tuple[float, float, float]:
     """Eqs. 6, 7 (normalised, :func:`eq7_scale`) and 8 in one pass: (sum x, sum y, sum of magnitudes).
 
-    The same arithmetic as :func:`eq6_values` and :func:`eq7_magnitudes` (the readable definitions,
-    which the tests hold this to), for the particles with a finite own distance. ``mate_distances_m`` is
-    (k, n), ``directions`` (n, 2).
+    For the particles with a finite own distance: particle n's value V sums ``-w_i F_own`` over the
+    teammates i farther from it than this robot and ``+w_i F_i`` over the others (eq. 5's F), and pulls
+    with ``exp(-(contrast (V - V_min) / eq7_scale)^2)``. ``tests/test_controller_forces.py`` holds it
+    to readable numpy definitions of eqs. 5 to 7. ``mate_distances_m`` is (k, n), ``directions`` (n, 2).
     """
     own_d = own_distance_m
     mate_d = mate_distances_m
@@ -210,7 +176,7 @@ def coordinated_pull(
         v[j] = acc
         v_min = min(v_min, acc)
         v_max = max(v_max, acc)
-    scale = -v_min if v_min < 0.0 else v_max - v_min  # eq7_scale, inline for numba
+    scale = eq7_scale(v_min, v_max)
     sx = 0.0
     sy = 0.0
     total = 0.0

@@ -7,7 +7,7 @@ displacement r_t:
 - pick G1 or G2 with probability 1/2;
 - G1 (mu = r_t, sigma1) gives distances below r_t, G2 (mu = r_t, sigma2) distances above: a draw on the
   wrong side of r_t is mirrored to "a value that has the same probability" on the right side, so a
-  sample is ``mu - sigma1 |z|`` or ``mu + sigma2 |z|`` with z standard normal (:func:`sample_distances`);
+  sample is ``mu - sigma1 |z|`` or ``mu + sigma2 |z|`` with z standard normal (:func:`half_gaussian`);
 - sigma1 = sigma2 while the target is seen (paper: "when the target is observed sigma1 would be equal
   to sigma2"); the experiments use sigma2 = mu, sigma1 = mu / 3;
 - Gaussian noise is added to the heading (:func:`predict`).
@@ -44,23 +44,6 @@ from numpy.typing import NDArray
 from fleet.grid import Grid, cast_ray_m, cell_index, fold_angle_rad
 
 
-def sample_distances(
-    mu_m: float, sigma1_m: float, sigma2_m: float, n: int, rng: np.random.Generator
-) -> NDArray[np.float64]:
-    """n draws from the paper's two half-Gaussians around ``mu_m`` (section 2.2.1, Figure 3).
-
-    Half of the draws (in expectation) come from G1 and lie at or below mu with scale sigma1, the rest
-    from G2 at or above mu with scale sigma2; each half is a mirrored, i.e. folded, Gaussian, so
-    ``E|draw - mu| = sigma * sqrt(2 / pi)`` on each side. One standard normal z per particle does both
-    jobs: the sign of z is the fair choice between G1 and G2 and is independent of |z|, so
-    ``mu + sigma2 z`` for z > 0 and ``mu + sigma1 z`` for z < 0 is exactly "pick G1 or G2 with
-    probability 1/2, then draw, mirroring a draw on the wrong side". :func:`predict` uses the same
-    formula (:func:`half_gaussian`).
-    """
-    z = rng.standard_normal(n)
-    return float(mu_m) + np.where(z > 0.0, float(sigma2_m), float(sigma1_m)) * z
-
-
 def predict(
     particles: NDArray[np.float64],
     mu_m: float,
@@ -74,7 +57,7 @@ def predict(
 
     ``particles`` is ``(N, 3)``: x_m, y_m, theta_rad, every one in a free cell of ``target_grid`` (the
     space the target can be in: blocked = not reachable free space). Each particle draws its distance
-    from :func:`sample_distances`' half-Gaussians, its heading gets N(0, heading_noise_rad^2) (wrapped
+    from the two half-Gaussians (:func:`half_gaussian`), its heading gets N(0, heading_noise_rad^2) (wrapped
     to [-pi, pi)), and it travels that distance (negative: backwards) along the new heading.
 
     Walls: a segment that stays inside its start cell, or a free convex block of cells, cannot cross
@@ -145,7 +128,16 @@ class SpeedEstimator:
 
 @numba.njit(cache=True)
 def half_gaussian(mu_m: float, sigma1_m: float, sigma2_m: float, z: float) -> float:
-    """The paper's two-half-Gaussian draw from one standard normal z (:func:`sample_distances`)."""
+    """The paper's two-half-Gaussian draw around ``mu_m`` from one standard normal z (section 2.2.1,
+    Figure 3).
+
+    Half of the draws (in expectation) come from G1 and lie at or below mu with scale sigma1, the rest
+    from G2 at or above mu with scale sigma2; each half is a mirrored, i.e. folded, Gaussian, so
+    ``E|draw - mu| = sigma * sqrt(2 / pi)`` on each side. One standard normal z per particle does both
+    jobs: the sign of z is the fair choice between G1 and G2 and is independent of |z|, so
+    ``mu + sigma2 z`` for z > 0 and ``mu + sigma1 z`` for z < 0 is exactly "pick G1 or G2 with
+    probability 1/2, then draw, mirroring a draw on the wrong side".
+    """
     return mu_m + (sigma2_m if z > 0.0 else sigma1_m) * z
 
 

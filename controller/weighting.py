@@ -16,10 +16,10 @@ choice, leaves every particle that hugs a wall alive for ever, and a map is then
 - Own footprint (:func:`own_footprint`): the profile *is* the laser scan, which also sees other robots
   and the target itself; where the target sensor's field of view is wider than the laser's (the paper's
   B1 narrows the laser to 120 degrees), the missing bearings are ray cast on the map.
-- A teammate's footprint (:func:`teammate_footprint`): rebuilt from its shared pose by casting
+- A teammate's footprint (:func:`teammate_footprints`): rebuilt from its shared pose by casting
   ``BrainParams.teammate_rays`` rays over its field of view on the map (DESIGN step 2), each stopped
-  at the first robot body it meets (:func:`teammate_footprints` with ``bodies_xy``: this robot and the
-  other teammates, discs of ``BrainParams.body_radius_m``). The teammate's real sensor stops there,
+  at the first robot body it meets (``bodies_xy``: this robot and the other teammates, discs of
+  ``BrainParams.body_radius_m``). The teammate's real sensor stops there,
   and a target standing behind a robot is not seen by it: cast on the map alone, the footprint ran
   through the body and wiped out the true hypothesis behind it (issue 11: most false "map cleared").
 
@@ -119,25 +119,6 @@ def own_footprint(
     )
 
 
-def teammate_footprint(
-    grid: Grid, x_m: float, y_m: float, theta_rad: float, fov_rad: float, range_m: float, rays: int
-) -> Footprint:
-    """A teammate's footprint from its shared pose: ``rays`` rays cast on the map across its field of view."""
-    inc = float(fov_rad) / (rays - 1)
-    rel = -0.5 * float(fov_rad) + inc * np.arange(rays)
-    ranges = cast_rays_unchecked(grid, float(x_m), float(y_m), theta_rad + rel, float(range_m))
-    return Footprint(
-        x_m=float(x_m),
-        y_m=float(y_m),
-        theta_rad=float(theta_rad),
-        half_fov_rad=0.5 * float(fov_rad),
-        range_m=float(range_m),
-        angle_min_rad=float(rel[0]),
-        angle_increment_rad=inc,
-        ranges_m=ranges,
-    )
-
-
 def teammate_footprints(
     grid: Grid,
     poses: list[tuple[float, float, float, float, float]],
@@ -145,7 +126,10 @@ def teammate_footprints(
     bodies_xy: NDArray[np.float64] | None = None,
     body_radius_m: float = 0.0,
 ) -> list[Footprint]:
-    """:func:`teammate_footprint` for several teammates (x, y, theta, fov, range) in one ray-casting call.
+    """Teammates' footprints from their shared poses (x, y, theta, fov, range), in one compiled call.
+
+    Each is ``rays`` rays cast on the map across the teammate's field of view, from ``-fov/2`` to
+    ``+fov/2`` of its heading.
 
     ``bodies_xy`` (k, 2), optional: robots known to stand in the way (this robot and the teammates, from
     their shared poses), discs of ``body_radius_m``; a ray stops at the first it meets, as the
@@ -217,13 +201,6 @@ def seen_by_any(
     )
     out = footprint_hits(x, y, params, ranges, nb, float(margin_m))
     return out.reshape(np.shape(x_m))
-
-
-def seen_by(
-    fp: Footprint, x_m: NDArray[np.float64], y_m: NDArray[np.float64], margin_m: float = 0.05
-) -> NDArray[np.bool_]:
-    """True where a point lies inside the footprint (:func:`seen_by_any` of one footprint)."""
-    return seen_by_any([fp], x_m, y_m, margin_m)
 
 
 def detection_xy(

@@ -6,9 +6,26 @@ import math
 
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 
-from controller.fields import FieldCache, compute_field
-from fleet.grid import Grid
+from controller.fields import FieldCache, MapField
+from fleet.grid import Grid, flood_fill
+
+
+def compute_field(
+    blocked: NDArray[np.bool_],
+    source_rc: tuple[int, int],
+    cell_m: float,
+    lookahead_m: float,
+    sight_range_m: float = 5.0,
+    sight_rays: int = 360,
+) -> MapField:
+    """A :class:`MapField` from ``source_rc`` (a free cell of ``~blocked``), as :class:`FieldCache` builds
+    one, on a grid with its origin at (0, 0); ``sight_range_m = 0``: no sight."""
+    sight = Grid(blocked, cell_m) if sight_range_m > 0 else None
+    return MapField(
+        source_rc, cell_m, lookahead_m, flood_fill(blocked, source_rc), sight, sight_range_m, sight_rays
+    )
 
 
 def ascii_grid(art: str) -> np.ndarray:

@@ -10,14 +10,13 @@ import math
 
 import numpy as np
 import pytest
+from numpy.typing import NDArray
+from test_controller_fields import compute_field
 
-from controller.fields import compute_field
 from controller.forces import (
     Force,
     coordinated_force,
-    eq5_force,
-    eq6_values,
-    eq7_magnitudes,
+    eq7_scale,
     single_robot_force,
     steer,
 )
@@ -26,6 +25,45 @@ from fleet.grid import Grid
 CELL = 0.25
 SIGMA = 3.0
 PEAK = 1.0 / (SIGMA * math.sqrt(2.0 * math.pi))  # 0.132981
+
+
+# The readable definitions of eqs. 5 to 7, which the compiled pass (controller.forces.coordinated_pull)
+# is held to.
+
+
+def eq5_force(distance_m: NDArray[np.float64], sigma_m: float) -> NDArray[np.float64]:
+    """Eq. 5: the Gaussian force magnitude at map distance ``distance_m`` (0 where infinite)."""
+    d = np.asarray(distance_m, dtype=np.float64)
+    return np.exp((-0.5 / (sigma_m * sigma_m)) * (d * d)) / (sigma_m * math.sqrt(2.0 * math.pi))
+
+
+def eq6_values(
+    own_distance_m: NDArray[np.float64],
+    mate_distances_m: NDArray[np.float64],
+    mate_priorities: NDArray[np.float64],
+    sigma_m: float,
+) -> NDArray[np.float64]:
+    """Eq. 6: V_n,j for the n particles, robot j (own) against the k teammates.
+
+    ``mate_distances_m`` is (k, n): Delta_i of each particle from teammate i; ``mate_priorities`` the w_i.
+    """
+    f_own = eq5_force(own_distance_m, sigma_m)
+    w = np.asarray(mate_priorities, dtype=np.float64)[:, None]
+    mine = mate_distances_m > own_distance_m[None, :]
+    terms = np.where(mine, -w * f_own[None, :], w * eq5_force(mate_distances_m, sigma_m))
+    return terms.sum(axis=0)
+
+
+def eq7_magnitudes(values: NDArray[np.float64], contrast: float) -> NDArray[np.float64]:
+    """Eq. 7 normalised (controller.forces' docstring): ``exp(-(contrast (V - V_min) / eq7_scale)^2)``."""
+    if values.size == 0:
+        return values.copy()
+    v_min = float(values.min())
+    scale = eq7_scale(v_min, float(values.max()))
+    if not scale > 0:
+        return np.ones_like(values)
+    z = contrast * (values - v_min) / scale
+    return np.exp(-z * z)
 
 
 def field_and_dirs(blocked, robot_rc, rows, cols):

@@ -8,9 +8,19 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numpy.typing import NDArray
 
-from controller.motion import SpeedEstimator, half_gaussian, predict, sample_distances
+from controller.motion import SpeedEstimator, half_gaussian, predict
 from fleet.grid import Grid, cast_rays, line_of_sight
+
+
+def sample_distances(
+    mu_m: float, sigma1_m: float, sigma2_m: float, n: int, rng: np.random.Generator
+) -> NDArray[np.float64]:
+    """n draws from the paper's two half-Gaussians around ``mu_m``: the array form of
+    :func:`controller.motion.half_gaussian`, which :func:`controller.motion.predict` draws with."""
+    z = rng.standard_normal(n)
+    return float(mu_m) + np.where(z > 0.0, float(sigma2_m), float(sigma1_m)) * z
 
 
 def test_half_gaussians_have_the_configured_sigma_each_side():

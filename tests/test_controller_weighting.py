@@ -9,17 +9,43 @@ import pytest
 from numpy.typing import NDArray
 
 from controller.weighting import (
+    Footprint,
     detection_xy,
     observation_log_likelihood,
     own_footprint,
-    seen_by,
     seen_by_any,
-    teammate_footprint,
     teammate_footprints,
 )
-from fleet.grid import Grid, cast_rays, cast_scan
+from fleet.grid import Grid, cast_rays, cast_rays_unchecked, cast_scan
 
 CELL = 0.1
+
+
+def teammate_footprint(
+    grid: Grid, x_m: float, y_m: float, theta_rad: float, fov_rad: float, range_m: float, rays: int
+) -> Footprint:
+    """A teammate's footprint from its shared pose, ``rays`` rays cast on the map across its field of
+    view one by one: the reference :func:`controller.weighting.teammate_footprints` is held to."""
+    inc = float(fov_rad) / (rays - 1)
+    rel = -0.5 * float(fov_rad) + inc * np.arange(rays)
+    ranges = cast_rays_unchecked(grid, float(x_m), float(y_m), theta_rad + rel, float(range_m))
+    return Footprint(
+        x_m=float(x_m),
+        y_m=float(y_m),
+        theta_rad=float(theta_rad),
+        half_fov_rad=0.5 * float(fov_rad),
+        range_m=float(range_m),
+        angle_min_rad=float(rel[0]),
+        angle_increment_rad=inc,
+        ranges_m=ranges,
+    )
+
+
+def seen_by(
+    footprint: Footprint, x_m: NDArray[np.float64], y_m: NDArray[np.float64], margin_m: float = 0.05
+) -> NDArray[np.bool_]:
+    """True where a point lies inside the footprint (:func:`controller.weighting.seen_by_any` of one)."""
+    return seen_by_any([footprint], x_m, y_m, margin_m)
 
 
 def room(wall: bool) -> Grid:
