@@ -71,7 +71,7 @@ from fleet.proc import (
     setup_logging,
 )
 from fleet.proto import fleet_pb2 as pb
-from fleet.seeds import Stream, rng_for
+from fleet.seeds import RngPurpose, rng_for
 
 MAP_TIMEOUT_S = 60.0
 TAPS_TIMEOUT_S = 15.0  # after the run, how long to wait for the recorder to leave before closing
@@ -400,7 +400,7 @@ class ControllerNode:
                 free,
                 self.params,
                 self.sensor_geometry(s),
-                rng_for(self.cfg.sim.seed, Stream.CONTROLLER, self.index),
+                rng_for(self.cfg.sim.seed, RngPurpose.CONTROLLER, self.index),
                 sight_grid=self.sight_grid,
             )
         result = self.brain.step(self.observation(s), self.teammates(tick, (s.odom.x_m, s.odom.y_m)))

@@ -4,8 +4,8 @@ Every stochastic function in the project takes a ``numpy.random.Generator``; the
 here, so a run is a pure function of its config and seed. Streams never overlap: each is a child of
 the run's ``SeedSequence`` with its own spawn key.
 
->>> a = rng_for(7, Stream.SIM_WORLD)
->>> b = rng_for(7, Stream.SIM_WORLD)
+>>> a = rng_for(7, RngPurpose.SIM_WORLD)
+>>> b = rng_for(7, RngPurpose.SIM_WORLD)
 >>> bool(a.random() == b.random())
 True
 """
@@ -17,7 +17,10 @@ from enum import IntEnum
 import numpy as np
 
 
-class Stream(IntEnum):
+class RngPurpose(IntEnum):
+    """What a generator of the run is for: the first number of its spawn key, so that two purposes never
+    draw from the same stream. The numbers are part of every recorded run: never renumber one."""
+
     SIM_WORLD = 0  # sensor noise, target behaviour
     SIM_STARTS = 1  # random start poses
     CONTROLLER = 2  # one per robot, indexed by the robot's position in the config
@@ -28,10 +31,14 @@ class Stream(IntEnum):
 def comms_rng(seed: int, tick: int, sender_index: int, receiver_index: int) -> np.random.Generator:
     """The generator of one share's fate: run ``seed``, ``tick``, the sender and the receiver (their
     positions in the config's robot list). The same draw on every run, whatever else happened."""
-    key = (int(Stream.COMMS), int(tick), int(sender_index), int(receiver_index))
+    key = (int(RngPurpose.COMMS), int(tick), int(sender_index), int(receiver_index))
     return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=key))
 
 
-def rng_for(seed: int, stream: Stream, index: int = 0) -> np.random.Generator:
-    """The generator of ``stream`` (and robot ``index``) for run ``seed``."""
-    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(stream), int(index))))
+def rng_for(seed: int, purpose: RngPurpose, index: int = 0) -> np.random.Generator:
+    """The generator for ``purpose`` (and robot ``index``) of run ``seed``."""
+    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(purpose), int(index))))
+
+
+# The old name, for fleet/tools/mapreport.py alone: it goes when the tools move to RngPurpose.
+Stream = RngPurpose

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from fleet.occupancy import Grid
 from fleet.proto import fleet_pb2 as pb
 
-M = TypeVar("M", bound=Message)
+MessageT = TypeVar("MessageT", bound=Message)  # the message class a decode returns an instance of
 
 # The leaf of each key (see fleet/keys.py) and the message it carries.
 MESSAGE_BY_LEAF: dict[str, type[Message]] = {
@@ -45,7 +45,7 @@ def message_type_for(relative_key: str) -> type[Message] | None:
     return MESSAGE_BY_LEAF.get(relative_key.rsplit("/", 1)[-1])
 
 
-def decode(cls: type[M], payload: bytes) -> M:
+def decode(cls: type[MessageT], payload: bytes) -> MessageT:
     """Parse ``payload`` as ``cls``; WireError if it is not one."""
     msg = cls()
     try:

@@ -13,7 +13,7 @@ import numpy as np
 
 from fleet.config import FleetConfig, PoseConfig
 from fleet.grid import Grid
-from fleet.seeds import Stream, rng_for
+from fleet.seeds import RngPurpose, rng_for
 from simserver.params import SimParams
 from simserver.starts import fair_target_start
 from simserver.world import Pose, World, random_poses
@@ -39,9 +39,9 @@ def build_world(
 
     The target's random start: with ``target.min_start_distance_m`` > 0 a fair start
     (:mod:`simserver.starts`: out of every roster robot's view and at least that far by map distance,
-    the paper's sections 5.3 and 5.4) from a stream of its own (``rng_target_start``, default the seed's
-    ``Stream.SIM_TARGET_START``), so it depends on the seed and the roster's starts only; otherwise the
-    next draw of ``rng_starts`` after the robots'. The target's wander goals come from a
+    the paper's sections 5.3 and 5.4) from a stream of its own (``rng_target_start``, default the
+    seed's ``RngPurpose.SIM_TARGET_START``), so it depends on the seed and the roster's starts only;
+    otherwise the next draw of ``rng_starts`` after the robots'. The target's wander goals come from a
     child of ``rng_world`` (:class:`simserver.world.World`), independent of the number of robots.
     """
     tgt = cfg.target
@@ -66,7 +66,7 @@ def build_world(
             target_start = _pose(tgt.start)
         elif tgt.min_start_distance_m > 0:
             if rng_target_start is None:
-                rng_target_start = rng_for(cfg.sim.seed, Stream.SIM_TARGET_START)
+                rng_target_start = rng_for(cfg.sim.seed, RngPurpose.SIM_TARGET_START)
             target_start = Pose(
                 *fair_target_start(
                     grid,

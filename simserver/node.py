@@ -67,8 +67,8 @@ from fleet.proc import (
     setup_logging,
 )
 from fleet.proto import fleet_pb2 as pb
-from fleet.seeds import Stream, rng_for
-from fleet.wire import M
+from fleet.seeds import RngPurpose, rng_for
+from fleet.wire import MessageT
 from simserver.build import build_world
 from simserver.stall import Stall
 from simserver.world import warm_up
@@ -106,7 +106,10 @@ class SimNode:
         info = resolve(load_map(cfg.map_path), cfg.map.exterior, cfg.map.unknown)
         self.map_payload = wire.encode_map(info.grid, kinds=info.kind)
         self.world = build_world(
-            cfg, info.grid, rng_for(cfg.sim.seed, Stream.SIM_WORLD), rng_for(cfg.sim.seed, Stream.SIM_STARTS)
+            cfg,
+            info.grid,
+            rng_for(cfg.sim.seed, RngPurpose.SIM_WORLD),
+            rng_for(cfg.sim.seed, RngPurpose.SIM_STARTS),
         )
         self.robot_ids = cfg.robot_ids
         self.inbox = Inbox()
@@ -172,7 +175,7 @@ class SimNode:
             return name
         return None
 
-    def _decode(self, cls: type[M], msg: Message) -> M | None:
+    def _decode(self, cls: type[MessageT], msg: Message) -> MessageT | None:
         """``msg`` as a ``cls``, or None: a payload that does not decode is counted and dropped."""
         try:
             return wire.decode(cls, msg.payload)

@@ -11,7 +11,7 @@ from conftest import CONFIGS
 from fleet.config import ConfigError, load_config
 from fleet.grid import Grid, flood_fill
 from fleet.maps import load_map
-from fleet.seeds import Stream, rng_for
+from fleet.seeds import RngPurpose, rng_for
 from simserver.build import build_world
 from simserver.params import BodyParams, FiducialParams
 from simserver.starts import fair_target_start, far_cells
@@ -26,7 +26,9 @@ def world_of(path, *sets: str) -> tuple[World, object]:
     cfg = load_config(path, list(sets))
     grid = load_map(cfg.map_path).grid
     seed = cfg.sim.seed
-    return build_world(cfg, grid, rng_for(seed, Stream.SIM_WORLD), rng_for(seed, Stream.SIM_STARTS)), cfg
+    return build_world(
+        cfg, grid, rng_for(seed, RngPurpose.SIM_WORLD), rng_for(seed, RngPurpose.SIM_STARTS)
+    ), cfg
 
 
 def map_distance_m(grid, a_xy, b_xy) -> float:
@@ -82,7 +84,7 @@ def test_the_target_start_and_goals_are_the_same_in_every_team_size():
 
 
 def test_a_fair_start_is_its_own_stream_and_changes_nothing_else():
-    """The fair start draws from Stream.SIM_TARGET_START: same seed, same start; without
+    """The fair start draws from RngPurpose.SIM_TARGET_START: same seed, same start; without
     min_start_distance_m the start is the old draw from the starts stream (existing configs unchanged)."""
     a, _ = world_of(B2, "target.min_start_distance_m=8")
     b, _ = world_of(B2, "target.min_start_distance_m=8", "sim.team_size=2")
@@ -115,7 +117,7 @@ def test_no_fair_start_is_a_clear_error():
     cfg = load_config(B1, ["target.min_start_distance_m=500"], check_map=False)
     grid = load_map(cfg.map_path).grid
     with pytest.raises(ValueError, match="500 m of map distance"):
-        build_world(cfg, grid, rng_for(1, Stream.SIM_WORLD), rng_for(1, Stream.SIM_STARTS))
+        build_world(cfg, grid, rng_for(1, RngPurpose.SIM_WORLD), rng_for(1, RngPurpose.SIM_STARTS))
 
 
 def test_a_start_always_in_view_gives_up_after_n_draws():
