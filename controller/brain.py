@@ -258,7 +258,7 @@ class Brain:
         self.grid = grid
         self.sight_grid = grid if sight_grid is None else sight_grid
         self.free = free
-        self.p = params
+        self.params = params
         self.sensors = sensors
         self.rng = rng
         self.target_grid = Grid(np.ascontiguousarray(~free), grid.cell_m, grid.origin_x_m, grid.origin_y_m)
@@ -277,7 +277,7 @@ class Brain:
         g = self.grid
 
         def exclude(x: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.bool_]:
-            return seen_by_any(footprints or [], x, y, self.p.footprint_margin_m)
+            return seen_by_any(footprints or [], x, y, self.params.footprint_margin_m)
 
         return uniform_particles(
             self._free_rows,
@@ -293,10 +293,10 @@ class Brain:
     # ------------------------------------------------------------------------------------------------
     def step(self, obs: Observation, teammates: Sequence[Teammate]) -> StepResult:
         """One tick: the paper's steps in order, one method each (module docstring)."""
-        mates = list(teammates) if self.p.comm_mode != "none" else []
+        mates = list(teammates) if self.params.comm_mode != "none" else []
         sightings = self._sightings(obs, mates)
         events = self._sighting_events(sightings)
-        if self.p.comm_mode == "particles":
+        if self.params.comm_mode == "particles":
             self._merge_shared(mates)
         self._predict(float(obs.dt_s))
         footprints = self._footprints(obs, mates)
@@ -313,7 +313,7 @@ class Brain:
 
     def _sightings(self, obs: Observation, mates: list[Teammate]) -> _Sightings:
         """The target as seen this tick by this robot (only the target's fiducial) and by the teammates."""
-        target_id = self.p.target_fiducial_id
+        target_id = self.params.target_fiducial_id
         own = [
             (
                 detection_xy(obs.x_m, obs.y_m, obs.theta_rad, d.range_m, d.bearing_rad),
@@ -333,12 +333,12 @@ class Brain:
 
     def _predict(self, dt_s: float) -> None:
         """Step 1, section 2.2.1: the motion model around r_t; sigma1 = sigma2 while the target is seen."""
-        p = self.p
+        params = self.params
         mu = self.speed.speed_mps * dt_s
-        sigma2 = p.sigma2_ratio * mu
-        sigma1 = sigma2 if self._seen_prev else p.sigma1_ratio * mu
+        sigma2 = params.sigma2_ratio * mu
+        sigma1 = sigma2 if self._seen_prev else params.sigma1_ratio * mu
         self.particles = predict(
-            self.particles, mu, sigma1, sigma2, p.heading_noise_rad, self.target_grid, self.rng
+            self.particles, mu, sigma1, sigma2, params.heading_noise_rad, self.target_grid, self.rng
         )
 
     def _footprints(self, obs: Observation, mates: list[Teammate]) -> list[Footprint]:
@@ -361,28 +361,28 @@ class Brain:
         poses = [(m.x_m, m.y_m, m.theta_rad, m.fov_rad, m.range_m) for m in mates]
         bodies = np.array([(obs.x_m, obs.y_m), *((m.x_m, m.y_m) for m in mates)], dtype=np.float64)
         mate_fps = teammate_footprints(
-            self.sight_grid, poses, self.p.teammate_rays, bodies, self.p.body_radius_m
+            self.sight_grid, poses, self.params.teammate_rays, bodies, self.params.body_radius_m
         )
         return [own, *mate_fps]
 
     def _negative_information(self, footprints: list[Footprint]) -> _Weights:
         """Step 2, section 2.2.2 case 1: a particle inside any footprint is eliminated (weight 0)."""
         xy = self.particles
-        alive = ~seen_by_any(footprints, xy[:, 0], xy[:, 1], self.p.footprint_margin_m)
+        alive = ~seen_by_any(footprints, xy[:, 0], xy[:, 1], self.params.footprint_margin_m)
         live = int(np.count_nonzero(alive))
         return _Weights(live=live, ess=float(live), weights=None, alive=alive)  # 0/1: ESS = survivors
 
     def _positive_information(self, sightings: _Sightings) -> _Weights:
         """Step 3, section 2.2.2 case 2: a Gaussian around each measured target position (and heading)."""
-        p = self.p
+        params = self.params
         log_w = np.zeros(self.particles.shape[0])
         position = np.zeros(self.particles.shape[0])  # the position terms alone, for ``support``
         for xy, heading in sightings.own:
-            at = observation_log_likelihood(self.particles, xy, p.obs_noise_m)
+            at = observation_log_likelihood(self.particles, xy, params.obs_noise_m)
             position += at
-            log_w += at + heading_log_likelihood(self.particles, heading, p.obs_heading_noise_rad)
+            log_w += at + heading_log_likelihood(self.particles, heading, params.obs_heading_noise_rad)
         for xy in sightings.mates:
-            at = observation_log_likelihood(self.particles, xy, p.obs_noise_m)
+            at = observation_log_likelihood(self.particles, xy, params.obs_noise_m)
             position += at
             log_w += at
         w = normalise_log_weights(log_w)
@@ -401,8 +401,8 @@ class Brain:
         if weights.live == 0:
             self.particles = self._uniform(n, footprints)
             return ["map_cleared"]
-        far = weights.support < math.exp(-0.5 * self.p.reseed_support_sigmas**2)
-        if weights.weights is not None and (weights.ess < self.p.reseed_min_ess or far):
+        far = weights.support < math.exp(-0.5 * self.params.reseed_support_sigmas**2)
+        if weights.weights is not None and (weights.ess < self.params.reseed_min_ess or far):
             self.particles = self._from_observation(n, sightings.own, sightings.mates)
         elif weights.weights is not None:
             self.particles = self.particles[systematic_resample(weights.weights, self.rng)]
@@ -423,9 +423,9 @@ class Brain:
 
     def _fields(self, obs: Observation, mates: list[Teammate]) -> _Pull:
         """Step 5, section 3: the force subset's map distances (flood fills) and pull directions."""
-        p = self.p
+        params = self.params
         n = self.particles.shape[0]
-        n_s = min(p.force_subset, n)
+        n_s = min(params.force_subset, n)
         subset = self.rng.choice(n, size=n_s, replace=False) if n_s < n else np.arange(n)
         sub_xy = self.particles[subset, :2]
         rows, cols = self.grid.cell_of(sub_xy[:, 0], sub_xy[:, 1])
@@ -434,7 +434,7 @@ class Brain:
         dirs = own_field.directions(self.grid, obs.x_m, obs.y_m, rows, cols)
         mate_d = prio = None
         if mates:
-            slack = p.teammate_fill_slack_steps
+            slack = params.teammate_fill_slack_steps
             mate_d = np.stack(
                 [self.fields.get(m.robot_id, m.x_m, m.y_m, slack).distance_m(rows, cols) for m in mates]
             )
@@ -444,23 +444,23 @@ class Brain:
 
     def _forces(self, pull: _Pull) -> Force:
         """Step 6, section 4: eq. 5 alone, or eqs. 6 to 8 with teammates."""
-        p = self.p
+        params = self.params
         if pull.mate_distances_m is not None and pull.mate_priorities is not None:
             return coordinated_force(
                 pull.own_distance_m,
                 pull.directions,
                 pull.mate_distances_m,
                 pull.mate_priorities,
-                p.sigma_m,
-                p.coordination_contrast,
+                params.sigma_m,
+                params.coordination_contrast,
             )
-        return single_robot_force(pull.own_distance_m, pull.directions, p.sigma_m)
+        return single_robot_force(pull.own_distance_m, pull.directions, params.sigma_m)
 
     def _plan(self, obs: Observation, force: Force) -> tuple[float, float]:
         """Step 7, section 3.2: section 6.2's heading inertia, then VFH+ turns the direction into (v, omega)."""
-        p = self.p
+        params = self.params
         g = self.sensors
-        sx, sy = steer(force, obs.theta_rad, p.inertia_weight)
+        sx, sy = steer(force, obs.theta_rad, params.inertia_weight)
         desired_deg = 90.0 + math.degrees(wrap_angle_rad(math.atan2(sy, sx) - obs.theta_rad))
         ranges, near_m = self._without_target(obs)
         bins = scan_to_bins(g.scan_angle_min_rad, g.scan_angle_increment_rad, ranges, g.scan_range_max_m)
@@ -471,9 +471,13 @@ class Brain:
             ddy = obs.y_m - self._last_pose[1]
             speed_now = (ddx * math.cos(obs.theta_rad) + ddy * math.sin(obs.theta_rad)) / dt
         self._last_pose = (obs.x_m, obs.y_m)
-        v, w = self.vfh.step(bins, desired_deg, p.lookahead_m, p.vfh_distance_epsilon_m, speed_now, dt)
-        if p.standoff_m > 0 and near_m is not None:
-            cap = p.max_speed_mps * min(1.0, max(0.0, (near_m - p.standoff_m) / max(p.standoff_slow_m, 1e-9)))
+        v, w = self.vfh.step(
+            bins, desired_deg, params.lookahead_m, params.vfh_distance_epsilon_m, speed_now, dt
+        )
+        if params.standoff_m > 0 and near_m is not None:
+            cap = params.max_speed_mps * min(
+                1.0, max(0.0, (near_m - params.standoff_m) / max(params.standoff_slow_m, 1e-9))
+            )
             if v > cap:
                 v = cap
                 self.vfh.last_speed_mps = cap
@@ -483,7 +487,7 @@ class Brain:
         """The scan with the beams on the target this robot sees taken out (no return: the target is
         what the pull aims at, not an obstacle to steer round), and the nearest such target's range
         (None when it sees none). See ``BrainParams.standoff_m``."""
-        target_id = self.p.target_fiducial_id
+        target_id = self.params.target_fiducial_id
         seen = [d for d in obs.detections if target_id is None or d.target_id == target_id]
         if not seen:
             return obs.scan_ranges_m, None
@@ -491,9 +495,9 @@ class Brain:
         ranges = np.array(obs.scan_ranges_m, dtype=np.float64)
         angles = g.scan_angle_min_rad + g.scan_angle_increment_rad * np.arange(ranges.size)
         for d in seen:
-            half = math.asin(min(1.0, (self.p.target_radius_m + 0.15) / max(d.range_m, 1e-6)))
+            half = math.asin(min(1.0, (self.params.target_radius_m + 0.15) / max(d.range_m, 1e-6)))
             on_it = np.abs(wrap_angle_rad(angles - d.bearing_rad)) <= half
-            ranges[on_it & (ranges < d.range_m + self.p.target_radius_m + 0.3)] = np.inf
+            ranges[on_it & (ranges < d.range_m + self.params.target_radius_m + 0.3)] = np.inf
         return ranges, min(d.range_m for d in seen)
 
     def _result(
@@ -508,7 +512,7 @@ class Brain:
         events: list[str],
     ) -> StepResult:
         """What to share (only what ``comm_mode`` needs), the cloud and the metrics."""
-        mode = self.p.comm_mode
+        mode = self.params.comm_mode
         own_xy = sightings.own[0][0] if sightings.own else None
         share = ShareOut(
             x_m=float(obs.x_m),
@@ -556,7 +560,7 @@ class Brain:
         self, n: int, own_obs: list[tuple[tuple[float, float], float]], mate_obs: list[tuple[float, float]]
     ) -> NDArray[np.float64]:
         """Redraw the cloud from the observation Gaussian (the cloud had almost nothing near the target)."""
-        p = self.p
+        params = self.params
         if own_obs:
             (cx, cy), heading = own_obs[0]
         else:
@@ -565,8 +569,8 @@ class Brain:
         out = np.empty((n, 3))
         todo = np.arange(n)
         for _ in range(10):
-            out[todo, 0] = cx + p.obs_noise_m * self.rng.standard_normal(todo.size)
-            out[todo, 1] = cy + p.obs_noise_m * self.rng.standard_normal(todo.size)
+            out[todo, 0] = cx + params.obs_noise_m * self.rng.standard_normal(todo.size)
+            out[todo, 1] = cy + params.obs_noise_m * self.rng.standard_normal(todo.size)
             todo = todo[~self.target_grid.is_free_xy(out[todo, 0], out[todo, 1])]
             if todo.size == 0:
                 break
@@ -579,5 +583,5 @@ class Brain:
         if heading is None:
             out[:, 2] = self.rng.uniform(-np.pi, np.pi, size=n)
         else:
-            out[:, 2] = wrap_angle_rad(heading) + p.obs_heading_noise_rad * self.rng.standard_normal(n)
+            out[:, 2] = wrap_angle_rad(heading) + params.obs_heading_noise_rad * self.rng.standard_normal(n)
         return out

@@ -59,13 +59,13 @@ class Coverage:
         self.free_cells = int(free.sum())
         self.seen_cells = 0
 
-    def mark(self, fp: Footprint) -> None:
+    def mark(self, footprint: Footprint) -> None:
         """Mark the free cells along the footprint's beams (within its field of view and range)."""
         g = self.grid
-        rel = fp.angle_min_rad + fp.angle_increment_rad * np.arange(fp.ranges_m.size)
-        keep = np.abs(rel) <= fp.half_fov_rad + 1e-9
-        reach = np.ascontiguousarray(np.minimum(fp.ranges_m[keep], fp.range_m))
-        angles = np.ascontiguousarray(fp.theta_rad + rel[keep])
+        rel = footprint.angle_min_rad + footprint.angle_increment_rad * np.arange(footprint.ranges_m.size)
+        keep = np.abs(rel) <= footprint.half_fov_rad + 1e-9
+        reach = np.ascontiguousarray(np.minimum(footprint.ranges_m[keep], footprint.range_m))
+        angles = np.ascontiguousarray(footprint.theta_rad + rel[keep])
         self.seen_cells += int(
             mark_beams(
                 seen=self.seen,
@@ -73,8 +73,8 @@ class Coverage:
                 cell_m=g.cell_m,
                 origin_x_m=g.origin_x_m,
                 origin_y_m=g.origin_y_m,
-                x_m=fp.x_m,
-                y_m=fp.y_m,
+                x_m=footprint.x_m,
+                y_m=footprint.y_m,
                 angles_rad=angles,
                 reach_m=reach,
                 step_cells=0.7,

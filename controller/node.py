@@ -123,7 +123,7 @@ class ControllerNode:
         self.grid: Grid | None = None
         self.sight_grid: Grid | None = None  # the simulator's map as it sent it (Brain's sight_grid)
         self.laser = cfg.sensors.laser
-        self.fid = cfg.sensors.fiducial
+        self.fiducial = cfg.sensors.fiducial
         self.step_wall_s = 0.0  # wall time spent in step(): decode, brain, encode, publish
         self.step_cpu_s = 0.0  # the same on this thread's CPU clock (what a step costs on a shared machine)
         self.realtime = cfg.sim.mode == "realtime"
@@ -151,8 +151,8 @@ class ControllerNode:
             scan_angle_min_rad=-0.5 * fov,
             scan_angle_increment_rad=fov / (self.laser.samples - 1),
             scan_range_max_m=self.laser.range_max_m,
-            fiducial_fov_rad=math.radians(self.fid.fov_deg),
-            fiducial_range_m=self.fid.range_max_m,
+            fiducial_fov_rad=math.radians(self.fiducial.fov_deg),
+            fiducial_range_m=self.fiducial.range_max_m,
         )
 
     def warm_up(self) -> None:
@@ -324,14 +324,14 @@ class ControllerNode:
             ]
         return out
 
-    def observation(self, s: pb.SensorFrame) -> Observation:
+    def observation(self, frame: pb.SensorFrame) -> Observation:
         return Observation(
-            tick=int(s.tick),
-            dt_s=float(s.dt_s),
-            x_m=s.odom.x_m,
-            y_m=s.odom.y_m,
-            theta_rad=s.odom.theta_rad,
-            scan_ranges_m=np.asarray(s.scan.ranges_m, dtype=np.float64),
+            tick=int(frame.tick),
+            dt_s=float(frame.dt_s),
+            x_m=frame.odom.x_m,
+            y_m=frame.odom.y_m,
+            theta_rad=frame.odom.theta_rad,
+            scan_ranges_m=np.asarray(frame.scan.ranges_m, dtype=np.float64),
             detections=tuple(
                 Detection(
                     target_id=f.fiducial_id,
@@ -339,19 +339,19 @@ class ControllerNode:
                     bearing_rad=f.bearing_rad,
                     heading_rad=f.heading_rad,
                 )
-                for f in s.fiducials
+                for f in frame.fiducials
             ),
         )
 
-    def sensor_geometry(self, s: pb.SensorFrame) -> SensorGeometry:
+    def sensor_geometry(self, frame: pb.SensorFrame) -> SensorGeometry:
         """The laser's geometry as the simulator reports it (fixed for a run), the fiducial finder's
         from the config."""
         return SensorGeometry(
-            scan_angle_min_rad=s.scan.angle_min_rad,
-            scan_angle_increment_rad=s.scan.angle_increment_rad,
-            scan_range_max_m=s.scan.range_max_m,
-            fiducial_fov_rad=math.radians(self.fid.fov_deg),
-            fiducial_range_m=self.fid.range_max_m,
+            scan_angle_min_rad=frame.scan.angle_min_rad,
+            scan_angle_increment_rad=frame.scan.angle_increment_rad,
+            scan_range_max_m=frame.scan.range_max_m,
+            fiducial_fov_rad=math.radians(self.fiducial.fov_deg),
+            fiducial_range_m=self.fiducial.range_max_m,
         )
 
     def teammates(self, tick: int, own_xy: tuple[float, float]) -> list[Teammate]:
@@ -381,8 +381,8 @@ class ControllerNode:
                     x_m=share.pose.x_m,
                     y_m=share.pose.y_m,
                     theta_rad=share.pose.theta_rad,
-                    fov_rad=math.radians(self.fid.fov_deg),
-                    range_m=self.fid.range_max_m,
+                    fov_rad=math.radians(self.fiducial.fov_deg),
+                    range_m=self.fiducial.range_max_m,
                     priority=self.priority[rid],
                     target_xy=(share.target_x_m, share.target_y_m) if share.target_seen else None,
                     particles_xy=particles,
@@ -391,22 +391,24 @@ class ControllerNode:
         return out
 
     def step(self, tick: int) -> None:
-        s = self.senses.pop(tick)
+        frame = self.senses.pop(tick)
         assert self.grid is not None
         if self.brain is None:
-            free = free_space(self.grid, np.array([[s.odom.x_m, s.odom.y_m]]))
+            free = free_space(self.grid, np.array([[frame.odom.x_m, frame.odom.y_m]]))
             self.brain = Brain(
                 self.grid,
                 free,
                 self.params,
-                self.sensor_geometry(s),
+                self.sensor_geometry(frame),
                 rng_for(self.cfg.sim.seed, RngPurpose.CONTROLLER, self.index),
                 sight_grid=self.sight_grid,
             )
-        result = self.brain.step(self.observation(s), self.teammates(tick, (s.odom.x_m, s.odom.y_m)))
+        result = self.brain.step(
+            self.observation(frame), self.teammates(tick, (frame.odom.x_m, frame.odom.y_m))
+        )
         for key in [k for k in self.shares if k[0] < delayed_tick(tick, self.comms)]:
             del self.shares[key]
-        stamp = int(s.stamp_ns)
+        stamp = int(frame.stamp_ns)
         for old in [t for t in self.sent if t <= tick - KEEP_TICKS]:
             del self.sent[old]
         if self.cfg.comms.mode != "none":

@@ -95,16 +95,19 @@ class VFHPlanner:
     """Player's VFH+ with its state (last binary histogram, last picked direction, last chosen speed)."""
 
     def __init__(self, params: BrainParams) -> None:
-        p = params
-        self.p = p
-        self.cell_m = p.vfh_cell_size_m
-        self.sector_deg = int(p.vfh_sector_angle_deg)
+        self.params = params
+        self.cell_m = params.vfh_cell_size_m
+        self.sector_deg = int(params.vfh_sector_angle_deg)
         self.hist_size = 360 // self.sector_deg
-        self.robot_radius_m = p.robot_radius_m
-        self.max_speed_mps = p.max_speed_mps
-        self.narrow_speed_mps = min(p.max_speed_mps, p.vfh_max_speed_narrow_opening_mps or p.max_speed_mps)
-        self.wide_speed_mps = min(p.max_speed_mps, p.vfh_max_speed_wide_opening_mps or p.max_speed_mps)
-        w = int(p.vfh_window_diameter)
+        self.robot_radius_m = params.robot_radius_m
+        self.max_speed_mps = params.max_speed_mps
+        self.narrow_speed_mps = min(
+            params.max_speed_mps, params.vfh_max_speed_narrow_opening_mps or params.max_speed_mps
+        )
+        self.wide_speed_mps = min(
+            params.max_speed_mps, params.vfh_max_speed_wide_opening_mps or params.max_speed_mps
+        )
+        w = int(params.vfh_window_diameter)
         c = w // 2
         # front half of the window, Player's y in [0, ceil(w/2)): forward offset >= 0
         xs, ys = np.meshgrid(np.arange(w), np.arange((w + 1) // 2), indexing="xy")
@@ -119,7 +122,7 @@ class VFHPlanner:
         a_mm = c * self.cell_m * 1000.0
         self._base_mag = (a_mm - self._dist_m * 1000.0) ** 4 / 1e8
         # Player: one table when the safety distance does not depend on speed, else 20
-        self._n_tables = 1 if p.vfh_safety_dist_0ms_m == p.vfh_safety_dist_1ms_m else 20
+        self._n_tables = 1 if params.vfh_safety_dist_0ms_m == params.vfh_safety_dist_1ms_m else 20
         self._tables = [self._sector_table(self._table_speed(k)) for k in range(self._n_tables)]
         self._sector_angles = np.arange(self.hist_size) * self.sector_deg
         self._hist = np.zeros(self.hist_size)
@@ -135,25 +138,27 @@ class VFHPlanner:
         return (k + 1) / self._n_tables * self.max_speed_mps
 
     def safety_dist_m(self, speed_mps: float) -> float:
-        p = self.p
+        params = self.params
         return max(
-            0.0, p.vfh_safety_dist_0ms_m + speed_mps * (p.vfh_safety_dist_1ms_m - p.vfh_safety_dist_0ms_m)
+            0.0,
+            params.vfh_safety_dist_0ms_m
+            + speed_mps * (params.vfh_safety_dist_1ms_m - params.vfh_safety_dist_0ms_m),
         )
 
     def max_turnrate_degps(self, speed_mps: float) -> float:
-        p = self.p
+        params = self.params
         return max(
             0.0,
-            p.vfh_max_turnrate_0ms_degps
-            - speed_mps * (p.vfh_max_turnrate_0ms_degps - p.vfh_max_turnrate_1ms_degps),
+            params.vfh_max_turnrate_0ms_degps
+            - speed_mps * (params.vfh_max_turnrate_0ms_degps - params.vfh_max_turnrate_1ms_degps),
         )
 
     def _cutoffs(self, speed_mps: float) -> tuple[float, float]:
-        p = self.p
-        low = p.vfh_free_space_cutoff_0ms - speed_mps * (
-            p.vfh_free_space_cutoff_0ms - p.vfh_free_space_cutoff_1ms
+        params = self.params
+        low = params.vfh_free_space_cutoff_0ms - speed_mps * (
+            params.vfh_free_space_cutoff_0ms - params.vfh_free_space_cutoff_1ms
         )
-        high = p.vfh_obs_cutoff_0ms - speed_mps * (p.vfh_obs_cutoff_0ms - p.vfh_obs_cutoff_1ms)
+        high = params.vfh_obs_cutoff_0ms - speed_mps * (params.vfh_obs_cutoff_0ms - params.vfh_obs_cutoff_1ms)
         return low, high
 
     def min_turning_radius_m(self, speed_mps: float) -> float:
@@ -162,7 +167,7 @@ class VFHPlanner:
             return 0.0
         if turn <= 0:
             return math.inf
-        return speed_mps / turn * self.p.vfh_min_turn_radius_safety_factor
+        return speed_mps / turn * self.params.vfh_min_turn_radius_safety_factor
 
     def _sector_table(self, speed_mps: float) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         """Per cell, the sectors ``lo .. hi`` (modulo the histogram) that the enlarged cell overlaps.
@@ -234,7 +239,7 @@ class VFHPlanner:
         self.last_picked_deg = picked
 
         # Player: on the first update, or after a long gap, a small step rather than a burst
-        incr = 0.01 if dt_s > 0.3 or dt_s < 0 else self.p.vfh_max_acceleration_mps2 * dt_s
+        incr = 0.01 if dt_s > 0.3 or dt_s < 0 else self.params.vfh_max_acceleration_mps2 * dt_s
         if self._cant_turn_to_goal(desired, goal_distance_m, goal_tolerance_m):
             incr = -incr
         chosen = min(self.last_speed_mps + incr, max_speed_for_picked)
@@ -301,7 +306,7 @@ class VFHPlanner:
                 cands.append((desired, self.wide_speed_mps))
         if not cands:
             return self.last_picked_deg, 0.0
-        u1, u2 = self.p.vfh_weight_desired_dir, self.p.vfh_weight_current_dir
+        u1, u2 = self.params.vfh_weight_desired_dir, self.params.vfh_weight_current_dir
         best = min(
             cands,
             key=lambda c: (

@@ -59,22 +59,22 @@ class Inbox:
     """A queue of :class:`Message` (or :class:`AliveEvent`) filled by subscriptions."""
 
     def __init__(self) -> None:
-        self._q: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
 
     def put(self, item: Any) -> None:
-        self._q.put(item)
+        self._queue.put(item)
 
     def get(self, timeout_s: float | None = None) -> Any | None:
         """The next item, or None after ``timeout_s`` seconds (None: wait forever)."""
         try:
-            return self._q.get(timeout=timeout_s)
+            return self._queue.get(timeout=timeout_s)
         except queue.Empty:
             return None
 
     def drain(self) -> Iterator[Any]:
         while True:
             try:
-                yield self._q.get_nowait()
+                yield self._queue.get_nowait()
             except queue.Empty:
                 return
 
@@ -435,36 +435,36 @@ class MemoryBus:
     """An in-process :class:`Bus` for tests; several MemoryBus share one :class:`MemoryNetwork`."""
 
     def __init__(self, network: MemoryNetwork) -> None:
-        self.net = network
+        self.network = network
         self._tokens: list[str] = []
         self.closed = False
 
     def publish(self, key: str, payload: bytes) -> None:
-        self.net.deliver(Message(key, bytes(payload)))
+        self.network.deliver(Message(key, bytes(payload)))
 
     def matched(self, key: str) -> bool:
-        return self.net.has_subscriber(key)
+        return self.network.has_subscriber(key)
 
     def subscribe(self, key_expr: str, inbox: Inbox) -> None:
-        self.net.add_sub(key_expr, inbox)
+        self.network.add_sub(key_expr, inbox)
 
     def declare_alive(self, key: str) -> None:
         self._tokens.append(key)
-        self.net.set_alive(key, True)
+        self.network.set_alive(key, True)
 
     def watch_alive(self, key_expr: str, inbox: Inbox) -> None:
-        self.net.add_watch(key_expr, inbox)
+        self.network.add_watch(key_expr, inbox)
 
     def alive_now(self, key_expr: str, timeout_s: float = 2.0) -> set[str]:
-        return {k for k in self.net.alive if _match(key_expr, k)}
+        return {k for k in self.network.alive if _match(key_expr, k)}
 
     def serve(self, key: str, reply: Callable[[], bytes]) -> None:
-        self.net.queryables[key] = reply
+        self.network.queryables[key] = reply
 
     def query(self, key: str, timeout_s: float) -> bytes | None:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
-            fn = self.net.queryables.get(key)
+            fn = self.network.queryables.get(key)
             if fn is not None:
                 return fn()
             time.sleep(0.01)
@@ -474,7 +474,7 @@ class MemoryBus:
         if not self.closed:
             self.closed = True
             for key in self._tokens:
-                self.net.set_alive(key, False)
+                self.network.set_alive(key, False)
 
     def __enter__(self) -> MemoryBus:
         return self
