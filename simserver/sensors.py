@@ -39,14 +39,19 @@ from simserver.params import FiducialParams, LaserParams
 
 @dataclass(frozen=True, eq=False)
 class BodyArrays:
-    """The bodies of the world as :mod:`simserver.geometry` wants them (see there)."""
+    """The bodies of the world as :mod:`simserver.geometry` wants them (see there), one row per body.
+
+    ``pose`` (x, y, theta), ``kind`` (``RECT`` or ``DISC``), the footprint's centre ``offset_m`` ahead of
+    the pose, its ``half_length_m`` and ``half_width_m`` (a disc: its radius in both), its circumscribed
+    ``radius_m`` about the pose, and whether it is ``present``.
+    """
 
     pose: NDArray[np.float64]
     kind: NDArray[np.int64]
-    off: NDArray[np.float64]
-    hx: NDArray[np.float64]
-    hy: NDArray[np.float64]
-    rad: NDArray[np.float64]
+    offset_m: NDArray[np.float64]
+    half_length_m: NDArray[np.float64]
+    half_width_m: NDArray[np.float64]
+    radius_m: NDArray[np.float64]
     present: NDArray[np.bool_]
 
     def as_tuple(
@@ -60,8 +65,17 @@ class BodyArrays:
         NDArray[np.float64],
         NDArray[np.bool_],
     ]:
-        """``(pose, kind, off, hx, hy, rad, present)``: the bodies as one argument of a compiled loop."""
-        return self.pose, self.kind, self.off, self.hx, self.hy, self.rad, self.present
+        """The bodies as one argument of a compiled loop, in :mod:`simserver.geometry`'s order and names:
+        ``(pose, kind, off, hx, hy, rad, present)``."""
+        return (
+            self.pose,
+            self.kind,
+            self.offset_m,
+            self.half_length_m,
+            self.half_width_m,
+            self.radius_m,
+            self.present,
+        )
 
 
 def _hit_bodies(bodies, ox, oy, angle, owner, ranges):
