@@ -23,8 +23,9 @@ Read the modules in the paper's order; each is one step of a tick and is tested 
 - ``warmup``: one real step on a tiny world, so that a process compiles before its first tick.
 - ``bench``: ``python -m controller.bench``, the step's timing.
 
-Where numpy measured too slow, a step's loop is compiled with numba and lives beside the step in its
-module (each module's docstring gives the measurement). ``node.py`` (the process: zenoh in, brain,
-zenoh out) is the only module that does I/O. Everything else is pure: numpy arrays in and out, every
-random draw from the ``numpy.random.Generator`` passed in.
+Where a step is a loop over particles, cells or beams that numpy would run as many array passes, the
+loop is compiled with numba and lives beside the step in its module (each module's docstring says
+which). ``node.py`` (the process: zenoh in, brain, zenoh out) is the only module that does I/O.
+Everything else is pure: numpy arrays in and out, every random draw from the
+``numpy.random.Generator`` passed in.
 """

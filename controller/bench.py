@@ -1,8 +1,8 @@
-"""Benchmark of one brain step (issue 3): ``python -m controller.bench --json``.
+"""Benchmark of one brain step: ``python -m controller.bench --json``.
 
 :func:`bench_controller` times :meth:`controller.brain.Brain.step` for robot 0 of a team of R robots
 (so R - 1 teammates in comms mode ``pose``: their footprints, observations and fills) with P particles,
-on a planning grid, and returns the issue's JSON object::
+on a planning grid, and returns one JSON object::
 
     {"controller": {"map": NAME, "cells": N, "cases": [{"robots": R, "particles": P,
                                                          "median_ms": ..., "p95_ms": ...}, ...]}}

@@ -1,7 +1,8 @@
 """The searcher's brain: one tick of the paper's method, pure and I/O-free.
 
-:class:`Brain` holds one robot's particle cloud over the target's pose and, per tick, runs DESIGN's seven
-steps, each a module of this package (read them in this order, it is the paper's):
+:class:`Brain` holds one robot's particle cloud over the target's pose and, per tick, runs the seven
+steps of ``docs/architecture.md``, "The searcher's brain", each a module of this package (read them in
+this order, it is the paper's):
 
 1. ``motion``: predict, section 2.2.1: every particle moves by a draw from the two half-Gaussians
    around r_t, with heading noise, stopped at the last free point before a wall.
@@ -234,10 +235,10 @@ class Brain:
     ``grid``). The footprints this robot cannot take from its own scan, its teammates' above all, are
     ray cast on it, so that the footprint it models for a teammate is what that teammate's sensor saw.
     On the planning grid a model misses part of it: downsampling keeps thin walls closed by growing
-    them, so a fan of rays past a wall's end stops at the grown cell. Over 300 random poses in B1 the
-    model on the 15 cm grid missed a median 2.6 % of the cells the robot's own scan saw (up to 62 %,
-    beside a wall's end), on the 5 cm map 0 % (at most 1 %); the particles a teammate's sensor cleared
-    stayed in this robot's cloud, and in ``particles`` mode came back to the teammate in the next share.
+    them, so a fan of rays past a wall's end stops at the grown cell (over random poses in B1, a median
+    2.6 % of the cells the robot's own scan saw, up to 62 % beside a wall's end, against at most 1 % on
+    the 5 cm map). The particles a teammate's sensor cleared would stay in this robot's cloud, and in
+    ``particles`` mode come back to the teammate in the next share.
     """
 
     def __init__(

@@ -144,7 +144,7 @@ class MapField:
 
 
 class FieldCache:
-    """Flood fills per robot, reused until the robot's cell changes (section 3.1, DESIGN step 5).
+    """Flood fills per robot, reused until the robot's cell changes (section 3.1; the brain's step 5).
 
     ``free`` is where the fill may go: the reachable free space.
     """

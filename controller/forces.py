@@ -15,19 +15,20 @@ to it than to any teammate, in *map* distance (Figure 9), and a cloud between tw
 from both sides (Figure 8b). Eq. 7 turns V into a positive magnitude, ``F_n,j = exp(-(V - V_min)^2)``,
 and eq. 8 sums the vectors.
 
-Eq. 7 as printed is not scale-free (DESIGN): V is a sum of eq. 5 values, at most 1/(sigma sqrt(2 pi))
-each, so with sigma = 3 m V spans about +-0.13 and every exp(-(V - V_min)^2) lies within 2 % of 1: each
-robot would feel the whole cloud, uncoordinated. Eq. 7 is therefore normalised here before the
-exponential, by the depth of this robot's most desirable particle (:func:`eq7_scale`):
+Eq. 7 as printed is not scale-free (``docs/architecture.md``, "The searcher's brain"): V is a sum of
+eq. 5 values, at most 1/(sigma sqrt(2 pi)) each, so with sigma = 3 m V spans about +-0.13 and every
+exp(-(V - V_min)^2) lies within 2 % of 1: each robot would feel the whole cloud, uncoordinated. Eq. 7
+is therefore normalised here before the exponential, by the depth of this robot's most desirable
+particle (:func:`eq7_scale`):
 ``F_n,j = exp(-(kappa (V_n - V_min) / |V_min|)^2)``, with kappa = ``coordination_contrast``.
 The sign of V is the allocation of section 4 ("each robot selects a subset of its particle cloud to
 visit, and ignores the rest"): negative for this robot's particles (nearer to it than to any teammate),
 positive for a teammate's, and near 0 for particles far from everyone. So the most desirable particle
 pulls with 1, this robot's own particles by how near they are, a far particle nobody is near (V ~ 0)
 with e^-kappa^2, like eq. 5's fall-off, and a teammate's with less still. (Normalised by the spread
-V_max - V_min instead, a far particle sat mid-way between the two robots' particles and pulled with
-e^-1: the bulk of an unsearched cloud then outweighed a robot's own near particles, and every robot of
-the team headed for the same bulk; ``tests/test_controller_forces.py`` holds that case.) When this
+V_max - V_min instead, a far particle would sit mid-way between the two robots' particles and pull with
+e^-1: the bulk of an unsearched cloud would outweigh a robot's own near particles, and every robot of
+the team would head for the same bulk; ``tests/test_controller_forces.py`` holds that case.) When this
 robot has no particle of its own (V_min >= 0) the spread ranks the least contested ones instead; if
 all V are equal, all magnitudes are 1.
 
@@ -38,8 +39,8 @@ every particle pulls the same way, near 0 when two clouds balance). The sum is s
 exactly Figure 16's case: between two clouds of nearly equal pull the heading wins and the robot
 finishes the cloud it was heading for instead of turning back and forth.
 
-Eqs. 6 to 8 run in one compiled pass (:func:`coordinated_pull`, numba): as some twenty small numpy
-operations over the force subset they took 35 to 65 us a tick.
+Eqs. 6 to 8 run in one compiled pass over the force subset (:func:`coordinated_pull`, numba), where
+numpy would make some twenty small array operations of it every tick.
 """
 
 from __future__ import annotations

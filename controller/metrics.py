@@ -1,4 +1,4 @@
-"""Per-tick measures of the search, for the recorder (issue: "per-tick metrics").
+"""Per-tick measures of the search, for the recorder.
 
 - Entropy of the cloud on the grid (section 3: the searchers "should try to decrease the entropy of the
   probability distribution over target locations"): the particles binned into planning-grid cells,
@@ -10,9 +10,9 @@
   cells passed (a step under a cell's width cannot jump a cell along the beam; a cell the beam only clips
   at a corner may be missed, and the next tick's beams, a few centimetres on, catch it).
 
-Both are compiled loops (numba): in numpy the entropy histogram (``np.bincount`` over the 59,000 cells
-of the 467 x 127 grid, then a scan of them) took 130 us, and the coverage rasterisation 175 us *per
-footprint*.
+Both are compiled loops (numba): the entropy counts the particles into a scratch array and reads back
+only the cells they are in, never the whole grid (:func:`grid_entropy`), and the coverage walks each
+beam in one pass (:func:`mark_beams`).
 """
 
 from __future__ import annotations

@@ -24,12 +24,8 @@ prior is the target's top speed (``BrainParams.prior_speed_mps``).
 
 The arithmetic runs in one compiled loop (numba, ``cache=True``), :func:`advance_particles`, which
 also walks the grid for the segments that may meet a wall (:func:`fleet.grid.cast_ray_m`, the ray
-casts' own traversal). Measured on the 467 x 127 grid (b2_tasc at 0.15 m) with 4000 particles, the
-numpy version it replaced (two normal draws, then about twenty array passes: noise, wrap, cos, sin,
-cell tests before and after, the ray casts' gathers and scatters) took 350 to 570 us of the brain's
-1 ms budget. (Until the walls' part joined it, the risky segments went to a separate cast, each to the
-longest one's length, and a second loop; the stops are the same to the bit, since a hit beyond a
-segment's end stops nothing either way.)
+casts' own traversal): one pass over the particles, from the noise to the wall stops, instead of some
+twenty array passes in numpy.
 """
 
 from __future__ import annotations

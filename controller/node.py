@@ -1,9 +1,10 @@
 """One searcher's process: decode, call the brain, encode.
 
-The loop of DESIGN's lockstep: on ``sense(k)`` the controller also waits for ``share(k-1)`` from every
-teammate of the config (none in comms mode ``none``: a robot then knows no teammate) that is not
-lost, for as long as it takes, runs one :meth:`controller.brain.Brain.step`, and publishes ``share(k)``, ``cloud(k)`` and
-``cmd(k)``, in that order. Its inputs at tick k are exactly ``sense(k)`` and the teammates'
+The controller's side of the lockstep (``docs/architecture.md``, "Time: lockstep and real time"): on
+``sense(k)`` the controller also waits for ``share(k-1)`` from every teammate of the config (none in
+comms mode ``none``: a robot then knows no teammate) that is not lost, for as long as it takes, runs
+one :meth:`controller.brain.Brain.step`, and publishes ``share(k)``, ``cloud(k)`` and ``cmd(k)``, in
+that order. Its inputs at tick k are exactly ``sense(k)`` and the teammates'
 ``share(k-1)`` whatever the timing, which is what makes a lockstep run deterministic. A teammate whose
 liveliness token goes away stays in the wait set (a link that dropped comes back; a process that died
 is the launcher's to report).

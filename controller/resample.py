@@ -10,8 +10,8 @@ exactly N w_i and a zero-weight particle is never taken. Vectorised as one ``sea
 The brain resamples every tick whose weights are not all equal (negative information always leaves 0/1
 weights, so this is cheap, and a cleared particle must not survive to attract the robot); the metrics
 report the effective sample size before resampling. With 0/1 weights :func:`resample_survivors` does
-the same in one compiled pass (numba), gathering the particles too: in numpy (weights, cumulative
-sum, search, gather) it took 60 us for 4000 particles.
+the same in one compiled pass (numba), gathering the particles too, with no weights, cumulative sum or
+search.
 
 If every particle has been eliminated, the target is not anywhere the cloud thought it could be: the
 searchers have cleared the map (the paper's A2 run with no target). :func:`uniform_particles` respawns

@@ -41,8 +41,8 @@ moves with the robot, the driver's "within twice distance_epsilon of the goal: h
 stop-at-goal case are left out (they would halve the speed for ever).
 
 Steps 1, 2 and the limits of step 4 run in one compiled pass over the window's cells
-(:func:`vfh_histogram`, numba): as a dense (cells x sectors) numpy product plus the turning-circle
-masks they took 150 us a tick.
+(:func:`vfh_histogram`, numba), each cell adding to the few sectors it overlaps rather than a dense
+(cells x sectors) product.
 """
 
 from __future__ import annotations

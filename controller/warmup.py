@@ -1,4 +1,6 @@
-"""Compile before the first tick: real brain steps on a tiny world (DESIGN, the searcher's process).
+"""Compile before the first tick: real brain steps on a tiny world.
+
+The searcher's process (``docs/architecture.md``, "Processes") runs them before it joins the run.
 
 The brain's loops are numba kernels (each beside its paper step; ``cache=True``). numba compiles a
 kernel for the exact types of its arguments on the first call that uses them, 2 to 3 s for the lot on

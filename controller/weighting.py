@@ -17,11 +17,11 @@ choice, leaves every particle that hugs a wall alive for ever, and a map is then
   and the target itself; where the target sensor's field of view is wider than the laser's (the paper's
   B1 narrows the laser to 120 degrees), the missing bearings are ray cast on the map.
 - A teammate's footprint (:func:`teammate_footprints`): rebuilt from its shared pose by casting
-  ``BrainParams.teammate_rays`` rays over its field of view on the map (DESIGN step 2), each stopped
+  ``BrainParams.teammate_rays`` rays over its field of view on the map (the brain's step 2), each stopped
   at the first robot body it meets (``bodies_xy``: this robot and the other teammates, discs of
-  ``BrainParams.body_radius_m``). The teammate's real sensor stops there,
-  and a target standing behind a robot is not seen by it: cast on the map alone, the footprint ran
-  through the body and wiped out the true hypothesis behind it (issue 11: most false "map cleared").
+  ``BrainParams.body_radius_m``). The teammate's real sensor stops there, and a target standing behind
+  a robot is not seen by it: cast on the map alone, the footprint would run through the body and wipe
+  out the true hypothesis behind it, a false "map cleared".
 
 Case 2, positive information (Figure 5b): the target was detected, by this robot or a teammate, and the
 particles are reweighted by factored sampling (Isard & Blake) with a Gaussian around the measured
@@ -32,8 +32,8 @@ zeroing particles next to it would fight the Gaussian (the paper lists the two c
 Weights are handled as log-weights (``-inf`` for an eliminated particle) so that a sharp Gaussian far
 from the cloud degrades to "all equally unlikely" rather than underflowing to zero.
 
-The footprint test is one compiled pass over the points (:func:`footprint_hits`, numba): in numpy
-(arctan2, hypot, a beam lookup per footprint) four footprints over 4000 particles took 170 us.
+The footprint test is one compiled pass over the points (:func:`footprint_hits`, numba): per point and
+footprint a squared-distance test, and only for a point in range its bearing and beam lookup.
 """
 
 from __future__ import annotations

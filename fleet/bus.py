@@ -1,7 +1,8 @@
 """The transport seam: a small pub/sub ``Bus`` with a zenoh implementation and an in-memory one.
 
 Every process of a fleet talks through a :class:`Bus`. :class:`ZenohBus` is the real one: a zenoh
-**client** session of the run's router (DESIGN: processes are clients, never peers), with
+**client** session of the run's router (processes are clients, never peers: ``docs/architecture.md``,
+"Processes"), with
 
 - publishers declared once per key (``publish``), and a matching check (``matched``) so a sender can
   wait until a subscriber is there instead of sleeping;
@@ -145,7 +146,7 @@ def router_config(
     conf.insert_json5("connect/endpoints", "[]")
     _common(conf)
     # A router opens only after waiting this long for peers to scout (500 ms by default); with
-    # scouting off there is no one to wait for, and the wait was a quarter of a short trial's start.
+    # scouting off there is no one to wait for, and the wait would be a quarter of a short trial's start.
     conf.insert_json5("scouting/delay", "0")
     if security is not None:
         if security.dictionary_file is not None:

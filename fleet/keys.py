@@ -1,8 +1,9 @@
 """The fleet's zenoh key space, built in one place.
 
 Every key of a run lives under ``fleet/<run_id>/`` so several runs can share one zenoh network
-(DESIGN, "Key space and messages"). Nobody else in the project writes a key string: processes ask a
-:class:`Keys` for the key they need, and the recorder names MCAP channels by :meth:`Keys.relative`.
+(``docs/architecture.md``, "Key space and messages"). Nobody else in the project writes a key string:
+processes ask a :class:`Keys` for the key they need, and the recorder names MCAP channels by
+:meth:`Keys.relative`.
 
 >>> k = Keys("demo")
 >>> k.sense("r1")

@@ -69,9 +69,8 @@ def child_env(env: Mapping[str, str]) -> dict[str, str]:
     and numpy's BLAS on one thread unless ``env`` says otherwise (:data:`BLAS_THREADS`).
 
     numpy's OpenBLAS starts a thread per core when numpy is imported; a fleet's R + 2 processes share
-    the cores already, and no process makes a matrix product big enough to split. With one thread a
-    process alone imports numpy and numba in about 0.12 s less CPU; in a starting fleet, whose cores
-    are busy anyway, the saving measured smaller (about 0.1 s of CPU over all of a 4-robot fleet).
+    the cores already, and no process makes a matrix product big enough to split; with one thread a
+    process also imports numpy and numba with less CPU.
     """
     rest = [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p and p != CODE_ROOT]
     return {BLAS_THREADS: "1", **env, "PYTHONPATH": os.pathsep.join([CODE_ROOT, *rest])}

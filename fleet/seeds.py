@@ -1,4 +1,6 @@
-"""Random generators derived from the run seed, one per process and purpose (DESIGN, "Time").
+"""Random generators derived from the run seed, one per process and purpose.
+
+See ``docs/architecture.md``, "Time: lockstep and real time".
 
 Every stochastic function in the project takes a ``numpy.random.Generator``; the generators come from
 here, so a run is a pure function of its config and seed. Streams never overlap: each is a child of

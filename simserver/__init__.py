@@ -1,4 +1,6 @@
-"""The simulated world of a fleet run: a Stage-like 2D simulator (paper section 5; DESIGN, "The simulator").
+"""The simulated world of a fleet run: a Stage-like 2D simulator.
+
+Paper section 5; ``docs/architecture.md``, "The simulator".
 
 Pure cores, no network, no clock:
 

@@ -1,8 +1,8 @@
 """Benchmark of the simulator core alone: simulated seconds per wall second of World.sense + World.step.
 
-DESIGN's performance budget: with 4 laser Pioneers on hospital_section, Stage 4.3 headless runs about
-150x real time (1 robot 460x, 40 robots 15x); the simulator must be at least 200x with 4 robots and
-faster than Stage at every team size. Usage::
+The performance budget (``docs/architecture.md``, "Performance budget"): with 4 laser Pioneers on
+hospital_section, Stage 4.3 headless runs about 150x real time (1 robot 460x, 40 robots 15x); the
+simulator must be at least 200x with 4 robots and faster than Stage at every team size. Usage::
 
     from simserver.bench import bench_sim
     rows = bench_sim(grid, (1, 4, 16, 40), seconds_sim=60.0, rng=np.random.default_rng(0), map_name="hospital_section")
@@ -111,7 +111,8 @@ def bench_sim(
     return rows
 
 
-STAGE_RTF = {1: 460.0, 4: 150.0, 40: 15.0}  # DESIGN: Stage 4.3 headless, laser Pioneers, hospital_section
+# the performance budget's Stage figures: Stage 4.3 headless, laser Pioneers, hospital_section
+STAGE_RTF = {1: 460.0, 4: 150.0, 40: 15.0}
 
 
 def table(rows: Sequence[dict[str, dict[str, object]]]) -> str:

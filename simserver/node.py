@@ -1,6 +1,7 @@
 """The simulator process: the world's clock and every robot's sensors, on the bus.
 
-A thin loop around :class:`simserver.world.World` (DESIGN, "Time: lockstep and real time"):
+A thin loop around :class:`simserver.world.World` (``docs/architecture.md``, "Time: lockstep and real
+time"):
 
 lockstep (default)
     wait until every controller and the recorder have declared their liveliness tokens and every

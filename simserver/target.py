@@ -1,4 +1,4 @@
-"""The target's behaviours: the paper's intruder and the issue's evader, scripted and absent targets.
+"""The target's behaviours: the paper's intruder, an evader, scripted and absent targets.
 
 Paper section 5.3: "From a random start position, the intruder chooses a random location on the map
 as a goal point and heads toward that location while avoiding obstacles ... After a fixed interval of
@@ -20,14 +20,14 @@ time, a new goal location is selected." (5.4: it moves at 0.3 m/s.) Here:
 - Searchers are obstacles to it, as Stage's robots were to the paper's intruder driving with VFH: it
   does not drive into a searcher whose centre is within ``avoid_m`` and in the lane its body would
   sweep on this leg: ahead of it, and less than ``radius_m`` + ``searcher_reach_m`` (the Pioneer's
-  half-diagonal) + ``clearance_m`` (0.62 m) from the segment to its aim point (it stops and may turn). A searcher it
-  passes abeam does not hold it: with a cone of 60 degrees instead of the lane, a searcher 1 m off at
-  61 degrees held the target in a B1 corridor for 10 s, the path round the searcher's disc never
-  leaving the cone. Once held up for ``stuck_s`` (pushed against a body or waiting
-  for one ahead) it plans a new random goal with every searcher's own side of a disc of ``avoid_m``,
-  and the whole of a disc of the lane width, blocked (:meth:`TargetMover._blocked_around`), so it
-  turns away and goes round or back instead of pressing on (when the discs leave it nowhere to
-  go, it plans without them). ``held_by`` names the searcher that held it up this tick.
+  half-diagonal) + ``clearance_m`` (0.62 m) from the segment to its aim point (it stops and may
+  turn). A searcher it passes abeam does not hold it, which a cone ahead would not ensure: the path
+  round a searcher's disc can keep that searcher just inside a cone's edge for many seconds. Once held
+  up for ``stuck_s`` (pushed against a body or waiting for one ahead) it plans a new random goal with
+  every searcher's own side of a disc of ``avoid_m``, and the whole of a disc of the lane width,
+  blocked (:meth:`TargetMover._blocked_around`), so it turns away and goes round or back instead of
+  pressing on (when the discs leave it nowhere to go, it plans without them). ``held_by`` names the
+  searcher that held it up this tick.
 - Evade: while it sees searchers, every ``replan_interval_s`` its goal becomes the cell within
   ``evade_horizon_m`` of its own map distance that maximises the map distance from the nearest seen
   searcher (ties: the nearest such cell), i.e. it runs away along free space, around corners.
@@ -204,9 +204,8 @@ class TargetMover:
         is nearer that searcher than the target at (x_m, y_m): a searcher closer than ``avoid_m`` blocks
         its own side, never the cells round the target, so the target always has a way to back off.
         Every cell within the lane width (0.62 m) of a searcher is blocked too, whichever side: a path
-        that squeezed past nearer than that was one the target would be held on (a B1 trial: in a 1 m
-        door, a searcher 0.93 m off beside the door's far side, the path out ran 0.48 m from it, and
-        the target stood in the door for 26 s)."""
+        that squeezes past nearer than that is one the target would be held on (in a 1 m door, say,
+        with a searcher beside the door's far side)."""
         assert self.plan is not None
         plan = self.plan
         blocked = plan.blocked.copy()

@@ -1,7 +1,7 @@
 """The simulated world: Pioneer-3DX searchers, the target, their sensors, one tick at a time.
 
-This is the pure core of the simulator server (DESIGN, "The simulator"; paper section 5): no clock, no
-network. ``simserver/node.py`` owns the loop and calls, for tick k::
+This is the pure core of the simulator server (``docs/architecture.md``, "The simulator"; paper
+section 5): no clock, no network. ``simserver/node.py`` owns the loop and calls, for tick k::
 
     frames = world.sense()           # what every robot perceives at tick k
     ...                              # publish, collect each robot's (v, w) for tick k
@@ -13,8 +13,9 @@ poses, see simserver.geometry):
 
 - commanded ``(v, w)`` clamped to ``+-v_max_mps`` / ``+-w_max_radps`` (a non-finite command holds still
   and is reported), then reached at most at ``accel_mps2`` / ``alpha_radps2``: the velocity used over a
-  tick moves from the previous one by at most ``accel * dt``. A missing command means ``(0, 0)``: the
-  robot brakes at the acceleration limit and stays (the node counts and logs the missed command).
+  tick moves from the previous one by at most ``accel * dt`` (``world.velocities()`` is the last tick's,
+  per robot). A missing command means ``(0, 0)``: the robot brakes at the acceleration limit and stays
+  (the node counts and logs the missed command).
 - the body follows the arc of that velocity; a wall or another body stops it at contact, the tick's
   velocity then drops to zero (Stage: "if the model hits an obstacle, its velocity will be set to zero")
   and the robot reports ``stalled`` until a tick in which it moves freely. :meth:`World.step` returns a

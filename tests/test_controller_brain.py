@@ -1,4 +1,7 @@
-"""The brain as the node calls it: one Brain.step per tick (DESIGN, the searcher's brain)."""
+"""The brain as the node calls it: one Brain.step per tick.
+
+See ``docs/architecture.md``, "The searcher's brain".
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Systematic resampling and respawning (paper section 2.2.2; DESIGN step 4)."""
+"""Systematic resampling and respawning (paper section 2.2.2; the brain's step 4, ``docs/architecture.md``,
+"The searcher's brain")."""
 
 from __future__ import annotations
 
