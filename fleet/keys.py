@@ -1,8 +1,9 @@
 """The fleet's zenoh key space, built in one place.
 
 Every key of a run lives under ``fleet/<run_id>/`` so several runs can share one zenoh network
-(DESIGN, "Key space and messages"). Nobody else in the project writes a key string: processes ask a
-:class:`Keys` for the key they need, and the recorder names MCAP channels by :meth:`Keys.relative`.
+(``docs/architecture.md``, "Key space and messages"). Nobody else in the project writes a key string:
+processes ask a :class:`Keys` for the key they need, and the recorder names MCAP channels by
+:meth:`Keys.relative`.
 
 >>> k = Keys("demo")
 >>> k.sense("r1")
@@ -85,9 +86,6 @@ class Keys:
 
     def cloud(self, robot_id: str) -> str:
         return self._robot(robot_id, "cloud")
-
-    def all_shares(self) -> str:
-        return f"{self.prefix}/robot/*/share"
 
     def all_robots(self, leaf: str) -> str:
         """Every robot's ``leaf`` channel (``sense``, ``cmd``, ``share``, ``cloud``) of the run."""
