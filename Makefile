@@ -17,7 +17,7 @@ run: $(STAMP)
 	$(BIN)/fleet run $(CONFIG)
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 # unit tests only: no fleet of real processes (about half a minute)
 test-fast: $(STAMP)

@@ -40,7 +40,3 @@ def comms_rng(seed: int, tick: int, sender_index: int, receiver_index: int) -> n
 def rng_for(seed: int, purpose: RngPurpose, index: int = 0) -> np.random.Generator:
     """The generator for ``purpose`` (and robot ``index``) of run ``seed``."""
     return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(purpose), int(index))))
-
-
-# The old name, for fleet/tools/mapreport.py alone: it goes when the tools move to RngPurpose.
-Stream = RngPurpose

@@ -55,11 +55,11 @@ def starts(
     cfg: FleetConfig, resolved: ResolvedMap
 ) -> tuple[list[tuple[str, float, float, float]], tuple[float, float, float] | None]:
     """The start poses a run of this config gets: the robots' (id, x, y, theta) and the target's."""
-    from fleet.seeds import Stream, rng_for
-    from simserver.node import build_world
+    from fleet.seeds import RngPurpose, rng_for
+    from simserver.build import build_world
 
     world = build_world(
-        cfg, resolved.grid, rng_for(cfg.sim.seed, Stream.SIM_WORLD), rng_for(cfg.sim.seed, Stream.SIM_STARTS)
+        cfg, resolved.grid, rng_for(cfg.sim.seed, RngPurpose.SIM_WORLD), rng_for(cfg.sim.seed, RngPurpose.SIM_STARTS)
     )
     robots, target = world.truth()
     out = [(rid, p.x_m, p.y_m, p.theta_rad) for rid, p in robots.items()]
