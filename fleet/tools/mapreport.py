@@ -59,7 +59,10 @@ def starts(
     from simserver.build import build_world
 
     world = build_world(
-        cfg, resolved.grid, rng_for(cfg.sim.seed, RngPurpose.SIM_WORLD), rng_for(cfg.sim.seed, RngPurpose.SIM_STARTS)
+        cfg,
+        resolved.grid,
+        rng_for(cfg.sim.seed, RngPurpose.SIM_WORLD),
+        rng_for(cfg.sim.seed, RngPurpose.SIM_STARTS),
     )
     robots, target = world.truth()
     out = [(rid, p.x_m, p.y_m, p.theta_rad) for rid, p in robots.items()]
