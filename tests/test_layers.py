@@ -71,6 +71,17 @@ def test_the_processes_stand_on_the_kernel_alone(folder, forbidden):
     assert not bad, bad
 
 
+def test_the_tools_reach_the_processes_as_processes():
+    """Only the map report builds the simulator's world itself, to draw the starts as a run draws them."""
+    reach = {
+        rel(p): sorted(n for n in imports_of(p) if n.split(".")[0] in ("controller", "simserver"))
+        for p in sources("fleet/tools")
+    }
+    assert {k: v for k, v in reach.items() if v} == {
+        "fleet/tools/mapreport.py": ["simserver.build", "simserver.build.build_world"]
+    }
+
+
 def test_rerun_and_mcap_each_have_one_home():
     assert importers("rerun") == ["fleet/tools/formats/rerun_log.py"]
     assert importers("mcap") == ["fleet/tools/formats/mcaplog.py"]
