@@ -16,7 +16,11 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/fleet run $(CONFIG)
 
+# The kernels compile once (a one-tick demo fleet fills numba's cache) before the suite's workers start
+# fleets side by side, which would otherwise each compile the same kernels on a fresh clone.
 test: $(STAMP)
+	$(BIN)/python -m fleet run configs/demo.yaml --no-progress --set sim.duration_s=0.1 \
+		--set logging.dir=$(VENV)/warm-up > /dev/null
 	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 # unit tests only: no fleet of real processes (about half a minute)

@@ -98,14 +98,24 @@ def test_resume_runs_only_the_missing_trials(tiny, tmp_path):
     exp, out, _proc = tiny
     again = tmp_path / "again"
     again.mkdir()
-    (again / "trials.jsonl").write_text((out / "trials.jsonl").read_text())
-    proc = fleet("experiment", str(exp), "--out", str(again), "--trials", "3", "--resume", "--no-progress")
+    lines = (out / "trials.jsonl").read_text().splitlines()  # one trial a line
+    kept = [
+        line for line in lines if {(r["condition"], r["trial"]) for r in json.loads(line)} != {("pose", 1)}
+    ]
+    assert len(kept) == 3  # pose#1 is the trial to run again
+    (again / "trials.jsonl").write_text("\n".join(kept) + "\n")
+    proc = fleet("experiment", str(exp), "--out", str(again), "--resume", "--no-progress")
     assert proc.returncode == 0, proc.stderr
-    assert "2 to run (4 already in" in proc.stderr
+    assert "1 to run (3 already in" in proc.stderr
     rows = read_results(again / "trials.jsonl")
     assert sorted({(r["condition"], r["trial"]) for r in rows}) == [
-        (c, i) for c in ("none", "pose") for i in range(3)
+        (c, i) for c in ("none", "pose") for i in range(2)
     ]
+    again_pose1 = [r for r in rows if r["condition"] == "pose" and r["trial"] == 1]
+    local_pose1 = [
+        r for r in read_results(out / "trials.jsonl") if r["condition"] == "pose" and r["trial"] == 1
+    ]
+    assert without_wall(again_pose1) == without_wall(local_pose1)
 
 
 def test_the_dask_path_gives_the_local_rows(tiny, tmp_path):
@@ -113,11 +123,15 @@ def test_the_dask_path_gives_the_local_rows(tiny, tmp_path):
 
     exp, out, _proc = tiny
     local = [r for r in read_results(out / "trials.jsonl") if r["condition"] == "pose" and r["trial"] == 0]
+    pose_only = tmp_path / "tiny.yaml"  # the same experiment, its pose trials alone
+    pose_only.write_text(
+        exp.read_text().replace("a: none, b: pose", "a: pose, b: pose") + "exclude: [none]\n"
+    )
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
         from fleet.tools.experiments.runner import run_experiment
 
         code = run_experiment(
-            exp, trials=1, out=tmp_path / "d", cluster=cluster.scheduler_address, progress=False
+            pose_only, trials=1, out=tmp_path / "d", cluster=cluster.scheduler_address, progress=False
         )
     assert code == 0
     remote = [
