@@ -23,7 +23,9 @@ lockstep (default)
 realtime
     the same messages on a wall-clock timer (``sim.realtime_factor`` sim seconds per wall second);
     each robot drives with the latest command that arrived, and a controller that has not answered the
-    previous tick is counted as behind, never waited for.
+    previous tick is counted as behind, never waited for; a robot whose newest command is older than
+    ``sim.realtime_hold_s`` stops until the next one comes (a base's command watchdog). The
+    recorder's progress and the launcher's losses are read as in lockstep, never as commands.
 
 Losing a robot (``sim.on_controller_failure: continue``, the paper's section 6.3: the team goes on when
 a searcher fails): a robot is lost when the launcher says on ``fleet/<run>/lost`` that its controller
@@ -128,6 +130,8 @@ class SimNode:
         self.last_tick = cfg.ticks - 1
         self.latest_cmd: dict[str, tuple[float, float]] = {}
         self.latest_cmd_tick: dict[str, int] = {}
+        self.held = dict.fromkeys(self.robot_ids, 0)  # realtime: ticks a robot stood for want of a command
+        self.holding: set[str] = set()  # realtime: robots standing now
         self.wall_s = {"publish": 0.0, "wait": 0.0, "step": 0.0}  # where the wall time of ticks goes
         self.detected_by: list[str] = []  # robots whose frame of the tick just published has a detection
         self.cleared: dict[str, int] = {}  # robot -> first tick its brain reported "map cleared"
@@ -430,11 +434,30 @@ class SimNode:
             if isinstance(item, AliveEvent):
                 self._note_alive(item)
             elif isinstance(item, Message):
-                self._take_cmd(item, tick)
+                self._take(item, tick)  # commands, and the recorder's progress and the launcher's losses
+        cmds = {r: vw for r, vw in self.latest_cmd.items() if r not in self.lost}
+        hold_ticks = self.cfg.sim.realtime_hold_s / self.cfg.sim.dt_s
         for rid in self.robot_ids:
-            if rid not in self.lost and self.latest_cmd_tick.get(rid, -1) < tick - 1:
+            if rid in self.lost:
+                continue
+            newest = self.latest_cmd_tick.get(rid, -1)
+            if newest < tick - 1:
                 self.missed[rid] += 1
-        return {r: vw for r, vw in self.latest_cmd.items() if r not in self.lost}
+            if rid in cmds and tick - newest > hold_ticks + 1e-9:
+                cmds[rid] = (0.0, 0.0)  # a stale command is not driven on: the body stops
+                self.held[rid] += 1
+                if rid not in self.holding:
+                    self.holding.add(rid)
+                    self.log.warning(
+                        "%s: no command for %d ticks (sim.realtime_hold_s %g); its body stops",
+                        rid,
+                        tick - newest,
+                        self.cfg.sim.realtime_hold_s,
+                    )
+            elif rid in self.holding and tick - newest <= hold_ticks:
+                self.holding.discard(rid)
+                self.log.info("%s: commands again at tick %d; its body drives on", rid, tick)
+        return cmds
 
     def stop_rule_met(self, tick: int) -> str:
         """Why the run ends after ``tick`` by ``sim.stop_when`` ('' to go on; ``duration``: never early).
@@ -525,12 +548,14 @@ class SimNode:
         if self.cfg.sim.mode == "realtime":
             wall = time.monotonic() - started
             self.log.info(
-                "realtime: %d ticks in %.2f s wall: %.3f Hz against %.3f Hz asked; commands late %s",
+                "realtime: %d ticks in %.2f s wall: %.3f Hz against %.3f Hz asked; commands late %s; "
+                "stopped for want of a command %s",
                 w.tick,
                 wall,
                 w.tick / wall,
                 1.0 / period_s,
                 self.missed,
+                self.held,
             )
         per_tick = {k: f"{1e3 * v / max(1, w.tick):.2f} ms" for k, v in self.wall_s.items()}
         self.log.info(

@@ -139,6 +139,13 @@ class SimConfig:
     realtime_factor: float = setting(
         1.0, lo=0.01, hi=1000.0, help="realtime only: sim seconds per wall second"
     )
+    realtime_hold_s: float = setting(
+        0.5,
+        lo=0.0,
+        hi=3600.0,
+        help="realtime only: a robot whose newest command is older than this (sim seconds) stops until "
+        "the next one comes (a real base's command watchdog)",
+    )
     cmd_timeout_s: float = setting(
         10.0,
         lo=0.01,
