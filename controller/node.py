@@ -54,7 +54,7 @@ from controller.comms import CommsModel, delayed_tick, indices
 from controller.params import BrainParams
 from controller.warmup import warm_up
 from fleet import wire
-from fleet.bus import AliveEvent, Bus, Inbox, Message, ZenohBus
+from fleet.bus import AliveEvent, Bus, Inbox, Message, ZenohBus, query_patiently
 from fleet.config import ConfigError, FleetConfig, load_config, view_every_ticks
 from fleet.grid import Grid
 from fleet.keys import SIMSERVER, Keys, controller_name
@@ -74,7 +74,7 @@ from fleet.proc import (
 from fleet.proto import fleet_pb2 as pb
 from fleet.seeds import RngPurpose, rng_for
 
-MAP_TIMEOUT_S = 60.0
+MAP_TIMEOUT_S = 120.0  # how long to wait for the simulator's token: as long as it waits for the fleet
 TAPS_TIMEOUT_S = 15.0  # after the run, how long to wait for the recorder to leave before closing
 RESEND_S = 1.0
 """Lockstep catch-up: a wait for a tick's inputs that lasts this long (wall seconds) re-publishes this
@@ -179,9 +179,20 @@ class ControllerNode:
                 if isinstance(item, AliveEvent):
                     self._note_alive(item)
                 continue
-            payload = self.bus.query(self.keys.map, timeout_s=5.0)
+            give_up_s = self.cfg.sim.stall_abort_s
+            payload = query_patiently(
+                self.bus,
+                self.keys.map,
+                give_up_s=give_up_s,
+                warn=self.log.warning,
+                stopped=lambda: bool(self.stop),
+            )
             if payload is None:
-                self.log.error("the simulator is up but did not answer the map query")
+                if not self.stop:
+                    self.log.error(
+                        "the simulator is up but did not answer the map query within %g s (sim.stall_abort_s)",
+                        give_up_s,
+                    )
                 return None
             try:
                 self.sight_grid = wire.decode_map(payload)

@@ -92,6 +92,36 @@ class Bus(Protocol):
     def close(self) -> None: ...
 
 
+QUERY_EACH_S = 5.0  # one ask of a query; a patient query asks again until its give-up time
+
+
+def query_patiently(
+    bus: Bus,
+    key: str,
+    *,
+    give_up_s: float,
+    warn: Callable[[str], None],
+    stopped: Callable[[], bool] = lambda: False,
+    each_s: float = QUERY_EACH_S,
+) -> bytes | None:
+    """Ask ``key`` until it answers: each ask waits ``each_s``, a missed one is said through ``warn``
+    and asked again, and after ``give_up_s`` of asking (or once ``stopped()``) the answer is None.
+
+    A loaded machine can take longer than one ask to answer; the give-up time is a watchdog that ends
+    a run whose server is gone (the callers give ``sim.stall_abort_s``), never what decides a run
+    that is merely slow."""
+    started = time.monotonic()
+    while not stopped():
+        payload = bus.query(key, timeout_s=each_s)
+        if payload is not None:
+            return payload
+        waited_s = time.monotonic() - started
+        if waited_s >= give_up_s:
+            return None
+        warn(f"no answer to the {key} query after {waited_s:.0f} s; asking again (up to {give_up_s:g} s)")
+    return None
+
+
 def free_tcp_port(host: str = "127.0.0.1") -> int:
     """A TCP port that was free a moment ago (for the embedded router)."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:

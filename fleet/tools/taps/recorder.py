@@ -73,7 +73,7 @@ class Recorder(TapProcess):
         stop: StopFlag,
         drain_timeout_s: float = DRAIN_TIMEOUT_S,
     ) -> None:
-        super().__init__(keys, bus, log, stop, RECORDER, drain_timeout_s)
+        super().__init__(keys, bus, log, stop, RECORDER, drain_timeout_s, cfg.sim.stall_abort_s)
         self.cfg = cfg
         self.mcap = McapLog(out, int(cfg.logging.chunk_s * 1e9), cfg.logging.compression)
         self.mcap.metadata("fleet.config", {"yaml": dump_resolved(cfg), "source": str(cfg.source)})

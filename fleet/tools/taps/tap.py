@@ -24,14 +24,14 @@ from dataclasses import dataclass
 from google.protobuf.message import Message as ProtoMessage
 
 from fleet import wire
-from fleet.bus import AliveEvent, Bus, Inbox, Message
+from fleet.bus import AliveEvent, Bus, Inbox, Message, query_patiently
 from fleet.keys import SENDER_ROLES, SIMSERVER, Keys
 from fleet.presence import ClockSequence, Presence
 from fleet.proc import EXIT_OK, DropLog, StopFlag
 from fleet.proto import fleet_pb2 as pb
 
 DRAIN_TIMEOUT_S = 10.0  # after the final clock, how long a tap waits for the last messages at most
-MAP_QUERY_TIMEOUT_S = 5.0
+MAP_GIVE_UP_S = 60.0  # how long a tap asks for the map (the recorder gives sim.stall_abort_s)
 CHANNELS_KNOWN = 4096  # keys a tap remembers what they are; past that (keys made up by a stranger) it works them out each time
 
 
@@ -187,6 +187,7 @@ class TapProcess:
         stop: StopFlag,
         name: str,
         drain_timeout_s: float = DRAIN_TIMEOUT_S,
+        map_give_up_s: float = MAP_GIVE_UP_S,
     ) -> None:
         self.keys = keys
         self.bus = bus
@@ -194,6 +195,7 @@ class TapProcess:
         self.stop = stop
         self.name = name
         self.drain_timeout_s = drain_timeout_s
+        self.map_give_up_s = map_give_up_s
         self.inbox = Inbox()
         self.tap = RunTap(keys, log)
         self.map_fetched = False
@@ -250,9 +252,19 @@ class TapProcess:
     def fetch_map(self) -> None:
         """Query the simulator's ``map`` once; a missing or malformed answer is one warning."""
         self.map_fetched = True
-        payload = self.bus.query(self.keys.map, timeout_s=MAP_QUERY_TIMEOUT_S)
+        payload = query_patiently(
+            self.bus,
+            self.keys.map,
+            give_up_s=self.map_give_up_s,
+            warn=self.log.warning,
+            stopped=lambda: bool(self.stop),
+        )
         if payload is None:
-            self.log.warning("the simulator did not answer the map query; the %s has no map", self.name)
+            self.log.warning(
+                "the simulator did not answer the map query within %g s; the %s has no map",
+                self.map_give_up_s,
+                self.name,
+            )
             return
         try:
             wire.decode_map(payload)
