@@ -310,3 +310,18 @@ def test_info_tells_channels_start_poses_and_the_config(tmp_path):
     assert rows["robot/r1/sense"][0] == str(TICKS) and rows["robot/r1/sense"][1] == "10.0"
     assert "  r1             (2.00, 3.00, 0)" in out and "  target         (7.00, 7.00, 29)" in out
     assert proc.stderr == ""
+
+
+def test_a_chunk_that_claims_an_absurd_size_is_damage_not_an_allocation(tmp_path):
+    full = tmp_path / "full.mcap"
+    expected = write_log(full)
+    start, _end = chunk_spans(full)[1]
+    data = bytearray(full.read_bytes())
+    # a chunk record: opcode (1), record length (8), message start and end time (8 + 8), then its
+    # uncompressed size (8, little-endian)
+    data[start + 25 : start + 33] = (1 << 62).to_bytes(8, "little")
+    bad = tmp_path / "claims.mcap"
+    bad.write_bytes(bytes(data))
+    report = LogReport()
+    assert [(c, p) for c, p, _t in iter_log(bad, report)] == expected[: 10 * PER_TICK]
+    assert report.truncated and "claims 4611686018427387904 uncompressed bytes" in report.error

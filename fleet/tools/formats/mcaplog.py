@@ -31,8 +31,8 @@ from pathlib import Path
 from typing import IO, Any
 
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Message, Metadata
-from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Chunk, Message, Metadata
+from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import build_file_descriptor_set
 
@@ -142,9 +142,9 @@ def iter_log(
                 f"{path}: not an MCAP file (no MCAP magic at its start); give a run's log, logs/<run_id>.mcap"
             )
         f.seek(0)
-        reader = StreamReader(f, validate_crcs=True)
+        reader = StreamReader(f, validate_crcs=True, emit_chunks=True)
         try:
-            for record in reader.records:
+            for record in _records(reader):
                 if isinstance(record, Channel):
                     channels[record.id] = record.topic
                 elif isinstance(record, Message):
@@ -158,6 +158,28 @@ def iter_log(
         except Exception as exc:
             report.truncated = True
             report.error = f"{type(exc).__name__}: {exc}"
+
+
+MAX_CHUNK_BYTES = 1 << 28  # a chunk that claims to hold more than 256 MiB is damage, not a chunk of a run
+
+
+class ChunkSizeError(ValueError):
+    """A chunk header whose uncompressed size no run writes (or, uncompressed, that its data contradicts)."""
+
+
+def _records(reader: StreamReader) -> Iterator[Any]:
+    """The reader's records with each chunk opened here: its claimed size is checked before mcap
+    decompresses it (zstd would allocate whatever the header claims)."""
+    for record in reader.records:
+        if not isinstance(record, Chunk):
+            yield record
+            continue
+        claimed = int(record.uncompressed_size)
+        if claimed > MAX_CHUNK_BYTES:
+            raise ChunkSizeError(f"a chunk claims {claimed} uncompressed bytes (more than {MAX_CHUNK_BYTES})")
+        if record.compression == "" and claimed != len(record.data):
+            raise ChunkSizeError(f"an uncompressed chunk claims {claimed} bytes and holds {len(record.data)}")
+        yield from breakup_chunk(record, validate_crc=True)
 
 
 class WireDigest:
