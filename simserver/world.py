@@ -56,6 +56,16 @@ from simserver.sensors import BodyArrays, observe, sees
 from simserver.target import TargetMover, nearest_ahead
 
 
+class StartError(ValueError):
+    """A start the simulator refuses: a body that overlaps a wall (or leaves the map) or another body.
+
+    ``body`` is the index of the body at fault: the robots in config order, then the target."""
+
+    def __init__(self, text: str, body: int) -> None:
+        super().__init__(text)
+        self.body = body
+
+
 @dataclass(frozen=True)
 class Pose:
     """A pose in the map frame: metres, radians counter-clockwise from +x."""
@@ -210,8 +220,9 @@ class World:
                 y_m=y,
                 theta_rad=th,
             ):
-                raise ValueError(
-                    f"{self._names[i]} starts at ({x:.3f}, {y:.3f}) overlapping a wall or off the map"
+                raise StartError(
+                    f"{self._names[i]} starts at ({x:.3f}, {y:.3f}) with its body overlapping a wall or off the map",
+                    i,
                 )
             for j in range(i):
                 if footprints_overlap(
@@ -230,7 +241,9 @@ class World:
                     y_b_m=b.pose[j, 1],
                     theta_b_rad=b.pose[j, 2],
                 ):
-                    raise ValueError(f"{self._names[i]} and {self._names[j]} start overlapping")
+                    raise StartError(
+                        f"{self._names[i]} and {self._names[j]} start with their bodies overlapping", i
+                    )
 
     # -- sensing ----------------------------------------------------------------------------------
 

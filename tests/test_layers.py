@@ -72,13 +72,19 @@ def test_the_processes_stand_on_the_kernel_alone(folder, forbidden):
 
 
 def test_the_tools_reach_the_processes_as_processes():
-    """Only the map report builds the simulator's world itself, to draw the starts as a run draws them."""
+    """Only the map report builds the simulator's world itself, to place and draw the starts as a run
+    places them (its footprint test refuses a start before any process starts)."""
     reach = {
         rel(p): sorted(n for n in imports_of(p) if n.split(".")[0] in ("controller", "simserver"))
         for p in sources("fleet/tools")
     }
     assert {k: v for k, v in reach.items() if v} == {
-        "fleet/tools/mapreport.py": ["simserver.build", "simserver.build.build_world"]
+        "fleet/tools/mapreport.py": [
+            "simserver.build",
+            "simserver.build.build_world",
+            "simserver.world",
+            "simserver.world.StartError",
+        ]
     }
 
 

@@ -74,5 +74,12 @@ def read_yaml(text: str, source: str | Path) -> Any:
             return None
         _check_duplicates(node, "", str(source), set())
         return loader.construct_document(node)
+    except RecursionError:
+        raise ConfigError(
+            source,
+            "",
+            "nested deeper than the YAML reader can follow",
+            "write it with fewer levels of nesting",
+        ) from None
     finally:
         loader.dispose()

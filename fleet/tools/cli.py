@@ -56,11 +56,15 @@ def _cmd_run(ns: argparse.Namespace) -> int:
 
 
 def _load(config: str, sets: list[str] | None) -> FleetConfig | None:
-    """The validated config with its overrides, or None after its one line on stderr."""
+    """The validated config with its overrides, its starts placed as the simulator places them, or
+    None after its one line on stderr."""
     from fleet.config import ConfigError, load_config
+    from fleet.tools.mapreport import check_starts
 
     try:
-        return load_config(config, sets or ())
+        cfg = load_config(config, sets or ())
+        check_starts(cfg)
+        return cfg
     except ConfigError as exc:
         print(exc, file=sys.stderr)
         return None

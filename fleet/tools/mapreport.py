@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from fleet.config import FleetConfig, random_start_clearance_m
+from fleet.config import ConfigError, FleetConfig, random_start_clearance_m
 from fleet.maps import (
     CELL_FREE,
     CELL_OUTSIDE,
@@ -67,6 +67,21 @@ def starts(
     robots, target = world.truth()
     out = [(rid, p.x_m, p.y_m, p.theta_rad) for rid, p in robots.items()]
     return out, (target.x_m, target.y_m, target.theta_rad) if target is not None else None
+
+
+def check_starts(cfg: FleetConfig) -> None:
+    """The starts as the simulator places them, with the simulator's own footprint test: a body that
+    overlaps a wall, leaves the map or overlaps another body is a :class:`ConfigError` naming the
+    config file and the start's field, before any process of a run starts."""
+    from simserver.world import StartError
+
+    try:
+        starts(cfg, resolved_map(cfg))
+    except StartError as exc:
+        field = f"robots[{exc.body}].start" if exc.body < len(cfg.robots) else "target.start"
+        raise ConfigError(
+            cfg.source, field, str(exc), "move it until the whole body is in free space, clear of the others"
+        ) from None
 
 
 def draw_png(cfg: FleetConfig, out: str | Path, px_per_cell: int = 4) -> Path:

@@ -26,6 +26,7 @@ from fleet.keys import controller_name, valid_chunk
 from fleet.tools.access.certs import CertsError, check_folder
 from fleet.tools.access.names import ROUTER, identities
 
+MAX_RUN_ID_CHARS = 100  # a run id names files (logs/<run_id>.mcap, temporary folders): well within NAME_MAX
 JOIN_TIMEOUT_S = 110.0  # joiners must be up before the simulator's own start-up wait (120 s) ends
 
 
@@ -74,11 +75,17 @@ class RunOptions:
             )
         if ns.run_id is not None and not valid_chunk(ns.run_id):
             raise OptionsError(f"--run-id {ns.run_id!r}: use letters, digits, '_', '-' or '.'")
+        if ns.run_id is not None and len(ns.run_id) > MAX_RUN_ID_CHARS:
+            raise OptionsError(
+                f"--run-id {ns.run_id[:20]}...: {len(ns.run_id)} characters; give at most {MAX_RUN_ID_CHARS} "
+                "(it names the log file and the run's folders)"
+            )
         if not 0 < ns.join_timeout_s <= JOIN_TIMEOUT_S:
             raise OptionsError(
                 f"--join-timeout-s {ns.join_timeout_s:g}: give 0 < S <= {JOIN_TIMEOUT_S:g} (the simulator "
                 "waits 120 s for the whole fleet)"
             )
+        check_log_dir(cfg)
         viewer = ns.viewer or ns.viewer_url is not None
         remote, certs = check_network(cfg, ns.connect, ns.listen, ns.certs, ns.remote_robots, viewer)
         return cls(
@@ -153,6 +160,20 @@ def add_arguments(run: argparse.ArgumentParser) -> None:
         metavar="URL",
         help="a running rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy (implies --viewer)",
     )
+
+
+def check_log_dir(cfg: FleetConfig) -> None:
+    """``logging.dir`` is a folder this user can make and write in (one line naming the config file)."""
+    folder = Path(cfg.logging.dir)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / f".fleet-write-test-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise OptionsError(
+            f"{cfg.source}: logging.dir: {folder}: {exc.strerror or exc}; choose a folder you can write to"
+        ) from None
 
 
 def _is_loopback(endpoint: str) -> bool:

@@ -1,0 +1,97 @@
+"""Bad input never starts a process and never raises a traceback: one line naming the user's own file
+and field, exit 2, from ``fleet check``, ``fleet map`` and ``fleet run`` alike.
+
+A start whose centre is free but whose body overlaps a wall is refused by the simulator's own footprint
+test (``simserver.world``), run here before any process starts; so are two bodies on one start and a
+robot on a map with no room for its body.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from PIL import Image
+
+from fleet.tools.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+DEMO = ROOT / "configs" / "demo.yaml"
+A1 = ROOT / "configs" / "maps" / "a1_figure8.yaml"
+
+
+def config(tmp_path: Path, robots: str, extra: str = "") -> Path:
+    path = tmp_path / "mine.yaml"
+    path.write_text(f"map: {{path: {A1}}}\nrobots:\n{robots}target: {{behaviour: none}}\n" + extra)
+    return path
+
+
+def one_line(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+# r1's centre at y = 0.3 m is free (the corridor's wall ends at 0.2 m), its 0.4 m wide body is not
+INTO_THE_WALL = "  - {id: r1, start: {x_m: 8.5, y_m: 0.3, theta_deg: 0}}\n  - {id: r2, start: {x_m: 11.5, y_m: 1.1, theta_deg: 0}}\n"
+ON_ONE_START = "  - {id: r1, start: {x_m: 8.5, y_m: 1.1, theta_deg: 0}}\n  - {id: r2, start: {x_m: 8.6, y_m: 1.1, theta_deg: 0}}\n"
+
+
+@pytest.mark.parametrize(
+    ("robots", "field", "says"),
+    [
+        (INTO_THE_WALL, "robots[0].start", "overlapping a wall"),
+        (ON_ONE_START, "robots[1].start", "overlapping"),
+    ],
+    ids=["body-in-wall", "two-on-one-start"],
+)
+def test_a_start_the_simulator_refuses_is_refused_before_any_process(tmp_path, capsys, robots, field, says):
+    logs = tmp_path / "logs"
+    cfg = config(tmp_path, robots, f"logging: {{dir: {logs}}}\n")
+    for argv in (["check", str(cfg)], ["map", str(cfg), "--png", str(tmp_path / "m.png")], ["run", str(cfg)]):
+        line = one_line(capsys, argv)
+        assert line.startswith(f"{cfg}: {field}: ") and says in line, line
+    assert not logs.exists()  # fleet run started nothing
+    assert not (tmp_path / "m.png").exists()
+
+
+def test_with_set_the_line_names_the_users_own_file(capsys):
+    line = one_line(
+        capsys, ["run", str(DEMO), "--set", "robots[0].start.y_m=0.3", "--set", "robots[0].start.theta_deg=0"]
+    )
+    assert line.startswith(f"{DEMO}: robots[0].start: ") and "overlapping a wall" in line, line
+
+
+def test_a_map_with_no_room_for_the_body(tmp_path, capsys):
+    Image.new("L", (1, 1), 255).save(tmp_path / "one.png")
+    (tmp_path / "one.yaml").write_text(
+        "image: one.png\nresolution: 0.05\norigin: [0, 0, 0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    )
+    cfg = tmp_path / "one-cfg.yaml"
+    cfg.write_text(
+        f"map: {{path: {tmp_path / 'one.yaml'}}}\nrobots:\n  - {{id: r1, start: {{x_m: 0.025, y_m: 0.025, theta_deg: 0}}}}\n"
+        "target: {behaviour: none}\n"
+    )
+    for argv in (["check", str(cfg)], ["run", str(cfg)]):
+        assert one_line(capsys, argv).startswith(f"{cfg}: robots[0].start: ")
+
+
+def test_yaml_nested_too_deep_is_one_line(tmp_path, capsys):
+    deep = tmp_path / "deep.yaml"
+    deep.write_text("a: " + "[" * 5000 + "]" * 5000 + "\n")
+    assert one_line(capsys, ["check", str(deep)]).startswith(f"{deep}: nested deeper")
+
+
+def test_a_run_id_too_long_for_a_file_name(capsys):
+    line = one_line(capsys, ["run", str(DEMO), "--run-id", "x" * 5000])
+    assert line.startswith("--run-id ") and "at most 100" in line
+
+
+@pytest.mark.parametrize("where", ["/proc/searchfleet-logs", "a-file", "a-file/below"])
+def test_a_logging_dir_that_cannot_be_written(tmp_path, capsys, where):
+    (tmp_path / "a-file").write_text("")
+    folder = where if where.startswith("/") else str(tmp_path / where)
+    line = one_line(capsys, ["run", str(DEMO), "--set", f"logging.dir={folder}"])
+    assert line.startswith(f"{DEMO}: logging.dir: {folder}: "), line
