@@ -282,6 +282,10 @@ class SimNode:
         if cmd.map_cleared:
             self.cleared.setdefault(rid, int(cmd.tick))
         if self.cfg.sim.mode == "realtime":
+            if cmd.tick > tick:
+                self.malformed += 1  # no controller answers a tick the simulator has not published
+                self.drops.dropped(msg.key, f"command for tick {cmd.tick} during tick {tick}")
+                return None
             if cmd.tick >= self.latest_cmd_tick.get(rid, -1):
                 self.latest_cmd[rid] = (cmd.linear_mps, cmd.angular_radps)
                 self.latest_cmd_tick[rid] = int(cmd.tick)

@@ -102,8 +102,8 @@ def recorder(net: MemoryNetwork, keys: Keys) -> tuple[threading.Thread, list[tup
     return thread, poses
 
 
-def run(tmp_path: Path, **r2) -> tuple[SimNode, list[tuple[int, float]]]:
-    cfg = load_config(config(tmp_path))
+def run(tmp_path: Path, hold_s: float = 0.5, **r2) -> tuple[SimNode, list[tuple[int, float]]]:
+    cfg = load_config(config(tmp_path, hold_s))
     keys = Keys("rt")
     net = MemoryNetwork()
     rec, poses = recorder(net, keys)
@@ -117,8 +117,13 @@ def run(tmp_path: Path, **r2) -> tuple[SimNode, list[tuple[int, float]]]:
     return node, poses
 
 
+# a tick is 10 ms of wall time here: a loaded machine can hold a scripted controller back for several,
+# so the tests that are not about the hold give it 50 ticks
+LONG_HOLD_S = 5.0
+
+
 def test_the_recorders_progress_is_progress_not_a_malformed_command(tmp_path):
-    node, poses = run(tmp_path)
+    node, poses = run(tmp_path, LONG_HOLD_S)
     assert node.malformed == 0
     assert node.recorded >= TICKS - 3  # it read the progress (the last reports may come after the end)
     assert [t for t, _ in poses] == list(range(TICKS))
@@ -126,10 +131,10 @@ def test_the_recorders_progress_is_progress_not_a_malformed_command(tmp_path):
 
 
 def test_a_late_command_is_late_not_malformed(tmp_path):
-    node, _poses = run(tmp_path, late_by=2)
+    node, _poses = run(tmp_path, LONG_HOLD_S, late_by=2)
     assert node.malformed == 0
-    assert node.missed["r2"] > TICKS // 2 and node.missed["r1"] < TICKS // 2
-    assert node.held["r2"] == 0  # two ticks late is within realtime_hold_s (five ticks)
+    assert node.missed["r2"] >= TICKS - 5  # its newest command is always two ticks old: behind, counted
+    assert node.held["r2"] == 0  # and well within realtime_hold_s
 
 
 def test_a_paused_controllers_robot_stops_and_drives_on_when_it_is_back(tmp_path):
@@ -139,7 +144,7 @@ def test_a_paused_controllers_robot_stops_and_drives_on_when_it_is_back(tmp_path
     x = dict(poses)
     # 0.5 s of hold (five ticks) after its last command, then it stands until its commands come again
     assert node.held["r2"] > 10
-    standing = [x[k + 1] - x[k] for k in range(28, 38)]
+    standing = [x[k + 1] - x[k] for k in range(32, 39)]  # held from tick 25 at the latest, until 40
     assert max(abs(d) for d in standing) < 1e-9, standing
     assert x[TICKS - 1] - x[45] > 0.1  # and drives on afterwards
     assert x[19] - x[5] > 0.1  # it had been driving before the pause

@@ -440,3 +440,41 @@ def test_the_tap_believes_only_the_runs_own_messages():
     assert tap.final_seen and tap.last_tick == 1
     assert (tap.count, tap.rejected, tap.malformed) == (4, 3, 1)
     assert tap.drops.counts == {"clock": 1, "robot/r1/cmd": 2, "robot/r2/cmd": 1}
+
+
+def test_the_log_keeps_what_the_simulator_and_teammates_used():
+    """A command that is not finite, or for a tick the simulator has not reached, is refused by the
+    simulator; a share whose pose or target is not finite is dropped by its teammates: the tap refuses
+    them too, so a forger's messages neither reach the log nor push the genuine ones out as "not newer"."""
+    import math
+
+    from fleet.bus import Message
+    from fleet.tools.taps.tap import RunTap
+
+    keys = Keys("t")
+    tap = RunTap(keys, _quiet_log())
+
+    def take(key: str, payload: bytes) -> bool:
+        return tap.decode(Message(key, payload)) is not None
+
+    def cmd(tick: int, v: float) -> bytes:
+        return wire.encode_command(
+            tick=tick, stamp_ns=tick * 10**8, robot_id="r1", linear_mps=v, angular_radps=0.0
+        )
+
+    assert take(keys.clock, wire.encode_clock(tick=0, stamp_ns=0, last_tick=99))
+    assert not take(keys.cmd("r1"), cmd(0, math.nan))
+    assert not take(keys.cmd("r1"), cmd(0, math.inf))
+    assert not take(keys.cmd("r1"), cmd(30, 0.1))  # the simulator is at tick 0
+    assert take(keys.cmd("r1"), cmd(0, 0.2))  # the genuine command of tick 0 is still newer
+    assert take(keys.cmd("r1"), cmd(1, 0.2))  # one ahead of the newest clock: a command can outrun it
+    share = pb.Share(tick=0, robot_id="r1", pose=pb.Pose2D(x_m=math.nan, y_m=1.0, theta_rad=0.0))
+    assert not take(keys.share("r1"), share.SerializeToString())
+    share = pb.Share(
+        tick=0, robot_id="r1", pose=pb.Pose2D(x_m=1.0, y_m=1.0), target_seen=True, target_x_m=math.inf
+    )
+    assert not take(keys.share("r1"), share.SerializeToString())
+    assert take(
+        keys.share("r1"), pb.Share(tick=0, robot_id="r1", pose=pb.Pose2D(x_m=1.0)).SerializeToString()
+    )
+    assert tap.rejected == 5 and tap.drops.counts == {"robot/r1/cmd": 3, "robot/r1/share": 2}

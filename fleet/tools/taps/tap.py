@@ -17,6 +17,7 @@ sender's data is all in.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -42,6 +43,30 @@ class _Channel:
     rel: str
     cls: type[ProtoMessage]
     robot: str | None
+
+
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+def _refused(decoded: ProtoMessage, tick: int, sim_tick: int) -> str:
+    """Why a process of the run refuses ``decoded`` ('' if none would), so the log keeps what they used.
+
+    The simulator takes a command only for the tick it is on, and drives a robot with finite values
+    only (``simserver.node``, ``simserver.world``); a controller takes a teammate's share only with a
+    finite pose and target (``controller.node``). A command for a tick the simulator has not reached
+    (more than one past the newest clock, which a genuine command can outrun) is refused likewise."""
+    if isinstance(decoded, pb.Command):
+        if not _finite(decoded.linear_mps, decoded.angular_radps):
+            return "a command that is not finite (the simulator does not drive it)"
+        if tick > sim_tick + 1:
+            return f"a command for tick {tick} while the simulator is at tick {sim_tick}"
+    elif isinstance(decoded, pb.Share):
+        if not _finite(decoded.pose.x_m, decoded.pose.y_m, decoded.pose.theta_rad):
+            return "a share whose pose is not finite (teammates drop it)"
+        if decoded.target_seen and not _finite(decoded.target_x_m, decoded.target_y_m):
+            return "a share whose target is not finite (teammates drop it)"
+    return ""
 
 
 class RunTap:
@@ -152,7 +177,7 @@ class RunTap:
         tick = int(decoded.tick)  # type: ignore[attr-defined]
         if tick <= self.tick_of.get(rel, -1):
             return f"tick {tick} is not newer than {self.tick_of[rel]}"
-        return ""
+        return _refused(decoded, tick, self.clock.last_seen)
 
     def reached_last_tick(self, channels: Iterable[str]) -> bool:
         """Every one of ``channels`` holds its message of the run's last tick (a lost robot's channels
