@@ -177,7 +177,7 @@ class RunTap:
         tick = int(decoded.tick)  # type: ignore[attr-defined]
         if tick <= self.tick_of.get(rel, -1):
             return f"tick {tick} is not newer than {self.tick_of[rel]}"
-        return _refused(decoded, tick, self.clock.last_seen)
+        return _refused(decoded, tick, -1 if self.clock.last_seen is None else self.clock.last_seen)
 
     def reached_last_tick(self, channels: Iterable[str]) -> bool:
         """Every one of ``channels`` holds its message of the run's last tick (a lost robot's channels
