@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import errno
 import json
 import logging
 import os
@@ -37,6 +38,11 @@ EXIT_CONFIG = 2
 EXIT_DEGRADED = 3
 """``fleet run`` only: the run reached its last tick, but a controller died on the way and its robot was
 lost (``sim.on_controller_failure: continue``); the summary names it. Neither success nor failure."""
+EXIT_NO_SPACE = 4
+"""A process could not write its output for want of space (ENOSPC, EDQUOT, EFBIG). Its own log is on
+the same full disk, so the code is the reason: the launcher says "no space left on device" and names
+the file."""
+NO_SPACE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
 
 
 CREDENTIALS_HELP = (

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import IO, TYPE_CHECKING, Protocol
 
 from fleet.keys import BRIDGE, RECORDER, SIMSERVER, controller_name, describe_process
-from fleet.proc import TrialRequest, python_module
+from fleet.proc import EXIT_NO_SPACE, TrialRequest, python_module
 
 if TYPE_CHECKING:
     from fleet.tools.run.options import RunOptions
@@ -117,7 +117,10 @@ class Child:
 
 
 def describe_status(code: int) -> str:
-    """``exit status -9 (SIGKILL)`` for a process killed by a signal, ``exit status 1`` otherwise."""
+    """``exit status -9 (SIGKILL)`` for a process killed by a signal, ``exit status 1`` otherwise
+    (``exit status 4 (no space left on device)`` for :data:`fleet.proc.EXIT_NO_SPACE`)."""
+    if code == EXIT_NO_SPACE:
+        return f"exit status {code} (no space left on device)"
     if code < 0:
         try:
             return f"exit status {code} ({signal.Signals(-code).name})"

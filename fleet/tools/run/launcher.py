@@ -58,7 +58,7 @@ from typing import TYPE_CHECKING, Any
 from fleet.bus import FROM_ENV, AliveEvent, BusError, Inbox, Message, ZenohBus
 from fleet.keys import Keys, controller_name
 from fleet.presence import ClockSequence
-from fleet.proc import EXIT_CONFIG, EXIT_DEGRADED, EXIT_FAILED, EXIT_OK, child_env
+from fleet.proc import EXIT_CONFIG, EXIT_DEGRADED, EXIT_FAILED, EXIT_NO_SPACE, EXIT_OK, child_env
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools.access.names import LAUNCHER, common_name
 from fleet.tools.run.children import (
@@ -298,6 +298,8 @@ class Launcher:
                             )
                     if status != 0 or not (self.clock.final or self._sim_finished()):
                         why = describe_status(status) if status != 0 else "exit status 0 before the run ended"
+                        if c.role == "recorder" and status == EXIT_NO_SPACE:
+                            why = f"{self.mcap_path}: no space left on device (exit status {status})"
                         failures.append(f"{c.name}: {why}")
                         if bar is not None:
                             bar.close()

@@ -36,6 +36,7 @@ holds its message of the last tick (or, if one never comes, after a drain timeou
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import sys
@@ -49,7 +50,17 @@ from fleet.bus import Bus, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, dump_resolved, load_config
 from fleet.keys import RECORDER, SENDER_ROLES, Keys, describe_process
 from fleet.maps import planning_grid
-from fleet.proc import EXIT_CONFIG, StopFlag, TrialRequest, base_parser, run_main, serve_trials, setup_logging
+from fleet.proc import (
+    EXIT_CONFIG,
+    EXIT_NO_SPACE,
+    NO_SPACE_ERRNOS,
+    StopFlag,
+    TrialRequest,
+    base_parser,
+    run_main,
+    serve_trials,
+    setup_logging,
+)
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools.formats.mcaplog import METRICS_METADATA, SUMMARY_METADATA, McapLog, SummaryBuilder
 from fleet.tools.observe.metrics import TrialMetrics
@@ -206,8 +217,15 @@ def run_one(config: str, run_id: str, connect: str, out: str, log: logging.Logge
     except ConfigError as exc:
         print(exc, file=sys.stderr, flush=True)
         return EXIT_CONFIG
-    with ZenohBus(connect) as bus:
-        return Recorder(cfg, Keys(run_id), bus, Path(out), log, stop).run()
+    try:
+        with ZenohBus(connect) as bus:
+            return Recorder(cfg, Keys(run_id), bus, Path(out), log, stop).run()
+    except OSError as exc:
+        if exc.errno not in NO_SPACE_ERRNOS:
+            raise
+        with contextlib.suppress(OSError):  # this process's own log is most likely on the same disk
+            log.error("%s: %s; the log is readable up to its last complete chunk", out, exc.strerror)
+        return EXIT_NO_SPACE
 
 
 def main() -> int:
