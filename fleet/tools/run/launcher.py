@@ -117,6 +117,7 @@ class Launcher:
         self.sim_s = 0.0  # the newest sim time seen on the clock
         self.missed_final = False  # the simulator finished but its final clock never reached us
         self.bus: ZenohBus | None = None
+        self.parent_pid = os.getppid()  # a launcher whose parent is gone (fleet experiment killed) stops
         self.pool = pool  # a reusable fleet's processes (fleet.tools.run.pool): this run is one of its trials
         if pool is not None and (options.viewer or options.remote_robots or options.connect is not None):
             raise ValueError("a pooled trial runs on its own router, with no viewer and no remote robots")
@@ -275,6 +276,9 @@ class Launcher:
                         bar = None
                     self.stop_all()
                     return EXIT_FAILED, stalled
+                if not self.interrupted and os.getppid() != self.parent_pid:
+                    self.interrupted = True
+                    self.say("\nlauncher: the process that started it went away")
                 if self.interrupted:
                     self.say("\nlauncher: interrupted; stopping the fleet")
                     self.stop_all()

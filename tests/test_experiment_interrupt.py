@@ -1,0 +1,96 @@
+"""SIGKILL of ``fleet experiment`` leaves no process behind: its trial pools and their fleets notice
+their parent is gone and stop within seconds (each launcher watches the process that started it)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DEMO = ROOT / "configs" / "demo.yaml"
+
+pytestmark = pytest.mark.integration
+
+
+def descendants(pid: int) -> set[int]:
+    """Every live process below ``pid`` (children, their children, ...), from /proc."""
+    parent_of: dict[int, int] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if fields[0] != "Z":
+                parent_of[int(entry.name)] = int(fields[1])
+    found: set[int] = set()
+    frontier = {pid}
+    while frontier:
+        frontier = {p for p, pp in parent_of.items() if pp in frontier} - found
+        found |= frontier
+    return found
+
+
+def alive(pids: set[int]) -> set[int]:
+    out = set()
+    for pid in pids:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != "Z":
+            out.add(pid)
+    return out
+
+
+def test_sigkill_of_an_experiment_leaves_no_process(tmp_path):
+    exp = tmp_path / "long.yaml"
+    exp.write_text(
+        f"name: long\nbase: {DEMO}\nset: {{sim.duration_s: 600, controller.particles: 300}}\n"
+        "conditions:\n  comms.mode: [none, pose]\ntrials: 1\nstop: duration\n"
+    )
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "fleet",
+            "experiment",
+            str(exp),
+            "--out",
+            str(tmp_path / "out"),
+            "--workers",
+            "2",
+        ]
+        + ["--no-progress"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        cwd=ROOT,
+        start_new_session=True,
+    )
+    below: set[int] = set()
+    try:
+        # both trials' fleets are up: two pools, each with a simulator, two controllers and a recorder
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and len(below) < 10:
+            time.sleep(0.5)
+            below = descendants(proc.pid)
+        assert len(below) >= 10, f"the experiment's fleets did not come up: {len(below)} processes"
+        time.sleep(2.0)  # well into the trials
+        below = descendants(proc.pid)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        deadline = time.monotonic() + 6.0
+        while time.monotonic() < deadline and alive(below):
+            time.sleep(0.2)
+        assert not alive(below), (
+            f"{len(alive(below))} of {len(below)} processes outlived the experiment by 6 s"
+        )
+    finally:
+        for pid in alive(descendants(proc.pid) | below):
+            os.kill(pid, signal.SIGKILL)
