@@ -66,8 +66,8 @@ def test_sigkill_of_an_experiment_leaves_no_process(tmp_path):
             str(tmp_path / "out"),
             "--workers",
             "2",
-        ]
-        + ["--no-progress"],
+            "--no-progress",
+        ],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         cwd=ROOT,
