@@ -94,3 +94,46 @@ def test_sigkill_of_an_experiment_leaves_no_process(tmp_path):
     finally:
         for pid in alive(descendants(proc.pid) | below):
             os.kill(pid, signal.SIGKILL)
+
+
+def test_ctrl_c_stops_within_10_s_and_resume_runs_the_broken_trials_again(tmp_path):
+    exp = tmp_path / "long.yaml"
+    exp.write_text(
+        f"name: long\nbase: {DEMO}\nset: {{sim.duration_s: 600, controller.particles: 300}}\n"
+        "conditions:\n  comms.mode: [none, pose]\ntrials: 1\nstop: duration\n"
+    )
+    out = tmp_path / "out"
+    argv = [sys.executable, "-m", "fleet", "experiment", str(exp), "--out", str(out), "--no-progress"]
+    proc = subprocess.Popen(
+        [*argv, "--workers", "2"], stderr=subprocess.PIPE, text=True, cwd=ROOT, start_new_session=True
+    )
+    below: set[int] = set()
+    try:
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and len(below) < 10:
+            time.sleep(0.5)
+            below = descendants(proc.pid)
+        assert len(below) >= 10, f"the experiment's fleets did not come up: {len(below)} processes"
+        time.sleep(2.0)
+        below = descendants(proc.pid)
+        t0 = time.monotonic()
+        os.kill(proc.pid, signal.SIGINT)
+        _out, err = proc.communicate(timeout=30)
+        took_s = time.monotonic() - t0
+        assert proc.returncode == 130, err
+        assert took_s < 10.0, f"Ctrl-C took {took_s:.1f} s"
+        assert not alive(below)
+        results = out / "trials.jsonl"
+        assert not results.exists() or results.read_text().strip() == ""  # both trials broken: none recorded
+        again = subprocess.Popen(
+            [*argv, "--resume"], stderr=subprocess.PIPE, text=True, cwd=ROOT, start_new_session=True
+        )
+        assert again.stderr is not None
+        first = again.stderr.readline()
+        below |= descendants(again.pid)
+        os.kill(again.pid, signal.SIGKILL)
+        again.communicate(timeout=30)
+        assert "2 to run (0 already in" in first, first
+    finally:
+        for pid in alive(descendants(proc.pid) | below):
+            os.kill(pid, signal.SIGKILL)

@@ -85,6 +85,7 @@ KEYS = (
     "comparisons",
     "figures",
 )
+EXIT_INTERRUPTED = 130  # a trial's fleet stopped by Ctrl-C (the launcher's code for it)
 TRIAL_TIMEOUT_S = 3600.0  # a watchdog on one trial's fleet, far beyond any trial's wall time
 
 
@@ -302,6 +303,8 @@ class FleetPool:
             if not ready:
                 os.killpg(proc.pid, signal.SIGINT)  # the trial stops and is answered for; the pool ends
             answer = proc.stdout.readline()
+            if not ready:  # the fleet failed (a watchdog ended it): not an interruption to run again
+                return EXIT_FAILED, f"the trial did not finish within {timeout_s:g} s"
         finally:
             with _RUNNING_LOCK:
                 _RUNNING.discard(proc)
@@ -547,6 +550,7 @@ def run_experiment(
     rows = read_results(results) if resume else []
     if not resume and results.exists():
         results.unlink()
+    rows = [r for r in rows if r.get("exit_code") != EXIT_INTERRUPTED]  # broken by an interruption: again
     done = {f"{r['condition']}#{r['trial']}" for r in rows}
     todo = [t for t in exp.expand(trials) if t.key not in done]
     logs = str((out_dir / "logs").resolve()) if keep_logs else None
@@ -571,6 +575,8 @@ def run_experiment(
     try:
         with results.open("a") as f:
             for trial_rows in source:
+                if any(r.get("exit_code") == EXIT_INTERRUPTED for r in trial_rows):
+                    continue  # a trial the interruption broke is abandoned, not recorded: --resume runs it
                 f.write(json.dumps(trial_rows, sort_keys=True) + "\n")
                 f.flush()
                 rows.extend(trial_rows)
