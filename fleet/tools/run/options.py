@@ -165,11 +165,14 @@ def add_arguments(run: argparse.ArgumentParser) -> None:
 def check_log_dir(cfg: FleetConfig) -> None:
     """``logging.dir`` is a folder this user can make and write in (one line naming the config file)."""
     folder = Path(cfg.logging.dir)
+    made = [p for p in (folder, *folder.parents) if not p.exists()]  # the folders the run would make
     try:
         folder.mkdir(parents=True, exist_ok=True)
         probe = folder / f".fleet-write-test-{os.getpid()}"
         probe.write_bytes(b"")
         probe.unlink()
+        for p in made:  # deepest first: the check leaves the disk as it found it
+            p.rmdir()
     except OSError as exc:
         raise OptionsError(
             f"{cfg.source}: logging.dir: {folder}: {exc.strerror or exc}; choose a folder you can write to"
