@@ -56,6 +56,7 @@ from controller.warmup import warm_up
 from fleet import wire
 from fleet.bus import AliveEvent, Bus, Inbox, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, load_config, view_every_ticks
+from fleet.density import DensityGrid, density_grid
 from fleet.grid import Grid
 from fleet.keys import SIMSERVER, Keys, controller_name
 from fleet.maps import free_space, planning_grid
@@ -122,6 +123,7 @@ class ControllerNode:
         self.view_every = view_every_ticks(cfg.logging.view_hz, cfg.sim.dt_s)  # cloud points on these ticks
         self.brain: Brain | None = None
         self.grid: Grid | None = None
+        self.density: DensityGrid | None = None  # the view grid every particle is counted on (view ticks)
         self.sight_grid: Grid | None = None  # the simulator's map as it sent it (Brain's sight_grid)
         self.laser = cfg.sensors.laser
         self.fiducial = cfg.sensors.fiducial
@@ -431,7 +433,9 @@ class ControllerNode:
         mean_xy = (
             (float(everything[:, 0].mean()), float(everything[:, 1].mean())) if len(cloud) else (0.0, 0.0)
         )
-        cap = self.cfg.controller.cloud_max_points if tick % self.view_every == 0 else 0
+        view_tick = tick % self.view_every == 0
+        density = (self.density, self.density.count(everything)) if view_tick and self.density else None
+        cap = self.cfg.controller.cloud_max_points if view_tick else 0
         if len(cloud) > cap:
             cloud = cloud[np.linspace(0, len(cloud) - 1, cap).astype(np.int64)] if cap else cloud[:0]
         m = result.metrics
@@ -453,6 +457,7 @@ class ControllerNode:
                 linear_mps=result.linear_mps,
                 angular_radps=result.angular_radps,
                 mean_xy=mean_xy,
+                density=density,
             ),
         )
         self._publish(
@@ -474,6 +479,11 @@ class ControllerNode:
         self.grid = self.fetch_map()
         if self.grid is None:
             return EXIT_FAILED if not self.stop else EXIT_OK
+        g = self.grid
+        self.density = density_grid(
+            g.origin_x_m, g.origin_y_m, g.cols * g.cell_m, g.rows * g.cell_m, g.cell_m,
+            self.cfg.controller.cloud_density_cell_m,
+        )  # fmt: skip
         self.bus.declare_alive(self.keys.alive("controller", self.robot_id))
         self.log.info("up: planning grid %dx%d at %.2f m", self.grid.cols, self.grid.rows, self.grid.cell_m)
         steps = 0

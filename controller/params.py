@@ -41,8 +41,9 @@ class BrainParams(ControllerConfig):
     """Parameters of :class:`controller.brain.Brain` (all keyword-only, all with defaults).
 
     The fields of ``ControllerConfig`` (the config's ``controller:`` section) are inherited, with their
-    defaults, and listed below with the brain's own figures. ``cloud_max_points`` is one of them though
-    the brain does not read it: it caps the cloud messages ``controller.node`` publishes.
+    defaults, and listed below with the brain's own figures. ``cloud_max_points`` and
+    ``cloud_density_cell_m`` are among them though the brain does not read them: they shape the cloud
+    messages ``controller.node`` publishes (the points, and the density of every particle).
 
     Particle filter (paper section 2.2):
 

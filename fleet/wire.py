@@ -20,6 +20,7 @@ from foxglove_schemas_protobuf import PackedElementField_pb2 as fg_field
 from google.protobuf.message import DecodeError, Message
 from numpy.typing import NDArray
 
+from fleet.density import MAX_CELLS, DensityGrid
 from fleet.occupancy import Grid
 from fleet.proto import fleet_pb2 as pb
 
@@ -166,8 +167,10 @@ def encode_cloud(
     linear_mps: float = 0.0,
     angular_radps: float = 0.0,
     mean_xy: tuple[float, float] | None = None,
+    density: tuple[DensityGrid, NDArray[np.integer]] | None = None,
 ) -> bytes:
-    """A Cloud; ``mean_xy`` is the whole cloud's mean (default: the mean of ``xy``, or 0 when empty)."""
+    """A Cloud; ``mean_xy`` is the whole cloud's mean (default: the mean of ``xy``, or 0 when empty);
+    ``density`` the whole cloud counted on a view grid (:mod:`fleet.density`), absent when None."""
     if mean_xy is None:
         pts = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         mean_xy = (float(pts[:, 0].mean()), float(pts[:, 1].mean())) if len(pts) else (0.0, 0.0)
@@ -191,7 +194,27 @@ def encode_cloud(
         angular_radps=float(angular_radps),
     )
     msg.xy_m.extend(pack_xy(xy))
+    if density is not None:
+        g, counts = density
+        msg.density.origin_x_m, msg.density.origin_y_m = g.origin_x_m, g.origin_y_m
+        msg.density.cell_m, msg.density.cols = g.cell_m, g.cols
+        msg.density.counts.extend(np.asarray(counts, dtype=np.uint32).reshape(-1).tolist())
     return msg.SerializeToString()
+
+
+def decode_density(cloud: pb.Cloud) -> tuple[DensityGrid, NDArray[np.uint32]] | None:
+    """A Cloud's density as (view grid, counts uint32[rows, cols]), None when it carries none;
+    WireError if its layout does not hold together."""
+    if not cloud.HasField("density"):
+        return None
+    d = cloud.density
+    n = len(d.counts)
+    if d.cols <= 0 or n == 0 or n % d.cols or n > MAX_CELLS:
+        raise WireError(f"density grid has an unexpected layout (columns {d.cols}, {n} counts)")
+    if not (d.cell_m > 0 and np.isfinite([d.cell_m, d.origin_x_m, d.origin_y_m]).all()):
+        raise WireError("density grid cells must be of positive, finite size at a finite origin")
+    g = DensityGrid(float(d.origin_x_m), float(d.origin_y_m), float(d.cell_m), int(d.cols), n // d.cols)
+    return g, np.asarray(d.counts, dtype=np.uint32).reshape(g.rows, g.cols)
 
 
 def encode_truth(

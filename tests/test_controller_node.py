@@ -102,6 +102,12 @@ def test_controller_answers_each_sense_and_drops_malformed_input(tmp_path):
     assert [c.tick for c in got] == [0, 1]
     assert len(got[0].xy_m) == 2 * 200 and len(got[1].xy_m) == 0  # cloud_max_points 200 of the 300
     assert all(c.total_particles == 300 and 0 < c.metrics.mean_x_m < 20 for c in got)
+    # and every particle counted on the view grid (A1, 20 m: 0.3 m cells, two planning cells), view ticks only
+    density = wire.decode_density(got[0])
+    assert density is not None and wire.decode_density(got[1]) is None
+    grid, counts = density
+    assert grid.cell_m == 2 * cfg.map.cell_m and counts.shape == (grid.rows, grid.cols)
+    assert counts.sum() == 300 and grid.cols * grid.cell_m >= 20.0
     # the brain plans on the 15 cm grid and casts footprints on the map the simulator sent (5 cm)
     assert node.brain is not None
     assert (

@@ -133,3 +133,37 @@ def test_message_type_for_keys():
     assert wire.message_type_for("robot/r1/sense") is pb.SensorFrame
     assert wire.message_type_for("truth") is pb.Truth
     assert wire.message_type_for("map") is None
+
+
+def test_a_clouds_density_counts_every_particle_and_round_trips():
+    from fleet.density import density_grid
+
+    g = density_grid(0.0, 0.0, 70.0, 19.0, 0.15, 0.0)  # B2: the longer side in at most 100 cells
+    assert (g.cell_m, g.cols, g.rows) == (pytest.approx(0.75), 94, 26)
+    assert (g.origin_x_m, g.origin_y_m) == (pytest.approx(-0.15), pytest.approx(-0.15))  # centred on the map
+    assert density_grid(0.0, 0.0, 20.0, 12.0, 0.15, 0.0).cell_m == pytest.approx(0.3)
+    assert density_grid(0.0, 0.0, 20.0, 12.0, 0.15, 1.0).cell_m == pytest.approx(1.05)  # 7 planning cells
+    xy = np.array([[0.1, 0.1], [0.2, 0.7], [69.9, 18.9], [80.0, -3.0], [37.6, 5.0]])
+    counts = g.count(xy)
+    assert counts.shape == (26, 94) and counts.sum() == 5
+    assert (
+        counts[0, 0] == 1
+        and counts[1, 0] == 1
+        and counts[25, 93] == 1
+        and counts[0, 93] == 1
+        and counts[6, 50] == 1
+    )
+    payload = wire.encode_cloud(
+        tick=5, stamp_ns=1, robot_id="r1", xy=xy[:2], total_particles=5, live_particles=5, ess=5.0,
+        entropy_nats=1.0, seen_fraction=0.0, force_xy=(0.0, 0.0), density=(g, counts),
+    )  # fmt: skip
+    assert payload == wire.encode_cloud(
+        tick=5, stamp_ns=1, robot_id="r1", xy=xy[:2], total_particles=5, live_particles=5, ess=5.0,
+        entropy_nats=1.0, seen_fraction=0.0, force_xy=(0.0, 0.0), density=(g, counts.copy()),
+    )  # fmt: skip
+    back = wire.decode_density(wire.decode(pb.Cloud, payload))
+    assert back is not None and back[0] == g and np.array_equal(back[1], counts)
+    bad = wire.decode(pb.Cloud, payload)
+    del bad.density.counts[-1]
+    with pytest.raises(wire.WireError):
+        wire.decode_density(bad)

@@ -247,7 +247,8 @@ class ControllerConfig:
 
     ``controller.params.BrainParams`` is this class with the brain's own figures added, so a field
     declared here reaches the brain by its name; its documentation is with the others in BrainParams'
-    docstring. ``cloud_max_points`` is the node's (``controller.node``), not the brain's."""
+    docstring. ``cloud_max_points`` and ``cloud_density_cell_m`` are the node's (``controller.node``),
+    not the brain's."""
 
     particles: int = setting(2000, lo=1, hi=1_000_000, help="N_p")
     force_subset: int = setting(200, lo=1, hi=1_000_000, help="N_s, particles drawn for the forces")
@@ -273,6 +274,13 @@ class ControllerConfig:
         lo=0,
         hi=1_000_000,
         help="cloud messages (for viewing only) carry at most this many, evenly spaced",
+    )
+    cloud_density_cell_m: float = setting(
+        0.0,
+        lo=0.0,
+        hi=100.0,
+        help="cloud messages also count every particle per cell of this size (a whole number of "
+        "planning cells) on the view ticks, for the density views; 0: the map's longer side in about 100 cells",
     )
 
 
@@ -335,6 +343,12 @@ class LoggingConfig:
         lo=0.01,
         hi=1000.0,
         help="views at this rate of sim time: the Foxglove channels (view/...), the viewer, and the cloud points on the wire",
+    )
+    cloud_view: str = setting(
+        "density",
+        choices=("density", "points", "both"),
+        help="how the rerun viewer draws each particle cloud: the density of every particle as an image, "
+        "the points on the wire (controller.cloud_max_points), or both",
     )
     compression: str = setting(
         "zstd",

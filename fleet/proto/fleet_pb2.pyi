@@ -117,7 +117,7 @@ class Metrics(_message.Message):
     def __init__(self, live_particles: _Optional[int] = ..., ess: _Optional[float] = ..., entropy_nats: _Optional[float] = ..., seen_fraction: _Optional[float] = ..., force_x: _Optional[float] = ..., force_y: _Optional[float] = ..., mean_x_m: _Optional[float] = ..., mean_y_m: _Optional[float] = ...) -> None: ...
 
 class Cloud(_message.Message):
-    __slots__ = ("tick", "stamp_ns", "robot_id", "xy_m", "total_particles", "metrics", "events", "linear_mps", "angular_radps")
+    __slots__ = ("tick", "stamp_ns", "robot_id", "xy_m", "total_particles", "metrics", "events", "linear_mps", "angular_radps", "density")
     TICK_FIELD_NUMBER: _ClassVar[int]
     STAMP_NS_FIELD_NUMBER: _ClassVar[int]
     ROBOT_ID_FIELD_NUMBER: _ClassVar[int]
@@ -127,6 +127,7 @@ class Cloud(_message.Message):
     EVENTS_FIELD_NUMBER: _ClassVar[int]
     LINEAR_MPS_FIELD_NUMBER: _ClassVar[int]
     ANGULAR_RADPS_FIELD_NUMBER: _ClassVar[int]
+    DENSITY_FIELD_NUMBER: _ClassVar[int]
     tick: int
     stamp_ns: int
     robot_id: str
@@ -136,7 +137,22 @@ class Cloud(_message.Message):
     events: _containers.RepeatedScalarFieldContainer[str]
     linear_mps: float
     angular_radps: float
-    def __init__(self, tick: _Optional[int] = ..., stamp_ns: _Optional[int] = ..., robot_id: _Optional[str] = ..., xy_m: _Optional[_Iterable[float]] = ..., total_particles: _Optional[int] = ..., metrics: _Optional[_Union[Metrics, _Mapping]] = ..., events: _Optional[_Iterable[str]] = ..., linear_mps: _Optional[float] = ..., angular_radps: _Optional[float] = ...) -> None: ...
+    density: Density
+    def __init__(self, tick: _Optional[int] = ..., stamp_ns: _Optional[int] = ..., robot_id: _Optional[str] = ..., xy_m: _Optional[_Iterable[float]] = ..., total_particles: _Optional[int] = ..., metrics: _Optional[_Union[Metrics, _Mapping]] = ..., events: _Optional[_Iterable[str]] = ..., linear_mps: _Optional[float] = ..., angular_radps: _Optional[float] = ..., density: _Optional[_Union[Density, _Mapping]] = ...) -> None: ...
+
+class Density(_message.Message):
+    __slots__ = ("origin_x_m", "origin_y_m", "cell_m", "cols", "counts")
+    ORIGIN_X_M_FIELD_NUMBER: _ClassVar[int]
+    ORIGIN_Y_M_FIELD_NUMBER: _ClassVar[int]
+    CELL_M_FIELD_NUMBER: _ClassVar[int]
+    COLS_FIELD_NUMBER: _ClassVar[int]
+    COUNTS_FIELD_NUMBER: _ClassVar[int]
+    origin_x_m: float
+    origin_y_m: float
+    cell_m: float
+    cols: int
+    counts: _containers.RepeatedScalarFieldContainer[int]
+    def __init__(self, origin_x_m: _Optional[float] = ..., origin_y_m: _Optional[float] = ..., cell_m: _Optional[float] = ..., cols: _Optional[int] = ..., counts: _Optional[_Iterable[int]] = ...) -> None: ...
 
 class BodyState(_message.Message):
     __slots__ = ("id", "pose", "stalled", "missed_commands")
