@@ -166,7 +166,7 @@ def test_fleet_check_prints_the_map_report(shared_maps, tmp_path, capsys):
 
 def test_the_wire_map_carries_unknown_and_outside_and_the_viewer_draws_them(tmp_path):
     from fleet import wire
-    from fleet.tools.formats import rerun_log
+    from fleet.tools.observe import view2d, views
 
     img = np.full((40, 60), 255, dtype=np.uint8)
     img[5:35, 5:7] = img[5:35, 53:55] = img[5:7, 5:55] = img[33:35, 5:55] = 0  # a closed room
@@ -182,9 +182,10 @@ def test_the_wire_map_carries_unknown_and_outside_and_the_viewer_draws_them(tmp_
     assert np.array_equal(grid.blocked, resolved.grid.blocked)  # every code >= 50 is blocked
     assert set(np.unique(occ).tolist()) == {wire.OCC_FREE, wire.OCC_WALL, wire.OCC_OUTSIDE, wire.OCC_UNKNOWN}
     assert occ[22, 25] == wire.OCC_UNKNOWN and occ[0, 0] == wire.OCC_OUTSIDE and occ[10, 5] == wire.OCC_WALL
-    view = rerun_log.map_image(grid, occ)[::-1]
-    assert view[22, 25] == rerun_log.UNKNOWN_GREY and view[0, 0] == rerun_log.OUTSIDE_GREY
-    assert view[10, 5] == rerun_log.BLOCKED_GREY and view[10, 10] == rerun_log.FREE_GREY
+    view = view2d.map_image(grid, occ)[::-1]
+    greys = views.MAP_GREYS
+    assert view[22, 25] == greys[wire.OCC_UNKNOWN] and view[0, 0] == greys[wire.OCC_OUTSIDE]
+    assert view[10, 5] == greys[wire.OCC_WALL] and view[10, 10] == greys[wire.OCC_FREE]
     # a map without unknown or outside cells goes over the wire byte for byte as before
     clean = Image.fromarray(np.where(img == 128, 255, img).astype(np.uint8), "L")
     clean.save(tmp_path / "k.png")

@@ -28,7 +28,7 @@ from fleet.grid import Grid
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools.formats import rerun_log
 from fleet.tools.formats.mcaplog import iter_log
-from fleet.tools.observe import views
+from fleet.tools.observe import view2d, views
 
 ROOT = Path(__file__).resolve().parents[1]
 A1 = ROOT / "configs" / "maps" / "a1_figure8.yaml"
@@ -112,23 +112,23 @@ def rows_per_entity(path: Path) -> dict[str, int]:
 
 
 def test_to_view_xy_flips_y_only():
-    assert rerun_log.to_view_xy([1.5, 2.0]).tolist() == [1.5, -2.0]
-    assert rerun_log.to_view_xy([[0.0, -1.0], [3.0, 4.0]]).tolist() == [[0.0, 1.0], [3.0, -4.0]]
+    assert view2d.to_view_xy([1.5, 2.0]).tolist() == [1.5, -2.0]
+    assert view2d.to_view_xy([[0.0, -1.0], [3.0, 4.0]]).tolist() == [[0.0, 1.0], [3.0, -4.0]]
 
 
 def test_map_image_puts_the_highest_row_on_top():
     blocked = np.zeros((3, 4), dtype=bool)
     blocked[0, 1] = True  # lowest y
     grid = Grid(blocked, 0.5, origin_x_m=-1.0, origin_y_m=-2.0)
-    img = rerun_log.map_image(grid)
+    img = view2d.map_image(grid)
     assert img.shape == (3, 4) and img.dtype == np.uint8
-    assert img[2, 1] == rerun_log.BLOCKED_GREY and (img == rerun_log.BLOCKED_GREY).sum() == 1
+    assert img[2, 1] == views.MAP_GREYS[wire.OCC_WALL] and (img == views.MAP_GREYS[wire.OCC_WALL]).sum() == 1
     # the image's top-left corner is the map's top-left: x = -1, y = -2 + 3 * 0.5 = -0.5 -> view y 0.5
-    assert rerun_log.map_image_translation(grid) == (-1.0, 0.5, 0.0)
+    assert view2d.map_image_translation(grid) == (-1.0, 0.5, 0.0)
 
 
 def test_body_strip_is_the_outline_and_the_heading_mark_turned_by_the_heading():
-    strip = rerun_log.body_strip(1.0, 2.0, math.pi / 2, 2.0, 1.0, nose_m=1.5)
+    strip = view2d.body_strip(1.0, 2.0, math.pi / 2, 2.0, 1.0, nose_m=1.5)
     assert strip.shape == (8, 2)
     segments = {
         tuple(sorted((tuple(np.round(a, 9)), tuple(np.round(b, 9))))) for a, b in itertools.pairwise(strip)
@@ -171,13 +171,13 @@ def _sense(fov_beams=(1.0, 2.0, 8.0), fiducials=()) -> pb.SensorFrame:
 def test_scan_footprint_and_sighting_in_the_map_frame():
     s = _sense(fiducials=[(1, 2.0, 0.0, 0.0)])
     # heading +y; beams at -90, 0, +90 deg relative: world 0, 90, 180 deg
-    assert rerun_log.scan_endpoints(s) == pytest.approx(np.array([[2.0, 1.0], [1.0, 3.0], [-7.0, 1.0]]))
+    assert view2d.scan_endpoints(s) == pytest.approx(np.array([[2.0, 1.0], [1.0, 3.0], [-7.0, 1.0]]))
     # finder: 5 m range and a 120 deg field of view keep the middle beam only, cut at min(2, 5)
-    poly = rerun_log.footprint_polygon(s, range_m=5.0, fov_rad=math.radians(120))
+    poly = view2d.footprint_polygon(s, range_m=5.0, fov_rad=math.radians(120))
     assert poly == pytest.approx(np.array([[1.0, 1.0], [1.0, 3.0], [1.0, 1.0]]))
-    poly = rerun_log.footprint_polygon(s, range_m=5.0, fov_rad=math.pi)
+    poly = view2d.footprint_polygon(s, range_m=5.0, fov_rad=math.pi)
     assert poly[1:-1] == pytest.approx(np.array([[2.0, 1.0], [1.0, 3.0], [-4.0, 1.0]]))
-    assert rerun_log.sighting_xy(s) == pytest.approx(np.array([[1.0, 3.0]]))
+    assert view2d.sighting_xy(s) == pytest.approx(np.array([[1.0, 3.0]]))
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -258,7 +258,8 @@ def test_run_logger_entities_values_and_blueprint(tmp_path):
         "r1: first observation of the target at t=0.0 s (range 1.50 m, bearing 0 deg)",
         "team: first observation of the target at t=0.0 s, by r1",
     ]
-    assert len(RrdReader(path).blueprints()) == 1
+    # the layout of the start, then the one framed on the map once the map is in (the viewer's active one)
+    assert len(RrdReader(path).blueprints()) == 2
     # legible at any zoom: each robot has a marker of ROBOT_MIN_PX on screen (a negative radius is ui
     # points); no text label over the map hides a robot; a metre grid and a scale bar
     for rid in ROBOTS:
@@ -269,6 +270,39 @@ def test_run_logger_entities_values_and_blueprint(tmp_path):
     assert c["/world/target/marker"]["Points2D:radii"][0] == [-rerun_log.TARGET_MIN_PX]
     assert len(c["/world/grid"]["LineStrips2D:strips"][0]) == 4 + 3  # the 3 m x 2 m map, every metre
     assert c["/world/scale/label"]["Points2D:labels"][0] == ["1 m"]
+
+
+def test_the_density_is_drawn_by_default_and_the_points_on_request(tmp_path):
+    from fleet.density import DensityGrid
+
+    g = DensityGrid(0.0, 0.0, 1.0, 3, 2)
+    counts = np.array([[0, 0, 5], [1, 0, 0]], dtype=np.uint32)
+    payload = wire.encode_cloud(
+        tick=0, stamp_ns=0, robot_id="r1", xy=np.array([[2.5, 0.5]]), total_particles=6, live_particles=6,
+        ess=6.0, entropy_nats=1.0, seen_fraction=0.0, force_xy=(0.0, 0.0), density=(g, counts),
+    )  # fmt: skip
+    out = {}
+    for view in ("density", "points", "both"):
+        path = tmp_path / f"{view}.rrd"
+        rec = rerun_log.open_recording("unit", ROBOTS, rrd_path=path)
+        logger = rerun_log.RunLogger(rec, views.ViewParams(ROBOTS, cloud_view=view))
+        logger.log_map(wire.encode_map(Grid(np.zeros((4, 6), dtype=bool), 0.5)))
+        logger.take_payload("robot/r1/cloud", payload)
+        logger.close()
+        out[view] = rrd_contents(path)
+    c = out["density"]
+    assert "Points2D:positions" not in c["/world/robots/r1/particles"]
+    (buffer,) = c["/world/robots/r1/density"]["Image:buffer"]
+    img = np.asarray(buffer, dtype=np.uint8).reshape(2, 3, 4)
+    # row 0 is the top (the highest y), in r1's blue, at density_alpha's opacity
+    assert img[..., :3].tolist() == [[[31, 119, 180]] * 3] * 2
+    assert img[..., 3].tolist() == views.density_alpha(counts)[::-1].tolist()
+    # placed by the view grid: its top-left corner (0, 2) -> view (0, -2), a pixel a cell
+    assert c["/world/robots/r1/density"]["Transform3D:translation"] == [[[0.0, -2.0, 0.0]]]
+    assert "Image:buffer" not in out["points"]["/world/robots/r1/density"]
+    assert out["points"]["/world/robots/r1/particles"]["Points2D:positions"] == [[[2.5, -0.5]]]
+    assert "Image:buffer" in out["both"]["/world/robots/r1/density"]
+    assert out["both"]["/world/robots/r1/particles"]["Points2D:positions"] == [[[2.5, -0.5]]]
 
 
 def _log_scripted_run(logger: rerun_log.RunLogger, ticks: int) -> None:
@@ -366,7 +400,7 @@ robots:
   - {{id: r2, start: {{x_m: 11.5, y_m: 1.1, theta_deg: 0}}}}
 target: {{behaviour: wander, start: {{x_m: 7.0, y_m: 1.1, theta_deg: 0}}}}
 controller: {{particles: 500, force_subset: 100}}
-logging: {{dir: {tmp / "logs"}}}
+logging: {{dir: {tmp / "logs"}, cloud_view: both}}
 """
     )
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
@@ -416,9 +450,10 @@ def test_live_rrd_holds_every_robots_entities(viewer_run):
     everyone = [f"/world/robots/{rid}/{leaf}" for rid in ROBOTS for leaf in ("body", "scan", "footprint")]
     everyone += [f"/metrics/{metric}/{rid}" for rid in ROBOTS for metric, _title in rerun_log.METRICS]
     # everything but the events comes at the view rate: every VIEW_EVERY-th tick, every one of them
-    for path in [*everyone, "/world/target", *(f"/world/robots/{rid}/particles" for rid in ROBOTS)]:
+    clouds = [f"/world/robots/{rid}/{leaf}" for rid in ROBOTS for leaf in ("particles", "density")]
+    for path in [*everyone, "/world/target", *clouds]:  # logging.cloud_view both: points and density
         assert ticks[path] == set(range(0, TICKS, VIEW_EVERY)), path
-    assert "Image:buffer" in c["/world/map"]
+    assert "Image:buffer" in c["/world/map"] and "Image:buffer" in c["/world/robots/r2/density"]
     assert ticks["/world/robots/r1/sighting"]
     assert any("r1: first observation of the target" in t for t in flat(c["/log"]["TextLog:text"]))
     # the truth's target pose at the last view tick, y flipped
@@ -427,7 +462,7 @@ def test_live_rrd_holds_every_robots_entities(viewer_run):
     assert c["/world/target"]["Points2D:positions"][-1][0] == pytest.approx(
         [last.target.x_m, -last.target.y_m], abs=1e-5
     )
-    assert len(RrdReader(viewer_run["rrd"]).blueprints()) == 1
+    assert len(RrdReader(viewer_run["rrd"]).blueprints()) == 2  # the start's, then framed on the map
 
 
 @pytest.mark.integration
@@ -448,6 +483,7 @@ def test_replay_rrd_has_the_live_entities_and_rows(viewer_run):
         for rid in ROBOTS
         for leaf, col in (
             ("particles", "Points2D:positions"),
+            ("density", "Image:buffer"),
             ("body", "LineStrips2D:strips"),
             ("scan", "LineStrips2D:strips"),
         )
@@ -458,7 +494,7 @@ def test_replay_rrd_has_the_live_entities_and_rows(viewer_run):
         assert all(a[k] == b[k] for k in both), entity  # the same code drew the same thing
     firsts = [x for _t, x in timed_texts(viewer_run["rrd"]) if "first observation" in x]
     assert firsts and firsts == [x for _t, x in timed_texts(out) if "first observation" in x]
-    assert len(RrdReader(out).blueprints()) == 1
+    assert len(RrdReader(out).blueprints()) == 2
 
 
 @pytest.mark.integration
@@ -516,6 +552,7 @@ def test_every_view_channel_of_the_run_decodes_as_its_foxglove_type(viewer_run):
             f"view/robot/{rid}/tf": "foxglove.FrameTransform",
             f"view/robot/{rid}/scan": "foxglove.LaserScan",
             f"view/robot/{rid}/cloud": "foxglove.PointCloud",
+            f"view/robot/{rid}/density": "foxglove.Grid",
         }
     assert view_schemas == expected
     assert counts["view/map"] == 1
@@ -529,6 +566,7 @@ def test_every_view_channel_of_the_run_decodes_as_its_foxglove_type(viewer_run):
         assert counts[f"view/robot/{rid}/pose"] == counts[f"view/robot/{rid}/tf"] == viewed(counts["truth"])
         assert counts[f"view/robot/{rid}/scan"] == viewed(counts[f"robot/{rid}/sense"])
         assert counts[f"view/robot/{rid}/cloud"] == viewed(counts[f"robot/{rid}/cloud"])
+        assert counts[f"view/robot/{rid}/density"] == viewed(counts[f"robot/{rid}/cloud"])
     assert all(schemas[t].startswith("searchfleet.v1.") for t in schemas if not views.is_view_topic(t))
 
 

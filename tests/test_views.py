@@ -160,7 +160,7 @@ def test_truth_gives_pose_transform_target_and_bodies():
     assert [d.id for d in recs["view/scene"][0].message.deletions] == ["target"]
 
 
-def test_laser_scan_is_placed_at_the_odometry_pose():
+def test_laser_scan_is_in_the_robots_frame():
     vb = views.ViewBuilder(views.ViewParams(("r1",)))
     (rec,) = [
         r
@@ -172,8 +172,71 @@ def test_laser_scan_is_placed_at_the_odometry_pose():
     assert scan.start_angle == pytest.approx(-math.pi / 2)
     assert scan.end_angle == pytest.approx(math.pi / 2)  # -90 deg + 2 beams of 90 deg
     assert list(scan.ranges) == [1.0, 2.0, 8.0]
-    assert (scan.pose.position.x, scan.pose.position.y) == (1.5, -2.0)
-    assert scan.pose.orientation.z == pytest.approx(1.0)
+    # in r1/base_link, which the robot's tf (map -> r1/base_link, from the truth) places
+    assert scan.frame_id == views.robot_frame("r1") == "r1/base_link"
+    assert (scan.pose.position.x, scan.pose.position.y, scan.pose.orientation.w) == (0.0, 0.0, 1.0)
+
+
+def test_a_clouds_density_is_a_grid_in_the_robots_colour():
+    from fleet.density import DensityGrid
+
+    g = DensityGrid(-1.0, 2.0, 0.5, 3, 2)
+    counts = np.array([[0, 1, 9], [4, 0, 0]], dtype=np.uint32)
+    payload = wire.encode_cloud(
+        tick=2, stamp_ns=200_000_000, robot_id="r2", xy=np.zeros((0, 2)), total_particles=14,
+        live_particles=14, ess=1.0, entropy_nats=1.0, seen_fraction=0.0, force_xy=(0.0, 0.0),
+        density=(g, counts),
+    )  # fmt: skip
+    vb = views.ViewBuilder(views.ViewParams(("r1", "r2")))
+    recs = by_topic(vb.take("robot/r2/cloud", wire.decode(pb.Cloud, payload)))
+    assert set(recs) == {"view/robot/r2/cloud", "view/robot/r2/density"}
+    grid = recs["view/robot/r2/density"][0].message
+    assert (grid.frame_id, grid.column_count, grid.cell_size.x, grid.cell_stride) == ("map", 3, 0.5, 8)
+    assert (grid.pose.position.x, grid.pose.position.y) == (-1.0, 2.0)
+    assert grid.timestamp.ToNanoseconds() == 200_000_000
+    fields = {f.name: f.offset for f in grid.fields}
+    assert fields == {"count": 0, "red": 4, "green": 5, "blue": 6, "alpha": 7}
+    cells = np.frombuffer(grid.data, dtype=[("count", "<u4"), ("rgba", "u1", 4)]).reshape(2, 3)
+    assert cells["count"].tolist() == counts.tolist()  # row 0 (lowest y) first, every particle
+    assert (cells["rgba"][..., :3] == (255, 127, 14)).all()  # r2: orange
+    assert (cells["rgba"][..., 3] == views.density_alpha(counts)).all()
+
+
+def test_density_alpha_is_a_smoothed_wash_clear_where_no_particle_is_near():
+    counts = np.zeros((5, 7), dtype=np.uint32)
+    counts[2, 2] = 16
+    s = views.smoothed(counts)
+    assert s[2, 2] == 4.0 and s[1, 2] == s[2, 1] == 2.0 and s[1, 1] == 1.0 and s[2, 4] == 0.0
+    assert s.sum() == 16.0  # nothing lost away from the edges
+    a = views.density_alpha(counts)
+    lo, hi = views.DENSITY_ALPHA
+    assert a[2, 2] == hi and a[1, 1] == round(lo + (hi - lo) * 0.5) and a[2, 4] == 0 and a[0, 6] == 0
+    # a cell half free draws at half the opacity, a wall cell not at all
+    free = np.ones((5, 7))
+    free[2, 2], free[1, 2] = 0.5, 0.0
+    b = views.density_alpha(counts, free)
+    assert b[2, 2] == round(hi / 2) and b[1, 2] == 0 and b[1, 1] == a[1, 1]
+    assert not views.density_alpha(np.zeros((2, 2), dtype=np.uint32)).any()
+
+
+def test_free_cells_is_the_share_of_each_view_cell_in_free_space():
+    from fleet.density import DensityGrid
+
+    blocked = np.zeros((4, 4), dtype=bool)
+    blocked[:, 2:] = True  # the right half of the map is wall
+    grid = Grid(blocked, 0.5)  # 2 m x 2 m
+    free = views.free_cells(grid, DensityGrid(-1.0, 0.0, 1.0, 4, 2))  # a grid wider than the map
+    assert free.tolist() == [[0.0, 1.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]]
+
+
+def test_the_map_grid_sets_unknown_and_outside_cells_apart_from_walls():
+    grid = Grid(np.array([[False, True, True, True]]), 0.5)
+    kinds = np.array([[0, 1, 2, 3]], dtype=np.uint8)  # free, wall, unknown, outside
+    g = views.map_grid(wire.encode_map(grid, kinds=kinds))
+    cells = np.frombuffer(g.data, dtype=np.uint8).reshape(4, 5)
+    assert cells[:, 0].tolist() == [wire.OCC_FREE, wire.OCC_WALL, wire.OCC_UNKNOWN, wire.OCC_OUTSIDE]
+    assert cells[:, 1].tolist() == [242, 70, 150, 205]  # grey values, as rerun draws them
+    assert len({*cells[:, 1].tolist()}) == 4 and (cells[:, 4] == 255).all()
 
 
 def test_point_cloud_packs_xy_and_the_robot_colour():
@@ -339,8 +402,14 @@ def test_view_records_decode_with_mcaps_protobuf_decoder(tmp_path):
     assert {t: names[0][0] for t, names in decoded.items()} == EXPECTED_SCHEMAS
     g = decoded["view/map"][0][1]
     assert (g.column_count, g.cell_size.x, g.pose.position.x, g.pose.position.y) == (3, 0.5, -1.0, 2.0)
-    assert list(g.data) == [0, 100, 0, 0, 0, 0]  # row 0 (lowest y) first, blocked = 100
-    assert wire.decode_map(g.SerializeToString()).blocked.tolist() == grid.blocked.tolist()
+    assert [f.name for f in g.fields] == ["occupancy", "red", "green", "blue", "alpha"]
+    cells = np.frombuffer(g.data, dtype=np.uint8).reshape(6, 5)
+    assert cells[:, 0].tolist() == [0, 100, 0, 0, 0, 0]  # row 0 (lowest y) first, blocked = 100
+    assert cells[1, 1:].tolist() == [70, 70, 70, 255] and cells[0, 1:].tolist() == [242, 242, 242, 255]
+    # the simulator's map comes back out of the view (what a replay serves)
+    back = views.wire_map(g.SerializeToString())
+    assert back == wire.encode_map(grid)
+    assert wire.decode_map(back).blocked.tolist() == grid.blocked.tolist()
     texts = [m.message for _s, m in decoded["view/log"]]
     assert texts[0].startswith("r1: first observation of the target at t=0.0 s")
     # view channels are not wire channels: iter_log leaves them out unless asked

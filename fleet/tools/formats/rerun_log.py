@@ -7,14 +7,18 @@ same default :func:`blueprint`, all on one ``sim_time`` timeline (a duration, in
 clock is never logged, so a lockstep run gives the same recording every time).
 
 Frames. The map frame is y up (ROS, and the project's Grid). Rerun's 2D view draws y *down*, so every
-position is logged as ``(x, -y)`` (:func:`to_view_xy`) and headings as ``-theta``; the map image is
-flipped to match (row 0 of the image is the top, the highest y). Nothing is shown mirrored.
+position is logged as ``(x, -y)`` and headings as ``-theta``; the map image is flipped to match (row 0
+of the image is the top, the highest y). Nothing is shown mirrored. That geometry is pure numpy, in
+:mod:`fleet.tools.observe.view2d`.
+
+The layout (:func:`blueprint`) is sent again once the map is in: the 2D view framed on the map and
+its scale bar (visual bounds), above the plots for a long, low map (B2) and beside them otherwise.
 
 Entities (``<id>`` a robot id; colours per robot, the target's truth in red)::
 
     world/map                      Image, the occupancy grid (static, under everything)
-    world/grid                     LineStrips2D: a faint metre grid (every 1 m, or 5 m on a map over 30 m)
-    world/scale                    LineStrips2D + label: a scale bar under the map's lower left corner
+    world/grid                     LineStrips2D: a faint grey metre grid (every 1 m, or 5 m on a map over 30 m)
+    world/scale                    LineStrips2D + label: a scale bar under the map's lower left corner, light
     world/target                   Points2D: the target's TRUE position (truth; never read by a robot), a
                                    red disc of its radius; world/target/marker, the same in TARGET_MIN_PX on
                                    screen, under it. No text label, so nothing of it hides a robot
@@ -24,7 +28,11 @@ Entities (``<id>`` a robot id; colours per robot, the target's truth in red)::
                                    plots' legends name; no text label over the map
     world/robots/<id>/scan         LineStrips2D: the laser beams as rays from the odometry pose
     world/robots/<id>/footprint    LineStrips2D: the fiducial finder's unoccluded footprint (negative information)
-    world/robots/<id>/particles    Points2D: the particle cloud (the robot's estimate of the target)
+    world/robots/<id>/density      Image: the whole particle cloud (the robot's estimate of the target),
+                                   every particle counted per view cell, in the robot's colour, over the map
+                                   (``logging.cloud_view`` density or both; the default)
+    world/robots/<id>/particles    Points2D: the cloud's points on the wire (cloud_view points or both, and
+                                   a log whose clouds carry no density)
     world/robots/<id>/sighting     Points2D: where the robot's fiducial finder puts the target, while it sees it
                                    (a dot in the robot's colour, drawn over the red truth)
     world/robots/<id>/force        Arrows2D: direction of the potential-field force (paper eqs. 5-8)
@@ -47,10 +55,25 @@ from numpy.typing import ArrayLike, NDArray
 from rerun.blueprint.encodings import TextLogColumn
 
 from fleet import wire
+from fleet.density import DensityGrid
 from fleet.occupancy import Grid
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools.observe.events import Event, EventTracker
-from fleet.tools.observe.views import TARGET_COLOR, ViewParams, robot_color
+from fleet.tools.observe.view2d import (
+    body_strip,
+    density_image,
+    density_translation,
+    footprint_polygon,
+    map_image,
+    map_image_translation,
+    scale_marks,
+    scan_endpoints,
+    sighting_xy,
+    to_view_xy,
+    view_bounds,
+    wide_layout,
+)
+from fleet.tools.observe.views import TARGET_COLOR, ViewParams, free_cells, robot_color
 
 APP_ID = "searchfleet"
 TIMELINE = "sim_time"
@@ -61,15 +84,13 @@ METRICS: tuple[tuple[str, str], ...] = (
     ("entropy_nats", "entropy (nats)"),
     ("seen_fraction", "seen fraction"),
 )
-FREE_GREY, BLOCKED_GREY = 242, 70
-UNKNOWN_GREY, OUTSIDE_GREY = 150, 205  # unknown cells and the outside (map.exterior: outside), not walls
 FLUSH_TIMEOUT_S = 10.0
 LIVE_BATCH_VIEW_TICKS = 10  # a lockstep run's bridge sends rerun 10 view ticks at a time (5 s of sim at 2 Hz)
 REPLAY_BATCH_VIEW_TICKS = 200  # a replay has no one waiting: larger batches
 ROBOT_MIN_PX = 6.0  # screen radius of a robot's marker (rerun ui points: negative radii)
 TARGET_MIN_PX = 5.0  # screen radius of the target's marker
-GRID_COLOR = (120, 150, 200, 70)
-SCALE_COLOR = (235, 235, 235)  # the scale bar, light on the viewer's dark background
+GRID_COLOR = (110, 110, 110, 60)  # neutral grey, faint: no robot's colour
+SCALE_COLOR = (235, 235, 235)  # the scale bar and its label, light on the viewer's dark background
 _LEVEL = {"INFO": "INFO", "WARNING": "WARN", "ERROR": "ERROR"}
 
 
@@ -81,111 +102,9 @@ def metric_path(metric: str, robot_id: str) -> str:
     return f"metrics/{metric}/{robot_id}"
 
 
-# ---------------------------------------------------------------------------------------------------
-# geometry in the view frame (pure numpy)
-
-
-def to_view_xy(xy_m: ArrayLike) -> NDArray[np.float32]:
-    """Map frame (y up) -> rerun's 2D view (y down): (x, y) -> (x, -y). Works on (2,) and (N, 2)."""
-    out = np.array(xy_m, dtype=np.float32, copy=True)
-    out[..., 1] *= -1.0
-    return out
-
-
-def map_image(grid: Grid, occupancy: NDArray[np.uint8] | None = None) -> NDArray[np.uint8]:
-    """The grid as a greyscale image whose row 0 is the top of the map (the highest y).
-
-    Free cells light, walls dark; with the wire's ``occupancy`` (``fleet.wire.OCC_*``) unknown cells mid
-    grey and the outside a pale grey, apart from walls."""
-    img = np.where(grid.blocked, BLOCKED_GREY, FREE_GREY).astype(np.uint8)
-    if occupancy is not None:
-        img[occupancy == wire.OCC_UNKNOWN] = UNKNOWN_GREY
-        img[occupancy == wire.OCC_OUTSIDE] = OUTSIDE_GREY
-    return np.ascontiguousarray(img[::-1])
-
-
-def map_image_translation(grid: Grid) -> tuple[float, float, float]:
-    """Where the image's top-left pixel corner goes in the view frame (the map's top-left corner)."""
-    return float(grid.origin_x_m), -float(grid.origin_y_m + grid.rows * grid.cell_m), 0.0
-
-
 def _ui_px(px: float) -> float:
     """A radius in screen points whatever the zoom: rerun reads a negative radius as UI points."""
     return -float(px)
-
-
-def scale_marks(grid: Grid) -> tuple[list[NDArray[np.float32]], NDArray[np.float32], list[float], str]:
-    """View-frame lines of a metre grid over the map (every 1 m, or 5 m on a map over 30 m across), a
-    scale bar under its lower left corner (a fifth of the width, rounded to 1, 2, 5, 10, 20 or 50 m) and
-    where its label goes."""
-    x0, y0 = float(grid.origin_x_m), float(grid.origin_y_m)
-    x1, y1 = x0 + grid.cols * grid.cell_m, y0 + grid.rows * grid.cell_m
-    step = 1.0 if max(x1 - x0, y1 - y0) <= 30.0 else 5.0
-    lines = [
-        to_view_xy([[x, y0], [x, y1]]) for x in np.arange(math.ceil(x0 / step) * step, x1 + 1e-9, step)
-    ] + [to_view_xy([[x0, y], [x1, y]]) for y in np.arange(math.ceil(y0 / step) * step, y1 + 1e-9, step)]
-    bar_m = next((b for b in (50.0, 20.0, 10.0, 5.0, 2.0) if b <= (x1 - x0) / 5.0), 1.0)
-    below = y0 - max(0.4, 0.02 * (y1 - y0))
-    bar = to_view_xy([[x0, below], [x0 + bar_m, below]])
-    label_xy = [float(x0 + bar_m / 2.0), float(-(below - max(0.4, 0.02 * (y1 - y0))))]
-    return lines, bar, label_xy, f"{bar_m:g} m"
-
-
-NOSE_M = 0.45  # the heading mark: from the body's centre this far ahead
-
-
-def body_strip(
-    x_m: float, y_m: float, theta_rad: float, length_m: float, width_m: float, nose_m: float = NOSE_M
-) -> NDArray[np.float64]:
-    """The body's outline and its heading mark as one line strip (8, 2), map frame: from the centre to
-    the middle of the front edge, round the outline back to it, then on to the nose's tip. The same
-    segments as the closed outline and a centre-to-tip line, in one strip that rerun takes as one
-    array (a list of strips costs a conversion each)."""
-    hl, hw = 0.5 * length_m, 0.5 * width_m
-    local = np.array(
-        [[0.0, 0.0], [hl, 0.0], [hl, hw], [-hl, hw], [-hl, -hw], [hl, -hw], [hl, 0.0], [nose_m, 0.0]]
-    )
-    c, s = math.cos(theta_rad), math.sin(theta_rad)
-    return np.column_stack([x_m + c * local[:, 0] - s * local[:, 1], y_m + s * local[:, 0] + c * local[:, 1]])
-
-
-def beam_angles(s: pb.SensorFrame) -> NDArray[np.float64]:
-    """World angle of each beam: heading + angle_min + i * increment."""
-    n = len(s.scan.ranges_m)
-    return (
-        s.odom.theta_rad + s.scan.angle_min_rad + s.scan.angle_increment_rad * np.arange(n, dtype=np.float64)
-    )
-
-
-def scan_endpoints(s: pb.SensorFrame, clip_m: float | None = None) -> NDArray[np.float64]:
-    """(N, 2) beam end points in the map frame, ranges clipped to ``clip_m`` if given."""
-    r = np.asarray(s.scan.ranges_m, dtype=np.float64)
-    if clip_m is not None:
-        r = np.minimum(r, clip_m)
-    a = beam_angles(s)
-    return np.column_stack([s.odom.x_m + r * np.cos(a), s.odom.y_m + r * np.sin(a)])
-
-
-def footprint_polygon(s: pb.SensorFrame, range_m: float, fov_rad: float) -> NDArray[np.float64]:
-    """The fiducial finder's unoccluded footprint as a closed polygon (map frame): the robot, then each
-    beam inside the finder's field of view cut at min(beam range, finder range), then the robot again."""
-    rel = s.scan.angle_min_rad + s.scan.angle_increment_rad * np.arange(len(s.scan.ranges_m))
-    keep = np.abs(rel) <= 0.5 * fov_rad + 1e-9
-    ends = scan_endpoints(s, clip_m=range_m)[keep]
-    origin = np.array([[s.odom.x_m, s.odom.y_m]])
-    return np.concatenate([origin, ends, origin])
-
-
-def sighting_xy(s: pb.SensorFrame) -> NDArray[np.float64]:
-    """Where each fiducial detection puts the target, (K, 2) in the map frame."""
-    out = [
-        (
-            s.odom.x_m + f.range_m * math.cos(s.odom.theta_rad + f.bearing_rad),
-            s.odom.y_m + f.range_m * math.sin(s.odom.theta_rad + f.bearing_rad),
-        )
-        for f in s.fiducials
-    ]
-    return np.asarray(out, dtype=np.float64).reshape(-1, 2)
 
 
 def _rgba(rgb: tuple[int, int, int], alpha: int = 255) -> list[int]:
@@ -205,21 +124,29 @@ _LOG_COLUMNS = rrb.TextLogColumns(
 )
 
 
-def blueprint(robot_ids: Sequence[str] = ()) -> rrb.Blueprint:
-    """The default layout: the 2D map large on the left; per-metric time series (one line per robot, in
-    its colour) and the event log on the right; the time panel on ``sim_time``."""
+def blueprint(robot_ids: Sequence[str] = (), grid: Grid | None = None) -> rrb.Blueprint:
+    """The default layout: the 2D map large, per-metric time series (one line per robot, in its colour,
+    two by two so that every robot's name fits in the legends) and the event log; the time panel on
+    ``sim_time``. With the map's ``grid`` the 2D view is framed on the map and its scale bar, and a
+    long, low map goes above the plots (which then stand in a row) instead of beside them."""
     del robot_ids  # every robot's series lives under its metric's view; nothing per robot to lay out
-    series = [rrb.TimeSeriesView(origin=f"metrics/{m}", name=title) for m, title in METRICS]
+    legend = rrb.PlotLegend(visible=True)
+    series = [
+        rrb.TimeSeriesView(origin=f"metrics/{m}", name=title, plot_legend=legend) for m, title in METRICS
+    ]
+    events = rrb.TextLogView(origin="log", name="events", columns=_LOG_COLUMNS)
+    bounds = None
+    if grid is not None:
+        x_range, y_range = view_bounds(grid)
+        bounds = rrb.VisualBounds2D(x_range=x_range, y_range=y_range)
+    world = rrb.Spatial2DView(origin="world", name="map (x right, y up)", visual_bounds=bounds)
+    if grid is not None and wide_layout(grid):
+        layout: rrb.Container = rrb.Vertical(world, rrb.Horizontal(*series, events), row_shares=[3, 2])
+    else:
+        plots = rrb.Grid(*series, grid_columns=2)
+        layout = rrb.Horizontal(world, rrb.Vertical(plots, events, row_shares=[3, 1]), column_shares=[3, 2])
     return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Spatial2DView(origin="world", name="map (x right, y up)"),
-            rrb.Vertical(
-                *series,
-                rrb.TextLogView(origin="log", name="events", columns=_LOG_COLUMNS),
-                row_shares=[1, 1, 1, 1, 2],
-            ),
-            column_shares=[3, 2],
-        ),
+        layout,
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
         rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
@@ -325,6 +252,9 @@ class RunLogger:
         self.target_shown = False
         self.sighting_shown: dict[str, bool] = {}
         self.robot_xy: dict[str, tuple[float, float]] = {}  # latest odometry position, where forces start
+        self.density_grid: dict[str, DensityGrid] = {}  # each robot's view grid, once placed
+        self.map_grid: Grid | None = None
+        self._free: dict[DensityGrid, NDArray[np.float64]] = {}  # free_cells of the map, per view grid
         self.closed = False
         self.flush_error = ""  # set by close() when the sink did not take everything
         self._style_target()
@@ -380,6 +310,9 @@ class RunLogger:
             rr.Points2D.from_fields(colors=[_rgba(rgb, 200)], radii=[0.035], draw_order=30.0),
         )
         self._static(
+            robot_path(rid, "density"), rr.Image.from_fields(draw_order=-50.0, magnification_filter="Linear")
+        )
+        self._static(
             robot_path(rid, "sighting"),
             rr.Points2D.from_fields(colors=[rgba], radii=[0.09], draw_order=55.0),
         )
@@ -402,6 +335,7 @@ class RunLogger:
         occupancy = None
         if isinstance(grid, bytes | bytearray):
             grid, occupancy = wire.decode_map_occupancy(bytes(grid))
+        self.map_grid = grid
         self.rec.log(
             "world/map",
             rr.Transform3D(translation=map_image_translation(grid), scale=[grid.cell_m, grid.cell_m, 1.0]),
@@ -410,6 +344,8 @@ class RunLogger:
         self.rec.log(
             "world/map", rr.Image(map_image(grid, occupancy), color_model="L", draw_order=-100.0), static=True
         )
+        # framed on the map now that it is known (the layout sent at the start had no bounds)
+        self.rec.send_blueprint(blueprint(self.params.robot_ids, grid), make_active=True, make_default=True)
         grid_lines, bar, label_xy, label = scale_marks(grid)
         self._static(
             "world/grid",
@@ -431,7 +367,7 @@ class RunLogger:
                 radii=[0.0],
                 labels=[label],
                 show_labels=True,
-                colors=[_rgba((20, 20, 20))],
+                colors=[_rgba(SCALE_COLOR)],
             ),
         )
         self.map_logged = True
@@ -551,8 +487,16 @@ class RunLogger:
 
     def _cloud(self, c: pb.Cloud) -> None:
         rid = c.robot_id
-        xy = to_view_xy(np.asarray(c.xy_m, dtype=np.float32).reshape(-1, 2))
-        self._add(robot_path(rid, "particles"), "points", xy)
+        try:
+            density = wire.decode_density(c)
+        except wire.WireError:
+            density = None  # a density whose layout does not hold together draws nothing
+        view = self.params.cloud_view
+        if density is not None and view != "points":
+            self._density(rid, *density)
+        if view != "density" or density is None:  # the points, or all a log without densities has
+            xy = to_view_xy(np.asarray(c.xy_m, dtype=np.float32).reshape(-1, 2))
+            self._add(robot_path(rid, "particles"), "points", xy)
         m = c.metrics
         for metric, _title in METRICS:
             self._add(metric_path(metric, rid), "scalar", [float(getattr(m, metric))])
@@ -563,6 +507,19 @@ class RunLogger:
             # direction only: the force's magnitude has no unit worth drawing
             arrow = np.concatenate([to_view_xy([origin]), to_view_xy([[fx / norm, fy / norm]])])
             self._add(robot_path(rid, "force"), "arrow", arrow)
+
+    def _density(self, rid: str, g: DensityGrid, counts: NDArray[np.uint32]) -> None:
+        """The cloud's density as an image over the map, placed (static) by its first view grid."""
+        path = robot_path(rid, "density")
+        if self.density_grid.get(rid) != g:
+            self.density_grid[rid] = g
+            tf = rr.Transform3D(translation=density_translation(g), scale=[g.cell_m, g.cell_m, 1.0])
+            self.rec.log(path, tf, static=True)
+        if self.map_grid is not None and g not in self._free:
+            self._free[g] = free_cells(self.map_grid, g)
+        img = density_image(counts, self.color(rid), self._free.get(g))
+        self._time(self._stamp_ns)
+        self.rec.log(path, rr.Image(img, color_model="RGBA"))
 
     def close(self) -> None:
         """Flush everything to the sink (at most FLUSH_TIMEOUT_S) and disconnect (an .rrd gets its footer)."""

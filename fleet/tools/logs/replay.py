@@ -34,14 +34,14 @@ class LogContents:
 
 
 def scan_log(path: str | Path) -> LogContents:
-    from fleet.tools.observe.views import TOPIC_MAP
+    from fleet.tools.observe.views import TOPIC_MAP, wire_map
 
     out = LogContents()
     report = LogReport()
     seen: set[str] = set()
     for channel, payload, _t in iter_log(path, report, views=True):
         if channel == TOPIC_MAP and out.map_payload is None:
-            out.map_payload = payload
+            out.map_payload = wire_map(payload)  # the simulator's map, as a replay serves it
         elif not is_view_topic(channel) and channel not in seen:
             seen.add(channel)
             out.channels.append(channel)
@@ -103,7 +103,7 @@ def replay_rerun(
 
     from fleet.tools.formats import rerun_log
     from fleet.tools.observe.events import ALIVE_SOURCE
-    from fleet.tools.observe.views import TOPIC_LOG, TOPIC_MAP, event_from_log
+    from fleet.tools.observe.views import TOPIC_LOG, TOPIC_MAP, event_from_log, wire_map
 
     err = err if err is not None else sys.stderr
     head = scan_log(path)
@@ -135,7 +135,7 @@ def replay_rerun(
             count += 1
             if channel == TOPIC_MAP:
                 if not logger.map_logged:
-                    logger.log_map(payload)
+                    logger.log_map(wire_map(payload))
             elif channel == TOPIC_LOG:
                 ev = event_from_log(wire.decode(Log_pb2.Log, payload))
                 if ev.source == ALIVE_SOURCE:

@@ -16,15 +16,25 @@ channel                   schema                  from
 ``view/map``              foxglove.Grid           the simulator's ``map`` queryable, once
 ``view/robot/<id>/pose``  foxglove.PoseInFrame    ``truth``: the robot's true pose
 ``view/robot/<id>/tf``    foxglove.FrameTransform ``truth``: ``map`` -> ``<id>/base_link``
-``view/robot/<id>/scan``  foxglove.LaserScan      ``robot/<id>/sense``, placed at its odometry pose
-``view/robot/<id>/cloud`` foxglove.PointCloud     ``robot/<id>/cloud``, in the robot's colour
+``view/robot/<id>/scan``  foxglove.LaserScan      ``robot/<id>/sense``, in the robot's frame
+``view/robot/<id>/cloud`` foxglove.PointCloud     ``robot/<id>/cloud``: its points, in the robot's colour
+``view/robot/<id>/density`` foxglove.Grid         ``robot/<id>/cloud``: every particle per view cell
 ``view/target/pose``      foxglove.PoseInFrame    ``truth``: the target's true pose
 ``view/scene``            foxglove.SceneUpdate    ``truth``: bodies (Pioneer boxes, the target)
 ``view/log``              foxglove.Log            run events (see :class:`EventTracker`)
 ========================  ======================  ==============================================
 
-Everything is in the ``map`` frame (x right, y up, metres) and stamped with sim time, never the wall
-clock, so a lockstep run's view channels are as deterministic as its wire channels.
+Everything is in the ``map`` frame (x right, y up, metres) but the scans, which are in the robot's
+frame ``<id>/base_link`` that its ``tf`` places (the true pose, where the laser is), and everything is
+stamped with sim time, never the wall clock, so a lockstep run's view channels are as deterministic
+as its wire channels.
+
+The two Grids carry ``red``, ``green``, ``blue`` and ``alpha`` fields, which Foxglove's 3D panel draws
+as they are (its "RGBA fields" colour mode, chosen by itself when a grid has all four): the map in the
+greys the rerun viewer uses (:data:`MAP_GREYS`: unknown cells mid grey and the outside pale, apart from
+the dark walls, where a colour map of the occupancy value alone would paint unknown (255) as more
+occupied than a wall), beside its ``occupancy`` value; a density in the robot's colour, transparent
+where no particle is and more opaque where more are (:func:`density_alpha`), beside its ``count``.
 
 Events (paper section 5: what an experimenter watches for): a robot's first observation of the target,
 losing and regaining sight of it (from the fiducial detections in ``sense``), a brain's "map cleared"
@@ -43,6 +53,7 @@ import numpy as np
 from foxglove_schemas_protobuf import Color_pb2 as fg_color
 from foxglove_schemas_protobuf import CubePrimitive_pb2 as fg_cube
 from foxglove_schemas_protobuf import FrameTransform_pb2 as fg_tf
+from foxglove_schemas_protobuf import Grid_pb2 as fg_grid
 from foxglove_schemas_protobuf import LaserScan_pb2 as fg_scan
 from foxglove_schemas_protobuf import Log_pb2 as fg_log
 from foxglove_schemas_protobuf import PackedElementField_pb2 as fg_field
@@ -55,7 +66,10 @@ from foxglove_schemas_protobuf import SceneUpdate_pb2 as fg_scene
 from google.protobuf.message import Message
 from numpy.typing import NDArray
 
+from fleet import wire
 from fleet.config import FleetConfig, view_every_ticks
+from fleet.density import DensityGrid
+from fleet.occupancy import Grid
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools.observe.events import ERROR, INFO, WARNING, Event, EventTracker
 
@@ -80,6 +94,17 @@ ROBOT_COLORS: tuple[tuple[int, int, int], ...] = (
 )
 TARGET_COLOR: tuple[int, int, int] = (214, 39, 40)
 
+# The map's cells as every view draws them (greys): free light, walls dark, unknown cells mid grey and
+# the outside (map.exterior: outside) pale grey, apart from walls.
+MAP_GREYS: dict[int, int] = {
+    wire.OCC_FREE: 242,
+    wire.OCC_WALL: 70,
+    wire.OCC_UNKNOWN: 150,
+    wire.OCC_OUTSIDE: 205,
+}
+DENSITY_ALPHA = (20, 200)  # a density cell's opacity: the emptiest drawn, and the cloud's fullest cell
+DENSITY_FLOOR = 0.2  # a cell whose smoothed count is below this is not drawn (no particle near it)
+
 
 _FG_LEVEL = {INFO: fg_log.Log.INFO, WARNING: fg_log.Log.WARNING, ERROR: fg_log.Log.ERROR}
 
@@ -103,6 +128,10 @@ def topic_scan(robot_id: str) -> str:
 
 def topic_cloud(robot_id: str) -> str:
     return f"view/robot/{robot_id}/cloud"
+
+
+def topic_density(robot_id: str) -> str:
+    return f"view/robot/{robot_id}/density"
 
 
 def robot_frame(robot_id: str) -> str:
@@ -145,6 +174,9 @@ class ViewParams:
     fiducial_range_m: float = 8.0
     fiducial_fov_rad: float = math.pi
     view_every_ticks: int = 1  # poses, scans, clouds and the scene every this many ticks (events always)
+    cloud_view: str = (
+        "density"  # logging.cloud_view: how the rerun viewer draws a cloud (density, points, both)
+    )
 
     @classmethod
     def from_config(cls, cfg: FleetConfig) -> ViewParams:
@@ -156,6 +188,7 @@ class ViewParams:
             fiducial_range_m=float(cfg.sensors.fiducial.range_max_m),
             fiducial_fov_rad=math.radians(float(cfg.sensors.fiducial.fov_deg)),
             view_every_ticks=view_every_ticks(cfg.logging.view_hz, cfg.sim.dt_s),
+            cloud_view=cfg.logging.cloud_view,
         )
 
     def on_view_tick(self, msg: Message) -> bool:
@@ -200,10 +233,11 @@ def frame_transform(
 
 
 def laser_scan(s: pb.SensorFrame) -> fg_scan.LaserScan:
-    """The scan in the map frame, its origin at the robot's odometry pose of the same frame."""
+    """The scan in the robot's frame (``<id>/base_link``, which its ``tf`` places in the map): beam i
+    at ``angle_min + i * increment`` from the robot's heading."""
     n = len(s.scan.ranges_m)
     msg = fg_scan.LaserScan(
-        frame_id=MAP_FRAME,
+        frame_id=robot_frame(s.robot_id),
         start_angle=float(s.scan.angle_min_rad),
         end_angle=float(s.scan.angle_min_rad + (n - 1) * s.scan.angle_increment_rad)
         if n
@@ -211,7 +245,7 @@ def laser_scan(s: pb.SensorFrame) -> fg_scan.LaserScan:
         ranges=[float(r) for r in s.scan.ranges_m],
     )
     _stamp(msg, s.stamp_ns)
-    _set_pose(msg.pose, s.odom.x_m, s.odom.y_m, s.odom.theta_rad)
+    msg.pose.orientation.w = 1.0
     return msg
 
 
@@ -254,6 +288,120 @@ def point_cloud(stamp_ns: int, xy_m: NDArray[np.floating], rgb: tuple[int, int, 
     return msg
 
 
+def _u8(name: str, offset: int) -> fg_field.PackedElementField:
+    return fg_field.PackedElementField(name=name, offset=offset, type=fg_field.PackedElementField.UINT8)
+
+
+def _rgba_grid(
+    stamp_ns: int, origin_xy: tuple[float, float], cell_m: float, value: fg_field.PackedElementField,
+    cells: NDArray[np.void],
+) -> fg_grid.Grid:  # fmt: skip
+    """A foxglove.Grid of ``cells`` (rows, cols; a structured array of ``value`` then red, green, blue
+    and alpha uint8), row 0 at the origin and rows along +y, in the map frame."""
+    cols = cells.shape[1]
+    off = cells.dtype.itemsize - 4
+    msg = fg_grid.Grid(
+        frame_id=MAP_FRAME,
+        column_count=cols,
+        row_stride=cols * cells.dtype.itemsize,
+        cell_stride=cells.dtype.itemsize,
+        fields=[value, *(_u8(c, off + i) for i, c in enumerate(("red", "green", "blue", "alpha")))],
+        data=np.ascontiguousarray(cells).tobytes(),
+    )
+    _stamp(msg, stamp_ns)
+    msg.cell_size.x = msg.cell_size.y = float(cell_m)
+    msg.pose.position.x, msg.pose.position.y = float(origin_xy[0]), float(origin_xy[1])
+    msg.pose.orientation.w = 1.0
+    return msg
+
+
+def map_grid(grid_payload: bytes, stamp_ns: int = 0) -> fg_grid.Grid:
+    """The simulator's map (``fleet.wire.encode_map``) as the view draws it: its ``occupancy`` value and
+    the grey of :data:`MAP_GREYS` in red, green, blue and alpha (unknown apart from walls)."""
+    grid, occ = wire.decode_map_occupancy(grid_payload)
+    cells = np.zeros(occ.shape, dtype=[("occupancy", "u1"), ("rgba", "u1", 4)])
+    cells["occupancy"] = occ
+    grey = np.where(occ >= 50, MAP_GREYS[wire.OCC_WALL], MAP_GREYS[wire.OCC_FREE]).astype(np.uint8)
+    for value, g in MAP_GREYS.items():
+        grey[occ == value] = g
+    cells["rgba"][..., 0] = cells["rgba"][..., 1] = cells["rgba"][..., 2] = grey
+    cells["rgba"][..., 3] = 255
+    return _rgba_grid(stamp_ns, (grid.origin_x_m, grid.origin_y_m), grid.cell_m, _u8("occupancy", 0), cells)
+
+
+def wire_map(view_payload: bytes) -> bytes:
+    """The simulator's map back from a ``view/map`` payload (:func:`map_grid`'s, or an older log's,
+    which held the simulator's map itself): what a replay serves on the run's ``map`` key."""
+    msg = wire.decode(fg_grid.Grid, view_payload)
+    if msg.cell_stride == 1:
+        return view_payload
+    cols = msg.column_count
+    raw = np.frombuffer(msg.data, dtype=np.uint8).reshape(-1, msg.cell_stride)[:, 0]
+    occ = raw.reshape(-1, cols) if cols > 0 else raw.reshape(0, 0)
+    out = fg_grid.Grid()
+    out.CopyFrom(msg)
+    out.cell_stride, out.row_stride, out.data = 1, cols, occ.tobytes()
+    del out.fields[:]
+    out.fields.append(_u8("occupancy", 0))
+    return out.SerializeToString()
+
+
+def smoothed(counts: NDArray[np.integer]) -> NDArray[np.float64]:
+    """The counts under a 3 x 3 binomial kernel (1 2 1 by 1 2 1, over 16): a cell's and its neighbours'
+    particles, so that a cloud spread thin over the map reads as a wash rather than as the speckle of
+    where each of its particles happened to fall. The cells beyond the edge count as empty."""
+    c = np.pad(np.asarray(counts, dtype=np.float64), 1)
+    rows = c[:-2] + 2.0 * c[1:-1] + c[2:]
+    return (rows[:, :-2] + 2.0 * rows[:, 1:-1] + rows[:, 2:]) / 16.0
+
+
+def free_cells(grid: Grid, g: DensityGrid) -> NDArray[np.float64]:
+    """(rows, cols) of the view grid ``g``: the share of each cell that is free space of the map
+    ``grid`` (a cell all wall or off the map draws no density, whatever the smoothing spreads into it,
+    and one half off the map half of it)."""
+    ys, xs = np.nonzero(~np.asarray(grid.blocked))
+    x = grid.origin_x_m + (xs + 0.5) * grid.cell_m
+    y = grid.origin_y_m + (ys + 0.5) * grid.cell_m
+    inside = (x >= g.origin_x_m) & (x < g.origin_x_m + g.cols * g.cell_m)
+    inside &= (y >= g.origin_y_m) & (y < g.origin_y_m + g.rows * g.cell_m)
+    per_cell = (g.cell_m / grid.cell_m) ** 2
+    return np.minimum(g.count(np.column_stack([x[inside], y[inside]])) / per_cell, 1.0)
+
+
+def density_alpha(counts: NDArray[np.integer], free: NDArray[np.floating] | None = None) -> NDArray[np.uint8]:
+    """Each cell's opacity from its :func:`smoothed` count: 0 where (nearly) no particle is, from
+    :data:`DENSITY_ALPHA`'s first value to its second at the fullest cell, by the square root of the
+    count (a cloud spread over the map and one gathered on a sighting both read), times ``free``, the
+    share of the cell that is free space (:func:`free_cells`)."""
+    s = smoothed(counts)
+    top = float(s.max()) if s.size else 0.0
+    lo, hi = DENSITY_ALPHA
+    if top <= 0:
+        return np.zeros(s.shape, dtype=np.uint8)
+    alpha = np.where(s >= DENSITY_FLOOR, lo + (hi - lo) * np.sqrt(s / top), 0.0)
+    if free is not None:
+        alpha *= free
+    return alpha.round().astype(np.uint8)
+
+
+def density_grid_view(
+    stamp_ns: int,
+    grid: DensityGrid,
+    counts: NDArray[np.integer],
+    rgb: tuple[int, int, int],
+    free: NDArray[np.floating] | None = None,
+) -> fg_grid.Grid:
+    """A cloud's density as a foxglove.Grid: each cell's ``count`` (uint32) and the robot's colour at
+    :func:`density_alpha`'s opacity."""
+    c = np.asarray(counts, dtype=np.uint32).reshape(grid.rows, grid.cols)
+    cells = np.zeros(c.shape, dtype=[("count", "<u4"), ("rgba", "u1", 4)])
+    cells["count"] = c
+    cells["rgba"][..., :3] = rgb
+    cells["rgba"][..., 3] = density_alpha(c, free)
+    value = fg_field.PackedElementField(name="count", offset=0, type=fg_field.PackedElementField.UINT32)
+    return _rgba_grid(stamp_ns, (grid.origin_x_m, grid.origin_y_m), grid.cell_m, value, cells)
+
+
 def log_message(ev: Event) -> fg_log.Log:
     msg = fg_log.Log(level=_FG_LEVEL.get(ev.level, fg_log.Log.INFO), message=ev.text, name=ev.source)
     _stamp(msg, ev.stamp_ns)
@@ -272,17 +420,25 @@ class ViewBuilder:
     def __init__(self, params: ViewParams) -> None:
         self.params = params
         self.events = EventTracker(params.robot_ids)
+        self.map: Grid | None = None  # the simulator's map, once map_view has had it
+        self._free: dict[DensityGrid, NDArray[np.float64]] = {}
 
     def color(self, robot_id: str) -> tuple[int, int, int]:
         return robot_color(self.params.robot_ids, robot_id)
 
     def map_view(self, grid_payload: bytes, stamp_ns: int = 0) -> ViewRecord:
-        """The map: the simulator's ``map`` reply is already a foxglove.Grid (see :func:`fleet.wire.encode_map`)."""
-        from foxglove_schemas_protobuf import Grid_pb2 as fg_grid
+        """The map from the simulator's ``map`` reply (a foxglove.Grid, :func:`fleet.wire.encode_map`),
+        with the colours of :func:`map_grid`."""
+        self.map = wire.decode_map(grid_payload)
+        return ViewRecord(TOPIC_MAP, map_grid(grid_payload, stamp_ns), stamp_ns)
 
-        msg = fg_grid.Grid()
-        msg.ParseFromString(grid_payload)
-        return ViewRecord(TOPIC_MAP, msg, stamp_ns)
+    def free(self, g: DensityGrid) -> NDArray[np.float64] | None:
+        """:func:`free_cells` of the map for view grid ``g`` (None before the map), worked out once a grid."""
+        if self.map is None:
+            return None
+        if g not in self._free:
+            self._free[g] = free_cells(self.map, g)
+        return self._free[g]
 
     def take(self, channel: str, msg: Message) -> list[ViewRecord]:
         """The view records one decoded wire message on ``channel`` (relative key) gives.
@@ -298,14 +454,17 @@ class ViewBuilder:
         elif isinstance(msg, pb.SensorFrame):
             out.append(ViewRecord(topic_scan(msg.robot_id), laser_scan(msg), int(msg.stamp_ns)))
         elif isinstance(msg, pb.Cloud):
+            rid, stamp, rgb = msg.robot_id, int(msg.stamp_ns), self.color(msg.robot_id)
             xy = np.asarray(msg.xy_m, dtype=np.float32).reshape(-1, 2)
-            out.append(
-                ViewRecord(
-                    topic_cloud(msg.robot_id),
-                    point_cloud(msg.stamp_ns, xy, self.color(msg.robot_id)),
-                    int(msg.stamp_ns),
-                )
-            )
+            out.append(ViewRecord(topic_cloud(rid), point_cloud(stamp, xy, rgb), stamp))
+            try:
+                density = wire.decode_density(msg)
+            except wire.WireError:
+                density = None  # a density whose layout does not hold together draws nothing
+            if density is not None:
+                g, counts = density
+                grid = density_grid_view(stamp, g, counts, rgb, self.free(g))
+                out.append(ViewRecord(topic_density(rid), grid, stamp))
         out.extend(self.event_records(self.events.take(channel, msg)))
         return out
 
