@@ -150,10 +150,29 @@ def test_fleet_map_draws_the_planning_grid_with_the_starts(shared_maps, tmp_path
     assert "outside" in capsys.readouterr().out
     rgb = np.asarray(Image.open(out).convert("RGB")).reshape(-1, 3)
     colours = {tuple(c) for c in np.unique(rgb, axis=0).tolist()}
-    assert {(255, 255, 255), (0, 0, 0), (190, 215, 240), (0, 150, 60), (210, 30, 30)} <= colours
+    assert {(255, 255, 255), (0, 0, 0), (190, 215, 240), (31, 119, 180), (214, 39, 40)} <= colours
     grid, kinds = planning_kinds(resolved_map(load_config(cfg_path)), 0.15)
     assert (kinds[grid.blocked] != 0).all() and (kinds == CELL_WALL).any()
     assert draw_png(load_config(cfg_path), tmp_path / "b.png").is_file()
+
+
+def test_fleet_map_has_a_legend_a_scale_bar_and_each_robots_colour(tmp_path):
+    """B2's four searchers in their viewer colours with their ids, the target red, and a strip under the
+    map with a scale bar and a legend that names every robot."""
+    from fleet.tools.observe import views
+
+    cfg = load_config(Path(__file__).resolve().parents[1] / "configs" / "b2_tasc.yaml")
+    img = np.asarray(Image.open(draw_png(cfg, tmp_path / "b2.png")).convert("RGB"))
+    grid, _kinds = planning_kinds(resolved_map(cfg), cfg.map.cell_m)
+    map_h = 4 * grid.rows  # 4 pixels a cell
+    assert img.shape[0] > map_h + 20 and img.shape[1] == 4 * grid.cols
+    strip, on_map = img[map_h:].reshape(-1, 3), img[:map_h].reshape(-1, 3)
+    for colour in (*views.ROBOT_COLORS[:4], views.TARGET_COLOR):
+        assert (strip == colour).all(axis=1).any(), colour  # in the legend
+        assert (on_map == colour).all(axis=1).any(), colour  # and at its start
+    # the scale bar: a run of dark pixels under the map's left part, 10 m (a fifth of 70 m) long
+    dark = (img[map_h:, :, :].max(axis=2) < 60).sum(axis=1)
+    assert dark.max() >= 10 / cfg.map.cell_m * 4 * 0.95
 
 
 def test_fleet_check_prints_the_map_report(shared_maps, tmp_path, capsys):

@@ -181,7 +181,9 @@ def _cmd_map(ns: argparse.Namespace) -> int:
     for line in report(cfg).lines():
         print(line)
     if ns.png:
-        print(f"wrote {draw_png(cfg, ns.png)} (free white, wall black, unknown grey, outside blue; starts)")
+        print(
+            f"wrote {draw_png(cfg, ns.png)} (free white, wall black, unknown grey, outside blue; starts, legend, scale)"
+        )
     return EXIT_OK
 
 

@@ -3,8 +3,10 @@
 The picture is the planning grid (``map.cell_m``, with ``map.exterior``, ``map.unknown`` and
 ``map.min_obstacle_px`` applied) as the searchers plan on it: free cells white, walls black, unknown
 cells grey, the outside (``map.exterior: outside``) light blue, and the starts the simulator gives
-(configured or drawn at random from the run seed, as ``fleet run`` draws them): searchers as green
-discs with a heading tick, the target red.
+(configured or drawn at random from the run seed, as ``fleet run`` draws them): each searcher a disc
+in its viewer colour (:data:`fleet.tools.observe.views.ROBOT_COLORS`) with a heading tick and its id,
+the target red. A strip under the map holds a scale bar (a fifth of the width, rounded) and a legend
+of the cell kinds the map has, the robots and the target.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import math
 from pathlib import Path
 
 import numpy as np
-from PIL import Image, ImageDraw
+from PIL import Image, ImageDraw, ImageFont
 
 from fleet.config import FleetConfig, random_start_clearance_m
 from fleet.maps import (
@@ -28,6 +30,8 @@ from fleet.maps import (
     planning_kinds,
     resolve,
 )
+from fleet.tools.observe.view2d import scale_bar_m
+from fleet.tools.observe.views import TARGET_COLOR, robot_color
 
 COLOURS = {
     CELL_FREE: (255, 255, 255),
@@ -35,8 +39,8 @@ COLOURS = {
     CELL_UNKNOWN: (150, 150, 150),
     CELL_OUTSIDE: (190, 215, 240),
 }
-ROBOT_COLOUR = (0, 150, 60)
-TARGET_COLOUR = (210, 30, 30)
+NAMES = {CELL_FREE: "free", CELL_WALL: "wall", CELL_UNKNOWN: "unknown", CELL_OUTSIDE: "outside"}
+INK = (20, 20, 20)
 
 
 def resolved_map(cfg: FleetConfig) -> ResolvedMap:
@@ -70,30 +74,66 @@ def starts(
 
 
 def draw_png(cfg: FleetConfig, out: str | Path, px_per_cell: int = 4) -> Path:
-    """Write the planning grid with the starts to ``out`` (PNG); returns the path."""
+    """Write the planning grid with the starts, a scale bar and a legend to ``out`` (PNG); returns the path."""
     resolved = resolved_map(cfg)
     grid, kinds = planning_kinds(resolved, cfg.map.cell_m, cfg.map.min_obstacle_px)
     rgb = np.zeros((*kinds.shape, 3), dtype=np.uint8)
     for kind, colour in COLOURS.items():
         rgb[kinds == kind] = colour
     rgb = np.flipud(rgb).repeat(px_per_cell, axis=0).repeat(px_per_cell, axis=1)  # image row 0 = top
-    img = Image.fromarray(np.ascontiguousarray(rgb), "RGB")
-    draw = ImageDraw.Draw(img)
-    height = img.height
+    width_m = grid.cols * grid.cell_m
     scale = px_per_cell / grid.cell_m
+    font = ImageFont.load_default(size=max(12, 4 * px_per_cell))
+    line = int(font.size * 1.6)
+    swatch, gap = line // 2, 6
+    robots, target = starts(cfg, resolved)
+    present = set(np.unique(kinds).tolist()) | {CELL_FREE, CELL_WALL}
+    order = (CELL_FREE, CELL_WALL, CELL_UNKNOWN, CELL_OUTSIDE)
+    entries = [("square", COLOURS[k], NAMES[k]) for k in order if k in present]
+    entries += [("disc", robot_color(cfg.robot_ids, rid), f"{rid} start") for rid, *_ in robots]
+    if target is not None:
+        entries.append(("disc", TARGET_COLOR, "target start"))
+    # the strip under the map: a scale bar, then the legend in as many rows as the width takes
+    bar_m = scale_bar_m(width_m)
+    map_h, width = rgb.shape[0], max(rgb.shape[1], 12 * line)
+    left = int(max(bar_m * scale, 3 * line) + 1.5 * line)
+    measure = ImageDraw.Draw(Image.new("RGB", (1, 1)))
+    spots, x, row = [], left, 0
+    for entry in entries:
+        w = swatch + gap + int(measure.textlength(entry[2], font=font)) + line
+        if x + w > width and x > left:
+            x, row = left, row + 1
+        spots.append((entry, x, row))
+        x += w
+    img = Image.new("RGB", (width, map_h + (row + 2) * line), (255, 255, 255))
+    img.paste(Image.fromarray(np.ascontiguousarray(rgb), "RGB"), (0, 0))
+    draw = ImageDraw.Draw(img)
 
     def to_px(x_m: float, y_m: float) -> tuple[float, float]:
-        return (x_m - grid.origin_x_m) * scale, height - (y_m - grid.origin_y_m) * scale
+        return (x_m - grid.origin_x_m) * scale, map_h - (y_m - grid.origin_y_m) * scale
 
-    robots, target = starts(cfg, resolved)
-    poses = [(x, y, th, ROBOT_COLOUR) for _, x, y, th in robots]
+    r_px = max(4.0, 0.3 * scale)
+    poses = [(x, y, th, robot_color(cfg.robot_ids, rid), rid) for rid, x, y, th in robots]
     if target is not None:
-        poses.append((*target, TARGET_COLOUR))
-    r_px = max(3.0, 0.25 * scale)
-    for x, y, th, colour in poses:
-        cx, cy = to_px(x, y)
-        draw.ellipse([cx - r_px, cy - r_px, cx + r_px, cy + r_px], fill=colour)
-        draw.line([cx, cy, cx + 2 * r_px * math.cos(th), cy - 2 * r_px * math.sin(th)], fill=colour, width=2)
+        poses.append((*target, TARGET_COLOR, ""))
+    for x_m, y_m, th, colour, label in poses:
+        cx, cy = to_px(x_m, y_m)
+        draw.ellipse([cx - r_px, cy - r_px, cx + r_px, cy + r_px], fill=colour, outline=INK)
+        tip = (cx + 2.2 * r_px * math.cos(th), cy - 2.2 * r_px * math.sin(th))
+        draw.line([cx, cy, *tip], fill=colour, width=max(2, int(r_px / 3)))
+        if label:  # the id beside the disc, outlined in white so that it reads on walls and free space
+            draw.text(
+                (cx + 1.3 * r_px, cy - 1.3 * r_px), label, fill=INK, font=font, anchor="ld",
+                stroke_width=2, stroke_fill=(255, 255, 255),
+            )  # fmt: skip
+    y0 = map_h + line // 2
+    draw.rectangle([line // 2, y0, line // 2 + bar_m * scale, y0 + line // 4], fill=INK)
+    draw.text((line // 2, y0 + line // 3), f"{bar_m:g} m", fill=INK, font=font, anchor="la")
+    for (shape, colour, text), x, row in spots:
+        top = y0 + row * line
+        box = [x, top, x + swatch, top + swatch]
+        (draw.rectangle if shape == "square" else draw.ellipse)(box, fill=colour, outline=INK)
+        draw.text((x + swatch + gap, top + swatch // 2), text, fill=INK, font=font, anchor="lm")
     path = Path(out)
     img.save(path)
     return path

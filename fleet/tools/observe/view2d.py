@@ -69,6 +69,12 @@ def map_image_translation(grid: Grid) -> tuple[float, float, float]:
     return float(grid.origin_x_m), -float(grid.origin_y_m + grid.rows * grid.cell_m), 0.0
 
 
+def scale_bar_m(width_m: float) -> float:
+    """A scale bar's length for a map ``width_m`` across: a fifth of it, rounded down to 1, 2, 5, 10,
+    20 or 50 m (at least 1 m)."""
+    return next((b for b in (50.0, 20.0, 10.0, 5.0, 2.0) if b <= width_m / 5.0), 1.0)
+
+
 def scale_marks(grid: Grid) -> tuple[list[NDArray[np.float32]], NDArray[np.float32], list[float], str]:
     """View-frame lines of a metre grid over the map (every 1 m, or 5 m on a map over 30 m across), a
     scale bar under its lower left corner (a fifth of the width, rounded to 1, 2, 5, 10, 20 or 50 m) and
@@ -79,7 +85,7 @@ def scale_marks(grid: Grid) -> tuple[list[NDArray[np.float32]], NDArray[np.float
     lines = [
         to_view_xy([[x, y0], [x, y1]]) for x in np.arange(math.ceil(x0 / step) * step, x1 + 1e-9, step)
     ] + [to_view_xy([[x0, y], [x1, y]]) for y in np.arange(math.ceil(y0 / step) * step, y1 + 1e-9, step)]
-    bar_m = next((b for b in (50.0, 20.0, 10.0, 5.0, 2.0) if b <= (x1 - x0) / 5.0), 1.0)
+    bar_m = scale_bar_m(x1 - x0)
     below = y0 - max(0.4, 0.02 * (y1 - y0))
     bar = to_view_xy([[x0, below], [x0 + bar_m, below]])
     label_xy = [float(x0 + bar_m / 2.0), float(-(below - max(0.4, 0.02 * (y1 - y0))))]
