@@ -2,8 +2,9 @@
 
 The kernel (``fleet/`` outside ``fleet/tools/``) never imports the tools or the processes;
 ``controller/`` and ``simserver/`` stand side by side on the kernel and never import each other or the
-tools; rerun is reached through ``fleet/tools/formats/rerun_log.py`` alone and MCAP through
-``fleet/tools/formats/mcaplog.py`` alone; a robot-side process never loads mcap, rerun, matplotlib or dask;
+tools; rerun is reached through ``fleet/tools/formats/rerun_log.py`` alone, MCAP through
+``fleet/tools/formats/mcaplog.py`` alone and foxglove-sdk through ``fleet/tools/formats/foxglove_live.py``
+alone; a robot-side process never loads mcap, rerun, matplotlib or dask;
 inside ``fleet/tools/`` each wing imports only the wings below it; and no source file is over 600 lines.
 """
 
@@ -71,15 +72,16 @@ def test_the_processes_stand_on_the_kernel_alone(folder, forbidden):
     assert not bad, bad
 
 
-def test_rerun_and_mcap_each_have_one_home():
+def test_rerun_mcap_and_foxglove_sdk_each_have_one_home():
     assert importers("rerun") == ["fleet/tools/formats/rerun_log.py"]
     assert importers("mcap") == ["fleet/tools/formats/mcaplog.py"]
+    assert importers("foxglove") == ["fleet/tools/formats/foxglove_live.py"]  # foxglove-sdk
 
 
 def test_a_robot_side_process_loads_no_tool_library():
     code = (
         "import sys, controller.node, simserver.node\n"
-        "loaded = sorted({m.split('.')[0] for m in sys.modules} & {'mcap', 'rerun', 'matplotlib', 'dask'})\n"
+        "loaded = sorted({m.split('.')[0] for m in sys.modules} & {'mcap', 'rerun', 'foxglove', 'matplotlib', 'dask'})\n"
         "print(','.join(loaded))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)

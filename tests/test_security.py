@@ -112,6 +112,26 @@ def test_rules_come_from_the_key_space() -> None:
     assert {p["id"] for p in acl["policies"]} == set(grants(keys, ROBOTS))
 
 
+def test_the_foxglove_tap_reads_the_run_and_its_map_and_puts_nothing() -> None:
+    from fleet.keys import FOXGLOVE
+
+    keys = Keys("demo")
+    assert FOXGLOVE not in grants(keys, ROBOTS) and FOXGLOVE not in identities(ROBOTS, bridge=True)
+    assert identities(ROBOTS, bridge=False, foxglove=True)[-1] == FOXGLOVE
+    g = grants(keys, ROBOTS, bridge=False, foxglove=True)
+    assert sorted(g[FOXGLOVE]) == sorted(
+        [
+            ("token", keys.alive_of(FOXGLOVE)),
+            ("watch", keys.alive_all()),
+            ("subscribe", keys.everything),
+            ("query", keys.map),
+        ]
+    )
+    acl = access_control(keys, ROBOTS, bridge=False, foxglove=True)
+    assert {p["id"] for p in acl["policies"]} == set(identities(ROBOTS, bridge=False, foxglove=True))
+    assert f"{FOXGLOVE} put ingress" not in {r["id"] for r in acl["rules"]}  # it sends nothing
+
+
 def test_credentials_folder_and_files_are_private(tmp_path: Path) -> None:
     rc = RunCredentials("x", identities(ROBOTS, bridge=False), base=tmp_path)
     try:

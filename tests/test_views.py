@@ -509,3 +509,21 @@ def test_the_tap_believes_only_the_runs_own_messages():
     assert tap.final_seen and tap.last_tick == 1
     assert (tap.count, tap.rejected, tap.malformed) == (4, 3, 1)
     assert tap.drops.counts == {"clock": 1, "robot/r1/cmd": 2, "robot/r2/cmd": 1}
+
+
+def test_view_schemas_name_every_channel_a_run_writes():
+    vb = views.ViewBuilder(views.ViewParams(("r1",)))
+    records = [vb.map_view(wire.encode_map(Grid(np.zeros((2, 3), dtype=bool), 0.5)))]
+    records += vb.take("truth", truth(0, [("r1", (1.0, 2.0, 0.0), False, 0)]))
+    records += vb.take("robot/r1/sense", sense("r1", 0, fiducials=[(1, 2.0, 0.0, 0.0)]))
+    from fleet.density import DensityGrid
+
+    cloud_payload = wire.encode_cloud(
+        tick=0, stamp_ns=0, robot_id="r1", xy=np.array([[1.0, 1.0]]), total_particles=1, live_particles=1,
+        ess=1.0, entropy_nats=0.0, seen_fraction=0.0, force_xy=(0.0, 0.0),
+        density=(DensityGrid(0.0, 0.0, 1.0, 2, 1), np.array([[1, 0]])),
+    )  # fmt: skip
+    records += vb.take("robot/r1/cloud", wire.decode(pb.Cloud, cloud_payload))
+    schemas = views.view_schemas(("r1",))
+    assert {r.topic for r in records} == set(schemas)
+    assert all(isinstance(r.message, schemas[r.topic]) for r in records)

@@ -1,7 +1,7 @@
 """The ``fleet`` command: run a fleet, check a config, benchmark the cores.
 
     fleet run CONFIG [--set PATH=VALUE ...] [--connect ENDPOINT | --zenoh-config FILE] [--run-id ID] [--no-progress]
-              [--viewer [--viewer-url URL]]
+              [--viewer [--viewer-url URL]] [--foxglove [PORT]]
               [--listen tls/ADDR:PORT --certs DIR [--remote-robots r3,r4 [--join-timeout-s S]]]
     fleet join CONFIG --connect tls/HOST:PORT --robots r3,r4 --certs DIR --run-id ID [--set PATH=VALUE ...]
     fleet certs DIR (--config CONFIG | --robots r1,r2) [--host ADDR ...] [--viewer]
@@ -264,7 +264,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="an address or name the router is reached by (repeatable; localhost, 127.0.0.1 and this "
         "host's name are always in)",
     )
-    certs.add_argument("--viewer", action="store_true", help="also certify the rerun bridge")
+    certs.add_argument(
+        "--viewer",
+        action="store_true",
+        help="also certify the viewing taps (the rerun bridge, the Foxglove tap)",
+    )
     certs.set_defaults(fn=_cmd_certs)
 
     replay = sub.add_parser(

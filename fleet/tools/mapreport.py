@@ -83,8 +83,9 @@ def draw_png(cfg: FleetConfig, out: str | Path, px_per_cell: int = 4) -> Path:
     rgb = np.flipud(rgb).repeat(px_per_cell, axis=0).repeat(px_per_cell, axis=1)  # image row 0 = top
     width_m = grid.cols * grid.cell_m
     scale = px_per_cell / grid.cell_m
-    font = ImageFont.load_default(size=max(12, 4 * px_per_cell))
-    line = int(font.size * 1.6)
+    size = max(12, 4 * px_per_cell)
+    font = ImageFont.load_default(size=size)
+    line = int(size * 1.6)
     swatch, gap = line // 2, 6
     robots, target = starts(cfg, resolved)
     present = set(np.unique(kinds).tolist()) | {CELL_FREE, CELL_WALL}

@@ -168,7 +168,7 @@ def certs_command(
         )
         return EXIT_CONFIG
     try:
-        files = make_certs(folder, identities(ids, bridge=viewer), hosts)
+        files = make_certs(folder, identities(ids, bridge=viewer, foxglove=viewer), hosts)  # the viewing taps
     except CertsError as exc:
         print(exc, file=sys.stderr)
         return EXIT_CONFIG

@@ -11,17 +11,17 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from fleet.keys import BRIDGE, RECORDER, SIMSERVER, controller_name, process_name
+from fleet.keys import BRIDGE, FOXGLOVE, RECORDER, SIMSERVER, controller_name, process_name
 
 LAUNCHER = process_name("launcher", "main")
 ROUTER = "router"
 
 
-def identities(robot_ids: Sequence[str], *, bridge: bool) -> list[str]:
-    """The process names of a run: the launcher, the simulator, one controller per robot, the recorder
-    and (with a viewer) the bridge."""
+def identities(robot_ids: Sequence[str], *, bridge: bool, foxglove: bool = False) -> list[str]:
+    """The process names of a run: the launcher, the simulator, one controller per robot, the recorder,
+    (with a viewer) the bridge and (with ``--foxglove``) the Foxglove tap."""
     out = [LAUNCHER, SIMSERVER, *(controller_name(r) for r in robot_ids), RECORDER]
-    return [*out, BRIDGE] if bridge else out
+    return [*out, *([BRIDGE] if bridge else []), *([FOXGLOVE] if foxglove else [])]
 
 
 def common_name(process: str) -> str:

@@ -147,6 +147,20 @@ def robot_color(robot_ids: Sequence[str], robot_id: str) -> tuple[int, int, int]
     return ROBOT_COLORS[i % len(ROBOT_COLORS)]
 
 
+def view_schemas(robot_ids: Sequence[str]) -> dict[str, type[Message]]:
+    """Every view channel of a run with these robots and its Foxglove message class (the table above)."""
+    out: dict[str, type[Message]] = {TOPIC_MAP: fg_grid.Grid}
+    for rid in robot_ids:
+        out |= {
+            topic_pose(rid): fg_pif.PoseInFrame,
+            topic_tf(rid): fg_tf.FrameTransform,
+            topic_scan(rid): fg_scan.LaserScan,
+            topic_cloud(rid): fg_cloud.PointCloud,
+            topic_density(rid): fg_grid.Grid,
+        }
+    return out | {TOPIC_TARGET: fg_pif.PoseInFrame, TOPIC_SCENE: fg_scene.SceneUpdate, TOPIC_LOG: fg_log.Log}
+
+
 def yaw_quaternion(theta_rad: float) -> tuple[float, float, float, float]:
     """(x, y, z, w) of a rotation by ``theta_rad`` about +z (counter-clockwise seen from above)."""
     half = 0.5 * float(theta_rad)

@@ -2,7 +2,7 @@
 
 :func:`make_children` lists a run's processes from its :class:`~fleet.tools.run.options.RunOptions`:
 the recorder first (so it misses no message), one controller per local robot, then the simulator, and
-with a viewer the rerun bridge before them all. Each child runs in its own session (process group), so a
+with a viewer the rerun bridge before them all (and with ``--foxglove`` the Foxglove tap before that). Each child runs in its own session (process group), so a
 Ctrl-C reaches the launcher alone, and its stdout and stderr go to ``logs/<run_id>/<role>-<id>.log``.
 A pooled run (:mod:`fleet.tools.run.pool`) takes its children from the pool instead, the same commands
 with ``--pool``.
@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Protocol
 
-from fleet.keys import BRIDGE, RECORDER, SIMSERVER, controller_name, describe_process
+from fleet.keys import BRIDGE, FOXGLOVE, RECORDER, SIMSERVER, controller_name, describe_process
 from fleet.proc import TrialRequest, python_module
 
 if TYPE_CHECKING:
@@ -182,6 +182,9 @@ def make_children(
         rrd_path = Path(where[1]) if where[0] == "--rrd" else None
         bridge = [*python_module("fleet.tools.taps.bridge", py), *common, *where]
         kids.insert(0, Child(BRIDGE, bridge, proc_dir / "bridge.log"))
+    if options.foxglove is not None:
+        tap = [*python_module("fleet.tools.taps.foxglove_tap", py), *common, "--port", str(options.foxglove)]
+        kids.insert(0, Child(FOXGLOVE, tap, proc_dir / "foxglove.log"))
     return kids, rrd_path
 
 

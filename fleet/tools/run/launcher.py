@@ -32,7 +32,8 @@ on ``fleet/<run>/watchdog``; the launcher prints each report as one line (``laun
 With ``--viewer`` the rerun bridge (:mod:`fleet.tools.taps.bridge`) is one more child, started first and waited
 for (its liveliness token follows its subscription) so it misses no tick: it spawns a viewer when there
 is a display ($DISPLAY or $WAYLAND_DISPLAY), else streams to ``--viewer-url`` if given, else saves
-``logs/<run_id>.rrd``.
+``logs/<run_id>.rrd``. ``--foxglove [PORT]`` adds the Foxglove tap (:mod:`fleet.tools.taps.foxglove_tap`)
+the same way, its WebSocket server listening before its token is up.
 
 Several machines (``--listen tls/ADDR:PORT --certs DIR --remote-robots r3,r4``): the router listens on
 that endpoint alone, with mutual TLS (every process, this machine's children too, presents the
@@ -225,6 +226,12 @@ class Launcher:
                             self.say(
                                 "launcher: the rerun bridge did not come up; the run goes on without waiting"
                             )
+                    elif c.role == "foxglove":  # up once its server listens and its subscriptions are in
+                        self.say(
+                            f"launcher: foxglove: serving the run on ws://127.0.0.1:{self.options.foxglove}"
+                        )
+                        if not self.wait_alive(bus, self.keys.alive_of(c.process), c):
+                            self.say("launcher: the Foxglove tap did not come up; the run goes on without it")
                 missing = self.wait_joiners(bus, endpoint)
                 if missing:
                     code, failures = EXIT_FAILED, [f"{person(m)}: did not join" for m in missing]

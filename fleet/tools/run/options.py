@@ -45,7 +45,8 @@ class RunOptions:
 
     ``config_path`` is the file every process of the run reads (with ``--set`` a resolved copy of the
     user's file). ``certs`` is the certificates folder, resolved and checked; ``viewer`` is true when
-    the rerun bridge runs (``--viewer`` or ``--viewer-url``)."""
+    the rerun bridge runs (``--viewer`` or ``--viewer-url``); ``foxglove`` the port the Foxglove tap
+    serves on (``--foxglove [PORT]``; None: no tap)."""
 
     cfg: FleetConfig
     config_path: Path
@@ -54,6 +55,7 @@ class RunOptions:
     progress: bool = False
     viewer: bool = False
     viewer_url: str | None = None
+    foxglove: int | None = None
     zenoh_config: str | None = None
     listen: str | None = None
     certs: Path | None = None
@@ -80,7 +82,11 @@ class RunOptions:
                 "waits 120 s for the whole fleet)"
             )
         viewer = ns.viewer or ns.viewer_url is not None
-        remote, certs = check_network(cfg, ns.connect, ns.listen, ns.certs, ns.remote_robots, viewer)
+        if ns.foxglove is not None and not 0 < ns.foxglove < 65536:
+            raise OptionsError(f"--foxglove {ns.foxglove}: give a port, 0 < PORT < 65536 (default 8765)")
+        remote, certs = check_network(
+            cfg, ns.connect, ns.listen, ns.certs, ns.remote_robots, viewer, ns.foxglove is not None
+        )
         return cls(
             cfg=cfg,
             config_path=Path(config_path),
@@ -89,6 +95,7 @@ class RunOptions:
             progress=not ns.no_progress,
             viewer=viewer,
             viewer_url=ns.viewer_url,
+            foxglove=ns.foxglove,
             zenoh_config=ns.zenoh_config,
             listen=ns.listen,
             certs=certs,
@@ -153,6 +160,14 @@ def add_arguments(run: argparse.ArgumentParser) -> None:
         metavar="URL",
         help="a running rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy (implies --viewer)",
     )
+    run.add_argument(
+        "--foxglove",
+        nargs="?",
+        type=int,
+        const=8765,
+        metavar="PORT",
+        help="also serve the run live to Foxglove (its WebSocket protocol) on 127.0.0.1:PORT (default 8765)",
+    )
 
 
 def _is_loopback(endpoint: str) -> bool:
@@ -172,6 +187,7 @@ def check_network(
     certs: str | None,
     remote_robots: str | None,
     viewer: bool,
+    foxglove: bool = False,
 ) -> tuple[tuple[str, ...], Path | None]:
     """Check ``--listen``, ``--certs`` and ``--remote-robots`` together: the remote robots and the
     certificates folder (resolved), or :class:`OptionsError` with one line naming the flag and the fix."""
@@ -208,7 +224,9 @@ def check_network(
     if certs is None:
         return remote, None
     local = [
-        n for n in identities(cfg.robot_ids, bridge=viewer) if n not in {controller_name(r) for r in remote}
+        n
+        for n in identities(cfg.robot_ids, bridge=viewer, foxglove=foxglove)
+        if n not in {controller_name(r) for r in remote}
     ]
     try:
         return remote, check_folder(certs, [ROUTER, *local])

@@ -58,8 +58,9 @@ def connected(endpoint: str) -> RunRouter:
 def start_router(options: RunOptions) -> RunRouter:
     """The run's own router, started, with the security ``options`` ask for."""
     cfg, keys, viewer = options.cfg, Keys(options.run_id), options.viewer
+    taps = {"bridge": viewer, "foxglove": options.foxglove is not None}
     if options.certs is not None:  # mutual TLS: the certificate is the identity
-        names = identities(cfg.robot_ids, bridge=viewer)
+        names = identities(cfg.robot_ids, **taps)
         remote = {controller_name(r) for r in options.remote_robots}
         credentials = RunCredentials(
             options.run_id, [n for n in names if n not in remote], certs=options.certs
@@ -67,7 +68,7 @@ def start_router(options: RunOptions) -> RunRouter:
         acl = None
         rules = "no access control (security.mode: none)"
         if cfg.security.mode != "none":
-            acl = access_control(keys, cfg.robot_ids, bridge=viewer, by_certificate=True)
+            acl = access_control(keys, cfg.robot_ids, **taps, by_certificate=True)
             rules = f"router access control by certificate name ({len(acl['rules'])} rules, default deny)"
         security = f"mutual TLS on {options.listen}: {len(names)} identities, certificates from {options.certs}; {rules}"
         return _started(credentials, acl, options, security)
@@ -79,9 +80,9 @@ def start_router(options: RunOptions) -> RunRouter:
             None,
             "none (security.mode: none): any client of the router may read and write the run",
         )
-    names = identities(cfg.robot_ids, bridge=viewer)
+    names = identities(cfg.robot_ids, **taps)
     credentials = RunCredentials(options.run_id, names)
-    acl = access_control(keys, cfg.robot_ids, bridge=viewer)
+    acl = access_control(keys, cfg.robot_ids, **taps)
     security = (
         f"usrpwd: {len(names)} identities, fresh this run; router access control "
         f"({len(acl['rules'])} rules, default deny)"
