@@ -127,6 +127,17 @@ def test_map_image_puts_the_highest_row_on_top():
     assert view2d.map_image_translation(grid) == (-1.0, 0.5, 0.0)
 
 
+def test_the_walls_image_is_the_walls_alone_opaque_and_the_rest_clear():
+    blocked = np.array([[True, True, False], [False, True, False]])  # row 0 the lowest y
+    grid = Grid(blocked, 0.5)
+    occ = np.where(blocked, wire.OCC_WALL, wire.OCC_FREE).astype(np.uint8)
+    occ[0, 0] = wire.OCC_UNKNOWN  # blocked but unknown: not a wall, the map image draws it
+    img = view2d.walls_image(grid, occ)
+    assert img.shape == (2, 3, 4) and img[..., 3].tolist() == [[0, 255, 0], [0, 255, 0]]
+    assert img[1, 1].tolist() == [views.MAP_GREYS[wire.OCC_WALL]] * 3 + [255]
+    assert view2d.walls_image(grid)[..., 3].tolist() == [[0, 255, 0], [255, 255, 0]]
+
+
 def test_body_strip_is_the_outline_and_the_heading_mark_turned_by_the_heading():
     strip = view2d.body_strip(1.0, 2.0, math.pi / 2, 2.0, 1.0, nose_m=1.5)
     assert strip.shape == (8, 2)
@@ -269,6 +280,7 @@ def test_run_logger_entities_values_and_blueprint(tmp_path):
     assert "Points2D:labels" not in c["/world/target"] and "Points2D:labels" not in c["/world/target/marker"]
     assert c["/world/target/marker"]["Points2D:radii"][0] == [-rerun_log.TARGET_MIN_PX]
     assert len(c["/world/grid"]["LineStrips2D:strips"][0]) == 4 + 3  # the 3 m x 2 m map, every metre
+    assert "Image:buffer" in c["/world/map/walls"]  # the walls again, over the densities
     assert c["/world/scale/label"]["Points2D:labels"][0] == ["1 m"]
 
 

@@ -17,6 +17,7 @@ its scale bar (visual bounds), above the plots for a long, low map (B2) and besi
 Entities (``<id>`` a robot id; colours per robot, the target's truth in red)::
 
     world/map                      Image, the occupancy grid (static, under everything)
+    world/map/walls                Image, its walls alone, over the densities (static)
     world/grid                     LineStrips2D: a faint grey metre grid (every 1 m, or 5 m on a map over 30 m)
     world/scale                    LineStrips2D + label: a scale bar under the map's lower left corner, light
     world/target                   Points2D: the target's TRUE position (truth; never read by a robot), a
@@ -71,6 +72,7 @@ from fleet.tools.observe.view2d import (
     sighting_xy,
     to_view_xy,
     view_bounds,
+    walls_image,
     wide_layout,
 )
 from fleet.tools.observe.views import TARGET_COLOR, ViewParams, free_cells, robot_color
@@ -343,6 +345,12 @@ class RunLogger:
         )
         self.rec.log(
             "world/map", rr.Image(map_image(grid, occupancy), color_model="L", draw_order=-100.0), static=True
+        )
+        # the walls again over the densities (which a smoothed count spreads a little into them)
+        self.rec.log(
+            "world/map/walls",
+            rr.Image(walls_image(grid, occupancy), color_model="RGBA", draw_order=-45.0),
+            static=True,
         )
         # framed on the map now that it is known (the layout sent at the start had no bounds)
         self.rec.send_blueprint(blueprint(self.params.robot_ids, grid), make_active=True, make_default=True)

@@ -46,6 +46,15 @@ def map_image(grid: Grid, occupancy: NDArray[np.uint8] | None = None) -> NDArray
     return np.ascontiguousarray(img[::-1])
 
 
+def walls_image(grid: Grid, occupancy: NDArray[np.uint8] | None = None) -> NDArray[np.uint8]:
+    """The walls alone as an RGBA image (row 0 the top), everything else transparent: drawn over the
+    densities, so that a wall stays a crisp dark line under any cloud."""
+    walls = np.asarray(grid.blocked) if occupancy is None else occupancy == wire.OCC_WALL
+    img = np.zeros((*walls.shape, 4), dtype=np.uint8)
+    img[walls] = (MAP_GREYS[wire.OCC_WALL],) * 3 + (255,)
+    return np.ascontiguousarray(img[::-1])
+
+
 def density_image(
     counts: NDArray[np.integer], rgb: tuple[int, int, int], free: NDArray[np.floating] | None = None
 ) -> NDArray[np.uint8]:
