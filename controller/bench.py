@@ -36,12 +36,13 @@ import scipy.ndimage
 
 from controller.brain import Brain, Observation, SensorGeometry, Teammate
 from controller.params import BrainParams
+from fleet.examples import MAPS
 from fleet.grid import Grid, cast_scan, distance_transform_m
 
 DEFAULT_ROBOTS = (1, 2, 4, 8, 16)
 DEFAULT_PARTICLES = (1000, 4000, 16000, 64000)
 MAX_ROBOT_PARTICLES = 262_144
-DEFAULT_MAP = Path(__file__).resolve().parents[1] / "configs" / "maps" / "b2_tasc.yaml"
+DEFAULT_MAP = MAPS / "b2_tasc.yaml"  # the package's own copy: the benchmark runs from any folder
 
 SPEED_MPS = 0.2
 DT_S = 0.1

@@ -1,5 +1,7 @@
 """Draw the paper's experiment maps as ROS map_server pairs (PNG + YAML) into configs/maps/.
 
+(``configs`` is a link to ``fleet/examples/configs``: the maps ship inside the package.)
+
 The paper's maps (section 5) are only shown as pictures, so the project draws its own stand-ins, to the
 stated sizes, with numpy rectangles at 0.05 m per pixel:
 
@@ -40,7 +42,7 @@ INNER_WALL_M = 0.15
 DOOR_M = 1.0
 
 REPO = Path(__file__).resolve().parents[1]
-DEFAULT_OUT = REPO / "configs" / "maps"
+DEFAULT_OUT = REPO / "fleet" / "examples" / "configs" / "maps"
 
 
 def px(metres: float) -> int:

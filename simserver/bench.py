@@ -8,8 +8,10 @@ simulator must be at least 200x with 4 robots and faster than Stage at every tea
     rows = bench_sim(grid, (1, 4, 16, 40), seconds_sim=60.0, rng=np.random.default_rng(0), map_name="hospital_section")
     # [{"sim": {"map": "hospital_section", "robots": 4, "beams": 720, "rtf_median": ...}}, ...]
 
-or ``python -m simserver.bench [MAP.yaml] [--seconds S] [--json]`` (a Markdown table beside Stage's
-figures, or one JSON object per line). Each team starts at random
+or ``python -m simserver.bench [MAP.yaml] [--seconds S] [--json]`` (a Markdown table, beside Stage's
+figures on hospital_section, or one JSON object per line). Without a map it runs on the package's own
+``b2_tasc`` building (:mod:`fleet.examples`), so it runs from any folder; the comparison with Stage names
+Stage's floorplan, ``fleet bench sim ../shared/maps/hospital_section.yaml``. Each team starts at random
 poses (0.5 m clearance, the target wandering among them), every robot driven by a trivial reactive
 wanderer computed from its own scan *outside* the timed region, so the timing holds bodies, collisions,
 scans, fiducials and the target, and nothing else. The run is cut into ``chunks`` equal slices; the
@@ -113,6 +115,7 @@ def bench_sim(
 
 # the performance budget's Stage figures: Stage 4.3 headless, laser Pioneers, hospital_section
 STAGE_RTF = {1: 460.0, 4: 150.0, 40: 15.0}
+STAGE_MAP = "hospital_section"
 
 
 def table(rows: Sequence[dict[str, dict[str, object]]]) -> str:
@@ -123,7 +126,9 @@ def table(rows: Sequence[dict[str, dict[str, object]]]) -> str:
     ]
     for row in rows:
         r = row["sim"]
-        stage = STAGE_RTF.get(int(r["robots"]))  # type: ignore[call-overload]
+        # Stage's figures are for its hospital_section floorplan: beside another map they compare nothing
+        on_stage_map = r["map"] == STAGE_MAP
+        stage = STAGE_RTF.get(int(r["robots"])) if on_stage_map else None  # type: ignore[call-overload]
         lines.append(
             f"| {r['map']} | {r['robots']} | {r['beams']} | {r['rtf_median']}x | {r['rtf_min']}..{r['rtf_max']}x"
             f" | {f'{stage:.0f}x' if stage else '-'} |"
@@ -132,11 +137,17 @@ def table(rows: Sequence[dict[str, dict[str, object]]]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from fleet.examples import MAPS
     from fleet.maps import MapError, load_map
 
-    default = Path(__file__).resolve().parents[2] / "shared" / "maps" / "hospital_section.yaml"
+    default = MAPS / "b2_tasc.yaml"
     ap = argparse.ArgumentParser(prog="python -m simserver.bench", description=__doc__.splitlines()[0])
-    ap.add_argument("map", nargs="?", default=str(default), help="ROS map_server YAML")
+    ap.add_argument(
+        "map",
+        nargs="?",
+        default=str(default),
+        help="ROS map_server YAML (default: the package's b2_tasc, 70 m x 19 m)",
+    )
     ap.add_argument("--seconds", type=float, default=60.0, help="simulated seconds per team size")
     ap.add_argument("--robots", type=int, nargs="+", default=[1, 4, 16, 40])
     ap.add_argument("--seed", type=int, default=0)

@@ -12,6 +12,8 @@
     fleet check CONFIG [--set PATH=VALUE ...]
     fleet map CONFIG [--png OUT] [--set PATH=VALUE ...]
     fleet bench {controller,sim,fleet} [--json] [the benchmark's own options]
+    fleet examples DIR [--force]
+    fleet --version
 
 Exit codes: 0 success, 1 a run or process failed, 2 a bad config or bad arguments (one line on stderr
 naming the file, the field and the fix), 3 (``fleet run`` only) the run finished but lost a robot whose
@@ -198,6 +200,51 @@ def _cmd_bench(ns: argparse.Namespace) -> int:
     return subprocess.call(argv, env=child_env(os.environ))
 
 
+def _cmd_examples(ns: argparse.Namespace) -> int:
+    from fleet.examples import ExamplesExistError, write_examples
+
+    try:
+        written = write_examples(ns.dir, force=ns.force)
+    except ExamplesExistError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_CONFIG
+    except OSError as exc:
+        print(
+            f"fleet examples {ns.dir}: cannot write there ({exc.strerror}); give a folder you can write",
+            file=sys.stderr,
+        )
+        return EXIT_CONFIG
+    print(
+        f"wrote {len(written)} files under {ns.dir}: configs/ (the demo, B1, B2 and their maps) and "
+        f"experiments/ (the paper's); try fleet run {os.path.join(ns.dir, 'configs', 'demo.yaml')}"
+    )
+    return EXIT_OK
+
+
+def version() -> str:
+    """``searchfleet X.Y.Z``, from the installed distribution's metadata."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as dist_version
+
+    try:
+        return f"searchfleet {dist_version('searchfleet')}"
+    except PackageNotFoundError:
+        return "searchfleet (not installed: no distribution metadata; pip install the project)"
+
+
+class _Version(argparse.Action):
+    """``--version``: the version read only when asked for (the metadata lookup is not free)."""
+
+    def __init__(self, option_strings: list[str], dest: str = argparse.SUPPRESS, **kwargs: object) -> None:
+        super().__init__(
+            option_strings, dest, nargs=0, default=argparse.SUPPRESS, help="print the version and exit"
+        )
+
+    def __call__(self, parser: argparse.ArgumentParser, *_args: object) -> None:
+        print(version())
+        parser.exit()
+
+
 def _add_set(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--set",
@@ -214,6 +261,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="fleet", description="Searchfleet: cooperative multi-robot search and tracking"
     )
+    p.add_argument("--version", action=_Version)
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     run = sub.add_parser(
@@ -363,6 +411,17 @@ def build_parser() -> argparse.ArgumentParser:
         "fleet bench fleet --robots 4 --ticks 600)",
     )
     bench.set_defaults(fn=_cmd_bench)
+
+    examples = sub.add_parser(
+        "examples",
+        help="write the example configs, maps and experiment files that ship with the package into DIR",
+        description="Write DIR/configs/ (demo.yaml, b1_office.yaml, b2_tasc.yaml and their maps under "
+        "maps/) and DIR/experiments/ (the paper's experiments, whose base configs are ../configs/...). "
+        "A file that exists already is one line and exit 2, unless --force.",
+    )
+    examples.add_argument("dir", help="a folder (made if missing)")
+    examples.add_argument("--force", action="store_true", help="overwrite example files already in DIR")
+    examples.set_defaults(fn=_cmd_examples)
     return p
 
 

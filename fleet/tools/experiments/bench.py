@@ -38,13 +38,13 @@ import time
 from pathlib import Path
 
 from fleet.config import load_config
+from fleet.examples import CONFIGS
 from fleet.proc import EXIT_OK
 from fleet.tools.formats.mcaplog import read_summary
 from fleet.tools.run.launcher import Launcher
 from fleet.tools.run.options import RunOptions
 
-ROOT = Path(__file__).resolve().parents[3]
-B2 = ROOT / "configs" / "b2_tasc.yaml"
+B2 = CONFIGS / "b2_tasc.yaml"  # the package's own copy: the benchmark runs from any folder
 # The first four are b2_tasc.yaml's own; four more further along the two corridors.
 EXTRA_STARTS = ((17.0, 5.35, 180.0), (29.0, 5.35, 0.0), (17.0, 13.65, 180.0), (29.0, 13.65, 0.0))
 ROBOTS = (1, 2, 4, 8)
