@@ -73,13 +73,10 @@ def test_certs_are_private_and_named_by_identity(certs: Path) -> None:
         assert {f"{common_name(name)}.pem", f"{common_name(name)}.key"} <= names
     for path in certs.iterdir():
         assert stat.S_IMODE(path.stat().st_mode) == 0o600, path
-    cn = subprocess.run(
-        ["openssl", "x509", "-in", str(certs / "controller-r2.pem"), "-noout", "-subject"],
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout
-    assert "CN = controller-r2" in cn or "CN=controller-r2" in cn
+    from cryptography import x509
+
+    cert = x509.load_pem_x509_certificate((certs / "controller-r2.pem").read_bytes())
+    assert cert.subject.rfc4514_string() == "CN=controller-r2"
 
 
 def test_a_missing_file_or_folder_is_one_line(certs: Path, tmp_path: Path) -> None:

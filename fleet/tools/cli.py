@@ -433,6 +433,7 @@ TOOL_MODULES = (
     "matplotlib",
     "distributed",
     "dask",
+    "cryptography",
 )  # the `tools` extra of pyproject.toml
 
 

@@ -14,19 +14,19 @@ The folder holds, each 0600 in a 0700 folder:
 - ``<role>-<id>.pem`` / ``.key`` per process name of :func:`fleet.tools.access.names.identities`, common name
   :func:`common_name` (``controller/r1`` -> ``controller-r1``).
 
-A site with its own CA writes the same file names itself. Certificates are made with the ``openssl``
-command (EC P-256 keys, X.509 v3 with the extensions rustls checks: CA basic constraints and key usage;
-leaves with serverAuth and clientAuth, and subject alternative names on the router's).
+A site with its own CA writes the same file names itself. Certificates are made with the
+``cryptography`` package (the ``tools`` extra; no ``openssl`` command needed): EC P-256 keys (PKCS#8
+PEM), X.509 v3 signed with SHA-256, with the extensions rustls checks: the CA's basic constraints
+(critical, CA) and key usage (critical, keyCertSign and cRLSign); each leaf's basic constraints
+(critical, not a CA), key usage (critical, digitalSignature and keyEncipherment), extended key usage
+serverAuth and clientAuth, and subject alternative names (the router's addresses and names, a process's
+common name); key identifiers on both (:mod:`fleet.tools.access.ca`).
 """
 
 from __future__ import annotations
 
-import ipaddress
-import shutil
 import socket
 import stat
-import subprocess
-import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
@@ -63,38 +63,12 @@ def check_folder(folder: str | Path, processes: Iterable[str], flag: str = "--ce
     return p
 
 
-def _openssl(*args: str) -> None:
-    exe = shutil.which("openssl")
-    if exe is None:
-        raise CertsError(
-            "fleet certs: the openssl command is not installed; install it (apt-get install openssl)"
-        )
-    proc = subprocess.run([exe, *args], capture_output=True, text=True, check=False)
-    if proc.returncode != 0:
-        last = (proc.stderr.strip().splitlines() or ["failed"])[-1]
-        raise CertsError(f"fleet certs: openssl {args[0]}: {last}")
-
-
-def _key(path: Path) -> None:
-    _openssl("genpkey", "-algorithm", "EC", "-pkeyopt", "ec_paramgen_curve:P-256", "-out", str(path))
-    path.chmod(0o600)
-
-
-def _sans(hosts: Iterable[str]) -> str:
-    out = []
-    for h in dict.fromkeys(hosts):
-        try:
-            ipaddress.ip_address(h)
-            out.append(f"IP:{h}")
-        except ValueError:
-            out.append(f"DNS:{h}")
-    return ",".join(out)
-
-
 def make_certs(folder: str | Path, processes: Sequence[str], hosts: Sequence[str] = ()) -> list[Path]:
     """Write a development CA and a key and certificate for the router and each of ``processes``.
 
     ``folder`` must not exist or be empty; it is made 0700, every file 0600. Returns the files written."""
+    from fleet.tools.access.ca import write_ca_and_leaves  # cryptography: only when certificates are made
+
     out = Path(folder).expanduser()
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise CertsError(f"fleet certs {folder}: exists and is not an empty folder; give a new folder")
@@ -103,45 +77,13 @@ def make_certs(folder: str | Path, processes: Sequence[str], hosts: Sequence[str
         out.chmod(0o700)
     except OSError as exc:
         raise CertsError(f"fleet certs {folder}: cannot make the folder ({exc.strerror})") from None
-    written: list[Path] = []
-    ca_pem, ca_key = out / "ca.pem", out / "ca.key"
-    with tempfile.TemporaryDirectory(prefix="fleet-certs-") as tmp:
-        ca_ext = Path(tmp) / "ca.ext"
-        ca_ext.write_text(
-            "[req]\ndistinguished_name=dn\nx509_extensions=v3\n[dn]\n"
-            "[v3]\nbasicConstraints=critical,CA:TRUE\nkeyUsage=critical,keyCertSign,cRLSign\n"
-            "subjectKeyIdentifier=hash\n"
-        )
-        _key(ca_key)
-        _openssl(
-            "req", "-new", "-x509", "-key", str(ca_key), "-out", str(ca_pem), "-days", str(DAYS),
-            "-subj", "/CN=searchfleet development CA", "-config", str(ca_ext),
-        )  # fmt: skip
-        written += [ca_pem, ca_key]
-        router_hosts = ["localhost", "127.0.0.1", socket.gethostname(), *hosts]
-        for name in [ROUTER, *processes]:
-            pem, key = files_of(out, name)
-            csr, ext = Path(tmp) / "req.csr", Path(tmp) / "leaf.ext"
-            lines = [
-                "basicConstraints=critical,CA:FALSE",
-                "keyUsage=critical,digitalSignature,keyEncipherment",
-                "extendedKeyUsage=serverAuth,clientAuth",
-                f"subjectAltName={_sans(router_hosts if name == ROUTER else [common_name(name)])}",
-            ]
-            ext.write_text("\n".join(lines) + "\n")
-            _key(key)
-            _openssl("req", "-new", "-key", str(key), "-out", str(csr), "-subj", f"/CN={common_name(name)}")
-            _openssl(
-                "x509", "-req", "-in", str(csr), "-CA", str(ca_pem), "-CAkey", str(ca_key),
-                "-CAcreateserial", "-out", str(pem), "-days", str(DAYS), "-extfile", str(ext),
-            )  # fmt: skip
-            written += [pem, key]
-    for path in out.iterdir():
-        if path.suffix == ".srl":
-            path.unlink()
-        else:
-            path.chmod(0o600)
-    return written
+    leaves = [
+        (name, files_of(out, name), ["localhost", "127.0.0.1", socket.gethostname(), *hosts])
+        if name == ROUTER
+        else (name, files_of(out, name), [common_name(name)])
+        for name in [ROUTER, *processes]
+    ]
+    return write_ca_and_leaves(out / "ca.pem", out / "ca.key", [(common_name(n), f, h) for n, f, h in leaves])
 
 
 def certs_command(
