@@ -55,6 +55,7 @@ from controller.params import BrainParams
 from controller.warmup import warm_up
 from fleet import wire
 from fleet.bus import AliveEvent, Bus, Inbox, Message, ZenohBus
+from fleet.compiling import watch_compiles
 from fleet.config import ConfigError, FleetConfig, load_config, view_every_ticks
 from fleet.grid import Grid
 from fleet.keys import SIMSERVER, Keys, controller_name
@@ -159,7 +160,8 @@ class ControllerNode:
     def warm_up(self) -> None:
         """Compile (or load) every kernel the brain will call (``controller.warmup``)."""
         t0 = time.perf_counter()
-        warm_up(self.params, self.config_sensor_geometry(), len(self.teammate_ids))
+        with watch_compiles(self.log.info):  # a cold cache compiles: say so on the log (fleet.compiling)
+            warm_up(self.params, self.config_sensor_geometry(), len(self.teammate_ids))
         self.log.info("kernels ready in %.2f s", time.perf_counter() - t0)
 
     def declare(self) -> None:

@@ -52,6 +52,7 @@ import time
 
 from fleet import wire
 from fleet.bus import AliveEvent, Bus, Inbox, Message, ZenohBus
+from fleet.compiling import watch_compiles
 from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.keys import RECORDER, SIMSERVER, Keys, controller_name
 from fleet.maps import load_map, resolve
@@ -123,6 +124,7 @@ class SimNode:
         self.bound_by_recorder = False  # lockstep with a recorder in the run: keep within RECORDER_WINDOW
         self.last_sent: dict[str, bytes] = {}  # the newest tick's messages, by key, for re-sending
         self.away: set[str] = set()  # processes whose token went away (link drop or death)
+        self.warm = False  # the kernels compiled or loaded (warm_up)
         self.stalled_on: str | None = None  # the abort report's one line, once the run is stopped
         self.pending_events: list[str] = []
         self.last_tick = cfg.ticks - 1
@@ -457,6 +459,7 @@ class SimNode:
         """Compile (or load) the kernels by stepping a copy of the world (``simserver.world.warm_up``)."""
         t0 = time.perf_counter()
         warm_up(self.world)
+        self.warm = True
         self.log.info("kernels ready in %.2f s", time.perf_counter() - t0)
 
     def _stopped(self, tick: int) -> int:
@@ -470,7 +473,8 @@ class SimNode:
         return EXIT_FAILED
 
     def run(self) -> int:
-        self.warm_up()  # before the liveliness token: tick 0 must not be the tick that compiles
+        if not self.warm:
+            self.warm_up()  # before the liveliness token: tick 0 must not be the tick that compiles
         self.declare()
         if not self.wait_for_fleet():
             return EXIT_FAILED if not self.stop else EXIT_OK
@@ -550,11 +554,14 @@ def run_one(config: str, run_id: str, connect: str, log: logging.Logger, stop: S
         print(exc, flush=True, file=sys.stderr)
         return EXIT_CONFIG
     with ZenohBus(connect) as bus:
-        try:
-            node = SimNode(cfg, Keys(run_id), bus, log, stop)
-        except ValueError as exc:  # no room for the random starts, no fair target start: one line
-            print(f"{config}: {exc}", flush=True, file=sys.stderr)
-            return EXIT_CONFIG
+        # building the world compiles too: a cold cache is said on the log until warm (fleet.compiling)
+        with watch_compiles(log.info):
+            try:
+                node = SimNode(cfg, Keys(run_id), bus, log, stop)
+            except ValueError as exc:  # no room for the random starts, no fair target start: one line
+                print(f"{config}: {exc}", flush=True, file=sys.stderr)
+                return EXIT_CONFIG
+            node.warm_up()
         return node.run()
 
 

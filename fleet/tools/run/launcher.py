@@ -74,6 +74,7 @@ from fleet.tools.run.faults import FaultPlan
 from fleet.tools.run.options import RunOptions
 from fleet.tools.run.router import RunRouter, connected, start_router
 from fleet.tools.run.summary import RunResult, describe_stall, format_summary
+from fleet.tools.run.warmup import WarmupWatch
 
 if TYPE_CHECKING:
     from fleet.tools.run.pool import ProcessPool
@@ -264,9 +265,18 @@ class Launcher:
         self.last_t = 0.0
         sim_done_at: float | None = None
         failures: list[str] = []
+        warmup = WarmupWatch(self.children)  # a cold numba cache: who compiles, until tick 0
+
+        def say(text: str) -> None:
+            if bar is not None:
+                bar.write(text, file=self.err)
+            else:
+                self.say(text)
+
         try:
             while True:
                 bar = self._read_clock(clock_inbox, bar, 0.0)
+                warmup.show(bar, say, self.first_clock_at is not None)
                 self.faults.resume_due()
                 stalled = self._read_watchdog(bar)
                 if stalled:
@@ -423,7 +433,9 @@ class Launcher:
                     self.final_clock_at = now
                 t = clock.stamp_ns / 1e9
                 if bar is not None and t > self.last_t:
-                    bar.update(round(t - self.last_t, 3))
+                    # set from sim time, never a sum of increments (whose rounding drifts past the total)
+                    bar.n = min(round(t, 3), bar.total)
+                    bar.update(0)  # tqdm's own pacing of redraws
                     self.last_t = t
             if self.clock.final or time.monotonic() >= deadline:
                 return bar
@@ -442,7 +454,7 @@ class Launcher:
             desc=f"run {self.run_id}",
             file=self.err,
             dynamic_ncols=True,
-            bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} sim s [{elapsed}<{remaining}]",
+            bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} sim s [{elapsed}<{remaining}{postfix}]",
         )
 
 
