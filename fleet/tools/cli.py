@@ -127,7 +127,7 @@ def _cmd_replay(ns: argparse.Namespace) -> int:
     if ns.rrd is not None and ns.viewer_url is not None:
         print("give one of --rrd and --viewer-url", file=sys.stderr)
         return EXIT_CONFIG
-    return replay_rerun(ns.log, rrd=ns.rrd, viewer_url=ns.viewer_url)
+    return replay_rerun(ns.log, rrd=ns.rrd, viewer_url=ns.viewer_url, progress=not ns.no_progress)
 
 
 def _cmd_info(ns: argparse.Namespace) -> int:
@@ -343,6 +343,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=10.0,
         help="--bus: wait this long for a subscriber before publishing (default 10)",
     )
+    replay.add_argument("--no-progress", action="store_true", help="no progress bar (rerun only)")
     replay.set_defaults(fn=_cmd_replay)
 
     info = sub.add_parser(

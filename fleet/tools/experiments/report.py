@@ -57,7 +57,7 @@ with the section and table each comes from; the rows and ``trials.csv`` are :mod
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -299,13 +299,38 @@ def _descriptives(
     return out, shown
 
 
+Progress = Callable[[str, int, int], None]
+"""``progress(what, done, total)``: :func:`write_report` names each step before it takes it, with the
+steps done and the steps in all (a box plot per metric that has data: the total settles once the
+statistics are done); a last call has ``done == total``."""
+
+
+@dataclass
+class _Steps:
+    progress: Progress | None
+    done: int = 0
+    total: int = 0
+
+    def start(self, what: str) -> None:
+        if self.progress is not None:
+            self.progress(what, self.done, self.total)
+        self.done += 1
+
+
+def _planned_steps(spec: Mapping[str, Any]) -> int:
+    """The statistics, each figure, a box plot per metric (at most)."""
+    return 1 + len(spec.get("figures") or []) + len(spec.get("metrics") or METRICS)
+
+
 def _experiment_section(
     spec: Mapping[str, Any],
     all_rows: Sequence[Mapping[str, Any]],
     invalid: Mapping[tuple[str, str, int], str],
     out_dir: Path,
     base_seed: int,
+    steps: _Steps | None = None,
 ) -> tuple[list[str], list[Path]]:
+    steps = steps if steps is not None else _Steps(None)
     name = str(spec["name"])
     exp_rows = [r for r in all_rows if r["experiment"] == name]
     rows = [r for r in exp_rows if trial_key(r) not in invalid]
@@ -329,13 +354,17 @@ def _experiment_section(
         )
     out += ["### Conditions", ""]
     out += md_table(["condition", "label", "params", "valid trials", "invalid trials"], body)
+    steps.start(f"{name}: the paper's tables and the descriptives")
     out += _comparison_tables(spec, rows, labels)
     metrics = [str(m) for m in (spec.get("metrics") or METRICS)]
     desc, shown = _descriptives(name, rows, labels, metrics, base_seed)
+    box_metrics = list(dict.fromkeys(m for m, _ in shown))
+    steps.total -= len(metrics) - len(box_metrics)
     pngs: list[Path] = []
     figs_md = ["### Figures", ""]
     for idx, f in enumerate(spec.get("figures") or [], start=1):
         kind = f.get("kind")
+        steps.start(f"{name}: figure {idx} ({kind})")
         if kind == "unobserved_stacked":
             md, path = figure_stacked(name, idx, f, rows, labels, out_dir)
         elif kind == "histogram":
@@ -344,7 +373,8 @@ def _experiment_section(
             raise ValueError(f"unknown figure kind {kind!r}; expected unobserved_stacked or histogram")
         figs_md += md
         pngs.append(path)
-    for metric in dict.fromkeys(m for m, _ in shown):
+    for metric in box_metrics:
+        steps.start(f"{name}: box plot of {metric}")
         pers = [per for m, per in shown if m == metric]
         path = box_plot(name, metric, pers, rows, labels, out_dir, base_seed)
         figs_md += [f"![{metric} per {' and per '.join(pers)}]({path.name})", ""]
@@ -383,12 +413,14 @@ def write_report(
     spec: Mapping[str, Any] | Sequence[Mapping[str, Any]],
     out_dir: Path | str,
     rng: np.random.Generator,
+    progress: Progress | None = None,
 ) -> Report:
     """Write trials.csv, report.md and the PNGs for ``rows`` into ``out_dir`` (created if missing).
 
     ``spec`` is one experiment's spec or a list of them (see the module docstring); an experiment in
     the rows without a spec gets the descriptives only. ``rng`` gives the one base seed from which every
-    random number of the report (bootstrap, jitter) is derived.
+    random number of the report (bootstrap, jitter) is derived. ``progress`` hears of every step
+    (:data:`Progress`): a big experiment's report takes a minute.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -419,9 +451,31 @@ def write_report(
         ),
     ]
     report = Report(trials_csv, out / "report.md", base_seed)
+    steps = _Steps(progress, total=sum(_planned_steps(s) for s in specs))
     for s in specs:
-        section, pngs = _experiment_section(s, all_rows, invalid, out, base_seed)
+        section, pngs = _experiment_section(s, all_rows, invalid, out, base_seed, steps)
         md += section
         report.pngs += pngs
     report.report_md.write_text("\n".join(md).rstrip() + "\n")
+    if progress is not None:
+        progress("written", steps.done, steps.done)
     return report
+
+
+def report_progress(name: str, progress: bool, err: Any) -> Progress | None:
+    """The report's steps on a bar on ``err`` (without ``progress``, a line): statistics and figures
+    of a big experiment take a minute."""
+    if not progress:
+        print(f"experiment {name}: writing the report (tables, statistics, figures)", file=err, flush=True)
+        return None
+    from tqdm import tqdm
+
+    bar = tqdm(desc=f"{name} report", unit="step", file=err, dynamic_ncols=True, total=1)
+
+    def step(what: str, done: int, total: int) -> None:
+        bar.total, bar.n = total, done
+        bar.set_postfix_str(what)  # redraws
+        if done == total:
+            bar.close()
+
+    return step

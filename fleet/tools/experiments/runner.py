@@ -523,7 +523,7 @@ def run_experiment(
     reuse: bool = True,
 ) -> int:
     """The body of ``fleet experiment``: returns the exit code."""
-    from fleet.tools.experiments.report import write_report
+    from fleet.tools.experiments.report import report_progress, write_report
 
     err = err if err is not None else sys.stderr
     try:
@@ -586,7 +586,8 @@ def run_experiment(
     finally:
         if bar is not None:
             bar.close()
-    report = write_report(rows, exp.spec, out_dir, np.random.default_rng(exp.seed_base))
+    steps = report_progress(exp.name, progress, err)
+    report = write_report(rows, exp.spec, out_dir, np.random.default_rng(exp.seed_base), steps)
     invalid = {(r["condition"], r["trial"]) for r in rows if not r.get("valid", False)}
     print(f"experiment {exp.name}: report {report.report_md} ({len(invalid)} invalid trials)", file=err)
     return EXIT_OK if not invalid else EXIT_FAILED

@@ -31,6 +31,8 @@ class LogContents:
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     truncated: bool = False
     error: str = ""
+    start_ns: int = 0  # the first and the last message's log time (sim time), for a progress bar
+    end_ns: int = 0
 
 
 def scan_log(path: str | Path) -> LogContents:
@@ -39,12 +41,16 @@ def scan_log(path: str | Path) -> LogContents:
     out = LogContents()
     report = LogReport()
     seen: set[str] = set()
-    for channel, payload, _t in iter_log(path, report, views=True):
+    first: int | None = None
+    for channel, payload, t in iter_log(path, report, views=True):
+        first = t if first is None else min(first, t)
+        out.end_ns = max(out.end_ns, t)
         if channel == TOPIC_MAP and out.map_payload is None:
             out.map_payload = payload
         elif not is_view_topic(channel) and channel not in seen:
             seen.add(channel)
             out.channels.append(channel)
+    out.start_ns = first or 0
     out.metadata = report.metadata
     out.run_id = report.metadata.get("fleet.run", {}).get("run_id") or None
     out.truncated, out.error = report.truncated, report.error
@@ -90,8 +96,34 @@ def has_display(env: dict[str, str] | None = None) -> bool:
     return bool(e.get("DISPLAY") or e.get("WAYLAND_DISPLAY"))
 
 
+def progress_bar(head: LogContents, what: str, err: Any) -> Any:
+    """A bar over the log's sim time (:func:`advance` moves it), on ``err``."""
+    from tqdm import tqdm
+
+    return tqdm(
+        total=round((head.end_ns - head.start_ns) / 1e9, 1),
+        desc=what,
+        file=err,
+        dynamic_ncols=True,
+        bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} sim s [{elapsed}<{remaining}]",
+    )
+
+
+def advance(bar: Any, head: LogContents, t_ns: int) -> None:
+    """Set ``bar`` to the sim time of ``t_ns`` (assigned, never summed: it cannot pass its total)."""
+    n = min(round((t_ns - head.start_ns) / 1e9, 1), bar.total)
+    if n > bar.n:
+        bar.n = n
+        bar.update(0)  # tqdm's own pacing of redraws
+
+
 def replay_rerun(
-    path: str | Path, *, rrd: str | Path | None = None, viewer_url: str | None = None, err: Any = None
+    path: str | Path,
+    *,
+    rrd: str | Path | None = None,
+    viewer_url: str | None = None,
+    err: Any = None,
+    progress: bool = True,
 ) -> int:
     """Log a recorded run into rerun: a spawned viewer, a running one (``viewer_url``) or a file (``rrd``).
 
@@ -128,11 +160,14 @@ def replay_rerun(
     logger = rerun_log.RunLogger(rec, params, rerun_log.REPLAY_BATCH_VIEW_TICKS)
     report = LogReport()
     count = 0
+    bar = progress_bar(head, f"replay {run_id}", err) if progress else None
     try:
         from foxglove_schemas_protobuf import Log_pb2
 
-        for channel, payload, _t in iter_log(path, report, views=True):
+        for channel, payload, t in iter_log(path, report, views=True):
             count += 1
+            if bar is not None:
+                advance(bar, head, t)
             if channel == TOPIC_MAP:
                 if not logger.map_logged:
                     logger.log_map(payload)
@@ -144,6 +179,8 @@ def replay_rerun(
                 logger.take_payload(channel, payload)
     finally:
         logger.close()
+        if bar is not None:
+            bar.close()
     _say_truncated(path, report, count, err)
     where = rrd if rrd is not None else (viewer_url or "a new rerun viewer")
     print(f"replay: {count} messages of {path} logged to {where}", file=err, flush=True)
