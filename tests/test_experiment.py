@@ -6,7 +6,10 @@ Every trial is a real fleet (own run id, router and processes) on the demo map, 
 from __future__ import annotations
 
 import csv
+import io
 import json
+import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -19,14 +22,15 @@ ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "configs" / "demo.yaml"
 
 pytestmark = pytest.mark.integration
+DASK_WORKER = (sys.executable, "-m", "distributed.cli.dask_worker")  # `dask worker`, as a site starts one
 
 
-def write_experiment(folder: Path, *, trials: int = 2, extra: str = "") -> Path:
+def write_experiment(folder: Path, *, trials: int = 2, extra: str = "", base: Path = DEMO) -> Path:
     path = folder / "tiny.yaml"
     path.write_text(
         f"""
 name: tiny
-base: {DEMO}
+base: {base}
 set: {{sim.duration_s: 5, controller.particles: 300, controller.force_subset: 60}}
 conditions:
   comms.mode: [none, pose]
@@ -113,19 +117,72 @@ def test_the_dask_path_gives_the_local_rows(tiny, tmp_path):
 
     exp, out, _proc = tiny
     local = [r for r in read_results(out / "trials.jsonl") if r["condition"] == "pose" and r["trial"] == 0]
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+    err = io.StringIO()
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0") as cluster:
         from fleet.tools.experiments.runner import run_experiment
 
         code = run_experiment(
-            exp, trials=1, out=tmp_path / "d", cluster=cluster.scheduler_address, progress=False
+            exp, trials=1, out=tmp_path / "d", cluster=cluster.scheduler_address, progress=False, err=err
         )
-    assert code == 0
+        link = cluster.dashboard_link
+    assert code == 0, err.getvalue()
+    port = link.rsplit(":", 1)[1]  # an in-process scheduler's host is localhost to its client
+    said = f"cluster {cluster.scheduler_address}: 1 worker; dashboard http://localhost:{port}"
+    assert said in err.getvalue().splitlines(), err.getvalue()
     remote = [
         r
         for r in read_results(tmp_path / "d" / "trials.jsonl")
         if r["condition"] == "pose" and r["trial"] == 0
     ]
     assert without_wall(remote) == without_wall(local)
+
+
+def test_a_worker_in_another_folder_needs_none_of_the_submitters_files(tiny, tmp_path):
+    """A task carries its resolved config and map: the experiment's files are gone from the submitter's
+    folder before a worker started in another folder runs it, and the rows are the local run's."""
+    from distributed import Client, LocalCluster
+
+    from fleet.config import load_config
+    from fleet.proc import child_env
+    from fleet.tools.experiments.cluster import run_shipped, ship
+
+    _exp, out, _proc = tiny
+    mine = tmp_path / "submitter"
+    shutil.copytree(DEMO.parent, mine, ignore=shutil.ignore_patterns("b*"))  # demo.yaml, maps/a1_figure8.*
+    e = load_experiment(write_experiment(mine, base=mine / "demo.yaml"))
+    (trial,) = [t for t in e.expand() if t.key == "pose#1"]
+    shipped = ship(load_config(e.base, trial.overrides))
+    mine.rename(tmp_path / "gone")
+    elsewhere = tmp_path / "worker"
+    elsewhere.mkdir()
+    with (
+        # a scheduler on loopback TCP (not in-process), which a worker process can reach
+        LocalCluster(
+            n_workers=0, processes=False, protocol="tcp", host="127.0.0.1", dashboard_address=None
+        ) as cluster,
+        (tmp_path / "worker.log").open("wb") as log,
+    ):
+        worker = subprocess.Popen(
+            [*DASK_WORKER, cluster.scheduler_address, "--nthreads", "1", "--no-nanny", "--no-dashboard"],
+            cwd=elsewhere,
+            env=child_env(os.environ),
+            stdout=log,
+            stderr=subprocess.STDOUT,
+        )
+        try:
+            with Client(cluster.scheduler_address) as client:
+                try:
+                    client.wait_for_workers(1, timeout=120)
+                except TimeoutError:
+                    pytest.fail(f"no worker: {(tmp_path / 'worker.log').read_text()[-3000:]}")
+                folders = set(client.run(os.getcwd).values())
+                rows = client.submit(run_shipped, trial, shipped, None, pure=False).result(timeout=600)
+        finally:
+            worker.terminate()
+            worker.wait(60)
+    assert folders == {str(elsewhere)}
+    local = [r for r in read_results(out / "trials.jsonl") if r["condition"] == "pose" and r["trial"] == 1]
+    assert len(rows) == 3 and without_wall(rows) == without_wall(local)
 
 
 def test_a_trial_is_the_same_run_whoever_runs_it(tiny, tmp_path):

@@ -10,7 +10,8 @@ Each local worker keeps one reusable fleet (:class:`FleetPool`, :mod:`fleet.tool
 run the worker's trials one after another, so a trial starts in a fraction of a second instead of the
 seconds every process spends importing numpy, numba and zenoh. The rows are the same as a fresh
 fleet's (``tests/test_pool.py`` compares wire digests); ``--fresh-fleets`` runs every trial as ``fleet
-run`` in a process of its own instead, and so do the trials on a dask cluster.
+run`` in a process of its own instead, and so do the trials on a dask cluster, each task carrying its
+resolved config and map (:mod:`fleet.tools.experiments.cluster`).
 
 The file::
 
@@ -490,21 +491,6 @@ def _local(
                 fleet.close()
 
 
-def _cluster(
-    trials: Sequence[Trial], base: str, logs: str | None, address: str
-) -> Iterator[list[dict[str, Any]]]:
-    from distributed import Client, as_completed
-
-    with Client(address) as client:
-        futures = [client.submit(run_trial, t, base, _trial_logs(logs, t), pure=False) for t in trials]
-        try:
-            for f in as_completed(futures):
-                yield f.result()
-        except BaseException:
-            client.cancel(futures)
-            raise
-
-
 def _trial_logs(logs: str | None, trial: Trial) -> str | None:
     return None if logs is None else str(Path(logs) / trial.run_id)
 
@@ -563,11 +549,18 @@ def run_experiment(
         from tqdm import tqdm
 
         bar = tqdm(total=len(todo), unit="trial", file=err, dynamic_ncols=True, desc=exp.name)
-    source = (
-        _cluster(todo, str(exp.base), logs, cluster)
-        if cluster
-        else _local(todo, str(exp.base), logs, k, reuse)
-    )
+    if cluster:
+        from fleet.tools.experiments.cluster import run_on_cluster
+
+        def say(text: str) -> None:
+            if bar is None:
+                print(text, file=err, flush=True)
+            else:
+                bar.write(text, file=err)
+
+        source = run_on_cluster(todo, str(exp.base), logs, cluster, say)
+    else:
+        source = _local(todo, str(exp.base), logs, k, reuse)
     try:
         with results.open("a") as f:
             for trial_rows in source:
