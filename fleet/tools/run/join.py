@@ -103,7 +103,11 @@ class Joiner:
             signal.signal(signal.SIGTERM, old_term)
 
     def supervise(self) -> int:
+        from fleet.tools.run.warmup import WarmupWatch
+
+        warmup = WarmupWatch(self.children)  # a cold numba cache: say so, and when it is done
         while True:
+            warmup.show(None, self.say, warmup.started and not warmup.compiling)
             if self.interrupted:
                 self.say("interrupted; stopping the controllers")
                 return 130

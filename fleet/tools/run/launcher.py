@@ -269,9 +269,9 @@ class Launcher:
 
         def say(text: str) -> None:
             if bar is not None:
-                bar.write(text, file=self.err)
+                bar.write(f"launcher: {text}", file=self.err)
             else:
-                self.say(text)
+                self.say(f"launcher: {text}")
 
         try:
             while True:

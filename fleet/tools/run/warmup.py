@@ -35,8 +35,8 @@ class WarmupWatch:
 
     def show(self, bar: Any, say: Callable[[str], None], tick0: bool) -> None:
         """Until tick 0, every :data:`LOOK_S`: the fleet's count beside ``bar`` (redrawn, so its clock
-        moves) or, with no bar, one line naming who compiles; once ``tick0`` has come, the summary line
-        (if anything compiled) and nothing more."""
+        moves) or, with no bar, one line saying that tick 0 waits for compiles; once ``tick0`` has come,
+        the summary line (if anything compiled) and nothing more. ``say`` adds the speaker's name."""
         now = time.monotonic()
         if self.over or (not tick0 and now < self.next_look):
             return
@@ -47,7 +47,7 @@ class WarmupWatch:
             if self.started:
                 if bar is not None:
                     bar.set_postfix_str("")
-                say(f"launcher: {self.summary()}")
+                say(self.summary())
         elif bar is not None and self.started:
             if changed:
                 bar.set_postfix_str(self.status())
@@ -55,7 +55,7 @@ class WarmupWatch:
                 bar.refresh()
         elif self.started and not self.said:
             self.said = True
-            say(f"launcher: {COMPILING}; tick 0 waits for them")
+            say(f"{COMPILING}; tick 0 waits for them")
 
     def poll(self) -> bool:
         """Read each log's new whole lines; True when a count changed."""
