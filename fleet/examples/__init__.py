@@ -20,7 +20,13 @@ MAPS = CONFIGS / "maps"
 EXPERIMENTS = ROOT / "experiments"
 
 # What ships, relative to ROOT; pyproject.toml's package-data lists the same globs under fleet/examples/.
-PATTERNS = ("configs/*.yaml", "configs/maps/*.yaml", "configs/maps/*.png", "experiments/*.yaml")
+PATTERNS = (
+    "configs/*.yaml",
+    "configs/maps/*.yaml",
+    "configs/maps/*.png",
+    "configs/maps/*.pgm",  # none today; a ROS map as map_server saves it would ship too
+    "experiments/*.yaml",
+)
 
 
 class ExamplesExistError(Exception):
