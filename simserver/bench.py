@@ -10,8 +10,9 @@ simulator must be at least 200x with 4 robots and faster than Stage at every tea
 
 or ``python -m simserver.bench [MAP.yaml] [--seconds S] [--json]`` (a Markdown table, beside Stage's
 figures on hospital_section, or one JSON object per line). Without a map it runs on the package's own
-``b2_tasc`` building (:mod:`fleet.examples`), so it runs from any folder; the comparison with Stage names
-Stage's floorplan, ``fleet bench sim ../shared/maps/hospital_section.yaml``. Each team starts at random
+``b2_tasc`` building (:mod:`fleet.examples`), so it runs from any folder, unless Stage's floorplan is
+beside the checkout (``../shared/maps/hospital_section.yaml``): then that one, the map the Stage
+comparison script runs a bare ``fleet bench sim --json`` on. Each team starts at random
 poses (0.5 m clearance, the target wandering among them), every robot driven by a trivial reactive
 wanderer computed from its own scan *outside* the timed region, so the timing holds bodies, collisions,
 scans, fiducials and the target, and nothing else. The run is cut into ``chunks`` equal slices; the
@@ -140,13 +141,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     from fleet.examples import MAPS
     from fleet.maps import MapError, load_map
 
-    default = MAPS / "b2_tasc.yaml"
+    # beside a checkout with the shared floorplans, Stage's own (what the Stage comparison script runs
+    # a bare `fleet bench sim --json` against); elsewhere the package's own building
+    beside = Path(__file__).resolve().parents[2] / "shared" / "maps" / f"{STAGE_MAP}.yaml"
+    default = beside if beside.is_file() else MAPS / "b2_tasc.yaml"
     ap = argparse.ArgumentParser(prog="python -m simserver.bench", description=__doc__.splitlines()[0])
     ap.add_argument(
         "map",
         nargs="?",
         default=str(default),
-        help="ROS map_server YAML (default: the package's b2_tasc, 70 m x 19 m)",
+        help=f"ROS map_server YAML (default: {STAGE_MAP} from the shared floorplans beside the checkout, "
+        "where they are, for the Stage comparison; else the package's b2_tasc, 70 m x 19 m)",
     )
     ap.add_argument("--seconds", type=float, default=60.0, help="simulated seconds per team size")
     ap.add_argument("--robots", type=int, nargs="+", default=[1, 4, 16, 40])

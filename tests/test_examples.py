@@ -82,4 +82,7 @@ def test_the_benchmarks_default_to_the_packages_maps(tmp_path):
     assert B2.is_relative_to(examples.ROOT) and B2.is_file()
     proc = fleet("bench", "sim", "--json", "--seconds", "1", "--robots", "1", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    assert json.loads(proc.stdout)["sim"]["map"] == "b2_tasc"
+    # beside the shared floorplans (a checkout, as here) Stage's own, for the Stage comparison script;
+    # an installed package has none beside it and runs on its b2_tasc (tests/test_installed.py)
+    beside = (examples.ROOT.parents[2] / "shared" / "maps" / "hospital_section.yaml").is_file()
+    assert json.loads(proc.stdout)["sim"]["map"] == ("hospital_section" if beside else "b2_tasc")
