@@ -74,6 +74,7 @@ from fleet.proto import fleet_pb2 as pb
 from fleet.seeds import RngPurpose, rng_for
 from fleet.wire import MessageT
 from simserver.build import build_world
+from simserver.realtime import CommandHold
 from simserver.stall import Stall
 from simserver.world import warm_up
 
@@ -132,8 +133,7 @@ class SimNode:
         self.last_tick = cfg.ticks - 1
         self.latest_cmd: dict[str, tuple[float, float]] = {}
         self.latest_cmd_tick: dict[str, int] = {}
-        self.held = dict.fromkeys(self.robot_ids, 0)  # realtime: ticks a robot stood for want of a command
-        self.holding: set[str] = set()  # realtime: robots standing now
+        self.hold = CommandHold(self.robot_ids, cfg.sim.realtime_hold_s, cfg.sim.dt_s, log)  # realtime only
         self.wall_s = {"publish": 0.0, "wait": 0.0, "step": 0.0}  # where the wall time of ticks goes
         self.detected_by: list[str] = []  # robots whose frame of the tick just published has a detection
         self.cleared: dict[str, int] = {}  # robot -> first tick its brain reported "map cleared"
@@ -441,28 +441,11 @@ class SimNode:
                 self._note_alive(item)
             elif isinstance(item, Message):
                 self._take(item, tick)  # commands, and the recorder's progress and the launcher's losses
-        cmds = {r: vw for r, vw in self.latest_cmd.items() if r not in self.lost}
-        hold_ticks = self.cfg.sim.realtime_hold_s / self.cfg.sim.dt_s
         for rid in self.robot_ids:
-            if rid in self.lost:
-                continue
-            newest = self.latest_cmd_tick.get(rid, -1)
-            if newest < tick - 1:
+            if rid not in self.lost and self.latest_cmd_tick.get(rid, -1) < tick - 1:
                 self.missed[rid] += 1
-            if rid in cmds and tick - newest > hold_ticks + 1e-9:
-                cmds[rid] = (0.0, 0.0)  # a stale command is not driven on: the body stops
-                self.held[rid] += 1
-                if rid not in self.holding:
-                    self.holding.add(rid)
-                    self.log.warning(
-                        "%s: no command for %d ticks (sim.realtime_hold_s %g); its body stops",
-                        rid,
-                        tick - newest,
-                        self.cfg.sim.realtime_hold_s,
-                    )
-            elif rid in self.holding and tick - newest <= hold_ticks:
-                self.holding.discard(rid)
-                self.log.info("%s: commands again at tick %d; its body drives on", rid, tick)
+        cmds = {r: vw for r, vw in self.latest_cmd.items() if r not in self.lost}
+        self.hold.apply(cmds, self.latest_cmd_tick, tick)
         return cmds
 
     def stop_rule_met(self, tick: int) -> str:
@@ -563,7 +546,7 @@ class SimNode:
                 w.tick / wall,
                 1.0 / period_s,
                 self.missed,
-                self.held,
+                self.hold.held,
             )
         per_tick = {k: f"{1e3 * v / max(1, w.tick):.2f} ms" for k, v in self.wall_s.items()}
         self.log.info(

@@ -127,14 +127,14 @@ def test_the_recorders_progress_is_progress_not_a_malformed_command(tmp_path):
     assert node.malformed == 0
     assert node.recorded >= TICKS - 3  # it read the progress (the last reports may come after the end)
     assert [t for t, _ in poses] == list(range(TICKS))
-    assert node.held == {"r1": 0, "r2": 0}
+    assert node.hold.held == {"r1": 0, "r2": 0}
 
 
 def test_a_late_command_is_late_not_malformed(tmp_path):
     node, _poses = run(tmp_path, LONG_HOLD_S, late_by=2)
     assert node.malformed == 0
     assert node.missed["r2"] >= TICKS - 5  # its newest command is always two ticks old: behind, counted
-    assert node.held["r2"] == 0  # and well within realtime_hold_s
+    assert node.hold.held["r2"] == 0  # and well within realtime_hold_s
 
 
 def test_a_paused_controllers_robot_stops_and_drives_on_when_it_is_back(tmp_path):
@@ -143,7 +143,7 @@ def test_a_paused_controllers_robot_stops_and_drives_on_when_it_is_back(tmp_path
     assert node.malformed == 0
     x = dict(poses)
     # 0.5 s of hold (five ticks) after its last command, then it stands until its commands come again
-    assert node.held["r2"] > 10
+    assert node.hold.held["r2"] > 10
     standing = [x[k + 1] - x[k] for k in range(32, 39)]  # held from tick 25 at the latest, until 40
     assert max(abs(d) for d in standing) < 1e-9, standing
     assert x[TICKS - 1] - x[45] > 0.1  # and drives on afterwards
