@@ -4,8 +4,8 @@
 (so R - 1 teammates in comms mode ``pose``: their footprints, observations and fills) with P particles,
 on a planning grid, and returns one JSON object::
 
-    {"controller": {"map": NAME, "cells": N, "cases": [{"robots": R, "particles": P,
-                                                         "median_ms": ..., "p95_ms": ...}, ...]}}
+    {"controller": {"map": NAME, "cells": N, "clock": "wall" | "cpu",
+                    "cases": [{"robots": R, "particles": P, "median_ms": ..., "p95_ms": ...}, ...]}}
 
 One step is the whole tick: predict, reweight, resample, fields, forces, VFH+. The team drives as the
 paper's searchers do, 0.2 m/s (2 cm a 0.1 s tick) along straight lines through free space, turning to a
@@ -14,7 +14,9 @@ recomputed when it moves on (every seventh tick or so per robot): the median is 
 cached, the 95th percentile one that refills. Scans are ray cast on the planning grid itself (SICK
 LMS-200: 180 beams over 180 degrees, 8 m). Inputs are prepared before the clock starts; each case first
 runs ``warmup`` untimed steps (numba's kernels compile or load from the cache on the first). Wall-clock time
-(``time.perf_counter``), so a loaded machine reads slower: the benchmark is a measurement, never a test.
+(``time.perf_counter``), so a loaded machine reads slower, or with ``--cpu`` the process's CPU time
+(``time.process_time``), which a shared machine's load moves less; the JSON says which (``clock``). The
+benchmark is a measurement, never a test.
 
 The default cases are R in 1, 2, 4, 8, 16 and P in 1000, 4000, 16000, 64000, less the largest (R x P
 above 262,144 particle-robots, whose steps run to tens of milliseconds and say nothing the others do not).
@@ -101,9 +103,11 @@ def bench_controller(
     map_name: str = "grid",
     warmup: int = 10,
     cases: Sequence[tuple[int, int]] | None = None,
+    cpu: bool = False,
 ) -> dict[str, Any]:
     """Median and 95th percentile of one Brain.step per (robots, particles) case (module docstring)."""
     rng = rng if rng is not None else np.random.default_rng(0)
+    clock = time.process_time if cpu else time.perf_counter
     free = _largest_free_component(grid)
     out_cases = []
     for robots, particles in cases if cases is not None else default_cases(robots_list, particles_list):
@@ -136,9 +140,9 @@ def bench_controller(
             )
         times_ms = []
         for t in range(ticks):
-            t0 = time.perf_counter()
+            t0 = clock()
             brain.step(obs_list[t], mates_list[t])
-            dt_ms = (time.perf_counter() - t0) * 1e3
+            dt_ms = (clock() - t0) * 1e3
             if t >= warmup:
                 times_ms.append(dt_ms)
         a = np.asarray(times_ms)
@@ -150,7 +154,14 @@ def bench_controller(
                 "p95_ms": round(float(np.percentile(a, 95)), 4),
             }
         )
-    return {"controller": {"map": map_name, "cells": int(grid.rows * grid.cols), "cases": out_cases}}
+    return {
+        "controller": {
+            "map": map_name,
+            "cells": int(grid.rows * grid.cols),
+            "clock": "cpu" if cpu else "wall",
+            "cases": out_cases,
+        }
+    }
 
 
 def format_table(result: dict[str, Any]) -> str:
@@ -181,6 +192,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--particles", type=int, nargs="+", default=list(DEFAULT_PARTICLES))
     ap.add_argument("--reps", type=int, default=200, help="timed steps per case")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--cpu", action="store_true", help="time on the process's CPU clock, not the wall clock")
     ap.add_argument("--json", action="store_true", help="print the JSON object only")
     args = ap.parse_args(argv)
     try:
@@ -195,6 +207,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.reps,
         np.random.default_rng(args.seed),
         map_name=Path(args.map).stem,
+        cpu=args.cpu,
     )
     print(json.dumps(result) if args.json else format_table(result))
     return 0

@@ -15,7 +15,9 @@ wanderer computed from its own scan *outside* the timed region, so the timing ho
 scans, fiducials and the target, and nothing else. The run is cut into ``chunks`` equal slices; the
 real-time factor of each slice is simulated seconds over wall seconds of sense + step, and the median
 over the slices is reported (with the slowest and fastest) so a hiccup of the machine does not decide
-the number. Wall-clock measurement lives here, never in a unit test.
+the number. With ``--cpu`` the seconds are the process's CPU time (``time.process_time``) instead of the
+wall clock's, which a shared machine's load moves less; each row says which (``clock``). Wall-clock
+measurement lives here, never in a unit test.
 """
 
 from __future__ import annotations
@@ -59,11 +61,14 @@ def bench_sim(
     dt_s: float = 0.1,
     chunks: int = 10,
     laser: LaserParams | None = None,
+    cpu: bool = False,
 ) -> list[dict[str, dict[str, object]]]:
     """One ``{"sim": {...}}`` row per team size: map, robots, beams per tick, rtf_median (simulated
-    seconds per wall second of World.sense + World.step), rtf_min, rtf_max, ticks."""
+    seconds per wall second of World.sense + World.step, or per CPU second with ``cpu``), rtf_min,
+    rtf_max, ticks, clock (``wall`` or ``cpu``)."""
     rng = np.random.default_rng(0) if rng is None else rng
     laser = LaserParams() if laser is None else laser
+    clock = time.process_time if cpu else time.perf_counter
     rows: list[dict[str, dict[str, object]]] = []
     ticks = max(chunks, round(seconds_sim / dt_s))
     per_chunk = max(1, ticks // chunks)
@@ -86,13 +91,13 @@ def bench_sim(
         for _ in range(chunks):
             wall = 0.0
             for _ in range(per_chunk):
-                t0 = time.perf_counter()
+                t0 = clock()
                 frames = world.sense()
-                t1 = time.perf_counter()
+                t1 = clock()
                 cmds = _reactive(frames)
-                t2 = time.perf_counter()
+                t2 = clock()
                 world.step(cmds)
-                t3 = time.perf_counter()
+                t3 = clock()
                 wall += (t1 - t0) + (t3 - t2)
             rtfs.append(per_chunk * dt_s / wall)
         rows.append(
@@ -105,6 +110,7 @@ def bench_sim(
                     "rtf_min": round(float(min(rtfs)), 1),
                     "rtf_max": round(float(max(rtfs)), 1),
                     "ticks": int(per_chunk * chunks),
+                    "clock": "cpu" if cpu else "wall",
                 }
             }
         )
@@ -140,6 +146,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=60.0, help="simulated seconds per team size")
     ap.add_argument("--robots", type=int, nargs="+", default=[1, 4, 16, 40])
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--cpu", action="store_true", help="time on the process's CPU clock, not the wall clock")
     ap.add_argument("--json", action="store_true", help="one JSON object per line instead of a table")
     args = ap.parse_args(argv)
     try:
@@ -148,7 +155,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(exc, file=sys.stderr)
         return 2
     rows = bench_sim(
-        info.grid, args.robots, args.seconds, np.random.default_rng(args.seed), map_name=Path(args.map).stem
+        info.grid,
+        args.robots,
+        args.seconds,
+        np.random.default_rng(args.seed),
+        map_name=Path(args.map).stem,
+        cpu=args.cpu,
     )
     if args.json:
         for row in rows:

@@ -19,11 +19,13 @@ def test_bench_json_has_the_documented_keys_and_cases():
     assert json.loads(json.dumps(out)) == out  # plain JSON
     assert list(out) == ["controller"]
     c = out["controller"]
-    assert c["map"] == "box" and c["cells"] == 2400
+    assert c["map"] == "box" and c["cells"] == 2400 and c["clock"] == "wall"
     assert [(k["robots"], k["particles"]) for k in c["cases"]] == [(1, 200), (2, 200)]
     for k in c["cases"]:
         assert set(k) == {"robots", "particles", "median_ms", "p95_ms"}
         assert all(isinstance(k[f], float) for f in ("median_ms", "p95_ms"))
+    cpu = bench_controller(g, (1,), (200,), reps=3, rng=np.random.default_rng(1), warmup=1, cpu=True)
+    assert cpu["controller"]["clock"] == "cpu" and cpu["controller"]["cases"][0]["median_ms"] >= 0
     table = format_table(out).splitlines()
     assert table[0] == "map box, 2400 cells"
     assert [line.split("|")[1:3] for line in table[4:]] == [[" 1 ", " 200 "], [" 2 ", " 200 "]]

@@ -185,6 +185,9 @@ def test_bench_reports_one_row_per_team_size():
     assert [r["sim"]["robots"] for r in rows] == [1, 2]
     assert [r["sim"]["beams"] for r in rows] == [180, 360]
     assert all(r["sim"]["map"] == "cave" and r["sim"]["rtf_median"] > 0 for r in rows)
+    assert all(r["sim"]["clock"] == "wall" for r in rows)
+    cpu = bench_sim(grid, (1,), seconds_sim=1.0, rng=np.random.default_rng(0), chunks=2, cpu=True)
+    assert cpu[0]["sim"]["clock"] == "cpu" and cpu[0]["sim"]["rtf_median"] > 0
 
 
 def noisy_evader_world(seed: int, behaviour: str = "evade") -> World:
