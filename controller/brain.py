@@ -64,6 +64,7 @@ from controller.weighting import (
     seen_by_any,
     teammate_footprints,
 )
+from fleet import portable_math as pm
 from fleet.grid import Grid, wrap_angle_rad
 
 OWN_KEY = "\x00self"  # field-cache key of this robot (no robot id can contain a NUL)
@@ -392,7 +393,7 @@ class Brain:
             ess=effective_sample_size(w),
             weights=w,
             alive=None,
-            support=float(np.exp(position).mean()),
+            support=float(pm.exp_array(position).mean()),
         )
 
     def _resample(self, weights: _Weights, sightings: _Sightings, footprints: list[Footprint]) -> list[str]:
@@ -402,7 +403,8 @@ class Brain:
         if weights.live == 0:
             self.particles = self._uniform(n, footprints)
             return ["map_cleared"]
-        far = weights.support < math.exp(-0.5 * self.params.reseed_support_sigmas**2)
+        k = self.params.reseed_support_sigmas
+        far = weights.support < pm.exp(-0.5 * (k * k))
         if weights.weights is not None and (weights.ess < self.params.reseed_min_ess or far):
             self.particles = self._from_observation(n, sightings.own, sightings.mates)
         elif weights.weights is not None:
@@ -462,7 +464,7 @@ class Brain:
         params = self.params
         g = self.sensors
         sx, sy = steer(force, obs.theta_rad, params.inertia_weight)
-        desired_deg = 90.0 + math.degrees(wrap_angle_rad(math.atan2(sy, sx) - obs.theta_rad))
+        desired_deg = 90.0 + math.degrees(wrap_angle_rad(pm.atan2(sy, sx) - obs.theta_rad))
         ranges, near_m = self._without_target(obs)
         bins = scan_to_bins(g.scan_angle_min_rad, g.scan_angle_increment_rad, ranges, g.scan_range_max_m)
         dt = float(obs.dt_s)
@@ -470,7 +472,8 @@ class Brain:
         if self._last_pose is not None and dt > 0:
             ddx = obs.x_m - self._last_pose[0]
             ddy = obs.y_m - self._last_pose[1]
-            speed_now = (ddx * math.cos(obs.theta_rad) + ddy * math.sin(obs.theta_rad)) / dt
+            sin_th, cos_th = pm.sincos(float(obs.theta_rad))
+            speed_now = (ddx * cos_th + ddy * sin_th) / dt
         self._last_pose = (obs.x_m, obs.y_m)
         v, w = self.vfh.step(
             bins, desired_deg, params.lookahead_m, params.vfh_distance_epsilon_m, speed_now, dt
@@ -496,7 +499,7 @@ class Brain:
         ranges = np.array(obs.scan_ranges_m, dtype=np.float64)
         angles = g.scan_angle_min_rad + g.scan_angle_increment_rad * np.arange(ranges.size)
         for d in seen:
-            half = math.asin(min(1.0, (self.params.target_radius_m + 0.15) / max(d.range_m, 1e-6)))
+            half = pm.asin(min(1.0, (self.params.target_radius_m + 0.15) / max(d.range_m, 1e-6)))
             on_it = np.abs(wrap_angle_rad(angles - d.bearing_rad)) <= half
             ranges[on_it & (ranges < d.range_m + self.params.target_radius_m + 0.3)] = np.inf
         return ranges, min(d.range_m for d in seen)

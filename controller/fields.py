@@ -50,6 +50,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from fleet import portable_math as pm
 from fleet.grid import Grid, cast_rays_unchecked, cell_center_m, cell_index, flood_fill
 
 
@@ -255,7 +256,7 @@ def _visible(
     if d > range_cells:
         return False
     n = rays_cells.size
-    f = (math.atan2(dy, dx) - ray0_rad) / ray_step_rad
+    f = (pm.atan2(dy, dx) - ray0_rad) / ray_step_rad
     f -= n * math.floor(f / n)
     i0 = int(f) % n
     i1 = (i0 + 1) % n

@@ -40,7 +40,10 @@ exactly Figure 16's case: between two clouds of nearly equal pull the heading wi
 finishes the cloud it was heading for instead of turning back and forth.
 
 Eqs. 6 to 8 run in one compiled pass over the force subset (:func:`coordinated_pull`, numba), where
-numpy would make some twenty small array operations of it every tick.
+numpy would make some twenty small array operations of it every tick, and eq. 5 in another
+(:func:`single_pull`). Both take their exponentials from :mod:`fleet.portable_math` and sum in index
+order, so a force has the same bits on every CPU (``docs/architecture.md``, "Same bytes on every
+machine").
 """
 
 from __future__ import annotations
@@ -51,6 +54,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 from numpy.typing import NDArray
+
+from fleet import portable_math as pm
 
 SQRT_2PI = float(np.sqrt(2.0 * np.pi))
 
@@ -81,14 +86,13 @@ def single_robot_force(
     finite = np.isfinite(distance_m)
     if not finite.any():
         return Force((0.0, 0.0), (0.0, 0.0))
-    d = distance_m[finite]
-    u = directions[finite]
+    d = np.ascontiguousarray(distance_m[finite], dtype=np.float64)
+    u = np.ascontiguousarray(directions[finite], dtype=np.float64)
     d_min = float(d.min())
-    rel = np.exp(-0.5 * (d * d - d_min * d_min) / (sigma_m * sigma_m))
-    s = rel @ u
-    scale = float(np.exp(-0.5 * (d_min / sigma_m) ** 2) / (sigma_m * SQRT_2PI))
-    coherence = s / rel.sum()
-    return Force((float(s[0] * scale), float(s[1] * scale)), (float(coherence[0]), float(coherence[1])))
+    sx, sy, total = single_pull(d, u, d_min, float(sigma_m))
+    q = d_min / sigma_m
+    scale = pm.exp(-0.5 * (q * q)) / (sigma_m * SQRT_2PI)
+    return Force((sx * scale, sy * scale), (sx / total, sy / total))
 
 
 def coordinated_force(
@@ -122,16 +126,38 @@ def steer(force: Force, heading_rad: float, inertia_weight: float) -> tuple[floa
 
     With no pull at all the robot keeps its heading.
     """
-    sx = force.coherence_xy[0] + inertia_weight * float(np.cos(heading_rad))
-    sy = force.coherence_xy[1] + inertia_weight * float(np.sin(heading_rad))
+    sin_h, cos_h = pm.sincos(float(heading_rad))
+    sx = force.coherence_xy[0] + inertia_weight * cos_h
+    sy = force.coherence_xy[1] + inertia_weight * sin_h
     norm = float(np.hypot(sx, sy))
     if norm < 1e-12:
-        return float(np.cos(heading_rad)), float(np.sin(heading_rad))
+        return cos_h, sin_h
     return sx / norm, sy / norm
 
 
 # --------------------------------------------------------------------------------------------------
-# The compiled loop of coordinated_force
+# The compiled loops of single_robot_force and coordinated_force
+
+
+@numba.njit(cache=True)
+def single_pull(
+    distance_m: NDArray[np.float64], directions: NDArray[np.float64], d_min_m: float, sigma_m: float
+) -> tuple[float, float, float]:
+    """Eq. 5 relative to the nearest particle, summed in index order: (sum x, sum y, sum of
+    magnitudes) of ``exp(-(d^2 - d_min^2) / (2 sigma^2))`` times each direction (``directions`` is
+    (n, 2)); the nearest particle's magnitude is 1, so the sums never underflow to 0 all together."""
+    a = -0.5 / (sigma_m * sigma_m)
+    d2_min = d_min_m * d_min_m
+    sx = 0.0
+    sy = 0.0
+    total = 0.0
+    for j in range(distance_m.size):
+        d = distance_m[j]
+        m = pm.exp(a * (d * d - d2_min))
+        sx += m * directions[j, 0]
+        sy += m * directions[j, 1]
+        total += m
+    return sx, sy, total
 
 
 @numba.njit(cache=True)
@@ -166,14 +192,14 @@ def coordinated_pull(
         if not math.isfinite(d):
             v[j] = math.nan
             continue
-        f_own = peak * math.exp(a * d * d)
+        f_own = peak * pm.exp(a * d * d)
         acc = 0.0
         for i in range(k):
             di = mate_d[i, j]
             if di > d:
                 acc -= prio[i] * f_own
             else:
-                acc += prio[i] * peak * math.exp(a * di * di)
+                acc += prio[i] * peak * pm.exp(a * di * di)
         v[j] = acc
         v_min = min(v_min, acc)
         v_max = max(v_max, acc)
@@ -185,7 +211,7 @@ def coordinated_pull(
         if math.isnan(v[j]):
             continue
         z = contrast * (v[j] - v_min) / scale if scale > 0.0 else 0.0
-        m = math.exp(-z * z)
+        m = pm.exp(-z * z)
         sx += m * dirs[j, 0]
         sy += m * dirs[j, 1]
         total += m

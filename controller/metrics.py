@@ -17,13 +17,12 @@ beam in one pass (:func:`mark_beams`).
 
 from __future__ import annotations
 
-import math
-
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from controller.weighting import Footprint
+from fleet import portable_math as pm
 from fleet.grid import Grid, cell_index
 
 
@@ -109,8 +108,7 @@ def mark_beams(
     step = step_cells * cell_m
     new = 0
     for b in range(angles_rad.size):
-        c = math.cos(angles_rad[b])
-        s = math.sin(angles_rad[b])
+        s, c = pm.sincos(angles_rad[b])
         t = 0.0
         while t < reach_m[b]:
             col = cell_index(x_m + t * c, origin_x_m, cell_m)
@@ -136,7 +134,7 @@ def grid_entropy(flat_cells: NDArray[np.int64], counts: NDArray[np.int32]) -> fl
         c = counts[flat_cells[i]]
         if c > 0:
             p = c * inv
-            h -= p * math.log(p)
+            h -= p * pm.log(p)
             counts[flat_cells[i]] = 0  # each cell counted once, and the scratch is zeroed again
     return h
 

@@ -37,6 +37,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from fleet import portable_math as pm
 from fleet.grid import Grid, cast_ray_m, cell_index, fold_angle_rad
 
 
@@ -180,8 +181,7 @@ def advance_particles(
         t = fold_angle_rad(particles[i, 2] + heading_noise_rad * z[1, i])
         a = t + math.pi if d < 0.0 else t
         length = abs(d)
-        ca = math.cos(a)
-        sa = math.sin(a)
+        sa, ca = pm.sincos(a)
         nx = x + length * ca
         ny = y + length * sa
         out[i, 0] = nx
@@ -231,8 +231,8 @@ def advance_particles(
         )
         if hit_m < length:
             stop = max(hit_m - eps, 0.0)
-            nx = x + stop * math.cos(a)
-            ny = y + stop * math.sin(a)
+            nx = x + stop * ca
+            ny = y + stop * sa
         if _blocked_at(blocked, cell_index(ny, origin_y_m, cell_m), cell_index(nx, origin_x_m, cell_m)):
             out[i, 0] = x
             out[i, 1] = y

@@ -26,19 +26,21 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from fleet import portable_math as pm
+
 
 def normalise_log_weights(log_w: NDArray[np.float64]) -> NDArray[np.float64]:
     """Weights summing to 1 from log-weights (``-inf`` = eliminated); all zeros if all are ``-inf``."""
     top = np.max(log_w) if log_w.size else -np.inf
     if not np.isfinite(top):
         return np.zeros_like(log_w)
-    w = np.exp(log_w - top)
+    w = pm.exp_array(log_w - top)  # numpy's exp would differ by CPU in the last bit
     return w / w.sum()
 
 
 def effective_sample_size(weights: NDArray[np.float64]) -> float:
     """ESS = 1 / sum(w_i^2) for normalised weights; 0 for all-zero weights."""
-    s = float(np.dot(weights, weights))
+    s = pm.dot(weights, weights)  # in index order: BLAS splits the sum by its CPU's vector width
     return 1.0 / s if s > 0 else 0.0
 
 

@@ -55,6 +55,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from controller.params import BrainParams
+from fleet import portable_math as pm
 
 N_BINS = 361  # Player's half-degree laser profile over the front half-plane
 
@@ -117,10 +118,12 @@ class VFHPlanner:
         self._right_m = right[~centre]
         self._fwd_m = fwd[~centre]
         self._dist_m = np.hypot(self._right_m, self._fwd_m)
-        self._dir_deg = np.degrees(np.arctan2(self._fwd_m, self._right_m))  # 0 right, 90 ahead, 180 left
+        # 0 right, 90 ahead, 180 left (numpy's arctan2 and power would differ by CPU in the last bit)
+        self._dir_deg = np.degrees(pm.atan2_array(self._fwd_m, self._right_m))
         self._bin = np.rint(self._dir_deg * 2.0).astype(np.int64)
         a_mm = c * self.cell_m * 1000.0
-        self._base_mag = (a_mm - self._dist_m * 1000.0) ** 4 / 1e8
+        q = a_mm - self._dist_m * 1000.0
+        self._base_mag = (q * q) * (q * q) / 1e8
         # Player: one table when the safety distance does not depend on speed, else 20
         self._n_tables = 1 if params.vfh_safety_dist_0ms_m == params.vfh_safety_dist_1ms_m else 20
         self._tables = [self._sector_table(self._table_speed(k)) for k in range(self._n_tables)]
@@ -177,8 +180,7 @@ class VFHPlanner:
         no sector (``lo > hi``), as the arcsin is undefined there in Player too.
         """
         r = self.robot_radius_m + self.safety_dist_m(speed_mps)
-        with np.errstate(invalid="ignore"):
-            enlarge = np.degrees(np.arcsin(r / self._dist_m))
+        enlarge = np.degrees(pm.asin_array(r / self._dist_m))  # NaN where r > d
         s = float(self.sector_deg)
         ok = np.isfinite(enlarge)
         lo = np.where(ok, np.ceil((self._dir_deg - enlarge) / s - 1.0 - 1e-9), 0).astype(np.int64)
@@ -318,8 +320,9 @@ class VFHPlanner:
     def _cant_turn_to_goal(self, desired: float, goal_distance_m: float, tolerance_m: float) -> bool:
         """Player's Cant_Turn_To_Goal: the goal lies inside a turning circle we are too fast for."""
         bcr = self.blocked_circle_radius_m
-        gx = goal_distance_m * math.cos(math.radians(desired))
-        gy = goal_distance_m * math.sin(math.radians(desired))
+        sin_d, cos_d = pm.sincos(math.radians(desired))
+        gx = goal_distance_m * cos_d
+        gy = goal_distance_m * sin_d
         if math.hypot(gx - bcr, gy) + tolerance_m < bcr:
             return True
         return math.hypot(-gx - bcr, gy) + tolerance_m < bcr

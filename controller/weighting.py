@@ -45,6 +45,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from fleet import portable_math as pm
 from fleet.grid import Grid, cast_ray_m, cast_rays_unchecked, fold_angle_rad, ray_grid, wrap_angle_rad
 
 
@@ -148,7 +149,7 @@ def teammate_footprints(
         pose,
         int(rays),
         discs,
-        float(body_radius_m) ** 2,
+        float(body_radius_m) * float(body_radius_m),
         ranges,
     )
     return [
@@ -208,7 +209,8 @@ def detection_xy(
 ) -> tuple[float, float]:
     """Map-frame position of a detection at ``range_m`` and ``bearing_rad`` (robot frame) from the pose."""
     a = theta_rad + bearing_rad
-    return x_m + range_m * float(np.cos(a)), y_m + range_m * float(np.sin(a))
+    s, c = pm.sincos(float(a))
+    return x_m + range_m * c, y_m + range_m * s
 
 
 def observation_log_likelihood(
@@ -307,7 +309,8 @@ def teammate_fans(
             if pose[f, 4] < d:
                 d = pose[f, 4]
             if discs_xy.shape[0]:
-                d = _shaded_m(x, y, math.cos(a), math.sin(a), d, discs_xy, radius2_m2)
+                s, c = pm.sincos(a)
+                d = _shaded_m(x, y, c, s, d, discs_xy, radius2_m2)
             out[f, k] = d
 
 
@@ -339,7 +342,7 @@ def footprint_hits(
             reach = footprints[k, 4]
             if d2 > reach * reach:
                 continue
-            rel = fold_angle_rad(math.atan2(dy, dx) - footprints[k, 2])
+            rel = fold_angle_rad(pm.atan2(dy, dx) - footprints[k, 2])
             if abs(rel) > footprints[k, 3]:
                 continue
             nb = beam_count[k]

@@ -19,6 +19,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from fleet import portable_math as pm
 from fleet.cells import _check_finite_scalar, grid_units
 from fleet.occupancy import Grid
 
@@ -144,7 +145,8 @@ def cast_ray_m(flat, rows, cols, cell_m, origin_x_m, origin_y_m, x_m, y_m, angle
     t_end = range_max_m / cell_m
     x_cells = grid_units(x_m, origin_x_m, cell_m)
     y_cells = grid_units(y_m, origin_y_m, cell_m)
-    t = _traverse(flat, rows, cols, x_cells, y_cells, math.cos(angle_rad), math.sin(angle_rad), t_end)
+    s, c = pm.sincos(angle_rad)
+    t = _traverse(flat, rows, cols, x_cells, y_cells, c, s, t_end)
     return range_max_m if t >= t_end else t * cell_m
 
 

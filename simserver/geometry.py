@@ -41,6 +41,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from fleet import portable_math as pm
 from fleet.grid import cell_center_m, cell_index
 
 RECT = 0
@@ -62,8 +63,7 @@ def footprint_hits_grid(
     blocked, cell_m, origin_x_m, origin_y_m, kind, offset_m, half_length_m, half_width_m, x_m, y_m, theta_rad
 ):
     """True if the footprint at pose (x_m, y_m, theta_rad) overlaps a blocked cell (or leaves the grid)."""
-    c = math.cos(theta_rad)
-    s = math.sin(theta_rad)
+    s, c = pm.sincos(theta_rad)
     cx = x_m + offset_m * c
     cy = y_m + offset_m * s
     h = 0.5 * cell_m
@@ -134,10 +134,8 @@ def footprints_overlap(
     theta_b_rad,
 ):
     """True if two footprints are closer than GAP_M (separating axes for two rectangles)."""
-    ca = math.cos(theta_a_rad)
-    sa = math.sin(theta_a_rad)
-    cb = math.cos(theta_b_rad)
-    sb = math.sin(theta_b_rad)
+    sa, ca = pm.sincos(theta_a_rad)
+    sb, cb = pm.sincos(theta_b_rad)
     ax = x_a_m + offset_a_m * ca
     ay = y_a_m + offset_a_m * sa
     bx = x_b_m + offset_b_m * cb
@@ -172,8 +170,7 @@ def ray_footprint(
     ray_x_m, ray_y_m, dir_x, dir_y, kind, offset_m, half_length_m, half_width_m, x_m, y_m, theta_rad
 ):
     """Distance along the unit ray (ray_x_m, ray_y_m) + t (dir_x, dir_y), t >= 0, to the footprint; inf for a miss."""
-    c = math.cos(theta_rad)
-    s = math.sin(theta_rad)
+    s, c = pm.sincos(theta_rad)
     rel_x = ray_x_m - (x_m + offset_m * c)
     rel_y = ray_y_m - (y_m + offset_m * s)
     if kind == DISC:
@@ -249,8 +246,7 @@ def cast_bodies(ox, oy, angle, owner, ranges, hit, pose, kind, off, hx, hy, rad,
                     n_cand += 1
         if n_cand == 0:
             continue
-        dx = math.cos(angle[k])
-        dy = math.sin(angle[k])
+        dy, dx = pm.sincos(angle[k])
         best = ranges[k]
         for q in range(n_cand):
             j = cand[q]
@@ -284,10 +280,13 @@ def cast_bodies(ox, oy, angle, owner, ranges, hit, pose, kind, off, hx, hy, rad,
 @numba.njit(cache=True, inline="always")
 def _arc(x0, y0, th0, v, w, t):
     if abs(w) < 1e-12:
-        return x0 + v * t * math.cos(th0), y0 + v * t * math.sin(th0), th0
+        s0, c0 = pm.sincos(th0)
+        return x0 + v * t * c0, y0 + v * t * s0, th0
     th = th0 + w * t
     k = v / w
-    return x0 + k * (math.sin(th) - math.sin(th0)), y0 - k * (math.cos(th) - math.cos(th0)), th
+    s0, c0 = pm.sincos(th0)
+    s1, c1 = pm.sincos(th)
+    return x0 + k * (s1 - s0), y0 - k * (c1 - c0), th
 
 
 @numba.njit(cache=True)

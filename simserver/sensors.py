@@ -32,6 +32,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from fleet import portable_math as pm
 from fleet.grid import Grid, cast_ray_m, cast_rays_unchecked, ray_grid, wrap_angle_rad
 from simserver.geometry import HIT_NONE, cast_bodies
 from simserver.params import FiducialParams, LaserParams
@@ -116,7 +117,7 @@ def _rays(pose, sensors, rel, target):
         if target >= 0:
             dx = pose[target, 0] - x
             dy = pose[target, 1] - y
-            world_bearing = math.atan2(dy, dx)
+            world_bearing = pm.atan2(dy, dx)
             j = n_beams + i
             ox[j] = x
             oy[j] = y
@@ -289,7 +290,7 @@ def sees(
     pose = bodies.pose
     dx = pose[targets, 0] - pose[observers, 0]
     dy = pose[targets, 1] - pose[observers, 1]
-    world_bearing = np.arctan2(dy, dx)
+    world_bearing = pm.atan2_array(dy, dx)
     bearing = wrap_angle_rad(world_bearing - pose[observers, 2])
     cand = (np.hypot(dx, dy) <= range_max_m) & (np.abs(bearing) <= 0.5 * fov_rad + 1e-12)
     seen = np.zeros(observers.size, dtype=bool)

@@ -127,13 +127,13 @@ def fair_target_start(
             f"no free cell with {clearance_m:g} m clearance is {min_distance_m:g} m of map distance from "
             f"every robot's start; lower target.min_start_distance_m or move the robots' starts"
         )
-    min_d2 = (2.0 * clearance_m) ** 2
+    min_d2 = (2.0 * clearance_m) * (2.0 * clearance_m)
     for _ in range(draws):
         r, c = cells[rng.integers(cells.shape[0])]
         x = grid.origin_x_m + (c + rng.uniform()) * grid.cell_m
         y = grid.origin_y_m + (r + rng.uniform()) * grid.cell_m
         th = rng.uniform(-math.pi, math.pi)
-        if any((x - px) ** 2 + (y - py) ** 2 < min_d2 for px, py in xy):
+        if any((x - px) * (x - px) + (y - py) * (y - py) < min_d2 for px, py in xy):
             continue
         if seen_by_any(grid, robots_xyt, (float(x), float(y)), body, target_radius_m, fiducial):
             continue

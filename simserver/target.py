@@ -51,6 +51,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from fleet import portable_math as pm
 from fleet.grid import Grid, flood_fill, line_of_sight_unchecked, reachable, wrap_angle_rad
 from fleet.maps import downsample
 from simserver.params import TargetParams
@@ -311,8 +312,8 @@ class TargetMover:
                 np.ascontiguousarray(bodies, dtype=np.float64),
                 x,
                 y,
-                math.cos(heading),
-                math.sin(heading),
+                pm.cos(heading),
+                pm.sin(heading),
                 leg_m,
                 p.avoid_m,
                 self._lane_m,
@@ -330,11 +331,11 @@ class TargetMover:
         dist = math.hypot(ax - x, ay - y)
         if dist < 1e-9:
             return 0.0, 0.0
-        err = wrap_angle_rad(math.atan2(ay - y, ax - x) - th)
+        err = wrap_angle_rad(pm.atan2(ay - y, ax - x) - th)
         w = max(-p.w_max_radps, min(p.w_max_radps, err / self.dt_s))
         if abs(err) >= max_err_rad:
             return 0.0, w
-        v = min(p.speed_mps * math.cos(err), dist / self.dt_s)
+        v = min(p.speed_mps * pm.cos(err), dist / self.dt_s)
         return v, w
 
     def _waypoint_command(self, x: float, y: float, th: float) -> tuple[float, float]:

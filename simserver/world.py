@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from fleet import portable_math as pm
 from fleet.grid import Grid, distance_transform_m, label_regions, reachable, wrap_angle_rad
 from simserver.geometry import (
     DISC,
@@ -353,8 +354,9 @@ class World:
         dth = w * frac * self.dt_s * (1.0 + err[:, 2])
         o = self._odom
         o[:, 2] = wrap_angle_rad(o[:, 2] + dth)
-        o[:, 0] += ds * np.cos(o[:, 2])
-        o[:, 1] += ds * np.sin(o[:, 2])
+        sin_th, cos_th = pm.sincos_array(o[:, 2])
+        o[:, 0] += ds * cos_th
+        o[:, 1] += ds * sin_th
 
     def _seen_by_target(self) -> NDArray[np.float64]:
         """Centres of the searchers the target sees (all round, within sight range, unoccluded)."""
@@ -445,14 +447,14 @@ def random_poses(
     cells = np.argwhere(region)
     placed = [(p.x_m, p.y_m) for p in avoid]
     out: list[Pose] = []
-    min_d2 = (2.0 * clearance_m) ** 2
+    min_d2 = (2.0 * clearance_m) * (2.0 * clearance_m)
     for _ in range(200 * n + 1000):
         if len(out) == n:
             break
         r, c = cells[rng.integers(cells.shape[0])]
         x = grid.origin_x_m + (c + rng.uniform()) * grid.cell_m
         y = grid.origin_y_m + (r + rng.uniform()) * grid.cell_m
-        if any((x - px) ** 2 + (y - py) ** 2 < min_d2 for px, py in placed):
+        if any((x - px) * (x - px) + (y - py) * (y - py) < min_d2 for px, py in placed):
             continue
         th = rng.uniform(-math.pi, math.pi)
         placed.append((x, y))

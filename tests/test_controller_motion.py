@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from numpy.typing import NDArray
 
 from controller.motion import SpeedEstimator, half_gaussian, predict
+from fleet import portable_math as pm
 from fleet.grid import Grid, cast_rays, line_of_sight
 
 
@@ -187,7 +188,7 @@ def _two_pass_predict(p, z, mu, s1, s2, noise, g):
         t = fold(float(p[i, 2]) + noise * z1)
         a = t + math.pi if d < 0.0 else t
         length = abs(d)
-        ca, sa = math.cos(a), math.sin(a)
+        sa, ca = pm.sincos(a)
         nx, ny = x + length * ca, y + length * sa
         out[i] = (nx, ny, t)
         move_dir[i], travel[i] = a, length
@@ -215,7 +216,8 @@ def _two_pass_predict(p, z, mu, s1, s2, noise, g):
             x, y = float(p[i, 0]), float(p[i, 1])
             if hit[k] < travel[i]:
                 stop = max(hit[k] - eps, 0.0)
-                nx, ny = x + stop * math.cos(move_dir[i]), y + stop * math.sin(move_dir[i])
+                sa, ca = pm.sincos(float(move_dir[i]))
+                nx, ny = x + stop * ca, y + stop * sa
             else:
                 nx, ny = out[i, 0], out[i, 1]
             out[i, :2] = (x, y) if blocked_at(cell(ny, oy), cell(nx, ox)) else (nx, ny)

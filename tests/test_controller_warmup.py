@@ -23,6 +23,7 @@ CHECK = textwrap.dedent(
     sys.path.insert(0, {tests!r})
     import controller.fields, controller.forces, controller.metrics, controller.motion
     import controller.resample, controller.vfh, controller.weighting, fleet.cells, fleet.flood, fleet.rays
+    import fleet.portable_math
     from controller.brain import Brain, Detection, SensorGeometry, Teammate
     from controller.params import BrainParams
     from controller.warmup import warm_up
@@ -33,7 +34,7 @@ CHECK = textwrap.dedent(
 
     MODULES = [controller.fields, controller.forces, controller.metrics, controller.motion,
                controller.resample, controller.vfh, controller.weighting, fleet.cells, fleet.flood,
-               fleet.rays]
+               fleet.rays, fleet.portable_math]
 
     def signatures():
         return {{f"{{m.__name__}}.{{name}}": tuple(map(str, d.signatures))

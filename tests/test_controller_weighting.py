@@ -16,6 +16,7 @@ from controller.weighting import (
     seen_by_any,
     teammate_footprints,
 )
+from fleet import portable_math as pm
 from fleet.grid import Grid, cast_rays, cast_rays_unchecked, cast_scan
 
 CELL = 0.1
@@ -176,11 +177,12 @@ def shade_by_discs(
     d = np.asarray(discs_xy, dtype=np.float64).reshape(-1, 2)
     if d.shape[0] == 0 or out.size == 0:
         return out
-    r2 = float(radius_m) ** 2
+    r2 = float(radius_m) * float(radius_m)
     wx = d[None, :, 0] - np.asarray(x_m, dtype=np.float64)[:, None]  # (rays, discs)
     wy = d[None, :, 1] - np.asarray(y_m, dtype=np.float64)[:, None]
-    c = np.cos(angle_rad)[:, None]
-    s = np.sin(angle_rad)[:, None]
+    sin_a, cos_a = pm.sincos_array(angle_rad)
+    c = cos_a[:, None]
+    s = sin_a[:, None]
     along = wx * c + wy * s
     across2 = wx * wx + wy * wy - along * along
     own = wx * wx + wy * wy <= r2

@@ -233,11 +233,13 @@ CHECK = """
 import sys
 import numba
 sys.path.insert(0, {tests!r})
-import fleet.cells, fleet.flood, fleet.rays, simserver.geometry, simserver.sensors, simserver.target
+import fleet.cells, fleet.flood, fleet.portable_math, fleet.rays, simserver.geometry, simserver.sensors
+import simserver.target
 from simserver.world import warm_up
 from test_sim_world import noisy_evader_world, run_world
 
-MODULES = [fleet.cells, fleet.flood, fleet.rays, simserver.geometry, simserver.sensors, simserver.target]
+MODULES = [fleet.cells, fleet.flood, fleet.portable_math, fleet.rays, simserver.geometry, simserver.sensors,
+           simserver.target]
 
 def signatures():
     return {{f"{{m.__name__}}.{{name}}": set(map(str, d.signatures))

@@ -1,0 +1,230 @@
+"""Same bytes on every machine: the wire does not depend on the CPU (``docs/architecture.md``).
+
+A CPU decides more of a run than its speed: numpy dispatches its loops to the CPU's SIMD level when it
+loads, numba compiles for the CPU it runs on, OpenBLAS picks its kernels and glibc's libm its FMA
+variants by CPU. Each can be made to act as an older CPU's would by an environment variable, and under
+each the demo's computations (``tests/demo_steps.py``: the demo's first 40 s, every brain and the world
+in one process, a few seconds) give the digest they give under none; the settings are checked to take
+effect (the SIMD level numpy reports, OpenBLAS's kernel family, libm's results, numba's target CPU).
+numba compiling for the generic x86-64 CPU into an empty cache also shows what every compiled kernel
+calls: no libm function but sqrt and hypot (exact, or not multi-versioned by CPU), and no fast-math
+instruction.
+
+The integration tests run real fleets (``fleet run``): the demo's first 40 s as an AVX2 machine and as
+a machine of 2009 would run it (the settings all at once, numba compiling into an empty cache) give
+this machine's wire digest, and every digest the docs quote (README.md's summary of ``make run``,
+docs/two-machines.md's 20 s run) is the one the code gives.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DEMO = ROOT / "configs" / "demo.yaml"
+SETTINGS_VARS = ("NPY_DISABLE_CPU_FEATURES", "OPENBLAS_CORETYPE", "GLIBC_TUNABLES", "NUMBA_CPU_NAME")
+NO_FMA = "glibc.cpu.hwcaps=-AVX2,-FMA,-FMA4"
+
+pytestmark = pytest.mark.skipif(
+    platform.machine() not in ("x86_64", "AMD64") or not sys.platform.startswith("linux"),
+    reason="the settings are x86-64 Linux's (numpy's x86 groups, OpenBLAS's x86 kernels, glibc's tunables)",
+)
+
+
+def cpu_flags() -> set[str]:
+    for line in Path("/proc/cpuinfo").read_text().splitlines():
+        if line.startswith("flags"):
+            return set(line.split(":", 1)[1].split())
+    return set()
+
+
+def numpy_from(group: str) -> str:
+    """``NPY_DISABLE_CPU_FEATURES`` that turns off numpy's SIMD group ``group`` and every one above it."""
+    from numpy._core._multiarray_umath import __cpu_dispatch__
+
+    return " ".join(__cpu_dispatch__[list(__cpu_dispatch__).index(group) :])
+
+
+def numpy_has(group: str) -> bool:
+    from numpy._core._multiarray_umath import __cpu_features__
+
+    return bool(__cpu_features__.get(group))
+
+
+def clean_env(settings: dict[str, str]) -> dict[str, str]:
+    """This process's environment without any CPU setting of its own, plus ``settings``."""
+    env = {k: v for k, v in os.environ.items() if k not in SETTINGS_VARS}
+    return {**env, **settings}
+
+
+def demo_steps(settings: dict[str, str], *, scan: bool = False) -> dict[str, str]:
+    """``tests/demo_steps.py``'s report (``simd``, ``blas``, ``libm``, ``numba``, ``digest``, ...) under
+    the settings."""
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "tests" / "demo_steps.py"), *(["--scan"] if scan else [])],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=ROOT,
+        env=clean_env(settings),
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return dict(line.split(" ", 1) for line in proc.stdout.splitlines() if " " in line)
+
+
+@pytest.fixture(scope="module")
+def native() -> dict[str, str]:
+    return demo_steps({})
+
+
+@pytest.fixture(scope="module")
+def generic_cache(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, str]]:
+    """An empty numba cache that numba fills compiling for the generic x86-64 CPU, and the report of
+    that run (read with ``--scan``: every kernel is compiled in it)."""
+    cache = tmp_path_factory.mktemp("numba-generic")
+    return cache, demo_steps({"NUMBA_CPU_NAME": "generic", "NUMBA_CACHE_DIR": str(cache)}, scan=True)
+
+
+def test_numpy_at_avx2_gives_the_same_steps(native):
+    if not numpy_has("X86_V3") or native["simd"] == "X86_V3":
+        pytest.skip(f"numpy runs at {native['simd']} here: nothing to turn off down to X86_V3")
+    got = demo_steps({"NPY_DISABLE_CPU_FEATURES": numpy_from("X86_V4")})
+    assert got["simd"] == "X86_V3"
+    assert got["digest"] == native["digest"]
+
+
+def test_numpy_at_its_baseline_gives_the_same_steps(native):
+    if native["simd"] == "baseline":
+        pytest.skip("numpy runs at its baseline here already")
+    got = demo_steps({"NPY_DISABLE_CPU_FEATURES": numpy_from("X86_V3")})
+    assert got["simd"] == "baseline"
+    assert got["digest"] == native["digest"]
+
+
+@pytest.mark.parametrize(
+    ("core", "needs"), [("Haswell", "avx2"), ("Sandybridge", "avx"), ("Nehalem", "sse4_2")]
+)
+def test_openblas_kernels_of_older_cpus_give_the_same_steps(native, core, needs):
+    if needs not in cpu_flags():
+        pytest.skip(f"this CPU cannot run OpenBLAS's {core} kernels (no {needs})")
+    got = demo_steps({"OPENBLAS_CORETYPE": core})
+    if native["blas"] != "unknown":
+        assert got["blas"] == core
+    assert got["digest"] == native["digest"]
+
+
+def test_glibc_libm_without_fma_gives_the_same_steps(native):
+    got = demo_steps({"GLIBC_TUNABLES": NO_FMA})
+    if "fma" in cpu_flags():
+        assert got["libm"] != native["libm"], "the tunable did not reach glibc's libm"
+    assert got["digest"] == native["digest"]
+
+
+def test_numba_for_the_generic_cpu_gives_the_same_steps(native, generic_cache):
+    cache, got = generic_cache
+    assert got["numba"] == "generic"
+    assert any(cache.rglob("*.nbi")), "the kernels were not compiled into the empty cache"
+    assert got["digest"] == native["digest"]
+
+
+def test_no_compiled_kernel_calls_a_cpu_dependent_function(generic_cache):
+    _, got = generic_cache
+    assert int(got["kernels"]) > 50  # every kernel of a brain step and a world tick
+    assert set(got["calls"].split()) <= {"sqrt", "hypot", "-"}, got["calls"]
+    assert got["fastmath"] == "0"
+
+
+def test_every_setting_at_once_gives_the_same_steps(native, generic_cache):
+    cache, _ = generic_cache
+    got = demo_steps(old_machine(cache))
+    assert (got["simd"], got["numba"]) == ("baseline", "generic")
+    assert got["digest"] == native["digest"]
+
+
+def old_machine(cache: Path) -> dict[str, str]:
+    """A machine of 2009 (SSE4.2, no AVX, no FMA), as far as numpy, OpenBLAS, glibc and numba go."""
+    return {
+        "NPY_DISABLE_CPU_FEATURES": numpy_from("X86_V3"),
+        "OPENBLAS_CORETYPE": "Nehalem",
+        "GLIBC_TUNABLES": NO_FMA,
+        "NUMBA_CPU_NAME": "generic",
+        "NUMBA_CACHE_DIR": str(cache),
+    }
+
+
+# --------------------------------------------------------------------------------------------------
+# Real fleets
+
+
+def fleet_digest(tmp_path: Path, settings: dict[str, str], *sets: str) -> str:
+    """The wire digest ``fleet run configs/demo.yaml --set ...`` prints under the settings."""
+    logs = tmp_path / f"logs-{len(list(tmp_path.glob('logs-*')))}"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "fleet.tools",
+            "run",
+            str(DEMO),
+            "--no-progress",
+            "--set",
+            f"logging.dir={logs}",
+        ]
+        + [a for s in sets for a in ("--set", s)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=ROOT,
+        env=clean_env(settings),
+    )
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    found = re.search(r"wire digest\s+([0-9a-f]{64})", proc.stdout)
+    assert found, proc.stdout
+    missed = re.search(r"missed commands\s+(\d+)", proc.stdout)
+    assert missed and missed.group(1) == "0", proc.stdout
+    return found.group(1)
+
+
+def quoted_digest(doc: Path) -> str:
+    """The digest of the ``wire digest`` line of a summary a document quotes (exactly one)."""
+    found = re.findall(r"^\s*wire digest\s+([0-9a-f]{64})\s*$", doc.read_text(), re.MULTILINE)
+    assert len(found) == 1, f"{doc}: {len(found)} wire digest lines"
+    return found[0]
+
+
+@pytest.fixture(scope="module")
+def native_fleet_40s(tmp_path_factory: pytest.TempPathFactory) -> str:
+    return fleet_digest(tmp_path_factory.mktemp("native"), {}, "sim.duration_s=40")
+
+
+@pytest.mark.integration
+def test_a_fleet_as_an_avx2_machine_runs_it_gives_the_same_wire(tmp_path, native_fleet_40s):
+    settings = {"OPENBLAS_CORETYPE": "Haswell"} if "avx2" in cpu_flags() else {}
+    if numpy_has("X86_V3"):
+        settings["NPY_DISABLE_CPU_FEATURES"] = numpy_from("X86_V4")
+    assert fleet_digest(tmp_path, settings, "sim.duration_s=40") == native_fleet_40s
+
+
+@pytest.mark.integration
+def test_a_fleet_as_an_old_machine_runs_it_gives_the_same_wire(tmp_path, native_fleet_40s):
+    cache = tmp_path / "numba-cache"
+    cache.mkdir()
+    assert fleet_digest(tmp_path, old_machine(cache), "sim.duration_s=40") == native_fleet_40s
+    assert any(cache.rglob("*.nbi")), "the fleet's kernels were not compiled into the empty cache"
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize(
+    ("doc", "sets"),
+    [("README.md", ()), ("docs/two-machines.md", ("sim.duration_s=20",))],
+    ids=["readme-make-run", "two-machines-20s"],
+)
+def test_the_digest_a_document_quotes_is_the_one_the_demo_gives(tmp_path, doc, sets):
+    assert fleet_digest(tmp_path, {}, *sets) == quoted_digest(ROOT / doc)
