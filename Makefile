@@ -5,12 +5,13 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 CONFIG ?= configs/demo.yaml
 
-.PHONY: run test test-fast check lint format typecheck maps proto bench clean
+.PHONY: run test test-fast check lint format typecheck maps proto bench lock clean
 
-$(STAMP): pyproject.toml
+# the versions of constraints.txt (the lock the wire digest is made with), within pyproject.toml's ranges
+$(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev]'
 	touch $(STAMP)
 
 run: $(STAMP)
@@ -48,6 +49,11 @@ proto: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/fleet bench controller --json
 	$(BIN)/fleet bench sim --json
+
+# re-pin constraints.txt to what .venv holds (after installing other versions on purpose), header kept
+lock: $(STAMP)
+	{ grep '^#' constraints.txt; $(BIN)/python -m pip freeze --exclude-editable | grep -iv '^searchfleet'; } > constraints.txt.new
+	mv constraints.txt.new constraints.txt
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache
