@@ -110,9 +110,7 @@ def exp(x: float) -> float:
     if x < _EXP_UNDER:
         return 0.0
     ax = abs(x)
-    k = 0
-    hi = 0.0
-    lo = 0.0
+    k, hi, lo = 0, 0.0, 0.0
     if ax >= _HALF_LN2:
         if ax < _THREE_HALF_LN2:
             if x > 0.0:
@@ -568,6 +566,8 @@ def _dot_1d(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
 
 def _flat(a: ArrayLike) -> NDArray[np.float64]:
     """``a`` as a C-contiguous 1-D float64 array: the one layout the compiled loops take."""
+    if type(a) is np.ndarray and a.dtype == np.float64 and a.ndim == 1 and a.flags.c_contiguous:
+        return a
     return np.ascontiguousarray(a, dtype=np.float64).reshape(-1)
 
 
