@@ -195,7 +195,9 @@ def test_a_worker_in_another_folder_needs_none_of_the_submitters_files(tiny, tmp
                 except TimeoutError:
                     pytest.fail(f"no worker: {(tmp_path / 'worker.log').read_text()[-3000:]}")
                 folders = set(client.run(os.getcwd).values())
-                rows = client.submit(run_shipped, trial, shipped, None, pure=False).result(timeout=600)
+                rows = client.submit(run_shipped, trial, shipped, None, run_trial, pure=False).result(
+                    timeout=600
+                )
         finally:
             worker.terminate()
             worker.wait(60)

@@ -153,3 +153,33 @@ def test_no_source_file_over_600_lines():
         if (n := len(p.read_text().splitlines())) > 600
     }
     assert not long, long
+
+
+def module_of(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def test_no_import_circle():
+    """No two modules import each other, however far round (inside functions and TYPE_CHECKING too)."""
+    paths = [p for d in ("fleet", "controller", "simserver") for p in sources(d)]
+    modules = {module_of(p) for p in paths}
+    graph = {module_of(p): {n for n in imports_of(p) if n in modules and n != module_of(p)} for p in paths}
+    state: dict[str, int] = {}  # 1: on the path being walked, 2: done
+
+    def walk(m: str, path: list[str]) -> list[str] | None:
+        state[m] = 1
+        for n in sorted(graph.get(m, ())):
+            if state.get(n) == 1:
+                return [*path[path.index(n) :], n] if n in path else [*path, n]
+            if n not in state:
+                found = walk(n, [*path, n])
+                if found:
+                    return found
+        state[m] = 2
+        return None
+
+    for m in sorted(graph):
+        if m not in state:
+            circle = walk(m, [m])
+            assert circle is None, " -> ".join(circle)

@@ -25,8 +25,7 @@ from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
-from fleet.tools.access.certs import DAYS
-
+DAYS = 30  # a development CA: short-lived on purpose
 CA_NAME = "searchfleet development CA"
 
 

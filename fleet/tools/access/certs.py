@@ -32,8 +32,6 @@ from pathlib import Path
 
 from fleet.tools.access.names import ROUTER, common_name, files_of, identities
 
-DAYS = 30  # a development CA: short-lived on purpose
-
 
 class CertsError(Exception):
     """A certificates folder that cannot be made or used. One line, with the fix."""
@@ -94,6 +92,7 @@ def certs_command(
 
     from fleet.config import ConfigError, load_config
     from fleet.proc import EXIT_CONFIG, EXIT_OK
+    from fleet.tools.access.ca import DAYS as CA_DAYS
 
     if config is not None:
         try:
@@ -115,7 +114,7 @@ def certs_command(
         print(exc, file=sys.stderr)
         return EXIT_CONFIG
     print(
-        f"wrote {len(files)} files to {Path(folder).resolve()} (a development CA valid {DAYS} days; "
+        f"wrote {len(files)} files to {Path(folder).resolve()} (a development CA valid {CA_DAYS} days; "
         "copy the folder without ca.key to the machines that join)"
     )
     return EXIT_OK

@@ -23,7 +23,6 @@ from typing import Any
 import yaml
 
 from fleet.config import FleetConfig, load_config, to_dict
-from fleet.tools.experiments.runner import Trial, run_trial
 
 MAPS = "maps"  # the shipped map's folder, beside the shipped config
 
@@ -80,12 +79,19 @@ def ship(cfg: FleetConfig, maps: dict[Path, tuple[tuple[str, bytes], ...]] | Non
     )
 
 
-def run_shipped(trial: Trial, shipped: ShippedConfig, log_dir: str | None) -> list[dict[str, Any]]:
-    """A task: write ``shipped`` to a temporary folder on this machine and run ``trial`` with it (its
-    overrides are in the config already)."""
+RunTrial = Callable[[Any, str, "str | None"], list[dict[str, Any]]]
+"""How a trial runs (:func:`fleet.tools.experiments.runner.run_trial`, handed in by the runner, which
+stands above this module): (trial, config path, log folder or None) -> its rows."""
+
+
+def run_shipped(
+    trial: Any, shipped: ShippedConfig, log_dir: str | None, run: RunTrial
+) -> list[dict[str, Any]]:
+    """A task: write ``shipped`` to a temporary folder on this machine and run ``trial`` (a
+    :class:`fleet.tools.experiments.runner.Trial`; its overrides are in the config already) with ``run``."""
     with tempfile.TemporaryDirectory(prefix="fleet-task-") as tmp:
         config = shipped.write(Path(tmp))
-        return run_trial(dataclasses.replace(trial, overrides=()), str(config), log_dir)
+        return run(dataclasses.replace(trial, overrides=()), str(config), log_dir)
 
 
 def dashboard(client: Any) -> str:
@@ -98,13 +104,18 @@ def dashboard(client: Any) -> str:
 
 
 def run_on_cluster(
-    trials: Sequence[Trial], base: str, logs: str | None, address: str, say: Callable[[str], None]
+    trials: Sequence[Any],
+    base: str,
+    logs: str | None,
+    address: str,
+    say: Callable[[str], None],
+    run: RunTrial,
+    logs_of: Callable[[str | None, Any], str | None],
 ) -> Iterator[list[dict[str, Any]]]:
-    """Every trial as a task on the scheduler at ``address``; their rows as they finish. ``say`` hears
-    the cluster's workers and its dashboard link once it is reached."""
+    """Every trial as a task on the scheduler at ``address``, run there by ``run``; their rows as they
+    finish. ``logs_of(logs, trial)`` names a trial's log folder; ``say`` hears the cluster's workers and
+    its dashboard link once it is reached."""
     from distributed import Client, as_completed
-
-    from fleet.tools.experiments.runner import _trial_logs
 
     with Client(address) as client:
         workers = len(client.scheduler_info(n_workers=-1).get("workers", {}))
@@ -114,7 +125,7 @@ def run_on_cluster(
         maps: dict[Path, tuple[tuple[str, bytes], ...]] = {}
         futures = [
             client.submit(
-                run_shipped, t, ship(load_config(base, t.overrides), maps), _trial_logs(logs, t), pure=False
+                run_shipped, t, ship(load_config(base, t.overrides), maps), logs_of(logs, t), run, pure=False
             )
             for t in trials
         ]

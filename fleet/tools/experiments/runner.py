@@ -562,7 +562,7 @@ def run_experiment(
             else:
                 bar.write(text, file=err)
 
-        source = run_on_cluster(todo, str(exp.base), logs, cluster, say)
+        source = run_on_cluster(todo, str(exp.base), logs, cluster, say, run_trial, _trial_logs)
     else:
         source = _local(todo, str(exp.base), logs, k, reuse)
     try:
