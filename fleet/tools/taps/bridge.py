@@ -39,12 +39,10 @@ from fleet.keys import BRIDGE, Keys
 from fleet.proc import EXIT_CONFIG, StopFlag, base_parser, run_main, setup_logging
 from fleet.tools.formats.rerun_log import LIVE_BATCH_VIEW_TICKS, RunLogger, open_recording
 from fleet.tools.observe.views import ViewParams
-from fleet.tools.taps.tap import TapProcess
-
-LINGER_S = 5.0  # after the last sender left, how long the bus must stay quiet before the bridge ends
+from fleet.tools.taps.tap import ViewerTap
 
 
-class Bridge(TapProcess):
+class Bridge(ViewerTap):
     """Every message of a run handed to a :class:`~fleet.tools.formats.rerun_log.RunLogger`."""
 
     def __init__(
@@ -81,18 +79,6 @@ class Bridge(TapProcess):
 
     def on_map(self, payload: bytes) -> None:
         self.logger.log_map(payload)
-
-    def all_in(self) -> bool:
-        """Every robot's cloud of the last tick is in (the last thing a lockstep run sends)."""
-        return self.tap.reached_last_tick(
-            self.keys.relative(self.keys.cloud(rid)) for rid in self.cfg.robot_ids
-        )
-
-    def done(self, now_s: float, deadline_s: float) -> bool:
-        # A token's removal travels ahead of queued data (zenoh sends declarations first), so "the
-        # senders left" alone can come before their last messages; it counts once the bus went quiet.
-        quiet = now_s - self.last_item_s > LINGER_S
-        return self.all_in() or (self.tap.senders_left() and quiet) or now_s > deadline_s
 
     def finish(self) -> None:
         self.logger.close()

@@ -30,12 +30,10 @@ from fleet.keys import FOXGLOVE, Keys
 from fleet.proc import EXIT_CONFIG, StopFlag, base_parser, run_main, setup_logging
 from fleet.tools.formats.foxglove_live import DEFAULT_PORT, LiveServer
 from fleet.tools.observe.views import ViewBuilder, ViewParams, view_schemas
-from fleet.tools.taps.tap import TapProcess
-
-LINGER_S = 5.0  # after the last sender left, how long the bus must stay quiet before the tap ends
+from fleet.tools.taps.tap import ViewerTap
 
 
-class FoxgloveTap(TapProcess):
+class FoxgloveTap(ViewerTap):
     """Every message of a run turned into view records and handed to a :class:`LiveServer`."""
 
     def __init__(
@@ -67,16 +65,6 @@ class FoxgloveTap(TapProcess):
 
     def on_map(self, payload: bytes) -> None:
         self.server.log([self.views.map_view(payload)])
-
-    def all_in(self) -> bool:
-        """Every robot's cloud of the last tick is in (the last thing a lockstep run sends)."""
-        return self.tap.reached_last_tick(
-            self.keys.relative(self.keys.cloud(rid)) for rid in self.cfg.robot_ids
-        )
-
-    def done(self, now_s: float, deadline_s: float) -> bool:
-        quiet = now_s - self.last_item_s > LINGER_S
-        return self.all_in() or (self.tap.senders_left() and quiet) or now_s > deadline_s
 
     def finish(self) -> None:
         self.server.log(self.views.finish())

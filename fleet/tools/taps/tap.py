@@ -21,6 +21,7 @@ import math
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any
 
 from google.protobuf.message import Message as ProtoMessage
 
@@ -32,6 +33,7 @@ from fleet.proc import EXIT_OK, DropLog, StopFlag
 from fleet.proto import fleet_pb2 as pb
 
 DRAIN_TIMEOUT_S = 10.0  # after the final clock, how long a tap waits for the last messages at most
+LINGER_S = 5.0  # a viewer tap: after the last sender left, how long the bus must stay quiet before it ends
 MAP_GIVE_UP_S = 60.0  # how long a tap asks for the map (the recorder gives sim.stall_abort_s)
 CHANNELS_KNOWN = 4096  # keys a tap remembers what they are; past that (keys made up by a stranger) it works them out each time
 
@@ -327,3 +329,24 @@ class TapProcess:
             self.finish()
         self.report()
         return EXIT_OK
+
+
+class ViewerTap(TapProcess):
+    """A tap that shows a run to a person (the rerun bridge, the Foxglove server): it ends once every
+    robot's cloud of the last tick is in, or once the senders left and the bus went quiet.
+
+    A subclass sets ``cfg`` (the run's config) before the loop starts."""
+
+    cfg: Any
+
+    def all_in(self) -> bool:
+        """Every robot's cloud of the last tick is in (the last thing a lockstep run sends)."""
+        return self.tap.reached_last_tick(
+            self.keys.relative(self.keys.cloud(rid)) for rid in self.cfg.robot_ids
+        )
+
+    def done(self, now_s: float, deadline_s: float) -> bool:
+        # A token's removal travels ahead of queued data (zenoh sends declarations first), so "the
+        # senders left" alone can come before their last messages; it counts once the bus went quiet.
+        quiet = now_s - self.last_item_s > LINGER_S
+        return self.all_in() or (self.tap.senders_left() and quiet) or now_s > deadline_s
