@@ -49,12 +49,31 @@ def alive(pids: set[int]) -> set[int]:
     return out
 
 
-def test_sigkill_of_an_experiment_leaves_no_process(tmp_path):
-    exp = tmp_path / "long.yaml"
+def long_experiment(folder: Path) -> Path:
+    """Two 600 s trials (one a condition), far longer than any test waits."""
+    exp = folder / "long.yaml"
     exp.write_text(
         f"name: long\nbase: {DEMO}\nset: {{sim.duration_s: 600, controller.particles: 300}}\n"
         "conditions:\n  comms.mode: [none, pose]\ntrials: 1\nstop: duration\n"
     )
+    return exp
+
+
+def wait_for_fleets(pid: int) -> set[int]:
+    """The processes below ``pid`` once both trials' fleets are up (two pools, each with a simulator,
+    two controllers and a recorder) and well into their trials."""
+    below: set[int] = set()
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and len(below) < 10:
+        time.sleep(0.5)
+        below = descendants(pid)
+    assert len(below) >= 10, f"the experiment's fleets did not come up: {len(below)} processes"
+    time.sleep(2.0)
+    return descendants(pid)
+
+
+def test_sigkill_of_an_experiment_leaves_no_process(tmp_path):
+    exp = long_experiment(tmp_path)
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -75,14 +94,7 @@ def test_sigkill_of_an_experiment_leaves_no_process(tmp_path):
     )
     below: set[int] = set()
     try:
-        # both trials' fleets are up: two pools, each with a simulator, two controllers and a recorder
-        deadline = time.monotonic() + 240
-        while time.monotonic() < deadline and len(below) < 10:
-            time.sleep(0.5)
-            below = descendants(proc.pid)
-        assert len(below) >= 10, f"the experiment's fleets did not come up: {len(below)} processes"
-        time.sleep(2.0)  # well into the trials
-        below = descendants(proc.pid)
+        below = wait_for_fleets(proc.pid)
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
         deadline = time.monotonic() + 6.0
@@ -97,11 +109,7 @@ def test_sigkill_of_an_experiment_leaves_no_process(tmp_path):
 
 
 def test_ctrl_c_stops_within_10_s_and_resume_runs_the_broken_trials_again(tmp_path):
-    exp = tmp_path / "long.yaml"
-    exp.write_text(
-        f"name: long\nbase: {DEMO}\nset: {{sim.duration_s: 600, controller.particles: 300}}\n"
-        "conditions:\n  comms.mode: [none, pose]\ntrials: 1\nstop: duration\n"
-    )
+    exp = long_experiment(tmp_path)
     out = tmp_path / "out"
     argv = [sys.executable, "-m", "fleet", "experiment", str(exp), "--out", str(out), "--no-progress"]
     proc = subprocess.Popen(
@@ -109,13 +117,7 @@ def test_ctrl_c_stops_within_10_s_and_resume_runs_the_broken_trials_again(tmp_pa
     )
     below: set[int] = set()
     try:
-        deadline = time.monotonic() + 240
-        while time.monotonic() < deadline and len(below) < 10:
-            time.sleep(0.5)
-            below = descendants(proc.pid)
-        assert len(below) >= 10, f"the experiment's fleets did not come up: {len(below)} processes"
-        time.sleep(2.0)
-        below = descendants(proc.pid)
+        below = wait_for_fleets(proc.pid)
         t0 = time.monotonic()
         os.kill(proc.pid, signal.SIGINT)
         _out, err = proc.communicate(timeout=30)
