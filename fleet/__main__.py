@@ -4,6 +4,9 @@ entry point, not part of the kernel: the layer test leaves it out of the kernel'
 
 import sys
 
-from fleet.tools.cli import main
+try:
+    from fleet.tools.entry import main
+except KeyboardInterrupt:  # Ctrl-C while the command loads: exit 130, no traceback
+    sys.exit(130)
 
 sys.exit(main())

@@ -5,21 +5,26 @@ Every process of a fleet talks through a :class:`Bus`. :class:`ZenohBus` is the 
 "Processes"), with
 
 - publishers declared once per key (``publish``), and a matching check (``matched``) so a sender can
-  wait until a subscriber is there instead of sleeping;
+  wait until a subscriber is there instead of sleeping; each is a zenoh **advanced publisher** that keeps
+  its newest :data:`HISTORY_SAMPLES` samples and says its last sequence number every
+  :data:`HEARTBEAT_S`, so a subscriber whose link dropped can ask for what it missed;
+- a recovering subscription (``subscribe_recovering``, the recorder's): an advanced subscriber that
+  notices a gap in any publisher's sequence (on the next sample or heartbeat), fetches the missing
+  samples from that publisher's history and hands them over in order, and reports as :class:`Missed`
+  what the history no longer held;
 - subscriptions that only copy ``(key, payload)`` into a thread-safe queue (:class:`Inbox`): no work runs
   in a zenoh callback, so a slow consumer never blocks the session;
 - liveliness tokens (``declare_alive``) and a liveliness watch (``watch_alive``) that reports tokens
   appearing and disappearing, which is how a crash is seen within the link lease (about 1 s);
 - a queryable and a query for the map.
 
-:class:`MemoryBus` implements the same interface inside one process, for tests of node logic that do
-not need a network. :func:`router_config` and :func:`client_config` are the only places zenoh is
+:class:`fleet.memory_bus.MemoryBus` implements the same interface inside one process, for tests of
+node logic that do not need a network. :func:`router_config` and :func:`client_config` are the only places zenoh is
 configured. Always close a bus (``with`` block): a zenoh session left open hangs the process at exit.
 """
 
 from __future__ import annotations
 
-import fnmatch
 import json
 import queue
 import socket
@@ -44,10 +49,25 @@ FIFO_CAPACITY = 1 << 16  # samples zenoh queues for a subscriber while its proce
 KEEP_ALIVE = 4
 
 
+HISTORY_SAMPLES = 256  # samples each publisher keeps for a subscriber that lost its link (see publish)
+HEARTBEAT_S = 0.5  # how often a publisher says its last sequence number (a lost last sample is noticed)
+
+
 @dataclass(frozen=True)
 class Message:
     key: str
     payload: bytes
+    source: str = ""  # the publisher it came from (recovering subscriptions only): names a Missed
+    sn: int = -1  # its sequence number at that publisher (recovering subscriptions only)
+
+
+@dataclass(frozen=True)
+class Missed:
+    """Samples of one publisher (``source``, as on :attr:`Message.source`) lost for good: its history no
+    longer held them when the subscriber asked (``count`` of them, in a row)."""
+
+    source: str
+    count: int
 
 
 @dataclass(frozen=True)
@@ -64,6 +84,10 @@ class Inbox:
 
     def put(self, item: Any) -> None:
         self._queue.put(item)
+
+    def empty(self) -> bool:
+        """Nothing waits in it right now (another thread may put something the next moment)."""
+        return self._queue.empty()
 
     def get(self, timeout_s: float | None = None) -> Any | None:
         """The next item, or None after ``timeout_s`` seconds (None: wait forever)."""
@@ -84,6 +108,7 @@ class Bus(Protocol):
     def publish(self, key: str, payload: bytes) -> None: ...
     def matched(self, key: str) -> bool: ...
     def subscribe(self, key_expr: str, inbox: Inbox) -> None: ...
+    def subscribe_recovering(self, key_expr: str, inbox: Inbox) -> None: ...
     def declare_alive(self, key: str) -> None: ...
     def watch_alive(self, key_expr: str, inbox: Inbox) -> None: ...
     def alive_now(self, key_expr: str, timeout_s: float = 2.0) -> set[str]: ...
@@ -275,6 +300,7 @@ class ZenohBus:
                 f"--connect {connect}: {text}; write <protocol>/<host>:<port>, e.g. tcp/127.0.0.1:7447"
             ) from None
         self._pubs: dict[str, Any] = {}
+        self._matchers: dict[str, Any] = {}  # plain publishers asked for matching only (see matched)
         self._keep: list[Any] = []  # subscribers, tokens, queryables: undeclared with the session
         self._pumps: list[threading.Thread] = []
         self._lock = threading.Lock()
@@ -286,21 +312,44 @@ class ZenohBus:
         self.close()
 
     def _pub(self, key: str) -> Any:
+        """The key's publisher: reliable, blocking, with a history and a heartbeat (see ``publish``)."""
         pub = self._pubs.get(key)
         if pub is None:
-            pub = self.session.declare_publisher(
+            from zenoh import ext
+
+            pub = ext.declare_advanced_publisher(
+                self.session,
                 key,
                 congestion_control=self._zenoh.CongestionControl.BLOCK,
                 reliability=self._zenoh.Reliability.RELIABLE,
+                # replies block like the samples themselves: under a catching-up recorder's load a big
+                # sample (a cloud) sent back with the default congestion control was seen to be dropped
+                cache=ext.CacheConfig(
+                    HISTORY_SAMPLES,
+                    replies_config=ext.RepliesConfig(congestion_control=self._zenoh.CongestionControl.BLOCK),
+                ),
+                sample_miss_detection=ext.MissDetectionConfig(heartbeat=HEARTBEAT_S, sporadic_heartbeat=None),
             )
             self._pubs[key] = pub
         return pub
 
     def publish(self, key: str, payload: bytes) -> None:
+        """Put ``payload`` on ``key``, reliably, blocking while the router's queue is full.
+
+        What the link to a subscriber loses (a process paused past its lease is dropped by the router
+        and comes back on a new link) is not lost for good: the publisher keeps its newest
+        :data:`HISTORY_SAMPLES` samples, and a recovering subscription asks for them. The payload on
+        the wire is the same bytes either way; the sequence number rides in zenoh's own sample header.
+        """
         self._pub(key).put(payload)
 
     def matched(self, key: str) -> bool:
-        return bool(self._pub(key).matching_status.matching)
+        """Some subscriber matches ``key`` (a zenoh advanced publisher cannot say: a plain publisher
+        declared beside it, never put on, does)."""
+        probe: Any = self._matchers.get(key)
+        if probe is None:
+            probe = self._matchers[key] = self.session.declare_publisher(key)
+        return bool(probe.matching_status.matching)
 
     def _pump(self, sub: Any, convert: Callable[[Any], Any], inbox: Inbox, name: str) -> None:
         """Move samples from a zenoh FifoChannel into ``inbox`` on a thread of their own.
@@ -327,6 +376,33 @@ class ZenohBus:
         sub = self.session.declare_subscriber(key_expr, self._zenoh.handlers.FifoChannel(FIFO_CAPACITY))
         self._keep.append(sub)
         self._pump(sub, lambda s: Message(str(s.key_expr), s.payload.to_bytes()), inbox, key_expr)
+
+    def subscribe_recovering(self, key_expr: str, inbox: Inbox) -> None:
+        """Like :meth:`subscribe`, but nothing a dropped link lost goes missing unsaid.
+
+        A zenoh advanced subscriber tracks each publisher's sequence numbers; on a gap (seen on the next
+        sample or heartbeat) it queries that publisher's history and delivers the missing samples, then
+        the held-back ones, in the publisher's order. Each :class:`Message` names its publisher
+        (``source``); what a history no longer held arrives as a :class:`Missed`."""
+        from zenoh import ext
+
+        sub = ext.declare_advanced_subscriber(
+            self.session,
+            key_expr,
+            self._zenoh.handlers.FifoChannel(FIFO_CAPACITY),
+            recovery=ext.RecoveryConfig(periodic_queries=None, heartbeat=True),
+        )
+        misses = sub.sample_miss_listener(self._zenoh.handlers.FifoChannel(1024))
+        self._keep.extend([misses, sub])
+
+        def message(s: Any) -> Message:
+            info = s.source_info
+            if info is None:
+                return Message(str(s.key_expr), s.payload.to_bytes())
+            return Message(str(s.key_expr), s.payload.to_bytes(), str(info.source_id), int(info.source_sn))
+
+        self._pump(sub, message, inbox, key_expr)
+        self._pump(misses, lambda m: Missed(str(m.source), int(m.nb)), inbox, f"{key_expr}-missed")
 
     def declare_alive(self, key: str) -> None:
         self._keep.append(self.session.liveliness().declare_token(key))
@@ -361,8 +437,9 @@ class ZenohBus:
         with self._lock:
             if self.session.is_closed():
                 return
-            for pub in self._pubs.values():
+            for pub in [*self._pubs.values(), *self._matchers.values()]:
                 pub.undeclare()
+            self._matchers.clear()
             for item in self._keep:
                 undeclare = getattr(item, "undeclare", None)
                 if undeclare is not None:
@@ -460,100 +537,3 @@ class EmbeddedRouter:
     def close(self) -> None:
         if not self.session.is_closed():
             self.session.close()
-
-
-class MemoryBus:
-    """An in-process :class:`Bus` for tests; several MemoryBus share one :class:`MemoryNetwork`."""
-
-    def __init__(self, network: MemoryNetwork) -> None:
-        self.network = network
-        self._tokens: list[str] = []
-        self.closed = False
-
-    def publish(self, key: str, payload: bytes) -> None:
-        self.network.deliver(Message(key, bytes(payload)))
-
-    def matched(self, key: str) -> bool:
-        return self.network.has_subscriber(key)
-
-    def subscribe(self, key_expr: str, inbox: Inbox) -> None:
-        self.network.add_sub(key_expr, inbox)
-
-    def declare_alive(self, key: str) -> None:
-        self._tokens.append(key)
-        self.network.set_alive(key, True)
-
-    def watch_alive(self, key_expr: str, inbox: Inbox) -> None:
-        self.network.add_watch(key_expr, inbox)
-
-    def alive_now(self, key_expr: str, timeout_s: float = 2.0) -> set[str]:
-        return {k for k in self.network.alive if _match(key_expr, k)}
-
-    def serve(self, key: str, reply: Callable[[], bytes]) -> None:
-        self.network.queryables[key] = reply
-
-    def query(self, key: str, timeout_s: float) -> bytes | None:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            fn = self.network.queryables.get(key)
-            if fn is not None:
-                return fn()
-            time.sleep(0.01)
-        return None
-
-    def close(self) -> None:
-        if not self.closed:
-            self.closed = True
-            for key in self._tokens:
-                self.network.set_alive(key, False)
-
-    def __enter__(self) -> MemoryBus:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-
-def _match(expr: str, key: str) -> bool:
-    """Zenoh-style match for the forms the project uses: ``*`` one chunk, ``**`` any tail."""
-    if expr.endswith("/**"):
-        return key.startswith(expr[:-3] + "/") or key == expr[:-3]
-    e, k = expr.split("/"), key.split("/")
-    return len(e) == len(k) and all(a == "*" or fnmatch.fnmatchcase(b, a) for a, b in zip(e, k, strict=True))
-
-
-class MemoryNetwork:
-    def __init__(self) -> None:
-        self.subs: list[tuple[str, Inbox]] = []
-        self.watches: list[tuple[str, Inbox]] = []
-        self.alive: set[str] = set()
-        self.queryables: dict[str, Callable[[], bytes]] = {}
-        self.lock = threading.Lock()
-
-    def add_sub(self, expr: str, inbox: Inbox) -> None:
-        with self.lock:
-            self.subs.append((expr, inbox))
-
-    def has_subscriber(self, key: str) -> bool:
-        with self.lock:
-            return any(_match(e, key) for e, _ in self.subs)
-
-    def deliver(self, msg: Message) -> None:
-        with self.lock:
-            targets = [inbox for e, inbox in self.subs if _match(e, msg.key)]
-        for inbox in targets:
-            inbox.put(msg)
-
-    def add_watch(self, expr: str, inbox: Inbox) -> None:
-        with self.lock:
-            self.watches.append((expr, inbox))
-            present = [k for k in self.alive if _match(expr, k)]
-        for k in present:
-            inbox.put(AliveEvent(k, True))
-
-    def set_alive(self, key: str, alive: bool) -> None:
-        with self.lock:
-            (self.alive.add if alive else self.alive.discard)(key)
-            targets = [inbox for e, inbox in self.watches if _match(e, key)]
-        for inbox in targets:
-            inbox.put(AliveEvent(key, alive))

@@ -1,8 +1,8 @@
 """What every fleet process does the same way: command-line plumbing, logging, and exit codes.
 
 A process is started by the launcher as ``python -m <package> --config FILE --run-id ID --connect EP``,
-with its zenoh credentials named by ``FLEET_ZENOH_CREDENTIALS`` in its environment, never on the command
-line (:mod:`fleet.security`).
+with its zenoh identity on a pipe named by ``FLEET_ZENOH_CREDENTIALS=fd:<n>`` in its environment, never
+on the command line or in a file (:mod:`fleet.security`).
 With ``--pool`` it is one of a reusable fleet's processes instead (:func:`serve_trials`): it keeps its
 imports and compiled kernels and runs one trial after another, each read as a JSON line on stdin.
 It exits 0 when the run is over, 2 on a bad config (one line on stderr, before touching the network),
@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from fleet.proto import fleet_pb2 as pb
-from fleet.security import ENV_VAR
+from fleet.security import ENV_VAR, CredentialsError, hand_over, parse_credentials
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -42,6 +42,11 @@ EXIT_NO_SPACE = 4
 """A process could not write its output for want of space (ENOSPC, EDQUOT, EFBIG). Its own log is on
 the same full disk, so the code is the reason: the launcher says "no space left on device" and names
 the file."""
+EXIT_INCOMPLETE = 5
+"""The recorder only: the run ended, but some of its wire messages never reached the log (a publisher's
+history no longer held them when the recorder asked again); the file says which (``fleet.incomplete``
+metadata, shown by ``fleet info``) and the launcher names them."""
+INCOMPLETE_SAID = "the log is incomplete: "  # the recorder's log line the launcher quotes on EXIT_INCOMPLETE
 NO_SPACE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
 
 
@@ -120,9 +125,10 @@ class TrialRequest:
     config: str
     run_id: str
     connect: str
-    env: dict[str, str]  # e.g. the credentials file for this trial (a path, never the secret)
+    env: dict[str, str]  # environment entries for this trial
     log: str | None = None  # this trial's log file; None: the process's stderr
     out: str | None = None  # the recorder's MCAP
+    credentials: str | None = None  # this trial's identity (JSON), on the stdin pipe only the launcher writes
 
     @classmethod
     def from_line(cls, line: str) -> TrialRequest:
@@ -134,6 +140,7 @@ class TrialRequest:
             env={str(k): str(v) for k, v in d.get("env", {}).items()},
             log=None if d.get("log") is None else str(d["log"]),
             out=None if d.get("out") is None else str(d["out"]),
+            credentials=None if d.get("credentials") is None else str(d["credentials"]),
         )
 
     def to_line(self) -> str:
@@ -163,6 +170,15 @@ def serve_trials(run_one: Callable[[TrialRequest], int], stop: StopFlag, log: lo
             out.write(json.dumps({"run_id": None, "code": EXIT_CONFIG}) + "\n")
             out.flush()
             continue
+        try:
+            hand_over(
+                parse_credentials(req.credentials, "the trial's credentials") if req.credentials else None
+            )
+        except CredentialsError as exc:
+            log.error("trial %s: %s; not run", req.run_id, exc)
+            out.write(json.dumps({"run_id": req.run_id, "code": EXIT_CONFIG}) + "\n")
+            out.flush()
+            continue
         os.environ.update(req.env)
         trial_log = open(req.log, "a", encoding="utf-8") if req.log else None  # noqa: SIM115
         before = [h.setStream(trial_log) for h in streams] if trial_log is not None else []
@@ -179,6 +195,7 @@ def serve_trials(run_one: Callable[[TrialRequest], int], stop: StopFlag, log: lo
                 trial_log.close()
             for k in req.env:
                 os.environ.pop(k, None)
+            hand_over(None)
         out.write(json.dumps({"run_id": req.run_id, "code": code}) + "\n")
         out.flush()
         if stop:

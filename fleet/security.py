@@ -4,14 +4,19 @@ With ``security.mode: usrpwd`` (the default) the launcher makes one identity per
 simulator, each ``controller/<id>``, the recorder, the viewer bridge and the launcher itself) and its
 router admits only those identities, each with its own access-control rules (:mod:`fleet.tools.access.security`).
 
-Credentials never travel on a command line (anyone on the machine can read ``/proc/<pid>/cmdline``):
-the launcher writes each identity to a file only its user can read (0600) in a per-run folder only its
-user can enter (0700), and names the file in the child's environment as ``FLEET_ZENOH_CREDENTIALS``
-(the variable holds a path, never a secret). :class:`fleet.bus.ZenohBus` reads it when it opens the
-session. The launcher removes the folder when the run ends.
+Credentials never travel on a command line (anyone on the machine can read ``/proc/<pid>/cmdline``)
+and, from the launcher, never through a file: every child runs as the same user, so a file one child
+can read, all can. The launcher hands each child its own identity through an **inherited pipe**: it
+writes the JSON into a fresh pipe, closes the writing end, passes the reading end to that child alone
+(``pass_fds``) and names it in the child's environment as ``FLEET_ZENOH_CREDENTIALS=fd:<n>``; the
+child reads it to the end once, closes it and forgets the variable (:func:`credentials_from_env`), so
+nothing of the secret is left to read anywhere but in that process's memory. A pooled process (one
+process, many trials) gets each trial's identity on its trial line instead, over the stdin pipe only
+the launcher writes (:func:`hand_over`). The router's user list stays in the launcher: its dictionary
+file lives only while the router opens and is deleted at once.
 
-The file is JSON, ``{"user": "...", "password": "..."}``. A process run by hand against a router that
-wants credentials is given the same way: ``FLEET_ZENOH_CREDENTIALS=me.json python -m controller ...``.
+The JSON is ``{"user": "...", "password": "..."}``. A process run by hand against a router that wants
+credentials is given a file (0600) instead: ``FLEET_ZENOH_CREDENTIALS=me.json python -m controller ...``.
 
 Over mutual TLS (``fleet run --listen tls/...``, :mod:`fleet.tools.access.certs`) the identity is the
 certificate's common name instead of a user name and password, and the file names the files instead:
@@ -21,6 +26,7 @@ PATH}}`` (paths; the private key stays in its own 0600 file).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import stat
@@ -30,6 +36,9 @@ from pathlib import Path
 from typing import Any
 
 ENV_VAR = "FLEET_ZENOH_CREDENTIALS"
+FD_PREFIX = "fd:"  # FLEET_ZENOH_CREDENTIALS=fd:<n>: the identity is on inherited descriptor n
+_handed: list[Credentials] = []  # the current trial's identity of a pooled process (hand_over)
+_read_from_fd: dict[str, Credentials] = {}  # what an fd:<n> held, read once
 
 
 class CredentialsError(Exception):
@@ -89,13 +98,37 @@ def write_private(path: Path, text: str) -> None:
         f.write(text)
 
 
-def save_credentials(creds: Credentials, path: Path) -> None:
+def credentials_json(creds: Credentials) -> str:
+    """The identity as the JSON a credentials file, a pipe or a trial line carries."""
     data: dict[str, Any] = {"user": creds.user}
     if creds.password is not None:
         data["password"] = creds.password
     if creds.tls is not None:
         data["tls"] = creds.tls.as_json()
-    write_private(path, json.dumps(data))
+    return json.dumps(data)
+
+
+def save_credentials(creds: Credentials, path: Path) -> None:
+    write_private(path, credentials_json(creds))
+
+
+def pipe_with(text: str) -> int:
+    """A pipe holding ``text`` with its writing end closed: the reading end, for one child's
+    ``pass_fds`` (the caller closes it once the child has started). The text must fit the pipe's
+    buffer (64 KiB on Linux; an identity is about 100 bytes)."""
+    read_fd, write_fd = os.pipe()
+    try:
+        os.write(write_fd, text.encode())
+    finally:
+        os.close(write_fd)
+    return read_fd
+
+
+def hand_over(creds: Credentials | None) -> None:
+    """A pooled process's identity for the trial it runs now (None: the trial is over)."""
+    _handed.clear()
+    if creds is not None:
+        _handed.append(creds)
 
 
 def load_credentials(path: str | Path) -> Credentials:
@@ -112,7 +145,34 @@ def load_credentials(path: str | Path) -> Credentials:
         raise CredentialsError(
             f"{ENV_VAR}={p}: the file is readable by others (mode {stat.S_IMODE(st.st_mode):o}); chmod 600 {p}"
         )
-    bad = f'{ENV_VAR}={p}: not a credentials file; write {{"user": "...", "password": "..."}}'
+    return parse_credentials(text, f"{ENV_VAR}={p}")
+
+
+def read_credentials_fd(value: str) -> Credentials:
+    """The identity on the inherited descriptor ``fd:<n>`` names: read to the end once and closed; a
+    second call in the same process gets the same identity back."""
+    if value in _read_from_fd:
+        return _read_from_fd[value]
+    where = f"{ENV_VAR}={value}"
+    try:
+        fd = int(value[len(FD_PREFIX) :])
+        chunks = []
+        while chunk := os.read(fd, 65536):
+            chunks.append(chunk)
+        os.close(fd)
+    except (ValueError, OSError) as exc:
+        why = exc.strerror if isinstance(exc, OSError) else "not a descriptor number"
+        raise CredentialsError(
+            f"{where}: cannot read it ({why}); the launcher hands it over, or name a file"
+        ) from None
+    creds = _read_from_fd[value] = parse_credentials(b"".join(chunks).decode("utf-8", "replace"), where)
+    return creds
+
+
+def parse_credentials(text: str, where: str) -> Credentials:
+    """An identity from its JSON; ``where`` names its origin in the one-line error."""
+    p = where.partition("=")[2] or where
+    bad = f'{where}: not a credentials file; write {{"user": "...", "password": "..."}}'
     try:
         data = json.loads(text)
         user, password, tls = data["user"], data.get("password"), data.get("tls")
@@ -125,23 +185,44 @@ def load_credentials(path: str | Path) -> Credentials:
         or not user
         or (password is not None and (not isinstance(password, str) or not password))
     ):
-        raise CredentialsError(f"{ENV_VAR}={p}: user and password must be non-empty strings")
+        raise CredentialsError(f"{where}: user and password must be non-empty strings")
     files = None
     if tls is not None:
         try:
             files = TlsFiles(*(Path(tls[k]) for k in ("root_ca_certificate", "certificate", "private_key")))
         except (KeyError, TypeError):
             raise CredentialsError(
-                f"{ENV_VAR}={p}: tls must name root_ca_certificate, certificate and private_key"
+                f"{where}: tls must name root_ca_certificate, certificate and private_key"
             ) from None
         for f in (files.root_ca_certificate, files.certificate, files.private_key):
             if not f.is_file():
-                raise CredentialsError(f"{ENV_VAR}={p}: {f} is missing; point tls at existing PEM files")
+                raise CredentialsError(f"{where}: {f} is missing; point tls at existing PEM files ({p})")
     return Credentials(user, password, files)
 
 
+def claim_handed() -> None:
+    """Read an identity handed over on a descriptor now, as a process's first act (its entry module
+    calls this before any other import), so the pipe is empty as early as it can be; a failure is
+    said again, in one line, when the bus opens."""
+    if os.environ.get(ENV_VAR, "").startswith(FD_PREFIX):
+        with contextlib.suppress(CredentialsError):
+            credentials_from_env()
+
+
 def credentials_from_env(environ: Mapping[str, str] | None = None) -> Credentials | None:
-    """The credentials named by ``FLEET_ZENOH_CREDENTIALS``, or None when it is not set."""
+    """This process's identity: the one handed over for the current trial (:func:`hand_over`), else
+    the one ``FLEET_ZENOH_CREDENTIALS`` names (``fd:<n>``, read once, then the variable is dropped
+    from this process's environment so no child of it inherits the name; or a file), else None."""
+    if environ is None and _handed:
+        return _handed[0]
     env = os.environ if environ is None else environ
-    path = env.get(ENV_VAR)
-    return load_credentials(path) if path else None
+    value = env.get(ENV_VAR)
+    if not value:
+        return None
+    if value.startswith(FD_PREFIX):
+        creds = read_credentials_fd(value)
+        if environ is None:
+            os.environ.pop(ENV_VAR, None)
+            _handed.append(creds)
+        return creds
+    return load_credentials(value)

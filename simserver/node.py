@@ -526,6 +526,10 @@ class SimNode:
                 )
                 break
         w = self.world
+        # the last tick in the log before the final clock lets the controllers go: a recorder that lost
+        # its link gets their histories back only while they are up (fleet.bus, publish)
+        if self.cfg.sim.mode == "lockstep" and not self.wait_for_recorder(w.tick - 1 + RECORDER_WINDOW):
+            return self._stopped(w.tick)
         self.bus.publish(self.keys.stats(SIMSERVER), self.drops.stats(self.malformed))
         self.bus.publish(self.keys.clock, self.clock_payload(final=True))
         self.log.info(

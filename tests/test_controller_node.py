@@ -13,10 +13,11 @@ import numpy as np
 import controller.node
 from controller.node import ControllerNode
 from fleet import wire
-from fleet.bus import AliveEvent, Inbox, MemoryBus, MemoryNetwork, Message
+from fleet.bus import AliveEvent, Inbox, Message
 from fleet.config import load_config
 from fleet.keys import Keys
 from fleet.maps import load_map
+from fleet.memory_bus import MemoryBus, MemoryNetwork
 from fleet.proc import StopFlag
 from fleet.proto import fleet_pb2 as pb
 

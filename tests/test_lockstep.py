@@ -8,9 +8,10 @@ from pathlib import Path
 
 import simserver.node
 from fleet import wire
-from fleet.bus import Inbox, MemoryBus, MemoryNetwork, Message
+from fleet.bus import Inbox, Message
 from fleet.config import load_config
 from fleet.keys import SIMSERVER, Keys
+from fleet.memory_bus import MemoryBus, MemoryNetwork
 from fleet.proc import StopFlag
 from fleet.proto import fleet_pb2 as pb
 from simserver.node import SimNode

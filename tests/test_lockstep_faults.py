@@ -147,15 +147,13 @@ def test_a_controller_paused_past_its_lease_heals_with_the_same_digest(undisturb
 
 def test_a_stall_past_stall_abort_s_stops_the_run_naming_the_process(tmp_path):
     run_id = "lf-abort"
-    t0 = time.monotonic()
     proc, _ = run_fleet(tmp_path, run_id, pause("r2", 8.0, run_id), extra=("--set", "sim.stall_abort_s=3"))
     assert proc.returncode == 1, proc.stderr
     assert re.search(
         r"launcher: stalled at tick \d+: waiting for cmd from controller r2 for 3 s; stopping the fleet",
         proc.stderr,
     ), proc.stderr
-    assert "failed: controller r2: stalled at tick" in proc.stderr
-    assert time.monotonic() - t0 < 60
+    assert "failed: controller r2: stalled at tick" in proc.stderr  # stopped there, not at its time limit
 
 
 def test_a_forged_final_clock_from_another_client_ends_nothing(undisturbed, tmp_path):

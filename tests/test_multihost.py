@@ -26,7 +26,7 @@ from procs import processes_of
 from fleet.bus import BusError, EmbeddedRouter, ZenohBus, free_tcp_port
 from fleet.config import load_config
 from fleet.keys import SIMSERVER, Keys, controller_name
-from fleet.security import ENV_VAR, load_credentials
+from fleet.security import ENV_VAR, parse_credentials
 from fleet.tools.access.certs import CertsError, check_folder, make_certs
 from fleet.tools.access.names import ROUTER, common_name, identities
 from fleet.tools.access.security import RunCredentials, access_control
@@ -141,7 +141,7 @@ def test_mtls_admits_certified_identities_only(certs: Path, tmp_path: Path) -> N
         assert rc.dictionary is None and rc.passwords() == []
         acl = access_control(keys, ROBOTS, bridge=False, by_certificate=True)
         assert {s["cert_common_names"][0] for s in acl["subjects"]} == {common_name(n) for n in names}
-        creds = load_credentials(rc.files[controller_name("r1")])
+        creds = parse_credentials(rc.secret(controller_name("r1")), "test")
         assert creds.tls is not None and creds.password is None
         with EmbeddedRouter(listen=f"tls/0.0.0.0:{free_tcp_port()}", security=rc.router(acl)) as router:
             assert router.endpoint.startswith("tls/127.0.0.1:")

@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 
 from fleet import wire
-from fleet.bus import MemoryBus, MemoryNetwork
 from fleet.config import load_config
 from fleet.grid import Grid
 from fleet.keys import SIMSERVER, Keys, controller_name
+from fleet.memory_bus import MemoryBus, MemoryNetwork
 from fleet.proc import DropLog, StopFlag
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools.formats.mcaplog import read_summary

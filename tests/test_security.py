@@ -9,11 +9,13 @@ MCAP while and after it runs.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import stat
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -23,7 +25,15 @@ from procs import processes_of
 from fleet import wire
 from fleet.bus import BusError, EmbeddedRouter, Inbox, Message, ZenohBus
 from fleet.keys import RECORDER, SIMSERVER, Keys, controller_name
-from fleet.security import ENV_VAR, Credentials, CredentialsError, load_credentials
+from fleet.security import (
+    ENV_VAR,
+    Credentials,
+    CredentialsError,
+    credentials_from_env,
+    load_credentials,
+    parse_credentials,
+    save_credentials,
+)
 from fleet.tools.access.names import LAUNCHER, identities
 from fleet.tools.access.security import RunCredentials, access_control, grants
 from fleet.tools.formats.mcaplog import read_summary
@@ -72,6 +82,10 @@ def test_rules_come_from_the_key_space() -> None:
     by_id = {r["id"]: r for r in acl["rules"]}
 
     def keys_of(name: str, message: str, flow: str) -> set[str]:
+        """The data keys of a rule (a publisher's history and heartbeats, under @adv, are checked below)."""
+        return {ke for ke in all_keys_of(name, message, flow) if "/@adv/" not in ke}
+
+    def all_keys_of(name: str, message: str, flow: str) -> set[str]:
         rule = by_id.get(f"{name} {message} {flow}")
         return set(rule["key_exprs"]) if rule else set()
 
@@ -107,6 +121,23 @@ def test_rules_come_from_the_key_space() -> None:
         assert keys.truth not in subs and keys.everything not in subs
         assert not {keys.sense(m) for m in ROBOTS if m != rid} & subs
         assert not {keys.cmd(m) for m in ROBOTS} & subs
+    # a publisher serves its own history and heartbeats, under its own keys' @adv space and no other;
+    # the recorder alone asks for histories (the run's whole @adv space)
+    run_adv = f"{keys.everything}/@adv/**"
+    for name in identities(ROBOTS, bridge=True):
+        puts = keys_of(name, "put", "ingress")
+        history = {f"{ke}/@adv/**" for ke in puts}
+        assert all_keys_of(name, "put", "ingress") == puts | history, name
+        assert (
+            all_keys_of(name, "declare_queryable", "ingress") - keys_of(name, "declare_queryable", "ingress")
+            == history
+        ), name
+        assert all_keys_of(name, "reply", "ingress") >= puts, name
+        if name != RECORDER:
+            assert run_adv not in all_keys_of(name, "query", "ingress"), name
+            assert not all_keys_of(name, "declare_subscriber", "ingress") & {run_adv}, name
+    assert run_adv in all_keys_of(RECORDER, "query", "ingress")
+    assert run_adv in all_keys_of(RECORDER, "declare_subscriber", "ingress")
     # one subject and one policy per identity, named by its usrpwd user name
     assert [s["usernames"] for s in acl["subjects"]] == [[n] for n in grants(keys, ROBOTS)]
     assert {p["id"] for p in acl["policies"]} == set(grants(keys, ROBOTS))
@@ -132,21 +163,53 @@ def test_the_foxglove_tap_reads_the_run_and_its_map_and_puts_nothing() -> None:
     assert f"{FOXGLOVE} put ingress" not in {r["id"] for r in acl["rules"]}  # it sends nothing
 
 
-def test_credentials_folder_and_files_are_private(tmp_path: Path) -> None:
+def test_no_identity_is_written_and_the_routers_users_go_once_it_has_read_them(tmp_path: Path) -> None:
     rc = RunCredentials("x", identities(ROBOTS, bridge=False), base=tmp_path)
     try:
         assert stat.S_IMODE(rc.folder.stat().st_mode) == 0o700
-        assert rc.dictionary is not None
-        for path in [*rc.files.values(), rc.dictionary]:
-            assert stat.S_IMODE(path.stat().st_mode) == 0o600
-        creds = load_credentials(rc.files[controller_name("r1")])
+        assert rc.dictionary is not None and stat.S_IMODE(rc.dictionary.stat().st_mode) == 0o600
+        assert [p.name for p in rc.folder.iterdir()] == [rc.dictionary.name]  # no identity file
+        creds = parse_credentials(rc.secret(controller_name("r1")), "test")
         assert creds == rc.of(controller_name("r1"))
         assert creds.password is not None and creds.password not in repr(creds)
         assert len(set(rc.passwords())) == len(rc.passwords())  # one secret per identity
-        assert rc.env(SIMSERVER) == {ENV_VAR: str(rc.files[SIMSERVER])}
+        with EmbeddedRouter(security=rc.router(access_control(Keys("x"), ROBOTS, bridge=False))):
+            rc.forget_dictionary()
+            assert not any(rc.folder.iterdir())
     finally:
         rc.close()
     assert not rc.folder.exists()
+
+
+def test_a_child_reads_its_identity_from_its_own_pipe_once(tmp_path: Path) -> None:
+    """The launcher's hand-over: the secret on a pipe only that child inherits, the variable naming the
+    descriptor (never a path or the secret); the child reads it once, and nothing is left to read."""
+    from fleet.tools.run.children import Child
+
+    rc = RunCredentials("x", identities(ROBOTS, bridge=False), base=tmp_path)
+    probe = (
+        "import os, pathlib; from fleet.security import ENV_VAR, credentials_from_env as c; "
+        "v = os.environ[ENV_VAR]; a = c(); b = c(); "
+        "print(v, a.user, a == b, ENV_VAR in os.environ, pathlib.Path('/proc/self/fd/' + v[3:]).exists())"
+    )
+    child = Child("controller/r1", [sys.executable, "-c", probe], tmp_path / "probe.log")
+    try:
+        child.start({**os.environ, "PYTHONPATH": str(ROOT)}, rc.secret(controller_name("r1")))
+        assert child.proc is not None and child.proc.wait(timeout=60) == 0, child.tail()
+    finally:
+        child.close()
+        rc.close()
+    value, user, same, still_named, fd_open = (tmp_path / "probe.log").read_text().split()
+    password = rc.of(controller_name("r1")).password
+    assert value.startswith("fd:") and password is not None and password not in value
+    assert (user, same, still_named, fd_open) == (controller_name("r1"), "True", "False", "False")
+
+
+def test_a_bad_handed_identity_is_one_line() -> None:
+    with pytest.raises(CredentialsError, match=r"FLEET_ZENOH_CREDENTIALS=fd:9999: cannot read it"):
+        credentials_from_env({ENV_VAR: "fd:9999"})
+    with pytest.raises(CredentialsError, match="not a credentials file"):
+        parse_credentials("[]", "the trial's credentials")
 
 
 def test_a_credentials_file_others_can_read_is_refused(tmp_path: Path) -> None:
@@ -184,9 +247,12 @@ def test_a_client_without_credentials_cannot_open_a_session(secured, monkeypatch
         assert [m.key for m in _received(inbox)] == [keys.truth]
 
 
-def test_credentials_from_the_environment(secured, monkeypatch) -> None:
+def test_credentials_from_a_file_the_environment_names(secured, monkeypatch, tmp_path) -> None:
+    """How a process run by hand is given its identity: a 0600 file named by the variable."""
     _keys, rc, endpoint = secured
-    monkeypatch.setenv(ENV_VAR, str(rc.files[RECORDER]))
+    path = tmp_path / "recorder.json"
+    save_credentials(rc.of(RECORDER), path)
+    monkeypatch.setenv(ENV_VAR, str(path))
     with ZenohBus(endpoint) as bus:
         assert bus.user == RECORDER
 
@@ -292,7 +358,7 @@ logging: {{dir: {tmp_path / "logs"}, compression: none}}
 
 
 @pytest.mark.integration
-def test_a_fleet_keeps_its_credentials_off_every_command_line_and_out_of_its_log(tmp_path: Path) -> None:
+def test_a_fleet_hands_each_child_its_own_identity_and_leaves_none_to_read(tmp_path: Path) -> None:
     cfg = _short_config(tmp_path)
     run_id = "secure-run"
     launcher = subprocess.Popen(
@@ -302,12 +368,14 @@ def test_a_fleet_keeps_its_credentials_off_every_command_line_and_out_of_its_log
         text=True,
     )
     cmdlines: dict[int, bytes] = {}
-    cred_files: dict[int, str] = {}
-    passwords: set[str] = set()
-    folder: Path | None = None
+    handed: dict[int, str] = {}  # pid -> what its FLEET_ZENOH_CREDENTIALS says
+    open_at_end: dict[int, bool] = {}  # pid -> its descriptor still open at the last look
+    seen_files: set[str] = set()  # anything in the run's private folder while a child was up
+    base = Path(os.environ.get("XDG_RUNTIME_DIR") or tempfile.gettempdir())
     deadline = time.monotonic() + 120.0
     while launcher.poll() is None and time.monotonic() < deadline:
-        for pid in processes_of(run_id, cfg):
+        children = processes_of(run_id, cfg)
+        for pid in children:
             try:
                 cmdlines[pid] = Path(f"/proc/{pid}/cmdline").read_bytes()
                 environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
@@ -315,33 +383,32 @@ def test_a_fleet_keeps_its_credentials_off_every_command_line_and_out_of_its_log
                 continue
             for entry in environ:
                 if entry.startswith(ENV_VAR.encode() + b"="):
-                    cred_files[pid] = entry.split(b"=", 1)[1].decode()
-        for path in set(cred_files.values()):
-            try:
-                passwords.add(load_credentials(path).password or "")
-                folder = Path(path).parent
-            except CredentialsError:
-                pass  # gone already: the run is ending
+                    handed[pid] = value = entry.split(b"=", 1)[1].decode()
+                    if value.startswith("fd:"):  # looked at, never read: reading it would take it
+                        open_at_end[pid] = Path(f"/proc/{pid}/fd/{value[3:]}").exists()
+        up = [pid for pid in children if pid in handed]  # children of the launcher, not the launcher
+        for folder in base.glob(f"fleet-{run_id}-*") if up else ():  # a child is up: look in it
+            with contextlib.suppress(OSError):
+                seen_files.update(str(p) for p in folder.iterdir())
         time.sleep(0.05)
     out, err = launcher.communicate(timeout=60.0)
     assert launcher.returncode == 0, err
     assert "security         usrpwd" in out
-    # every child was handed its own file, and its password was read while the run was on
-    assert len(set(cred_files.values())) == len(cred_files) >= 4, cred_files  # simserver, r1, r2, recorder
-    assert len(passwords) == len(cred_files)
-    assert folder is not None and not folder.exists(), "the credentials folder outlives the run"
-    secrets = [p.encode() for p in passwords]
+    # every child was handed its identity on a descriptor, and none was left for another to read
+    assert len(handed) >= 4 and all(v.startswith("fd:") for v in handed.values()), handed
+    # each child read its pipe to the end and closed it at once: no sibling (the same user as every
+    # child, as this test is) finds another's secret there once the child is up
+    assert len(open_at_end) == len(handed) and not any(open_at_end.values()), open_at_end
+    assert not seen_files, seen_files  # no identity file, and the router's users gone before any child
+    assert not list(base.glob(f"fleet-{run_id}-*")), "the credentials folder outlives the run"
     for pid, cmdline in cmdlines.items():
-        assert ENV_VAR.encode() not in cmdline
-        assert not any(s in cmdline for s in secrets), f"a password on the command line of {pid}"
-        assert str(folder).encode() not in cmdline
+        assert ENV_VAR.encode() not in cmdline, pid
     mcap = tmp_path / "logs" / f"{run_id}.mcap"
     data = mcap.read_bytes()  # uncompressed chunks: the bytes are the messages
-    assert not any(s in data for s in secrets)
     assert b"password" not in data
     for log in (tmp_path / "logs" / run_id).iterdir():
-        assert not any(s in log.read_bytes() for s in secrets), log
-    assert not any(s in (out + err).encode() for s in secrets)
+        assert b"password" not in log.read_bytes(), log
+    assert "password" not in out + err
     summary = read_summary(mcap, ROBOTS)
     assert summary.ticks == 60 and summary.missed_commands == 0
     assert not processes_of(run_id, cfg)
@@ -367,14 +434,6 @@ def test_security_none_runs_open_and_says_so(tmp_path: Path) -> None:
     )
     assert proc.returncode == 0, proc.stderr
     assert "security         none (security.mode: none)" in proc.stdout
-
-
-def test_env_is_a_path_not_a_secret(secured) -> None:
-    _keys, rc, _endpoint = secured
-    for name in rc.files:
-        (value,) = rc.env(name).values()
-        assert rc.of(name).password not in value
-        assert os.path.isfile(value)
 
 
 # ------------------------------------------------------------------------------------------------

@@ -589,9 +589,9 @@ def test_bridge_over_a_memory_bus_waits_for_the_last_clouds(tmp_path):
     import logging
     import threading
 
-    from fleet.bus import MemoryBus, MemoryNetwork
     from fleet.config import load_config
     from fleet.keys import Keys
+    from fleet.memory_bus import MemoryBus, MemoryNetwork
     from fleet.proc import StopFlag
     from fleet.tools.taps.bridge import Bridge
 

@@ -18,10 +18,10 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from fleet import wire
-from fleet.bus import MemoryBus, MemoryNetwork
 from fleet.config import load_config
 from fleet.grid import Grid
 from fleet.keys import Keys
+from fleet.memory_bus import MemoryBus, MemoryNetwork
 from fleet.proc import StopFlag
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools.formats.mcaplog import LogReport, McapLog, iter_log
@@ -534,7 +534,7 @@ def test_the_log_keeps_what_the_simulator_and_teammates_used():
     assert take(keys.clock, wire.encode_clock(tick=0, stamp_ns=0, last_tick=99))
     assert not take(keys.cmd("r1"), cmd(0, math.nan))
     assert not take(keys.cmd("r1"), cmd(0, math.inf))
-    assert not take(keys.cmd("r1"), cmd(30, 0.1))  # the simulator is at tick 0
+    assert not take(keys.cmd("r1"), cmd(30, 0.1))  # the simulator is at tick 0: held, never reached
     assert take(keys.cmd("r1"), cmd(0, 0.2))  # the genuine command of tick 0 is still newer
     assert take(keys.cmd("r1"), cmd(1, 0.2))  # one ahead of the newest clock: a command can outrun it
     share = pb.Share(tick=0, robot_id="r1", pose=pb.Pose2D(x_m=math.nan, y_m=1.0, theta_rad=0.0))
@@ -546,6 +546,7 @@ def test_the_log_keeps_what_the_simulator_and_teammates_used():
     assert take(
         keys.share("r1"), pb.Share(tick=0, robot_id="r1", pose=pb.Pose2D(x_m=1.0)).SerializeToString()
     )
+    tap.refuse_held()  # the run ends before tick 30
     assert tap.rejected == 5 and tap.drops.counts == {"robot/r1/cmd": 3, "robot/r1/share": 2}
 
 
@@ -565,3 +566,51 @@ def test_view_schemas_name_every_channel_a_run_writes():
     schemas = views.view_schemas(("r1",))
     assert {r.topic for r in records} == set(schemas)
     assert all(isinstance(r.message, schemas[r.topic]) for r in records)
+
+
+def test_commands_that_come_back_before_their_clocks_are_held_not_lost():
+    """A recorder whose link dropped gets each publisher's missed messages back in that publisher's
+    order, not in order across publishers: a controller's commands can arrive before the clocks they
+    answer. They are held until the clock reaches them and then taken in tick order; a held command
+    from a publisher other than the one the robot's commands come from (an insider writing ahead) is
+    refused, and so is one whose tick the run never reaches."""
+    from fleet.bus import Message
+    from fleet.tools.taps.tap import RunTap
+
+    keys = Keys("t")
+    tap = RunTap(keys, _quiet_log())
+    taken: list[tuple[str, int]] = []
+
+    def take(key: str, payload: bytes, source: str = "sim") -> None:
+        got = tap.decode(Message(key, payload, source))
+        if got is None:
+            return
+        taken.append((got[0], int(got[1].tick)))  # type: ignore[attr-defined]
+        if isinstance(got[1], pb.Clock):
+            for held in tap.release():
+                take(held.key, held.payload, held.source)
+
+    def cmd(tick: int, v: float = 0.1) -> bytes:
+        return wire.encode_command(
+            tick=tick, stamp_ns=tick * 10**8, robot_id="r1", linear_mps=v, angular_radps=0.0
+        )
+
+    def clock(tick: int) -> bytes:
+        return wire.encode_clock(tick=tick, stamp_ns=tick * 10**8, last_tick=99)
+
+    take(keys.clock, clock(0))
+    take(keys.cmd("r1"), cmd(0), "ctl")  # the controller's publisher: its commands are believed
+    take(keys.cmd("r1"), cmd(5, 9.0), "stranger")  # ahead, from another publisher
+    for t in (3, 4, 5):  # back from the controller's history before the clocks 1..4
+        take(keys.cmd("r1"), cmd(t), "ctl")
+    assert taken == [("clock", 0), ("robot/r1/cmd", 0)] and len(tap.held) == 3
+    for t in (1, 2, 3, 4):
+        take(keys.clock, clock(t))
+    assert [t for ch, t in taken if ch == "robot/r1/cmd"] == [0, 3, 4, 5]
+    assert tap.rejected == 0  # the stranger's command for 5 was replaced by the controller's
+    take(keys.cmd("r1"), cmd(50, 9.0), "stranger")
+    take(keys.clock, clock(49))
+    assert tap.rejected == 1 and tap.drops.counts == {"robot/r1/cmd": 1}  # released, refused
+    take(keys.cmd("r1"), cmd(90), "ctl")
+    tap.refuse_held()  # the run ended at tick 49
+    assert tap.rejected == 2 and not tap.held

@@ -2,6 +2,9 @@
 
 import sys
 
-from fleet.tools.cli import main
+try:
+    from fleet.tools.entry import main
+except KeyboardInterrupt:  # Ctrl-C while the command loads: exit 130, no traceback
+    sys.exit(130)
 
 sys.exit(main())

@@ -47,7 +47,13 @@ from pathlib import Path
 from typing import Any
 
 from fleet.keys import BRIDGE, FOXGLOVE, RECORDER, SIMSERVER, Keys, controller_name
-from fleet.security import ENV_VAR, Credentials, RouterSecurity, TlsFiles, save_credentials, write_private
+from fleet.security import (
+    Credentials,
+    RouterSecurity,
+    TlsFiles,
+    credentials_json,
+    write_private,
+)
 from fleet.tools.access.names import LAUNCHER, ROUTER, common_name, files_of
 
 #: A grant's verb as the zenoh messages (and their direction at the router) it allows.
@@ -61,6 +67,14 @@ VERBS: dict[str, tuple[tuple[str, str], ...]] = {
         ("declare_liveliness_subscriber", "ingress"),
         ("liveliness_query", "ingress"),
         ("liveliness_token", "egress"),
+    ),
+    # a recovering subscription on a key expression K (the recorder's): it watches the publishers'
+    # heartbeats and asks their histories under K/@adv/** (verbatim chunks: ``**`` never matches them)
+    "recover": (
+        ("declare_subscriber", "ingress"),
+        ("put", "egress"),
+        ("query", "ingress"),
+        ("reply", "egress"),
     ),
 }
 
@@ -113,7 +127,23 @@ def grants(
     for name in taps:
         out[name] = own(name, [("subscribe", keys.everything), ("query", keys.map)])
     out[RECORDER].append(("put", recorded))
+    out[RECORDER].append(("recover", keys.everything))
     return out
+
+
+def _history_rules(keys: Keys, put_key: str) -> list[tuple[str, str, str]]:
+    """(message, flow, key expression) that a publisher of ``put_key`` needs for its history and
+    heartbeat (:meth:`fleet.bus.ZenohBus.publish`): declare its history's queryable and put heartbeats
+    under ``put_key/@adv/**``, be sent a recovering subscriber's queries and declarations (made on the
+    whole run's ``@adv`` space) and reply with the kept samples, which carry ``put_key`` itself."""
+    adv, run_adv = f"{put_key}/@adv/**", f"{keys.everything}/@adv/**"
+    return [
+        ("declare_queryable", "ingress", adv),
+        ("put", "ingress", adv),
+        ("reply", "ingress", put_key),
+        ("query", "egress", run_adv),
+        ("declare_subscriber", "egress", run_adv),
+    ]
 
 
 def access_control(
@@ -137,6 +167,11 @@ def access_control(
                 by_message.setdefault((message, flow), []).append(ke)
             if verb == "put":  # to be told of subscribers, or the publisher never matches
                 by_message.setdefault(("declare_subscriber", "egress"), []).append(keys.everything)
+                for message, flow, history_ke in _history_rules(keys, ke):
+                    by_message.setdefault((message, flow), []).append(history_ke)
+            if verb == "recover":  # and the history queries and heartbeats under the key's @adv space
+                for message, flow in VERBS[verb]:
+                    by_message[(message, flow)].append(f"{ke}/@adv/**")
         ids = []
         for (message, flow), kes in sorted(by_message.items()):
             rule_id = f"{name} {message} {flow}"
@@ -165,14 +200,16 @@ def access_control(
 
 
 class RunCredentials:
-    """Fresh credentials for each identity of one run, in a private folder removed by :meth:`close`.
+    """Fresh credentials for each identity of one run, handed to each child alone.
 
-    The folder (0700, under ``$XDG_RUNTIME_DIR`` when there is one, else the temp dir) holds one
-    ``<role>-<id>.json`` per identity and the router's dictionary, each 0600. Passwords are 32 random
-    bytes (URL-safe base64), new every run.
+    Passwords are 32 random bytes (URL-safe base64), new every run. No identity is written to a file:
+    each child gets its own through an inherited pipe (:meth:`fleet.tools.run.children.Child.start`) or, pooled, on its trial line
+    (:meth:`secret`), see :mod:`fleet.security`. The router's usrpwd dictionary is the one file, 0600 in
+    a private folder (0700, under ``$XDG_RUNTIME_DIR`` when there is one, else the temp dir), written
+    before any child starts and deleted as soon as the router has read it (:meth:`forget_dictionary`).
 
     ``certs`` (a folder of :mod:`fleet.tools.access.certs`, checked by the caller): mutual TLS instead; each
-    file names the identity's certificate and key in that folder, and there is no password or dictionary.
+    identity names its certificate and key in that folder, and there is no password or dictionary.
     """
 
     def __init__(
@@ -199,11 +236,6 @@ class RunCredentials:
                 for name in names
             }
             self.router_tls = TlsFiles(certs / "ca.pem", *files_of(certs, ROUTER))
-        self.files: dict[str, Path] = {}
-        for name, c in self.creds.items():
-            path = self.folder / (name.replace("/", "-") + ".json")
-            save_credentials(c, path)
-            self.files[name] = path
         self.dictionary: Path | None = None
         if certs is None:
             self.dictionary = self.folder / "router-users.txt"
@@ -212,9 +244,14 @@ class RunCredentials:
     def of(self, name: str) -> Credentials:
         return self.creds[name]
 
-    def env(self, name: str) -> dict[str, str]:
-        """The environment entry that hands ``name`` its credentials (a path, never the secret)."""
-        return {ENV_VAR: str(self.files[name])}
+    def secret(self, name: str) -> str:
+        """``name``'s identity as JSON, for its trial line or its pipe; never for a file or an argument."""
+        return credentials_json(self.creds[name])
+
+    def forget_dictionary(self) -> None:
+        """The router has read its dictionary: delete it, so no child ever finds the run's passwords."""
+        if self.dictionary is not None:
+            self.dictionary.unlink(missing_ok=True)
 
     def router(self, acl: dict[str, Any] | None) -> RouterSecurity:
         return RouterSecurity(self.dictionary, acl, self.router_tls if self.certs is not None else None)

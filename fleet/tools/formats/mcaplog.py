@@ -49,6 +49,7 @@ class NotMcapError(Exception):
 
 
 SUMMARY_METADATA = "fleet.summary"  # the recorder's RunSummary of what it wrote
+INCOMPLETE_METADATA = "fleet.incomplete"  # channel -> what of it is missing, when the log is not whole
 METRICS_METADATA = "fleet.metrics"  # the recorder's trial rows (fleet.tools.observe.metrics), as JSON
 
 COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}

@@ -20,7 +20,7 @@ from foxglove_schemas_protobuf import Log_pb2
 
 from fleet import wire
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.formats.mcaplog import SUMMARY_METADATA, LogReport, RunSummary, iter_log
+from fleet.tools.formats.mcaplog import INCOMPLETE_METADATA, SUMMARY_METADATA, LogReport, RunSummary, iter_log
 from fleet.tools.observe.views import TOPIC_LOG
 
 
@@ -123,6 +123,12 @@ def format_info(info: LogInfo, *, config: bool = False, max_events: int = 40) ->
             for name, n in sorted(summary.dropped.items())
         )
         lines.append(f"dropped input    {dropped or 'none'}")
+    incomplete = info.metadata.get(INCOMPLETE_METADATA)
+    if incomplete:
+        lines.append(
+            "complete         no: messages lost for good (the run's recorder could not get them back)"
+        )
+        lines.extend(f"  {ch:<{width}}  {gone}" for ch, gone in sorted(incomplete.items()))
     lines.append(f"events           {len(info.events)}")
     for t_ns, text in info.events[:max_events]:
         lines.append(f"  {t_ns / 1e9:7.1f} s  {text}")

@@ -22,7 +22,8 @@ from pathlib import Path
 from typing import IO, TYPE_CHECKING, Protocol
 
 from fleet.keys import BRIDGE, FOXGLOVE, RECORDER, SIMSERVER, controller_name, describe_process
-from fleet.proc import EXIT_NO_SPACE, TrialRequest, python_module
+from fleet.proc import EXIT_INCOMPLETE, EXIT_NO_SPACE, TrialRequest, python_module
+from fleet.security import ENV_VAR, FD_PREFIX, pipe_with
 
 if TYPE_CHECKING:
     from fleet.tools.run.options import RunOptions
@@ -63,16 +64,27 @@ class Child:
         """How the launcher names it to a person: ``controller r1``, ``simserver``."""
         return describe_process(*self.process.split("/"))
 
-    def start(self, env: dict[str, str]) -> None:
+    def start(self, env: dict[str, str], secret: str | None = None) -> None:
+        """Start it; ``secret`` (its identity's JSON) goes over a pipe only this child inherits
+        (:mod:`fleet.security`), named by ``FLEET_ZENOH_CREDENTIALS=fd:<n>``."""
         self.log_file = open(self.log_path, "wb")  # noqa: SIM115 - closed in close()
-        self.proc = subprocess.Popen(
-            self.argv,
-            stdin=subprocess.DEVNULL,
-            stdout=self.log_file,
-            stderr=subprocess.STDOUT,
-            env=env,
-            start_new_session=True,
-        )
+        fds: tuple[int, ...] = ()
+        if secret is not None:
+            fd = pipe_with(secret)
+            env, fds = {**env, ENV_VAR: f"{FD_PREFIX}{fd}"}, (fd,)
+        try:
+            self.proc = subprocess.Popen(
+                self.argv,
+                stdin=subprocess.DEVNULL,
+                stdout=self.log_file,
+                stderr=subprocess.STDOUT,
+                env=env,
+                start_new_session=True,
+                pass_fds=fds,
+            )
+        finally:
+            for fd in fds:
+                os.close(fd)  # the child has its own copy; the launcher keeps none
 
     def poll(self) -> int | None:
         """The exit code once the process has ended, else None; reaps it with its CPU time (``cpu_s``)."""
@@ -108,6 +120,15 @@ class Child:
             self.log_file.close()
             self.log_file = None
 
+    def last_line_after(self, marker: str) -> str:
+        """What follows ``marker`` on the last line of this child's log that has it ('' if none)."""
+        try:
+            text = self.log_path.read_text(errors="replace").splitlines()
+        except OSError:
+            return ""
+        said = [line.split(marker, 1)[1] for line in text if marker in line]
+        return said[-1].strip() if said else ""
+
     def tail(self, lines: int = 12) -> str:
         try:
             text = self.log_path.read_text(errors="replace").splitlines()
@@ -121,6 +142,8 @@ def describe_status(code: int) -> str:
     (``exit status 4 (no space left on device)`` for :data:`fleet.proc.EXIT_NO_SPACE`)."""
     if code == EXIT_NO_SPACE:
         return f"exit status {code} (no space left on device)"
+    if code == EXIT_INCOMPLETE:
+        return f"exit status {code} (the log is incomplete)"
     if code < 0:
         try:
             return f"exit status {code} ({signal.Signals(-code).name})"

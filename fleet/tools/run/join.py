@@ -86,7 +86,7 @@ class Joiner:
                     argv = [*python_module("controller"), *common, "--robot", rid]
                     child = Child(name, argv, folder / f"controller-{rid}.log")
                     self.children.append(child)
-                    child.start({**env, **creds.env(name)})
+                    child.start(env, creds.secret(name))
                 self.say(
                     f"{', '.join(c.name for c in self.children)} started for run {self.run_id} at {self.connect} "
                     f"(logs in {folder})"

@@ -59,7 +59,16 @@ from typing import TYPE_CHECKING, Any
 from fleet.bus import FROM_ENV, AliveEvent, BusError, Inbox, Message, ZenohBus
 from fleet.keys import Keys, controller_name
 from fleet.presence import ClockSequence
-from fleet.proc import EXIT_CONFIG, EXIT_DEGRADED, EXIT_FAILED, EXIT_NO_SPACE, EXIT_OK, child_env
+from fleet.proc import (
+    EXIT_CONFIG,
+    EXIT_DEGRADED,
+    EXIT_FAILED,
+    EXIT_INCOMPLETE,
+    EXIT_NO_SPACE,
+    EXIT_OK,
+    INCOMPLETE_SAID,
+    child_env,
+)
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools.access.names import LAUNCHER, common_name
 from fleet.tools.run.children import (
@@ -221,7 +230,7 @@ class Launcher:
                 bus.subscribe(self.keys.watchdog, self.watchdog_inbox)
                 self.children, self.rrd_path = make_children(self.options, endpoint, self.pool)
                 for c in self.children:
-                    c.start({**env, **credentials.env(c.process)} if credentials else env)
+                    c.start(env, credentials.secret(c.process) if credentials else None)
                     if c.role == "bridge":
                         self.say(f"launcher: viewer: {describe_viewer(c.argv)}")
                         if not self.wait_alive(bus, self.keys.alive_of(c.process), c):
@@ -321,11 +330,18 @@ class Launcher:
                         why = describe_status(status) if status != 0 else "exit status 0 before the run ended"
                         if c.role == "recorder" and status == EXIT_NO_SPACE:
                             why = f"{self.mcap_path}: no space left on device (exit status {status})"
+                        incomplete = c.role == "recorder" and status == EXIT_INCOMPLETE
+                        if incomplete:
+                            what = c.last_line_after(INCOMPLETE_SAID) or f"see {c.log_path}"
+                            why = f"{self.mcap_path} is incomplete: {what}"
                         failures.append(f"{c.name}: {why}")
                         if bar is not None:
                             bar.close()
                             bar = None
-                        self.say(f"launcher: {c.name} died ({why}); stopping the fleet")
+                        if incomplete:
+                            self.say(f"launcher: {why}")
+                        else:
+                            self.say(f"launcher: {c.name} died ({why}); stopping the fleet")
                         tail = c.tail()
                         if tail:
                             self.say(f"  last lines of {c.log_path}:\n{tail}")

@@ -88,7 +88,9 @@ class PooledChild(Child):
     def running(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
 
-    def start(self, env: dict[str, str]) -> None:
+    def start(self, env: dict[str, str], secret: str | None = None) -> None:
+        """Run the assigned trial (starting the process first if it is not running); ``secret``, the
+        trial's identity, rides on the trial line over the stdin pipe."""
         assert self.request is not None, "assign a trial first"
         if self.doomed:  # told to stop in the last trial: it ends after answering; never hand it another
             self.retire()
@@ -96,10 +98,9 @@ class PooledChild(Child):
             self._spawn({k: v for k, v in env.items() if k != ENV_VAR})
         self.cpu_base_s = 0.0  # so that cpu_now_s() reads the process's whole CPU, the new trial's base
         self.cpu_base_s = self.cpu_now_s() or 0.0
-        own = {ENV_VAR: env[ENV_VAR]} if ENV_VAR in env else {}
         assert self.proc is not None and self.proc.stdin is not None
         try:
-            self.proc.stdin.write(replace(self.request, env=own).to_line().encode())
+            self.proc.stdin.write(replace(self.request, env={}, credentials=secret).to_line().encode())
             self.proc.stdin.flush()
         except (BrokenPipeError, ValueError):
             pass  # it died: poll() reports its exit status

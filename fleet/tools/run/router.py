@@ -101,4 +101,5 @@ def _started(
     except BaseException:
         credentials.close()
         raise
+    credentials.forget_dictionary()  # read by zenoh as the router opened; no child ever sees it
     return RunRouter(router, router.endpoint, credentials, security)

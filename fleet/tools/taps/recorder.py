@@ -17,8 +17,9 @@ Foxglove's well-known schemas, so Foxglove and ``rerun RUN.mcap`` show the run w
 transforms, scans, particle clouds, bodies and the event log (including a process whose token went
 away before the run ended). A replay re-publishes the wire channels only.
 
-Progress: every ``PROGRESS_EVERY`` ticks (and at most every ``PROGRESS_REPEAT_S`` again while messages
-arrive) it publishes on ``fleet/<run>/recorded`` a ``Progress`` with the newest tick it holds on every
+Progress: every ``PROGRESS_EVERY`` ticks, whenever it has caught up with its inbox and holds a newer
+complete tick (so the simulator's wait for the last tick before its final clock ends at once), and at
+most every ``PROGRESS_REPEAT_S`` again while messages arrive, it publishes on ``fleet/<run>/recorded`` a ``Progress`` with the newest tick it holds on every
 wire channel; the simulator in lockstep keeps within ``simserver.node.RECORDER_WINDOW`` ticks of it.
 
 Memory: what the recorder holds does not grow with the run but for one thing the format needs, the
@@ -26,6 +27,14 @@ MCAP writer's chunk index (kept until the file's summary section is written at t
 a chunk, one chunk a ``logging.chunk_s`` of sim time, so 2.7 MB over a 15,000-tick run at the default
 (measured with tracemalloc on ``McapLog`` alone: 1.3 MB in ChunkIndex records, 0.8 MB in their message
 index offsets).
+
+Nothing lost unsaid: the recorder's subscription recovers (:meth:`fleet.bus.Bus.subscribe_recovering`).
+A recorder paused past its link lease, or cut off by a dropped link, gets back on reconnecting every
+message it missed from the publishers' histories, in each publisher's order, while the lockstep
+simulator waits within its window; the log is then the same as an undisturbed one. What a history no
+longer held (in realtime mode a long enough pause outruns it) is a hole: the recorder names each channel
+and its missing ticks in the file (``fleet.incomplete`` metadata, which ``fleet info`` shows), says so on
+its log and exits :data:`fleet.proc.EXIT_INCOMPLETE`, and the launcher's run fails naming them.
 
 The run ends for the recorder when the simulator's final ``clock`` has arrived and every wire channel
 holds its message of the last tick (or, if one never comes, after a drain timeout of
@@ -46,13 +55,15 @@ from pathlib import Path
 from google.protobuf.message import Message as ProtoMessage
 
 from fleet import wire
-from fleet.bus import Bus, Message, ZenohBus
+from fleet.bus import Bus, Message, Missed, ZenohBus
 from fleet.config import ConfigError, FleetConfig, dump_resolved, load_config
 from fleet.keys import RECORDER, SENDER_ROLES, Keys, describe_process
 from fleet.maps import planning_grid
 from fleet.proc import (
     EXIT_CONFIG,
+    EXIT_INCOMPLETE,
     EXIT_NO_SPACE,
+    INCOMPLETE_SAID,
     NO_SPACE_ERRNOS,
     StopFlag,
     TrialRequest,
@@ -62,7 +73,13 @@ from fleet.proc import (
     setup_logging,
 )
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.formats.mcaplog import METRICS_METADATA, SUMMARY_METADATA, McapLog, SummaryBuilder
+from fleet.tools.formats.mcaplog import (
+    INCOMPLETE_METADATA,
+    METRICS_METADATA,
+    SUMMARY_METADATA,
+    McapLog,
+    SummaryBuilder,
+)
 from fleet.tools.observe.metrics import TrialMetrics
 from fleet.tools.observe.views import ViewBuilder, ViewParams, ViewRecord
 from fleet.tools.taps.tap import DRAIN_TIMEOUT_S, TapProcess
@@ -73,6 +90,8 @@ PROGRESS_REPEAT_S = 1.0  # a report lost to a dropped link is said again this lo
 
 class Recorder(TapProcess):
     """Every wire message into an :class:`~fleet.tools.formats.mcaplog.McapLog`, with the view channels beside them."""
+
+    recovering = True
 
     def __init__(
         self,
@@ -108,6 +127,11 @@ class Recorder(TapProcess):
         self.stats_malformed = 0
         self.progress_sent = -1  # the newest complete tick reported on ``recorded``
         self.progress_at = 0.0  # monotonic time of that report
+        self.channel_of: dict[str, str] = {}  # publisher (Message.source) -> its channel
+        self.last_of: dict[str, tuple[int, int]] = {}  # publisher -> (sequence number, tick) of its newest
+        self.holes: dict[str, list[tuple[int, int]]] = {}  # channel -> ticks (first, last) lost for good
+        self.incomplete: dict[str, str] = {}  # channel -> what is missing (set by finish)
+        self.taking: Message | None = None  # the message being taken (its publisher and sequence number)
 
     def complete_tick(self) -> int:
         """The newest tick every wire channel holds (-1 if none); a lost robot's channels are left out."""
@@ -121,6 +145,7 @@ class Recorder(TapProcess):
         if sender is not None:
             self.take_stats(sender, msg)
             return
+        self.taking = msg
         super().take(msg)
         tick = (
             self.tap.tick_of.get(self.keys.relative(msg.key), -1)
@@ -128,14 +153,40 @@ class Recorder(TapProcess):
             else -1
         )
         now = time.monotonic()
-        if tick < self.progress_sent + PROGRESS_EVERY and now - self.progress_at < PROGRESS_REPEAT_S:
+        caught_up = self.inbox.empty()
+        if (
+            tick < self.progress_sent + PROGRESS_EVERY
+            and now - self.progress_at < PROGRESS_REPEAT_S
+            and not (caught_up and tick > self.progress_sent)
+        ):
             return  # cheap test first: nothing new enough to report
         done = self.complete_tick()
-        if done >= self.progress_sent + PROGRESS_EVERY or (
-            done >= 0 and now - self.progress_at >= PROGRESS_REPEAT_S
+        if (
+            done >= self.progress_sent + PROGRESS_EVERY
+            or (done >= 0 and now - self.progress_at >= PROGRESS_REPEAT_S)
+            or (caught_up and done > self.progress_sent)
         ):
             self.progress_sent, self.progress_at = done, now
             self.bus.publish(self.keys.recorded, pb.Progress(tick=done).SerializeToString())
+
+    def note_sequence(self, msg: Message, rel: str, tick: int) -> None:
+        """Where a publisher's sequence skips, the samples between were lost for good (a recovering
+        subscription delivers everything else in order): the ticks between its two messages written are
+        a hole in its channel."""
+        self.channel_of.setdefault(msg.source, rel)
+        last = self.last_of.get(msg.source)
+        if last is not None and msg.sn > last[0] + 1 and tick > last[1] + 1:
+            self.holes.setdefault(rel, []).append((last[1] + 1, tick - 1))
+        self.last_of[msg.source] = (msg.sn, tick)
+
+    def on_missed(self, missed: Missed) -> None:
+        super().on_missed(missed)
+        channel = self.channel_of.get(missed.source, f"publisher {missed.source}")
+        self.log.error(
+            "%s: %d messages lost for good (the publisher's history no longer held them)",
+            channel,
+            missed.count,
+        )
 
     def take_stats(self, sender: str, msg: Message) -> None:
         """A process's count of what it dropped, said at its end; a malformed one is counted and dropped."""
@@ -160,6 +211,9 @@ class Recorder(TapProcess):
 
     def on_message(self, rel: str, decoded: ProtoMessage, payload: bytes) -> None:
         stamp_ns = int(decoded.stamp_ns)  # type: ignore[attr-defined]
+        msg = self.taking
+        if msg is not None and msg.source and not (isinstance(decoded, pb.Clock) and decoded.final):
+            self.note_sequence(msg, rel, int(decoded.tick))  # type: ignore[attr-defined]
         self.mcap.write(rel, type(decoded), payload, stamp_ns)
         self.summary.add(rel, payload, stamp_ns, decoded)
         self.metrics.take(rel, decoded)
@@ -185,7 +239,34 @@ class Recorder(TapProcess):
         senders = (n for n in self.tap.presence.names if n.split("/", 1)[0] in SENDER_ROLES)
         return all(n in self.stats for n in senders)
 
+    def missing(self) -> dict[str, str]:
+        """Each channel with messages lost for good -> which: the ticks of its holes, and the count zenoh
+        reported (a loss at a channel's very end shows as a count with no hole after it)."""
+        lost: dict[str, int] = {}
+        for source, count in self.missed.items():
+            channel = self.channel_of.get(source, f"publisher {source}")
+            lost[channel] = lost.get(channel, 0) + count
+        for channel, holes in self.holes.items():
+            lost.setdefault(channel, sum(b - a + 1 for a, b in holes))
+        out = {}
+        for channel, count in sorted(lost.items()):
+            holes = self.holes.get(channel, [])
+            ticks = ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in holes)
+            out[channel] = f"{count} messages" + (f", ticks {ticks}" if ticks else " at its end")
+        return out
+
+    def run(self) -> int:
+        code = super().run()
+        if self.incomplete:
+            what = "; ".join(f"{ch} {gone}" for ch, gone in self.incomplete.items())
+            self.log.error("%s%s", INCOMPLETE_SAID, what)
+            return EXIT_INCOMPLETE
+        return code
+
     def finish(self) -> None:
+        self.incomplete = self.missing()
+        if self.incomplete:
+            self.mcap.metadata(INCOMPLETE_METADATA, self.incomplete)
         self.write_views(self.views.finish())
         summary = self.summary.summary()
         summary.dropped = {

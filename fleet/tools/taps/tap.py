@@ -26,7 +26,7 @@ from typing import Any
 from google.protobuf.message import Message as ProtoMessage
 
 from fleet import wire
-from fleet.bus import AliveEvent, Bus, Inbox, Message, query_patiently
+from fleet.bus import AliveEvent, Bus, Inbox, Message, Missed, query_patiently
 from fleet.keys import SENDER_ROLES, SIMSERVER, Keys
 from fleet.presence import ClockSequence, Presence
 from fleet.proc import EXIT_OK, DropLog, StopFlag
@@ -35,6 +35,7 @@ from fleet.proto import fleet_pb2 as pb
 DRAIN_TIMEOUT_S = 10.0  # after the final clock, how long a tap waits for the last messages at most
 LINGER_S = 5.0  # a viewer tap: after the last sender left, how long the bus must stay quiet before it ends
 MAP_GIVE_UP_S = 60.0  # how long a tap asks for the map (the recorder gives sim.stall_abort_s)
+HOLD_MAX = 4096  # commands ahead of the clock a tap holds until the clock catches up (see RunTap.decode)
 CHANNELS_KNOWN = 4096  # keys a tap remembers what they are; past that (keys made up by a stranger) it works them out each time
 
 
@@ -100,6 +101,8 @@ class RunTap:
         self.resent = 0  # repeats of a channel's newest message (re-sends after a dropped link)
         self.lost: set[str] = set()  # robots out of the run, from the clocks (Clock.lost)
         self.drops = DropLog(log)
+        self.held: dict[tuple[str, int], Message] = {}  # (channel, tick) -> a command ahead of the clock
+        self.sender_of: dict[str, str] = {}  # channel -> the publisher its commands are taken from
         self._channels: dict[str, _Channel] = {}  # key -> what it is (_channel)
 
     @property
@@ -155,11 +158,18 @@ class RunTap:
             self.lost.update(decoded.lost)  # the simulator announcing a loss in the middle of a tick
             self.resent += 1
             return None
+        if self._ahead_of_clock(decoded):
+            where = (rel, int(decoded.tick))  # type: ignore[attr-defined]
+            if len(self.held) < HOLD_MAX or where in self.held:
+                self.held[where] = msg
+                return None
         why = self._unbelievable(rel, decoded, info.robot)
         if why:
             self.rejected += 1
             self.drops.dropped(rel, why)
             return None
+        if isinstance(decoded, pb.Command):
+            self.sender_of.setdefault(rel, msg.source)
         self.count += 1
         self.last_payload[rel] = (*self.last_payload.get(rel, ())[-1:], msg.payload)
         if not isinstance(decoded, pb.Clock) or not decoded.final:
@@ -167,6 +177,44 @@ class RunTap:
         if isinstance(decoded, pb.Clock):
             self.lost.update(decoded.lost)
         return rel, decoded
+
+    def _ahead_of_clock(self, decoded: ProtoMessage) -> bool:
+        """A finite command for a tick past the newest clock this tap holds (+1, which a genuine command
+        can outrun). It is held, not refused: a tap whose link dropped gets each publisher's missed
+        samples back in that publisher's order, but not in order across publishers, so a controller's
+        commands can come back before the clocks they answer. Held commands are released when the clock
+        reaches them (:meth:`release`); a later command for the same channel and tick replaces a held
+        one, as the simulator keeps the last it got for its tick; what the clock never reaches is refused
+        at the end (:meth:`refuse_held`). A held command from another publisher than the one the
+        channel's commands came from (an insider writing ahead on a robot's key, which the simulator
+        drops for a tick it is not on) is refused when released."""
+        if not isinstance(decoded, pb.Command) or not _finite(decoded.linear_mps, decoded.angular_radps):
+            return False
+        sim_tick = -1 if self.clock.last_seen is None else self.clock.last_seen
+        return int(decoded.tick) > sim_tick + 1
+
+    def release(self) -> list[Message]:
+        """The held commands the clock has now reached, in tick order (those of a stranger refused)."""
+        sim_tick = -1 if self.clock.last_seen is None else self.clock.last_seen
+        out = []
+        for tick, rel in sorted((tick, rel) for rel, tick in self.held if tick <= sim_tick + 1):
+            msg = self.held.pop((rel, tick))
+            if msg.source and self.sender_of.get(rel, msg.source) != msg.source:
+                self.rejected += 1
+                self.drops.dropped(
+                    rel, f"a command for tick {tick} from another publisher, sent ahead of its tick"
+                )
+                continue
+            out.append(msg)
+        return out
+
+    def refuse_held(self) -> None:
+        """At the end: the held commands the clock never reached are refused, counted and logged."""
+        sim_tick = -1 if self.clock.last_seen is None else self.clock.last_seen
+        for rel, tick in sorted(self.held, key=lambda k: k[1]):
+            self.rejected += 1
+            self.drops.dropped(rel, f"a command for tick {tick} while the simulator is at tick {sim_tick}")
+        self.held.clear()
 
     def _unbelievable(self, rel: str, decoded: ProtoMessage, robot: str | None) -> str:
         """Why ``decoded`` on channel ``rel`` (of ``robot``, if a robot's) cannot be the run's own
@@ -225,6 +273,7 @@ class TapProcess:
         self.map_give_up_s = map_give_up_s
         self.inbox = Inbox()
         self.tap = RunTap(keys, log)
+        self.missed: dict[str, int] = {}  # publisher -> samples lost for good (recovering taps only)
         self.map_fetched = False
         self.last_item_s = time.monotonic()
 
@@ -256,12 +305,25 @@ class TapProcess:
     def report(self) -> None:
         """Called after a normal end: say what was done."""
 
+    def on_missed(self, missed: Missed) -> None:
+        """A publisher's samples lost for good (a recovering tap only): counted and logged."""
+        self.missed[missed.source] = self.missed.get(missed.source, 0) + missed.count
+        self.log.error("%d messages of publisher %s are lost for good", missed.count, missed.source)
+
     # --- the loop ----------------------------------------------------------------------------------
+
+    #: Subscribe with recovery (:meth:`fleet.bus.Bus.subscribe_recovering`): what a dropped link lost
+    #: is fetched again from the publishers' histories. The recorder does; a viewer need not.
+    recovering = False
 
     def take(self, msg: Message) -> None:
         taken = self.tap.decode(msg)
-        if taken is not None:
-            self.on_message(taken[0], taken[1], msg.payload)
+        if taken is None:
+            return
+        self.on_message(taken[0], taken[1], msg.payload)
+        if isinstance(taken[1], pb.Clock) and self.tap.held:
+            for held in self.tap.release():
+                self.take(held)
 
     def note_alive(self, ev: AliveEvent) -> None:
         change = self.tap.presence.update(ev)
@@ -305,8 +367,9 @@ class TapProcess:
         return [self.keys.everything]
 
     def run(self) -> int:
+        subscribe = self.bus.subscribe_recovering if self.recovering else self.bus.subscribe
         for key_expr in self.subscriptions():
-            self.bus.subscribe(key_expr, self.inbox)
+            subscribe(key_expr, self.inbox)
         self.bus.watch_alive(self.keys.alive_all(), self.inbox)
         self.bus.declare_alive(self.keys.alive_of(self.name))
         drain_deadline: float | None = None
@@ -318,6 +381,8 @@ class TapProcess:
                     self.take(item)
                 elif isinstance(item, AliveEvent):
                     self.note_alive(item)
+                elif isinstance(item, Missed):
+                    self.on_missed(item)
                 if self.tap.final_seen:
                     drain_deadline = drain_deadline or time.monotonic() + self.drain_timeout_s
                     if self.done(time.monotonic(), drain_deadline):
@@ -325,6 +390,9 @@ class TapProcess:
             for item in self.inbox.drain():
                 if isinstance(item, Message):
                     self.take(item)
+                elif isinstance(item, Missed):
+                    self.on_missed(item)
+            self.tap.refuse_held()
         finally:
             self.finish()
         self.report()
