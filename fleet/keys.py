@@ -18,7 +18,7 @@ import re
 from dataclasses import dataclass
 
 _CHUNK = re.compile(r"^[A-Za-z0-9_.-]+$")
-ROLES = ("simserver", "controller", "recorder", "launcher", "bridge", "foxglove", "replay")
+ROLES = ("simserver", "controller", "recorder", "launcher", "bridge", "foxglove", "replay", "ros")
 
 
 def process_name(role: str, ident: str) -> str:
@@ -48,8 +48,9 @@ SIMSERVER = process_name("simserver", "sim")  # the one simulator of a run
 RECORDER = process_name("recorder", "rec")  # the one recorder of a run
 BRIDGE = process_name("bridge", "viewer")  # the live rerun bridge, when there is one
 FOXGLOVE = process_name("foxglove", "live")  # the live Foxglove tap, when there is one
+ROS_MIRROR = process_name("ros", "mirror")  # the ROS 2 mirror tap (fleet run --ros), when there is one
 SENDER_ROLES = ("simserver", "controller")  # the processes whose messages make up the run
-TAP_ROLES = ("recorder", "bridge", "foxglove")  # the processes that listen to the whole run
+TAP_ROLES = ("recorder", "bridge", "foxglove", "ros")  # the processes that listen to the whole run
 
 
 def valid_chunk(name: str) -> bool:

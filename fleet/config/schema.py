@@ -16,6 +16,7 @@ Sections (the keys of :class:`FleetConfig`):
 - ``security``: the router's access control.
 - ``logging``: where the MCAP goes.
 - ``faults``: processes stopped or killed, shares lost, late or out of range (paper section 6.3).
+- ``ros``: the ROS 2 topics of a world served over ROS 2 (``sim.world: ros``, docs/ros2.md).
 
 The processes read some sections whole: ``controller.params.BrainParams`` is a ``ControllerConfig``
 with the brain's own figures added, ``simserver.params`` does the same for the body, the sensors and
@@ -183,7 +184,48 @@ class SimConfig:
         help="a controller process that dies: stop the run (exit 1), or lose that robot and let the team go "
         "on (paper 6.3): its body holds still, teammates stop waiting for it, the run exits 3",
     )
+    world: str = setting(
+        "sim",
+        choices=("sim", "ros"),
+        help="sim: the project's simulator; ros: a world served over ROS 2 (fleet ros-sim, or real robots), "
+        "reached through the gateway with the topics of the ros section; needs sim.mode: realtime",
+    )
     body: BodyConfig = setting(factory=BodyConfig)
+
+
+@dataclass(frozen=True, kw_only=True)
+class RosConfig:
+    """The ROS 2 topics of ``sim.world: ros`` (docs/ros2.md): templates where ``{id}`` is the robot id."""
+
+    odom_topic: str = setting("/{id}/odom", help="nav_msgs/Odometry in, per robot ({id}: its id)")
+    scan_topic: str = setting("/{id}/scan", help="sensor_msgs/LaserScan in, per robot")
+    fiducials_topic: str = setting(
+        "/{id}/fiducials", help="visualization_msgs/MarkerArray of target detections in, per robot"
+    )
+    cmd_vel_topic: str = setting("/{id}/cmd_vel", help="geometry_msgs/Twist out, per robot")
+    target_topic: str = setting(
+        "/target/pose",
+        help="geometry_msgs/PoseStamped of the target's true pose, if the world publishes one (a simulated "
+        "world does; a real one may not): the run's truth, never read by a controller",
+    )
+    wait_s: float = setting(
+        30.0,
+        lo=0.1,
+        hi=3600.0,
+        help="how long (wall seconds) the gateway waits for every robot's odometry and scan to appear "
+        "before the run starts; a robot still missing is named and the run exits 2",
+    )
+    stale_s: float = setting(
+        0.5,
+        lo=0.01,
+        hi=3600.0,
+        help="a robot whose newest odometry or scan is older than this (wall seconds) is late: its frame is "
+        "not sent, the lateness counted and reported, and the robot stopped (zero cmd_vel) until it is back",
+    )
+
+    def topic(self, template: str, robot_id: str) -> str:
+        """A per-robot topic: ``ros.topic(ros.odom_topic, "r1") == "/r1/odom"``."""
+        return template.replace("{id}", robot_id)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -386,6 +428,7 @@ class FleetConfig:
     security: SecurityConfig = setting(factory=SecurityConfig)
     logging: LoggingConfig = setting(factory=LoggingConfig)
     faults: FaultsConfig = setting(factory=FaultsConfig)
+    ros: RosConfig = setting(factory=RosConfig)
     source: str = field(default="", metadata={"internal": True})
     overrides: tuple[str, ...] = field(default=(), metadata={"internal": True})
     roster: tuple[RobotConfig, ...] = field(default=(), metadata={"internal": True})  # every robot listed

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import re
 import types
 import typing
 from collections.abc import Mapping
@@ -21,6 +22,8 @@ from fleet.config.errors import ConfigError
 from fleet.config.schema import FleetConfig, join_path, settings_of, type_hints
 from fleet.keys import valid_chunk
 
+# a ROS 2 topic name: tokens of letters, digits and '_' (not starting with a digit) joined by '/'
+_ROS_TOPIC = re.compile(r"^/?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$")
 _TYPE_NAMES = {int: "an integer", float: "a number", str: "a string", bool: "true or false"}
 
 
@@ -191,6 +194,30 @@ def parse_config(data: Any, source: str | Path) -> FleetConfig:
             f"{cfg.controller.force_subset} exceeds particles ({cfg.controller.particles})",
             "use a subset no larger than controller.particles",
         )
+    if cfg.sim.world == "ros" and cfg.sim.mode != "realtime":
+        v.fail(
+            "sim.world",
+            "a world served over ROS 2 ticks on the wall clock",
+            "set sim.mode: realtime with sim.world: ros",
+        )
+    topics: dict[str, str] = {}
+    for name in ("odom_topic", "scan_topic", "fiducials_topic", "cmd_vel_topic", "target_topic"):
+        template = getattr(cfg.ros, name)
+        for robot in cfg.robots if name != "target_topic" else cfg.robots[:1]:
+            topic = cfg.ros.topic(template, robot.id)
+            if not _ROS_TOPIC.match(topic):
+                v.fail(
+                    f"ros.{name}",
+                    f"{template!r} gives {topic!r}, not a ROS 2 topic name",
+                    "write /<name>/<name> with letters, digits and '_' (and {id} for the robot's id)",
+                )
+            if topic in topics:
+                v.fail(
+                    f"ros.{name}",
+                    f"{topic!r} is also {topics[topic]}'s topic",
+                    "give every robot and input its own topic (use {id})",
+                )
+            topics[topic] = name
     if cfg.sensors.fiducial.range_max_id_m > cfg.sensors.fiducial.range_max_m:
         v.fail(
             "sensors.fiducial.range_max_id_m",

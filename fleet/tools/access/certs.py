@@ -109,7 +109,9 @@ def certs_command(
         )
         return EXIT_CONFIG
     try:
-        files = make_certs(folder, identities(ids, bridge=viewer, foxglove=viewer), hosts)  # the viewing taps
+        files = make_certs(
+            folder, identities(ids, bridge=viewer, foxglove=viewer, ros=viewer), hosts
+        )  # the viewing taps
     except CertsError as exc:
         print(exc, file=sys.stderr)
         return EXIT_CONFIG

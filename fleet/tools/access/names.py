@@ -11,17 +11,25 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from fleet.keys import BRIDGE, FOXGLOVE, RECORDER, SIMSERVER, controller_name, process_name
+from fleet.keys import BRIDGE, FOXGLOVE, RECORDER, ROS_MIRROR, SIMSERVER, controller_name, process_name
 
 LAUNCHER = process_name("launcher", "main")
 ROUTER = "router"
 
 
-def identities(robot_ids: Sequence[str], *, bridge: bool, foxglove: bool = False) -> list[str]:
-    """The process names of a run: the launcher, the simulator, one controller per robot, the recorder,
-    (with a viewer) the bridge and (with ``--foxglove``) the Foxglove tap."""
+def identities(
+    robot_ids: Sequence[str], *, bridge: bool, foxglove: bool = False, ros: bool = False
+) -> list[str]:
+    """The process names of a run: the launcher, the simulator (or the ROS 2 gateway in its place, under
+    its name), one controller per robot, the recorder, (with a viewer) the bridge, (with ``--foxglove``)
+    the Foxglove tap and (with ``--ros``) the ROS 2 mirror."""
     out = [LAUNCHER, SIMSERVER, *(controller_name(r) for r in robot_ids), RECORDER]
-    return [*out, *([BRIDGE] if bridge else []), *([FOXGLOVE] if foxglove else [])]
+    return [
+        *out,
+        *([BRIDGE] if bridge else []),
+        *([FOXGLOVE] if foxglove else []),
+        *([ROS_MIRROR] if ros else []),
+    ]
 
 
 def common_name(process: str) -> str:

@@ -10,7 +10,7 @@ to, serves, queries, declares liveliness tokens on and watches, every key built 
 - ``controller/<id>`` puts its own ``robot/<id>/cmd|share|cloud`` and ``stats/controller/<id>``, declares its own token, reads its own
   ``sense``, the ``clock``, its teammates' ``share`` and queries ``map``; never ``truth``, never another
   robot's ``sense`` or ``cmd``;
-- the recorder, the viewer bridge and the Foxglove tap read the whole run (``fleet/<run>/**``) and
+- the recorder, the viewer bridge, the Foxglove tap and the ROS 2 mirror read the whole run (``fleet/<run>/**``) and
   query ``map``; the recorder puts ``recorded``;
 - the launcher reads ``clock`` and ``watchdog`` and puts ``lost`` (read by the simulator);
 - everyone declares its own liveliness token and watches the run's tokens.
@@ -46,7 +46,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from fleet.keys import BRIDGE, FOXGLOVE, RECORDER, SIMSERVER, Keys, controller_name
+from fleet.keys import BRIDGE, FOXGLOVE, RECORDER, ROS_MIRROR, SIMSERVER, Keys, controller_name
 from fleet.security import ENV_VAR, Credentials, RouterSecurity, TlsFiles, save_credentials, write_private
 from fleet.tools.access.names import LAUNCHER, ROUTER, common_name, files_of
 
@@ -68,7 +68,7 @@ Grant = tuple[str, str]  # (verb, key expression)
 
 
 def grants(
-    keys: Keys, robot_ids: Sequence[str], *, bridge: bool = True, foxglove: bool = False
+    keys: Keys, robot_ids: Sequence[str], *, bridge: bool = True, foxglove: bool = False, ros: bool = False
 ) -> dict[str, list[Grant]]:
     """What each identity of the run may do (see the module docstring)."""
     watchdog, recorded = keys.watchdog, keys.recorded
@@ -109,7 +109,12 @@ def grants(
                 ("query", keys.map),
             ],
         )
-    taps = [RECORDER, *([BRIDGE] if bridge else []), *([FOXGLOVE] if foxglove else [])]
+    taps = [
+        RECORDER,
+        *([BRIDGE] if bridge else []),
+        *([FOXGLOVE] if foxglove else []),
+        *([ROS_MIRROR] if ros else []),
+    ]
     for name in taps:
         out[name] = own(name, [("subscribe", keys.everything), ("query", keys.map)])
     out[RECORDER].append(("put", recorded))
@@ -122,6 +127,7 @@ def access_control(
     *,
     bridge: bool = True,
     foxglove: bool = False,
+    ros: bool = False,
     by_certificate: bool = False,
 ) -> dict[str, Any]:
     """The router's ``access_control`` section for a run: default deny, one subject per identity (its
@@ -130,7 +136,7 @@ def access_control(
     rules: list[dict[str, Any]] = []
     subjects: list[dict[str, Any]] = []
     policies: list[dict[str, Any]] = []
-    for name, allowed in grants(keys, robot_ids, bridge=bridge, foxglove=foxglove).items():
+    for name, allowed in grants(keys, robot_ids, bridge=bridge, foxglove=foxglove, ros=ros).items():
         by_message: dict[tuple[str, str], list[str]] = {}
         for verb, ke in allowed:
             for message, flow in VERBS[verb]:

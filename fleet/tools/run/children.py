@@ -2,7 +2,8 @@
 
 :func:`make_children` lists a run's processes from its :class:`~fleet.tools.run.options.RunOptions`:
 the recorder first (so it misses no message), one controller per local robot, then the simulator, and
-with a viewer the rerun bridge before them all (and with ``--foxglove`` the Foxglove tap before that). Each child runs in its own session (process group), so a
+with a viewer the rerun bridge before them all (and with ``--foxglove`` the Foxglove tap before that, with
+``--ros`` the ROS 2 mirror before that; with ``sim.world: ros`` the ROS 2 gateway in the simulator's place). Each child runs in its own session (process group), so a
 Ctrl-C reaches the launcher alone, and its stdout and stderr go to ``logs/<run_id>/<role>-<id>.log``.
 A pooled run (:mod:`fleet.tools.run.pool`) takes its children from the pool instead, the same commands
 with ``--pool``.
@@ -21,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Protocol
 
-from fleet.keys import BRIDGE, FOXGLOVE, RECORDER, SIMSERVER, controller_name, describe_process
+from fleet.keys import BRIDGE, FOXGLOVE, RECORDER, ROS_MIRROR, SIMSERVER, controller_name, describe_process
 from fleet.proc import EXIT_NO_SPACE, TrialRequest, python_module
 
 if TYPE_CHECKING:
@@ -164,7 +165,9 @@ def make_children(
                 None,
             )
         )
-    specs.append((SIMSERVER, python_module("simserver", py), proc_dir / "simserver.log", None))
+    # sim.world: ros: the ROS 2 gateway takes the simulator's place on the bus, under its name and identity
+    world = "fleet.tools.ros.gateway" if options.cfg.sim.world == "ros" else "simserver"
+    specs.append((SIMSERVER, python_module(world, py), proc_dir / "simserver.log", None))
     if pool is not None:
         return [
             pool.child(
@@ -188,6 +191,9 @@ def make_children(
     if options.foxglove is not None:
         tap = [*python_module("fleet.tools.taps.foxglove_tap", py), *common, "--port", str(options.foxglove)]
         kids.insert(0, Child(FOXGLOVE, tap, proc_dir / "foxglove.log"))
+    if options.ros:
+        mirror = [*python_module("fleet.tools.ros.mirror", py), *common]
+        kids.insert(0, Child(ROS_MIRROR, mirror, proc_dir / "ros-mirror.log"))
     return kids, rrd_path
 
 

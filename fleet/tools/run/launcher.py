@@ -33,7 +33,8 @@ With ``--viewer`` the rerun bridge (:mod:`fleet.tools.taps.bridge`) is one more 
 for (its liveliness token follows its subscription) so it misses no tick: it spawns a viewer when there
 is a display ($DISPLAY or $WAYLAND_DISPLAY), else streams to ``--viewer-url`` if given, else saves
 ``logs/<run_id>.rrd``. ``--foxglove [PORT]`` adds the Foxglove tap (:mod:`fleet.tools.taps.foxglove_tap`)
-the same way, its WebSocket server listening before its token is up.
+the same way, its WebSocket server listening before its token is up, and ``--ros`` the ROS 2 mirror
+(:mod:`fleet.tools.ros.mirror`), its publishers up before its token.
 
 Several machines (``--listen tls/ADDR:PORT --certs DIR --remote-robots r3,r4``): the router listens on
 that endpoint alone, with mutual TLS (every process, this machine's children too, presents the
@@ -121,8 +122,12 @@ class Launcher:
         self.bus: ZenohBus | None = None
         self.parent_pid = os.getppid()  # a launcher whose parent is gone (fleet experiment killed) stops
         self.pool = pool  # a reusable fleet's processes (fleet.tools.run.pool): this run is one of its trials
-        if pool is not None and (options.viewer or options.remote_robots or options.connect is not None):
-            raise ValueError("a pooled trial runs on its own router, with no viewer and no remote robots")
+        if pool is not None and (
+            options.viewer or options.remote_robots or options.connect is not None or options.ros
+        ):
+            raise ValueError(
+                "a pooled trial runs on its own router, with no viewer, no ROS 2 and no remote robots"
+            )
 
     @property
     def security(self) -> str:
@@ -234,6 +239,10 @@ class Launcher:
                         )
                         if not self.wait_alive(bus, self.keys.alive_of(c.process), c):
                             self.say("launcher: the Foxglove tap did not come up; the run goes on without it")
+                    elif c.role == "ros":  # up once its ROS 2 publishers and its subscriptions are in
+                        self.say("launcher: ros: mirroring the run into ROS 2 (docs/ros2.md)")
+                        if not self.wait_alive(bus, self.keys.alive_of(c.process), c):
+                            self.say("launcher: the ROS 2 mirror did not come up; the run goes on without it")
                 missing = self.wait_joiners(bus, endpoint)
                 if missing:
                     code, failures = EXIT_FAILED, [f"{person(m)}: did not join" for m in missing]

@@ -47,7 +47,7 @@ class RunOptions:
     ``config_path`` is the file every process of the run reads (with ``--set`` a resolved copy of the
     user's file). ``certs`` is the certificates folder, resolved and checked; ``viewer`` is true when
     the rerun bridge runs (``--viewer`` or ``--viewer-url``); ``foxglove`` the port the Foxglove tap
-    serves on (``--foxglove [PORT]``; None: no tap)."""
+    serves on (``--foxglove [PORT]``; None: no tap); ``ros`` whether the ROS 2 mirror runs (``--ros``)."""
 
     cfg: FleetConfig
     config_path: Path
@@ -57,6 +57,7 @@ class RunOptions:
     viewer: bool = False
     viewer_url: str | None = None
     foxglove: int | None = None
+    ros: bool = False
     zenoh_config: str | None = None
     listen: str | None = None
     certs: Path | None = None
@@ -92,8 +93,10 @@ class RunOptions:
         if ns.foxglove is not None and not 0 < ns.foxglove < 65536:
             raise OptionsError(f"--foxglove {ns.foxglove}: give a port, 0 < PORT < 65536 (default 8765)")
         remote, certs = check_network(
-            cfg, ns.connect, ns.listen, ns.certs, ns.remote_robots, viewer, ns.foxglove is not None
+            cfg, ns.connect, ns.listen, ns.certs, ns.remote_robots, viewer, ns.foxglove is not None, ns.ros
         )
+        if ns.ros or cfg.sim.world == "ros":
+            check_ros()
         return cls(
             cfg=cfg,
             config_path=Path(config_path),
@@ -103,6 +106,7 @@ class RunOptions:
             viewer=viewer,
             viewer_url=ns.viewer_url,
             foxglove=ns.foxglove,
+            ros=ns.ros,
             zenoh_config=ns.zenoh_config,
             listen=ns.listen,
             certs=certs,
@@ -175,6 +179,27 @@ def add_arguments(run: argparse.ArgumentParser) -> None:
         metavar="PORT",
         help="also serve the run live to Foxglove (its WebSocket protocol) on 127.0.0.1:PORT (default 8765)",
     )
+    run.add_argument(
+        "--ros",
+        action="store_true",
+        help="also mirror the run into ROS 2 (/clock, /map, /<id>/odom, /<id>/scan, /<id>/particles, "
+        "/target/pose, /markers; docs/ros2.md), on the ROS_DOMAIN_ID of the environment",
+    )
+
+
+def check_ros() -> None:
+    """ROS 2 imports here (``--ros``, ``sim.world: ros``): else one line saying what to install."""
+    import importlib.util
+
+    missing = [
+        m
+        for m in ("rclpy", "nav_msgs", "sensor_msgs", "geometry_msgs", "visualization_msgs", "rosgraph_msgs")
+        if importlib.util.find_spec(m) is None
+    ]
+    if missing:
+        raise OptionsError(
+            f"ROS 2 is not installed here (no {', '.join(missing)}); pip install 'searchfleet[ros]' (make installs it)"
+        )
 
 
 def check_log_dir(cfg: FleetConfig) -> None:
@@ -212,6 +237,7 @@ def check_network(
     remote_robots: str | None,
     viewer: bool,
     foxglove: bool = False,
+    ros: bool = False,
 ) -> tuple[tuple[str, ...], Path | None]:
     """Check ``--listen``, ``--certs`` and ``--remote-robots`` together: the remote robots and the
     certificates folder (resolved), or :class:`OptionsError` with one line naming the flag and the fix."""
@@ -249,7 +275,7 @@ def check_network(
         return remote, None
     local = [
         n
-        for n in identities(cfg.robot_ids, bridge=viewer, foxglove=foxglove)
+        for n in identities(cfg.robot_ids, bridge=viewer, foxglove=foxglove, ros=ros)
         if n not in {controller_name(r) for r in remote}
     ]
     try:

@@ -58,7 +58,7 @@ def connected(endpoint: str) -> RunRouter:
 def start_router(options: RunOptions) -> RunRouter:
     """The run's own router, started, with the security ``options`` ask for."""
     cfg, keys, viewer = options.cfg, Keys(options.run_id), options.viewer
-    taps = {"bridge": viewer, "foxglove": options.foxglove is not None}
+    taps = {"bridge": viewer, "foxglove": options.foxglove is not None, "ros": options.ros}
     if options.certs is not None:  # mutual TLS: the certificate is the identity
         names = identities(cfg.robot_ids, **taps)
         remote = {controller_name(r) for r in options.remote_robots}
