@@ -163,6 +163,28 @@ def _cmd_experiment(ns: argparse.Namespace) -> int:
     )
 
 
+def _cmd_ros_sim(ns: argparse.Namespace) -> int:
+    cfg = _load(ns.config, ns.set)
+    if cfg is None:
+        return EXIT_CONFIG
+    from fleet.tools.ros.commands import ros_sim
+
+    return ros_sim(cfg, ns)
+
+
+def _cmd_export(ns: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from fleet.tools.ros.commands import export
+
+    if not Path(ns.log).is_file():
+        print(
+            f"{ns.log}: no such file; give the path of a run's MCAP log (logs/<run_id>.mcap)", file=sys.stderr
+        )
+        return EXIT_CONFIG
+    return export(ns)
+
+
 def _cmd_check(ns: argparse.Namespace) -> int:
     cfg = _load(ns.config, ns.set)
     if cfg is None:
@@ -365,6 +387,36 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("log", help="a run's MCAP log (logs/<run_id>.mcap)")
     info.add_argument("--config", action="store_true", help="also print the run's resolved config")
     info.set_defaults(fn=_cmd_info)
+
+    export = sub.add_parser(
+        "export",
+        help="write a run's log for other tools: --rosbag2 OUT, a rosbag2 of the ROS 2 messages of --ros",
+        description="Write a run's MCAP log as a rosbag2 folder (MCAP storage, CDR; ros2 bag play reads it) "
+        "holding the messages fleet run --ros publishes, stamped in sim time (docs/ros2.md). Needs rosbags "
+        "(the ros extra), not ROS 2 itself. Exit 2 when LOG is not a log or OUT exists.",
+    )
+    export.add_argument("log", help="a run's MCAP log (logs/<run_id>.mcap)")
+    export.add_argument(
+        "--rosbag2", required=True, metavar="OUT", help="the bag folder to write (must not exist)"
+    )
+    export.add_argument("--tf", action="store_true", help="also write /tf (map -> <id>/base_link) every tick")
+    export.set_defaults(fn=_cmd_export)
+
+    ros_sim = sub.add_parser(
+        "ros-sim",
+        help="serve the config's simulated world over ROS 2, as stage_ros2 serves Stage",
+        description="Tick the config's world on the wall clock and serve it over ROS 2: /clock, per robot "
+        "the ros section's odom, scan and fiducials topics and the target's pose out, cmd_vel in "
+        "(docs/ros2.md). It starts once every robot's cmd_vel has a publisher (a fleet with "
+        "sim.world: ros) and ends 0 when they have gone, or after --duration-s; exit 2 on a bad config "
+        "or without ROS 2.",
+    )
+    ros_sim.add_argument("config", help="fleet config YAML (e.g. configs/demo.yaml)")
+    ros_sim.add_argument("--no-wait", action="store_true", help="start ticking at once, driven or not")
+    ros_sim.add_argument("--duration-s", type=float, metavar="S", help="stop after S sim seconds")
+    ros_sim.add_argument("--log-level", default="INFO", help="logging level (default INFO)")
+    _add_set(ros_sim)
+    ros_sim.set_defaults(fn=_cmd_ros_sim)
 
     exp = sub.add_parser(
         "experiment",

@@ -34,41 +34,10 @@ from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.config.schema import view_every_ticks
 from fleet.keys import ROS_MIRROR, Keys
 from fleet.proc import EXIT_CONFIG, StopFlag, base_parser, run_main, setup_logging
-from fleet.proto import fleet_pb2 as pb
 from fleet.tools.ros import messages as rm
 from fleet.tools.ros.dds import RosMissingError, RosNode, tf_available
+from fleet.tools.ros.translate import RunTranslator, topics
 from fleet.tools.taps.tap import ViewerTap
-
-MAP_TOPIC, CLOCK_TOPIC, TARGET_TOPIC, MARKERS_TOPIC, TF_TOPIC = (
-    "/map",
-    "/clock",
-    "/target/pose",
-    "/markers",
-    "/tf",
-)
-
-
-def robot_topics(rid: str) -> dict[str, tuple[str, str]]:
-    """A robot's mirrored topics: what -> (topic, message type)."""
-    return {
-        "odom": (f"/{rid}/odom", "nav_msgs/msg/Odometry"),
-        "scan": (f"/{rid}/scan", "sensor_msgs/msg/LaserScan"),
-        "fiducials": (f"/{rid}/fiducials", rm.FIDUCIALS_TYPE),
-        "particles": (f"/{rid}/particles", "geometry_msgs/msg/PoseArray"),
-    }
-
-
-def advertise(ros: RosNode, robot_ids: tuple[str, ...], tf: bool) -> None:
-    """Every publisher of the mirror, with its QoS kind (:data:`fleet.tools.ros.dds.QOS_DEPTH`)."""
-    ros.advertise(CLOCK_TOPIC, "rosgraph_msgs/msg/Clock", "clock")
-    ros.advertise(MAP_TOPIC, "nav_msgs/msg/OccupancyGrid", "latched")
-    ros.advertise(TARGET_TOPIC, "geometry_msgs/msg/PoseStamped", "sensor")
-    ros.advertise(MARKERS_TOPIC, "visualization_msgs/msg/MarkerArray", "cloud")
-    if tf:
-        ros.advertise(TF_TOPIC, "tf2_msgs/msg/TFMessage", "tf")
-    for rid in robot_ids:
-        for what, (topic, type_name) in robot_topics(rid).items():
-            ros.advertise(topic, type_name, "cloud" if what == "particles" else "sensor")
 
 
 class Mirror(ViewerTap):
@@ -81,13 +50,11 @@ class Mirror(ViewerTap):
         self.cfg = cfg
         self.ros = ros
         self.tf = tf_available()
-        self.view_every = view_every_ticks(cfg.logging.view_hz, cfg.sim.dt_s)
-        self.senses: dict[str, pb.SensorFrame] = {}
-        self.velocity: dict[
-            str, tuple[float, float]
-        ] = {}  # robot -> its newest command (v, w), from its cloud
+        view_every = view_every_ticks(cfg.logging.view_hz, cfg.sim.dt_s)
+        self.translate = RunTranslator(cfg.robot_ids, view_every, self.tf)
         self.published = 0
-        advertise(ros, cfg.robot_ids, self.tf)
+        for topic, (type_name, kind) in topics(cfg.robot_ids, self.tf).items():
+            ros.advertise(topic, type_name, kind)
 
     def subscriptions(self) -> list[str]:
         k = self.keys
@@ -98,34 +65,11 @@ class Mirror(ViewerTap):
         self.published += 1
 
     def on_message(self, rel: str, decoded: ProtoMessage, payload: bytes) -> None:
-        if isinstance(decoded, pb.Clock):
-            if not decoded.final:
-                self.put(CLOCK_TOPIC, rm.clock(decoded))
-        elif isinstance(decoded, pb.SensorFrame):
-            rid = decoded.robot_id
-            topics = robot_topics(rid)
-            self.senses[rid] = decoded
-            v, w = self.velocity.get(rid, (0.0, 0.0))
-            self.put(topics["odom"][0], rm.odometry(decoded, v, w))
-            self.put(topics["scan"][0], rm.laser_scan(decoded))
-            found = [(f.fiducial_id, f.range_m, f.bearing_rad, f.heading_rad) for f in decoded.fiducials]
-            self.put(topics["fiducials"][0], rm.fiducials(rid, decoded.stamp_ns, found))
-        elif isinstance(decoded, pb.Cloud):
-            # the command of this tick: the velocity the next odometry was driven with
-            self.velocity[decoded.robot_id] = (decoded.linear_mps, decoded.angular_radps)
-            if decoded.xy_m:
-                self.put(robot_topics(decoded.robot_id)["particles"][0], rm.particles(decoded))
-        elif isinstance(decoded, pb.Truth):
-            if decoded.target_present:
-                self.put(TARGET_TOPIC, rm.target_pose(decoded))
-            if self.tf:
-                odom = {rid: s.odom for rid, s in self.senses.items()}
-                self.put(TF_TOPIC, rm.transforms(decoded, self.cfg.robot_ids, odom))
-            if decoded.tick % self.view_every == 0:
-                self.put(MARKERS_TOPIC, rm.markers(decoded, self.cfg.robot_ids, self.senses))
+        for topic, tree in self.translate.take(decoded):
+            self.put(topic, tree)
 
     def on_map(self, payload: bytes) -> None:
-        self.put(MAP_TOPIC, rm.occupancy_grid(payload))
+        self.put(*self.translate.map(payload))
 
     def report(self) -> None:
         self.log.info(

@@ -282,6 +282,7 @@ class Launcher:
         self.last_t = 0.0
         sim_done_at: float | None = None
         failures: list[str] = []
+        config_failure = False
         warmup = WarmupWatch(self.children)  # a cold numba cache: who compiles, until tick 0
 
         def say(text: str) -> None:
@@ -330,7 +331,13 @@ class Launcher:
                         why = describe_status(status) if status != 0 else "exit status 0 before the run ended"
                         if c.role == "recorder" and status == EXIT_NO_SPACE:
                             why = f"{self.mcap_path}: no space left on device (exit status {status})"
-                        failures.append(f"{c.name}: {why}")
+                        if status == EXIT_CONFIG and self.first_clock_at is None:
+                            # a process that found its input unusable before tick 0 (the ROS 2 gateway's
+                            # topics): its one line, and the run's exit 2
+                            config_failure = True
+                            failures.append(c.tail(1).strip() or f"{c.name}: {why}")
+                        else:
+                            failures.append(f"{c.name}: {why}")
                         if bar is not None:
                             bar.close()
                             bar = None
@@ -342,7 +349,7 @@ class Launcher:
                         sim_done_at = time.monotonic()
                 if failures:
                     self.stop_all()
-                    return EXIT_FAILED, failures
+                    return (EXIT_CONFIG if config_failure else EXIT_FAILED), failures
                 if all(c.poll() is not None for c in self.children):
                     return (EXIT_DEGRADED if self.died_at or self.lost_at else EXIT_OK), []
                 if sim_done_at is not None and time.monotonic() - sim_done_at > END_GRACE_S:
