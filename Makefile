@@ -8,10 +8,11 @@ CONFIG ?= configs/demo.yaml
 .PHONY: run test test-fast check lint format typecheck maps proto bench lock clean
 
 # the versions of constraints.txt (the lock the wire digest is made with), within pyproject.toml's ranges
+# (the ros extra too: ROS 2 wheels and rosbags, so the ROS 2 tests run wherever make test does)
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev,ros]'
 	touch $(STAMP)
 
 run: $(STAMP)

@@ -4,7 +4,9 @@ The kernel (``fleet/`` outside ``fleet/tools/``) never imports the tools or the 
 ``controller/`` and ``simserver/`` stand side by side on the kernel and never import each other or the
 tools; rerun is reached through ``fleet/tools/formats/rerun_log.py`` alone, MCAP through
 ``fleet/tools/formats/mcaplog.py`` alone and foxglove-sdk through ``fleet/tools/formats/foxglove_live.py``
-alone; a robot-side process never loads mcap, rerun, matplotlib or dask;
+alone, rclpy through ``fleet/tools/ros/dds.py`` alone and rosbags through
+``fleet/tools/formats/rosbag2.py`` alone; a robot-side process never loads mcap, rerun, matplotlib, dask
+or anything of ROS 2;
 inside ``fleet/tools/`` each wing imports only the wings below it; and no source file is over 600 lines.
 """
 
@@ -74,7 +76,8 @@ def test_the_processes_stand_on_the_kernel_alone(folder, forbidden):
 
 def test_the_tools_reach_the_processes_as_processes():
     """Only the map report builds the simulator's world itself, to place and draw the starts as a run
-    places them (its footprint test refuses a start before any process starts)."""
+    places them (its footprint test refuses a start before any process starts), and ``fleet ros-sim``,
+    which serves that world over ROS 2 in its own process."""
     reach = {
         rel(p): sorted(n for n in imports_of(p) if n.split(".")[0] in ("controller", "simserver"))
         for p in sources("fleet/tools")
@@ -85,7 +88,13 @@ def test_the_tools_reach_the_processes_as_processes():
             "simserver.build.build_world",
             "simserver.world",
             "simserver.world.StartError",
-        ]
+        ],
+        "fleet/tools/ros/sim.py": [
+            "simserver.build",
+            "simserver.build.build_world",
+            "simserver.world",
+            "simserver.world.warm_up",
+        ],
     }
 
 
@@ -95,10 +104,21 @@ def test_rerun_mcap_and_foxglove_sdk_each_have_one_home():
     assert importers("foxglove") == ["fleet/tools/formats/foxglove_live.py"]  # foxglove-sdk
 
 
+def test_rclpy_and_rosbags_each_have_one_home():
+    assert importers("rclpy") == ["fleet/tools/ros/dds.py"]
+    assert importers("rosbags") == ["fleet/tools/formats/rosbag2.py"]
+
+
+# what a process has loaded if it touched ROS 2: rclpy, its rosidl runtime, the message packages, rosbags
+ROS_MODULES = {"rclpy", "rosidl_runtime_py", "rpyutils", "rosbags", "builtin_interfaces", "std_msgs"}
+ROS_MODULES |= {"geometry_msgs", "nav_msgs", "sensor_msgs", "visualization_msgs", "rosgraph_msgs", "tf2_msgs"}
+
+
 def test_a_robot_side_process_loads_no_tool_library():
     code = (
         "import sys, controller.node, simserver.node\n"
         "loaded = sorted({m.split('.')[0] for m in sys.modules} & {'mcap', 'rerun', 'foxglove', 'matplotlib', 'dask'})\n"
+        f"loaded += sorted({{m.split('.')[0] for m in sys.modules}} & set({sorted(ROS_MODULES)!r}))\n"
         "print(','.join(loaded))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
@@ -114,8 +134,8 @@ def test_the_viewer_bridge_and_the_wire_load_no_numba():
 
 # The wings of fleet/tools/, bottom floor first: a wing imports only wings below it (and itself); the
 # command's faces (cli.py, mapreport.py, __main__.py) stand above them all.
-WINGS = ("observe", "formats", "access", "taps", "logs", "run", "experiments")
-FLOOR = {"observe": 0, "formats": 1, "access": 1, "taps": 2, "logs": 2, "run": 3, "experiments": 4}
+WINGS = ("observe", "formats", "access", "taps", "logs", "run", "ros", "experiments")
+FLOOR = {"observe": 0, "formats": 1, "access": 1, "taps": 2, "logs": 2, "run": 3, "ros": 3, "experiments": 4}
 
 
 def wing_of(module: str) -> str | None:
