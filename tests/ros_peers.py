@@ -15,6 +15,7 @@ import json
 import math
 import signal
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -25,6 +26,7 @@ import yaml
 from geometry_msgs.msg import PoseArray, Twist
 from nav_msgs.msg import OccupancyGrid, Odometry
 from PIL import Image
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
@@ -126,6 +128,10 @@ def robot(spec_path: Path, out: Path) -> None:
         log.append([now - first[0], m.linear.x, m.angular.z])
 
     node.create_subscription(Twist, f"/{rid}/cmd_vel", on_cmd, 10)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, daemon=True)  # commands are timed as they come
+    spinner.start()
     angles = np.linspace(-math.pi / 2, math.pi / 2, 181)
     steps = np.arange(0.0, 8.0, 0.02)
     start, travelled, dropped = (x, y), 0.0, 0
@@ -133,7 +139,6 @@ def robot(spec_path: Path, out: Path) -> None:
     had_driver_at = None
     print("ready", flush=True)
     while not stopped:
-        rclpy.spin_once(node, timeout_sec=0.0)
         now = time.monotonic()
         dt, t_prev = now - t_prev, now
         nx, ny = x + cmd[0] * dt * math.cos(th), y + cmd[0] * dt * math.sin(th)
@@ -170,6 +175,7 @@ def robot(spec_path: Path, out: Path) -> None:
         elif had_driver_at is not None and now - had_driver_at > 2.0:
             break
         time.sleep(max(0.0, 0.1 - (time.monotonic() - now)))
+    executor.shutdown(timeout_sec=1.0)
     out.write_text(
         json.dumps(
             {"start": start, "end": [x, y], "travelled_m": travelled, "cmds": log, "scans_held_back": dropped}

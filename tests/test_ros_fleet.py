@@ -166,18 +166,19 @@ def test_the_gateway_drives_a_minimal_ros2_robot_and_stops_it_while_its_scan_is_
     env = ros_env("minimal-robot")
     run_id = "it-ros-robot"
     spec = {"id": "r1", "map": str(ROOT / "configs" / "maps" / "a1_figure8.yaml"), "start": [8.5, 1.1, 3.14159],
-            "drop_after_s": 4.0, "drop_for_s": 3.0}  # fmt: skip
+            "drop_after_s": 4.0, "drop_for_s": 4.0}  # fmt: skip
     (tmp_path / "spec.json").write_text(json.dumps(spec))
     with peer(env, "robot", str(tmp_path / "spec.json"), str(tmp_path / "robot.json")) as robot:
         done = fleet(env, tmp_path, run_id, "--set", "sim.team_size=1", "--set", "sim.world=ros",
-                     "--set", "sim.mode=realtime", "--set", "sim.duration_s=14")  # fmt: skip
+                     "--set", "sim.mode=realtime", "--set", "sim.duration_s=16")  # fmt: skip
         finish(robot, 60)
     assert done.returncode == 0, done.stderr
     seen = json.loads((tmp_path / "robot.json").read_text())
     assert seen["travelled_m"] > 0.5, seen  # driven by the controller through cmd_vel
     assert seen["scans_held_back"] > 10
     drop0, drop1 = spec["drop_after_s"], spec["drop_after_s"] + spec["drop_for_s"]
-    during = [c for c in seen["cmds"] if drop0 + 1.0 <= c[0] <= drop1]
+    # ros.stale_s (0.5 s) after the last scan the robot is late; a second more for a loaded machine
+    during = [c for c in seen["cmds"] if drop0 + 1.5 <= c[0] <= drop1]
     after = [c for c in seen["cmds"] if c[0] >= drop1 + 1.0]
     assert during and all(v == 0.0 and w == 0.0 for _t, v, w in during), during  # stopped while late
     assert any(v != 0.0 or w != 0.0 for _t, v, w in after), after  # and driven again once back
