@@ -119,13 +119,13 @@ def robot(spec_path: Path, out: Path) -> None:
     scan_pub = node.create_publisher(LaserScan, f"/{rid}/scan", 10)
     cmd = [0.0, 0.0]
     log: list[list[float]] = []
-    first = [None]
+    first: list[float | None] = [None]
 
     def on_cmd(m: Twist) -> None:
         now = time.monotonic()
-        first[0] = first[0] or now
+        t0 = first[0] = first[0] or now
         cmd[0], cmd[1] = m.linear.x, m.angular.z
-        log.append([now - first[0], m.linear.x, m.angular.z])
+        log.append([now - t0, m.linear.x, m.angular.z])
 
     node.create_subscription(Twist, f"/{rid}/cmd_vel", on_cmd, 10)
     executor = SingleThreadedExecutor()
