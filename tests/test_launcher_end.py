@@ -99,3 +99,21 @@ def test_a_controller_that_dies_is_a_failure_at_once(status):
     children[1] = Scripted(controller_name("r1"), 1, status)
     code, failures = supervise(children, clocks(list(range(5)), None))[0]
     assert code == EXIT_FAILED and failures[0].startswith("controller r1: exit status")
+
+
+def test_a_process_that_refuses_its_input_before_tick_0_ends_the_run_with_its_line_and_exit_2(tmp_path):
+    """The ROS 2 gateway whose topics never came says why in one line and exits 2 before tick 0: the run
+    exits 2 with that line (after tick 0 an exit 2 is a failure like any other)."""
+    log = tmp_path / "simserver.log"
+    log.write_text(
+        "gateway INFO waiting\nconfigs/demo.yaml: ros.wait_s: no odometry or scan within 1 s from r1\n"
+    )
+    children = team(None, None)
+    children[3] = Scripted(SIMSERVER, 1, 2)
+    children[3].log_path = log
+    code, failures = supervise(children, Inbox())[0]
+    assert (code, failures) == (2, ["configs/demo.yaml: ros.wait_s: no odometry or scan within 1 s from r1"])
+    children = team(None, None)
+    children[3] = Scripted(SIMSERVER, 3, 2)
+    code, failures = supervise(children, clocks(list(range(5)), None))[0]
+    assert code == EXIT_FAILED and failures == ["simserver: exit status 2"]
