@@ -132,6 +132,25 @@ def test_the_foxglove_tap_reads_the_run_and_its_map_and_puts_nothing() -> None:
     assert f"{FOXGLOVE} put ingress" not in {r["id"] for r in acl["rules"]}  # it sends nothing
 
 
+def test_the_ros2_mirror_reads_the_run_and_its_map_and_puts_nothing() -> None:
+    from fleet.keys import ROS_MIRROR
+
+    keys = Keys("demo")
+    assert ROS_MIRROR not in grants(keys, ROBOTS) and ROS_MIRROR not in identities(ROBOTS, bridge=True)
+    assert identities(ROBOTS, bridge=False, ros=True)[-1] == ROS_MIRROR
+    g = grants(keys, ROBOTS, bridge=False, ros=True)
+    assert sorted(g[ROS_MIRROR]) == sorted(
+        [
+            ("token", keys.alive_of(ROS_MIRROR)),
+            ("watch", keys.alive_all()),
+            ("subscribe", keys.everything),
+            ("query", keys.map),
+        ]
+    )
+    acl = access_control(keys, ROBOTS, bridge=False, ros=True)
+    assert f"{ROS_MIRROR} put ingress" not in {r["id"] for r in acl["rules"]}  # it sends nothing
+
+
 def test_credentials_folder_and_files_are_private(tmp_path: Path) -> None:
     rc = RunCredentials("x", identities(ROBOTS, bridge=False), base=tmp_path)
     try:
