@@ -220,3 +220,6 @@ def test_without_ros2_the_run_is_refused_in_one_line(monkeypatch, capsys):
     ]
     assert main(["run", str(DEMO), "--set", "sim.world=ros", "--set", "sim.mode=realtime"]) == 2
     assert "ROS 2 is not installed here" in capsys.readouterr().err
+    monkeypatch.undo()
+    assert main(["run", str(DEMO), "--ros", "--set", "sim.world=ros", "--set", "sim.mode=realtime"]) == 2
+    assert "--ros with sim.world: ros" in capsys.readouterr().err

@@ -95,6 +95,11 @@ class RunOptions:
         remote, certs = check_network(
             cfg, ns.connect, ns.listen, ns.certs, ns.remote_robots, viewer, ns.foxglove is not None, ns.ros
         )
+        if ns.ros and cfg.sim.world == "ros":
+            raise OptionsError(
+                "--ros with sim.world: ros: the world's topics are ROS 2's already, and the mirror would "
+                "publish on them; leave --ros out"
+            )
         if ns.ros or cfg.sim.world == "ros":
             check_ros()
         return cls(
