@@ -215,10 +215,9 @@ class Gateway:
                 self.events.append(f"t={stamp / 1e9:.1f} s: {line}")
                 (self.log.warning if sense is None else self.log.info)(line)
             if sense is None:
-                for what in stale:
-                    self.drops.counts[f"ros/{rid}/{what} late"] = (
-                        self.drops.counts.get(f"ros/{rid}/{what} late", 0) + 1
-                    )
+                for what in stale:  # counted with the dropped input: the run's summary shows them
+                    key = f"ros/{rid}/{what} late"
+                    self.drops.counts[key] = self.drops.counts.get(key, 0) + 1
                 continue
             frames[rid] = sense
         target = None
