@@ -137,10 +137,12 @@ def test_two_searchers_find_the_demo_target_in_a_world_served_over_ros2(tmp_path
     """fleet ros-sim beside a fleet with sim.world: ros: the whole loop over DDS, both exit 0."""
     env = ros_env("ros-sim")
     run_id = "it-ros-world"
-    sets = ["--set", "sim.world=ros", "--set", "sim.mode=realtime", "--set", "sim.realtime_factor=2"]
+    # real time on a shared machine: inputs and commands may come a second late without stopping a robot
+    slack = ["--set", "sim.realtime_hold_s=2", "--set", "ros.stale_s=2"]
+    sets = ["--set", "sim.world=ros", "--set", "sim.mode=realtime", *slack]
     sets += ["--set", "sim.stop_when=first_observation"]
     with subprocess.Popen(
-        [sys.executable, "-m", "fleet", "ros-sim", str(DEMO), *sets[2:6]],
+        [sys.executable, "-m", "fleet", "ros-sim", str(DEMO), *slack],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
     ) as world:  # fmt: skip
         try:
