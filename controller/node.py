@@ -4,10 +4,11 @@ The controller's side of the lockstep (``docs/architecture.md``, "Time: lockstep
 ``sense(k)`` the controller also waits for ``share(k-1)`` from every teammate of the config (none in
 comms mode ``none``: a robot then knows no teammate) that is not lost, for as long as it takes, runs
 one :meth:`controller.brain.Brain.step`, and publishes ``share(k)``, ``cloud(k)`` and ``cmd(k)``, in
-that order. Its inputs at tick k are exactly ``sense(k)`` and the teammates'
-``share(k-1)`` whatever the timing, which is what makes a lockstep run deterministic. A teammate whose
-liveliness token goes away stays in the wait set (a link that dropped comes back; a process that died
-is the launcher's to report).
+that order. Its inputs at tick k are exactly ``sense(k)`` and the teammates' ``share(k-1)`` whatever
+the timing, which is what makes a lockstep run deterministic. A teammate whose liveliness token goes
+away stays in the wait set (a link that dropped comes back; a process that died is the launcher's to
+report). With ``controller.localization: mcl`` the pose of ``sense(k)`` goes through the robot's MCL
+(``controller.localize``) first; the brain and the share get its estimate, and ``cloud(k)`` carries it.
 
 Lost teammates (``sim.on_controller_failure: continue``, the paper's section 6.3): the simulator's
 ``clock`` lists the robots whose controllers died (``Clock.lost``). With that policy a controller steps
@@ -51,6 +52,7 @@ import numpy as np
 
 from controller.brain import Brain, Detection, Observation, SensorGeometry, Teammate
 from controller.comms import CommsModel, delayed_tick, indices
+from controller.localize import Localizer, localized, new_localizer
 from controller.params import BrainParams
 from controller.warmup import warm_up
 from fleet import wire
@@ -123,6 +125,7 @@ class ControllerNode:
         self.malformed = 0
         self.view_every = view_every_ticks(cfg.logging.view_hz, cfg.sim.dt_s)  # cloud points on these ticks
         self.brain: Brain | None = None
+        self.localizer: Localizer | None = None  # controller.localization: mcl (controller.localize)
         self.grid: Grid | None = None
         self.density: DensityGrid | None = None  # the view grid every particle is counted on (view ticks)
         self.sight_grid: Grid | None = None  # the simulator's map as it sent it (Brain's sight_grid)
@@ -143,9 +146,7 @@ class ControllerNode:
         )
         self.robot_index = indices(cfg.robot_ids)
         self.continue_on_failure = cfg.sim.on_controller_failure == "continue" and not self.realtime
-        self.lost: set[str] = (
-            set()
-        )  # teammates out of the run (Clock.lost), from the tick this controller is at
+        self.lost: set[str] = set()  # teammates out of the run (Clock.lost), from this controller's tick
         self.clock_tick = -1  # the newest tick whose clock this controller holds
 
     def config_sensor_geometry(self) -> SensorGeometry:
@@ -411,17 +412,15 @@ class ControllerNode:
         assert self.grid is not None
         if self.brain is None:
             free = free_space(self.grid, np.array([[frame.odom.x_m, frame.odom.y_m]]))
+            rng = rng_for(self.cfg.sim.seed, RngPurpose.CONTROLLER, self.index)
             self.brain = Brain(
-                self.grid,
-                free,
-                self.params,
-                self.sensor_geometry(frame),
-                rng_for(self.cfg.sim.seed, RngPurpose.CONTROLLER, self.index),
-                sight_grid=self.sight_grid,
+                self.grid, free, self.params, self.sensor_geometry(frame), rng, self.sight_grid
             )
-        result = self.brain.step(
-            self.observation(frame), self.teammates(tick, (frame.odom.x_m, frame.odom.y_m))
-        )
+            rng = rng_for(self.cfg.sim.seed, RngPurpose.LOCALIZATION, self.index)  # mcl only: its own stream
+            self.localizer = new_localizer(self.params, self.brain, self.observation(frame), rng)
+        obs = self.observation(frame)
+        obs = localized(obs, self.localizer) if self.localizer is not None else obs
+        result = self.brain.step(obs, self.teammates(tick, (obs.x_m, obs.y_m)))
         for key in [k for k in self.shares if k[0] < delayed_tick(tick, self.comms)]:
             del self.shares[key]
         stamp = int(frame.stamp_ns)
@@ -471,6 +470,7 @@ class ControllerNode:
                 angular_radps=result.angular_radps,
                 mean_xy=mean_xy,
                 density=density,
+                pose_estimate=(obs.x_m, obs.y_m, obs.theta_rad) if self.localizer is not None else None,
             ),
         )
         self._publish(

@@ -34,6 +34,7 @@ from fleet.config import (
 )
 
 COMM_MODES = choices_of(CommsConfig, "mode")
+_WORDS = ("localization", "mcl_start", "mcl_odom_alpha")  # settings that are not one number
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -104,6 +105,26 @@ class BrainParams(ControllerConfig):
       detection. Keep ``None`` while the target is the only fiducial: Stage's finder reads id -1 beyond
       ``range_max_id`` (5 m) of its 8 m range, and dropping those would let the 8 m footprint "see" the
       target's spot empty and wipe the true hypothesis out.
+
+    Self-localization (section 2.1; ``controller.localize``, whose docstring has the models):
+
+    - ``localization``: ``truth`` takes the pose the simulator's odometry reports (``sim.body.odom``:
+      ``gps`` the true pose, ``odom`` dead reckoning with Stage's error); ``mcl`` estimates it by Monte
+      Carlo localization from that odometry and the scan on the map, and the estimate is the pose
+      everywhere (this robot's footprint, its fields, its share). ``mcl`` with ``gps`` is MCL on
+      noise-free odometry: allowed, and the run's summary says so.
+    - ``mcl_particles``: the localizer's sample count, fixed (not KLD-adaptive, so a tick's cost is
+      bounded). 500: with a known start on the paper's maps the estimate stays within about 10 cm
+      (median) at a twentieth of the step's budget.
+    - ``mcl_start``: ``known`` (a Gaussian of 0.1 m and 0.05 rad around the start pose) or ``global``
+      (uniform over the reachable free space; the config check wants a particle per 0.5 m^2 of floor).
+    - ``mcl_beams``: beams of the scan weighed, evenly spaced (30 of 180: the beams of one scan are far
+      from independent, and fewer keep the filter from growing too sure).
+    - ``mcl_sigma_hit_m``: sigma_hit of the likelihood field, 0.2 m (Thrun et al.'s example uses about
+      this for a laser on a 5 cm map).
+    - ``mcl_odom_alpha``: alpha1..alpha4 of the odometry motion model, 0.05 each (std ~22 % of each
+      motion component a tick: several times Stage's 3 % / 5 % odometry error, so the cloud covers the
+      drift between sensor updates).
 
     Potential field and coordination (sections 3 and 4):
 
@@ -228,7 +249,7 @@ class BrainParams(ControllerConfig):
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in ("comm_mode", "target_fiducial_id") or value is None:
+            if f.name in ("comm_mode", "target_fiducial_id", *_WORDS) or value is None:
                 continue
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise ValueError(f"BrainParams.{f.name} must be a number (got {value!r})")

@@ -17,7 +17,9 @@ paths a step takes, so the steps take each path a run can take:
   shared particles in ``particles`` mode);
 - tick 2 with the target detected: positive information and its resampling or reseed.
 
-(Respawning a cleared cloud calls the footprint test again, on arrays of the same types.)
+(Respawning a cleared cloud calls the footprint test again, on arrays of the same types.) With
+``localization: mcl`` a localizer on the same room takes a first scan, a move and a turn
+(``controller.localize``'s kernels).
 
 The cloud is given a high prior speed (a hypothesis moving more than a cell a tick), so that some
 particles' segments meet a wall and take the motion model's exact traversal. Only values differ from a
@@ -32,6 +34,7 @@ import math
 import numpy as np
 
 from controller.brain import Brain, Detection, Observation, SensorGeometry, Teammate
+from controller.localize import localized, new_localizer
 from controller.params import BrainParams
 from fleet.grid import Grid, cast_scan
 from fleet.maps import free_space
@@ -84,6 +87,12 @@ def warm_up(params: BrainParams, sensors: SensorGeometry, teammates: int) -> Bra
     ]
     for tick, (theta_rad, detections, with_mates) in enumerate(script):
         brain.step(_observation(grid, sensors, tick, x_m, y_m, theta_rad, detections), with_mates)
+    if params.localization == "mcl":  # its kernels too: a first update, a move and a turn on the spot
+        first = _observation(grid, sensors, 0, x_m, y_m, 0.0, ())
+        localizer = new_localizer(params, brain, first, np.random.default_rng(0))
+        assert localizer is not None
+        for dx_m, theta_rad in ((0.0, 0.0), (0.2, 0.0), (0.2, 0.3)):
+            localized(_observation(grid, sensors, 0, x_m + dx_m, y_m, theta_rad, ()), localizer)
     return brain
 
 

@@ -27,6 +27,7 @@ class RngPurpose(IntEnum):
     SIM_STARTS = 1  # random start poses
     CONTROLLER = 2  # one per robot, indexed by the robot's position in the config
     SIM_TARGET_START = 3  # the target's fair random start (target.min_start_distance_m > 0)
+    LOCALIZATION = 4  # one per robot: its MCL (controller.localization: mcl), by its index in the config
     COMMS = 9  # the comms model's draws: one per (tick, sender, receiver), see comms_rng
 
 

@@ -168,9 +168,11 @@ def encode_cloud(
     angular_radps: float = 0.0,
     mean_xy: tuple[float, float] | None = None,
     density: tuple[DensityGrid, NDArray[np.integer]] | None = None,
+    pose_estimate: tuple[float, float, float] | None = None,
 ) -> bytes:
     """A Cloud; ``mean_xy`` is the whole cloud's mean (default: the mean of ``xy``, or 0 when empty);
-    ``density`` the whole cloud counted on a view grid (:mod:`fleet.density`), absent when None."""
+    ``density`` the whole cloud counted on a view grid (:mod:`fleet.density`), absent when None;
+    ``pose_estimate`` the robot's own localized pose (x, y, theta), absent when None."""
     if mean_xy is None:
         pts = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         mean_xy = (float(pts[:, 0].mean()), float(pts[:, 1].mean())) if len(pts) else (0.0, 0.0)
@@ -194,6 +196,9 @@ def encode_cloud(
         angular_radps=float(angular_radps),
     )
     msg.xy_m.extend(pack_xy(xy))
+    if pose_estimate is not None:
+        p = msg.pose_estimate
+        p.x_m, p.y_m, p.theta_rad = (float(v) for v in pose_estimate)
     if density is not None:
         g, counts = density
         msg.density.origin_x_m, msg.density.origin_y_m = g.origin_x_m, g.origin_y_m

@@ -30,7 +30,13 @@ Import the names from ``fleet.config`` itself; the modules are how the package i
 
 from fleet.config.errors import ConfigError
 from fleet.config.load import dump_resolved, load_config, to_dict, write_resolved
-from fleet.config.mapcheck import check_against_map, random_start_clearance_m, random_starts
+from fleet.config.mapcheck import (
+    GLOBAL_M2_PER_PARTICLE,
+    check_against_map,
+    global_particles_needed,
+    random_start_clearance_m,
+    random_starts,
+)
 from fleet.config.overrides import apply_overrides
 from fleet.config.schema import (
     PIONEER_OFFSET_X_M,
@@ -60,6 +66,7 @@ from fleet.config.validate import did_you_mean, parse_config
 from fleet.config.yamlio import ConfigLoader, read_yaml
 
 __all__ = [
+    "GLOBAL_M2_PER_PARTICLE",
     "PIONEER_OFFSET_X_M",
     "BodyConfig",
     "CommsConfig",
@@ -85,6 +92,7 @@ __all__ = [
     "default_of",
     "did_you_mean",
     "dump_resolved",
+    "global_particles_needed",
     "load_config",
     "parse_config",
     "random_start_clearance_m",

@@ -59,6 +59,7 @@ def check_against_map(cfg: FleetConfig) -> None:
                     problem += " (map.exterior: outside: free space connected to the image border)"
             v.fail(name, problem, "move it to free space")
     _check_random_starts(cfg, grid, v)
+    _check_global_localization(cfg, grid, v)
     _check_fair_start(cfg, grid, v)
     for i, (x, y) in enumerate(cfg.target.waypoints):
         if not bool(grid.is_free_xy(x, y)):
@@ -67,6 +68,31 @@ def check_against_map(cfg: FleetConfig) -> None:
                 f"({x:.2f}, {y:.2f}) is not in free space of {cfg.map.path}",
                 "move it to free space",
             )
+
+
+GLOBAL_M2_PER_PARTICLE = 0.5
+"""A global MCL start (``controller.mcl_start: global``) needs a particle per this much free floor."""
+
+
+def global_particles_needed(free_cells: int, cell_m: float) -> int:
+    """The fewest localization particles a global start takes on ``free_cells`` free cells of ``cell_m``."""
+    return math.ceil(free_cells * cell_m * cell_m / GLOBAL_M2_PER_PARTICLE)
+
+
+def _check_global_localization(cfg: FleetConfig, grid: Any, v: Validator) -> None:
+    """Fail on ``controller.mcl_particles`` when a global MCL start spreads them thinner than one per
+    ``GLOBAL_M2_PER_PARTICLE`` of the map's free floor (at its native resolution)."""
+    c = cfg.controller
+    if c.localization != "mcl" or c.mcl_start != "global":
+        return
+    need = global_particles_needed(int((~grid.blocked).sum()), grid.cell_m)
+    if c.mcl_particles < need:
+        v.fail(
+            "controller.mcl_particles",
+            f"{c.mcl_particles} particles spread over the {need * GLOBAL_M2_PER_PARTICLE:.0f} m^2 of free floor of "
+            f"{cfg.map.path} (mcl_start: global) is fewer than one per {GLOBAL_M2_PER_PARTICLE:g} m^2",
+            f"use controller.mcl_particles >= {need}, or controller.mcl_start: known",
+        )
 
 
 def random_start_clearance_m(cfg: FleetConfig) -> float:

@@ -276,6 +276,26 @@ class ControllerConfig:
     standoff_m: float = setting(
         1.2, lo=0.0, hi=100.0, help="tracking: no nearer the target it sees than this (centres); 0: no limit"
     )
+    localization: str = setting(
+        "truth",
+        choices=("truth", "mcl"),
+        help="truth: the pose sim.body.odom reports; mcl: Monte Carlo localization from odometry and "
+        "scan on the map (paper section 2.1)",
+    )
+    mcl_particles: int = setting(500, lo=1, hi=1_000_000, help="mcl: the localizer's (fixed) sample count")
+    mcl_start: str = setting(
+        "known",
+        choices=("known", "global"),
+        help="mcl: known (around the start pose) or global (spread over the free space)",
+    )
+    mcl_beams: int = setting(30, lo=1, hi=4096, help="mcl: laser beams weighed, evenly spaced over the scan")
+    mcl_sigma_hit_m: float = setting(
+        0.2, lo=0.001, hi=10.0, help="mcl: sigma_hit of the likelihood field (Thrun et al., Table 6.3)"
+    )
+    mcl_odom_alpha: tuple[float, float, float, float] = setting(
+        (0.05, 0.05, 0.05, 0.05),
+        help="mcl: alpha1..alpha4 of the odometry motion model (Thrun et al., Table 5.6), each >= 0",
+    )
     cloud_max_points: int = setting(
         200,
         lo=0,

@@ -191,6 +191,13 @@ def parse_config(data: Any, source: str | Path) -> FleetConfig:
             f"{cfg.controller.force_subset} exceeds particles ({cfg.controller.particles})",
             "use a subset no larger than controller.particles",
         )
+    alpha = cfg.controller.mcl_odom_alpha
+    if not all(0.0 <= a <= 100.0 for a in alpha):
+        v.fail(
+            "controller.mcl_odom_alpha",
+            f"{list(alpha)} has a value out of range",
+            "use four numbers >= 0 and <= 100 (Thrun et al.'s alpha1..alpha4)",
+        )
     if cfg.sensors.fiducial.range_max_id_m > cfg.sensors.fiducial.range_max_m:
         v.fail(
             "sensors.fiducial.range_max_id_m",

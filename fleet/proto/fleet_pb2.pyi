@@ -117,7 +117,7 @@ class Metrics(_message.Message):
     def __init__(self, live_particles: _Optional[int] = ..., ess: _Optional[float] = ..., entropy_nats: _Optional[float] = ..., seen_fraction: _Optional[float] = ..., force_x: _Optional[float] = ..., force_y: _Optional[float] = ..., mean_x_m: _Optional[float] = ..., mean_y_m: _Optional[float] = ...) -> None: ...
 
 class Cloud(_message.Message):
-    __slots__ = ("tick", "stamp_ns", "robot_id", "xy_m", "total_particles", "metrics", "events", "linear_mps", "angular_radps", "density")
+    __slots__ = ("tick", "stamp_ns", "robot_id", "xy_m", "total_particles", "metrics", "events", "linear_mps", "angular_radps", "density", "pose_estimate")
     TICK_FIELD_NUMBER: _ClassVar[int]
     STAMP_NS_FIELD_NUMBER: _ClassVar[int]
     ROBOT_ID_FIELD_NUMBER: _ClassVar[int]
@@ -128,6 +128,7 @@ class Cloud(_message.Message):
     LINEAR_MPS_FIELD_NUMBER: _ClassVar[int]
     ANGULAR_RADPS_FIELD_NUMBER: _ClassVar[int]
     DENSITY_FIELD_NUMBER: _ClassVar[int]
+    POSE_ESTIMATE_FIELD_NUMBER: _ClassVar[int]
     tick: int
     stamp_ns: int
     robot_id: str
@@ -138,7 +139,8 @@ class Cloud(_message.Message):
     linear_mps: float
     angular_radps: float
     density: Density
-    def __init__(self, tick: _Optional[int] = ..., stamp_ns: _Optional[int] = ..., robot_id: _Optional[str] = ..., xy_m: _Optional[_Iterable[float]] = ..., total_particles: _Optional[int] = ..., metrics: _Optional[_Union[Metrics, _Mapping]] = ..., events: _Optional[_Iterable[str]] = ..., linear_mps: _Optional[float] = ..., angular_radps: _Optional[float] = ..., density: _Optional[_Union[Density, _Mapping]] = ...) -> None: ...
+    pose_estimate: Pose2D
+    def __init__(self, tick: _Optional[int] = ..., stamp_ns: _Optional[int] = ..., robot_id: _Optional[str] = ..., xy_m: _Optional[_Iterable[float]] = ..., total_particles: _Optional[int] = ..., metrics: _Optional[_Union[Metrics, _Mapping]] = ..., events: _Optional[_Iterable[str]] = ..., linear_mps: _Optional[float] = ..., angular_radps: _Optional[float] = ..., density: _Optional[_Union[Density, _Mapping]] = ..., pose_estimate: _Optional[_Union[Pose2D, _Mapping]] = ...) -> None: ...
 
 class Density(_message.Message):
     __slots__ = ("origin_x_m", "origin_y_m", "cell_m", "cols", "counts")

@@ -51,6 +51,8 @@ COLUMNS: tuple[str, ...] = (
     "overlap_share",
     "live_share",
     "same_chase_share",
+    "loc_error_median_m",
+    "loc_error_p95_m",
 )
 INT_COLUMNS = frozenset(
     {"trial", "seed", "collisions", "stalls", "false_clears", "missed_commands", "target_collisions"}
@@ -69,6 +71,8 @@ FLOAT_COLUMNS = frozenset(
         "overlap_share",
         "live_share",
         "same_chase_share",
+        "loc_error_median_m",
+        "loc_error_p95_m",
     }
 )
 BOOL_COLUMNS = frozenset({"censored", "valid"})
@@ -88,6 +92,8 @@ METRICS: tuple[str, ...] = (
     "overlap_share",
     "live_share",
     "same_chase_share",
+    "loc_error_median_m",
+    "loc_error_p95_m",
 )
 CENSORED_AT_LIMIT = frozenset({"first_seen_s", "unobserved_s"})  # a never-seen row holds the limit here
 TEAM = "team"

@@ -38,6 +38,7 @@ from mcap_protobuf.schema import build_file_descriptor_set
 
 from fleet import wire
 from fleet.proto import fleet_pb2 as pb
+from fleet.tools.observe.localization import LocalizationErrors
 from fleet.tools.observe.metrics import PinnedRuns
 from fleet.tools.observe.views import is_view_topic
 
@@ -224,6 +225,9 @@ class RunSummary:
     pinned_longest_s: float = 0.0  # the longest unbroken time a searcher held the target up
     pinned_s: float = 0.0  # all the time a searcher held the target up (Truth.target_held_by)
     contacts: int = 0  # bodies running into bodies: the simulator's "collided with" lines
+    # controller.localization: mcl: every robot's ticks of estimated against true position (None: truth)
+    localization_median_m: float | None = None
+    localization_p95_m: float | None = None
 
     def to_metadata(self) -> dict[str, str]:
         """As MCAP metadata (string to string): what the recorder stores as ``fleet.summary``."""
@@ -246,6 +250,7 @@ class SummaryBuilder:
         self.digest = WireDigest()
         self.last_truth: pb.Truth | None = None
         self.pinned = PinnedRuns(1.0)  # in ticks; seconds at the end
+        self.localization = LocalizationErrors(robot_ids)
 
     def add(self, channel: str, payload: bytes, t_ns: int, decoded: Any = None) -> None:
         """One wire message; ``decoded`` saves a second parse where the caller has one."""
@@ -264,6 +269,10 @@ class SummaryBuilder:
             if truth.target_present:
                 self.pinned.take(truth.target_held_by)
             s.contacts += sum(" collided with " in line for line in truth.events)
+            self.localization.take(truth)
+        elif channel.endswith("/cloud"):
+            cloud = decoded if decoded is not None else wire.decode(pb.Cloud, payload)
+            self.localization.take(cloud)
         elif channel.endswith("/sense"):
             rid = channel.split("/")[1]
             if s.first_seen_s.get(rid) is None:
@@ -282,6 +291,7 @@ class SummaryBuilder:
         dt_s = s.sim_s / s.ticks if s.ticks else 0.0  # the final clock's time is ticks x dt exactly
         s.pinned_longest_s = round(self.pinned.longest_ticks * dt_s, 6)
         s.pinned_s = round(self.pinned.ticks * dt_s, 6)
+        s.localization_median_m, s.localization_p95_m = self.localization.figures()
         s.truncated = truncated
         s.digest = self.digest.hexdigest()
         return s

@@ -3,7 +3,8 @@
 One pass over the log (:func:`fleet.tools.formats.mcaplog.iter_log`, view channels included): the run's id,
 seed, map and robots from its metadata; its duration in sim time; every channel with its message
 count and rate; the robots' and the target's start poses (the first ``truth``); the run's events (the
-``view/log`` channel the recorder writes); missed commands (the last ``truth``); each process's dropped input (the stored summary); and the resolved
+``view/log`` channel the recorder writes); missed commands (the last ``truth``); each process's dropped input and, under ``controller.localization: mcl``, the
+localization error (both from the stored summary); and the resolved
 config on request. A log cut short or damaged is read up to the damage, with one warning; a file that
 is not MCAP is one line and exit 2.
 """
@@ -123,6 +124,11 @@ def format_info(info: LogInfo, *, config: bool = False, max_events: int = 40) ->
             for name, n in sorted(summary.dropped.items())
         )
         lines.append(f"dropped input    {dropped or 'none'}")
+        if summary.localization_median_m is not None and summary.localization_p95_m is not None:
+            lines.append(
+                f"localization error  median {summary.localization_median_m:.2f} m, "
+                f"p95 {summary.localization_p95_m:.2f} m (estimated against true position, every robot's ticks)"
+            )
     lines.append(f"events           {len(info.events)}")
     for t_ns, text in info.events[:max_events]:
         lines.append(f"  {t_ns / 1e9:7.1f} s  {text}")

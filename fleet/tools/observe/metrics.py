@@ -22,6 +22,10 @@ gives, at the end, one row per robot and one for the team (the experiment runner
   in the target's way so that it waited: ``Truth.target_held_by``); the team row has the total and
   ``pinned_longest_s``, the longest unbroken interval held up by any robot (:class:`PinnedRuns`);
 - ``missed_commands`` from the simulator's last count;
+- ``loc_error_median_m``, ``loc_error_p95_m``: the median and 95th percentile over the ticks of the
+  distance between the robot's own pose estimate and its true pose (``controller.localization: mcl``,
+  :mod:`fleet.tools.observe.localization`; the team row pools every robot's ticks); None when the
+  controllers take their pose from the simulator (``truth``);
 - what coordination is meant to change (section 4: "each robot selects a subset of its particle cloud
   to visit"), sampled every ``SAMPLE_S`` of sim time: ``dispersion_m``, the mean map distance from a
   robot to its teammates (the team row: the mean over pairs; map distance on the planning grid once the
@@ -47,6 +51,7 @@ from numpy.typing import NDArray
 
 from fleet.grid import Grid, flood_fill
 from fleet.proto import fleet_pb2 as pb
+from fleet.tools.observe.localization import LocalizationErrors
 
 TEAM = "team"
 SAMPLE_S = 1.0  # coordination measures every this much sim time
@@ -157,6 +162,7 @@ class TrialMetrics:
         self.team_first_tick: int | None = None
         self.team_ticks_from_first = 0
         self.pinned = PinnedRuns(self.dt_s)
+        self.localization = LocalizationErrors(self.robot_ids)
 
     def set_map(self, grid: Grid) -> None:
         """The map (as the simulator serves it), coarsened to the planning grid for map distances."""
@@ -169,8 +175,10 @@ class TrialMetrics:
                 r.seen.add(int(msg.tick))
         elif isinstance(msg, pb.Cloud):
             self._cloud(msg)
+            self.localization.take(msg)
         elif isinstance(msg, pb.Truth):
             self._truth(msg)
+            self.localization.take(msg)
 
     def _cloud(self, c: pb.Cloud) -> None:
         r = self.r.get(c.robot_id)
@@ -317,6 +325,7 @@ class TrialMetrics:
         out: list[dict[str, Any]] = []
         for rid, r in self.r.items():
             first = r.first_seen_tick
+            loc_median, loc_p95 = self.localization.figures(rid)
             others = set().union(*(o.visited for o in self.r.values() if o is not r))
             out.append(
                 {
@@ -335,6 +344,8 @@ class TrialMetrics:
                     "pinned_s": self.pinned.by_robot.get(rid, 0) * self.dt_s,
                     "pinned_longest_s": None,
                     "missed_commands": r.missed,
+                    "loc_error_median_m": loc_median,
+                    "loc_error_p95_m": loc_p95,
                     "limit_s": limit_s,
                     "dispersion_m": r.dispersion_sum_m / r.dispersion_n if r.dispersion_n else None,
                     "overlap_share": (
@@ -351,6 +362,7 @@ class TrialMetrics:
         first = self.team_first_tick
         errs = [row["est_error_m"] for row in out if row["est_error_m"] is not None]
         clears = [row["map_cleared_s"] for row in out if row["map_cleared_s"] is not None]
+        loc_median, loc_p95 = self.localization.figures()
         out.append(
             {
                 "robot": TEAM,
@@ -370,6 +382,8 @@ class TrialMetrics:
                 "pinned_s": self.pinned.total_s,
                 "pinned_longest_s": self.pinned.longest_s,
                 "missed_commands": sum(row["missed_commands"] for row in out),
+                "loc_error_median_m": loc_median,
+                "loc_error_p95_m": loc_p95,
                 "limit_s": limit_s,
                 "dispersion_m": _mean(
                     [row["dispersion_m"] for row in out if row["dispersion_m"] is not None]

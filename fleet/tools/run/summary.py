@@ -80,6 +80,9 @@ def format_summary(cfg: FleetConfig, result: RunResult, summary: Any) -> str:
         f"  log              {result.mcap_path}",
         f"  wire digest      {summary.digest}",
     ]
+    loc = localization_line(cfg, summary)
+    if loc:
+        lines.insert(lines.index(f"  missed commands  {summary.missed_commands}"), loc)
     if result.lost:
         lines.append(f"  lost robots      {', '.join(f'{r} at {t:.1f} s' for r, t in result.lost.items())}")
     for i, (place, procs) in enumerate(result.where.items()):
@@ -87,3 +90,19 @@ def format_summary(cfg: FleetConfig, result: RunResult, summary: Any) -> str:
     if summary.truncated:
         lines.append("  (the log ends early: it was read up to its last complete chunk)")
     return "\n".join(lines)
+
+
+def localization_line(cfg: FleetConfig, summary: Any) -> str | None:
+    """``  localization error  median 0.07 m, p95 0.15 m`` for a run with ``controller.localization:
+    mcl`` (None otherwise), saying so when the odometry it localizes from is noise-free (``gps``)."""
+    if cfg.controller.localization != "mcl":
+        return None
+    median, p95 = (
+        getattr(summary, "localization_median_m", None),
+        getattr(summary, "localization_p95_m", None),
+    )
+    figures = (
+        "no estimate recorded" if median is None or p95 is None else f"median {median:.2f} m, p95 {p95:.2f} m"
+    )
+    note = " (mcl on noise-free odometry: sim.body.odom is gps)" if cfg.sim.body.odom == "gps" else ""
+    return f"  localization error  {figures}{note}"
