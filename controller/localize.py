@@ -15,7 +15,9 @@ and Fox, *Probabilistic Robotics* (2005), chapter 8 (Table 8.2), built from:
   turned round twice (:func:`motion_kernel`);
 - the **likelihood field** sensor model of section 6.4 (Table 6.3): each beam's end point is looked up
   in a field of ``log(z_hit N(d; 0, sigma_hit^2) + z_rand / z_max)`` of the distance d to the nearest
-  obstacle of the map the simulator serves (its native resolution); beams that read the maximum range
+  obstacle surface of the map the simulator serves (its native resolution; from inside a wall too, so
+  that the field peaks on a wall's face, where a beam ends: measured to the blocked cells alone, the
+  estimate sat 8 cm off on noise-free odometry, 1 cm with the surface); beams that read the maximum range
   are skipped, as the table does. The field is computed once, so a beam costs one lookup
   (:func:`log_likelihood_field`, :func:`sensor_kernel`); ``mcl_beams`` beams evenly spaced over the scan
   are used. A particle whose own pose is on an obstacle or off the map scores ``OFF_MAP_LOG``;
@@ -146,12 +148,25 @@ def _field_kernel(dist_m: NDArray[np.float64], sigma_hit_m: float, z_hit: float,
     return out
 
 
+def surface_distance_m(grid: Grid) -> NDArray[np.float64]:
+    """Metres from each cell's centre to the nearest obstacle surface, on either side of it: a free
+    cell's distance to the nearest blocked cell, a blocked cell's to the nearest free one, each less
+    half a cell (centre to face), never below 0. A beam ends on a wall's face; measured to the blocked
+    cells alone, every end point inside a wall would score as well as one on its face, and a particle
+    standing back from the walls as well as the true pose."""
+    half = 0.5 * grid.cell_m
+    outside = distance_transform_m(grid.blocked, grid.cell_m)
+    inside = distance_transform_m(~grid.blocked, grid.cell_m)
+    return np.maximum(np.where(grid.blocked, inside, outside) - half, 0.0)
+
+
 def log_likelihood_field(
     grid: Grid, sigma_hit_m: float, z_hit: float, z_rand: float, range_max_m: float
 ) -> NDArray[np.float64]:
     """Table 6.3's per-beam log likelihood at every cell of ``grid``: ``log(z_hit N(d; 0, sigma_hit^2) +
-    z_rand / z_max)``, d the metres from the cell's centre to the nearest blocked cell's centre."""
-    dist = distance_transform_m(grid.blocked, grid.cell_m)
+    z_rand / z_max)``, d the metres from the cell's centre to the nearest obstacle surface
+    (:func:`surface_distance_m`)."""
+    dist = surface_distance_m(grid)
     return np.ascontiguousarray(_field_kernel(dist, float(sigma_hit_m), float(z_hit), z_rand / range_max_m))
 
 

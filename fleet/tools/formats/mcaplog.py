@@ -225,7 +225,7 @@ class RunSummary:
     pinned_longest_s: float = 0.0  # the longest unbroken time a searcher held the target up
     pinned_s: float = 0.0  # all the time a searcher held the target up (Truth.target_held_by)
     contacts: int = 0  # bodies running into bodies: the simulator's "collided with" lines
-    # controller.localization: mcl: every robot's ticks of estimated against true position (None: truth)
+    # every robot's ticks of the position it acts on (its MCL estimate, else its odometry) against the truth
     localization_median_m: float | None = None
     localization_p95_m: float | None = None
 
@@ -275,10 +275,10 @@ class SummaryBuilder:
             self.localization.take(cloud)
         elif channel.endswith("/sense"):
             rid = channel.split("/")[1]
-            if s.first_seen_s.get(rid) is None:
-                frame = decoded if decoded is not None else wire.decode(pb.SensorFrame, payload)
-                if len(frame.fiducials):
-                    s.first_seen_s[rid] = t_ns / 1e9
+            frame = decoded if decoded is not None else wire.decode(pb.SensorFrame, payload)
+            self.localization.take(frame)
+            if s.first_seen_s.get(rid) is None and len(frame.fiducials):
+                s.first_seen_s[rid] = t_ns / 1e9
 
     def summary(self, *, truncated: bool = False) -> RunSummary:
         s = dataclasses.replace(

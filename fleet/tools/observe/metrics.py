@@ -23,9 +23,9 @@ gives, at the end, one row per robot and one for the team (the experiment runner
   ``pinned_longest_s``, the longest unbroken interval held up by any robot (:class:`PinnedRuns`);
 - ``missed_commands`` from the simulator's last count;
 - ``loc_error_median_m``, ``loc_error_p95_m``: the median and 95th percentile over the ticks of the
-  distance between the robot's own pose estimate and its true pose (``controller.localization: mcl``,
-  :mod:`fleet.tools.observe.localization`; the team row pools every robot's ticks); None when the
-  controllers take their pose from the simulator (``truth``);
+  distance between the position the robot acts on and its true position: its MCL estimate
+  (``controller.localization: mcl``), else its odometry (0 under ``sim.body.odom: gps``)
+  (:mod:`fleet.tools.observe.localization`; the team row pools every robot's ticks);
 - what coordination is meant to change (section 4: "each robot selects a subset of its particle cloud
   to visit"), sampled every ``SAMPLE_S`` of sim time: ``dispersion_m``, the mean map distance from a
   robot to its teammates (the team row: the mean over pairs; map distance on the planning grid once the
@@ -173,6 +173,7 @@ class TrialMetrics:
             r = self.r.get(msg.robot_id)
             if r is not None and len(msg.fiducials):
                 r.seen.add(int(msg.tick))
+            self.localization.take(msg)
         elif isinstance(msg, pb.Cloud):
             self._cloud(msg)
             self.localization.take(msg)

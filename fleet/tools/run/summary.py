@@ -93,9 +93,12 @@ def format_summary(cfg: FleetConfig, result: RunResult, summary: Any) -> str:
 
 
 def localization_line(cfg: FleetConfig, summary: Any) -> str | None:
-    """``  localization error  median 0.07 m, p95 0.15 m`` for a run with ``controller.localization:
-    mcl`` (None otherwise), saying so when the odometry it localizes from is noise-free (``gps``)."""
-    if cfg.controller.localization != "mcl":
+    """``  localization error  median 0.07 m, p95 0.15 m`` for a run whose robots do not act on their
+    true pose (``controller.localization: mcl``, or dead reckoning: ``truth`` under ``sim.body.odom:
+    odom``), None otherwise; says so when MCL localizes from noise-free odometry (``gps``)."""
+    mcl = cfg.controller.localization == "mcl"
+    odom = cfg.sim.body.odom == "odom"
+    if not (mcl or odom):
         return None
     median, p95 = (
         getattr(summary, "localization_median_m", None),
@@ -104,5 +107,8 @@ def localization_line(cfg: FleetConfig, summary: Any) -> str | None:
     figures = (
         "no estimate recorded" if median is None or p95 is None else f"median {median:.2f} m, p95 {p95:.2f} m"
     )
-    note = " (mcl on noise-free odometry: sim.body.odom is gps)" if cfg.sim.body.odom == "gps" else ""
+    if mcl:
+        note = "" if odom else " (mcl on noise-free odometry: sim.body.odom is gps)"
+    else:
+        note = " (dead reckoning: controller.localization is truth, sim.body.odom is odom)"
     return f"  localization error  {figures}{note}"
