@@ -95,3 +95,18 @@ def test_a_logging_dir_that_cannot_be_written(tmp_path, capsys, where):
     folder = where if where.startswith("/") else str(tmp_path / where)
     line = one_line(capsys, ["run", str(DEMO), "--set", f"logging.dir={folder}"])
     assert line.startswith(f"{DEMO}: logging.dir: {folder}: "), line
+
+
+def test_localization_an_unknown_mode_and_a_global_spread_too_thin_are_one_line(capsys):
+    line = one_line(capsys, ["run", str(DEMO), "--set", "controller.localization=amcl"])
+    assert line.startswith(f"{DEMO}: controller.localization: ") and "did you mean 'mcl'?" in line, line
+    thin = ["--set", "controller.localization=mcl", "--set", "controller.mcl_start=global"]
+    line = one_line(capsys, ["run", str(DEMO), *thin, "--set", "controller.mcl_particles=100"])
+    assert line.startswith(f"{DEMO}: controller.mcl_particles: ") and "controller.mcl_start: known" in line, (
+        line
+    )
+    need = int(line.split("mcl_particles >= ")[1].split(",")[0])
+    assert main(["check", str(DEMO), *thin, "--set", f"controller.mcl_particles={need}"]) == 0
+    capsys.readouterr()
+    line = one_line(capsys, ["check", str(DEMO), "--set", "controller.mcl_odom_alpha=[0.1, -1, 0, 0]"])
+    assert line.startswith(f"{DEMO}: controller.mcl_odom_alpha: "), line

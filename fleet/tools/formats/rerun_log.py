@@ -291,6 +291,10 @@ class RunLogger:
         self._static(
             robot_path(rid, "body"), rr.LineStrips2D.from_fields(colors=[rgba], radii=[0.03], draw_order=40.0)
         )
+        self._static(  # its own pose estimate (controller.localization: mcl), beside the true body
+            robot_path(rid, "estimate"),
+            rr.LineStrips2D.from_fields(colors=[_rgba(rgb, 150)], radii=[0.015], draw_order=41.0),
+        )
         self._static(
             robot_path(rid, "marker"),
             rr.Points2D.from_fields(
@@ -505,6 +509,10 @@ class RunLogger:
         if view != "density" or density is None:  # the points, or all a log without densities has
             xy = to_view_xy(np.asarray(c.xy_m, dtype=np.float32).reshape(-1, 2))
             self._add(robot_path(rid, "particles"), "points", xy)
+        if c.HasField("pose_estimate"):
+            e, p = c.pose_estimate, self.params
+            strip = body_strip(e.x_m, e.y_m, e.theta_rad, p.body_length_m, p.body_width_m)
+            self._add(robot_path(rid, "estimate"), "strip", to_view_xy(strip))
         m = c.metrics
         for metric, _title in METRICS:
             self._add(metric_path(metric, rid), "scalar", [float(getattr(m, metric))])

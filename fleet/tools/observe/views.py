@@ -20,7 +20,8 @@ channel                   schema                  from
 ``view/robot/<id>/cloud`` foxglove.PointCloud     ``robot/<id>/cloud``: its points, in the robot's colour
 ``view/robot/<id>/density`` foxglove.Grid         ``robot/<id>/cloud``: every particle per view cell
 ``view/target/pose``      foxglove.PoseInFrame    ``truth``: the target's true pose
-``view/scene``            foxglove.SceneUpdate    ``truth``: bodies (Pioneer boxes, the target)
+``view/scene``            foxglove.SceneUpdate    ``truth``: bodies (Pioneer boxes, the target);
+                                                  ``cloud``: a robot's own pose estimate (mcl), an arrow
 ``view/log``              foxglove.Log            run events (see :class:`EventTracker`)
 ========================  ======================  ==============================================
 
@@ -479,6 +480,8 @@ class ViewBuilder:
                 g, counts = density
                 grid = density_grid_view(stamp, g, counts, rgb, self.free(g))
                 out.append(ViewRecord(topic_density(rid), grid, stamp))
+            if msg.HasField("pose_estimate"):
+                out.append(ViewRecord(TOPIC_SCENE, self._estimate(stamp, rid, msg.pose_estimate), stamp))
         out.extend(self.event_records(self.events.take(channel, msg)))
         return out
 
@@ -495,6 +498,20 @@ class ViewBuilder:
     @staticmethod
     def event_records(events: Sequence[Event]) -> list[ViewRecord]:
         return [ViewRecord(TOPIC_LOG, log_message(ev), ev.stamp_ns) for ev in events]
+
+    def _estimate(self, stamp: int, rid: str, pose: pb.Pose2D) -> fg_scene.SceneUpdate:
+        """The robot's own pose estimate (``controller.localization: mcl``) beside its true body: an arrow
+        in its colour at the estimated pose, the entity ``estimate/<id>``."""
+        scene = fg_scene.SceneUpdate()
+        ent = fg_entity.SceneEntity(frame_id=MAP_FRAME, id=f"estimate/{rid}")
+        _stamp(ent, stamp)
+        arrow = ent.arrows.add()
+        _set_pose(arrow.pose, pose.x_m, pose.y_m, pose.theta_rad, z_m=1.5 * self.params.body_height_m)
+        arrow.shaft_length, arrow.shaft_diameter = 0.6 * self.params.body_length_m, 0.05
+        arrow.head_length, arrow.head_diameter = 0.15, 0.15
+        arrow.color.CopyFrom(_color(self.color(rid), 0.8))
+        scene.entities.append(ent)
+        return scene
 
     def _truth(self, t: pb.Truth) -> list[ViewRecord]:
         stamp = int(t.stamp_ns)
