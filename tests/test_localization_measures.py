@@ -87,7 +87,9 @@ def test_trial_rows_summary_and_summary_line(root) -> None:
     demo = root / "configs" / "demo.yaml"
     assert localization_line(load_config(demo, check_map=False), s) is None  # truth, gps: nothing to say
     mcl = load_config(demo, ["controller.localization=mcl", "sim.body.odom=odom"], check_map=False)
-    assert localization_line(mcl, s) == f"  localization error  median 0.00 m, p95 {s.localization_p95_m:.2f} m"
+    assert (
+        localization_line(mcl, s) == f"  localization error  median 0.00 m, p95 {s.localization_p95_m:.2f} m"
+    )
     gps = load_config(demo, ["controller.localization=mcl"], check_map=False)
     assert "noise-free odometry" in str(localization_line(gps, s))
     dead = load_config(demo, ["sim.body.odom=odom"], check_map=False)
