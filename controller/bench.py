@@ -7,7 +7,10 @@ on a planning grid, and returns one JSON object::
     {"controller": {"map": NAME, "cells": N, "clock": "wall" | "cpu",
                     "cases": [{"robots": R, "particles": P, "median_ms": ..., "p95_ms": ...}, ...]}}
 
-One step is the whole tick: predict, reweight, resample, fields, forces, VFH+. The team drives as the
+One step is the whole tick: predict, reweight, resample, fields, forces, VFH+. With ``--mcl`` each
+case also times, tick by tick beside the plain step, a second brain whose robot localizes itself
+(``controller.localization: mcl``, :mod:`controller.localize`: the MCL update on the tick's odometry and
+scan on the map at its own resolution, then the step on its estimate), on the same inputs; the JSON then has ``mcl_median_ms`` and ``mcl_p95_ms`` beside each case's figures. The team drives as the
 paper's searchers do, 0.2 m/s (2 cm a 0.1 s tick) along straight lines through free space, turning to a
 new random heading before a wall, so each fill is reused for the ticks its robot stays in one cell and
 recomputed when it moves on (every seventh tick or so per robot): the median is a tick whose fills are
@@ -25,6 +28,7 @@ above 262,144 particle-robots, whose steps run to tens of milliseconds and say n
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -37,6 +41,8 @@ import numpy as np
 import scipy.ndimage
 
 from controller.brain import Brain, Observation, SensorGeometry, Teammate
+from controller.localize import Localizer, localized
+from controller.localize import mcl_params as mcl_params_of
 from controller.params import BrainParams
 from fleet.examples import MAPS
 from fleet.grid import Grid, cast_scan, distance_transform_m
@@ -105,8 +111,10 @@ def bench_controller(
     warmup: int = 10,
     cases: Sequence[tuple[int, int]] | None = None,
     cpu: bool = False,
+    mcl_grid: Grid | None = None,
 ) -> dict[str, Any]:
-    """Median and 95th percentile of one Brain.step per (robots, particles) case (module docstring)."""
+    """Median and 95th percentile of one Brain.step per (robots, particles) case (module docstring);
+    with ``mcl_grid`` (the map at the laser's resolution) also of a step with MCL, side by side."""
     rng = rng if rng is not None else np.random.default_rng(0)
     clock = time.process_time if cpu else time.perf_counter
     free = _largest_free_component(grid)
@@ -116,7 +124,8 @@ def bench_controller(
         poses = drive_team(grid, free, robots, ticks + 1, rng)
         params = BrainParams(particles=particles, comm_mode="pose")
         sensors = SensorGeometry(-FOV_RAD / 2, FOV_RAD / (SAMPLES - 1), RANGE_M, FOV_RAD, RANGE_M)
-        brain = Brain(grid, free, params, sensors, np.random.default_rng(rng.integers(2**63)))
+        brain_seed = int(rng.integers(2**63))
+        brain = Brain(grid, free, params, sensors, np.random.default_rng(brain_seed))
         obs_list = []
         mates_list = []
         for t in range(ticks):
@@ -139,22 +148,40 @@ def bench_controller(
                     for j in range(1, robots)
                 ]
             )
-        times_ms = []
+        times_ms, mcl_ms = [], []
+        located = localizer = None
+        if mcl_grid is not None:
+            mcl_params = dataclasses.replace(params, localization="mcl")
+            located = Brain(grid, free, mcl_params, sensors, np.random.default_rng(brain_seed))
+            o = obs_list[0]
+            angles = sensors.scan_angle_min_rad + sensors.scan_angle_increment_rad * np.arange(SAMPLES)
+            localizer = Localizer(
+                mcl_params_of(mcl_params), mcl_grid, grid, free, (o.x_m, o.y_m, o.theta_rad), angles, RANGE_M,
+                np.random.default_rng(brain_seed + 1),
+            )  # fmt: skip
         for t in range(ticks):
             t0 = clock()
             brain.step(obs_list[t], mates_list[t])
             dt_ms = (clock() - t0) * 1e3
             if t >= warmup:
                 times_ms.append(dt_ms)
+            if located is not None and localizer is not None:
+                t0 = clock()
+                located.step(localized(obs_list[t], localizer), mates_list[t])
+                dt_ms = (clock() - t0) * 1e3
+                if t >= warmup:
+                    mcl_ms.append(dt_ms)
         a = np.asarray(times_ms)
-        out_cases.append(
-            {
-                "robots": int(robots),
-                "particles": int(particles),
-                "median_ms": round(float(np.median(a)), 4),
-                "p95_ms": round(float(np.percentile(a, 95)), 4),
-            }
-        )
+        case = {
+            "robots": int(robots),
+            "particles": int(particles),
+            "median_ms": round(float(np.median(a)), 4),
+            "p95_ms": round(float(np.percentile(a, 95)), 4),
+        }
+        if mcl_ms:
+            case["mcl_median_ms"] = round(float(np.median(mcl_ms)), 4)
+            case["mcl_p95_ms"] = round(float(np.percentile(mcl_ms, 95)), 4)
+        out_cases.append(case)
     return {
         "controller": {
             "map": map_name,
@@ -168,16 +195,14 @@ def bench_controller(
 def format_table(result: dict[str, Any]) -> str:
     """A Markdown table of a :func:`bench_controller` result (for the README)."""
     c = result["controller"]
-    lines = [
-        f"map {c['map']}, {c['cells']} cells",
-        "",
-        "| robots | particles | median ms | p95 ms |",
-        "| ---: | ---: | ---: | ---: |",
-    ]
+    mcl = any("mcl_median_ms" in case for case in c["cases"])
+    head = "| robots | particles | median ms | p95 ms |" + (" MCL median ms | MCL p95 ms |" if mcl else "")
+    lines = [f"map {c['map']}, {c['cells']} cells", "", head, "|" + " ---: |" * (head.count("|") - 1)]
     for case in c["cases"]:
-        lines.append(
-            f"| {case['robots']} | {case['particles']} | {case['median_ms']:.3f} | {case['p95_ms']:.3f} |"
-        )
+        row = f"| {case['robots']} | {case['particles']} | {case['median_ms']:.3f} | {case['p95_ms']:.3f} |"
+        if mcl:
+            row += f" {case.get('mcl_median_ms', float('nan')):.3f} | {case.get('mcl_p95_ms', float('nan')):.3f} |"
+        lines.append(row)
     return "\n".join(lines)
 
 
@@ -195,9 +220,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--cpu", action="store_true", help="time on the process's CPU clock, not the wall clock")
     ap.add_argument("--json", action="store_true", help="print the JSON object only")
+    ap.add_argument(
+        "--mcl",
+        action="store_true",
+        help="also time each step with MCL (controller.localization: mcl), side by side",
+    )
     args = ap.parse_args(argv)
     try:
-        grid = downsample(load_map(args.map).grid, args.cell)
+        fine = load_map(args.map).grid
+        grid = downsample(fine, args.cell)
     except (MapError, OSError) as exc:
         print(exc, file=sys.stderr)
         return 2
@@ -209,6 +240,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         np.random.default_rng(args.seed),
         map_name=Path(args.map).stem,
         cpu=args.cpu,
+        mcl_grid=fine if args.mcl else None,
     )
     print(json.dumps(result) if args.json else format_table(result))
     return 0

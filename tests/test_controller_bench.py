@@ -32,3 +32,16 @@ def test_bench_json_has_the_documented_keys_and_cases():
     # the default subset leaves out the largest products
     cases = default_cases((1, 2, 4, 8, 16), (1000, 4000, 16000, 64000))
     assert (4, 64000) in cases and (8, 64000) not in cases and (16, 16000) in cases and len(cases) == 18
+
+
+def test_bench_with_mcl_times_both_steps_side_by_side():
+    b = np.zeros((40, 60), dtype=bool)
+    b[0, :] = b[-1, :] = True
+    b[:, 0] = b[:, -1] = True
+    b[10:20, 20:24] = True
+    g = Grid(b, 0.15)
+    out = bench_controller(g, (1,), (200,), reps=5, rng=np.random.default_rng(1), warmup=2, mcl_grid=g)
+    (case,) = out["controller"]["cases"]
+    assert set(case) == {"robots", "particles", "median_ms", "p95_ms", "mcl_median_ms", "mcl_p95_ms"}
+    table = format_table(out).splitlines()
+    assert table[2].endswith("| MCL median ms | MCL p95 ms |") and table[4].count("|") == 7
