@@ -143,7 +143,10 @@ def test_mcl_tracks_a_robot_on_biased_odometry_where_dead_reckoning_drifts(offic
         odom[0] += step * math.cos(odom[2])
         odom[1] += step * math.sin(odom[2])
         x, y, th = poses[t]
-        est = loc.step(tuple(odom), cast_scan(fine, float(x), float(y), float(th), fov, beams, 8.0))
+        est = loc.step(
+            (float(odom[0]), float(odom[1]), float(odom[2])),
+            cast_scan(fine, float(x), float(y), float(th), fov, beams, 8.0),
+        )
         errors.append(math.hypot(est[0] - x, est[1] - y))
         drift.append(math.hypot(odom[0] - x, odom[1] - y))
     assert max(drift) > 0.3  # the odometry alone is off by decimetres after 90 s
@@ -171,6 +174,8 @@ def test_mcl_from_a_global_spread_finds_the_robot_in_a_room_that_tells_its_corne
     for _ in range(120):  # turn on the spot for 12 s, a scan every tick (the filter updates on turns)
         true[2] = math.remainder(true[2] + 0.05, 2 * math.pi)
         odom[2] += 0.05
-        est = loc.step(tuple(odom), cast_scan(fine, true[0], true[1], true[2], fov, beams, 8.0))
+        est = loc.step(
+            (0.0, 0.0, float(odom[2])), cast_scan(fine, true[0], true[1], true[2], fov, beams, 8.0)
+        )
     assert math.hypot(est[0] - true[0], est[1] - true[1]) < 0.2
     assert abs(math.remainder(est[2] - true[2], 2 * math.pi)) < 0.1

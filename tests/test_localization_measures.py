@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from foxglove_schemas_protobuf import SceneUpdate_pb2 as fg_scene
 
 from fleet import wire
 from fleet.config import load_config
@@ -73,7 +74,10 @@ def test_trial_rows_summary_and_summary_line(root) -> None:
     builder = SummaryBuilder(["r1", "r2"])
     for k in range(4):
         t = truth(k, {"r1": (float(k), 0.0), "r2": (0.0, float(k))})
-        msgs = [("truth", t), ("robot/r1/cloud", cloud(k, "r1", (k + 0.1 * k, 0.0, 0.0)))]
+        msgs: list[tuple[str, pb.Truth | pb.Cloud]] = [
+            ("truth", t),
+            ("robot/r1/cloud", cloud(k, "r1", (k + 0.1 * k, 0.0, 0.0))),
+        ]
         msgs.append(("robot/r2/cloud", cloud(k, "r2", (0.0, float(k), 0.0))))
         for channel, m in msgs:
             rows_in.take(channel, m)
@@ -100,7 +104,8 @@ def test_the_views_draw_the_estimate_beside_the_true_body() -> None:
     vb = views.ViewBuilder(views.ViewParams(("r1",)))
     out = vb.take("robot/r1/cloud", cloud(0, "r1", (2.0, 3.0, 0.5)))
     scenes = [r.message for r in out if r.topic == views.TOPIC_SCENE]
+    assert all(isinstance(m, fg_scene.SceneUpdate) for m in scenes)
     assert len(scenes) == 1
-    (ent,) = scenes[0].entities
+    (ent,) = scenes[0].entities  # type: ignore[attr-defined]
     assert ent.id == "estimate/r1" and ent.arrows[0].pose.position.x == 2.0
     assert not [r for r in vb.take("robot/r1/cloud", cloud(0, "r1", None)) if r.topic == views.TOPIC_SCENE]
