@@ -80,6 +80,9 @@ def format_summary(cfg: FleetConfig, result: RunResult, summary: Any) -> str:
         f"  log              {result.mcap_path}",
         f"  wire digest      {summary.digest}",
     ]
+    loc = localization_line(cfg, summary)
+    if loc:
+        lines.insert(lines.index(f"  missed commands  {summary.missed_commands}"), loc)
     if result.lost:
         lines.append(f"  lost robots      {', '.join(f'{r} at {t:.1f} s' for r, t in result.lost.items())}")
     for i, (place, procs) in enumerate(result.where.items()):
@@ -87,3 +90,25 @@ def format_summary(cfg: FleetConfig, result: RunResult, summary: Any) -> str:
     if summary.truncated:
         lines.append("  (the log ends early: it was read up to its last complete chunk)")
     return "\n".join(lines)
+
+
+def localization_line(cfg: FleetConfig, summary: Any) -> str | None:
+    """``  localization error  median 0.07 m, p95 0.15 m`` for a run whose robots do not act on their
+    true pose (``controller.localization: mcl``, or dead reckoning: ``truth`` under ``sim.body.odom:
+    odom``), None otherwise; says so when MCL localizes from noise-free odometry (``gps``)."""
+    mcl = cfg.controller.localization == "mcl"
+    odom = cfg.sim.body.odom == "odom"
+    if not (mcl or odom):
+        return None
+    median, p95 = (
+        getattr(summary, "localization_median_m", None),
+        getattr(summary, "localization_p95_m", None),
+    )
+    figures = (
+        "no estimate recorded" if median is None or p95 is None else f"median {median:.2f} m, p95 {p95:.2f} m"
+    )
+    if mcl:
+        note = "" if odom else " (mcl on noise-free odometry: sim.body.odom is gps)"
+    else:
+        note = " (dead reckoning: controller.localization is truth, sim.body.odom is odom)"
+    return f"  localization error  {figures}{note}"
