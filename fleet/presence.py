@@ -55,19 +55,25 @@ def wait_for_taps_to_leave(
     inbox: Inbox,
     timeout_s: float,
     on_message: Callable[[Message], None] | None = None,
+    held: Callable[[], bool] = lambda: True,
 ) -> bool:
-    """After the run, block until no recorder or viewer bridge is up, or ``timeout_s`` passes.
+    """After the run, block until no recorder or viewer bridge is up and ``held()`` (the simulator's: the
+    recorder has said it holds the final clock), or ``timeout_s`` passes.
 
     A sender that closes its session right after its last messages was seen to cost the recorder one
     of them (the viewer bridge still got it): the router can drop what is in flight from a closing
     session. The taps leave only once they hold the last tick of every channel, so a sender that waits
     for them first loses nothing. True if they left in time.
 
+    A recorder that went away without saying so (paused past its lease) comes back on a new link and
+    gets the final clock from the simulator's history, but only while the simulator is up: hence
+    ``held``.
+
     Messages that come meanwhile go to ``on_message`` when one is given (the simulator's count of
     what the recorder holds keeps going up to its last word), and are dropped otherwise.
     """
     deadline = time.monotonic() + timeout_s
-    while presence.any_of(TAP_ROLES):
+    while presence.any_of(TAP_ROLES) or not held():
         left = deadline - time.monotonic()
         if left <= 0:
             return False

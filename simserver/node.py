@@ -557,7 +557,12 @@ class SimNode:
             "wall time per tick: sense+publish %(publish)s, waiting for commands %(wait)s, step %(step)s",
             per_tick,
         )
-        if not wait_for_taps_to_leave(self.alive, self.inbox, TAPS_TIMEOUT_S, self._take_late):
+        final_tick = w.tick  # the final clock's; the recorder says it holds it with this progress
+
+        def held() -> bool:
+            return not self.bound_by_recorder or self.recorded >= final_tick
+
+        if not wait_for_taps_to_leave(self.alive, self.inbox, TAPS_TIMEOUT_S, self._take_late, held):
             self.log.warning("the recorder was still up %.0f s after the run", TAPS_TIMEOUT_S)
         return EXIT_OK
 

@@ -127,7 +127,7 @@ def wing_of(module: str) -> str | None:
 
 def test_the_tools_are_in_wings():
     loose = sorted(p.name for p in (ROOT / "fleet" / "tools").glob("*.py"))
-    assert loose == ["__init__.py", "__main__.py", "cli.py", "mapreport.py"]
+    assert loose == ["__init__.py", "__main__.py", "cli.py", "entry.py", "mapreport.py"]
     for wing in WINGS:
         assert (ROOT / "fleet" / "tools" / wing / "__init__.py").read_text().startswith('"""'), wing
 

@@ -108,7 +108,9 @@ def run_sim(
 
     def recorder_leaves_after_the_final_clock() -> None:
         while (msg := recorder_clock.get(10)) is not None:
-            if wire.decode(pb.Clock, msg.payload).final:
+            c = wire.decode(pb.Clock, msg.payload)  # a recorder that holds every tick it hears of
+            recorder.publish(keys.recorded, pb.Progress(tick=c.tick).SerializeToString())
+            if c.final:
                 recorder.close()
                 return
 

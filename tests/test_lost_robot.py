@@ -54,6 +54,7 @@ def run(
             c = wire.decode(pb.Clock, msg.payload)
             if during is not None:
                 during(c, MemoryBus(net), keys)
+            recorder.publish(keys.recorded, pb.Progress(tick=c.tick).SerializeToString())
             if c.final:
                 recorder.close()
                 return

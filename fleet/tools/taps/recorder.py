@@ -132,6 +132,7 @@ class Recorder(TapProcess):
         self.holes: dict[str, list[tuple[int, int]]] = {}  # channel -> ticks (first, last) lost for good
         self.incomplete: dict[str, str] = {}  # channel -> what is missing (set by finish)
         self.taking: Message | None = None  # the message being taken (its publisher and sequence number)
+        self.final_said = False  # progress past the last tick sent: the final clock is in the log
 
     def complete_tick(self) -> int:
         """The newest tick every wire channel holds (-1 if none); a lost robot's channels are left out."""
@@ -144,9 +145,13 @@ class Recorder(TapProcess):
         sender = self.keys.parse_stats(msg.key)
         if sender is not None:
             self.take_stats(sender, msg)
+            if self.tap.final_seen and self.all_in():
+                self.say_final()
             return
         self.taking = msg
         super().take(msg)
+        if self.tap.final_seen and self.all_in():
+            self.say_final()
         tick = (
             self.tap.tick_of.get(self.keys.relative(msg.key), -1)
             if msg.key.startswith(self.keys.prefix + "/")
@@ -187,6 +192,14 @@ class Recorder(TapProcess):
             channel,
             missed.count,
         )
+
+    def say_final(self) -> None:
+        """Once: progress past the last tick, which says the log holds the final clock; the simulator
+        stays up (and its history with it) until it hears this, or its wait for the taps runs out."""
+        if not self.final_said:
+            self.final_said = True
+            last = self.tap.last_tick
+            self.bus.publish(self.keys.recorded, pb.Progress(tick=(last or 0) + 1).SerializeToString())
 
     def take_stats(self, sender: str, msg: Message) -> None:
         """A process's count of what it dropped, said at its end; a malformed one is counted and dropped."""
@@ -264,6 +277,8 @@ class Recorder(TapProcess):
         return code
 
     def finish(self) -> None:
+        if self.tap.final_seen:
+            self.say_final()
         self.incomplete = self.missing()
         if self.incomplete:
             self.mcap.metadata(INCOMPLETE_METADATA, self.incomplete)
