@@ -9,10 +9,10 @@ and, from the launcher, never through a file: every child runs as the same user,
 can read, all can. The launcher hands each child its own identity through an **inherited pipe**: it
 writes the JSON into a fresh pipe, closes the writing end, passes the reading end to that child alone
 (``pass_fds``) and names it in the child's environment as ``FLEET_ZENOH_CREDENTIALS=fd:<n>``; the
-child reads it to the end once, closes it and forgets the variable (:func:`credentials_from_env`), so
-nothing of the secret is left to read anywhere but in that process's memory. A pooled process (one
-process, many trials) gets each trial's identity on its trial line instead, over the stdin pipe only
-the launcher writes (:func:`hand_over`). The router's user list stays in the launcher: its dictionary
+child reads it to the end once, closes it (its number then holds /dev/null, so nothing reuses it) and
+forgets the variable (:func:`credentials_from_env`), so nothing of the secret is left to read anywhere
+but in that process's memory. A pooled process (one process, many trials) gets each trial's identity
+on its trial line instead, over the stdin pipe only the launcher writes (:func:`hand_over`). The router's user list stays in the launcher: its dictionary
 file lives only while the router opens and is deleted at once.
 
 The JSON is ``{"user": "...", "password": "..."}``. A process run by hand against a router that wants
@@ -159,7 +159,11 @@ def read_credentials_fd(value: str) -> Credentials:
         chunks = []
         while chunk := os.read(fd, 65536):
             chunks.append(chunk)
-        os.close(fd)
+        # the pipe closed, its number held by /dev/null: nothing reuses it for a file that a look at
+        # /proc/<pid>/fd/<n> could take for the identity still waiting there
+        devnull = os.open(os.devnull, os.O_RDONLY)
+        os.dup2(devnull, fd)
+        os.close(devnull)
     except (ValueError, OSError) as exc:
         why = exc.strerror if isinstance(exc, OSError) else "not a descriptor number"
         raise CredentialsError(

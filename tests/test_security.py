@@ -207,9 +207,9 @@ def test_a_child_reads_its_identity_from_its_own_pipe_once(tmp_path: Path) -> No
 
     rc = RunCredentials("x", identities(ROBOTS, bridge=False), base=tmp_path)
     probe = (
-        "import os, pathlib; from fleet.security import ENV_VAR, credentials_from_env as c; "
+        "import os; from fleet.security import ENV_VAR, credentials_from_env as c; "
         "v = os.environ[ENV_VAR]; a = c(); b = c(); "
-        "print(v, a.user, a == b, ENV_VAR in os.environ, pathlib.Path('/proc/self/fd/' + v[3:]).exists())"
+        "print(v, a.user, a == b, ENV_VAR in os.environ, os.readlink('/proc/self/fd/' + v[3:]) != os.devnull)"
     )
     child = Child("controller/r1", [sys.executable, "-c", probe], tmp_path / "probe.log")
     try:
@@ -388,7 +388,7 @@ def test_a_fleet_hands_each_child_its_own_identity_and_leaves_none_to_read(tmp_p
     )
     cmdlines: dict[int, bytes] = {}
     handed: dict[int, str] = {}  # pid -> what its FLEET_ZENOH_CREDENTIALS says
-    open_at_end: dict[int, bool] = {}  # pid -> its descriptor still open at the last look
+    open_at_end: dict[int, bool] = {}  # pid -> its descriptor still the pipe at the last look
     seen_files: set[str] = set()  # anything in the run's private folder while a child was up
     base = Path(os.environ.get("XDG_RUNTIME_DIR") or tempfile.gettempdir())
     deadline = time.monotonic() + 120.0
@@ -404,7 +404,9 @@ def test_a_fleet_hands_each_child_its_own_identity_and_leaves_none_to_read(tmp_p
                 if entry.startswith(ENV_VAR.encode() + b"="):
                     handed[pid] = value = entry.split(b"=", 1)[1].decode()
                     if value.startswith("fd:"):  # looked at, never read: reading it would take it
-                        open_at_end[pid] = Path(f"/proc/{pid}/fd/{value[3:]}").exists()
+                        with contextlib.suppress(OSError):
+                            link = os.readlink(f"/proc/{pid}/fd/{value[3:]}")
+                            open_at_end[pid] = link != os.devnull  # read: the number now holds /dev/null
         up = [pid for pid in children if pid in handed]  # children of the launcher, not the launcher
         for folder in base.glob(f"fleet-{run_id}-*") if up else ():  # a child is up: look in it
             with contextlib.suppress(OSError):
