@@ -125,6 +125,8 @@ class Teammate:
     priority: float
     target_xy: tuple[float, float] | None
     particles_xy: NDArray[np.float64] | None
+    # several intruders (controller.multi): per target filter, in the config's order, (observation, subset)
+    targets: tuple[tuple[tuple[float, float] | None, NDArray[np.float64] | None], ...] = ()
 
 
 @dataclass(frozen=True)

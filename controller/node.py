@@ -49,6 +49,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from controller import targets_wire as tw
 from controller.brain import Brain, Detection, Observation, SensorGeometry, Teammate
 from controller.comms import CommsModel, delayed_tick, indices
 from controller.params import BrainParams
@@ -74,7 +75,6 @@ from fleet.proc import (
     setup_logging,
 )
 from fleet.proto import fleet_pb2 as pb
-from fleet.seeds import RngPurpose, rng_for
 
 MAP_TIMEOUT_S = 120.0  # how long to wait for the simulator's token: as long as it waits for the fleet
 TAPS_TIMEOUT_S = 15.0  # after the run, how long to wait for the recorder to leave before closing
@@ -122,7 +122,8 @@ class ControllerNode:
         self.shares: dict[tuple[int, str], pb.Share] = {}
         self.malformed = 0
         self.view_every = view_every_ticks(cfg.logging.view_hz, cfg.sim.dt_s)  # cloud points on these ticks
-        self.brain: Brain | None = None
+        self.brain: Brain | tw.MultiBrain | None = None
+        self.target_ids = [t.id for t in cfg.target_list] if cfg.multi_target else []
         self.grid: Grid | None = None
         self.density: DensityGrid | None = None  # the view grid every particle is counted on (view ticks)
         self.sight_grid: Grid | None = None  # the simulator's map as it sent it (Brain's sight_grid)
@@ -293,6 +294,7 @@ class ControllerNode:
                     raise wire.WireError("pose is not finite")  # the brain's grid walks need real numbers
                 if share.target_seen and not _finite(share.target_x_m, share.target_y_m):
                     raise wire.WireError("target position is not finite")
+                tw.check_share_targets(share, self.target_ids)
                 if not self.realtime and int(share.tick) < self.tick - 1:
                     self.duplicates += 1  # needed by a tick already stepped: a teammate catching up
                     return False
@@ -402,6 +404,7 @@ class ControllerNode:
                     priority=self.priority[rid],
                     target_xy=(share.target_x_m, share.target_y_m) if share.target_seen else None,
                     particles_xy=particles,
+                    targets=tw.mate_targets(share, self.target_ids),
                 )
             )
         return out
@@ -411,14 +414,8 @@ class ControllerNode:
         assert self.grid is not None
         if self.brain is None:
             free = free_space(self.grid, np.array([[frame.odom.x_m, frame.odom.y_m]]))
-            self.brain = Brain(
-                self.grid,
-                free,
-                self.params,
-                self.sensor_geometry(frame),
-                rng_for(self.cfg.sim.seed, RngPurpose.CONTROLLER, self.index),
-                sight_grid=self.sight_grid,
-            )
+            geometry, sight = self.sensor_geometry(frame), self.sight_grid
+            self.brain = tw.make_brain(self.cfg, self.robot_id, self.grid, free, self.params, geometry, sight)
         result = self.brain.step(
             self.observation(frame), self.teammates(tick, (frame.odom.x_m, frame.odom.y_m))
         )
@@ -439,6 +436,7 @@ class ControllerNode:
                     pose_xyt=(sh.x_m, sh.y_m, sh.theta_rad),
                     target_xy=sh.target_xy,
                     particles_xy=sh.particles_xy if self.cfg.comms.mode == "particles" else None,
+                    targets=tw.share_targets(result),
                 ),
             )
         cloud = result.cloud_xy
@@ -471,6 +469,7 @@ class ControllerNode:
                 angular_radps=result.angular_radps,
                 mean_xy=mean_xy,
                 density=density,
+                targets=tw.cloud_targets(result, view_tick, self.density, cap),
             ),
         )
         self._publish(

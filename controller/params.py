@@ -34,6 +34,7 @@ from fleet.config import (
 )
 
 COMM_MODES = choices_of(CommsConfig, "mode")
+ALLOCATIONS = choices_of(ControllerConfig, "allocation")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -100,6 +101,8 @@ class BrainParams(ControllerConfig):
       (``sim.body``, a Pioneer's 0.361 m: half its 0.511 m length plus the 4.5 cm origin offset, and
       half its width), the cautious size, since a shadow drawn too small wipes out a target standing
       in it (``controller.weighting``).
+    - ``allocation``: with several targets (paper 6.7), which filters' particles pull this robot and
+      against which teammates (``controller.multi``, where each rule is); one target: unused.
     - ``target_fiducial_id``: only fiducials with this id are the target; ``None`` (the default) takes every
       detection. Keep ``None`` while the target is the only fiducial: Stage's finder reads id -1 beyond
       ``range_max_id`` (5 m) of its 8 m range, and dropping those would let the 8 m footprint "see" the
@@ -228,7 +231,7 @@ class BrainParams(ControllerConfig):
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in ("comm_mode", "target_fiducial_id") or value is None:
+            if f.name in ("comm_mode", "target_fiducial_id", "allocation") or value is None:
                 continue
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise ValueError(f"BrainParams.{f.name} must be a number (got {value!r})")
@@ -236,6 +239,8 @@ class BrainParams(ControllerConfig):
                 raise ValueError(f"BrainParams.{f.name} must be finite (got {value!r})")
             if value < 0:
                 raise ValueError(f"BrainParams.{f.name} must be >= 0 (got {value!r})")
+        if self.allocation not in ALLOCATIONS:
+            raise ValueError(f"BrainParams.allocation must be one of {', '.join(ALLOCATIONS)}")
         if self.comm_mode not in COMM_MODES:
             raise ValueError(
                 f"BrainParams.comm_mode must be one of {', '.join(COMM_MODES)} (got {self.comm_mode!r})"

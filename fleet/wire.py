@@ -12,6 +12,7 @@ floats are written as given), which is what makes a lockstep run byte-identical 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import TypeVar
 
 import numpy as np
@@ -142,13 +143,43 @@ def encode_share(
     pose_xyt: tuple[float, float, float],
     target_xy: tuple[float, float] | None,
     particles_xy: NDArray[np.floating] | None,
+    targets: Sequence[tuple[str, tuple[float, float] | None, NDArray[np.floating] | None]] = (),
 ) -> bytes:
+    """A ``Share``; ``targets`` (several intruders: per target filter its id, the observation of it and
+    its force subset) is left off the wire when empty, as in every one-target run."""
     msg = pb.Share(tick=tick, stamp_ns=stamp_ns, robot_id=robot_id, pose=pose(*pose_xyt))
     if target_xy is not None:
         msg.target_seen = True
         msg.target_x_m, msg.target_y_m = float(target_xy[0]), float(target_xy[1])
     msg.particles_xy_m.extend(pack_xy(particles_xy))
+    for tid, xy, pts in targets:
+        ts = pb.TargetShare(target_id=tid)
+        if xy is not None:
+            ts.seen = True
+            ts.x_m, ts.y_m = float(xy[0]), float(xy[1])
+        ts.particles_xy_m.extend(pack_xy(pts))
+        msg.targets.append(ts)
     return msg.SerializeToString()
+
+
+@dataclass(frozen=True)
+class TargetCloudOut:
+    """One target filter's part of a ``Cloud`` (several intruders): its points (view ticks), its density
+    (view ticks, else None), its live particles, its whole cloud's mean and its events."""
+
+    target_id: str
+    xy: NDArray[np.floating]
+    density: tuple[DensityGrid, NDArray[np.integer]] | None
+    live_particles: int
+    mean_xy: tuple[float, float]
+    events: tuple[str, ...]
+
+
+def _fill_density(d: pb.Density, density: tuple[DensityGrid, NDArray[np.integer]]) -> None:
+    g, counts = density
+    d.origin_x_m, d.origin_y_m = g.origin_x_m, g.origin_y_m
+    d.cell_m, d.cols = g.cell_m, g.cols
+    d.counts.extend(np.asarray(counts, dtype=np.uint32).reshape(-1).tolist())
 
 
 def encode_cloud(
@@ -168,9 +199,11 @@ def encode_cloud(
     angular_radps: float = 0.0,
     mean_xy: tuple[float, float] | None = None,
     density: tuple[DensityGrid, NDArray[np.integer]] | None = None,
+    targets: Sequence[TargetCloudOut] = (),
 ) -> bytes:
     """A Cloud; ``mean_xy`` is the whole cloud's mean (default: the mean of ``xy``, or 0 when empty);
-    ``density`` the whole cloud counted on a view grid (:mod:`fleet.density`), absent when None."""
+    ``density`` the whole cloud counted on a view grid (:mod:`fleet.density`), absent when None;
+    ``targets`` each target filter's cloud (several intruders), absent when empty."""
     if mean_xy is None:
         pts = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         mean_xy = (float(pts[:, 0].mean()), float(pts[:, 1].mean())) if len(pts) else (0.0, 0.0)
@@ -195,10 +228,19 @@ def encode_cloud(
     )
     msg.xy_m.extend(pack_xy(xy))
     if density is not None:
-        g, counts = density
-        msg.density.origin_x_m, msg.density.origin_y_m = g.origin_x_m, g.origin_y_m
-        msg.density.cell_m, msg.density.cols = g.cell_m, g.cols
-        msg.density.counts.extend(np.asarray(counts, dtype=np.uint32).reshape(-1).tolist())
+        _fill_density(msg.density, density)
+    for t in targets:
+        tc = pb.TargetCloud(
+            target_id=t.target_id,
+            live_particles=int(t.live_particles),
+            mean_x_m=float(t.mean_xy[0]),
+            mean_y_m=float(t.mean_xy[1]),
+            events=list(t.events),
+        )
+        tc.xy_m.extend(pack_xy(t.xy))
+        if t.density is not None:
+            _fill_density(tc.density, t.density)
+        msg.targets.append(tc)
     return msg.SerializeToString()
 
 
@@ -225,7 +267,10 @@ def encode_truth(
     target_xyt: tuple[float, float, float] | None,
     events: Sequence[str] = (),
     target_held_by: str = "",
+    targets: Sequence[tuple[str, int, tuple[float, float, float], str, Sequence[str]]] = (),
 ) -> bytes:
+    """A ``Truth``; ``targets`` (several intruders: id, fiducial id, pose, held by, seen by) is left off
+    the wire when empty, as in every one-target run."""
     msg = pb.Truth(
         tick=tick,
         stamp_ns=stamp_ns,
@@ -239,6 +284,10 @@ def encode_truth(
         msg.target_present = True
         msg.target.CopyFrom(pose(*target_xyt))
         msg.target_held_by = target_held_by
+    for tid, fid, xyt, held, seen_by in targets:
+        msg.targets.append(
+            pb.TargetState(id=tid, fiducial_id=fid, pose=pose(*xyt), held_by=held, seen_by=list(seen_by))
+        )
     return msg.SerializeToString()
 
 

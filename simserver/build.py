@@ -14,7 +14,7 @@ import numpy as np
 from fleet.config import FleetConfig, PoseConfig
 from fleet.grid import Grid
 from fleet.seeds import RngPurpose, rng_for
-from simserver.params import SimParams
+from simserver.params import SimParams, TargetParams
 from simserver.starts import fair_target_start
 from simserver.world import Pose, World, random_poses
 
@@ -81,4 +81,41 @@ def build_world(
             )
         else:
             target_start = random_poses(grid, None, 1, clearance, rng_starts, avoid=[p for _, p in starts])[0]
-    return World(grid, robots, target_start, body, laser, fiducial, target, cfg.sim.dt_s, rng_world)
+    extra: list[tuple[TargetParams, Pose]] = []
+    placed = [p for _, p in starts] + ([target_start] if target_start is not None else [])
+    for t in cfg.target_list[1:] if cfg.multi_target else ():
+        # several intruders (paper 6.7): each further target after the first, by the same rules, its
+        # random start drawn after the first's from the same stream and clear of every body placed so far
+        if t.start is not None:
+            pose = _pose(t.start)
+        elif t.min_start_distance_m > 0:
+            stream = rng_target_start or rng_for(cfg.sim.seed, RngPurpose.SIM_TARGET_START)
+            rng_target_start = stream
+            pose = Pose(
+                *fair_target_start(
+                    grid,
+                    [(p.x_m, p.y_m, p.theta_rad) for p in placed],
+                    clearance,
+                    t.min_start_distance_m,
+                    body,
+                    t.radius_m,
+                    fiducial,
+                    stream,
+                )
+            )
+        else:
+            pose = random_poses(grid, None, 1, clearance, rng_starts, avoid=placed)[0]
+        placed.append(pose)
+        extra.append((TargetParams.from_config(t), pose))
+    return World(
+        grid,
+        robots,
+        target_start,
+        body,
+        laser,
+        fiducial,
+        target,
+        cfg.sim.dt_s,
+        rng_world,
+        extra_targets=extra,
+    )

@@ -337,6 +337,10 @@ class SimNode:
                 target_xyt=None if target is None else (target.x_m, target.y_m, target.theta_rad),
                 events=self.pending_events,
                 target_held_by=status.held_by if status is not None else "",
+                targets=[
+                    (tid, fid, (p.x_m, p.y_m, p.theta_rad), held, seen)
+                    for tid, fid, p, held, seen in w.targets()
+                ],
             ),
         )
         self.pending_events = []

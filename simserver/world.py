@@ -25,6 +25,12 @@ poses, see simserver.geometry):
   0 0]``); ``odom`` integrates the achieved motion with Stage's error model: per robot and axis one
   fraction drawn at start in ``[-E/2, E/2]`` scales every increment, in the map frame from the true start.
 
+Several intruders (paper section 6.7, ``extra_targets``): their bodies follow the first target's in the
+body arrays, each moved by its own ``TargetMover`` (its goals from a child of the target stream, so the
+first target's path is the same with or without them); the fiducial finder reports each with its own
+``fiducial_id`` (-1 beyond the id range, as for one), by the same rule (:func:`simserver.sensors.sees`).
+With none the world is exactly the one-target world: the same draws, the same readings.
+
 Randomness: the passed ``rng`` is split (``Generator.spawn``) into independent streams for the target, the
 laser, the fiducials and the odometry, so switching one noise source on does not change the others.
 """
@@ -53,7 +59,7 @@ from simserver.geometry import (
     move_bodies,
 )
 from simserver.params import BodyParams, FiducialParams, LaserParams, TargetParams
-from simserver.sensors import BodyArrays, observe, sees
+from simserver.sensors import BodyArrays, _reading, observe, sees
 from simserver.target import TargetMover, nearest_ahead
 
 
@@ -127,6 +133,7 @@ class World:
         target: TargetParams,
         dt_s: float,
         rng: np.random.Generator,
+        extra_targets: Sequence[tuple[TargetParams, Pose]] = (),
     ) -> None:
         if not (isinstance(dt_s, int | float) and math.isfinite(dt_s) and dt_s > 0):
             raise ValueError(f"dt_s must be a positive number of seconds (got {dt_s!r})")
@@ -163,8 +170,11 @@ class World:
 
         n_rob = len(ids)
         self._has_target = target.behaviour != "none" and target_start is not None
-        n = n_rob + (1 if self._has_target else 0)
+        extra = list(extra_targets) if self._has_target else []
+        n = n_rob + (1 if self._has_target else 0) + len(extra)
         self._target_index = n_rob if self._has_target else -1
+        self._extra_params = [tp for tp, _ in extra]
+        self._extra_index = [n_rob + 1 + k for k in range(len(extra))]
         pose = np.zeros((n, 3), np.float64)
         for i, (_, p) in enumerate(robots):
             pose[i] = (p.x_m, p.y_m, p.theta_rad)
@@ -180,11 +190,19 @@ class World:
             kind[t] = DISC
             off[t] = 0.0
             hx[t] = hy[t] = rad[t] = target.radius_m
+        for t, (tp, start) in zip(self._extra_index, extra, strict=True):
+            pose[t] = (start.x_m, start.y_m, start.theta_rad)
+            kind[t] = DISC
+            off[t] = 0.0
+            hx[t] = hy[t] = rad[t] = tp.radius_m
         if not np.all(np.isfinite(pose)):
             raise ValueError("start poses must be finite")
         pose[:, 2] = wrap_angle_rad(pose[:, 2])
         self._bodies = BodyArrays(pose, kind, off, hx, hy, rad, np.ones(n, dtype=bool))
         self._names = [f"robot {rid}" for rid in ids] + (["the target"] if self._has_target else [])
+        self._names += [f"target {tp.id}" for tp in self._extra_params]
+        if extra:
+            self._names[self._target_index] = f"target {target.id}"
         self._check_start()
 
         self._sensors = np.arange(n_rob, dtype=np.int64)
@@ -202,6 +220,13 @@ class World:
         self._mover = (
             TargetMover(grid, self._clear_lb, target, self.dt_s, rng_target) if self._has_target else None
         )
+        rngs = rng_target.spawn(len(extra)) if extra else []
+        self._extra_movers = [
+            TargetMover(grid, self._clear_lb, tp, self.dt_s, r)
+            for tp, r in zip(self._extra_params, rngs, strict=True)
+        ]
+        self._extra_held_by = [""] * len(extra)
+        self._seen_by: list[list[str]] = [[] for _ in range(1 + len(extra))]  # per target, at the last sense
 
     def _check_start(self) -> None:
         b = self._bodies
@@ -262,9 +287,15 @@ class World:
             self._rng_fid,
         )
         odom = self._bodies.pose if self.body.odom == "gps" else self._odom
+        extra = self._extra_readings()
+        self._seen_by = [
+            [rid for rid, r in zip(self.robot_ids, row, strict=True) if r is not None]
+            for row in [fids, *extra]
+        ]
         out = []
         for i, rid in enumerate(self.robot_ids):
             f = fids[i]
+            more = tuple(FiducialReading(*r[i]) for r in extra if r[i] is not None)
             out.append(
                 RobotSense(
                     robot_id=rid,
@@ -272,10 +303,40 @@ class World:
                     ranges_m=ranges[i],
                     angle_min_rad=self.laser.angle_min_rad,
                     angle_increment_rad=self.laser.angle_increment_rad,
-                    fiducials=() if f is None else (FiducialReading(*f),),
+                    fiducials=(() if f is None else (FiducialReading(*f),)) + more,
                     stalled=bool(self._stalled[i]),
                 )
             )
+        return out
+
+    def _extra_readings(self) -> list[list[tuple[int, float, float, float] | None]]:
+        """Per extra target, per robot, its fiducial reading (id, range, bearing, heading) or None: the
+        finder's rule of :func:`simserver.sensors.observe`, one ray per robot and target."""
+        out: list[list[tuple[int, float, float, float] | None]] = []
+        fid = self.fiducial
+        pose = self._bodies.pose
+        for t, tp in zip(self._extra_index, self._extra_params, strict=True):
+            seen = sees(
+                self.grid,
+                self._sensors,
+                np.full(self._sensors.size, t, np.int64),
+                self._bodies,
+                fid.range_max_m,
+                fid.fov_rad,
+            )
+            row: list[tuple[int, float, float, float] | None] = []
+            for i in range(self._sensors.size):
+                if not seen[i]:
+                    row.append(None)
+                    continue
+                dx, dy = pose[t, 0] - pose[i, 0], pose[t, 1] - pose[i, 1]
+                r = math.hypot(dx, dy)
+                b = float(wrap_angle_rad(pm.atan2(dy, dx) - pose[i, 2]))
+                h = float(wrap_angle_rad(pose[t, 2] - pose[i, 2]))
+                row.append(
+                    _reading(tp.fiducial_id if r < fid.range_max_id_m else -1, r, b, h, fid, self._rng_fid)
+                )
+            out.append(row)
         return out
 
     # -- dynamics ---------------------------------------------------------------------------------
@@ -328,6 +389,13 @@ class World:
             v_all[t], w_all[t] = self._mover.command(
                 (float(tp[0]), float(tp[1]), float(tp[2])), self.time_ns / 1e9, seen_xy, b.pose[:n_rob, :2]
             )
+        for k, mover in zip(self._extra_index, self._extra_movers, strict=True):
+            evade = mover.params.behaviour == "evade"
+            seen_xy = self._seen_by_target(k) if evade else np.zeros((0, 2))
+            tp = b.pose[k]
+            v_all[k], w_all[k] = mover.command(
+                (float(tp[0]), float(tp[1]), float(tp[2])), self.time_ns / 1e9, seen_xy, b.pose[:n_rob, :2]
+            )
 
         hit, frac = move_bodies(walls=self._walls, bodies=b.as_tuple(), v=v_all, w=w_all, dt_s=self.dt_s)
         b.pose[:, 2] = wrap_angle_rad(b.pose[:, 2])
@@ -351,6 +419,11 @@ class World:
             h = int(hit[t])
             held = h if 0 <= h < n_rob else self._mover.held_by
             self._target_held_by = self.robot_ids[held] if held >= 0 else ""
+        for j, (k, mover) in enumerate(zip(self._extra_index, self._extra_movers, strict=True)):
+            mover.after_move(bool(self._stalled[k]))
+            h = int(hit[k])
+            held = h if 0 <= h < n_rob else mover.held_by
+            self._extra_held_by[j] = self.robot_ids[held] if held >= 0 else ""
         if body.odom == "odom" and n_rob:
             self._integrate_odom(frac[:n_rob], v_all[:n_rob], w_all[:n_rob])
 
@@ -371,15 +444,18 @@ class World:
         o[:, 0] += ds * cos_th
         o[:, 1] += ds * sin_th
 
-    def _seen_by_target(self) -> NDArray[np.float64]:
-        """Centres of the searchers the target sees (all round, within sight range, unoccluded)."""
+    def _seen_by_target(self, index: int | None = None) -> NDArray[np.float64]:
+        """Centres of the searchers the target (body ``index``, default the first) sees (all round, within
+        sight range, unoccluded)."""
         n_rob = len(self.robot_ids)
         if n_rob == 0:
             return np.zeros((0, 2))
-        observer = np.full(n_rob, self._target_index, np.int64)
-        seen = sees(
-            self.grid, observer, self._sensors, self._bodies, self.target_params.sight_range_m, 2 * math.pi
-        )
+        t = self._target_index if index is None else index
+        reach = self.target_params.sight_range_m
+        if index is not None and index != self._target_index:
+            reach = self._extra_params[self._extra_index.index(index)].sight_range_m
+        observer = np.full(n_rob, t, np.int64)
+        seen = sees(self.grid, observer, self._sensors, self._bodies, reach, 2 * math.pi)
         return self._bodies.pose[:n_rob][seen, :2].copy()
 
     # -- ground truth -----------------------------------------------------------------------------
@@ -395,6 +471,21 @@ class World:
             t = self._target_index
             target = Pose(float(p[t, 0]), float(p[t, 1]), float(p[t, 2]))
         return robots, target
+
+    def targets(self) -> list[tuple[str, int, Pose, str, list[str]]]:
+        """Several intruders: every target as (id, fiducial id, true pose, who held it up last tick, the
+        robots whose finder detected it at the last :meth:`sense`), the first one first; empty in a
+        one-target world (its target is :meth:`truth`'s)."""
+        if not self._extra_index:
+            return []
+        p = self._bodies.pose
+        params = [self.target_params, *self._extra_params]
+        held = [self._target_held_by, *self._extra_held_by]
+        out = []
+        for j, k in enumerate([self._target_index, *self._extra_index]):
+            pose = Pose(float(p[k, 0]), float(p[k, 1]), float(p[k, 2]))
+            out.append((params[j].id, params[j].fiducial_id, pose, held[j], list(self._seen_by[j])))
+        return out
 
     def target_status(self) -> TargetStatus | None:
         """The target's current goal and counters (None when there is no target)."""

@@ -75,6 +75,8 @@ def to_dict(cfg: FleetConfig) -> dict[str, Any]:
     out.pop("source", None)
     out.pop("overrides", None)
     out["robots"] = out.pop("roster") or out["robots"]  # every robot listed; sim.team_size picks the first k
+    if not out["targets"]:
+        del out["targets"]  # one target: the config as it always was
     return typing.cast(dict[str, Any], plain(out))
 
 

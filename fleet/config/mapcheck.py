@@ -43,8 +43,10 @@ def check_against_map(cfg: FleetConfig) -> None:
     poses: list[tuple[str, PoseConfig]] = [
         (f"robots[{i}].start", r.start) for i, r in enumerate(cfg.roster or cfg.robots) if r.start is not None
     ]
-    if cfg.target.start is not None and cfg.target.behaviour != "none":
-        poses.append(("target.start", cfg.target.start))
+    tname = "targets[{}]" if cfg.targets else "target"
+    for i, t in enumerate(cfg.target_list):
+        if t.start is not None and t.behaviour != "none":
+            poses.append((f"{tname.format(i)}.start", t.start))
     for name, pose in poses:
         if not bool(grid.is_free_xy(pose.x_m, pose.y_m)):
             kind = cell_kind_at(resolved, pose.x_m, pose.y_m)
@@ -60,13 +62,38 @@ def check_against_map(cfg: FleetConfig) -> None:
             v.fail(name, problem, "move it to free space")
     _check_random_starts(cfg, grid, v)
     _check_fair_start(cfg, grid, v)
-    for i, (x, y) in enumerate(cfg.target.waypoints):
-        if not bool(grid.is_free_xy(x, y)):
-            v.fail(
-                f"target.waypoints[{i}]",
-                f"({x:.2f}, {y:.2f}) is not in free space of {cfg.map.path}",
-                "move it to free space",
-            )
+    _check_target_overlaps(cfg, v)
+    for k, t in enumerate(cfg.target_list):
+        for i, (x, y) in enumerate(t.waypoints):
+            if not bool(grid.is_free_xy(x, y)):
+                v.fail(
+                    f"{tname.format(k)}.waypoints[{i}]",
+                    f"({x:.2f}, {y:.2f}) is not in free space of {cfg.map.path}",
+                    "move it to free space",
+                )
+
+
+def _check_target_overlaps(cfg: FleetConfig, v: Validator) -> None:
+    """A configured target start on a searcher's or another target's (their bodies' circumscribed
+    circles overlap): the simulator would refuse it, so it is one line here, before any process."""
+    tname = "targets[{}]" if cfg.targets else "target"
+    robot_r = cfg.sim.body.radius_m
+    placed: list[tuple[str, float, float, float]] = [
+        (f"robot {r.id}", r.start.x_m, r.start.y_m, robot_r)
+        for r in (cfg.roster or cfg.robots)
+        if r.start is not None
+    ]
+    for i, t in enumerate(cfg.target_list):
+        if t.start is None or t.behaviour == "none":
+            continue
+        for who, x, y, rad in placed:
+            if math.hypot(t.start.x_m - x, t.start.y_m - y) < rad + t.radius_m:
+                v.fail(
+                    f"{tname.format(i)}.start",
+                    f"({t.start.x_m:.2f}, {t.start.y_m:.2f}) is on {who} (closer than their two radii)",
+                    f"move it at least {rad + t.radius_m:.2f} m from {who}",
+                )
+        placed.append((f"target {t.id}", t.start.x_m, t.start.y_m, t.radius_m))
 
 
 def random_start_clearance_m(cfg: FleetConfig) -> float:
@@ -80,8 +107,9 @@ def random_starts(cfg: FleetConfig) -> list[str]:
     (unless its behaviour is ``none``: then there is no target). Every robot listed counts, also those
     ``sim.team_size`` leaves out: the simulator draws their starts too (the target's is judged against them)."""
     out = [f"robots[{i}]" for i, r in enumerate(cfg.roster or cfg.robots) if r.start is None]
-    if cfg.target.start is None and cfg.target.behaviour != "none":
-        out.append("target")
+    for i, t in enumerate(cfg.target_list):
+        if t.start is None and t.behaviour != "none":
+            out.append(f"targets[{i}]" if cfg.targets else "target")
     return out
 
 

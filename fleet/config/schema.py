@@ -10,7 +10,8 @@ Sections (the keys of :class:`FleetConfig`):
 - ``sim``: seed, step, time limit, lockstep or real time, the Pioneer-3DX body.
 - ``robots``: the searchers, each with an id, optional start pose (random when omitted) and priority w_i.
 - ``sensors``: SICK LMS-200 laser and fiducial finder (Stage defaults).
-- ``target``: the intruder's behaviour.
+- ``target``: the intruder's behaviour; ``targets``: several intruders (paper section 6.7), a list of
+  the same sections, each with its own ``id`` and ``fiducial_id`` (``target:`` stays valid for one).
 - ``controller``: the searcher's brain (particle filter, potential field, local planner).
 - ``comms``: what teammates share (paper section 5.3: none, pose, particles).
 - ``security``: the router's access control.
@@ -227,8 +228,10 @@ class SensorsConfig:
 @dataclass(frozen=True, kw_only=True)
 class TargetConfig:
     """The intruder. ``simserver.params.TargetParams`` is this section with the simulator's own figures
-    added (its planner's); the behaviours are documented there."""
+    added (its planner's); the behaviours are documented there. Under ``targets:`` (several intruders,
+    paper section 6.7) each entry is one of these, told apart by ``id`` and ``fiducial_id``."""
 
+    id: str = setting("t1", help="target id (targets: every one its own): letters, digits, '_', '-', '.'")
     behaviour: str = setting(
         "wander", choices=("wander", "evade", "waypoints", "none"), help="none: no target (the paper's A2)"
     )
@@ -288,6 +291,13 @@ class ControllerConfig:
         hi=100.0,
         help="cloud messages also count every particle per cell of this size (a whole number of "
         "planning cells) on the view ticks, for the density views; 0: the map's longer side in about 100 cells",
+    )
+    allocation: str = setting(
+        "pooled",
+        choices=("none", "pooled", "assigned", "optimal"),
+        help="several targets (paper 6.7): which particles pull whom (controller.allocation); none: every "
+        "filter pooled, no division among teammates; pooled: pooled, divided by eqs. 6-8; assigned: each "
+        "target its nearest searcher, the rest pooled; optimal: a min-cost assignment of every searcher",
     )
 
 
@@ -381,6 +391,9 @@ class FleetConfig:
     sim: SimConfig = setting(factory=SimConfig)
     sensors: SensorsConfig = setting(factory=SensorsConfig)
     target: TargetConfig = setting(factory=TargetConfig)
+    targets: tuple[TargetConfig, ...] = setting(
+        (), help="several intruders: [{id: t1, fiducial_id: 1, ...}, {id: t2, fiducial_id: 2, ...}]"
+    )
     controller: ControllerConfig = setting(factory=ControllerConfig)
     comms: CommsConfig = setting(factory=CommsConfig)
     security: SecurityConfig = setting(factory=SecurityConfig)
@@ -399,6 +412,17 @@ class FleetConfig:
     @property
     def robot_ids(self) -> tuple[str, ...]:
         return tuple(r.id for r in self.robots)
+
+    @property
+    def target_list(self) -> tuple[TargetConfig, ...]:
+        """Every intruder of the run: ``targets`` when given, else ``target`` alone (the paper's one; a
+        behaviour ``none`` still counts, as the one target slot that is empty)."""
+        return self.targets or (self.target,)
+
+    @property
+    def multi_target(self) -> bool:
+        """Whether the run has several intruders (each searcher then keeps one filter per target)."""
+        return len(self.targets) > 1
 
     @property
     def ticks(self) -> int:

@@ -181,10 +181,7 @@ def parse_config(data: Any, source: str | Path) -> FleetConfig:
                 f"{fault.process!r} is no process of this run",
                 f"name one of {', '.join(processes)}",
             )
-    if cfg.target.behaviour == "waypoints" and not cfg.target.waypoints:
-        v.fail(
-            "target.waypoints", "behaviour 'waypoints' needs waypoints", "add 'waypoints: [[x_m, y_m], ...]'"
-        )
+    cfg = _check_targets(cfg, data, v)
     if cfg.controller.force_subset > cfg.controller.particles:
         v.fail(
             "controller.force_subset",
@@ -197,4 +194,40 @@ def parse_config(data: Any, source: str | Path) -> FleetConfig:
             "exceeds range_max_m",
             "keep the id range within the detection range",
         )
+    return cfg
+
+
+def _check_targets(cfg: FleetConfig, data: Any, v: Validator) -> FleetConfig:
+    """``target:`` or ``targets:`` (several intruders, paper 6.7): one of them (the resolved config writes
+    both, ``target`` as the first of ``targets``), every target its own id and fiducial id, waypoints
+    where the behaviour needs them. With ``targets`` the config's ``target`` is the first of them."""
+    if cfg.targets:
+        if isinstance(data, Mapping) and "target" in data and cfg.target != cfg.targets[0]:
+            v.fail("target", "given beside targets", "list every intruder under targets: and drop target:")
+        cfg = dataclasses.replace(cfg, target=cfg.targets[0])
+    name = "targets[{}]" if cfg.targets else "target"
+    ids: set[str] = set()
+    fids: set[int] = set()
+    for i, t in enumerate(cfg.target_list):
+        where = name.format(i)
+        if not valid_chunk(t.id):
+            v.fail(f"{where}.id", f"{t.id!r} is not a valid id", "use letters, digits, '_', '-' or '.'")
+        if t.id in ids:
+            v.fail(f"{where}.id", f"duplicate id {t.id!r}", "give every target its own id")
+        if t.fiducial_id in fids:
+            v.fail(
+                f"{where}.fiducial_id",
+                f"duplicate fiducial id {t.fiducial_id}",
+                "give every target its own fiducial_id (the searchers tell them apart by it)",
+            )
+        ids.add(t.id)
+        fids.add(t.fiducial_id)
+        if t.behaviour == "waypoints" and not t.waypoints:
+            v.fail(
+                f"{where}.waypoints",
+                "behaviour 'waypoints' needs waypoints",
+                "add 'waypoints: [[x_m, y_m], ...]'",
+            )
+        if cfg.multi_target and t.behaviour == "none":
+            v.fail(f"{where}.behaviour", "'none' in a list of targets", "leave that target out of targets:")
     return cfg

@@ -77,7 +77,7 @@ class Command(_message.Message):
     def __init__(self, tick: _Optional[int] = ..., stamp_ns: _Optional[int] = ..., robot_id: _Optional[str] = ..., linear_mps: _Optional[float] = ..., angular_radps: _Optional[float] = ..., map_cleared: _Optional[bool] = ...) -> None: ...
 
 class Share(_message.Message):
-    __slots__ = ("tick", "stamp_ns", "robot_id", "pose", "target_seen", "target_x_m", "target_y_m", "particles_xy_m")
+    __slots__ = ("tick", "stamp_ns", "robot_id", "pose", "target_seen", "target_x_m", "target_y_m", "particles_xy_m", "targets")
     TICK_FIELD_NUMBER: _ClassVar[int]
     STAMP_NS_FIELD_NUMBER: _ClassVar[int]
     ROBOT_ID_FIELD_NUMBER: _ClassVar[int]
@@ -86,6 +86,7 @@ class Share(_message.Message):
     TARGET_X_M_FIELD_NUMBER: _ClassVar[int]
     TARGET_Y_M_FIELD_NUMBER: _ClassVar[int]
     PARTICLES_XY_M_FIELD_NUMBER: _ClassVar[int]
+    TARGETS_FIELD_NUMBER: _ClassVar[int]
     tick: int
     stamp_ns: int
     robot_id: str
@@ -94,7 +95,22 @@ class Share(_message.Message):
     target_x_m: float
     target_y_m: float
     particles_xy_m: _containers.RepeatedScalarFieldContainer[float]
-    def __init__(self, tick: _Optional[int] = ..., stamp_ns: _Optional[int] = ..., robot_id: _Optional[str] = ..., pose: _Optional[_Union[Pose2D, _Mapping]] = ..., target_seen: _Optional[bool] = ..., target_x_m: _Optional[float] = ..., target_y_m: _Optional[float] = ..., particles_xy_m: _Optional[_Iterable[float]] = ...) -> None: ...
+    targets: _containers.RepeatedCompositeFieldContainer[TargetShare]
+    def __init__(self, tick: _Optional[int] = ..., stamp_ns: _Optional[int] = ..., robot_id: _Optional[str] = ..., pose: _Optional[_Union[Pose2D, _Mapping]] = ..., target_seen: _Optional[bool] = ..., target_x_m: _Optional[float] = ..., target_y_m: _Optional[float] = ..., particles_xy_m: _Optional[_Iterable[float]] = ..., targets: _Optional[_Iterable[_Union[TargetShare, _Mapping]]] = ...) -> None: ...
+
+class TargetShare(_message.Message):
+    __slots__ = ("target_id", "seen", "x_m", "y_m", "particles_xy_m")
+    TARGET_ID_FIELD_NUMBER: _ClassVar[int]
+    SEEN_FIELD_NUMBER: _ClassVar[int]
+    X_M_FIELD_NUMBER: _ClassVar[int]
+    Y_M_FIELD_NUMBER: _ClassVar[int]
+    PARTICLES_XY_M_FIELD_NUMBER: _ClassVar[int]
+    target_id: str
+    seen: bool
+    x_m: float
+    y_m: float
+    particles_xy_m: _containers.RepeatedScalarFieldContainer[float]
+    def __init__(self, target_id: _Optional[str] = ..., seen: _Optional[bool] = ..., x_m: _Optional[float] = ..., y_m: _Optional[float] = ..., particles_xy_m: _Optional[_Iterable[float]] = ...) -> None: ...
 
 class Metrics(_message.Message):
     __slots__ = ("live_particles", "ess", "entropy_nats", "seen_fraction", "force_x", "force_y", "mean_x_m", "mean_y_m")
@@ -117,7 +133,7 @@ class Metrics(_message.Message):
     def __init__(self, live_particles: _Optional[int] = ..., ess: _Optional[float] = ..., entropy_nats: _Optional[float] = ..., seen_fraction: _Optional[float] = ..., force_x: _Optional[float] = ..., force_y: _Optional[float] = ..., mean_x_m: _Optional[float] = ..., mean_y_m: _Optional[float] = ...) -> None: ...
 
 class Cloud(_message.Message):
-    __slots__ = ("tick", "stamp_ns", "robot_id", "xy_m", "total_particles", "metrics", "events", "linear_mps", "angular_radps", "density")
+    __slots__ = ("tick", "stamp_ns", "robot_id", "xy_m", "total_particles", "metrics", "events", "linear_mps", "angular_radps", "density", "targets")
     TICK_FIELD_NUMBER: _ClassVar[int]
     STAMP_NS_FIELD_NUMBER: _ClassVar[int]
     ROBOT_ID_FIELD_NUMBER: _ClassVar[int]
@@ -128,6 +144,7 @@ class Cloud(_message.Message):
     LINEAR_MPS_FIELD_NUMBER: _ClassVar[int]
     ANGULAR_RADPS_FIELD_NUMBER: _ClassVar[int]
     DENSITY_FIELD_NUMBER: _ClassVar[int]
+    TARGETS_FIELD_NUMBER: _ClassVar[int]
     tick: int
     stamp_ns: int
     robot_id: str
@@ -138,7 +155,26 @@ class Cloud(_message.Message):
     linear_mps: float
     angular_radps: float
     density: Density
-    def __init__(self, tick: _Optional[int] = ..., stamp_ns: _Optional[int] = ..., robot_id: _Optional[str] = ..., xy_m: _Optional[_Iterable[float]] = ..., total_particles: _Optional[int] = ..., metrics: _Optional[_Union[Metrics, _Mapping]] = ..., events: _Optional[_Iterable[str]] = ..., linear_mps: _Optional[float] = ..., angular_radps: _Optional[float] = ..., density: _Optional[_Union[Density, _Mapping]] = ...) -> None: ...
+    targets: _containers.RepeatedCompositeFieldContainer[TargetCloud]
+    def __init__(self, tick: _Optional[int] = ..., stamp_ns: _Optional[int] = ..., robot_id: _Optional[str] = ..., xy_m: _Optional[_Iterable[float]] = ..., total_particles: _Optional[int] = ..., metrics: _Optional[_Union[Metrics, _Mapping]] = ..., events: _Optional[_Iterable[str]] = ..., linear_mps: _Optional[float] = ..., angular_radps: _Optional[float] = ..., density: _Optional[_Union[Density, _Mapping]] = ..., targets: _Optional[_Iterable[_Union[TargetCloud, _Mapping]]] = ...) -> None: ...
+
+class TargetCloud(_message.Message):
+    __slots__ = ("target_id", "xy_m", "density", "live_particles", "mean_x_m", "mean_y_m", "events")
+    TARGET_ID_FIELD_NUMBER: _ClassVar[int]
+    XY_M_FIELD_NUMBER: _ClassVar[int]
+    DENSITY_FIELD_NUMBER: _ClassVar[int]
+    LIVE_PARTICLES_FIELD_NUMBER: _ClassVar[int]
+    MEAN_X_M_FIELD_NUMBER: _ClassVar[int]
+    MEAN_Y_M_FIELD_NUMBER: _ClassVar[int]
+    EVENTS_FIELD_NUMBER: _ClassVar[int]
+    target_id: str
+    xy_m: _containers.RepeatedScalarFieldContainer[float]
+    density: Density
+    live_particles: int
+    mean_x_m: float
+    mean_y_m: float
+    events: _containers.RepeatedScalarFieldContainer[str]
+    def __init__(self, target_id: _Optional[str] = ..., xy_m: _Optional[_Iterable[float]] = ..., density: _Optional[_Union[Density, _Mapping]] = ..., live_particles: _Optional[int] = ..., mean_x_m: _Optional[float] = ..., mean_y_m: _Optional[float] = ..., events: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class Density(_message.Message):
     __slots__ = ("origin_x_m", "origin_y_m", "cell_m", "cols", "counts")
@@ -167,7 +203,7 @@ class BodyState(_message.Message):
     def __init__(self, id: _Optional[str] = ..., pose: _Optional[_Union[Pose2D, _Mapping]] = ..., stalled: _Optional[bool] = ..., missed_commands: _Optional[int] = ...) -> None: ...
 
 class Truth(_message.Message):
-    __slots__ = ("tick", "stamp_ns", "robots", "target_present", "target", "events", "target_held_by")
+    __slots__ = ("tick", "stamp_ns", "robots", "target_present", "target", "events", "target_held_by", "targets")
     TICK_FIELD_NUMBER: _ClassVar[int]
     STAMP_NS_FIELD_NUMBER: _ClassVar[int]
     ROBOTS_FIELD_NUMBER: _ClassVar[int]
@@ -175,6 +211,7 @@ class Truth(_message.Message):
     TARGET_FIELD_NUMBER: _ClassVar[int]
     EVENTS_FIELD_NUMBER: _ClassVar[int]
     TARGET_HELD_BY_FIELD_NUMBER: _ClassVar[int]
+    TARGETS_FIELD_NUMBER: _ClassVar[int]
     tick: int
     stamp_ns: int
     robots: _containers.RepeatedCompositeFieldContainer[BodyState]
@@ -182,7 +219,22 @@ class Truth(_message.Message):
     target: Pose2D
     events: _containers.RepeatedScalarFieldContainer[str]
     target_held_by: str
-    def __init__(self, tick: _Optional[int] = ..., stamp_ns: _Optional[int] = ..., robots: _Optional[_Iterable[_Union[BodyState, _Mapping]]] = ..., target_present: _Optional[bool] = ..., target: _Optional[_Union[Pose2D, _Mapping]] = ..., events: _Optional[_Iterable[str]] = ..., target_held_by: _Optional[str] = ...) -> None: ...
+    targets: _containers.RepeatedCompositeFieldContainer[TargetState]
+    def __init__(self, tick: _Optional[int] = ..., stamp_ns: _Optional[int] = ..., robots: _Optional[_Iterable[_Union[BodyState, _Mapping]]] = ..., target_present: _Optional[bool] = ..., target: _Optional[_Union[Pose2D, _Mapping]] = ..., events: _Optional[_Iterable[str]] = ..., target_held_by: _Optional[str] = ..., targets: _Optional[_Iterable[_Union[TargetState, _Mapping]]] = ...) -> None: ...
+
+class TargetState(_message.Message):
+    __slots__ = ("id", "fiducial_id", "pose", "held_by", "seen_by")
+    ID_FIELD_NUMBER: _ClassVar[int]
+    FIDUCIAL_ID_FIELD_NUMBER: _ClassVar[int]
+    POSE_FIELD_NUMBER: _ClassVar[int]
+    HELD_BY_FIELD_NUMBER: _ClassVar[int]
+    SEEN_BY_FIELD_NUMBER: _ClassVar[int]
+    id: str
+    fiducial_id: int
+    pose: Pose2D
+    held_by: str
+    seen_by: _containers.RepeatedScalarFieldContainer[str]
+    def __init__(self, id: _Optional[str] = ..., fiducial_id: _Optional[int] = ..., pose: _Optional[_Union[Pose2D, _Mapping]] = ..., held_by: _Optional[str] = ..., seen_by: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class Clock(_message.Message):
     __slots__ = ("tick", "stamp_ns", "final", "last_tick", "lost")
