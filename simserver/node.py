@@ -136,6 +136,7 @@ class SimNode:
         self.hold = CommandHold(self.robot_ids, cfg.sim.realtime_hold_s, cfg.sim.dt_s, log)  # realtime only
         self.wall_s = {"publish": 0.0, "wait": 0.0, "step": 0.0}  # where the wall time of ticks goes
         self.detected_by: list[str] = []  # robots whose frame of the tick just published has a detection
+        self.unseen = {t.id for t in cfg.target_list} if cfg.multi_target else set()  # stop_when: all_seen
         self.cleared: dict[str, int] = {}  # robot -> first tick its brain reported "map cleared"
         self.continue_on_failure = cfg.sim.on_controller_failure == "continue"
         self.lost: dict[
@@ -323,6 +324,7 @@ class SimNode:
         every = w.sense()  # every body's (the noise streams go on alike), sent to the robots not lost
         senses = [s for s in every if s.robot_id not in self.lost]
         self.detected_by = [s.robot_id for s in senses if s.fiducials]
+        self.unseen -= {t[0] for t in w.targets() if t[4]} if self.detected_by else set()
         stalled = {s.robot_id: s.stalled for s in every}
         status = w.target_status()
         self._send(
@@ -458,11 +460,14 @@ class SimNode:
         ``first_observation`` (paper 5.4, the time to locate the target): a searcher's sensor frame of
         ``tick`` has a fiducial detection (the target is the only fiducial). ``map_cleared`` (paper 5.2,
         A2): a searcher's brain reported every particle eliminated in its command for ``tick`` or
-        earlier. The run then ends as at its time limit: the final clock follows the last tick.
+        earlier. ``all_seen`` (several intruders): every target has been seen by some searcher at
+        ``tick`` or before. The run then ends as at its time limit: the final clock follows the last tick.
         """
         rule = self.cfg.sim.stop_when
         if rule == "first_observation" and self.detected_by:
             return f"{', '.join(self.detected_by)} saw the target"
+        if rule == "all_seen" and self.detected_by and not self.unseen:  # one target: first_observation
+            return "every target has been seen"
         if rule == "map_cleared":
             done = sorted(rid for rid, k in self.cleared.items() if k <= tick)
             if done:

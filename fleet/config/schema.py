@@ -168,9 +168,10 @@ class SimConfig:
     )
     stop_when: str = setting(
         "duration",
-        choices=("duration", "first_observation", "map_cleared"),
+        choices=("duration", "first_observation", "map_cleared", "all_seen"),
         help="end the run at its time limit, or after the tick a searcher first sees the target, or after "
-        "the tick a searcher's cloud is first eliminated (map cleared, the paper's A2)",
+        "the tick a searcher's cloud is first eliminated (map cleared, the paper's A2), or (several "
+        "targets) after the tick by which every target has been seen",
     )
     team_size: int = setting(
         0,

@@ -26,9 +26,10 @@ The file::
                                               # [1/none] where 1/pose is the same run (one robot)
     trials: 10                                # trial i runs with seed seed_base + i in every condition
     seed_base: 1                              # (paired: the same target start and path everywhere)
-    stop: duration                            # duration | first_observation | map_cleared
+    stop: duration                            # duration | first_observation | map_cleared | all_seen
     metrics: [first_seen_s, unobserved_s]     # optional: what the report shows (default: all)
     comparisons: [...]                        # the report spec's comparisons (fleet.tools.experiments.report)
+    tables: {id: {title: ..}}                 # optional: titles of comparison tables the paper does not have
     figures: [...]                            # the report spec's figures
 
 A condition's id is its values joined by ``/`` in the matrix's order (``pose``, ``4/none``), which is
@@ -70,7 +71,7 @@ import numpy as np
 from fleet.config import ConfigError, did_you_mean, load_config, read_yaml
 from fleet.proc import EXIT_CONFIG, EXIT_DEGRADED, EXIT_FAILED, EXIT_OK, child_env, python_module
 
-STOP_RULES = ("duration", "first_observation", "map_cleared")
+STOP_RULES = ("duration", "first_observation", "map_cleared", "all_seen")
 KEYS = (
     "name",
     "title",
@@ -84,6 +85,7 @@ KEYS = (
     "stop",
     "metrics",
     "comparisons",
+    "tables",
     "figures",
 )
 EXIT_INTERRUPTED = 130  # a trial's fleet stopped by Ctrl-C (the launcher's code for it)
@@ -237,7 +239,7 @@ def load_experiment(path: str | Path) -> Experiment:
         checked.append(dataclasses.replace(cond, loses_robots=loses))
     conditions = checked
     spec: dict[str, Any] = {"name": name}
-    for key in ("title", "source", "metrics", "comparisons", "figures"):
+    for key in ("title", "source", "metrics", "comparisons", "tables", "figures"):
         if key in data:
             spec[key] = data[key]
     ids = {c.id for c in conditions}

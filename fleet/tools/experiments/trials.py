@@ -53,7 +53,16 @@ COLUMNS: tuple[str, ...] = (
     "same_chase_share",
 )
 INT_COLUMNS = frozenset(
-    {"trial", "seed", "collisions", "stalls", "false_clears", "missed_commands", "target_collisions"}
+    {
+        "trial",
+        "seed",
+        "collisions",
+        "stalls",
+        "false_clears",
+        "missed_commands",
+        "target_collisions",
+        "targets_seen",
+    }
 )
 FLOAT_COLUMNS = frozenset(
     {
@@ -69,6 +78,8 @@ FLOAT_COLUMNS = frozenset(
         "overlap_share",
         "live_share",
         "same_chase_share",
+        "all_seen_s",
+        "tracked_share_all",
     }
 )
 BOOL_COLUMNS = frozenset({"censored", "valid"})
@@ -118,7 +129,7 @@ def _decode(column: str, text: str) -> Any:
         return text == "true"
     if column in INT_COLUMNS:
         return int(text)
-    if column in FLOAT_COLUMNS:
+    if column in FLOAT_COLUMNS or "@" in column:  # "@": a per-target column, first_seen_s@t1
         return float(text)
     return text
 

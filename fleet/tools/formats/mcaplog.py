@@ -224,6 +224,15 @@ class RunSummary:
     pinned_longest_s: float = 0.0  # the longest unbroken time a searcher held the target up
     pinned_s: float = 0.0  # all the time a searcher held the target up (Truth.target_held_by)
     contacts: int = 0  # bodies running into bodies: the simulator's "collided with" lines
+    # several intruders (Truth.targets): per target id, its first sighting by anyone (s, None: never),
+    # and the share of the ticks from then on in which someone sees it; empty with one target
+    targets: dict[str, dict[str, float | None]] = field(default_factory=dict)
+
+    @property
+    def all_seen_s(self) -> float | None:
+        """Several intruders: when the last of them was first seen (None: some target never was)."""
+        firsts = [t.get("first_seen_s") for t in self.targets.values()]
+        return None if not firsts or None in firsts else max(v for v in firsts if v is not None)
 
     def to_metadata(self) -> dict[str, str]:
         """As MCAP metadata (string to string): what the recorder stores as ``fleet.summary``."""
@@ -246,6 +255,8 @@ class SummaryBuilder:
         self.digest = WireDigest()
         self.last_truth: pb.Truth | None = None
         self.pinned = PinnedRuns(1.0)  # in ticks; seconds at the end
+        self.target_ticks: dict[str, list[int]] = {}  # several targets: [first tick seen, ticks seen since]
+        self.last_truth_tick = -1
 
     def add(self, channel: str, payload: bytes, t_ns: int, decoded: Any = None) -> None:
         """One wire message; ``decoded`` saves a second parse where the caller has one."""
@@ -264,6 +275,12 @@ class SummaryBuilder:
             if truth.target_present:
                 self.pinned.take(truth.target_held_by)
             s.contacts += sum(" collided with " in line for line in truth.events)
+            self.last_truth_tick = int(truth.tick)
+            for t in truth.targets:
+                seen = self.target_ticks.setdefault(t.id, [-1, 0])
+                if len(t.seen_by):
+                    seen[0] = int(truth.tick) if seen[0] < 0 else seen[0]
+                    seen[1] += 1
         elif channel.endswith("/sense"):
             rid = channel.split("/")[1]
             if s.first_seen_s.get(rid) is None:
@@ -284,6 +301,13 @@ class SummaryBuilder:
         s.pinned_s = round(self.pinned.ticks * dt_s, 6)
         s.truncated = truncated
         s.digest = self.digest.hexdigest()
+        s.targets = {
+            tid: {
+                "first_seen_s": round(first * dt_s, 6) if first >= 0 else None,
+                "tracked_share": n / (self.last_truth_tick - first + 1) if first >= 0 else None,
+            }
+            for tid, (first, n) in self.target_ticks.items()
+        }
         return s
 
 
@@ -327,3 +351,18 @@ def read_summary(path: str | Path, robot_ids: Sequence[str]) -> RunSummary:
     if stored is not None:
         return RunSummary.from_metadata(stored)
     return summarize(path, robot_ids)
+
+
+def targets_lines(summary: RunSummary) -> list[str]:
+    """Several intruders: each target's first sighting and tracked share, and when all were seen."""
+    targets = summary.targets
+    if not targets:
+        return []
+    lines = ["  targets (first seen by anyone; share of the time seen after it):"]
+    for tid, m in targets.items():
+        first, share = m.get("first_seen_s"), m.get("tracked_share")
+        seen = "never seen" if first is None else f"{first:.1f} s; tracked {100 * (share or 0.0):.0f} %"
+        lines.append(f"    {tid:<14} {seen}")
+    every = summary.all_seen_s
+    lines.append(f"    {'all seen':<14} {'never' if every is None else f'{every:.1f} s'}")
+    return lines

@@ -20,7 +20,7 @@ from foxglove_schemas_protobuf import Log_pb2
 
 from fleet import wire
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.formats.mcaplog import SUMMARY_METADATA, LogReport, RunSummary, iter_log
+from fleet.tools.formats.mcaplog import SUMMARY_METADATA, LogReport, RunSummary, iter_log, targets_lines
 from fleet.tools.observe.views import TOPIC_LOG
 
 
@@ -40,6 +40,7 @@ class LogInfo:
     end_ns: int = 0
     start_poses: dict[str, tuple[float, float, float]] = field(default_factory=dict)
     target_start: tuple[float, float, float] | None = None
+    target_starts: dict[str, tuple[float, float, float]] = field(default_factory=dict)  # several targets
     events: list[tuple[int, str]] = field(default_factory=list)
     missed_commands: dict[str, int] = field(default_factory=dict)
     truncated: bool = False
@@ -76,6 +77,9 @@ def read_info(path: str | Path) -> LogInfo:
                     }
                     if truth.target_present:
                         info.target_start = (truth.target.x_m, truth.target.y_m, truth.target.theta_rad)
+                    info.target_starts = {
+                        t.id: (t.pose.x_m, t.pose.y_m, t.pose.theta_rad) for t in truth.targets
+                    }
                 info.missed_commands = {b.id: int(b.missed_commands) for b in truth.robots}
             elif channel == TOPIC_LOG:
                 msg = wire.decode(Log_pb2.Log, payload)
@@ -109,9 +113,10 @@ def format_info(info: LogInfo, *, config: bool = False, max_events: int = 40) ->
         lines.append("start poses (x m, y m, heading deg):")
         for rid, (x, y, th) in info.start_poses.items():
             lines.append(f"  {rid:<14} ({x:.2f}, {y:.2f}, {math.degrees(th):.0f})")
-        if info.target_start is not None:
-            x, y, th = info.target_start
-            lines.append(f"  {'target':<14} ({x:.2f}, {y:.2f}, {math.degrees(th):.0f})")
+        starts = info.target_starts or ({"target": info.target_start} if info.target_start else {})
+        for name, (x, y, th) in starts.items():
+            label = name if name == "target" else f"target {name}"
+            lines.append(f"  {label:<14} ({x:.2f}, {y:.2f}, {math.degrees(th):.0f})")
     if info.missed_commands:
         missed = ", ".join(f"{rid} {n}" for rid, n in info.missed_commands.items())
         lines.append(f"missed commands  {missed}")
@@ -123,6 +128,8 @@ def format_info(info: LogInfo, *, config: bool = False, max_events: int = 40) ->
             for name, n in sorted(summary.dropped.items())
         )
         lines.append(f"dropped input    {dropped or 'none'}")
+        if summary.targets:
+            lines.extend(line[2:] for line in targets_lines(summary))
     lines.append(f"events           {len(info.events)}")
     for t_ns, text in info.events[:max_events]:
         lines.append(f"  {t_ns / 1e9:7.1f} s  {text}")

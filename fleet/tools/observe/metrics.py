@@ -31,6 +31,16 @@ gives, at the end, one row per robot and one for the team (the experiment runner
   ``same_chase_share``, the share of samples in which the robot is within ``CHASE_M`` of a teammate and
   both are pulled within 45 degrees of the same way (two robots chasing the same part of the cloud).
 
+Several intruders (paper section 6.7; ``Truth.targets``, ``Cloud.targets``), the team row also has, per
+target id ``T``, ``first_seen_s@T`` (its first sighting by anyone, the limit when never seen),
+``tracked_share@T`` (the share of the ticks from then on in which someone sees it) and
+``map_cleared_s@T`` (the first "map cleared" of that target's filter in any searcher); and for the team
+``targets_seen`` (how many were seen), ``all_seen_s`` (when the last of them was first seen: the time
+until every target has been seen, the limit when one never was) and ``tracked_share_all`` (every
+target's seen ticks over every target's ticks since its first sighting). A target is seen by the
+simulator's own account (``TargetState.seen_by``), so a sighting beyond the id range counts for the
+target it is. One-target rows have none of these columns.
+
 A tick is ``dt_s`` long: every per-tick sum is a count of ticks times ``dt_s``.
 """
 
@@ -157,6 +167,8 @@ class TrialMetrics:
         self.team_first_tick: int | None = None
         self.team_ticks_from_first = 0
         self.pinned = PinnedRuns(self.dt_s)
+        self.targets: dict[str, list[int]] = {}  # several targets: [first tick seen (-1), ticks seen]
+        self.target_cleared: dict[str, int] = {}  # several targets: first tick a filter was cleared
 
     def set_map(self, grid: Grid) -> None:
         """The map (as the simulator serves it), coarsened to the planning grid for map distances."""
@@ -181,6 +193,9 @@ class TrialMetrics:
         if c.total_particles:
             r.cloud_mean[tick] = (c.metrics.mean_x_m, c.metrics.mean_y_m)  # the whole cloud's, every tick
             r.live[tick] = c.metrics.live_particles / c.total_particles
+        for t in c.targets:
+            if "map_cleared" in t.events and t.target_id not in self.target_cleared:
+                self.target_cleared[t.target_id] = tick
         cleared = "map_cleared" in c.events
         if cleared and not r.cleared_before:
             if r.map_cleared_tick is None:
@@ -196,6 +211,11 @@ class TrialMetrics:
             self.target_ever = True
             self.target_xy[tick] = (t.target.x_m, t.target.y_m)
             self.pinned.take(t.target_held_by)
+        for ts in t.targets:
+            seen = self.targets.setdefault(ts.id, [-1, 0])
+            if len(ts.seen_by):
+                seen[0] = tick if seen[0] < 0 else seen[0]
+                seen[1] += 1
         for b in t.robots:
             r = self.r.get(b.id)
             if r is None:
@@ -385,7 +405,27 @@ class TrialMetrics:
                 ),
             }
         )
+        if self.targets:
+            out[-1].update(self._target_columns(limit_s))
         return out
+
+    def _target_columns(self, limit_s: float) -> dict[str, Any]:
+        """The team row's per-target and all-target columns (module docstring)."""
+        cols: dict[str, Any] = {}
+        seen_sum = ticks_sum = 0
+        firsts = []
+        for tid, (first, n) in self.targets.items():
+            since = self.last_tick - first + 1 if first >= 0 else 0
+            cols[f"first_seen_s@{tid}"] = self._s(first) if first >= 0 else limit_s
+            cols[f"tracked_share@{tid}"] = n / since if since else None
+            cleared = self.target_cleared.get(tid)
+            cols[f"map_cleared_s@{tid}"] = self._s(cleared) if cleared is not None else None
+            seen_sum, ticks_sum = seen_sum + n, ticks_sum + since
+            firsts.append(first)
+        cols["targets_seen"] = sum(f >= 0 for f in firsts)
+        cols["all_seen_s"] = self._s(max(firsts)) if min(firsts) >= 0 else limit_s
+        cols["tracked_share_all"] = seen_sum / ticks_sum if ticks_sum else None
+        return cols
 
 
 def _mean(values: list[float]) -> float | None:

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from fleet.config import FleetConfig
+from fleet.tools.formats.mcaplog import targets_lines
 from fleet.tools.run.children import person
 
 
@@ -72,6 +73,7 @@ def format_summary(cfg: FleetConfig, result: RunResult, summary: Any) -> str:
         "  first target observation (sim time):",
         *[f"    {rid:<14} {t(v)}" for rid, v in summary.first_seen_s.items()],
         f"    {'team':<14} {t(summary.team_first_seen_s)}",
+        *targets_lines(summary),
         f"  missed commands  {summary.missed_commands}",
         f"  dropped input    {dropped}",
         f"  target pinned    longest {summary.pinned_longest_s:.1f} s, {summary.pinned_s:.1f} s in all; "
