@@ -84,7 +84,7 @@ def mate_targets(
     if len(target_ids) < 2:
         return ()
     by_id = {t.target_id: t for t in share.targets}
-    out = []
+    out: list[tuple[tuple[float, float] | None, NDArray[np.float64] | None]] = []
     for tid in target_ids:
         t = by_id.get(tid)
         if t is None:

@@ -295,7 +295,7 @@ class World:
         out = []
         for i, rid in enumerate(self.robot_ids):
             f = fids[i]
-            more = tuple(FiducialReading(*r[i]) for r in extra if r[i] is not None)
+            more = tuple(FiducialReading(*x) for x in (r[i] for r in extra) if x is not None)
             out.append(
                 RobotSense(
                     robot_id=rid,
