@@ -18,6 +18,10 @@ runs ``warmup`` untimed steps (numba's kernels compile or load from the cache on
 (``time.process_time``), which a shared machine's load moves less; the JSON says which (``clock``). The
 benchmark is a measurement, never a test.
 
+``--targets 1 2 4`` runs every case with that many targets too: one filter of P particles per target
+(:class:`controller.multi.MultiBrain`, allocation ``pooled``), each filter's steps 1 to 4 and one field,
+force and planner for the robot, which is what several intruders cost a searcher.
+
 The default cases are R in 1, 2, 4, 8, 16 and P in 1000, 4000, 16000, 64000, less the largest (R x P
 above 262,144 particle-robots, whose steps run to tens of milliseconds and say nothing the others do not).
 """
@@ -37,6 +41,7 @@ import numpy as np
 import scipy.ndimage
 
 from controller.brain import Brain, Observation, SensorGeometry, Teammate
+from controller.multi import MultiBrain
 from controller.params import BrainParams
 from fleet.examples import MAPS
 from fleet.grid import Grid, cast_scan, distance_transform_m
@@ -105,18 +110,39 @@ def bench_controller(
     warmup: int = 10,
     cases: Sequence[tuple[int, int]] | None = None,
     cpu: bool = False,
+    targets: Sequence[int] = (1,),
 ) -> dict[str, Any]:
-    """Median and 95th percentile of one Brain.step per (robots, particles) case (module docstring)."""
+    """Median and 95th percentile of one Brain.step per (robots, particles) case (module docstring),
+    for each number of targets in ``targets`` (several: :class:`controller.multi.MultiBrain`, one filter
+    of ``particles`` per target, allocation ``pooled``)."""
     rng = rng if rng is not None else np.random.default_rng(0)
     clock = time.process_time if cpu else time.perf_counter
     free = _largest_free_component(grid)
     out_cases = []
-    for robots, particles in cases if cases is not None else default_cases(robots_list, particles_list):
+    todo = cases if cases is not None else default_cases(robots_list, particles_list)
+    for robots, particles, n_targets in [(r, p, k) for k in targets for r, p in todo]:
         ticks = warmup + reps
         poses = drive_team(grid, free, robots, ticks + 1, rng)
         params = BrainParams(particles=particles, comm_mode="pose")
         sensors = SensorGeometry(-FOV_RAD / 2, FOV_RAD / (SAMPLES - 1), RANGE_M, FOV_RAD, RANGE_M)
-        brain = Brain(grid, free, params, sensors, np.random.default_rng(rng.integers(2**63)))
+        brain_rng = np.random.default_rng(rng.integers(2**63))
+        ids = [f"r{j}" for j in range(robots)]
+        brain: Brain | MultiBrain = (
+            Brain(grid, free, params, sensors, brain_rng)
+            if n_targets == 1
+            else MultiBrain(
+                grid,
+                free,
+                params,
+                sensors,
+                brain_rng,
+                None,
+                [(f"t{k + 1}", k + 1) for k in range(n_targets)],
+                ids,
+                "r0",
+            )
+        )
+        mate_targets = ((None, None),) * n_targets if n_targets > 1 else ()
         obs_list = []
         mates_list = []
         for t in range(ticks):
@@ -135,6 +161,7 @@ def bench_controller(
                         priority=1.0,
                         target_xy=None,
                         particles_xy=None,
+                        targets=mate_targets,
                     )
                     for j in range(1, robots)
                 ]
@@ -151,6 +178,7 @@ def bench_controller(
             {
                 "robots": int(robots),
                 "particles": int(particles),
+                "targets": int(n_targets),
                 "median_ms": round(float(np.median(a)), 4),
                 "p95_ms": round(float(np.percentile(a, 95)), 4),
             }
@@ -171,12 +199,13 @@ def format_table(result: dict[str, Any]) -> str:
     lines = [
         f"map {c['map']}, {c['cells']} cells",
         "",
-        "| robots | particles | median ms | p95 ms |",
-        "| ---: | ---: | ---: | ---: |",
+        "| robots | particles | median ms | p95 ms | targets |",
+        "| ---: | ---: | ---: | ---: | ---: |",
     ]
     for case in c["cases"]:
         lines.append(
-            f"| {case['robots']} | {case['particles']} | {case['median_ms']:.3f} | {case['p95_ms']:.3f} |"
+            f"| {case['robots']} | {case['particles']} | {case['median_ms']:.3f} | {case['p95_ms']:.3f} "
+            f"| {case.get('targets', 1)} |"
         )
     return "\n".join(lines)
 
@@ -191,6 +220,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--cell", type=float, default=0.15, help="planning cell, metres (paper: 0.15)")
     ap.add_argument("--robots", type=int, nargs="+", default=list(DEFAULT_ROBOTS))
     ap.add_argument("--particles", type=int, nargs="+", default=list(DEFAULT_PARTICLES))
+    ap.add_argument(
+        "--targets",
+        type=int,
+        nargs="+",
+        default=[1],
+        help="targets per case (several: one filter of --particles each, paper 6.7)",
+    )
     ap.add_argument("--reps", type=int, default=200, help="timed steps per case")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--cpu", action="store_true", help="time on the process's CPU clock, not the wall clock")
@@ -209,6 +245,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         np.random.default_rng(args.seed),
         map_name=Path(args.map).stem,
         cpu=args.cpu,
+        targets=args.targets,
     )
     print(json.dumps(result) if args.json else format_table(result))
     return 0

@@ -22,7 +22,7 @@ def test_bench_json_has_the_documented_keys_and_cases():
     assert c["map"] == "box" and c["cells"] == 2400 and c["clock"] == "wall"
     assert [(k["robots"], k["particles"]) for k in c["cases"]] == [(1, 200), (2, 200)]
     for k in c["cases"]:
-        assert set(k) == {"robots", "particles", "median_ms", "p95_ms"}
+        assert set(k) == {"robots", "particles", "targets", "median_ms", "p95_ms"}
         assert all(isinstance(k[f], float) for f in ("median_ms", "p95_ms"))
     cpu = bench_controller(g, (1,), (200,), reps=3, rng=np.random.default_rng(1), warmup=1, cpu=True)
     assert cpu["controller"]["clock"] == "cpu" and cpu["controller"]["cases"][0]["median_ms"] >= 0

@@ -60,6 +60,7 @@ from fleet.density import DensityGrid
 from fleet.occupancy import Grid
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools.observe.events import Event, EventTracker
+from fleet.tools.observe.target_views import target_color
 from fleet.tools.observe.view2d import (
     body_strip,
     density_image,
@@ -465,8 +466,9 @@ class RunLogger:
                 to_view_xy(body_strip(x, y, th, p.body_length_m, p.body_width_m)),
             )
             self._add(robot_path(b.id, "marker"), "points", to_view_xy([[x, y]]))
-        if t.target_present:
-            xy = to_view_xy([[t.target.x_m, t.target.y_m]])
+        if t.target_present:  # several intruders: every one (their clouds carry their colours)
+            at = [[ts.pose.x_m, ts.pose.y_m] for ts in t.targets] or [[t.target.x_m, t.target.y_m]]
+            xy = to_view_xy(at)
             self._add("world/target", "points", xy)
             self._add("world/target/marker", "points", xy)
             self.target_shown = True
@@ -505,6 +507,14 @@ class RunLogger:
         if view != "density" or density is None:  # the points, or all a log without densities has
             xy = to_view_xy(np.asarray(c.xy_m, dtype=np.float32).reshape(-1, 2))
             self._add(robot_path(rid, "particles"), "points", xy)
+        ids = self.params.target_ids or tuple(t.target_id for t in c.targets)
+        for t in c.targets:  # several intruders: each filter's density in its target's colour
+            try:
+                own = wire.decode_density(pb.Cloud(density=t.density)) if t.HasField("density") else None
+            except wire.WireError:
+                own = None
+            if own is not None:
+                self._density(f"{rid}/{t.target_id}", *own, rgb=target_color(ids, t.target_id))
         m = c.metrics
         for metric, _title in METRICS:
             self._add(metric_path(metric, rid), "scalar", [float(getattr(m, metric))])
@@ -516,8 +526,11 @@ class RunLogger:
             arrow = np.concatenate([to_view_xy([origin]), to_view_xy([[fx / norm, fy / norm]])])
             self._add(robot_path(rid, "force"), "arrow", arrow)
 
-    def _density(self, rid: str, g: DensityGrid, counts: NDArray[np.uint32]) -> None:
-        """The cloud's density as an image over the map, placed (static) by its first view grid."""
+    def _density(
+        self, rid: str, g: DensityGrid, counts: NDArray[np.uint32], rgb: tuple[int, int, int] | None = None
+    ) -> None:
+        """The cloud's density as an image over the map, placed (static) by its first view grid; ``rid``
+        ``r1/t2`` is robot r1's filter of target t2 (several intruders), drawn in ``rgb``."""
         path = robot_path(rid, "density")
         if self.density_grid.get(rid) != g:
             self.density_grid[rid] = g
@@ -525,7 +538,7 @@ class RunLogger:
             self.rec.log(path, tf, static=True)
         if self.map_grid is not None and g not in self._free:
             self._free[g] = free_cells(self.map_grid, g)
-        img = density_image(counts, self.color(rid), self._free.get(g))
+        img = density_image(counts, rgb or self.color(rid), self._free.get(g))
         self._time(self._stamp_ns)
         self.rec.log(path, rr.Image(img, color_model="RGBA"))
 

@@ -48,6 +48,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from foxglove_schemas_protobuf import Color_pb2 as fg_color
@@ -71,6 +72,7 @@ from fleet.config import FleetConfig, view_every_ticks
 from fleet.density import DensityGrid
 from fleet.occupancy import Grid
 from fleet.proto import fleet_pb2 as pb
+from fleet.tools.observe import target_views as tv
 from fleet.tools.observe.events import ERROR, INFO, WARNING, Event, EventTracker
 
 VIEW_PREFIX = "view/"
@@ -147,9 +149,15 @@ def robot_color(robot_ids: Sequence[str], robot_id: str) -> tuple[int, int, int]
     return ROBOT_COLORS[i % len(ROBOT_COLORS)]
 
 
-def view_schemas(robot_ids: Sequence[str]) -> dict[str, type[Message]]:
-    """Every view channel of a run with these robots and its Foxglove message class (the table above)."""
+def view_schemas(robot_ids: Sequence[str], target_ids: Sequence[str] = ()) -> dict[str, type[Message]]:
+    """Every view channel of a run with these robots (and, several intruders, these targets) and its
+    Foxglove message class (the table above, and ``fleet.tools.observe.target_views``'s)."""
     out: dict[str, type[Message]] = {TOPIC_MAP: fg_grid.Grid}
+    for tid in target_ids:
+        out[tv.topic_target_pose(tid)] = fg_pif.PoseInFrame
+        for rid in robot_ids:
+            out[tv.topic_target_cloud(rid, tid)] = fg_cloud.PointCloud
+            out[tv.topic_target_density(rid, tid)] = fg_grid.Grid
     for rid in robot_ids:
         out |= {
             topic_pose(rid): fg_pif.PoseInFrame,
@@ -191,6 +199,7 @@ class ViewParams:
     cloud_view: str = (
         "density"  # logging.cloud_view: how the rerun viewer draws a cloud (density, points, both)
     )
+    target_ids: tuple[str, ...] = ()  # several intruders: every target in config order (one: empty)
 
     @classmethod
     def from_config(cls, cfg: FleetConfig) -> ViewParams:
@@ -203,6 +212,7 @@ class ViewParams:
             fiducial_fov_rad=math.radians(float(cfg.sensors.fiducial.fov_deg)),
             view_every_ticks=view_every_ticks(cfg.logging.view_hz, cfg.sim.dt_s),
             cloud_view=cfg.logging.cloud_view,
+            target_ids=tuple(t.id for t in cfg.target_list) if cfg.multi_target else (),
         )
 
     def on_view_tick(self, msg: Message) -> bool:
@@ -479,6 +489,7 @@ class ViewBuilder:
                 g, counts = density
                 grid = density_grid_view(stamp, g, counts, rgb, self.free(g))
                 out.append(ViewRecord(topic_density(rid), grid, stamp))
+            out.extend(self._target_clouds(msg))
         out.extend(self.event_records(self.events.take(channel, msg)))
         return out
 
@@ -495,6 +506,27 @@ class ViewBuilder:
     @staticmethod
     def event_records(events: Sequence[Event]) -> list[ViewRecord]:
         return [ViewRecord(TOPIC_LOG, log_message(ev), ev.stamp_ns) for ev in events]
+
+    def _target_clouds(self, c: pb.Cloud) -> list[ViewRecord]:
+        """Several intruders: each filter's points and density in its target's colour."""
+        out: list[ViewRecord] = []
+        rid, stamp = c.robot_id, int(c.stamp_ns)
+        ids = self.params.target_ids or tuple(t.target_id for t in c.targets)
+        for t in c.targets:
+            rgb = tv.target_color(ids, t.target_id)
+            xy = np.asarray(t.xy_m, dtype=np.float32).reshape(-1, 2)
+            out.append(
+                ViewRecord(tv.topic_target_cloud(rid, t.target_id), point_cloud(stamp, xy, rgb), stamp)
+            )
+            holder = pb.Cloud(density=t.density) if t.HasField("density") else pb.Cloud()
+            try:
+                density = wire.decode_density(holder)
+            except wire.WireError:
+                density = None
+            if density is not None:
+                grid = density_grid_view(stamp, density[0], density[1], rgb, self.free(density[0]))
+                out.append(ViewRecord(tv.topic_target_density(rid, t.target_id), grid, stamp))
+        return out
 
     def _truth(self, t: pb.Truth) -> list[ViewRecord]:
         stamp = int(t.stamp_ns)
@@ -523,7 +555,14 @@ class ViewBuilder:
             label.pose.orientation.w = 1.0
             label.color.CopyFrom(_color(self.color(b.id)))
             scene.entities.append(ent)
-        if t.target_present:
+        ids = self.params.target_ids or tuple(ts.id for ts in t.targets)
+        for ts in t.targets:  # several intruders: each in its own colour, as its filters' clouds
+            x, y, th = ts.pose.x_m, ts.pose.y_m, ts.pose.theta_rad
+            out.append(ViewRecord(tv.topic_target_pose(ts.id), pose_in_frame(stamp, x, y, th), stamp))
+            scene.entities.append(
+                self._target_entity(stamp, f"target/{ts.id}", ts.pose, tv.target_color(ids, ts.id))
+            )
+        if t.target_present and not t.targets:
             x, y, th = t.target.x_m, t.target.y_m, t.target.theta_rad
             out.append(ViewRecord(TOPIC_TARGET, pose_in_frame(stamp, x, y, th), stamp))
             ent = fg_entity.SceneEntity(frame_id=MAP_FRAME, id="target")
@@ -537,8 +576,23 @@ class ViewBuilder:
             label.pose.orientation.w = 1.0
             label.color.CopyFrom(_color(TARGET_COLOR))
             scene.entities.append(ent)
-        else:
+        elif not t.targets:
             gone = scene.deletions.add(id="target", type=fg_del.SceneEntityDeletion.MATCHING_ID)
             gone.timestamp.FromNanoseconds(stamp)
         out.append(ViewRecord(TOPIC_SCENE, scene, stamp))
         return out
+
+    def _target_entity(self, stamp: int, ent_id: str, pose: Any, rgb: tuple[int, int, int]) -> Any:
+        """One of several targets in the scene: a cylinder and a label in its colour."""
+        p = self.params
+        ent = fg_entity.SceneEntity(frame_id=MAP_FRAME, id=ent_id)
+        _stamp(ent, stamp)
+        cyl = ent.cylinders.add(bottom_scale=1.0, top_scale=1.0, color=_color(rgb, 0.9))
+        _set_pose(cyl.pose, pose.x_m, pose.y_m, pose.theta_rad, z_m=p.body_height_m / 2)
+        cyl.size.x = cyl.size.y = 2 * p.target_radius_m
+        cyl.size.z = p.body_height_m
+        label = ent.texts.add(text=f"{ent_id.split('/')[-1]} (truth)", billboard=True, font_size=14.0)
+        label.pose.position.x, label.pose.position.y, label.pose.position.z = pose.x_m, pose.y_m, 0.6
+        label.pose.orientation.w = 1.0
+        label.color.CopyFrom(_color(rgb))
+        return ent

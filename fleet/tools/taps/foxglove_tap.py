@@ -94,7 +94,12 @@ def main() -> int:
         print(exc, file=sys.stderr, flush=True)
         return EXIT_CONFIG
     try:
-        server = LiveServer(view_schemas(cfg.robot_ids), port=args.port, host=args.host, name=args.run_id)
+        server = LiveServer(
+            view_schemas(cfg.robot_ids, ViewParams.from_config(cfg).target_ids),
+            port=args.port,
+            host=args.host,
+            name=args.run_id,
+        )
     except RuntimeError as exc:  # the port is taken, or the address is not this machine's
         print(
             f"--foxglove {args.port}: the WebSocket server did not start: {exc}", file=sys.stderr, flush=True
