@@ -73,8 +73,8 @@ def other_value(f: dataclasses.Field[Any]) -> Any:
         return [[1.0, 2.0]] if not default else [other_number(v, {}) for v in default]
     if isinstance(default, bool):
         return not default
-    if isinstance(default, str):
-        return next(c for c in meta["choices"] if c != default)
+    if isinstance(default, str):  # a word of its choices, or a free string (an id)
+        return next(c for c in meta["choices"] if c != default) if meta["choices"] else default + "x"
     if isinstance(default, int):
         hi = meta.get("hi")
         return default + 1 if hi is None or default + 1 <= hi else default - 1
