@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_controller_brain import observe, room_grid, sensors
 
 from controller.brain import Detection, Teammate
 from controller.multi import MultiBrain, greedy_assignment, optimal_assignment, slots
@@ -23,7 +24,6 @@ from fleet.proto import fleet_pb2 as pb
 from fleet.tools.observe.metrics import TrialMetrics
 from simserver.params import BodyParams, FiducialParams, LaserParams, TargetParams
 from simserver.world import Pose, World
-from tests.test_controller_brain import observe, room_grid, sensors
 
 ROOT = Path(__file__).resolve().parents[1]
 TWO = ROOT / "configs" / "two_targets.yaml"
