@@ -85,7 +85,7 @@ def test_apply_overrides_leaves_its_input_alone():
         (
             "source=x",
             "source",
-            "known keys: map, robots, sim, sensors, target, controller, comms, security, logging, faults",
+            "known keys: map, robots, sim, sensors, target, targets, controller, comms, security, logging, faults",
         ),
     ],
 )
