@@ -21,6 +21,10 @@ runs ``warmup`` untimed steps (numba's kernels compile or load from the cache on
 (``time.process_time``), which a shared machine's load moves less; the JSON says which (``clock``). The
 benchmark is a measurement, never a test.
 
+``--targets 1 2 4`` runs every case with that many targets too: one filter of P particles per target
+(:class:`controller.multi.MultiBrain`, allocation ``pooled``), each filter's steps 1 to 4 and one field,
+force and planner for the robot, which is what several intruders cost a searcher.
+
 The default cases are R in 1, 2, 4, 8, 16 and P in 1000, 4000, 16000, 64000, less the largest (R x P
 above 262,144 particle-robots, whose steps run to tens of milliseconds and say nothing the others do not).
 """
@@ -43,6 +47,7 @@ import scipy.ndimage
 from controller.brain import Brain, Observation, SensorGeometry, Teammate
 from controller.localize import Localizer, localized
 from controller.localize import mcl_params as mcl_params_of
+from controller.multi import MultiBrain
 from controller.params import BrainParams
 from fleet.examples import MAPS
 from fleet.grid import Grid, cast_scan, distance_transform_m
@@ -112,20 +117,41 @@ def bench_controller(
     cases: Sequence[tuple[int, int]] | None = None,
     cpu: bool = False,
     mcl_grid: Grid | None = None,
+    targets: Sequence[int] = (1,),
 ) -> dict[str, Any]:
-    """Median and 95th percentile of one Brain.step per (robots, particles) case (module docstring);
-    with ``mcl_grid`` (the map at the laser's resolution) also of a step with MCL, side by side."""
+    """Median and 95th percentile of one Brain.step per (robots, particles) case (module docstring),
+    for each number of targets in ``targets`` (several: :class:`controller.multi.MultiBrain`, one filter
+    of ``particles`` per target, allocation ``pooled``); with ``mcl_grid`` (the map at the laser's
+    resolution) also of a step with MCL, side by side."""
     rng = rng if rng is not None else np.random.default_rng(0)
     clock = time.process_time if cpu else time.perf_counter
     free = _largest_free_component(grid)
     out_cases = []
-    for robots, particles in cases if cases is not None else default_cases(robots_list, particles_list):
+    todo = cases if cases is not None else default_cases(robots_list, particles_list)
+    for robots, particles, n_targets in [(r, p, k) for k in targets for r, p in todo]:
         ticks = warmup + reps
         poses = drive_team(grid, free, robots, ticks + 1, rng)
         params = BrainParams(particles=particles, comm_mode="pose")
         sensors = SensorGeometry(-FOV_RAD / 2, FOV_RAD / (SAMPLES - 1), RANGE_M, FOV_RAD, RANGE_M)
         brain_seed = int(rng.integers(2**63))
-        brain = Brain(grid, free, params, sensors, np.random.default_rng(brain_seed))
+        brain_rng = np.random.default_rng(brain_seed)
+        ids = [f"r{j}" for j in range(robots)]
+        brain: Brain | MultiBrain = (
+            Brain(grid, free, params, sensors, brain_rng)
+            if n_targets == 1
+            else MultiBrain(
+                grid,
+                free,
+                params,
+                sensors,
+                brain_rng,
+                None,
+                [(f"t{k + 1}", k + 1) for k in range(n_targets)],
+                ids,
+                "r0",
+            )
+        )
+        mate_targets = ((None, None),) * n_targets if n_targets > 1 else ()
         obs_list = []
         mates_list = []
         for t in range(ticks):
@@ -144,6 +170,7 @@ def bench_controller(
                         priority=1.0,
                         target_xy=None,
                         particles_xy=None,
+                        targets=mate_targets,
                     )
                     for j in range(1, robots)
                 ]
@@ -175,6 +202,7 @@ def bench_controller(
         case = {
             "robots": int(robots),
             "particles": int(particles),
+            "targets": int(n_targets),
             "median_ms": round(float(np.median(a)), 4),
             "p95_ms": round(float(np.percentile(a, 95)), 4),
         }
@@ -196,10 +224,15 @@ def format_table(result: dict[str, Any]) -> str:
     """A Markdown table of a :func:`bench_controller` result (for the README)."""
     c = result["controller"]
     mcl = any("mcl_median_ms" in case for case in c["cases"])
-    head = "| robots | particles | median ms | p95 ms |" + (" MCL median ms | MCL p95 ms |" if mcl else "")
+    head = "| robots | particles | median ms | p95 ms | targets |" + (
+        " MCL median ms | MCL p95 ms |" if mcl else ""
+    )
     lines = [f"map {c['map']}, {c['cells']} cells", "", head, "|" + " ---: |" * (head.count("|") - 1)]
     for case in c["cases"]:
-        row = f"| {case['robots']} | {case['particles']} | {case['median_ms']:.3f} | {case['p95_ms']:.3f} |"
+        row = (
+            f"| {case['robots']} | {case['particles']} | {case['median_ms']:.3f} | {case['p95_ms']:.3f} "
+            f"| {case.get('targets', 1)} |"
+        )
         if mcl:
             row += f" {case.get('mcl_median_ms', float('nan')):.3f} | {case.get('mcl_p95_ms', float('nan')):.3f} |"
         lines.append(row)
@@ -216,6 +249,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--cell", type=float, default=0.15, help="planning cell, metres (paper: 0.15)")
     ap.add_argument("--robots", type=int, nargs="+", default=list(DEFAULT_ROBOTS))
     ap.add_argument("--particles", type=int, nargs="+", default=list(DEFAULT_PARTICLES))
+    ap.add_argument(
+        "--targets",
+        type=int,
+        nargs="+",
+        default=[1],
+        help="targets per case (several: one filter of --particles each, paper 6.7)",
+    )
     ap.add_argument("--reps", type=int, default=200, help="timed steps per case")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--cpu", action="store_true", help="time on the process's CPU clock, not the wall clock")
@@ -241,6 +281,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         map_name=Path(args.map).stem,
         cpu=args.cpu,
         mcl_grid=fine if args.mcl else None,
+        targets=args.targets,
     )
     print(json.dumps(result) if args.json else format_table(result))
     return 0

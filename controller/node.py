@@ -50,6 +50,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from controller import targets_wire as tw
 from controller.brain import Brain, Detection, Observation, SensorGeometry, Teammate
 from controller.comms import CommsModel, delayed_tick, indices
 from controller.localize import Localizer, localized, new_localizer
@@ -124,8 +125,9 @@ class ControllerNode:
         self.shares: dict[tuple[int, str], pb.Share] = {}
         self.malformed = 0
         self.view_every = view_every_ticks(cfg.logging.view_hz, cfg.sim.dt_s)  # cloud points on these ticks
-        self.brain: Brain | None = None
+        self.brain: Brain | tw.MultiBrain | None = None
         self.localizer: Localizer | None = None  # controller.localization: mcl (controller.localize)
+        self.target_ids = [t.id for t in cfg.target_list] if cfg.multi_target else []
         self.grid: Grid | None = None
         self.density: DensityGrid | None = None  # the view grid every particle is counted on (view ticks)
         self.sight_grid: Grid | None = None  # the simulator's map as it sent it (Brain's sight_grid)
@@ -294,6 +296,7 @@ class ControllerNode:
                     raise wire.WireError("pose is not finite")  # the brain's grid walks need real numbers
                 if share.target_seen and not _finite(share.target_x_m, share.target_y_m):
                     raise wire.WireError("target position is not finite")
+                tw.check_share_targets(share, self.target_ids)
                 if not self.realtime and int(share.tick) < self.tick - 1:
                     self.duplicates += 1  # needed by a tick already stepped: a teammate catching up
                     return False
@@ -403,6 +406,7 @@ class ControllerNode:
                     priority=self.priority[rid],
                     target_xy=(share.target_x_m, share.target_y_m) if share.target_seen else None,
                     particles_xy=particles,
+                    targets=tw.mate_targets(share, self.target_ids),
                 )
             )
         return out
@@ -412,12 +416,11 @@ class ControllerNode:
         assert self.grid is not None
         if self.brain is None:
             free = free_space(self.grid, np.array([[frame.odom.x_m, frame.odom.y_m]]))
-            rng = rng_for(self.cfg.sim.seed, RngPurpose.CONTROLLER, self.index)
-            self.brain = Brain(
-                self.grid, free, self.params, self.sensor_geometry(frame), rng, self.sight_grid
-            )
+            geometry, sight = self.sensor_geometry(frame), self.sight_grid
+            self.brain = tw.make_brain(self.cfg, self.robot_id, self.grid, free, self.params, geometry, sight)
             rng = rng_for(self.cfg.sim.seed, RngPurpose.LOCALIZATION, self.index)  # mcl only: its own stream
-            self.localizer = new_localizer(self.params, self.brain, self.observation(frame), rng)
+            one = self.brain if isinstance(self.brain, Brain) else self.brain.filters[0]
+            self.localizer = new_localizer(self.params, one, self.observation(frame), rng)
         obs = self.observation(frame)
         obs = localized(obs, self.localizer) if self.localizer is not None else obs
         result = self.brain.step(obs, self.teammates(tick, (obs.x_m, obs.y_m)))
@@ -438,6 +441,7 @@ class ControllerNode:
                     pose_xyt=(sh.x_m, sh.y_m, sh.theta_rad),
                     target_xy=sh.target_xy,
                     particles_xy=sh.particles_xy if self.cfg.comms.mode == "particles" else None,
+                    targets=tw.share_targets(result),
                 ),
             )
         cloud = result.cloud_xy
@@ -471,6 +475,7 @@ class ControllerNode:
                 mean_xy=mean_xy,
                 density=density,
                 pose_estimate=(obs.x_m, obs.y_m, obs.theta_rad) if self.localizer is not None else None,
+                targets=tw.cloud_targets(result, view_tick, self.density, cap),
             ),
         )
         self._publish(

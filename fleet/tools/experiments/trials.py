@@ -55,7 +55,16 @@ COLUMNS: tuple[str, ...] = (
     "loc_error_p95_m",
 )
 INT_COLUMNS = frozenset(
-    {"trial", "seed", "collisions", "stalls", "false_clears", "missed_commands", "target_collisions"}
+    {
+        "trial",
+        "seed",
+        "collisions",
+        "stalls",
+        "false_clears",
+        "missed_commands",
+        "target_collisions",
+        "targets_seen",
+    }
 )
 FLOAT_COLUMNS = frozenset(
     {
@@ -73,6 +82,8 @@ FLOAT_COLUMNS = frozenset(
         "same_chase_share",
         "loc_error_median_m",
         "loc_error_p95_m",
+        "all_seen_s",
+        "tracked_share_all",
     }
 )
 BOOL_COLUMNS = frozenset({"censored", "valid"})
@@ -124,7 +135,7 @@ def _decode(column: str, text: str) -> Any:
         return text == "true"
     if column in INT_COLUMNS:
         return int(text)
-    if column in FLOAT_COLUMNS:
+    if column in FLOAT_COLUMNS or "@" in column:  # "@": a per-target column, first_seen_s@t1
         return float(text)
     return text
 

@@ -229,6 +229,15 @@ class RunSummary:
     # every robot's ticks of the position it acts on (its MCL estimate, else its odometry) against the truth
     localization_median_m: float | None = None
     localization_p95_m: float | None = None
+    # several intruders (Truth.targets): per target id, its first sighting by anyone (s, None: never),
+    # and the share of the ticks from then on in which someone sees it; empty with one target
+    targets: dict[str, dict[str, float | None]] = field(default_factory=dict)
+
+    @property
+    def all_seen_s(self) -> float | None:
+        """Several intruders: when the last of them was first seen (None: some target never was)."""
+        firsts = [t.get("first_seen_s") for t in self.targets.values()]
+        return None if not firsts or None in firsts else max(v for v in firsts if v is not None)
 
     def to_metadata(self) -> dict[str, str]:
         """As MCAP metadata (string to string): what the recorder stores as ``fleet.summary``."""
@@ -252,6 +261,8 @@ class SummaryBuilder:
         self.last_truth: pb.Truth | None = None
         self.pinned = PinnedRuns(1.0)  # in ticks; seconds at the end
         self.localization = LocalizationErrors(robot_ids)
+        self.target_ticks: dict[str, list[int]] = {}  # several targets: [first tick seen, ticks seen since]
+        self.last_truth_tick = -1
 
     def add(self, channel: str, payload: bytes, t_ns: int, decoded: Any = None) -> None:
         """One wire message; ``decoded`` saves a second parse where the caller has one."""
@@ -271,6 +282,12 @@ class SummaryBuilder:
                 self.pinned.take(truth.target_held_by)
             s.contacts += sum(" collided with " in line for line in truth.events)
             self.localization.take(truth)
+            self.last_truth_tick = int(truth.tick)
+            for t in truth.targets:
+                seen = self.target_ticks.setdefault(t.id, [-1, 0])
+                if len(t.seen_by):
+                    seen[0] = int(truth.tick) if seen[0] < 0 else seen[0]
+                    seen[1] += 1
         elif channel.endswith("/cloud"):
             cloud = decoded if decoded is not None else wire.decode(pb.Cloud, payload)
             self.localization.take(cloud)
@@ -295,6 +312,13 @@ class SummaryBuilder:
         s.localization_median_m, s.localization_p95_m = self.localization.figures()
         s.truncated = truncated
         s.digest = self.digest.hexdigest()
+        s.targets = {
+            tid: {
+                "first_seen_s": round(first * dt_s, 6) if first >= 0 else None,
+                "tracked_share": n / (self.last_truth_tick - first + 1) if first >= 0 else None,
+            }
+            for tid, (first, n) in self.target_ticks.items()
+        }
         return s
 
 
@@ -338,3 +362,18 @@ def read_summary(path: str | Path, robot_ids: Sequence[str]) -> RunSummary:
     if stored is not None:
         return RunSummary.from_metadata(stored)
     return summarize(path, robot_ids)
+
+
+def targets_lines(summary: RunSummary) -> list[str]:
+    """Several intruders: each target's first sighting and tracked share, and when all were seen."""
+    targets = summary.targets
+    if not targets:
+        return []
+    lines = ["  targets (first seen by anyone; share of the time seen after it):"]
+    for tid, m in targets.items():
+        first, share = m.get("first_seen_s"), m.get("tracked_share")
+        seen = "never seen" if first is None else f"{first:.1f} s; tracked {100 * (share or 0.0):.0f} %"
+        lines.append(f"    {tid:<14} {seen}")
+    every = summary.all_seen_s
+    lines.append(f"    {'all seen':<14} {'never' if every is None else f'{every:.1f} s'}")
+    return lines
