@@ -87,11 +87,6 @@ controller's kept outputs, and again every RESEND_S; it decides nothing (receive
 KEEP_TICKS = 2  # a teammate one tick behind still needs this controller's share of the tick before last
 
 
-def brain_params(cfg: FleetConfig, robot_id: str) -> BrainParams:
-    """The brain's parameters from the fleet config (:meth:`BrainParams.from_config`)."""
-    return BrainParams.from_config(cfg, robot_id)
-
-
 def _finite(*values: float) -> bool:
     """Every value a real number (no NaN, no infinity)."""
     return all(math.isfinite(v) for v in values)
@@ -108,7 +103,7 @@ class ControllerNode:
         self.bus = bus
         self.log = log
         self.stop = stop
-        self.params = brain_params(cfg, robot_id)
+        self.params = BrainParams.from_config(cfg, robot_id)
         self.teammate_ids = [r for r in cfg.robot_ids if r != robot_id] if cfg.comms.mode != "none" else []
         self.priority = {r.id: r.priority for r in cfg.robots}
         self.inbox = Inbox()

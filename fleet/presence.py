@@ -3,17 +3,21 @@
 The transport (:mod:`fleet.bus`) reports liveliness tokens appearing and going away; this module turns
 those events into the set of processes that are up (:class:`Presence`, by the ``role/id`` names of
 :mod:`fleet.keys`) and holds the steps of the run protocol that wait on it
-(:func:`wait_for_taps_to_leave`). The simulator, the controllers and the tools share it.
+(:func:`wait_for_fleet` before the first tick, :func:`wait_for_taps_to_leave` after the last). The
+simulator, the ROS 2 gateway that stands in for it, the controllers and the tools share it.
 """
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable, Iterable
 from typing import Any
 
-from fleet.bus import AliveEvent, Inbox, Message
-from fleet.keys import TAP_ROLES, Keys, process_name
+from fleet.bus import AliveEvent, Bus, Inbox, Message
+from fleet.keys import RECORDER, TAP_ROLES, Keys, controller_name, process_name
+
+FLEET_STARTUP_TIMEOUT_S = 120.0  # how long the world's side waits for every controller and the recorder
 
 
 class Presence:
@@ -48,6 +52,42 @@ class Presence:
             return None
         (self.names.add if ev.alive else self.names.discard)(name)
         return name, ev.alive
+
+
+def wait_for_fleet(
+    bus: Bus,
+    keys: Keys,
+    robot_ids: Iterable[str],
+    presence: Presence,
+    inbox: Inbox,
+    stop: object,
+    log: logging.Logger,
+    on_item: Callable[[AliveEvent | Message | None], None],
+    timeout_s: float = FLEET_STARTUP_TIMEOUT_S,
+) -> bool:
+    """Block until every controller and the recorder are up and subscribed to the world's keys.
+
+    The world's side of a run (the simulator, or the ROS 2 gateway) sends its first sensor frames and
+    clock only once every controller's liveliness token is up, the recorder's too, and every sense key
+    and the clock key have a matching subscriber (docs/architecture.md, "Time: lockstep and real time"): no first
+    message is lost and nothing waits on a ``sleep``. Each item the inbox hands over meanwhile goes
+    to ``on_item`` (None when nothing came within 50 ms); the caller applies liveliness events to
+    ``presence`` there. ``stop`` is the process's stop flag (true once it should stop). False on a
+    timeout (logged with what never came up) or a stop.
+    """
+    robots = list(robot_ids)
+    needed = {controller_name(rid) for rid in robots} | {RECORDER}
+    deadline = time.monotonic() + timeout_s
+    while not stop:
+        subscribed = all(bus.matched(keys.sense(r)) for r in robots)
+        if needed <= presence.names and subscribed and bus.matched(keys.clock):
+            log.info("fleet up: %s", ", ".join(sorted(presence.names)))
+            return True
+        if time.monotonic() > deadline:
+            log.error("timed out waiting for %s", ", ".join(sorted(needed - presence.names)))
+            return False
+        on_item(inbox.get(0.05))
+    return False
 
 
 def wait_for_taps_to_leave(

@@ -48,6 +48,7 @@ token before it asks for the map, so nothing of the run waits on a compile.
 
 from __future__ import annotations
 
+import functools
 import logging
 import sys
 import time
@@ -58,7 +59,7 @@ from fleet.compiling import watch_compiles
 from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.keys import RECORDER, SIMSERVER, Keys, controller_name
 from fleet.maps import load_map, resolve
-from fleet.presence import Presence, wait_for_taps_to_leave
+from fleet.presence import Presence, wait_for_fleet, wait_for_taps_to_leave
 from fleet.proc import (
     EXIT_CONFIG,
     EXIT_FAILED,
@@ -78,7 +79,6 @@ from simserver.realtime import CommandHold
 from simserver.stall import Stall
 from simserver.world import warm_up
 
-STARTUP_TIMEOUT_S = 120.0
 TAPS_TIMEOUT_S = 15.0  # after the run, how long to wait for the recorder to leave before closing
 
 RECORDER_WINDOW = 50
@@ -199,22 +199,17 @@ class SimNode:
 
     def wait_for_fleet(self) -> bool:
         """Block until every controller and the recorder are up and subscribed."""
-        needed = {controller_name(rid) for rid in self.robot_ids} | {RECORDER}
-        deadline = time.monotonic() + STARTUP_TIMEOUT_S
-        while not self.stop:
-            subscribed = all(self.bus.matched(self.keys.sense(r)) for r in self.robot_ids)
-            if needed <= self.alive.names and subscribed and self.bus.matched(self.keys.clock):
-                self.log.info("fleet up: %s", ", ".join(sorted(self.alive.names)))
-                return True
-            if time.monotonic() > deadline:
-                self.log.error("timed out waiting for %s", ", ".join(sorted(needed - self.alive.names)))
-                return False
-            item = self.inbox.get(0.05)
-            if isinstance(item, AliveEvent):
-                self._note_alive(item)
-            elif isinstance(item, Message):
-                self._take(item, -1)
-        return False
+        take = functools.partial(self._file, tick=-1)
+        return wait_for_fleet(
+            self.bus, self.keys, self.robot_ids, self.alive, self.inbox, self.stop, self.log, take
+        )
+
+    def _file(self, item: AliveEvent | Message | None, tick: int) -> None:
+        """File what the inbox handed over: a liveliness event, or a message while waiting on ``tick``."""
+        if isinstance(item, AliveEvent):
+            self._note_alive(item)
+        elif isinstance(item, Message):
+            self._take(item, tick)
 
     def _take(self, msg: Message, tick: int) -> str | None:
         """File one message: the recorder's progress, or a command (its robot id if it is for ``tick``)."""
@@ -396,11 +391,7 @@ class SimNode:
             return True
         stall = Stall(self.cfg.sim.cmd_timeout_s, self.cfg.sim.stall_abort_s)
         while self.recorded < need and not self.stop:
-            item = self.inbox.get(stall.wake_in(time.monotonic()))
-            if isinstance(item, AliveEvent):
-                self._note_alive(item)
-            elif isinstance(item, Message):
-                self._take(item, tick - 1)
+            self._file(self.inbox.get(stall.wake_in(time.monotonic())), tick - 1)
             if self.recorded < need and not self._stall_step(stall, tick - 1, "recorded", [RECORDER], []):
                 return False
         return not self.stop
@@ -442,11 +433,7 @@ class SimNode:
             left = until - time.monotonic()
             if left <= 0:
                 break
-            item = self.inbox.get(left)
-            if isinstance(item, AliveEvent):
-                self._note_alive(item)
-            elif isinstance(item, Message):
-                self._take(item, tick)  # commands, and the recorder's progress and the launcher's losses
+            self._file(self.inbox.get(left), tick)  # commands, the recorder's progress, the launcher's losses
         for rid in self.robot_ids:
             if rid not in self.lost and self.latest_cmd_tick.get(rid, -1) < tick - 1:
                 self.missed[rid] += 1

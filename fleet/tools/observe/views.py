@@ -482,14 +482,7 @@ class ViewBuilder:
             rid, stamp, rgb = msg.robot_id, int(msg.stamp_ns), self.color(msg.robot_id)
             xy = np.asarray(msg.xy_m, dtype=np.float32).reshape(-1, 2)
             out.append(ViewRecord(topic_cloud(rid), point_cloud(stamp, xy, rgb), stamp))
-            try:
-                density = wire.decode_density(msg)
-            except wire.WireError:
-                density = None  # a density whose layout does not hold together draws nothing
-            if density is not None:
-                g, counts = density
-                grid = density_grid_view(stamp, g, counts, rgb, self.free(g))
-                out.append(ViewRecord(topic_density(rid), grid, stamp))
+            out.extend(self._density(topic_density(rid), stamp, msg, rgb))
             if msg.HasField("pose_estimate"):
                 out.append(ViewRecord(TOPIC_SCENE, self._estimate(stamp, rid, msg.pose_estimate), stamp))
             out.extend(self._target_clouds(msg))
@@ -524,6 +517,17 @@ class ViewBuilder:
         scene.entities.append(ent)
         return scene
 
+    def _density(self, topic: str, stamp: int, c: pb.Cloud, rgb: tuple[int, int, int]) -> list[ViewRecord]:
+        """The cloud's density grid in ``rgb`` on ``topic``; none if it has none, or a broken layout."""
+        try:
+            density = wire.decode_density(c)
+        except wire.WireError:
+            return []
+        if density is None:
+            return []
+        g, counts = density
+        return [ViewRecord(topic, density_grid_view(stamp, g, counts, rgb, self.free(g)), stamp)]
+
     def _target_clouds(self, c: pb.Cloud) -> list[ViewRecord]:
         """Several intruders: each filter's points and density in its target's colour."""
         out: list[ViewRecord] = []
@@ -532,17 +536,10 @@ class ViewBuilder:
         for t in c.targets:
             rgb = tv.target_color(ids, t.target_id)
             xy = np.asarray(t.xy_m, dtype=np.float32).reshape(-1, 2)
-            out.append(
-                ViewRecord(tv.topic_target_cloud(rid, t.target_id), point_cloud(stamp, xy, rgb), stamp)
-            )
+            topic = tv.topic_target_cloud(rid, t.target_id)
+            out.append(ViewRecord(topic, point_cloud(stamp, xy, rgb), stamp))
             holder = pb.Cloud(density=t.density) if t.HasField("density") else pb.Cloud()
-            try:
-                density = wire.decode_density(holder)
-            except wire.WireError:
-                density = None
-            if density is not None:
-                grid = density_grid_view(stamp, density[0], density[1], rgb, self.free(density[0]))
-                out.append(ViewRecord(tv.topic_target_density(rid, t.target_id), grid, stamp))
+            out.extend(self._density(tv.topic_target_density(rid, t.target_id), stamp, holder, rgb))
         return out
 
     def _truth(self, t: pb.Truth) -> list[ViewRecord]:
@@ -565,9 +562,8 @@ class ViewBuilder:
             arrow.shaft_length, arrow.shaft_diameter = 0.6 * p.body_length_m, 0.04
             arrow.head_length, arrow.head_diameter = 0.15, 0.12
             arrow.color.CopyFrom(_color((20, 20, 20)))
-            label = ent.texts.add(
-                text=b.id + (" (stalled)" if b.stalled else ""), billboard=True, font_size=14.0
-            )
+            text = b.id + (" (stalled)" if b.stalled else "")
+            label = ent.texts.add(text=text, billboard=True, font_size=14.0)
             label.pose.position.x, label.pose.position.y, label.pose.position.z = x, y, 0.6
             label.pose.orientation.w = 1.0
             label.color.CopyFrom(_color(self.color(b.id)))
@@ -576,23 +572,12 @@ class ViewBuilder:
         for ts in t.targets:  # several intruders: each in its own colour, as its filters' clouds
             x, y, th = ts.pose.x_m, ts.pose.y_m, ts.pose.theta_rad
             out.append(ViewRecord(tv.topic_target_pose(ts.id), pose_in_frame(stamp, x, y, th), stamp))
-            scene.entities.append(
-                self._target_entity(stamp, f"target/{ts.id}", ts.pose, tv.target_color(ids, ts.id))
-            )
+            rgb = tv.target_color(ids, ts.id)
+            scene.entities.append(self._target_entity(stamp, f"target/{ts.id}", ts.pose, rgb))
         if t.target_present and not t.targets:
             x, y, th = t.target.x_m, t.target.y_m, t.target.theta_rad
             out.append(ViewRecord(TOPIC_TARGET, pose_in_frame(stamp, x, y, th), stamp))
-            ent = fg_entity.SceneEntity(frame_id=MAP_FRAME, id="target")
-            _stamp(ent, stamp)
-            cyl = ent.cylinders.add(bottom_scale=1.0, top_scale=1.0, color=_color(TARGET_COLOR, 0.9))
-            _set_pose(cyl.pose, x, y, th, z_m=p.body_height_m / 2)
-            cyl.size.x = cyl.size.y = 2 * p.target_radius_m
-            cyl.size.z = p.body_height_m
-            label = ent.texts.add(text="target (truth)", billboard=True, font_size=14.0)
-            label.pose.position.x, label.pose.position.y, label.pose.position.z = x, y, 0.6
-            label.pose.orientation.w = 1.0
-            label.color.CopyFrom(_color(TARGET_COLOR))
-            scene.entities.append(ent)
+            scene.entities.append(self._target_entity(stamp, "target", t.target, TARGET_COLOR))
         elif not t.targets:
             gone = scene.deletions.add(id="target", type=fg_del.SceneEntityDeletion.MATCHING_ID)
             gone.timestamp.FromNanoseconds(stamp)
@@ -600,7 +585,7 @@ class ViewBuilder:
         return out
 
     def _target_entity(self, stamp: int, ent_id: str, pose: Any, rgb: tuple[int, int, int]) -> Any:
-        """One of several targets in the scene: a cylinder and a label in its colour."""
+        """A target in the scene (the one, or one of several): a cylinder and a label in its colour."""
         p = self.params
         ent = fg_entity.SceneEntity(frame_id=MAP_FRAME, id=ent_id)
         _stamp(ent, stamp)

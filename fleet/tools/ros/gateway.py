@@ -40,9 +40,9 @@ from typing import Any
 from fleet import wire
 from fleet.bus import AliveEvent, Bus, Inbox, Message, ZenohBus
 from fleet.config import ConfigError, FleetConfig, load_config
-from fleet.keys import RECORDER, SIMSERVER, Keys, controller_name
+from fleet.keys import SIMSERVER, Keys
 from fleet.maps import load_map, resolve
-from fleet.presence import Presence, wait_for_taps_to_leave
+from fleet.presence import Presence, wait_for_fleet, wait_for_taps_to_leave
 from fleet.proc import (
     EXIT_CONFIG,
     EXIT_FAILED,
@@ -58,7 +58,6 @@ from fleet.tools.ros import messages as rm
 from fleet.tools.ros.dds import RosMissingError, RosNode
 from fleet.tools.ros.inputs import RobotInputs
 
-STARTUP_TIMEOUT_S = 120.0  # the simulator's own wait for the fleet
 TAPS_TIMEOUT_S = 15.0
 TYPES = {"odom": "nav_msgs/msg/Odometry", "scan": "sensor_msgs/msg/LaserScan", "fiducials": rm.FIDUCIALS_TYPE}
 TARGET_TYPE = "geometry_msgs/msg/PoseStamped"
@@ -164,21 +163,16 @@ class Gateway:
         self.bus.declare_alive(self.keys.alive_of(SIMSERVER))
 
     def wait_for_fleet(self) -> bool:
-        needed = {controller_name(rid) for rid in self.robot_ids} | {RECORDER}
-        deadline = time.monotonic() + STARTUP_TIMEOUT_S
-        while not self.stop:
-            subscribed = all(self.bus.matched(self.keys.sense(r)) for r in self.robot_ids)
-            if needed <= self.alive.names and subscribed and self.bus.matched(self.keys.clock):
-                self.log.info("fleet up: %s", ", ".join(sorted(self.alive.names)))
-                return True
-            if time.monotonic() > deadline:
-                self.log.error("timed out waiting for %s", ", ".join(sorted(needed - self.alive.names)))
-                return False
-            item = self.inbox.get(0.05)
+        """Block until every controller and the recorder are up and subscribed; ROS 2 keeps flowing."""
+
+        def take(item: AliveEvent | Message | None) -> None:
             if isinstance(item, AliveEvent):
                 self.alive.update(item)
             self.take_ros(time.monotonic())
-        return False
+
+        return wait_for_fleet(
+            self.bus, self.keys, self.robot_ids, self.alive, self.inbox, self.stop, self.log, take
+        )
 
     def take_cmd(self, msg: Message, tick: int) -> None:
         rid = self.keys.robot_of(msg.key)
