@@ -185,8 +185,17 @@ def sensor_kernel(
 ) -> NDArray[np.float64]:
     """Each particle's log likelihood of the beams (Table 6.3, in logs): the sum over the beams that
     did not read ``range_max_m`` of the field at the beam's end point (``outside_log`` off the map);
-    ``OFF_MAP_LOG`` for a particle whose own cell is blocked or off the map."""
+    ``OFF_MAP_LOG`` for a particle whose own cell is blocked or off the map.
+
+    A beam's direction is the particle's heading turned by the beam's angle, by the angle-sum
+    identities from one sine and cosine per particle and one per beam: a scan of B beams over N
+    particles takes N + B of them where N B would be most of the update's cost."""
     rows, cols = field.shape
+    n_beams = angles_rad.shape[0]
+    beam_sin = np.empty(n_beams, np.float64)
+    beam_cos = np.empty(n_beams, np.float64)
+    for k in range(n_beams):
+        beam_sin[k], beam_cos[k] = pm.sincos(angles_rad[k])
     out = np.zeros(particles.shape[0], np.float64)
     for i in range(particles.shape[0]):
         x = particles[i, 0]
@@ -196,12 +205,14 @@ def sensor_kernel(
         if pr < 0 or pr >= rows or pc < 0 or pc >= cols or blocked[pr, pc]:
             out[i] = OFF_MAP_LOG
             continue
+        head_sin, head_cos = pm.sincos(particles[i, 2])
         total = 0.0
-        for k in range(angles_rad.shape[0]):
+        for k in range(n_beams):
             z = ranges_m[k]
             if not z < range_max_m:
                 continue
-            s, c = pm.sincos(particles[i, 2] + angles_rad[k])
+            s = head_sin * beam_cos[k] + head_cos * beam_sin[k]  # sin(heading + beam angle)
+            c = head_cos * beam_cos[k] - head_sin * beam_sin[k]  # cos(heading + beam angle)
             r = cell_index(y + z * s, origin_y_m, cell_m)
             col = cell_index(x + z * c, origin_x_m, cell_m)
             if r < 0 or r >= rows or col < 0 or col >= cols:
