@@ -44,7 +44,6 @@ so the same run gives the same bytes on every machine (docs/determinism.md).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -54,9 +53,9 @@ from numpy.typing import NDArray
 
 from controller.brain import Brain, Observation
 from controller.params import BrainParams
-from controller.resample import effective_sample_size, systematic_resample
+from controller.resample import systematic_resample
 from fleet import portable_math as pm
-from fleet.cells import cell_index, wrap_angle_rad
+from fleet.cells import wrap_angle_rad
 from fleet.grid import Grid, distance_transform_m
 
 OFF_MAP_LOG = -1.0e6  # the log weight of a particle whose pose lies on an obstacle or off the map
@@ -189,44 +188,48 @@ def sensor_kernel(
 
     A beam's direction is the particle's heading turned by the beam's angle, by the angle-sum
     identities from one sine and cosine per particle and one per beam: a scan of B beams over N
-    particles takes N + B of them where N B would be most of the update's cost."""
+    particles takes N + B of them where N B would be most of the update's cost. The arithmetic is in
+    grid units (cell k spans [k, k + 1)): each beam's reach is scaled to cells once, each particle's
+    position once, by a multiplication, so an end point costs two multiply-adds and no division."""
     rows, cols = field.shape
+    inv_cell = 1.0 / cell_m
     n_beams = angles_rad.shape[0]
-    beam_sin = np.empty(n_beams, np.float64)
-    beam_cos = np.empty(n_beams, np.float64)
+    reach_sin = np.empty(n_beams, np.float64)  # the beams that returned: range in cells times sin, cos
+    reach_cos = np.empty(n_beams, np.float64)
+    m = 0
     for k in range(n_beams):
-        beam_sin[k], beam_cos[k] = pm.sincos(angles_rad[k])
+        z = ranges_m[k]
+        if z < range_max_m:
+            s, c = pm.sincos(angles_rad[k])
+            reach_sin[m] = z * inv_cell * s
+            reach_cos[m] = z * inv_cell * c
+            m += 1
     out = np.zeros(particles.shape[0], np.float64)
     for i in range(particles.shape[0]):
-        x = particles[i, 0]
-        y = particles[i, 1]
-        pr = cell_index(y, origin_y_m, cell_m)
-        pc = cell_index(x, origin_x_m, cell_m)
-        if pr < 0 or pr >= rows or pc < 0 or pc >= cols or blocked[pr, pc]:
+        gx = (particles[i, 0] - origin_x_m) * inv_cell
+        gy = (particles[i, 1] - origin_y_m) * inv_cell
+        if not (0.0 <= gx < cols and 0.0 <= gy < rows) or blocked[int(gy), int(gx)]:
             out[i] = OFF_MAP_LOG
             continue
         head_sin, head_cos = pm.sincos(particles[i, 2])
         total = 0.0
-        for k in range(n_beams):
-            z = ranges_m[k]
-            if not z < range_max_m:
-                continue
-            s = head_sin * beam_cos[k] + head_cos * beam_sin[k]  # sin(heading + beam angle)
-            c = head_cos * beam_cos[k] - head_sin * beam_sin[k]  # cos(heading + beam angle)
-            r = cell_index(y + z * s, origin_y_m, cell_m)
-            col = cell_index(x + z * c, origin_x_m, cell_m)
-            if r < 0 or r >= rows or col < 0 or col >= cols:
-                total += outside_log
+        for k in range(m):
+            # the end point: the reach turned by the heading (sin and cos of heading + beam angle)
+            ex = gx + (head_cos * reach_cos[k] - head_sin * reach_sin[k])
+            ey = gy + (head_sin * reach_cos[k] + head_cos * reach_sin[k])
+            if 0.0 <= ex < cols and 0.0 <= ey < rows:
+                total += field[int(ey), int(ex)]
             else:
-                total += field[r, col]
+                total += outside_log
         out[i] = total
     return out
 
 
 @numba.njit(cache=True)
-def weights_kernel(weights: NDArray[np.float64], log_l: NDArray[np.float64]) -> None:
+def weights_kernel(weights: NDArray[np.float64], log_l: NDArray[np.float64]) -> float:
     """``weights *= exp(log_l - max(log_l))``, normalised to sum 1, in place (every weight > 0 stays
-    so unless its likelihood underflows; all underflowing leaves the weights as they were)."""
+    so unless its likelihood underflows; all underflowing leaves the weights as they were). Returns the
+    effective sample size of the weights left, ``1 / sum(w^2)``, summed in index order."""
     top = log_l[0]
     for v in log_l:
         if v > top:
@@ -236,10 +239,13 @@ def weights_kernel(weights: NDArray[np.float64], log_l: NDArray[np.float64]) -> 
     for i in range(weights.shape[0]):
         new[i] = weights[i] * pm.exp(log_l[i] - top)
         total += new[i]
-    if not total > 0.0:
-        return
+    if total > 0.0:
+        for i in range(weights.shape[0]):
+            weights[i] = new[i] / total
+    squares = 0.0
     for i in range(weights.shape[0]):
-        weights[i] = new[i] / total
+        squares += weights[i] * weights[i]
+    return 1.0 / squares if squares > 0.0 else 0.0
 
 
 @numba.njit(cache=True)
@@ -259,6 +265,11 @@ def estimate_kernel(
         s += w * si
         c += w * ci
     return x, y, pm.atan2(s, c)
+
+
+def _wrap(angle_rad: float) -> float:
+    """:func:`fleet.cells.wrap_angle_rad` on a Python float, without a call into a compiled loop."""
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -309,7 +320,8 @@ class Localizer:
             self.particles[:, 2] = wrap_angle_rad(start[2] + params.start_sigma_rad * rng.standard_normal(n))
         self.weights = np.full(n, 1.0 / n)
         self.odom = np.array(start, np.float64)  # the odometry at the last motion update
-        self.since_update = np.zeros(2)  # metres and radians of odometry since the last sensor update
+        self.moved_m = 0.0  # metres and radians of odometry since the last sensor update
+        self.turned_rad = 0.0
         self.updates = 0  # sensor updates so far
         self.resamples = 0
         self.first = True
@@ -319,33 +331,35 @@ class Localizer:
     ) -> tuple[float, float, float]:
         """One tick: move every particle by the odometry's change, weigh by the scan when due (and
         always on the first tick), resample when the ESS is under half; returns the estimate."""
-        now = np.asarray(odom, np.float64)
-        dx, dy = now[0] - self.odom[0], now[1] - self.odom[1]
+        x, y, th = float(odom[0]), float(odom[1]), float(odom[2])
+        dx, dy = x - self.odom[0], y - self.odom[1]
         moved = math.sqrt(dx * dx + dy * dy)
-        turned = abs(float(wrap_angle_rad(now[2] - self.odom[2])))
+        turned = abs(_wrap(th - self.odom[2]))
         if moved > 0.0 or turned > 0.0:
             z = self.rng.standard_normal((3, self.particles.shape[0]))
+            now = np.array((x, y, th), np.float64)
             motion_kernel(self.particles, self.odom, now, self.alpha, z)
-            self.since_update += (moved, turned)
-        self.odom = now
+            self.odom = now
+            self.moved_m += moved
+            self.turned_rad += turned
         p = self.params
-        if self.first or self.since_update[0] >= p.update_min_m or self.since_update[1] >= p.update_min_rad:
+        if self.first or self.moved_m >= p.update_min_m or self.turned_rad >= p.update_min_rad:
             self.first = False
-            self.since_update[:] = 0.0
-            self._weigh(np.asarray(ranges_m, np.float64))
+            self.moved_m = self.turned_rad = 0.0
+            self._weigh(ranges_m)
         return self.estimate()
 
     def _weigh(self, ranges_m: NDArray[np.float64]) -> None:
         g = self.grid
         log_l = sensor_kernel(
-            self.particles, self.angles, np.ascontiguousarray(ranges_m[self.beams]), self.range_max_m,
+            self.particles, self.angles, np.asarray(ranges_m, np.float64)[self.beams], self.range_max_m,
             self.field, self.blocked, g.cell_m, g.origin_x_m, g.origin_y_m, self.outside_log,
         )  # fmt: skip
-        weights_kernel(self.weights, log_l)
+        ess = weights_kernel(self.weights, log_l)
         self.updates += 1
         n = self.particles.shape[0]
-        if effective_sample_size(self.weights) < 0.5 * n:
-            self.particles = np.ascontiguousarray(self.particles[systematic_resample(self.weights, self.rng)])
+        if ess < 0.5 * n:
+            self.particles = self.particles[systematic_resample(self.weights, self.rng)]
             self.weights = np.full(n, 1.0 / n)
             self.resamples += 1
 
@@ -386,4 +400,5 @@ def new_localizer(
 def localized(obs: Observation, localizer: Localizer) -> Observation:
     """``obs`` with its odometry pose replaced by the localizer's estimate after this tick's update."""
     x_m, y_m, theta_rad = localizer.step((obs.x_m, obs.y_m, obs.theta_rad), obs.scan_ranges_m)
-    return dataclasses.replace(obs, x_m=x_m, y_m=y_m, theta_rad=theta_rad)
+    # built field by field: dataclasses.replace re-reads the class's fields on every call
+    return Observation(obs.tick, obs.dt_s, x_m, y_m, theta_rad, obs.scan_ranges_m, obs.detections)
