@@ -8,7 +8,7 @@ on a planning grid, and returns one JSON object::
                     "cases": [{"robots": R, "particles": P, "median_ms": ..., "p95_ms": ...}, ...]}}
 
 One step is the whole tick: predict, reweight, resample, fields, forces, VFH+. With ``--mcl`` each
-case also times, tick by tick beside the plain step, a second brain whose robot localizes itself
+case also times, in a pass of its own after the plain brain's, a second brain whose robot localizes itself
 (``controller.localization: mcl``, :mod:`controller.localize`: the MCL update on the tick's odometry and
 scan on the map at its own resolution, then the step on its estimate), on the same inputs; the JSON then has ``mcl_median_ms`` and ``mcl_p95_ms`` beside each case's figures. The team drives as the
 paper's searchers do, 0.2 m/s (2 cm a 0.1 s tick) along straight lines through free space, turning to a
@@ -192,7 +192,10 @@ def bench_controller(
             dt_ms = (clock() - t0) * 1e3
             if t >= warmup:
                 times_ms.append(dt_ms)
-            if located is not None and localizer is not None:
+        if located is not None and localizer is not None:
+            # a pass of its own after the plain brain's: a controller holds one brain, and two stepped
+            # in turn evict each other's cloud, fills and maps from the caches
+            for t in range(ticks):
                 t0 = clock()
                 located.step(localized(obs_list[t], localizer), mates_list[t])
                 dt_ms = (clock() - t0) * 1e3
