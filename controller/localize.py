@@ -401,4 +401,7 @@ def localized(obs: Observation, localizer: Localizer) -> Observation:
     """``obs`` with its odometry pose replaced by the localizer's estimate after this tick's update."""
     x_m, y_m, theta_rad = localizer.step((obs.x_m, obs.y_m, obs.theta_rad), obs.scan_ranges_m)
     # built field by field: dataclasses.replace re-reads the class's fields on every call
-    return Observation(obs.tick, obs.dt_s, x_m, y_m, theta_rad, obs.scan_ranges_m, obs.detections)
+    return Observation(
+        tick=obs.tick, dt_s=obs.dt_s, x_m=x_m, y_m=y_m, theta_rad=theta_rad,
+        scan_ranges_m=obs.scan_ranges_m, detections=obs.detections,
+    )  # fmt: skip
