@@ -6,13 +6,21 @@ extra), and installed with ``--no-deps`` into a venv that finds the other depend
 environment's site-packages through a ``.pth`` file (pip's own install of them is what a release's
 users do and takes minutes; what this test is about is what the wheel carries). Then, in an empty
 folder and without ``PYTHONPATH``: ``fleet --version``, ``fleet examples ex``, a 30 s run of the demo
-(on the cold numba cache of a fresh install: it says it compiles, and no TqdmWarning), and every
-``fleet bench`` mode with short options; all exit 0.
+on the cold numba cache of a fresh install and a second one on the cache it filled, and every ``fleet
+bench`` mode with short options; all exit 0.
+
+A fleet started on an empty numba cache compiles before its first tick, not during it: every process
+warms up (compiles its kernels) before it declares its liveliness token, so the simulator's lockstep
+never waits out a command timeout, here 2 s (compiling the brain takes longer). The cold run says that
+it compiles, before tick 0, and how many kernels (``fleet.compiling``: numba's compile events, not a
+guess), misses no command and shows no TqdmWarning; the warm one says nothing of compiling and gives
+the same wire digest.
 """
 
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -88,6 +96,14 @@ def venv(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return venv
 
 
+def summary_of(stdout: str) -> tuple[str, str]:
+    """The run's missed commands and wire digest, as its summary prints them."""
+    missed = re.search(r"missed commands\s+(\d+)", stdout)
+    digest = re.search(r"wire digest\s+([0-9a-f]{64})", stdout)
+    assert missed and digest, stdout
+    return missed.group(1), digest.group(1)
+
+
 def test_the_installed_package_runs_from_an_empty_folder(venv: Path, tmp_path: Path) -> None:
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     env["PATH"] = f"{venv / 'bin'}{os.pathsep}{env.get('PATH', '')}"
@@ -101,10 +117,32 @@ def test_the_installed_package_runs_from_an_empty_folder(venv: Path, tmp_path: P
     assert (tmp_path / "ex" / "configs" / "maps" / "a1_figure8.png").is_file()
     assert (tmp_path / "ex" / "experiments" / "b2.yaml").is_file()
 
-    demo = run([fleet, "run", "ex/configs/demo.yaml", "--set", "sim.duration_s=30"], tmp_path, env, 900)
-    assert "TqdmWarning" not in demo.stderr, demo.stderr[-3000:]
-    assert "compiling kernels (first run only)" in demo.stderr  # a fresh install's cache is cold
-    assert "wire digest" in demo.stdout and (tmp_path / "logs").is_dir()
+    # a fresh install's numba cache is cold: the kernels compile before tick 0, not during it, so even
+    # with a 2 s command timeout (compiling the brain takes longer) no command is missed
+    demo_30s = ["run", "ex/configs/demo.yaml", "--set", "sim.duration_s=30", "--set", "sim.cmd_timeout_s=2"]
+    cold = run([fleet, *demo_30s, "--run-id", "cold"], tmp_path, env, 900)
+    assert "TqdmWarning" not in cold.stderr, cold.stderr[-3000:]
+    # beside the bar, before tick 0 (the bar still at 0.0 sim s), then one line with the count
+    assert re.search(r"0\.0/30\.0 sim s \[[^\]\n]*compiling kernels \(first run only\)", cold.stderr), (
+        cold.stderr
+    )
+    done = re.findall(r"launcher: compiled (\d+) kernels in 3 processes", cold.stderr)
+    assert len(done) == 1 and int(done[0]) > 0, cold.stderr
+    logs = sorted((tmp_path / "logs" / "cold").glob("*.log"))
+    assert [p.name for p in logs] == [
+        "controller-r1.log",
+        "controller-r2.log",
+        "recorder.log",
+        "simserver.log",
+    ]
+    for log in logs:
+        if log.name != "recorder.log":  # the recorder compiles nothing before tick 0
+            assert "compiling kernels (first run only)" in log.read_text(), log
+    warm = run([fleet, *demo_30s, "--run-id", "warm", "--no-progress"], tmp_path, env, 900)
+    assert "compil" not in warm.stderr, warm.stderr  # the cache the cold run filled
+    missed, digest = summary_of(cold.stdout)
+    assert missed == "0", cold.stdout
+    assert summary_of(warm.stdout) == (missed, digest), warm.stdout
 
     sim = run([fleet, "bench", "sim", "--seconds", "1", "--robots", "1"], tmp_path, env)
     assert "b2_tasc" in sim.stdout
