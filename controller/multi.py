@@ -51,7 +51,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import linear_sum_assignment
 
 from controller.brain import (
     OWN_KEY,
@@ -147,6 +146,10 @@ def optimal_assignment(cost: NDArray[np.float64], spread: Sequence[float]) -> di
     >>> optimal_assignment(np.array([[1.0, 5.0], [2.0, 6.0], [3.0, 1.0]]), [50.0, 1.0])
     {0: 0, 1: 0, 2: 1}
     """
+    # here, not at the top: scipy.optimize's import costs every controller 0.4 s of CPU at its start,
+    # and only this allocation needs it
+    from scipy.optimize import linear_sum_assignment
+
     n_r, _ = cost.shape
     per = slots(spread, n_r)
     cols = [k for k, s in enumerate(per) for _ in range(s)]

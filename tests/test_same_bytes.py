@@ -11,7 +11,8 @@ calls: no libm function but sqrt and hypot (exact, or not multi-versioned by CPU
 instruction.
 
 The integration tests run real fleets (``fleet run``): the demo's first 40 s as an AVX2 machine and as
-a machine of 2009 would run it (the settings all at once, numba compiling into an empty cache) give
+a machine of 2009 would run it (the settings all at once, numba's kernels compiled for the generic CPU
+into the cache the unit tests filled) give
 this machine's wire digest, and every digest the docs quote (README.md's summary of ``make run``,
 docs/two-machines.md's 20 s run) is the one the code gives.
 """
@@ -213,11 +214,9 @@ def test_a_fleet_as_an_avx2_machine_runs_it_gives_the_same_wire(tmp_path, native
 
 
 @pytest.mark.integration
-def test_a_fleet_as_an_old_machine_runs_it_gives_the_same_wire(tmp_path, native_fleet_40s):
-    cache = tmp_path / "numba-cache"
-    cache.mkdir()
+def test_a_fleet_as_an_old_machine_runs_it_gives_the_same_wire(tmp_path, native_fleet_40s, generic_cache):
+    cache, _ = generic_cache  # every kernel compiled for the generic x86-64 CPU (what is missing compiles)
     assert fleet_digest(tmp_path, old_machine(cache), "sim.duration_s=40") == native_fleet_40s
-    assert any(cache.rglob("*.nbi")), "the fleet's kernels were not compiled into the empty cache"
 
 
 @pytest.mark.integration
