@@ -10,8 +10,8 @@ Every process of a fleet talks through a :class:`Bus`. :class:`ZenohBus` is the 
   :data:`HEARTBEAT_S`, so a subscriber whose link dropped can ask for what it missed;
 - a recovering subscription (``subscribe_recovering``, the recorder's): an advanced subscriber that
   notices a gap in any publisher's sequence (on the next sample or heartbeat), fetches the missing
-  samples from that publisher's history and hands them over in order, and reports as :class:`Missed`
-  what the history no longer held;
+  samples from that publisher's history and hands them over in order (asking again itself where
+  zenoh's one ask went unanswered), and reports as :class:`Missed` what the history no longer held;
 - subscriptions that only copy ``(key, payload)`` into a thread-safe queue (:class:`Inbox`): no work runs
   in a zenoh callback, so a slow consumer never blocks the session;
 - liveliness tokens (``declare_alive``) and a liveliness watch (``watch_alive``) that reports tokens
@@ -51,6 +51,8 @@ KEEP_ALIVE = 4
 
 HISTORY_SAMPLES = 256  # samples each publisher keeps for a subscriber that lost its link (see publish)
 HEARTBEAT_S = 0.5  # how often a publisher says its last sequence number (a lost last sample is noticed)
+RECOVER_EACH_S = 2.0  # one ask of a publisher's history for a gap zenoh gave up (see ZenohBus._recover)
+RECOVER_GIVE_UP_S = 15.0  # how long a gap's history is asked for before its samples are said lost
 
 
 @dataclass(frozen=True)
@@ -74,6 +76,14 @@ class Missed:
 class AliveEvent:
     key: str
     alive: bool
+
+
+def _recovered_message(s: Any) -> Message:
+    """A recovering subscription's sample as a :class:`Message` naming its publisher and sequence number."""
+    info = s.source_info
+    if info is None:
+        return Message(str(s.key_expr), s.payload.to_bytes())
+    return Message(str(s.key_expr), s.payload.to_bytes(), str(info.source_id), int(info.source_sn))
 
 
 class Inbox:
@@ -383,7 +393,14 @@ class ZenohBus:
         A zenoh advanced subscriber tracks each publisher's sequence numbers; on a gap (seen on the next
         sample or heartbeat) it queries that publisher's history and delivers the missing samples, then
         the held-back ones, in the publisher's order. Each :class:`Message` names its publisher
-        (``source``); what a history no longer held arrives as a :class:`Missed`."""
+        (``source``); what a history no longer held arrives as a :class:`Missed`.
+
+        zenoh asks a history once: a gap seen on samples still in the socket of a link the router has
+        already dropped (a process paused past its lease) is asked over that dead link, the query ends
+        at once with no reply as the link closes, and zenoh gives the samples up and goes on. So the
+        pump watches the sequence itself: where a publisher's next sample skips, it asks that
+        publisher's history for the samples between (:meth:`_recover`) before handing the sample over,
+        and only what the history did not hold becomes a :class:`Missed`."""
         from zenoh import ext
 
         sub = ext.declare_advanced_subscriber(
@@ -392,17 +409,96 @@ class ZenohBus:
             self._zenoh.handlers.FifoChannel(FIFO_CAPACITY),
             recovery=ext.RecoveryConfig(periodic_queries=None, heartbeat=True),
         )
-        misses = sub.sample_miss_listener(self._zenoh.handlers.FifoChannel(1024))
-        self._keep.extend([misses, sub])
+        self._keep.append(sub)
 
-        def message(s: Any) -> Message:
-            info = s.source_info
-            if info is None:
-                return Message(str(s.key_expr), s.payload.to_bytes())
-            return Message(str(s.key_expr), s.payload.to_bytes(), str(info.source_id), int(info.source_sn))
+        def pump() -> None:
+            last: dict[str, int] = {}  # publisher -> sequence number of the newest sample handed over
+            try:
+                for sample in sub:
+                    msg = _recovered_message(sample)
+                    if msg.source:
+                        prev = last.get(msg.source)
+                        if prev is not None and msg.sn <= prev:
+                            continue  # already handed over (a late retransmission)
+                        info = sample.source_info
+                        if prev is not None and msg.sn > prev + 1 and info is not None:
+                            for item in self._recover(key_expr, info.source_id, msg.source, prev + 1, msg.sn):
+                                inbox.put(item)
+                        last[msg.source] = msg.sn
+                    inbox.put(msg)
+            except Exception:
+                return
 
-        self._pump(sub, message, inbox, key_expr)
-        self._pump(misses, lambda m: Missed(str(m.source), int(m.nb)), inbox, f"{key_expr}-missed")
+        thread = threading.Thread(target=pump, name=f"zenoh-pump-{key_expr}", daemon=True)
+        thread.start()
+        self._pumps.append(thread)
+
+    def _recover(self, key_expr: str, source_id: Any, source: str, first: int, upto: int) -> list[Any]:
+        """Samples ``first`` .. ``upto - 1`` of one publisher, asked of its history (the advanced
+        publisher's cache queryable, ``<key_expr>/@adv/*/<zid>/<eid>/**?_sn=first..upto``), in order,
+        followed by a :class:`Missed` for those it did not hold.
+
+        The range asked takes in ``upto`` too, the sample just received, which a reachable history most
+        likely still holds: a reply with any sample of the publisher's says its history was asked and
+        answered, and what it lacks is gone (with no reply at all, the history's newest sample, asked
+        alone, says whether it was reached). A query that ends with no reply (the link it went out on was dropped, or
+        the router has no route to the publisher yet) is asked again after the publisher's next
+        heartbeat arrives (it comes over a link that works, at most :data:`RECOVER_EACH_S` later), for up
+        to :data:`RECOVER_GIVE_UP_S`. Runs on the pump thread, never in a zenoh callback."""
+        zenoh = self._zenoh
+        publisher = f"{source_id.zid}/{source_id.eid}"
+        beat = threading.Event()
+        beats = self.session.declare_subscriber(
+            f"{key_expr}/@adv/pub/{publisher}/**", lambda _sample: beat.set()
+        )
+        history = f"{key_expr}/@adv/*/{publisher}/**"
+        got: dict[int, Message] = {}
+
+        def ask(parameters: str) -> bool:
+            """One ask of the history; True if it answered with any sample of the publisher's."""
+            answered = False
+            replies = self.session.get(
+                f"{history}?{parameters}",
+                target=zenoh.QueryTarget.ALL,
+                consolidation=zenoh.ConsolidationMode.NONE,
+                accept_replies=zenoh.ReplyKeyExpr.ANY,
+                timeout=RECOVER_EACH_S,
+            )
+            for reply in replies:
+                sample = reply.ok
+                if sample is None or sample.source_info is None:
+                    continue
+                msg = _recovered_message(sample)
+                if msg.source == source:
+                    answered = True
+                    if first <= msg.sn < upto:
+                        got[msg.sn] = msg
+            return answered
+
+        give_up = time.monotonic() + RECOVER_GIVE_UP_S
+        try:
+            while not self.session.is_closed():
+                beat.clear()
+                if ask(f"_sn={first}..{upto}"):
+                    break
+                # nothing, not even the sample just received: the publisher may be far past it (its
+                # history holds the newest samples only), or the ask did not reach it. Its newest
+                # sample says which; once reached, the gap's answer is the history's last word.
+                if ask("_max=1"):
+                    ask(f"_sn={first}..{upto}")
+                    break
+                if time.monotonic() >= give_up:
+                    break
+                beat.wait(max(0.0, min(RECOVER_EACH_S, give_up - time.monotonic())))
+        except zenoh.ZError:
+            pass  # the session is closing
+        finally:
+            beats.undeclare()
+        out: list[Any] = [got[sn] for sn in sorted(got)]
+        lost = upto - first - len(got)
+        if lost:
+            out.append(Missed(source, lost))
+        return out
 
     def declare_alive(self, key: str) -> None:
         self._keep.append(self.session.liveliness().declare_token(key))

@@ -13,9 +13,13 @@ from __future__ import annotations
 import re
 import subprocess
 import sys
+import threading
 from pathlib import Path
+from typing import Any
 
 import pytest
+
+from fleet.bus import EmbeddedRouter, Inbox, Message, Missed, ZenohBus, client_config
 
 pytestmark = pytest.mark.integration
 
@@ -56,6 +60,89 @@ def info(mcap: Path) -> str:
     )
     assert proc.returncode == 0, proc.stderr
     return proc.stdout
+
+
+def forged_stream(session: Any, history: Any, sns: tuple[int, ...]) -> None:
+    """Put ``sns`` on ``t/k`` as if ``history``'s publisher had sent them (its id, those sequence
+    numbers), once a subscriber matches; ``history`` itself sends nothing to other sessions."""
+    import zenoh
+
+    live = session.declare_publisher("t/k")
+    matching = live.declare_matching_listener(zenoh.handlers.FifoChannel(16))
+    while not live.matching_status.matching:
+        matching.recv()
+    for sn in sns:
+        live.put(str(sn).encode(), source_info=zenoh.SourceInfo(history.id, sn))
+
+
+def test_a_gap_zenoh_gave_up_on_is_asked_of_the_publishers_history_again():
+    """zenoh's advanced subscriber asks a publisher's history once for a gap; a recorder back from a
+    pause can ask over the link the router has just dropped, the query ends with no reply, and zenoh
+    gives the samples up although the history holds them. Here the history is empty when zenoh asks
+    (the same empty answer) and holds the sample once the gap has been asked twice: the subscription
+    still hands over every sample, in order, and says nothing is lost."""
+    import zenoh
+    from zenoh import ext
+
+    asked = threading.Semaphore(0)
+    with (
+        EmbeddedRouter() as router,
+        ZenohBus(router.endpoint, credentials=None) as bus,
+        zenoh.open(client_config(router.endpoint)) as session,
+    ):
+        inbox = Inbox()
+        bus.subscribe_recovering("t/**", inbox)
+        history = ext.declare_advanced_publisher(
+            session,
+            "t/k",
+            allowed_destination=zenoh.Locality.SESSION_LOCAL,
+            cache=ext.CacheConfig(16),
+            sample_miss_detection=ext.MissDetectionConfig(heartbeat=0.5, sporadic_heartbeat=None),
+        )
+        hid = history.id
+        session.declare_queryable(f"t/k/@adv/pub/{hid.zid}/{hid.eid}/_", lambda _query: asked.release())
+        forged_stream(session, history, (0, 1, 2, 4))
+        # zenoh's ask of the gap, answered empty, and a second one; without one the run cannot go on
+        assert asked.acquire(timeout=60) and asked.acquire(timeout=60), "the gap was asked once only"
+        for sn in range(5):  # the history now holds samples 0-4
+            history.put(str(sn).encode())
+        got = [inbox.get(timeout_s=60) for _ in range(5)]
+        late = list(inbox.drain())
+    assert [m.payload if isinstance(m, Message) else m for m in got] == [b"0", b"1", b"2", b"3", b"4"]
+    assert [m.sn for m in got if isinstance(m, Message)] == [0, 1, 2, 3, 4]
+    assert not [m for m in late if isinstance(m, Missed)]
+
+
+def test_a_gap_no_history_holds_is_said_lost():
+    """What the publisher's history does not hold (it answers, without the gap's samples) is a Missed."""
+    import zenoh
+    from zenoh import ext
+
+    with (
+        EmbeddedRouter() as router,
+        ZenohBus(router.endpoint, credentials=None) as bus,
+        zenoh.open(client_config(router.endpoint)) as session,
+    ):
+        inbox = Inbox()
+        bus.subscribe_recovering("t/**", inbox)
+        history = ext.declare_advanced_publisher(
+            session,
+            "t/k",
+            allowed_destination=zenoh.Locality.SESSION_LOCAL,
+            cache=ext.CacheConfig(2),
+            sample_miss_detection=ext.MissDetectionConfig(heartbeat=0.5, sporadic_heartbeat=None),
+        )
+        for sn in range(10):  # the history keeps the newest two, 8 and 9
+            history.put(str(sn).encode())
+        forged_stream(session, history, (0, 1, 9))
+        got = [inbox.get(timeout_s=60) for _ in range(5)]
+    assert [(type(m).__name__, getattr(m, "sn", None), getattr(m, "count", None)) for m in got] == [
+        ("Message", 0, None),
+        ("Message", 1, None),
+        ("Missed", None, 6),  # 2-7
+        ("Message", 8, None),
+        ("Message", 9, None),
+    ]
 
 
 def test_a_recorder_paused_at_three_points_of_a_lockstep_run_logs_it_whole(tmp_path):
