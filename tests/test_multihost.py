@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 from procs import processes_of
 
-from fleet.bus import BusError, EmbeddedRouter, ZenohBus, free_tcp_port
+from fleet.bus import BusError, EmbeddedRouter, ZenohBus
 from fleet.config import load_config
 from fleet.keys import SIMSERVER, Keys, controller_name
 from fleet.security import ENV_VAR, parse_credentials
@@ -31,6 +31,7 @@ from fleet.tools.access.certs import CertsError, check_folder, make_certs
 from fleet.tools.access.names import ROUTER, common_name, identities
 from fleet.tools.access.security import RunCredentials, access_control
 from fleet.tools.run.options import check_network
+from fleet.zenoh_config import free_tcp_port
 
 ROOT = Path(__file__).resolve().parents[1]
 A1 = ROOT / "configs" / "maps" / "a1_figure8.yaml"

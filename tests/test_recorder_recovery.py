@@ -19,7 +19,8 @@ from typing import Any
 
 import pytest
 
-from fleet.bus import EmbeddedRouter, Inbox, Message, Missed, ZenohBus, client_config
+from fleet.bus import EmbeddedRouter, Inbox, Message, Missed, ZenohBus
+from fleet.zenoh_config import client_config
 
 pytestmark = pytest.mark.integration
 

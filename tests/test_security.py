@@ -462,7 +462,7 @@ def test_security_none_runs_open_and_says_so(tmp_path: Path) -> None:
 
 
 def test_a_site_config_is_merged_under_the_fleet_settings(tmp_path: Path, secured) -> None:
-    from fleet.bus import router_config
+    from fleet.zenoh_config import router_config
 
     _keys, rc, _endpoint = secured
     site = tmp_path / "site.json5"
