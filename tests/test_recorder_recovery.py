@@ -14,6 +14,8 @@ import re
 import subprocess
 import sys
 import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -63,6 +65,31 @@ def info(mcap: Path) -> str:
     return proc.stdout
 
 
+@contextmanager
+def recovering_beside_a_history(cache_samples: int) -> Iterator[tuple[Any, Any, Inbox]]:
+    """A router, a recovering subscription of ``t/**`` (the recorder's, into the inbox handed out) and,
+    on a session of its own, an advanced publisher of ``t/k`` that keeps ``cache_samples`` samples but
+    sends nothing to other sessions (:func:`forged_stream` sends in its name)."""
+    import zenoh
+    from zenoh import ext
+
+    with (
+        EmbeddedRouter() as router,
+        ZenohBus(router.endpoint, credentials=None) as bus,
+        zenoh.open(client_config(router.endpoint)) as session,
+    ):
+        inbox = Inbox()
+        bus.subscribe_recovering("t/**", inbox)
+        history = ext.declare_advanced_publisher(
+            session,
+            "t/k",
+            allowed_destination=zenoh.Locality.SESSION_LOCAL,
+            cache=ext.CacheConfig(cache_samples),
+            sample_miss_detection=ext.MissDetectionConfig(heartbeat=0.5, sporadic_heartbeat=None),
+        )
+        yield session, history, inbox
+
+
 def forged_stream(session: Any, history: Any, sns: tuple[int, ...]) -> None:
     """Put ``sns`` on ``t/k`` as if ``history``'s publisher had sent them (its id, those sequence
     numbers), once a subscriber matches; ``history`` itself sends nothing to other sessions."""
@@ -82,24 +109,8 @@ def test_a_gap_zenoh_gave_up_on_is_asked_of_the_publishers_history_again():
     gives the samples up although the history holds them. Here the history is empty when zenoh asks
     (the same empty answer) and holds the sample once the gap has been asked twice: the subscription
     still hands over every sample, in order, and says nothing is lost."""
-    import zenoh
-    from zenoh import ext
-
     asked = threading.Semaphore(0)
-    with (
-        EmbeddedRouter() as router,
-        ZenohBus(router.endpoint, credentials=None) as bus,
-        zenoh.open(client_config(router.endpoint)) as session,
-    ):
-        inbox = Inbox()
-        bus.subscribe_recovering("t/**", inbox)
-        history = ext.declare_advanced_publisher(
-            session,
-            "t/k",
-            allowed_destination=zenoh.Locality.SESSION_LOCAL,
-            cache=ext.CacheConfig(16),
-            sample_miss_detection=ext.MissDetectionConfig(heartbeat=0.5, sporadic_heartbeat=None),
-        )
+    with recovering_beside_a_history(16) as (session, history, inbox):
         hid = history.id
         session.declare_queryable(f"t/k/@adv/pub/{hid.zid}/{hid.eid}/_", lambda _query: asked.release())
         forged_stream(session, history, (0, 1, 2, 4))
@@ -116,23 +127,7 @@ def test_a_gap_zenoh_gave_up_on_is_asked_of_the_publishers_history_again():
 
 def test_a_gap_no_history_holds_is_said_lost():
     """What the publisher's history does not hold (it answers, without the gap's samples) is a Missed."""
-    import zenoh
-    from zenoh import ext
-
-    with (
-        EmbeddedRouter() as router,
-        ZenohBus(router.endpoint, credentials=None) as bus,
-        zenoh.open(client_config(router.endpoint)) as session,
-    ):
-        inbox = Inbox()
-        bus.subscribe_recovering("t/**", inbox)
-        history = ext.declare_advanced_publisher(
-            session,
-            "t/k",
-            allowed_destination=zenoh.Locality.SESSION_LOCAL,
-            cache=ext.CacheConfig(2),
-            sample_miss_detection=ext.MissDetectionConfig(heartbeat=0.5, sporadic_heartbeat=None),
-        )
+    with recovering_beside_a_history(2) as (session, history, inbox):
         for sn in range(10):  # the history keeps the newest two, 8 and 9
             history.put(str(sn).encode())
         forged_stream(session, history, (0, 1, 9))
