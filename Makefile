@@ -8,21 +8,24 @@ CONFIG ?= configs/demo.yaml
 .PHONY: run test test-fast check lint format typecheck maps proto bench lock clean
 
 # the versions of constraints.txt (the lock the wire digest is made with), within pyproject.toml's ranges
-# (the ros extra too: ROS 2 wheels and rosbags, so the ROS 2 tests run wherever make test does)
+# (the ros extra too: ROS 2 wheels and rosbags, so the ROS 2 tests run wherever make test does), installed
+# by uv (its version pinned there too): the same packages as pip would take, in seconds instead of a minute
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev,ros]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt uv
+	$(BIN)/uv pip install --quiet --python $(BIN)/python -c constraints.txt -e '.[dev,ros]'
 	touch $(STAMP)
 
 run: $(STAMP)
 	$(BIN)/fleet run $(CONFIG)
 
-# The kernels compile once (a one-tick demo fleet fills numba's cache) before the suite's workers start
-# fleets side by side, which would otherwise each compile the same kernels on a fresh clone.
+# The kernels compile once (a one-tick demo fleet of one robot fills numba's cache) before the suite's
+# workers start fleets side by side, which would otherwise each compile the same kernels on a fresh clone.
+# One robot: two controllers would compile the same kernels at once, each on a core; the few that only
+# a teammate's footprint calls compile in the suite's first team.
 test: $(STAMP)
 	$(BIN)/python -m fleet run configs/demo.yaml --no-progress --set sim.duration_s=0.1 \
-		--set logging.dir=$(VENV)/warm-up > /dev/null
+		--set sim.team_size=1 --set logging.dir=$(VENV)/warm-up > /dev/null
 	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 # unit tests only: no fleet of real processes (about half a minute)
