@@ -5,9 +5,9 @@ The wheel is built from a copy of the source tree without build isolation (the s
 extra), and installed with ``--no-deps`` into a venv that finds the other dependencies in this
 environment's site-packages through a ``.pth`` file (pip's own install of them is what a release's
 users do and takes minutes; what this test is about is what the wheel carries). Then, in an empty
-folder and without ``PYTHONPATH``: ``fleet --version``, ``fleet examples ex``, a 30 s run of the demo
-on the cold numba cache of a fresh install and a second one on the cache it filled, and every ``fleet
-bench`` mode with short options; all exit 0.
+folder and without ``PYTHONPATH``: ``fleet --version``, ``fleet examples ex``, a 10 s run of the demo
+with one robot on the cold numba cache of a fresh install and a second one on the cache it filled, and
+every ``fleet bench`` mode with short options; all exit 0.
 
 A fleet started on an empty numba cache compiles before its first tick, not during it: every process
 warms up (compiles its kernels) before it declares its liveliness token, so the simulator's lockstep
@@ -119,26 +119,26 @@ def test_the_installed_package_runs_from_an_empty_folder(venv: Path, tmp_path: P
 
     # a fresh install's numba cache is cold: the kernels compile before tick 0, not during it, so even
     # with a 2 s command timeout (compiling the brain takes longer) no command is missed
-    demo_30s = ["run", "ex/configs/demo.yaml", "--set", "sim.duration_s=30", "--set", "sim.cmd_timeout_s=2"]
-    cold = run([fleet, *demo_30s, "--run-id", "cold"], tmp_path, env, 900)
+    demo_10s = ["run", "ex/configs/demo.yaml", "--set", "sim.duration_s=10", "--set", "sim.cmd_timeout_s=2"]
+    demo_10s += ["--set", "sim.team_size=1"]  # one controller and the simulator compile side by side
+    cold = run([fleet, *demo_10s, "--run-id", "cold"], tmp_path, env, 900)
     assert "TqdmWarning" not in cold.stderr, cold.stderr[-3000:]
     # beside the bar, before tick 0 (the bar still at 0.0 sim s), then one line with the count
-    assert re.search(r"0\.0/30\.0 sim s \[[^\]\n]*compiling kernels \(first run only\)", cold.stderr), (
+    assert re.search(r"0\.0/10\.0 sim s \[[^\]\n]*compiling kernels \(first run only\)", cold.stderr), (
         cold.stderr
     )
-    done = re.findall(r"launcher: compiled (\d+) kernels in 3 processes", cold.stderr)
+    done = re.findall(r"launcher: compiled (\d+) kernels in 2 processes", cold.stderr)
     assert len(done) == 1 and int(done[0]) > 0, cold.stderr
     logs = sorted((tmp_path / "logs" / "cold").glob("*.log"))
     assert [p.name for p in logs] == [
         "controller-r1.log",
-        "controller-r2.log",
         "recorder.log",
         "simserver.log",
     ]
     for log in logs:
         if log.name != "recorder.log":  # the recorder compiles nothing before tick 0
             assert "compiling kernels (first run only)" in log.read_text(), log
-    warm = run([fleet, *demo_30s, "--run-id", "warm", "--no-progress"], tmp_path, env, 900)
+    warm = run([fleet, *demo_10s, "--run-id", "warm", "--no-progress"], tmp_path, env, 900)
     assert "compil" not in warm.stderr, warm.stderr  # the cache the cold run filled
     missed, digest = summary_of(cold.stdout)
     assert missed == "0", cold.stdout

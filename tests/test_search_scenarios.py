@@ -1,6 +1,7 @@
 """The paper's behaviour end to end, lockstep over a real router on a real floorplan (Stage's cave).
 
-Two coordinated searchers (comms ``pose``) find a wandering target; with no target present (the
+Two coordinated searchers (comms ``pose``) find a wandering target (the run ends after the tick of the
+first sighting); with no target present (the
 paper's A2) they eliminate every particle, and each reports "map cleared".
 """
 
@@ -22,11 +23,11 @@ CAVE = ROOT.parent / "shared" / "maps" / "cave.yaml"
 pytestmark = pytest.mark.integration
 
 
-def run(tmp_path: Path, run_id: str, target: str, duration_s: float, controller: str) -> Path:
+def run(tmp_path: Path, run_id: str, target: str, duration_s: float, controller: str, stop: str) -> Path:
     cfg = tmp_path / f"{run_id}.yaml"
     cfg.write_text(
         f"map: {{path: {CAVE}, cell_m: 0.15}}\n"
-        f"sim: {{seed: 2, duration_s: {duration_s}}}\n"
+        f"sim: {{seed: 2, duration_s: {duration_s}, stop_when: {stop}}}\n"
         "robots:\n  - {id: r1, start: {x_m: 6.0, y_m: 3.46, theta_deg: 90}}\n"
         "  - {id: r2, start: {x_m: 6.98, y_m: 1.52, theta_deg: 0}}\n"
         f"target: {target}\n"
@@ -52,6 +53,7 @@ def test_two_coordinated_robots_find_a_wandering_target(tmp_path):
         "{behaviour: wander, start: {x_m: 11.59, y_m: 12.99, theta_deg: 0}}",
         200.0,
         "{particles: 2000, force_subset: 200}",
+        "first_observation",  # the run ends after the tick of the first sighting
     )
     summary = summarize(log, ["r1", "r2"])
     assert summary.team_first_seen_s is not None, "the target was never seen"
@@ -72,6 +74,7 @@ def test_with_no_target_the_robots_clear_the_map_and_say_so(tmp_path):
         "{behaviour: none}",
         500.0,
         "{particles: 500, force_subset: 200, prior_speed_mps: 0.1}",
+        "duration",
     )
     cleared_at: dict[str, float] = {}
     for channel, payload, t_ns in iter_log(log):

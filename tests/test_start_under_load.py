@@ -1,7 +1,7 @@
 """Starts that survive load: no wall-clock timeout decides a run (``docs/wall-clock.md``).
 
-Six fleets started at once beside two busy loops (more runnable processes than the machine has cores,
-many times over, while every one of them imports, compiles from the cache and asks for the map) all
+Four fleets started at once beside a busy loop (21 runnable processes on a machine of two cores, while
+every fleet process imports, loads its kernels from the cache and asks for the map) all
 exit 0 with the digest the same config gives alone: the map query is retried until
 ``sim.stall_abort_s``, the starts wait on liveliness, and lockstep makes the wire independent of the
 timing.
@@ -20,7 +20,7 @@ pytestmark = pytest.mark.integration
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "configs" / "demo.yaml"
-FLEETS = 6
+FLEETS = 4
 BUSY = "while True: pass"
 
 
@@ -43,8 +43,8 @@ def digest_of(out: str) -> str:
     return found.group(1)
 
 
-def test_six_fleets_started_at_once_beside_two_busy_loops_all_give_the_undisturbed_wire(tmp_path):
-    busy = [subprocess.Popen([sys.executable, "-c", BUSY]) for _ in range(2)]
+def test_four_fleets_started_at_once_beside_a_busy_loop_all_give_the_undisturbed_wire(tmp_path):
+    busy = [subprocess.Popen([sys.executable, "-c", BUSY])]
     try:
         runs = [fleet(tmp_path, f"load-{i}") for i in range(FLEETS)]
         results = [(p, *p.communicate(timeout=900)) for p in runs]

@@ -7,7 +7,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+from PIL import Image
 from procs import processes_of
 
 from fleet import wire
@@ -16,7 +18,6 @@ from fleet.tools.formats.mcaplog import iter_log, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
 B1 = ROOT / "configs" / "b1_office.yaml"
-CAVE = ROOT.parent / "shared" / "maps" / "cave.yaml"
 
 pytestmark = pytest.mark.integration
 
@@ -88,14 +89,37 @@ def test_duration_and_an_unseen_target_run_to_the_limit(tmp_path):
     assert not seen and last == 29 and final.tick == 30
 
 
+def corridors(tmp_path: Path) -> Path:
+    """A 6 m x 4 m U of corridors with a dead end (0.05 m a pixel): small enough for two searchers to
+    clear within a minute or two of sim time, with corners a cloud hides behind."""
+    res_m = 0.05
+    img = np.zeros((round(4 / res_m), round(6 / res_m)), np.uint8)  # black: wall
+    for x0, y0, x1, y1 in [
+        (0.2, 0.2, 5.8, 1.4),
+        (0.2, 0.2, 1.4, 3.8),
+        (4.6, 0.2, 5.8, 3.8),
+        (0.2, 2.6, 3.0, 3.8),
+    ]:
+        img[
+            img.shape[0] - round(y1 / res_m) : img.shape[0] - round(y0 / res_m),
+            round(x0 / res_m) : round(x1 / res_m),
+        ] = 255
+    Image.fromarray(img, "L").save(tmp_path / "u.png")
+    (tmp_path / "u.yaml").write_text(
+        "image: u.png\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    )
+    return tmp_path / "u.yaml"
+
+
 def test_map_cleared_stops_after_the_tick_a_brain_clears_its_cloud(tmp_path):
-    """Stage's cave, no target, a slow prior (tests/test_search_scenarios.py: the team clears it)."""
-    cfg = tmp_path / "cave.yaml"
+    """No target and a slow prior, as the cave scenario (tests/test_search_scenarios.py: the team
+    clears it), on a small map of corridors."""
+    cfg = tmp_path / "u_run.yaml"
     cfg.write_text(
-        f"map: {{path: {CAVE}, cell_m: 0.15}}\n"
-        "sim: {seed: 2, duration_s: 420, stop_when: map_cleared}\n"
-        "robots:\n  - {id: r1, start: {x_m: 6.0, y_m: 3.46, theta_deg: 90}}\n"
-        "  - {id: r2, start: {x_m: 6.98, y_m: 1.52, theta_deg: 0}}\n"
+        f"map: {{path: {corridors(tmp_path)}, cell_m: 0.15}}\n"
+        "sim: {seed: 2, duration_s: 200, stop_when: map_cleared}\n"
+        "robots:\n  - {id: r1, start: {x_m: 1.0, y_m: 0.8, theta_deg: 90}}\n"
+        "  - {id: r2, start: {x_m: 5.2, y_m: 0.8, theta_deg: 90}}\n"
         "target: {behaviour: none}\n"
         "controller: {particles: 500, force_subset: 200, prior_speed_mps: 0.1}\n"
         "comms: {mode: pose}\n"
@@ -103,4 +127,5 @@ def test_map_cleared_stops_after_the_tick_a_brain_clears_its_cloud(tmp_path):
     run(cfg, "stop-cleared", tmp_path / "logs")
     last, _, cleared, final = ticks_of(tmp_path / "logs" / "stop-cleared.mcap")
     assert cleared, "no cloud was cleared"
-    assert 100 < last == cleared[0] < 4199 and final.tick == last + 1
+    # found by searching, not at the start, and well before the limit (tick 1999): the rule stopped it
+    assert 100 < last == cleared[0] < 1999 and final.tick == last + 1 and final.last_tick == 1999
