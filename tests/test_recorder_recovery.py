@@ -10,6 +10,7 @@ the run, naming each channel and its missing ticks, and ``fleet info`` says the 
 
 from __future__ import annotations
 
+import itertools
 import re
 import subprocess
 import sys
@@ -107,17 +108,31 @@ def test_a_gap_zenoh_gave_up_on_is_asked_of_the_publishers_history_again():
     """zenoh's advanced subscriber asks a publisher's history once for a gap; a recorder back from a
     pause can ask over the link the router has just dropped, the query ends with no reply, and zenoh
     gives the samples up although the history holds them. Here the history is empty when zenoh asks
-    (the same empty answer) and holds the sample once the gap has been asked twice: the subscription
-    still hands over every sample, in order, and says nothing is lost."""
+    (the same empty answer) and when the subscription first asks again, and holds the samples from its
+    next ask on: the subscription still hands over every sample, in order, and says nothing is lost.
+
+    The history is filled while the third ask is held (a real history never holds a newer sample
+    without the older ones, so no ask may see it half filled: the third is held until it is full)."""
     asked = threading.Semaphore(0)
+    filled = threading.Event()
+    asks = itertools.count(1)
+
+    def on_ask(_query: object) -> None:
+        asked.release()
+        if next(asks) >= 3:
+            filled.wait(30)
+
     with recovering_beside_a_history(16) as (session, history, inbox):
         hid = history.id
-        session.declare_queryable(f"t/k/@adv/pub/{hid.zid}/{hid.eid}/_", lambda _query: asked.release())
+        session.declare_queryable(f"t/k/@adv/pub/{hid.zid}/{hid.eid}/_", on_ask)
         forged_stream(session, history, (0, 1, 2, 4))
-        # zenoh's ask of the gap, answered empty, and a second one; without one the run cannot go on
-        assert asked.acquire(timeout=60) and asked.acquire(timeout=60), "the gap was asked once only"
-        for sn in range(5):  # the history now holds samples 0-4
-            history.put(str(sn).encode())
+        # zenoh's ask of the gap and the subscription's first, both answered empty, then a third
+        for n in (1, 2, 3):
+            assert asked.acquire(timeout=60), f"the gap was asked {n - 1} times only"
+            if n == 3:
+                for sn in range(5):  # the history now holds samples 0-4
+                    history.put(str(sn).encode())
+                filled.set()
         got = [inbox.get(timeout_s=60) for _ in range(5)]
         late = list(inbox.drain())
     assert [m.payload if isinstance(m, Message) else m for m in got] == [b"0", b"1", b"2", b"3", b"4"]
