@@ -9,24 +9,34 @@ CONFIG ?= configs/demo.yaml
 
 # the versions of constraints.txt (the lock the wire digest is made with), within pyproject.toml's ranges
 # (the ros extra too: ROS 2 wheels and rosbags, so the ROS 2 tests run wherever make test does), installed
-# by uv (its version pinned there too): the same packages as pip would take, in seconds instead of a minute
+# by uv (its version pinned there too): the same packages as pip would take, in seconds instead of a minute,
+# compiled to bytecode as pip does (a process that imports numpy, numba and zenoh from source, where
+# PYTHONDONTWRITEBYTECODE is set, spends a second more starting)
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet -c constraints.txt uv
-	$(BIN)/uv pip install --quiet --python $(BIN)/python -c constraints.txt -e '.[dev,ros]'
+	$(BIN)/uv pip install --quiet --compile-bytecode --python $(BIN)/python -c constraints.txt -e '.[dev,ros]'
 	touch $(STAMP)
 
+# The project's own bytecode, brought up to date before the fleet's processes start (each of a run's
+# processes imports the project's modules; compileall skips what is current)
+BYTECODE := $(BIN)/python -m compileall -q fleet controller simserver > /dev/null
+
 run: $(STAMP)
+	$(BYTECODE)
 	$(BIN)/fleet run $(CONFIG)
 
 # The kernels compile once (a one-tick demo fleet of one robot fills numba's cache) before the suite's
 # workers start fleets side by side, which would otherwise each compile the same kernels on a fresh clone.
 # One robot: two controllers would compile the same kernels at once, each on a core; the few that only
-# a teammate's footprint calls compile in the suite's first team.
+# a teammate's footprint calls compile in the suite's first team. The suite's files go to the workers
+# longest first (tests/conftest.py), and pytest keeps its rewritten test modules' bytecode (each worker
+# would otherwise rewrite every test file again where PYTHONDONTWRITEBYTECODE is set).
 test: $(STAMP)
+	$(BYTECODE)
 	$(BIN)/python -m fleet run configs/demo.yaml --no-progress --set sim.duration_s=0.1 \
 		--set sim.team_size=1 --set logging.dir=$(VENV)/warm-up > /dev/null
-	$(BIN)/python -m pytest -q -n auto --dist loadfile
+	PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest -q -n auto --dist loadfile --no-loadscope-reorder
 
 # unit tests only: no fleet of real processes (about half a minute)
 test-fast: $(STAMP)

@@ -1,4 +1,5 @@
-"""Shared test fixtures: paths to the project and to the real floorplans in ../shared/maps."""
+"""Shared test fixtures (paths to the project and to the real floorplans in ../shared/maps) and the
+order the suite's files are handed to pytest-xdist's workers in."""
 
 from __future__ import annotations
 
@@ -23,3 +24,35 @@ def shared_maps() -> Path:
             f"the real floorplans are missing: expected {SHARED_MAPS} (../shared beside the checkout)"
         )
     return SHARED_MAPS
+
+
+# The files that take longest (each over 20 s of a worker's time on the 2-core development machine,
+# ``pytest --durations=0`` summed by file), handed out first: ``make test`` runs the files side by side
+# (``--dist loadfile --no-loadscope-reorder``), and a long file handed out last is a tail with one
+# worker busy and the others idle. Only the order changes, never what runs; a file missing here, or
+# named here and gone, costs time, not correctness.
+LONGEST_FIRST = (
+    "test_ros_fleet.py",
+    "test_same_bytes.py",
+    "test_experiment.py",
+    "test_lockstep_faults.py",
+    "test_installed.py",
+    "test_search_scenarios.py",
+    "test_recorder_recovery.py",
+    "test_stop_rules.py",
+    "test_faults.py",
+    "test_lost_robot_fleet.py",
+    "test_pool.py",
+    "test_multihost.py",
+    "test_fleet_integration.py",
+    "test_start_under_load.py",
+    "test_experiment_interrupt.py",
+)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The files of :data:`LONGEST_FIRST` first, in its order; the rest after, as collected."""
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(
+        key=lambda item: rank.get(item.path.name, len(rank))
+    )  # stable: a file's tests keep their order
