@@ -28,6 +28,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NoReturn
 
 from fleet.proto import fleet_pb2 as pb
 from fleet.security import ENV_VAR, CredentialsError, hand_over, parse_credentials
@@ -313,4 +314,29 @@ def run_main(fn: Callable[[], int]) -> None:
             os.makedirs(profile_dir, exist_ok=True)
             name = os.path.basename(sys.argv[0]).replace(".py", "") or "fleet"
             profiler.dump_stats(os.path.join(profile_dir, f"{name}-{os.getpid()}.prof"))
-    sys.exit(code)
+    exit_process(code)
+
+
+def exit_process(code: int) -> NoReturn:
+    """Exit with ``code`` once the process's own ending is done, without the interpreter's teardown.
+
+    By the time ``main`` returns, a fleet process has closed what it opened (its zenoh session, its
+    MCAP, its files; each in a ``with``). What the interpreter would do next is the ending Python
+    promises, done here in its order: wait for the threads that are not daemons, run the ``atexit``
+    functions (``logging.shutdown`` among them, which flushes and closes every log handler) and flush
+    the standard streams. Then ``os._exit``: the rest of a normal exit is freeing every module,
+    numba's dispatchers and LLVM's state among them, which nothing outside the process can see and
+    which costs 0.1 to 0.4 s of CPU in a process that imported the kernels (measured on
+    ``python -c "import controller.node"``), in each of a fleet's processes at every run's end.
+    """
+    main = threading.main_thread()
+    for thread in threading.enumerate():
+        if thread is not main and not thread.daemon:
+            thread.join()
+    import atexit
+
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(code if isinstance(code, int) else EXIT_FAILED)
