@@ -172,12 +172,14 @@ def test_a_realtime_pause_past_the_histories_fails_the_run_naming_what_is_missin
     proc = run(
         tmp_path, "rr-realtime", "sim.mode=realtime", "sim.dt_s=0.02", "sim.duration_s=12", pauses(3, for_s=8)
     )
-    out = proc.stdout + proc.stderr
-    assert proc.returncode == 1, out[-4000:]
+    recorder_log = (tmp_path / "rr-realtime" / "recorder.log").read_text()
+    out = proc.stdout + proc.stderr + "\nrecorder.log:\n" + recorder_log[-6000:]
+    assert proc.returncode == 1, out[-10000:]
     said = re.search(r"rr-realtime\.mcap is incomplete: (.*)", out)
-    assert said, out[-4000:]
-    for channel in ("clock", "truth", "robot/r1/sense", "robot/r2/cmd"):
-        assert re.search(rf"{channel} \d+ messages, ticks \d+-\d+", said.group(1)), said.group(1)
+    assert said, out[-10000:]
+    # the simulator's channels skip no tick, whatever the publishers' sequences say (Recorder.note_ticks)
+    for channel in ("clock", "truth", "robot/r1/sense", "robot/r2/sense"):
+        assert re.search(rf"{channel} \d+ messages, ticks \d+-\d+", said.group(1)), out[-10000:]
     shown = info(tmp_path / "rr-realtime.mcap")
     assert "complete         no" in shown
     assert re.search(r"^\s+clock\s+\d+ messages, ticks \d+-\d+$", shown, re.M), shown

@@ -120,6 +120,12 @@ class Recorder(TapProcess):
         self.expected = [keys.relative(keys.truth)] + [
             keys.relative(getattr(keys, leaf)(rid)) for rid in cfg.robot_ids for leaf in leaves
         ]
+        # the simulator's channels: one message every tick, in any mode (a controller's can skip ticks in
+        # realtime, when it acts on the newest of several frames)
+        self.every_tick = {keys.relative(keys.clock), keys.relative(keys.truth)} | {
+            keys.relative(keys.sense(rid)) for rid in cfg.robot_ids
+        }
+        self.newest_tick: dict[str, int] = {}  # a simulator channel -> the newest tick written on it
         self.views = ViewBuilder(ViewParams.from_config(cfg))
         self.summary = SummaryBuilder(cfg.robot_ids)
         self.metrics = TrialMetrics(cfg.robot_ids, cfg.sim.dt_s)
@@ -184,6 +190,37 @@ class Recorder(TapProcess):
             self.holes.setdefault(rel, []).append((last[1] + 1, tick - 1))
         self.last_of[msg.source] = (msg.sn, tick)
 
+    def note_ticks(self, rel: str, tick: int) -> None:
+        """A simulator channel skips no tick: ticks between two of its messages that its publisher's
+        sequence did not say were lost (:meth:`note_sequence`) are a hole all the same, and a warning.
+        Nothing reaches the log unsaid, however it went missing."""
+        newest = self.newest_tick.get(rel)
+        self.newest_tick[rel] = tick
+        if newest is None or tick <= newest + 1:
+            return
+        hole = (newest + 1, tick - 1)
+        if hole in self.holes.get(rel, []):
+            return  # the publisher's sequence skipped too
+        self.holes.setdefault(rel, []).append(hole)
+        self.log.warning(
+            "%s: ticks %d-%d never arrived, and its publisher's sequence shows no gap (sequence number %s)",
+            rel,
+            *hole,
+            self.taking.sn if self.taking is not None else "unknown",
+        )
+
+    def note_ends(self) -> None:
+        """At the end of a run whose final clock is in: a simulator channel of a robot still in the run
+        that stops short of the last tick lost its end."""
+        last = self.tap.last_tick
+        if last is None:
+            return
+        for rel in sorted(self.every_tick - {self.keys.relative(self.keys.clock)}):
+            newest = self.newest_tick.get(rel, -1)
+            if newest < last and not self.tap.of_lost_robot(rel):
+                self.holes.setdefault(rel, []).append((newest + 1, last))
+                self.log.warning("%s: ticks %d-%d never arrived", rel, newest + 1, last)
+
     def on_missed(self, missed: Missed) -> None:
         super().on_missed(missed)
         channel = self.channel_of.get(missed.source, f"publisher {missed.source}")
@@ -227,6 +264,8 @@ class Recorder(TapProcess):
         msg = self.taking
         if msg is not None and msg.source and not (isinstance(decoded, pb.Clock) and decoded.final):
             self.note_sequence(msg, rel, int(decoded.tick))  # type: ignore[attr-defined]
+        if rel in self.every_tick and not (isinstance(decoded, pb.Clock) and decoded.final):
+            self.note_ticks(rel, int(decoded.tick))  # type: ignore[attr-defined]
         self.mcap.write(rel, type(decoded), payload, stamp_ns)
         self.summary.add(rel, payload, stamp_ns, decoded)
         self.metrics.take(rel, decoded)
@@ -279,6 +318,7 @@ class Recorder(TapProcess):
     def finish(self) -> None:
         if self.tap.final_seen:
             self.say_final()
+            self.note_ends()
         self.incomplete = self.missing()
         if self.incomplete:
             self.mcap.metadata(INCOMPLETE_METADATA, self.incomplete)
