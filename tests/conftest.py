@@ -37,7 +37,6 @@ LONGEST_FIRST = (
     "test_experiment.py",
     "test_lockstep_faults.py",
     "test_installed.py",
-    "test_search_scenarios.py",
     "test_recorder_recovery.py",
     "test_stop_rules.py",
     "test_faults.py",

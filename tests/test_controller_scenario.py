@@ -4,8 +4,9 @@
 fiducial finder and a wandering target) drives two Brains in comms mode ``pose`` exactly as the nodes
 do: each steps on its own sense frame and the other's share of the previous tick, and the world
 integrates their commands. It checks the paper's two end results: a wandering target is found, and
-with no target the searchers clear the map and say so (section 5.2, A2). The multi-process version over
-a real zenoh router is tests/test_search_scenarios.py.
+with no target each searcher clears the map and says so (section 5.2, A2). Over a real zenoh router,
+tests/test_search_scenarios.py finds the target in the cave, and tests/test_stop_rules.py ends a run
+at the first "map cleared" on a small drawn map.
 """
 
 from __future__ import annotations
@@ -41,8 +42,9 @@ def observation(tick: int, s: RobotSense) -> Observation:
     )
 
 
-def run(target: bool, seed: int, ticks: int, params: BrainParams) -> tuple[int | None, int | None]:
-    """(tick of the first own detection by either robot, tick of the first map_cleared)."""
+def run(target: bool, seed: int, ticks: int, params: BrainParams) -> tuple[int | None, dict[str, int]]:
+    """(tick of the first own detection by either robot, each robot's tick of its first map_cleared):
+    with a target, until it is seen; without one, until every robot has cleared its cloud."""
     fine = load_map(CAVE).grid
     grid = downsample(fine, 0.15)
     laser, fiducial = LaserParams(), FiducialParams()
@@ -71,7 +73,8 @@ def run(target: bool, seed: int, ticks: int, params: BrainParams) -> tuple[int |
         for i, rid in enumerate(ids)
     }
     shares: dict[str, ShareOut] = {}
-    seen_at = cleared_at = None
+    seen_at = None
+    cleared_at: dict[str, int] = {}
     for tick in range(ticks):
         results = {}
         for s in world.sense():
@@ -96,9 +99,10 @@ def run(target: bool, seed: int, ticks: int, params: BrainParams) -> tuple[int |
         events = {e for res in results.values() for e in res.events}
         if "target_seen" in events and seen_at is None:
             seen_at = tick
-        if "map_cleared" in events and cleared_at is None:
-            cleared_at = tick
-        if (target and seen_at is not None) or (not target and cleared_at is not None):
+        for rid, res in results.items():
+            if "map_cleared" in res.events:
+                cleared_at.setdefault(rid, tick)
+        if (target and seen_at is not None) or (not target and len(cleared_at) == len(ids)):
             break
     return seen_at, cleared_at
 
@@ -106,7 +110,7 @@ def run(target: bool, seed: int, ticks: int, params: BrainParams) -> tuple[int |
 def test_two_coordinated_robots_find_a_wandering_target():
     seen_at, cleared_at = run(target=True, seed=1, ticks=2000, params=BrainParams(particles=1000))
     assert seen_at is not None and seen_at < 2000  # found within 200 simulated seconds
-    assert cleared_at is None  # and never wrongly concluded there is nothing to find
+    assert cleared_at == {}  # and never wrongly concluded there is nothing to find
 
 
 def test_with_no_target_they_clear_the_map_and_report_it():
@@ -116,4 +120,5 @@ def test_with_no_target_they_clear_the_map_and_report_it():
         target=False, seed=0, ticks=6000, params=BrainParams(particles=500, prior_speed_mps=0.1)
     )
     assert seen_at is None
-    assert cleared_at is not None and cleared_at < 6000
+    assert set(cleared_at) == {"r1", "r2"}, cleared_at  # each searcher clears its own cloud
+    assert all(100 < t < 6000 for t in cleared_at.values()), cleared_at  # by searching, not at the start

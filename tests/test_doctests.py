@@ -10,6 +10,7 @@ import fleet.presence
 import fleet.proc
 import fleet.seeds
 import fleet.tools.formats.mcaplog
+import fleet.tools.observe.pinned
 import fleet.tools.run.summary
 
 
@@ -22,6 +23,7 @@ import fleet.tools.run.summary
         fleet.presence,
         fleet.proc,
         fleet.tools.formats.mcaplog,
+        fleet.tools.observe.pinned,
         fleet.tools.run.summary,
     ],
     ids=lambda m: m.__name__,

@@ -125,9 +125,10 @@ def test_a_robot_side_process_loads_no_tool_library():
     assert out.stdout.strip() == ""
 
 
-def test_the_viewer_bridge_and_the_wire_load_no_numba():
-    """The bridge only carries maps (fleet.occupancy): importing numba would cost it ~0.3 s of CPU."""
-    code = "import sys, fleet.wire, fleet.tools.taps.bridge\nprint('numba' in sys.modules)\n"
+def test_the_viewer_bridge_the_launcher_and_the_wire_load_no_numba():
+    """The bridge only carries maps (fleet.occupancy), and the launcher reads a log's summary
+    (fleet.tools.formats.mcaplog): importing numba would cost each ~0.35 s of CPU a run."""
+    code = "import sys, fleet.wire, fleet.tools.taps.bridge, fleet.tools.run.launcher\nprint('numba' in sys.modules)\n"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
     assert out.stdout.strip() == "False"
 

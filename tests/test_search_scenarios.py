@@ -1,8 +1,10 @@
 """The paper's behaviour end to end, lockstep over a real router on a real floorplan (Stage's cave).
 
 Two coordinated searchers (comms ``pose``) find a wandering target (the run ends after the tick of the
-first sighting); with no target present (the
-paper's A2) they eliminate every particle, and each reports "map cleared".
+first sighting). With no target present (the paper's A2) each searcher clears the cave and reports
+"map cleared" in tests/test_controller_scenario.py, the same brains and world in one process (5,000
+ticks, which as a fleet cost ten times the CPU); a fleet ending at its first "map cleared" over a real
+router is tests/test_stop_rules.py's, on a small drawn map.
 """
 
 from __future__ import annotations
@@ -61,26 +63,3 @@ def test_two_coordinated_robots_find_a_wandering_target(tmp_path):
         e for ch, p, _ in iter_log(log) if ch.endswith("/cloud") for e in wire.decode(pb.Cloud, p).events
     ]
     assert "target_seen" in events
-
-
-def test_with_no_target_the_robots_clear_the_map_and_say_so(tmp_path):
-    # A target that could be anywhere and as fast as 0.3 m/s outruns two searchers at 0.2 m/s on a map
-    # with loops (the cloud regrows behind them); the paper's A2 corridors are easier. A prior speed of
-    # 0.1 m/s models a slower intruder, and the team then clears the cave (seed 2: r1 at 281 s, r2 at
-    # 451 s; at 17 degrees of heading noise a tick both by 396 s, the cloud then diffusing more slowly).
-    log = run(
-        tmp_path,
-        "cave-empty",
-        "{behaviour: none}",
-        500.0,
-        "{particles: 500, force_subset: 200, prior_speed_mps: 0.1}",
-        "duration",
-    )
-    cleared_at: dict[str, float] = {}
-    for channel, payload, t_ns in iter_log(log):
-        if channel.endswith("/cloud"):
-            cloud = wire.decode(pb.Cloud, payload)
-            if "map_cleared" in cloud.events and cloud.robot_id not in cleared_at:
-                cleared_at[cloud.robot_id] = t_ns / 1e9
-    assert set(cleared_at) == {"r1", "r2"}, f"cleared: {cleared_at}"
-    assert all(t > 10.0 for t in cleared_at.values())  # found by searching, not at the start

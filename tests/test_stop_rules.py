@@ -112,8 +112,8 @@ def corridors(tmp_path: Path) -> Path:
 
 
 def test_map_cleared_stops_after_the_tick_a_brain_clears_its_cloud(tmp_path):
-    """No target and a slow prior, as the cave scenario (tests/test_search_scenarios.py: the team
-    clears it), on a small map of corridors."""
+    """No target and a slow prior, as the cave scenario (tests/test_controller_scenario.py: each
+    searcher clears it), on a small map of corridors."""
     cfg = tmp_path / "u_run.yaml"
     cfg.write_text(
         f"map: {{path: {corridors(tmp_path)}, cell_m: 0.15}}\n"

@@ -39,7 +39,7 @@ from mcap_protobuf.schema import build_file_descriptor_set
 from fleet import wire
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools.observe.localization import LocalizationErrors
-from fleet.tools.observe.metrics import PinnedRuns
+from fleet.tools.observe.pinned import PinnedRuns
 from fleet.tools.observe.views import is_view_topic
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"  # the first 8 bytes of every MCAP file (MCAP spec, "Magic")
