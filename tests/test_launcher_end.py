@@ -41,8 +41,8 @@ class Scripted(Child):
     def signal(self, sig: int) -> None:
         self.after = 0
 
-    def wait_stopped(self, deadline: float) -> None:
-        pass
+    def wait_stopped(self, deadline: float) -> bool:
+        return False
 
 
 def clocks(ticks: list[int], final_tick: int | None) -> Inbox:

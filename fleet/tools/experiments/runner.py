@@ -335,6 +335,10 @@ class FleetPool:
             self.stderr.close()
             self.stderr = None
         if self.folder is not None:
+            with contextlib.suppress(OSError):  # a process that had to be signalled to end is worth a line
+                for line in (self.folder / "pool.log").read_text(errors="replace").splitlines():
+                    if line.startswith("pool: ") or " did not stop within " in line:
+                        print(line, file=sys.stderr, flush=True)
             shutil.rmtree(self.folder, ignore_errors=True)
             self.folder = None
 

@@ -106,15 +106,17 @@ class Child:
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(self.proc.pid, sig)
 
-    def wait_stopped(self, deadline: float) -> None:
-        """Wait until it has exited (SIGKILL at ``deadline``)."""
+    def wait_stopped(self, deadline: float) -> bool:
+        """Wait until it has exited (SIGKILL at ``deadline``); True if it had to be killed."""
         if self.proc is None:
-            return
+            return False
         try:
             self.proc.wait(max(0.0, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
             self.signal(signal.SIGKILL)
             self.proc.wait()
+            return True
+        return False
 
     def close(self) -> None:
         if self.log_file is not None:

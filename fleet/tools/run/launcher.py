@@ -203,7 +203,8 @@ class Launcher:
             c.signal(signal.SIGCONT)  # a stopped child (a fault) must run to take its SIGTERM
         deadline = time.monotonic() + STOP_GRACE_S
         for c in self.children:
-            c.wait_stopped(deadline)
+            if c.wait_stopped(deadline):
+                self.say(f"launcher: {c.name} did not stop within {STOP_GRACE_S:g} s of SIGTERM; killed it")
 
     def _on_sigint(self, _signum: int, _frame: object) -> None:
         self.interrupted = True

@@ -38,8 +38,10 @@ import os
 import queue
 import signal
 import subprocess
+import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import IO
@@ -54,14 +56,32 @@ CLOSE_GRACE_S = 5.0  # how long a pooled process has to exit after EOF before it
 def end_process(proc: subprocess.Popen[bytes], *steps: tuple[float, int]) -> None:
     """Wait for ``proc`` to exit: after each ``(seconds, signal)`` step whose wait runs out, send the
     signal to its process group; then wait for good."""
+    end_processes({f"pid {proc.pid}": proc}, *steps)
+
+
+def end_processes(
+    procs: dict[str, subprocess.Popen[bytes]],
+    *steps: tuple[float, int],
+    say: Callable[[str], None] | None = None,
+) -> None:
+    """Wait for every one of ``procs`` (by name) to exit, side by side: each ``(seconds, signal)`` step
+    waits that long for all of them at once, then sends the signal to the process group of each still
+    running (and says so); then wait for good. However many processes, a step takes its seconds once."""
     for wait_s, sig in steps:
-        try:
-            proc.wait(wait_s)
-            return
-        except subprocess.TimeoutExpired:
+        deadline = time.monotonic() + wait_s
+        for proc in procs.values():
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                proc.wait(max(0.0, deadline - time.monotonic()))
+        late = {name: proc for name, proc in procs.items() if proc.poll() is None}
+        for name, proc in late.items():
+            if say is not None:
+                say(f"pool: {name} still running {wait_s:g} s on; sending {signal.Signals(sig).name}")
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(proc.pid, sig)
-    proc.wait()
+        if not late:
+            return
+    for proc in procs.values():
+        proc.wait()
 
 
 @dataclass
@@ -172,24 +192,36 @@ class PooledChild(Child):
         if self.proc is not None:
             end_process(self.proc, (CLOSE_GRACE_S, signal.SIGKILL))
 
-    def wait_stopped(self, deadline: float) -> None:
+    def wait_stopped(self, deadline: float) -> bool:
         while self.poll() is None and time.monotonic() < deadline:
             time.sleep(0.02)
         if self.poll() is None:
             self.signal(signal.SIGKILL)
             if self.proc is not None:
                 self.proc.wait()
+            return True
+        return False
 
     def close(self) -> None:
         """The trial's end: the process and its log stay for the next one (:meth:`shut` ends them)."""
 
     def shut(self) -> None:
         """End the process: EOF on its stdin, then SIGTERM and SIGKILL if it lingers."""
+        self.eof()
+        if self.proc is not None:
+            end_process(self.proc, (CLOSE_GRACE_S, signal.SIGTERM), (STOP_GRACE_S, signal.SIGKILL))
+        self.shut_done()
+
+    def eof(self) -> None:
+        """EOF on its stdin: a pooled process waiting for its next trial exits."""
         if self.proc is not None:
             with contextlib.suppress(OSError, ValueError):
                 if self.proc.stdin is not None:
                     self.proc.stdin.close()
-            end_process(self.proc, (CLOSE_GRACE_S, signal.SIGTERM), (STOP_GRACE_S, signal.SIGKILL))
+
+    def shut_done(self) -> None:
+        """After the process has exited: its pipe and its log closed."""
+        if self.proc is not None:
             self._release_pipe()
         if self.log_file is not None:
             self.log_file.close()
@@ -219,6 +251,17 @@ class ProcessPool:
         return c
 
     def close(self) -> None:
-        for c in self.children.values():
-            c.shut()
+        """End every pooled process side by side (EOF, then SIGTERM and SIGKILL for those that linger,
+        each step's wait taken once for all of them), saying on stderr which needed a signal."""
+        children = list(self.children.values())
+        for c in children:
+            c.eof()
+        procs = {c.process: c.proc for c in children if c.proc is not None}
+
+        def say(text: str) -> None:
+            print(text, file=sys.stderr, flush=True)
+
+        end_processes(procs, (CLOSE_GRACE_S, signal.SIGTERM), (STOP_GRACE_S, signal.SIGKILL), say=say)
+        for c in children:
+            c.shut_done()
         self.children.clear()

@@ -34,7 +34,9 @@ message it missed from the publishers' histories, in each publisher's order, whi
 simulator waits within its window; the log is then the same as an undisturbed one. What a history no
 longer held (in realtime mode a long enough pause outruns it) is a hole: the recorder names each channel
 and its missing ticks in the file (``fleet.incomplete`` metadata, which ``fleet info`` shows), says so on
-its log and exits :data:`fleet.proc.EXIT_INCOMPLETE`, and the launcher's run fails naming them.
+its log and exits :data:`fleet.proc.EXIT_INCOMPLETE`, and the launcher's run fails naming them. The
+simulator's channels (``clock``, ``truth``, each robot's ``sense``) carry one message every tick, so
+ticks missing from one of them are a hole too, whatever the publishers' sequences said.
 
 The run ends for the recorder when the simulator's final ``clock`` has arrived and every wire channel
 holds its message of the last tick (or, if one never comes, after a drain timeout of
@@ -121,10 +123,11 @@ class Recorder(TapProcess):
             keys.relative(getattr(keys, leaf)(rid)) for rid in cfg.robot_ids for leaf in leaves
         ]
         # the simulator's channels: one message every tick, in any mode (a controller's can skip ticks in
-        # realtime, when it acts on the newest of several frames)
-        self.every_tick = {keys.relative(keys.clock), keys.relative(keys.truth)} | {
-            keys.relative(keys.sense(rid)) for rid in cfg.robot_ids
-        }
+        # realtime, when it acts on the newest of several frames); a world served over ROS 2 sends no
+        # sense frame for a robot whose scan or odometry is late (fleet.tools.ros.gateway)
+        self.every_tick = {keys.relative(keys.clock), keys.relative(keys.truth)}
+        if cfg.sim.world != "ros":
+            self.every_tick |= {keys.relative(keys.sense(rid)) for rid in cfg.robot_ids}
         self.newest_tick: dict[str, int] = {}  # a simulator channel -> the newest tick written on it
         self.views = ViewBuilder(ViewParams.from_config(cfg))
         self.summary = SummaryBuilder(cfg.robot_ids)
