@@ -28,19 +28,20 @@ from fleet.tools.formats.mcaplog import iter_log
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "configs" / "demo.yaml"
-DURATION_S = 40
-KILL_AT_S = 20
+DURATION_S = 10  # a seeded kill: half-way, at tick 50, so 50 ticks show the team going on
+KILL_AT_S = 5
 TICKS = DURATION_S * 10
+UNPLANNED_S = 40  # a kill from outside comes about a second of wall time into the run: well inside it
 SEEDED_KILL = f"faults.processes=[{{process: controller/r2, at_s: {KILL_AT_S}, action: kill}}]"
 
 pytestmark = pytest.mark.integration
 
 
 def fleet_run(
-    tmp: Path, run_id: str, *sets: str, during=None
+    tmp: Path, run_id: str, *sets: str, during=None, duration_s: float = DURATION_S
 ) -> tuple[subprocess.CompletedProcess[str], Path]:
     args = [
-        f"sim.duration_s={DURATION_S}",
+        f"sim.duration_s={duration_s}",
         "controller.particles=500",
         "controller.force_subset=100",
         f"logging.dir={tmp / 'logs'}",
@@ -114,9 +115,11 @@ def test_continue_after_an_unplanned_death_the_run_finishes(tmp_path):
         time.sleep(1.0)  # tick 0 is out: the run is going
         os.kill(controller_pid(run_id, "r2"), signal.SIGKILL)
 
-    proc, log = fleet_run(tmp_path, run_id, "sim.on_controller_failure=continue", during=kill_r2_mid_run)
+    proc, log = fleet_run(
+        tmp_path, run_id, "sim.on_controller_failure=continue", during=kill_r2_mid_run, duration_s=UNPLANNED_S
+    )
     assert proc.returncode == EXIT_DEGRADED, proc.stderr
-    assert f"ticks            {TICKS}" in proc.stdout
+    assert f"ticks            {UNPLANNED_S * 10}" in proc.stdout
     assert re.search(r"lost robots +r2 at \d+\.\d s", proc.stdout), proc.stdout
     assert "launcher: controller r2 died (exit status -9 (SIGKILL)) at t=" in proc.stderr
     events = [e for t in truths(log) for e in t.events]

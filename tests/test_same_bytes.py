@@ -10,11 +10,11 @@ numba compiling for the generic x86-64 CPU into an empty cache also shows what e
 calls: no libm function but sqrt and hypot (exact, or not multi-versioned by CPU), and no fast-math
 instruction.
 
-The integration tests run real fleets (``fleet run``): the demo's first 40 s as an AVX2 machine and as
-a machine of 2009 would run it (the settings all at once, numba's kernels compiled for the generic CPU
-into the cache the unit tests filled) give
-this machine's wire digest, and every digest the docs quote (README.md's summary of ``make run``,
-docs/two-machines.md's 20 s run) is the one the code gives.
+The integration tests run real fleets (``fleet run``): every digest the docs quote (README.md's summary
+of ``make run``, docs/two-machines.md's 20 s run) is the one the code gives here, and the demo's first
+20 s as an AVX2 machine and as a machine of 2009 would run it (the settings all at once, numba's kernels
+compiled for the generic CPU into the cache the unit tests filled) give the 20 s run's digest too (the
+first sighting, at 32.9 s, is in the 40 s the in-process steps above cover).
 """
 
 from __future__ import annotations
@@ -200,23 +200,23 @@ def quoted_digest(doc: Path) -> str:
     return found[0]
 
 
-@pytest.fixture(scope="module")
-def native_fleet_40s(tmp_path_factory: pytest.TempPathFactory) -> str:
-    return fleet_digest(tmp_path_factory.mktemp("native"), {}, "sim.duration_s=40")
+TWO_MACHINES = (
+    ROOT / "docs" / "two-machines.md"
+)  # its 20 s demo's digest (checked below to be this machine's)
 
 
 @pytest.mark.integration
-def test_a_fleet_as_an_avx2_machine_runs_it_gives_the_same_wire(tmp_path, native_fleet_40s):
+def test_a_fleet_as_an_avx2_machine_runs_it_gives_the_same_wire(tmp_path):
     settings = {"OPENBLAS_CORETYPE": "Haswell"} if "avx2" in cpu_flags() else {}
     if numpy_has("X86_V3"):
         settings["NPY_DISABLE_CPU_FEATURES"] = numpy_from("X86_V4")
-    assert fleet_digest(tmp_path, settings, "sim.duration_s=40") == native_fleet_40s
+    assert fleet_digest(tmp_path, settings, "sim.duration_s=20") == quoted_digest(TWO_MACHINES)
 
 
 @pytest.mark.integration
-def test_a_fleet_as_an_old_machine_runs_it_gives_the_same_wire(tmp_path, native_fleet_40s, generic_cache):
+def test_a_fleet_as_an_old_machine_runs_it_gives_the_same_wire(tmp_path, generic_cache):
     cache, _ = generic_cache  # every kernel compiled for the generic x86-64 CPU (what is missing compiles)
-    assert fleet_digest(tmp_path, old_machine(cache), "sim.duration_s=40") == native_fleet_40s
+    assert fleet_digest(tmp_path, old_machine(cache), "sim.duration_s=20") == quoted_digest(TWO_MACHINES)
 
 
 @pytest.mark.integration
