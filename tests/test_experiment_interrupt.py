@@ -72,6 +72,23 @@ def wait_for_fleets(pid: int) -> set[int]:
     return descendants(pid)
 
 
+# The experiment as a shell in a terminal starts it, with SIGINT's default action. Started from a
+# background job (``make test &``), the suite and every process it starts inherit SIGINT ignored, and a
+# Python started so never raises KeyboardInterrupt: this re-arms the default, which ``exec`` keeps.
+AS_FROM_A_TERMINAL = (
+    sys.executable,
+    "-c",
+    "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); os.execv(sys.argv[1], sys.argv[1:])",
+)
+
+
+def evidence(stderr: str | bytes | None, out: Path) -> str:
+    """What the experiment said and recorded, for a failure's message."""
+    said = stderr.decode(errors="replace") if isinstance(stderr, bytes) else (stderr or "")
+    rows = (out / "trials.jsonl").read_text() if (out / "trials.jsonl").exists() else "(no trials.jsonl)"
+    return f"stderr:\n{said[-3000:]}\ntrials.jsonl:\n{rows[-3000:]}"
+
+
 def test_sigkill_of_an_experiment_leaves_no_process(tmp_path):
     exp = long_experiment(tmp_path)
     proc = subprocess.Popen(
@@ -113,16 +130,23 @@ def test_ctrl_c_stops_every_process_without_a_kill_and_resume_runs_the_broken_tr
     out = tmp_path / "out"
     argv = [sys.executable, "-m", "fleet", "experiment", str(exp), "--out", str(out), "--no-progress"]
     proc = subprocess.Popen(
-        [*argv, "--workers", "2"], stderr=subprocess.PIPE, text=True, cwd=ROOT, start_new_session=True
+        [*AS_FROM_A_TERMINAL, *argv, "--workers", "2"],
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+        start_new_session=True,
     )
     below: set[int] = set()
     try:
         below = wait_for_fleets(proc.pid)
         t0 = time.monotonic()
         os.kill(proc.pid, signal.SIGINT)
-        _out, err = proc.communicate(timeout=60)
+        try:
+            _out, err = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired as exc:
+            raise AssertionError(f"still running 60 s after Ctrl-C: {evidence(exc.stderr, out)}") from exc
         took_s = time.monotonic() - t0
-        assert proc.returncode == 130, err
+        assert proc.returncode == 130, evidence(err, out)
         # every process stopped on its own: none had to be signalled again or killed (the pools and the
         # launchers say so on stderr); the seconds it took depend on the machine's load, and are only shown
         assert "still running" not in err and "killed it" not in err, f"after {took_s:.1f} s: {err}"
@@ -141,3 +165,6 @@ def test_ctrl_c_stops_every_process_without_a_kill_and_resume_runs_the_broken_tr
     finally:
         for pid in alive(descendants(proc.pid) | below):
             os.kill(pid, signal.SIGKILL)
+        if proc.poll() is None:  # a failed test leaves nothing running, and no pipe open, for the next
+            proc.kill()
+        proc.communicate()
