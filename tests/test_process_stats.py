@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import one_robot_feed
 
 from fleet import wire
 from fleet.config import load_config
@@ -68,40 +69,9 @@ def test_the_summary_names_what_each_process_dropped(tmp_path: Path) -> None:
             tick=0, stamp_ns=0, robots=[("r1", (8.5, 1.1, 0.0), False, 0)], target_xyt=(2.0, 2.0, 0.0)
         ),
     )
-    sim.publish(
-        keys.sense("r1"),
-        wire.encode_sense(
-            tick=0,
-            stamp_ns=0,
-            robot_id="r1",
-            dt_s=0.1,
-            odom_xyt=(8.5, 1.1, 0.0),
-            angle_min_rad=-1.0,
-            angle_increment_rad=0.5,
-            range_max_m=8.0,
-            ranges_m=np.full(5, 8.0),
-        ),
-    )
+    one_robot_feed.sense(sim, keys, 0, 0)
     sim.publish(keys.clock, wire.encode_clock(tick=0, stamp_ns=0, last_tick=0))
-    ctl.publish(
-        keys.cmd("r1"),
-        wire.encode_command(tick=0, stamp_ns=0, robot_id="r1", linear_mps=0.1, angular_radps=0.0),
-    )
-    ctl.publish(
-        keys.cloud("r1"),
-        wire.encode_cloud(
-            tick=0,
-            stamp_ns=0,
-            robot_id="r1",
-            xy=np.zeros((1, 2)),
-            total_particles=1,
-            live_particles=1,
-            ess=1.0,
-            entropy_nats=0.0,
-            seen_fraction=0.0,
-            force_xy=(0.0, 0.0),
-        ),
-    )
+    one_robot_feed.controller_tick(ctl, keys, 0, 0)
     sim.publish(keys.stats(SIMSERVER), pb.ProcessStats(dropped=5, malformed=4).SerializeToString())
     stranger.publish(keys.stats(controller_name("r1")), b"\xff\xfe not stats")  # counted, dropped
     sim.publish(keys.clock, wire.encode_clock(tick=1, stamp_ns=10**8, last_tick=0, final=True))

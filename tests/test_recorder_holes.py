@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import one_robot_feed
 
 from fleet import wire
 from fleet.config import load_config
@@ -67,41 +68,10 @@ def record(tmp_path: Path, sim_ticks: dict[str, list[int]], last_tick: int) -> t
                 ),
             )
         if tick in sim_ticks["sense"]:
-            sim.publish(
-                keys.sense("r1"),
-                wire.encode_sense(
-                    tick=tick,
-                    stamp_ns=stamp,
-                    robot_id="r1",
-                    dt_s=0.1,
-                    odom_xyt=(8.5, 1.1, 0.0),
-                    angle_min_rad=-1.0,
-                    angle_increment_rad=0.5,
-                    range_max_m=8.0,
-                    ranges_m=np.full(5, 8.0),
-                ),
-            )
+            one_robot_feed.sense(sim, keys, tick, stamp)
         if tick in sim_ticks["clock"]:
             sim.publish(keys.clock, wire.encode_clock(tick=tick, stamp_ns=stamp, last_tick=last_tick))
-        ctl.publish(
-            keys.cmd("r1"),
-            wire.encode_command(tick=tick, stamp_ns=stamp, robot_id="r1", linear_mps=0.1, angular_radps=0.0),
-        )
-        ctl.publish(
-            keys.cloud("r1"),
-            wire.encode_cloud(
-                tick=tick,
-                stamp_ns=stamp,
-                robot_id="r1",
-                xy=np.zeros((1, 2)),
-                total_particles=1,
-                live_particles=1,
-                ess=1.0,
-                entropy_nats=0.0,
-                seen_fraction=0.0,
-                force_xy=(0.0, 0.0),
-            ),
-        )
+        one_robot_feed.controller_tick(ctl, keys, tick, stamp)
     sim.publish(keys.stats(SIMSERVER), pb.ProcessStats().SerializeToString())
     ctl.publish(keys.stats(controller_name("r1")), pb.ProcessStats().SerializeToString())
     final = (last_tick + 1) * 10**8
