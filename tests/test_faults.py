@@ -1,6 +1,7 @@
 """Seeded faults (config ``faults``): deterministic like everything else (paper section 6.3).
 
-Real fleets over the launcher's router, 10 s of the demo world with fewer particles.
+Real fleets over the launcher's router, 10 s of the demo world with fewer particles. A seeded stop of a
+controller, healed to the undisturbed digest, is in tests/test_lockstep_faults.py.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from pathlib import Path
 import pytest
 from procs import processes_of
 
-from fleet.tools.formats.mcaplog import iter_log, summarize
+from fleet.tools.formats.mcaplog import iter_log
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "configs" / "demo.yaml"
@@ -52,19 +53,3 @@ def test_losing_every_share_in_pose_mode_is_no_coordination(tmp_path):
     assert lossy.returncode == 0 and alone.returncode == 0, lossy.stderr + alone.stderr
     a, b = commands(log_a), commands(log_b)
     assert len(a["robot/r1/cmd"]) == 100 and a == b
-
-
-def test_a_seeded_stop_of_a_controller_gives_the_undisturbed_digest(tmp_path):
-    """faults.processes: the launcher SIGSTOPs r2 at 4 s for 3 s (past its 1 s link lease); it heals."""
-    calm, log_calm = run(tmp_path, "calm")
-    stopped, log_stopped = run(
-        tmp_path,
-        "stopped",
-        "--set",
-        "faults.processes=[{process: controller/r2, at_s: 4, action: stop, for_s: 3}]",
-    )
-    assert calm.returncode == 0 and stopped.returncode == 0, stopped.stderr
-    assert "fault: stopping controller r2 at t=4.0 s for 3 s" in stopped.stderr
-    s_calm, s_stopped = summarize(log_calm, ["r1", "r2"]), summarize(log_stopped, ["r1", "r2"])
-    assert s_stopped.missed_commands == 0 and s_stopped.ticks == s_calm.ticks == 100
-    assert s_stopped.digest == s_calm.digest

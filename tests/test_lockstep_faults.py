@@ -1,7 +1,8 @@
 """Lockstep you can trust: real fleets over a router the test owns, disturbed, and their digests.
 
-A controller SIGSTOPped for 3 s or 15 s loses its zenoh link (lease 1 s) and comes back; the run must
-heal and give the undisturbed run's digest. The simulator's watchdog reports the stall (the launcher
+A controller SIGSTOPped for 3 s (a seeded fault of the config, ``faults.processes``) or 15 s (from
+outside the fleet) loses its zenoh link (lease 1 s) and comes back; the run must heal and give the
+undisturbed run's digest. The simulator's watchdog reports the stall (the launcher
 prints one line) and, past ``sim.stall_abort_s``, stops the run with exit 1 naming the process. A
 forged final clock from another client ends nothing. Every fleet is ``fleet run --connect`` to an
 :class:`~fleet.bus.EmbeddedRouter` of the test, watched through the test's own :class:`~fleet.bus.ZenohBus`.
@@ -132,10 +133,19 @@ def undisturbed(tmp_path_factory) -> str:
     return digest
 
 
-@pytest.mark.parametrize("seconds", [3.0, 15.0])
+SEEDED_STOP = "faults.processes=[{process: controller/r2, at_s: 4, action: stop, for_s: 3}]"
+
+
+@pytest.mark.parametrize("seconds", [3.0, 15.0], ids=["seeded-3s", "from-outside-15s"])
 def test_a_controller_paused_past_its_lease_heals_with_the_same_digest(undisturbed, tmp_path, seconds):
+    """3 s by the config's seeded fault (the launcher SIGSTOPs r2 at 4 s of sim time), 15 s by a
+    SIGSTOP from outside the fleet at tick 40; both past the 1 s link lease."""
     run_id = f"lf-sigstop-{int(seconds)}"
-    proc, digest = run_fleet(tmp_path, run_id, pause("r2", seconds, run_id))
+    if seconds == 3.0:
+        proc, digest = run_fleet(tmp_path, run_id, extra=("--set", SEEDED_STOP))
+        assert "fault: stopping controller r2 at t=4.0 s for 3 s" in proc.stderr, proc.stderr
+    else:
+        proc, digest = run_fleet(tmp_path, run_id, pause("r2", seconds, run_id))
     assert proc.returncode == 0, proc.stderr
     assert f"ticks            {TICKS}" in proc.stdout and "missed commands  0" in proc.stdout
     assert digest == undisturbed
