@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from fleet.tools.experiments.runner import Trial, load_experiment, read_results, run_trial
+from fleet.tools.experiments.runner import FleetPool, Trial, load_experiment, read_results, run_trial
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "configs" / "demo.yaml"
@@ -262,9 +262,13 @@ stop: duration
     exp = load_experiment(path)
     assert {c.id: c.loses_robots for c in exp.conditions} == {"continue": True, "stop": False}
     by_cond = {}
-    for trial in exp.expand():
-        rows = run_trial(trial, str(exp.base), None)
-        by_cond[trial.condition.id] = {(r["exit_code"], r["valid"]) for r in rows}
+    pool = FleetPool()  # as fleet experiment runs them: the second trial starts again the process lost
+    try:
+        for trial in exp.expand():
+            rows = run_trial(trial, str(exp.base), None, pool=pool)
+            by_cond[trial.condition.id] = {(r["exit_code"], r["valid"]) for r in rows}
+    finally:
+        pool.close()
     assert by_cond == {"continue": {(3, True)}, "stop": {(1, False)}}
 
 
