@@ -7,6 +7,7 @@ Real processes over real zenoh routers (one per trial), on the demo map, a few s
 from __future__ import annotations
 
 import json
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -134,3 +135,29 @@ def test_a_process_without_pool_still_needs_its_run():
 def test_a_trial_request_round_trips():
     req = TrialRequest("c.yaml", "run-1", "tcp/127.0.0.1:7447", {"K": "v"}, "/tmp/x.log", None)
     assert TrialRequest.from_line(req.to_line()) == req
+
+
+def test_a_pool_ends_its_lingering_processes_side_by_side():
+    """Each grace period is waited once for all: every process still running after the first is sent
+    SIGTERM before any is sent SIGKILL (one after another, each would get both in turn)."""
+    from fleet.tools.run.pool import end_processes
+
+    stubborn = "import signal, sys, time; signal.signal(signal.SIGTERM, signal.SIG_IGN); print(flush=True); time.sleep(120)"
+    procs = {
+        f"p{i}": subprocess.Popen(
+            [sys.executable, "-c", stubborn], stdout=subprocess.PIPE, start_new_session=True
+        )
+        for i in range(3)
+    }
+    for proc in procs.values():
+        assert proc.stdout is not None
+        proc.stdout.readline()  # its SIGTERM is ignored from here on
+    said: list[str] = []
+    end_processes(procs, (0.2, signal.SIGTERM), (0.2, signal.SIGKILL), say=said.append)
+    assert said == [f"pool: p{i} still running 0.2 s on; sending SIGTERM" for i in range(3)] + [
+        f"pool: p{i} still running 0.2 s on; sending SIGKILL" for i in range(3)
+    ]
+    assert all(proc.returncode == -signal.SIGKILL for proc in procs.values())
+    for proc in procs.values():
+        assert proc.stdout is not None
+        proc.stdout.close()
