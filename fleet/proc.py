@@ -15,6 +15,7 @@ ever left behind.
 from __future__ import annotations
 
 import argparse
+import atexit
 import contextlib
 import dataclasses
 import errno
@@ -333,8 +334,6 @@ def exit_process(code: int) -> NoReturn:
     for thread in threading.enumerate():
         if thread is not main and not thread.daemon:
             thread.join()
-    import atexit
-
     atexit._run_exitfuncs()
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(Exception):

@@ -265,10 +265,12 @@ class Recorder(TapProcess):
     def on_message(self, rel: str, decoded: ProtoMessage, payload: bytes) -> None:
         stamp_ns = int(decoded.stamp_ns)  # type: ignore[attr-defined]
         msg = self.taking
-        if msg is not None and msg.source and not (isinstance(decoded, pb.Clock) and decoded.final):
-            self.note_sequence(msg, rel, int(decoded.tick))  # type: ignore[attr-defined]
-        if rel in self.every_tick and not (isinstance(decoded, pb.Clock) and decoded.final):
-            self.note_ticks(rel, int(decoded.tick))  # type: ignore[attr-defined]
+        if not (isinstance(decoded, pb.Clock) and decoded.final):  # the final clock has no tick of its own
+            tick = int(decoded.tick)  # type: ignore[attr-defined]
+            if msg is not None and msg.source:
+                self.note_sequence(msg, rel, tick)
+            if rel in self.every_tick:
+                self.note_ticks(rel, tick)
         self.mcap.write(rel, type(decoded), payload, stamp_ns)
         self.summary.add(rel, payload, stamp_ns, decoded)
         self.metrics.take(rel, decoded)
