@@ -101,6 +101,18 @@ def run_sim(
     net = MemoryNetwork()
     tap = Inbox()
     MemoryBus(net).subscribe(keys.everything, tap)
+    stop = StopFlag()
+    launcher = MemoryBus(net)
+    reports = Inbox()
+    launcher.subscribe(keys.watchdog, reports)
+
+    def launcher_stops_the_run_on_an_abort_report() -> None:
+        while (msg := reports.get(10)) is not None:
+            if pb.Watchdog.FromString(msg.payload).abort:
+                stop.set("SIGTERM")  # as fleet.tools.run.launcher does on reading the report
+                return
+
+    threading.Thread(target=launcher_stops_the_run_on_an_abort_report, daemon=True).start()
     recorder = MemoryBus(net)
     recorder_clock = Inbox()
     recorder.subscribe(keys.clock, recorder_clock)
@@ -119,7 +131,7 @@ def run_sim(
         fake_controller(net, keys, "r1", skip_tick=skip_tick, skip_times=skip_times, garbage=garbage),
         fake_controller(net, keys, "r2"),
     ]
-    node = SimNode(cfg, keys, bus_type(net), logging.getLogger("test"), StopFlag())
+    node = SimNode(cfg, keys, bus_type(net), logging.getLogger("test"), stop)
     assert node.run() == exit_code
     if exit_code == 0:
         assert recorder.closed  # the simulator closed only after the recorder had left

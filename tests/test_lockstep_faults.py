@@ -1,6 +1,6 @@
 """Lockstep you can trust: real fleets over a router the test owns, disturbed, and their digests.
 
-A controller SIGSTOPped for 3 s (a seeded fault of the config, ``faults.processes``) or 15 s (from
+A controller SIGSTOPped for 3 s (a seeded fault of the config, ``faults.processes``) or 6 s (from
 outside the fleet) loses its zenoh link (lease 1 s) and comes back; the run must heal and give the
 undisturbed run's digest. The simulator's watchdog reports the stall (the launcher
 prints one line) and, past ``sim.stall_abort_s``, stops the run with exit 1 naming the process. A
@@ -116,7 +116,10 @@ def pause(
         pid = controller_pid(run_id, robot)
         os.kill(pid, signal.SIGSTOP)
         try:
-            time.sleep(seconds)  # the fault itself: a process that does not run for this long
+            # the fault itself: a process that does not run for this long, or until the fleet ends (a
+            # stall abort: the launcher sends its stopped children SIGCONT to take their SIGTERM)
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                proc.wait(seconds)
         finally:
             # the launcher may have ended the run meanwhile (a stall abort lets stopped children go on)
             with contextlib.suppress(ProcessLookupError):
@@ -136,10 +139,11 @@ def undisturbed(tmp_path_factory) -> str:
 SEEDED_STOP = "faults.processes=[{process: controller/r2, at_s: 4, action: stop, for_s: 3}]"
 
 
-@pytest.mark.parametrize("seconds", [3.0, 15.0], ids=["seeded-3s", "from-outside-15s"])
+@pytest.mark.parametrize("seconds", [3.0, 6.0], ids=["seeded-3s", "from-outside-6s"])
 def test_a_controller_paused_past_its_lease_heals_with_the_same_digest(undisturbed, tmp_path, seconds):
-    """3 s by the config's seeded fault (the launcher SIGSTOPs r2 at 4 s of sim time), 15 s by a
-    SIGSTOP from outside the fleet at tick 40; both past the 1 s link lease."""
+    """3 s by the config's seeded fault (the launcher SIGSTOPs r2 at 4 s of sim time), 6 s by a
+    SIGSTOP from outside the fleet at tick 40; both past the 1 s link lease, the second past the
+    watchdog's report (sim.cmd_timeout_s, 1 s) five times over."""
     run_id = f"lf-sigstop-{int(seconds)}"
     if seconds == 3.0:
         proc, digest = run_fleet(tmp_path, run_id, extra=("--set", SEEDED_STOP))

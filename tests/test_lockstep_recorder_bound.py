@@ -62,7 +62,8 @@ def test_the_simulator_waits_for_the_recorder_to_catch_up(tmp_path: Path, monkey
                 else:
                     held_since[:1] = held_since[:1] or [now]
                     pending.append(tick)
-            elif msg.key == keys.clock and wire.decode(pb.Clock, msg.payload).final:
+            elif msg.key == keys.clock and (clock := wire.decode(pb.Clock, msg.payload)).final:
+                report(clock.tick)  # as the recorder does: it holds the final clock, then leaves
                 recorder.close()
                 return
 
@@ -78,4 +79,4 @@ def test_the_simulator_waits_for_the_recorder_to_catch_up(tmp_path: Path, monkey
     # it did hold the fleet back: sense(HOLD_AT + WINDOW + 2) waited for the held progress
     held = dict((tick, at) for tick, _, at in seen)
     assert held[HOLD_AT + WINDOW + 2] - held[HOLD_AT + WINDOW] >= HOLD_S * 0.8
-    assert node.recorded == 9
+    assert node.recorded == 10  # the final clock's tick

@@ -1,7 +1,7 @@
 """A log that is whole or says it is not (``docs/architecture.md``, "Recording").
 
 A recorder paused past its link lease is dropped by the router and comes back on a new link; what was
-sent meanwhile comes back from the publishers' histories (``fleet.bus``). In lockstep, paused 5 s at
+sent meanwhile comes back from the publishers' histories (``fleet.bus``). In lockstep, paused 2.5 s at
 three points of the demo (just after the fleet is up, in the middle, and half a second before the last
 tick), the log is the undisturbed one, byte for byte: the digest docs/two-machines.md quotes for the
 20 s demo. In realtime, where the simulator does not wait, a pause that outruns the histories fails
@@ -157,10 +157,15 @@ def test_a_gap_no_history_holds_is_said_lost():
 
 
 def test_a_recorder_paused_at_three_points_of_a_lockstep_run_logs_it_whole(tmp_path):
-    proc = run(tmp_path, "rr-lockstep", pauses(3, 11, 19.5, for_s=5))
+    proc = run(tmp_path, "rr-lockstep", pauses(3, 11, 19.5, for_s=2.5))
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out[-4000:]
     assert out.count("launcher: fault: stopping recorder") == 3
+    # the pauses outlasted the link lease: the router dropped the recorder, which came back on a new link
+    # (the simulator says so of the first two; the third can come once it only waits for the taps to leave)
+    sim_log = (tmp_path / "rr-lockstep" / "simserver.log").read_text()
+    gone, back = sim_log.count("recorder/rec went away"), sim_log.count("recorder/rec is back")
+    assert gone >= 2 and back == gone, sim_log
     assert re.search(r"wire digest\s+([0-9a-f]{64})", proc.stdout).group(1) == quoted_20s_digest()  # type: ignore[union-attr]
     assert "messages         2001 on 10 channels" in proc.stdout
     assert "lost for good" not in (tmp_path / "rr-lockstep" / "recorder.log").read_text()

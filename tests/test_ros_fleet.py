@@ -137,8 +137,9 @@ def test_two_searchers_find_the_demo_target_in_a_world_served_over_ros2(tmp_path
     """fleet ros-sim beside a fleet with sim.world: ros: the whole loop over DDS, both exit 0."""
     env = ros_env("ros-sim")
     run_id = "it-ros-world"
-    # real time on a shared machine: inputs and commands may come a second late without stopping a robot
-    slack = ["--set", "sim.realtime_hold_s=2", "--set", "ros.stale_s=2"]
+    # twice real time (the world and the gateway both tick on the wall clock at sim.realtime_factor), on a
+    # shared machine: inputs and commands may come a second late without stopping a robot
+    slack = ["--set", "sim.realtime_factor=2", "--set", "sim.realtime_hold_s=4", "--set", "ros.stale_s=2"]
     sets = ["--set", "sim.world=ros", "--set", "sim.mode=realtime", *slack]
     sets += ["--set", "sim.stop_when=first_observation"]
     with subprocess.Popen(
@@ -168,11 +169,11 @@ def test_the_gateway_drives_a_minimal_ros2_robot_and_stops_it_while_its_scan_is_
     env = ros_env("minimal-robot")
     run_id = "it-ros-robot"
     spec = {"id": "r1", "map": str(ROOT / "configs" / "maps" / "a1_figure8.yaml"), "start": [8.5, 1.1, 3.14159],
-            "drop_after_s": 4.0, "drop_for_s": 4.0}  # fmt: skip
+            "drop_after_s": 3.0, "drop_for_s": 3.0}  # fmt: skip
     (tmp_path / "spec.json").write_text(json.dumps(spec))
     with peer(env, "robot", str(tmp_path / "spec.json"), str(tmp_path / "robot.json")) as robot:
         done = fleet(env, tmp_path, run_id, "--set", "sim.team_size=1", "--set", "sim.world=ros",
-                     "--set", "sim.mode=realtime", "--set", "sim.duration_s=16")  # fmt: skip
+                     "--set", "sim.mode=realtime", "--set", "sim.duration_s=11")  # fmt: skip
         finish(robot, 60)
     assert done.returncode == 0, done.stderr
     seen = json.loads((tmp_path / "robot.json").read_text())
