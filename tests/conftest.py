@@ -26,26 +26,30 @@ def shared_maps() -> Path:
     return SHARED_MAPS
 
 
-# The files that take longest (each over 20 s of a worker's time on the 2-core development machine,
+# The files that take longest (each over 10 s of a worker's time on the 2-core development machine,
 # ``pytest --durations=0`` summed by file), handed out first: ``make test`` runs the files side by side
 # (``--dist loadfile --no-loadscope-reorder``), and a long file handed out last is a tail with one
 # worker busy and the others idle. Only the order changes, never what runs; a file missing here, or
 # named here and gone, costs time, not correctness.
 LONGEST_FIRST = (
-    "test_ros_fleet.py",
     "test_same_bytes.py",
-    "test_experiment.py",
-    "test_lockstep_faults.py",
     "test_installed.py",
+    "test_experiment.py",
+    "test_ros_fleet.py",
+    "test_lockstep_faults.py",
     "test_recorder_recovery.py",
-    "test_stop_rules.py",
-    "test_faults.py",
-    "test_lost_robot_fleet.py",
     "test_pool.py",
-    "test_multihost.py",
+    "test_stop_rules.py",
     "test_fleet_integration.py",
+    "test_lost_robot_fleet.py",
+    "test_report.py",
     "test_start_under_load.py",
     "test_experiment_interrupt.py",
+    "test_multihost.py",
+    "test_starts.py",
+    "test_progress.py",
+    "test_security.py",
+    "test_faults.py",
 )
 
 
