@@ -86,7 +86,7 @@ def test_fleet_run_ros_mirrors_the_run_and_its_log_exports_to_rosbag2(tmp_path):
     env = ros_env("mirror")
     run_id = "it-ros-mirror"
     with peer(env, "probe", str(tmp_path / "probe.json")) as probe:
-        done = fleet(env, tmp_path, run_id, "--ros", "--set", "sim.duration_s=15")
+        done = fleet(env, tmp_path, run_id, "--ros", "--set", "sim.duration_s=30")
         finish(probe, 120)
     assert done.returncode == 0, done.stderr
     assert "launcher: ros: mirroring the run into ROS 2" in done.stderr
@@ -95,9 +95,9 @@ def test_fleet_run_ros_mirrors_the_run_and_its_log_exports_to_rosbag2(tmp_path):
     counts = seen["counts"]
     assert counts.get("map") == 1 and seen["map"][:4] == ["map", 400, 240, pytest.approx(0.05)]  # A1, 5 cm
     assert set(seen["map"][4]) <= {-1, 0, 100} and {0, 100} <= set(seen["map"][4])
-    assert counts.get("clock", 0) >= 75 and seen["clock_last_s"] == pytest.approx(14.9)  # sim time
-    assert counts.get("odom", 0) >= 75 and seen["odom"] == ["map", "r1/base_link"]
-    assert counts.get("scan", 0) >= 75 and seen["scan"][:2] == [
+    assert counts.get("clock", 0) >= 150 and seen["clock_last_s"] == pytest.approx(29.9)  # sim time
+    assert counts.get("odom", 0) >= 150 and seen["odom"] == ["map", "r1/base_link"]
+    assert counts.get("scan", 0) >= 150 and seen["scan"][:2] == [
         "r1/base_link",
         180,
     ]  # the LMS-200 model's 180 samples
@@ -116,8 +116,8 @@ def test_fleet_run_ros_mirrors_the_run_and_its_log_exports_to_rosbag2(tmp_path):
     got = list(read_bag(bag))
     by_topic = Counter(topic for topic, *_ in got)
     assert by_topic["/map"] == 1 and got[0][0] == "/map"
-    assert by_topic["/clock"] == 150 and by_topic["/r1/odom"] == by_topic["/r1/scan"] == len(senses) == 150
-    assert by_topic["/r1/particles"] == sum(1 for c in clouds if c.xy_m) == 30  # 2 Hz of view ticks
+    assert by_topic["/clock"] == 300 and by_topic["/r1/odom"] == by_topic["/r1/scan"] == len(senses) == 300
+    assert by_topic["/r1/particles"] == sum(1 for c in clouds if c.xy_m) == 60  # 2 Hz of view ticks
     odoms = [(t, m) for topic, _ty, t, m in got if topic == "/r1/odom"]
     scans = [m for topic, _ty, _t, m in got if topic == "/r1/scan"]
     for s, (t_ns, o), scan in zip(senses, odoms, scans, strict=True):
