@@ -86,7 +86,11 @@ def test_fleet_run_ros_mirrors_the_run_and_its_log_exports_to_rosbag2(tmp_path):
     env = ros_env("mirror")
     run_id = "it-ros-mirror"
     with peer(env, "probe", str(tmp_path / "probe.json")) as probe:
-        done = fleet(env, tmp_path, run_id, "--ros", "--set", "sim.duration_s=30")
+        # on the wall clock (6 s), so the probe's late DDS match costs it the first second or so of
+        # messages however fast the machine: in lockstep a fast one ran the 30 s in about as long as
+        # the match took
+        realtime = ["--set", "sim.mode=realtime", "--set", "sim.realtime_factor=5"]
+        done = fleet(env, tmp_path, run_id, "--ros", "--set", "sim.duration_s=30", *realtime)
         finish(probe, 120)
     assert done.returncode == 0, done.stderr
     assert "launcher: ros: mirroring the run into ROS 2" in done.stderr
