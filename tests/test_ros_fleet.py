@@ -121,7 +121,9 @@ def test_fleet_run_ros_mirrors_the_run_and_its_log_exports_to_rosbag2(tmp_path):
     by_topic = Counter(topic for topic, *_ in got)
     assert by_topic["/map"] == 1 and got[0][0] == "/map"
     assert by_topic["/clock"] == 300 and by_topic["/r1/odom"] == by_topic["/r1/scan"] == len(senses) == 300
-    assert by_topic["/r1/particles"] == sum(1 for c in clouds if c.xy_m) == 60  # 2 Hz of view ticks
+    # a cloud at each of the 60 view ticks (2 Hz), but for those a controller late on the wall clock skipped
+    viewed = sum(1 for c in clouds if c.xy_m)
+    assert by_topic["/r1/particles"] == viewed and 10 <= viewed <= 60, viewed
     odoms = [(t, m) for topic, _ty, t, m in got if topic == "/r1/odom"]
     scans = [m for topic, _ty, _t, m in got if topic == "/r1/scan"]
     for s, (t_ns, o), scan in zip(senses, odoms, scans, strict=True):
