@@ -222,6 +222,6 @@ def test_a_fleet_as_an_old_machine_runs_it_gives_the_same_wire(tmp_path, generic
 @pytest.mark.integration
 def test_the_digest_the_readme_quotes_is_the_one_the_demo_gives(tmp_path):
     """``make run``'s digest. The 20 s one docs/two-machines.md quotes is what the two fleets above give
-    under other machines' settings, and what this one gives natively with its recorder paused three
-    times (tests/test_recorder_recovery.py)."""
+    under other machines' settings, and what the demo's first 20 s give natively with the recorder
+    paused three times (tests/test_recorder_recovery.py)."""
     assert fleet_digest(tmp_path, {}) == quoted_digest(ROOT / "README.md")
