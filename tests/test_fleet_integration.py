@@ -134,8 +134,9 @@ def test_chunks_close_every_sim_second(shared_run):
 
 
 def test_same_seed_same_digest_through_another_router_other_seed_differs(shared_run, tmp_path):
-    """The same seed gives the same digest, also through ``--connect`` to an existing router; another
-    seed gives another."""
+    """The same seed gives the same digest, also through ``--connect`` to an existing router and with
+    every process started afresh by subprocess instead of forked from the run's fork server
+    (``FLEET_FORK_SERVER=off``, fleet/tools/run/spawner.py); another seed gives another."""
     from fleet.bus import EmbeddedRouter
 
     proc0, _cfg, log0 = shared_run
@@ -153,6 +154,7 @@ def test_same_seed_same_digest_through_another_router_other_seed_differs(shared_
             text=True,
             timeout=240,
             cwd=ROOT,
+            env={**os.environ, "FLEET_FORK_SERVER": "off"},
         )
     assert proc.returncode == 0, proc.stderr
     assert processes_of("it-connect", cfg) == []

@@ -387,6 +387,7 @@ def test_a_fleet_hands_each_child_its_own_identity_and_leaves_none_to_read(tmp_p
         text=True,
     )
     cmdlines: dict[int, bytes] = {}
+    parents: dict[int, int] = {}  # pid -> its parent's
     handed: dict[int, str] = {}  # pid -> what its FLEET_ZENOH_CREDENTIALS says
     open_at_end: dict[int, bool] = {}  # pid -> its descriptor still the pipe at the last look
     seen_files: set[str] = set()  # anything in the run's private folder while a child was up
@@ -397,6 +398,7 @@ def test_a_fleet_hands_each_child_its_own_identity_and_leaves_none_to_read(tmp_p
         for pid in children:
             try:
                 cmdlines[pid] = Path(f"/proc/{pid}/cmdline").read_bytes()
+                parents[pid] = int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
                 environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
             except OSError:
                 continue
@@ -417,6 +419,9 @@ def test_a_fleet_hands_each_child_its_own_identity_and_leaves_none_to_read(tmp_p
     assert "security         usrpwd" in out
     # every child was handed its identity on a descriptor, and none was left for another to read
     assert len(handed) >= 4 and all(v.startswith("fd:") for v in handed.values()), handed
+    # forked by the run's fork server (fleet/tools/run/spawner.py), which has no identity of its own
+    (forks,) = [pid for pid, line in cmdlines.items() if b"fleet.tools.run.spawner" in line]
+    assert forks not in handed and all(parents[pid] == forks for pid in handed), (forks, parents)
     # each child read its pipe to the end and closed it at once: no sibling (the same user as every
     # child, as this test is) finds another's secret there once the child is up
     assert len(open_at_end) == len(handed) and not any(open_at_end.values()), open_at_end

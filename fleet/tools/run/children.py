@@ -25,6 +25,7 @@ from typing import IO, TYPE_CHECKING, Protocol
 from fleet.keys import BRIDGE, FOXGLOVE, RECORDER, ROS_MIRROR, SIMSERVER, controller_name, describe_process
 from fleet.proc import EXIT_INCOMPLETE, EXIT_NO_SPACE, TrialRequest, python_module
 from fleet.security import ENV_VAR, FD_PREFIX, pipe_with
+from fleet.tools.run.spawner import ForkServer, SpawnedProcess, SpawnError, served_module
 
 if TYPE_CHECKING:
     from fleet.tools.run.options import RunOptions
@@ -40,7 +41,7 @@ class Child:
     process: str  # its name in the run: ``role/id`` (fleet.keys.process_name)
     argv: list[str]
     log_path: Path
-    proc: subprocess.Popen[bytes] | None = None
+    proc: subprocess.Popen[bytes] | SpawnedProcess | None = None
     log_file: IO[bytes] | None = None
     reported: bool = False
     cpu_s: float | None = None  # user + system CPU of the whole run, once it has exited
@@ -65,15 +66,21 @@ class Child:
         """How the launcher names it to a person: ``controller r1``, ``simserver``."""
         return describe_process(*self.process.split("/"))
 
-    def start(self, env: dict[str, str], secret: str | None = None) -> None:
+    def start(self, env: dict[str, str], secret: str | None = None, forks: ForkServer | None = None) -> None:
         """Start it; ``secret`` (its identity's JSON) goes over a pipe only this child inherits
-        (:mod:`fleet.security`), named by ``FLEET_ZENOH_CREDENTIALS=fd:<n>``."""
+        (:mod:`fleet.security`), named by ``FLEET_ZENOH_CREDENTIALS=fd:<n>``. With ``forks`` (the run's
+        fork server, :mod:`fleet.tools.run.spawner`) a child it serves is forked from it; any other, or
+        one it fails to fork, is started with :mod:`subprocess`."""
         self.log_file = open(self.log_path, "wb")  # noqa: SIM115 - closed in close()
         fds: tuple[int, ...] = ()
         if secret is not None:
             fd = pipe_with(secret)
             env, fds = {**env, ENV_VAR: f"{FD_PREFIX}{fd}"}, (fd,)
         try:
+            if forks is not None and served_module(self.argv) is not None:
+                with contextlib.suppress(SpawnError):
+                    self.proc = forks.spawn(self.argv, env, self.log_file.fileno(), fds)
+                    return
             self.proc = subprocess.Popen(
                 self.argv,
                 stdin=subprocess.DEVNULL,
@@ -91,6 +98,10 @@ class Child:
         """The exit code once the process has ended, else None; reaps it with its CPU time (``cpu_s``)."""
         if self.proc is None:
             return None
+        if isinstance(self.proc, SpawnedProcess):
+            code = self.proc.poll()
+            self.cpu_s = self.proc.cpu_s
+            return code
         if self.proc.returncode is None:
             try:
                 pid, status, usage = os.wait4(self.proc.pid, os.WNOHANG)
@@ -110,13 +121,16 @@ class Child:
         """Wait until it has exited (SIGKILL at ``deadline``); True if it had to be killed."""
         if self.proc is None:
             return False
+        killed = False
         try:
             self.proc.wait(max(0.0, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
             self.signal(signal.SIGKILL)
             self.proc.wait()
-            return True
-        return False
+            killed = True
+        if isinstance(self.proc, SpawnedProcess):
+            self.cpu_s = self.proc.cpu_s
+        return killed
 
     def close(self) -> None:
         if self.log_file is not None:

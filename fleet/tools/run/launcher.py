@@ -84,6 +84,7 @@ from fleet.tools.run.children import (
 from fleet.tools.run.faults import FaultPlan
 from fleet.tools.run.options import RunOptions
 from fleet.tools.run.router import RunRouter, connected, start_router
+from fleet.tools.run.spawner import FORK_SERVER, ForkServer, wanted
 from fleet.tools.run.summary import RunResult, describe_stall, format_summary
 from fleet.tools.run.warmup import WarmupWatch
 
@@ -113,6 +114,7 @@ class Launcher:
         self.joined: set[str] = set()  # remote controllers (process names) seen alive
         self.joined_from: dict[str, str] = {}  # remote controller -> the address it joined from
         self.router: RunRouter | None = None
+        self.forks: ForkServer | None = None
         self.rrd_path: Path | None = None
         self.children: list[Child] = []
         self.interrupted = False
@@ -206,6 +208,23 @@ class Launcher:
             if c.wait_stopped(deadline):
                 self.say(f"launcher: {c.name} did not stop within {STOP_GRACE_S:g} s of SIGTERM; killed it")
 
+    def _start_fork_server(self, env: dict[str, str]) -> ForkServer | None:
+        """The run's fork server (:mod:`fleet.tools.run.spawner`), importing what the run's simulator,
+        controllers and recorder import; None (every child from subprocess) if it cannot start."""
+        modules = ["fleet.tools.taps.recorder"]
+        if self.options.local_robots:
+            modules.append("controller")
+        if self.options.cfg.sim.world != "ros":
+            modules.append("simserver")
+        forks = ForkServer(modules, env, self.run_id, self.options.config_path.resolve())
+        try:
+            forks.start()
+        except OSError as exc:
+            self.say(f"launcher: no fork server ({exc}); starting every process afresh")
+            forks.close()
+            return None
+        return forks
+
     def _on_sigint(self, _signum: int, _frame: object) -> None:
         self.interrupted = True
 
@@ -214,11 +233,13 @@ class Launcher:
         old_int = signal.signal(signal.SIGINT, self._on_sigint)
         old_term = signal.signal(signal.SIGTERM, self._on_sigint)
         try:
+            env = child_env(os.environ)
+            env.setdefault("PYTHONUNBUFFERED", "1")
+            if self.pool is None and wanted(os.environ):  # it imports while the router starts
+                self.forks = self._start_fork_server(env)
             connect = self.options.connect
             self.router = start_router(self.options) if connect is None else connected(connect)
             endpoint = self.router.endpoint
-            env = child_env(os.environ)
-            env.setdefault("PYTHONUNBUFFERED", "1")
             credentials = self.router.credentials
             mine = credentials.of(LAUNCHER) if credentials else FROM_ENV
             with ZenohBus(endpoint, credentials=mine) as bus:
@@ -235,8 +256,12 @@ class Launcher:
                 self.watchdog_inbox = Inbox()
                 bus.subscribe(self.keys.watchdog, self.watchdog_inbox)
                 self.children, self.rrd_path = make_children(self.options, endpoint, self.pool)
+                forks = self.forks
                 for c in self.children:
-                    c.start(env, credentials.secret(c.process) if credentials else None)
+                    c.start(env, credentials.secret(c.process) if credentials else None, forks)
+                    if forks is not None and forks.failure is not None:  # it keeps the children it has
+                        self.say(f"launcher: {forks.failure}; starting the other processes afresh")
+                        forks = None
                     if c.role == "bridge":
                         self.say(f"launcher: viewer: {describe_viewer(c.argv)}")
                         if not self.wait_alive(bus, self.keys.alive_of(c.process), c):
@@ -261,6 +286,10 @@ class Launcher:
             wall_s = time.monotonic() - t0
             startup_s = None if self.first_clock_at is None else self.first_clock_at - t0
             cpu = {c.process: c.cpu_s for c in self.children if c.cpu_s is not None}
+            if self.forks is not None and self.forks.idle():
+                self.forks.close()  # its children are gone: reaped, it reports its own CPU time
+                if self.forks.cpu_s is not None:
+                    cpu[FORK_SERVER] = self.forks.cpu_s
             cpu_run = {
                 c.process: c.cpu_s - c.cpu_at_tick0_s
                 for c in self.children
@@ -281,6 +310,8 @@ class Launcher:
             self.stop_all()
             for c in self.children:
                 c.close()
+            if self.forks is not None:
+                self.forks.close()
             if self.router is not None:
                 self.router.close()
             signal.signal(signal.SIGINT, old_int)

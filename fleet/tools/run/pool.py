@@ -90,6 +90,7 @@ class PooledChild(Child):
     :meth:`poll` returns that trial's exit code once the process reports it (or the process's own exit
     status if it died). CPU figures are the trial's (from :meth:`start`), not the process's life."""
 
+    proc: subprocess.Popen[bytes] | None = None  # a pooled process is never forked (it keeps its imports)
     pool_log: Path | None = None  # the process's own stderr, across trials
     request: TrialRequest | None = None
     code: int | None = None  # this trial's, once reported
@@ -108,7 +109,7 @@ class PooledChild(Child):
     def running(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
 
-    def start(self, env: dict[str, str], secret: str | None = None) -> None:
+    def start(self, env: dict[str, str], secret: str | None = None, forks: object = None) -> None:
         """Run the assigned trial (starting the process first if it is not running); ``secret``, the
         trial's identity, rides on the trial line over the stdin pipe."""
         assert self.request is not None, "assign a trial first"
