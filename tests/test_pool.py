@@ -2,11 +2,14 @@
 a fresh fleet's, byte for byte on the wire; a process lost in a trial comes back for the next.
 
 Real processes over real zenoh routers (one per trial), on the demo map, a few seconds of sim time each.
+The pooled processes are forked from the pool's fork server (fleet/tools/run/spawner.py); the fresh
+fleets they are checked against start every process with subprocess (``FLEET_FORK_SERVER=off``).
 """
 
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -37,9 +40,28 @@ def fresh(log_dir: Path, run_id: str, *more: str) -> str:
     argv = [sys.executable, "-m", "fleet.tools", "run", str(DEMO), "--run-id", run_id, "--no-progress"]
     for s in sets(log_dir, *more):
         argv += ["--set", s]
-    proc = subprocess.run(argv, capture_output=True, text=True, timeout=300, cwd=ROOT)
+    env = {**os.environ, "FLEET_FORK_SERVER": "off"}
+    proc = subprocess.run(argv, capture_output=True, text=True, timeout=300, cwd=ROOT, env=env)
     assert proc.returncode == EXIT_OK, proc.stderr
     return digest(log_dir, run_id)
+
+
+def children_of(pid: int) -> list[int]:
+    kids = []
+    for entry in Path("/proc").iterdir():
+        try:
+            if entry.name.isdigit() and int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                kids.append(int(entry.name))
+        except OSError:
+            continue
+    return kids
+
+
+def cmdline(pid: int) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return b""
 
 
 @pytest.fixture(scope="module")
@@ -58,6 +80,11 @@ def test_a_trial_is_the_same_whether_it_ran_first_or_third(tmp_path, fresh_diges
             for i, seed in enumerate((1, 2, 1))
         ]
         pids = pool.proc.pid if pool.proc is not None else None
+        assert pids is not None
+        # the pool server's fork server, and the four pooled processes its children
+        (forks,) = [p for p in children_of(pids) if b"fleet.tools.run.spawner" in cmdline(p)]
+        pooled = sorted(cmdline(p).split(b"\0")[3] for p in children_of(forks))
+        assert pooled == [b"controller", b"controller", b"fleet.tools.taps.recorder", b"simserver"]
     finally:
         pool.close()
     assert codes == [(EXIT_OK, "")] * 3

@@ -17,6 +17,7 @@ import signal
 import sys
 import time
 from pathlib import Path
+from typing import IO
 
 import pytest
 
@@ -32,6 +33,11 @@ CREDENTIALS = json.dumps({"user": "controller-r1", "password": "not-a-secret"})
 
 def stat_of(pid: int) -> list[str]:
     return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+
+
+def stdio(null: IO[bytes], log: IO[bytes]) -> tuple[int, int, int]:
+    """``null`` (/dev/null) in, ``log`` out (the server has its own copies once they are sent)."""
+    return null.fileno(), log.fileno(), log.fileno()
 
 
 def proc_strings(pid: int, name: str) -> list[bytes]:
@@ -55,6 +61,12 @@ def wait_until(what, timeout_s: float = 60.0):  # type: ignore[no-untyped-def]
 
 
 @pytest.fixture
+def null():  # type: ignore[no-untyped-def]
+    with open(os.devnull, "rb") as f:
+        yield f
+
+
+@pytest.fixture
 def server(tmp_path: Path):  # type: ignore[no-untyped-def]
     forks = ForkServer(["controller"], child_env(os.environ), "spawn-test", DEMO)
     forks.start()
@@ -71,14 +83,16 @@ def test_the_commands_it_serves_are_the_heavy_children_started_as_python_modules
     assert served_module([py, "-m", "controller"]) is None  # not the launcher's -P form
 
 
-def test_a_forked_child_is_the_process_python_would_have_started(server: ForkServer, tmp_path: Path):
+def test_a_forked_child_is_the_process_python_would_have_started(
+    server: ForkServer, null: IO[bytes], tmp_path: Path
+):
     read_fd, write_fd = os.pipe()
     at = read_fd  # at the same number in the child (as subprocess's pass_fds), not where the server got it
     env = {**child_env(os.environ), ENV_VAR: f"{FD_PREFIX}{at}"}
     argv = [*python_module("controller"), "--robot", "r1", "--pool", "--log-level", "INFO"]
     log = tmp_path / "controller.log"
     with open(log, "wb") as out:
-        child = server.spawn(argv, env, out.fileno(), [read_fd])
+        child = server.spawn(argv, env, stdio(null, out), [read_fd])
     os.close(read_fd)
     try:
         # it reads its identity first thing: blocked on the pipe, with everything in place (its
@@ -100,12 +114,12 @@ def test_a_forked_child_is_the_process_python_would_have_started(server: ForkSer
     assert server.idle()
 
 
-def test_a_child_killed_by_a_signal_reports_it(server: ForkServer, tmp_path: Path):
+def test_a_child_killed_by_a_signal_reports_it(server: ForkServer, null: IO[bytes], tmp_path: Path):
     read_fd, write_fd = os.pipe()
     env = {**child_env(os.environ), ENV_VAR: f"{FD_PREFIX}{read_fd}"}
     with open(tmp_path / "c.log", "wb") as out:
         child = server.spawn(
-            [*python_module("controller"), "--robot", "r1", "--pool"], env, out.fileno(), [read_fd]
+            [*python_module("controller"), "--robot", "r1", "--pool"], env, stdio(null, out), [read_fd]
         )
     os.close(read_fd)
     with pytest.raises(Exception, match=str(child.pid)):
@@ -116,11 +130,12 @@ def test_a_child_killed_by_a_signal_reports_it(server: ForkServer, tmp_path: Pat
 
 
 def test_a_command_it_does_not_serve_is_refused_and_starts_with_subprocess(
-    server: ForkServer, tmp_path: Path
+    server: ForkServer, null: IO[bytes], tmp_path: Path
 ):
     bridge = [*python_module("fleet.tools.taps.bridge"), "--help"]
     with pytest.raises(SpawnError, match="does not start"), open(tmp_path / "b.log", "wb") as out:
-        server.spawn(bridge, dict(os.environ), out.fileno())
+        server.spawn(bridge, dict(os.environ), stdio(null, out))
+    assert server.failure is None  # not a failure of the server: the launcher goes on forking
     child = Child("bridge/viewer", bridge, tmp_path / "bridge.log")
     child.start(child_env(os.environ), None, server)
     assert not hasattr(child.proc, "server")  # a subprocess.Popen

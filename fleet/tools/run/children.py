@@ -78,8 +78,9 @@ class Child:
             env, fds = {**env, ENV_VAR: f"{FD_PREFIX}{fd}"}, (fd,)
         try:
             if forks is not None and served_module(self.argv) is not None:
-                with contextlib.suppress(SpawnError):
-                    self.proc = forks.spawn(self.argv, env, self.log_file.fileno(), fds)
+                with contextlib.suppress(SpawnError), open(os.devnull, "rb") as null:
+                    log = self.log_file.fileno()
+                    self.proc = forks.spawn(self.argv, env, (null.fileno(), log, log), fds)
                     return
             self.proc = subprocess.Popen(
                 self.argv,

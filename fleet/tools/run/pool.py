@@ -41,26 +41,37 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import IO
+from typing import IO, Protocol
 
 from fleet.proc import TrialRequest
 from fleet.security import ENV_VAR
 from fleet.tools.run.children import STOP_GRACE_S, Child
+from fleet.tools.run.spawner import SERVED, ForkServer, SpawnedProcess, SpawnError, served_module, wanted
 
 CLOSE_GRACE_S = 5.0  # how long a pooled process has to exit after EOF before it is killed
 
 
-def end_process(proc: subprocess.Popen[bytes], *steps: tuple[float, int]) -> None:
+class Process(Protocol):
+    """A :class:`subprocess.Popen` or a fork server's :class:`~fleet.tools.run.spawner.SpawnedProcess`."""
+
+    pid: int
+
+    def poll(self) -> int | None: ...
+
+    def wait(self, timeout: float | None = None) -> int: ...
+
+
+def end_process(proc: Process, *steps: tuple[float, int]) -> None:
     """Wait for ``proc`` to exit: after each ``(seconds, signal)`` step whose wait runs out, send the
     signal to its process group; then wait for good."""
     end_processes({f"pid {proc.pid}": proc}, *steps)
 
 
 def end_processes(
-    procs: dict[str, subprocess.Popen[bytes]],
+    procs: Mapping[str, Process],
     *steps: tuple[float, int],
     say: Callable[[str], None] | None = None,
 ) -> None:
@@ -90,8 +101,9 @@ class PooledChild(Child):
     :meth:`poll` returns that trial's exit code once the process reports it (or the process's own exit
     status if it died). CPU figures are the trial's (from :meth:`start`), not the process's life."""
 
-    proc: subprocess.Popen[bytes] | None = None  # a pooled process is never forked (it keeps its imports)
     pool_log: Path | None = None  # the process's own stderr, across trials
+    pool: ProcessPool | None = None
+    forks: ForkServer | None = None  # the pool's fork server this process was forked from, if any
     request: TrialRequest | None = None
     code: int | None = None  # this trial's, once reported
     done: queue.SimpleQueue[tuple[str | None, int]] = field(default_factory=queue.SimpleQueue)
@@ -130,17 +142,44 @@ class PooledChild(Child):
         self._release_pipe()  # of a process that died in a trial, before the new one's
         if self.log_file is None and self.pool_log is not None:
             self.log_file = open(self.pool_log, "ab")  # noqa: SIM115 - closed in shut()
-        self.proc = subprocess.Popen(
-            self.argv,
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=self.log_file if self.log_file is not None else subprocess.DEVNULL,
-            env=env,
-            start_new_session=True,
-        )
+        self.forks = self.pool.fork_server(env) if self.pool is not None else None
+        self.proc = self._forked(env) if self.forks is not None else None
+        if self.proc is None:
+            self.proc = subprocess.Popen(
+                self.argv,
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=self.log_file if self.log_file is not None else subprocess.DEVNULL,
+                env=env,
+                start_new_session=True,
+            )
         self.done = queue.SimpleQueue()
+        assert self.proc.stdout is not None
         self.reader = threading.Thread(target=self._read, args=(self.proc.stdout, self.done), daemon=True)
         self.reader.start()
+
+    def _forked(self, env: dict[str, str]) -> SpawnedProcess | None:
+        """The process forked from the pool's fork server, with pipes to its stdin and stdout as
+        :class:`subprocess.Popen` makes them (None if the server cannot fork it)."""
+        assert self.forks is not None
+        if served_module(self.argv) is None:
+            return None
+        in_r, in_w = os.pipe()
+        out_r, out_w = os.pipe()
+        try:
+            with open(os.devnull, "wb") as null:
+                err = self.log_file.fileno() if self.log_file is not None else null.fileno()
+                proc = self.forks.spawn(self.argv, env, (in_r, out_w, err))
+        except SpawnError:
+            os.close(in_w)
+            os.close(out_r)
+            return None
+        finally:
+            os.close(in_r)  # the child's ends: it has its own copies
+            os.close(out_w)
+        proc.stdin = os.fdopen(in_w, "wb")
+        proc.stdout = os.fdopen(out_r, "rb")
+        return proc
 
     def _release_pipe(self) -> None:
         """Close the stdout pipe of a process that has exited, once its reader has seen the EOF."""
@@ -239,6 +278,27 @@ class ProcessPool:
         self.log_dir = log_dir
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.children: dict[str, PooledChild] = {}
+        self.forks: ForkServer | None = None
+        self.forks_failed = False
+        self.servers: list[ForkServer] = []  # every one started, to close with the pool
+
+    def fork_server(self, env: dict[str, str]) -> ForkServer | None:
+        """The pool's fork server (:mod:`fleet.tools.run.spawner`), started on first use with the
+        environment of the pool's processes; None with ``FLEET_FORK_SERVER=off`` or once it failed."""
+        if self.forks is not None and self.forks.failure is not None:
+            print(f"pool: {self.forks.failure}; starting its processes afresh", file=sys.stderr, flush=True)
+            self.forks_failed = True
+            self.forks = None  # it is closed with the pool, once the processes it forked are gone
+        if self.forks is None and not self.forks_failed and wanted(os.environ):
+            forks = ForkServer(list(SERVED), env, "pool", self.log_dir)
+            try:
+                forks.start()
+            except OSError:
+                self.forks_failed = True
+                return None
+            self.forks = forks
+            self.servers.append(forks)
+        return self.forks
 
     def child(self, process: str, argv: list[str], log_path: Path, request: TrialRequest) -> PooledChild:
         c = self.children.get(process)
@@ -247,7 +307,7 @@ class ProcessPool:
             c = None
         if c is None:
             pool_log = self.log_dir / (process.replace("/", "-") + ".log")
-            c = self.children[process] = PooledChild(process, argv, log_path, pool_log=pool_log)
+            c = self.children[process] = PooledChild(process, argv, log_path, pool_log=pool_log, pool=self)
         c.assign(request, log_path)
         return c
 
@@ -266,3 +326,7 @@ class ProcessPool:
         for c in children:
             c.shut_done()
         self.children.clear()
+        for forks in self.servers:
+            forks.close()
+        self.servers.clear()
+        self.forks = None

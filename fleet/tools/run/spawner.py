@@ -21,8 +21,9 @@ vanished launcher always has.
 
 The wire, one JSON document per datagram on a ``SOCK_SEQPACKET`` socket pair:
 
-- launcher to server: ``{"id", "module", "args", "env", "cwd", "fds"}`` with the child's log and its
-  extra descriptors attached (``SCM_RIGHTS``); ``fds`` are the numbers the child must see them at;
+- launcher to server: ``{"id", "module", "args", "env", "cwd", "fds"}`` with the child's stdin, stdout
+  and stderr and its extra descriptors attached (``SCM_RIGHTS``); ``fds`` are the numbers the child
+  must see the extra ones at;
 - server to launcher: ``{"id", "pid"}`` once forked (or ``{"id", "error"}``), then
   ``{"pid", "code", "cpu_s"}`` when that child has exited.
 
@@ -65,7 +66,7 @@ SERVED = {
 the module it imports beforehand: the processes that import numba (the simulator, the searchers, and
 the recorder, for its metrics' distance fields)."""
 MAX_MESSAGE = 1 << 20  # one datagram: a child's whole environment fits with room to spare
-MAX_FDS = 8
+MAX_FDS = 16
 REPLY_TIMEOUT_S = 120.0  # a server importing on a cold, loaded machine: seconds, never minutes
 STOP_S = 5.0
 
@@ -96,6 +97,8 @@ class SpawnedProcess:
         self.pid = pid
         self.returncode: int | None = None
         self.cpu_s: float | None = None
+        self.stdin: IO[bytes] | None = None  # the launcher's ends of the child's pipes, if it has any
+        self.stdout: IO[bytes] | None = None
 
     def poll(self) -> int | None:
         if self.returncode is None:
@@ -154,18 +157,30 @@ class ForkServer:
         self.sock = ours
 
     def spawn(
-        self, argv: Sequence[str], env: Mapping[str, str], log_fd: int, pass_fds: Sequence[int] = ()
+        self,
+        argv: Sequence[str],
+        env: Mapping[str, str],
+        stdio: tuple[int, int, int],
+        pass_fds: Sequence[int] = (),
     ) -> SpawnedProcess:
-        """Start ``argv`` (a ``python -P -m MODULE ...`` of :data:`SERVED`) as a child of the server."""
+        """Start ``argv`` (a ``python -P -m MODULE ...`` of :data:`SERVED`) as a child of the server,
+        with ``stdio`` (descriptors here) as its stdin, stdout and stderr, and ``pass_fds`` at the same
+        numbers as here (as :class:`subprocess.Popen` has them)."""
+        if served_module(argv) is None:
+            raise SpawnError(f"the fork server does not start {' '.join(argv[:4])}")
         try:
-            return self._spawn(argv, env, log_fd, pass_fds)
+            return self._spawn(argv, env, stdio, pass_fds)
         except SpawnError as exc:
             if self.failure is None:
                 self.failure = f"{exc}{self.said()}"
             raise
 
     def _spawn(
-        self, argv: Sequence[str], env: Mapping[str, str], log_fd: int, pass_fds: Sequence[int]
+        self,
+        argv: Sequence[str],
+        env: Mapping[str, str],
+        stdio: tuple[int, int, int],
+        pass_fds: Sequence[int],
     ) -> SpawnedProcess:
         module = served_module(argv)
         if module is None or self.sock is None or self.gone:
@@ -180,7 +195,7 @@ class ForkServer:
         }
         self.next_id += 1
         try:
-            socket.send_fds(self.sock, [json.dumps(request).encode()], [log_fd, *pass_fds])
+            socket.send_fds(self.sock, [json.dumps(request).encode()], [*stdio, *pass_fds])
         except OSError as exc:
             self.gone = True
             raise SpawnError(f"the fork server is gone ({exc})") from None
@@ -354,13 +369,11 @@ def become(request: dict[str, Any], fds: list[int], close: list[int]) -> NoRetur
         moved = [fcntl.fcntl(f, fcntl.F_DUPFD, floor) for f in fds]
         for f in fds:
             os.close(f)
-        log_fd, extra = moved[0], moved[1:]
-        null = os.open(os.devnull, os.O_RDONLY)
-        os.dup2(null, 0)
-        os.close(null)
-        os.dup2(log_fd, 1)
-        os.dup2(log_fd, 2)
-        os.close(log_fd)
+        stdio, extra = moved[:3], moved[3:]
+        for at, f in enumerate(stdio):
+            os.dup2(f, at)
+        for f in set(stdio):
+            os.close(f)
         for f, at in zip(extra, wanted_at, strict=True):
             os.dup2(f, at)
             os.close(f)
