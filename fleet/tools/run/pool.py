@@ -1,8 +1,8 @@
 """A reusable fleet: one set of processes that runs trial after trial without restarting.
 
-Starting a fleet costs more than a short trial: every process imports numpy, numba and zenoh and loads
-its compiled kernels (a 2-tick 4-robot ``fleet run``, start-up and shut-down, takes about 3.5 s of wall
-and 6.2 s of CPU on the 2-core development machine; on a reused fleet the same trial starts in 0.2 s).
+Starting a fleet costs more than a short trial: its processes import numpy, numba and zenoh (once, in
+the fork server, :mod:`fleet.tools.run.spawner`) and each loads its compiled kernels; on a reused fleet
+a trial starts in 0.2 s. The pool's processes are forked from a fork server of its own.
 The experiment runner (:mod:`fleet.tools.experiments.runner`) therefore keeps a pool per worker: ``python -m fleet.tools.run.pool_server`` (:mod:`fleet.tools.run.pool_server`) reads one trial per JSON line on stdin, runs it as
 ``fleet run`` would, and answers with one JSON line on stdout.
 
