@@ -275,7 +275,9 @@ class ForkServer:
                 pid, status, usage = os.wait4(self.proc.pid, os.WNOHANG)
                 if pid:
                     self.proc.returncode = os.waitstatus_to_exitcode(status)
-                    self.cpu_s = usage.ru_utime + usage.ru_stime
+                    # wait4 counts the children it reaped too: its own is what is left of them
+                    reaped = sum(c.cpu_s for c in self.children.values() if c.cpu_s is not None)
+                    self.cpu_s = max(0.0, usage.ru_utime + usage.ru_stime - reaped)
                 elif time.monotonic() > deadline:
                     self.proc.kill()
                     deadline = float("inf")
