@@ -25,7 +25,7 @@ from typing import IO, TYPE_CHECKING, Protocol
 from fleet.keys import BRIDGE, FOXGLOVE, RECORDER, ROS_MIRROR, SIMSERVER, controller_name, describe_process
 from fleet.proc import EXIT_INCOMPLETE, EXIT_NO_SPACE, TrialRequest, python_module
 from fleet.security import ENV_VAR, FD_PREFIX, pipe_with
-from fleet.tools.run.spawner import ForkServer, SpawnedProcess, SpawnError, served_module
+from fleet.tools.run.spawner import ForkServer, SpawnedProcess, SpawnError
 
 if TYPE_CHECKING:
     from fleet.tools.run.options import RunOptions
@@ -77,7 +77,7 @@ class Child:
             fd = pipe_with(secret)
             env, fds = {**env, ENV_VAR: f"{FD_PREFIX}{fd}"}, (fd,)
         try:
-            if forks is not None and served_module(self.argv) is not None:
+            if forks is not None:  # SpawnError for a command it does not serve, or a failed fork
                 with contextlib.suppress(SpawnError), open(os.devnull, "rb") as null:
                     log = self.log_file.fileno()
                     self.proc = forks.spawn(self.argv, env, (null.fileno(), log, log), fds)

@@ -49,7 +49,7 @@ from typing import IO, Protocol
 from fleet.proc import TrialRequest
 from fleet.security import ENV_VAR
 from fleet.tools.run.children import STOP_GRACE_S, Child
-from fleet.tools.run.spawner import SERVED, ForkServer, SpawnedProcess, SpawnError, served_module, wanted
+from fleet.tools.run.spawner import SERVED, ForkServer, SpawnedProcess, SpawnError, wanted
 
 CLOSE_GRACE_S = 5.0  # how long a pooled process has to exit after EOF before it is killed
 
@@ -103,7 +103,6 @@ class PooledChild(Child):
 
     pool_log: Path | None = None  # the process's own stderr, across trials
     pool: ProcessPool | None = None
-    forks: ForkServer | None = None  # the pool's fork server this process was forked from, if any
     request: TrialRequest | None = None
     code: int | None = None  # this trial's, once reported
     done: queue.SimpleQueue[tuple[str | None, int]] = field(default_factory=queue.SimpleQueue)
@@ -142,8 +141,8 @@ class PooledChild(Child):
         self._release_pipe()  # of a process that died in a trial, before the new one's
         if self.log_file is None and self.pool_log is not None:
             self.log_file = open(self.pool_log, "ab")  # noqa: SIM115 - closed in shut()
-        self.forks = self.pool.fork_server(env) if self.pool is not None else None
-        self.proc = self._forked(env) if self.forks is not None else None
+        forks = self.pool.fork_server(env) if self.pool is not None else None
+        self.proc = self._forked(forks, env) if forks is not None else None
         if self.proc is None:
             self.proc = subprocess.Popen(
                 self.argv,
@@ -158,18 +157,15 @@ class PooledChild(Child):
         self.reader = threading.Thread(target=self._read, args=(self.proc.stdout, self.done), daemon=True)
         self.reader.start()
 
-    def _forked(self, env: dict[str, str]) -> SpawnedProcess | None:
+    def _forked(self, forks: ForkServer, env: dict[str, str]) -> SpawnedProcess | None:
         """The process forked from the pool's fork server, with pipes to its stdin and stdout as
         :class:`subprocess.Popen` makes them (None if the server cannot fork it)."""
-        assert self.forks is not None
-        if served_module(self.argv) is None:
-            return None
         in_r, in_w = os.pipe()
         out_r, out_w = os.pipe()
         try:
             with open(os.devnull, "wb") as null:
                 err = self.log_file.fileno() if self.log_file is not None else null.fileno()
-                proc = self.forks.spawn(self.argv, env, (in_r, out_w, err))
+                proc = forks.spawn(self.argv, env, (in_r, out_w, err))
         except SpawnError:
             os.close(in_w)
             os.close(out_r)

@@ -183,8 +183,9 @@ class ForkServer:
         pass_fds: Sequence[int],
     ) -> SpawnedProcess:
         module = served_module(argv)
-        if module is None or self.sock is None or self.gone:
-            raise SpawnError(f"the fork server does not start {' '.join(argv[:4])}")
+        assert module is not None  # spawn() refused any other
+        if self.sock is None or self.gone:
+            raise SpawnError("the fork server is gone")
         request = {
             "id": self.next_id,
             "module": module,
