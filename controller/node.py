@@ -55,7 +55,7 @@ from controller.brain import Brain, Detection, Observation, SensorGeometry, Team
 from controller.comms import CommsModel, delayed_tick, indices
 from controller.localize import Localizer, localized, new_localizer
 from controller.params import BrainParams
-from controller.warmup import warm_up
+from controller.warmup import sensor_geometry, warm_up
 from fleet import wire
 from fleet.bus import AliveEvent, Bus, Inbox, Message, ZenohBus, query_patiently
 from fleet.compiling import watch_compiles
@@ -147,15 +147,7 @@ class ControllerNode:
         self.clock_tick = -1  # the newest tick whose clock this controller holds
 
     def config_sensor_geometry(self) -> SensorGeometry:
-        """The sensors as the config gives them (the simulator's laser: beam 0 at -fov/2)."""
-        fov = math.radians(self.laser.fov_deg)
-        return SensorGeometry(
-            scan_angle_min_rad=-0.5 * fov,
-            scan_angle_increment_rad=fov / (self.laser.samples - 1),
-            scan_range_max_m=self.laser.range_max_m,
-            fiducial_fov_rad=math.radians(self.fiducial.fov_deg),
-            fiducial_range_m=self.fiducial.range_max_m,
-        )
+        return sensor_geometry(self.cfg)
 
     def warm_up(self) -> None:
         """Compile (or load) every kernel the brain will call (``controller.warmup``)."""

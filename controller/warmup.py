@@ -36,6 +36,7 @@ import numpy as np
 from controller.brain import Brain, Detection, Observation, SensorGeometry, Teammate
 from controller.localize import localized, new_localizer
 from controller.params import BrainParams
+from fleet.config import FleetConfig
 from fleet.grid import Grid, cast_scan
 from fleet.maps import free_space
 
@@ -118,3 +119,24 @@ def _observation(
         scan_ranges_m=np.asarray(ranges, dtype=np.float64),
         detections=detections,
     )
+
+
+def sensor_geometry(cfg: FleetConfig) -> SensorGeometry:
+    """The sensors as the config gives them (the simulator's laser: beam 0 at -fov/2)."""
+    laser, fiducial = cfg.sensors.laser, cfg.sensors.fiducial
+    fov = math.radians(laser.fov_deg)
+    return SensorGeometry(
+        scan_angle_min_rad=-0.5 * fov,
+        scan_angle_increment_rad=fov / (laser.samples - 1),
+        scan_range_max_m=laser.range_max_m,
+        fiducial_fov_rad=math.radians(fiducial.fov_deg),
+        fiducial_range_m=fiducial.range_max_m,
+    )
+
+
+def warm_for(cfg: FleetConfig) -> None:
+    """Load (or compile) the kernels a searcher of ``cfg`` calls, by the warm-up each searcher runs
+    (:func:`warm_up`): a standing fork server (``fleet.tools.run.spawner``) runs it
+    once, and every searcher it forks finds them loaded."""
+    teammates = len(cfg.robot_ids) - 1 if cfg.comms.mode != "none" else 0
+    warm_up(BrainParams.from_config(cfg, cfg.robot_ids[0]), sensor_geometry(cfg), teammates)

@@ -74,6 +74,12 @@ def python_module(module: str, python: str = sys.executable) -> list[str]:
     return [python, "-P", "-m", module]
 
 
+def run_env(env: Mapping[str, str]) -> dict[str, str]:
+    """``env`` for a run's processes: :func:`child_env`, their output unbuffered (each line in its log
+    as it is written) unless ``env`` says otherwise."""
+    return {"PYTHONUNBUFFERED": "1", **child_env(env)}
+
+
 BLAS_THREADS = "OPENBLAS_NUM_THREADS"
 
 

@@ -13,10 +13,11 @@ import numpy as np
 
 from fleet.config import FleetConfig, PoseConfig
 from fleet.grid import Grid
+from fleet.maps import ResolvedMap, load_map, resolve
 from fleet.seeds import RngPurpose, rng_for
 from simserver.params import SimParams, TargetParams
 from simserver.starts import fair_target_start
-from simserver.world import Pose, World, random_poses
+from simserver.world import Pose, World, random_poses, warm_up
 
 
 def _pose(p: PoseConfig) -> Pose:
@@ -119,3 +120,17 @@ def build_world(
         rng_world,
         extra_targets=extra,
     )
+
+
+def world_of(cfg: FleetConfig) -> tuple[ResolvedMap, World]:
+    """The run's map as the simulator resolves it, and its world (:func:`build_world`)."""
+    info = resolve(load_map(cfg.map_path), cfg.map.exterior, cfg.map.unknown)
+    rngs = rng_for(cfg.sim.seed, RngPurpose.SIM_WORLD), rng_for(cfg.sim.seed, RngPurpose.SIM_STARTS)
+    return info, build_world(cfg, info.grid, *rngs)
+
+
+def warm_for(cfg: FleetConfig) -> None:
+    """Load (or compile) the kernels a simulator of ``cfg`` calls, by the warm-up it runs
+    (:func:`simserver.world.warm_up`): a standing fork server (``fleet.tools.run.spawner``) runs it
+    once, and every simulator it forks finds them loaded."""
+    warm_up(world_of(cfg)[1])

@@ -58,7 +58,6 @@ from fleet.bus import AliveEvent, Bus, Inbox, Message, ZenohBus
 from fleet.compiling import watch_compiles
 from fleet.config import ConfigError, FleetConfig, load_config
 from fleet.keys import RECORDER, SIMSERVER, Keys, controller_name
-from fleet.maps import load_map, resolve
 from fleet.presence import Presence, wait_for_fleet, wait_for_taps_to_leave
 from fleet.proc import (
     EXIT_CONFIG,
@@ -72,9 +71,8 @@ from fleet.proc import (
     setup_logging,
 )
 from fleet.proto import fleet_pb2 as pb
-from fleet.seeds import RngPurpose, rng_for
 from fleet.wire import MessageT
-from simserver.build import build_world
+from simserver.build import world_of
 from simserver.realtime import CommandHold
 from simserver.stall import Stall
 from simserver.world import warm_up
@@ -108,14 +106,8 @@ class SimNode:
         self.bus = bus
         self.log = log
         self.stop = stop
-        info = resolve(load_map(cfg.map_path), cfg.map.exterior, cfg.map.unknown)
+        info, self.world = world_of(cfg)
         self.map_payload = wire.encode_map(info.grid, kinds=info.kind)
-        self.world = build_world(
-            cfg,
-            info.grid,
-            rng_for(cfg.sim.seed, RngPurpose.SIM_WORLD),
-            rng_for(cfg.sim.seed, RngPurpose.SIM_STARTS),
-        )
         self.robot_ids = cfg.robot_ids
         self.inbox = Inbox()
         self.alive = Presence(keys)

@@ -1,11 +1,17 @@
-"""Shared test fixtures (paths to the project and to the real floorplans in ../shared/maps) and the
-order the suite's files are handed to pytest-xdist's workers in."""
+"""Shared test fixtures (paths to the project and to the real floorplans in ../shared/maps, the
+worker's standing fork server) and the order the suite's files are handed to pytest-xdist's workers in."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+
+from fleet.tools.run.spawner import SWITCH, wanted
+from fleet.tools.run.standing import start_standing
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_MAPS = ROOT.parent / "shared" / "maps"
@@ -24,6 +30,40 @@ def shared_maps() -> Path:
             f"the real floorplans are missing: expected {SHARED_MAPS} (../shared beside the checkout)"
         )
     return SHARED_MAPS
+
+
+@pytest.fixture(scope="session")
+def standing_fork_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path | None]:
+    """The worker's standing fork server (``fleet/tools/run/spawner.py``), with the demo's kernels
+    loaded: the runs of its integration tests start their servers from it, a fork each instead of an
+    interpreter's imports. None where ``FLEET_FORK_SERVER`` is set already (off, or a server of one's own)."""
+    if os.environ.get(SWITCH) or not wanted(os.environ):
+        yield None
+        return
+    path = tmp_path_factory.mktemp("forks") / "server.sock"
+    proc = start_standing(path, CONFIGS / "demo.yaml")
+    try:
+        yield path
+    finally:
+        assert proc.stdin is not None
+        proc.stdin.close()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+@pytest.fixture(autouse=True)
+def _standing_fork_server(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> None:
+    """An integration test's runs ask the worker's standing fork server for theirs, unless the test is
+    marked ``own_fork_server`` (it checks what a user's run starts)."""
+    if request.node.get_closest_marker("integration") and not request.node.get_closest_marker(
+        "own_fork_server"
+    ):
+        path = request.getfixturevalue("standing_fork_server")
+        if path is not None:
+            monkeypatch.setenv(SWITCH, str(path))
 
 
 # The files that take longest (each over 10 s of a worker's time on the 2-core development machine,

@@ -31,7 +31,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-pytestmark = pytest.mark.integration
+pytestmark = [pytest.mark.integration, pytest.mark.own_fork_server]  # a user's install: no standing one
 
 NOT_SOURCE = shutil.ignore_patterns(
     ".git", ".venv", "logs", "build", "*.egg-info", "__pycache__", ".*_cache", "reports", ".hypothesis"

@@ -70,6 +70,7 @@ def fresh_digests(tmp_path_factory):
     return {seed: fresh(logs, f"fresh-s{seed}", f"sim.seed={seed}") for seed in (1, 2)}
 
 
+@pytest.mark.own_fork_server  # the pooled processes are looked for among the pool server's descendants
 def test_a_trial_is_the_same_whether_it_ran_first_or_third(tmp_path, fresh_digests):
     """Seeds 1, 2, 1 on one pool: the third trial's wire digest is the first's and a fresh fleet's; the
     second is seed 2's fresh one, so the pool carried nothing from one trial to the next."""

@@ -377,6 +377,7 @@ logging: {{dir: {tmp_path / "logs"}, compression: none}}
 
 
 @pytest.mark.integration
+@pytest.mark.own_fork_server  # its children are looked for among the launcher's descendants
 def test_a_fleet_hands_each_child_its_own_identity_and_leaves_none_to_read(tmp_path: Path) -> None:
     cfg = _short_config(tmp_path)
     run_id = "secure-run"

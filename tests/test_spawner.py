@@ -7,6 +7,10 @@ looks at it meanwhile), its own command line and environment in ``/proc``, its o
 ``/dev/null``, its output in its log, and the server as its parent; its exit code and CPU time come
 back when it ends. A child killed by a signal reports the signal; a command the server does not serve
 is refused, and ``Child.start`` then starts it with subprocess.
+
+Each of these runs twice: against a run's server the launcher starts itself, and against one a standing
+server (``--listen``) forks for it. A standing server serves only a launcher whose start-up environment
+is its own; another is told why, and starts its own.
 """
 
 from __future__ import annotations
@@ -16,15 +20,17 @@ import os
 import signal
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
 
 import pytest
 
-from fleet.proc import child_env, python_module
+from fleet.proc import child_env, python_module, run_env
 from fleet.security import ENV_VAR, FD_PREFIX
 from fleet.tools.run.children import Child
-from fleet.tools.run.spawner import ForkServer, SpawnError, served_module
+from fleet.tools.run.spawner import SWITCH, ForkServer, SpawnError, served_module
+from fleet.tools.run.standing import start_standing
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "configs" / "demo.yaml"
@@ -66,10 +72,32 @@ def null():  # type: ignore[no-untyped-def]
         yield f
 
 
-@pytest.fixture
-def server(tmp_path: Path):  # type: ignore[no-untyped-def]
-    forks = ForkServer(["controller"], child_env(os.environ), "spawn-test", DEMO)
+def launcher_env() -> dict[str, str]:
+    """What a launcher gives its run's processes here, with no standing server named."""
+    return run_env({k: v for k, v in os.environ.items() if k != SWITCH})
+
+
+@pytest.fixture(scope="module")
+def standing(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+    path = tmp_path_factory.mktemp("standing") / "forks.sock"
+    proc = start_standing(path, environ=launcher_env())
+    assert path.is_socket()
+    yield path
+    assert proc.stdin is not None
+    proc.stdin.close()
+    assert proc.wait(10) == 0  # EOF on its stdin: it leaves, and takes its socket with it
+    assert not path.exists()
+
+
+@pytest.fixture(params=["own", "standing"])
+def server(request: pytest.FixtureRequest) -> Iterator[ForkServer]:
+    env = launcher_env()
+    if request.param == "standing":
+        env[SWITCH] = str(request.getfixturevalue("standing"))
+    forks = ForkServer(["controller"], env, "spawn-test", DEMO)
     forks.start()
+    assert forks.note is None and forks.pid is not None
+    assert (forks.proc is None) == (request.param == "standing")  # forked by the standing one, or started
     yield forks
     forks.close()
 
@@ -101,7 +129,7 @@ def test_a_forked_child_is_the_process_python_would_have_started(
         wait_until(lambda: sorted(proc_strings(child.pid, "environ")) == expected)
         assert proc_strings(child.pid, "cmdline") == [os.fsencode(a) for a in argv]
         assert inode_at(child.pid, at) == os.fstat(write_fd).st_ino
-        assert stat_of(child.pid)[1] == str(server.proc.pid)  # type: ignore[union-attr]  # ppid
+        assert stat_of(child.pid)[1] == str(server.pid)  # ppid
         assert int(stat_of(child.pid)[3]) == child.pid  # its own session
         assert os.readlink(f"/proc/{child.pid}/fd/0") == os.devnull
         assert os.readlink(f"/proc/{child.pid}/fd/1") == os.readlink(f"/proc/{child.pid}/fd/2") == str(log)
@@ -127,6 +155,21 @@ def test_a_child_killed_by_a_signal_reports_it(server: ForkServer, null: IO[byte
     os.killpg(child.pid, signal.SIGKILL)
     assert child.wait(60.0) == -signal.SIGKILL
     os.close(write_fd)
+    server.close()  # the server leaves at EOF; its own CPU time comes back, without its child's
+    assert server.cpu_s is not None and child.cpu_s is not None
+
+
+def test_a_standing_server_serves_only_a_launcher_of_its_own_startup_environment(standing: Path):
+    """numba compiles for the CPU a process's environment names as it imports: a server imported for
+    another one would hand its children the wrong kernels."""
+    env = {**launcher_env(), SWITCH: str(standing), "NUMBA_CPU_NAME": "generic"}
+    forks = ForkServer(["controller"], env, "refused", DEMO)
+    forks.start()
+    try:
+        assert forks.note is not None and "environment differs in NUMBA_CPU_NAME" in forks.note, forks.note
+        assert forks.proc is not None and forks.pid == forks.proc.pid  # its own, started with subprocess
+    finally:
+        forks.close()
 
 
 def test_a_command_it_does_not_serve_is_refused_and_starts_with_subprocess(

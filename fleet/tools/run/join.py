@@ -24,7 +24,7 @@ from pathlib import Path
 from fleet.bus import BusError, ZenohBus
 from fleet.config import ConfigError, load_config
 from fleet.keys import Keys, controller_name, valid_chunk
-from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK, child_env, python_module
+from fleet.proc import EXIT_CONFIG, EXIT_FAILED, EXIT_OK, python_module, run_env
 from fleet.tools.access.names import LAUNCHER
 from fleet.tools.run.children import POLL_S, STOP_GRACE_S, Child, describe_status
 
@@ -80,8 +80,7 @@ class Joiner:
                 folder = self.log_dir / self.run_id
                 folder.mkdir(parents=True, exist_ok=True)
                 common = ["--config", str(self.config), "--run-id", self.run_id, "--connect", self.connect]
-                env = child_env(os.environ)
-                env.setdefault("PYTHONUNBUFFERED", "1")
+                env = run_env(os.environ)
                 for rid, name in zip(self.robots, names, strict=True):
                     argv = [*python_module("controller"), *common, "--robot", rid]
                     child = Child(name, argv, folder / f"controller-{rid}.log")

@@ -68,7 +68,7 @@ from fleet.proc import (
     EXIT_NO_SPACE,
     EXIT_OK,
     INCOMPLETE_SAID,
-    child_env,
+    run_env,
 )
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools.access.names import LAUNCHER, common_name
@@ -223,6 +223,8 @@ class Launcher:
             self.say(f"launcher: no fork server ({exc}); starting every process afresh")
             forks.close()
             return None
+        if forks.note is not None:
+            self.say(f"launcher: {forks.note}")
         return forks
 
     def _on_sigint(self, _signum: int, _frame: object) -> None:
@@ -233,8 +235,7 @@ class Launcher:
         old_int = signal.signal(signal.SIGINT, self._on_sigint)
         old_term = signal.signal(signal.SIGTERM, self._on_sigint)
         try:
-            env = child_env(os.environ)
-            env.setdefault("PYTHONUNBUFFERED", "1")
+            env = run_env(os.environ)
             if self.pool is None and wanted(os.environ):  # it imports while the router starts
                 self.forks = self._start_fork_server(env)
             connect = self.options.connect

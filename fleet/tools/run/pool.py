@@ -292,6 +292,8 @@ class ProcessPool:
             except OSError:
                 self.forks_failed = True
                 return None
+            if forks.note is not None:
+                print(f"pool: {forks.note}", file=sys.stderr, flush=True)
             self.forks = forks
             self.servers.append(forks)
         return self.forks

@@ -29,6 +29,9 @@ The wire, one JSON document per datagram on a ``SOCK_SEQPACKET`` socket pair:
 
 ``FLEET_FORK_SERVER=off`` in the launcher's environment starts every child with :mod:`subprocess`
 instead.
+
+A standing server (:mod:`fleet.tools.run.standing`) can fork a run's server instead: a launcher whose
+``FLEET_FORK_SERVER`` is the path of its socket asks it for one (:meth:`ForkServer.start`).
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ import fcntl
 import importlib
 import json
 import os
+import resource
 import runpy
 import select
 import signal
@@ -71,6 +75,24 @@ REPLY_TIMEOUT_S = 120.0  # a server importing on a cold, loaded machine: seconds
 STOP_S = 5.0
 
 
+LIMITS = (
+    "RLIMIT_AS",
+    "RLIMIT_CORE",
+    "RLIMIT_CPU",
+    "RLIMIT_DATA",
+    "RLIMIT_FSIZE",
+    "RLIMIT_NOFILE",
+    "RLIMIT_STACK",
+)
+"""The resource limits a run's processes inherit: a standing server serves a launcher with its own."""
+
+
+def current_umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 class SpawnError(RuntimeError):
     """The fork server could not start a child (it is gone, or its fork failed)."""
 
@@ -85,6 +107,12 @@ def served_module(argv: Sequence[str]) -> str | None:
 
 def wanted(env: Mapping[str, str]) -> bool:
     return env.get(SWITCH, "").strip().lower() not in ("off", "0", "no", "false")
+
+
+def standing_path(env: Mapping[str, str]) -> str | None:
+    """The socket of the standing server ``env`` names (a ``FLEET_FORK_SERVER`` that is a path)."""
+    value = env.get(SWITCH, "").strip()
+    return value if os.sep in value else None
 
 
 class SpawnedProcess:
@@ -134,8 +162,20 @@ class ForkServer:
         self.cpu_s: float | None = None  # the server's own CPU time (its imports), once reaped
         self.next_id = 0
         self.gone = False
+        self.standing: socket.socket | None = None  # the connection to a standing server that forked it
+        self.pid: int | None = None
+        self.note: str | None = None  # why a standing server did not serve this run, for the launcher
 
     def start(self) -> None:
+        """Start the run's server: forked by the standing server ``FLEET_FORK_SERVER`` names, if it
+        serves this run (else :attr:`note` says why), or started with :mod:`subprocess`."""
+        path = standing_path(self.env)
+        if path is not None:
+            try:
+                self._start_from(path)
+                return
+            except (OSError, SpawnError, ValueError) as exc:
+                self.note = f"the standing fork server at {path} did not serve this run ({exc}); starting one"
         ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         self.log = tempfile.TemporaryFile()  # noqa: SIM115 - closed in close(); read by said()
         try:
@@ -155,6 +195,38 @@ class ForkServer:
         finally:
             theirs.close()
         self.sock = ours
+        self.pid = self.proc.pid
+
+    def _start_from(self, path: str) -> None:
+        assert self.log is None
+        self.log = tempfile.TemporaryFile()  # noqa: SIM115 - closed in close(); read by said()
+        request = {
+            "python": sys.executable,
+            "run_id": self.run_id,
+            "config": str(self.config),
+            "env": self.env,
+            "umask": current_umask(),
+            "limits": {name: list(resource.getrlimit(getattr(resource, name))) for name in LIMITS},
+        }
+        control = socket.socket(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        try:
+            control.settimeout(REPLY_TIMEOUT_S)
+            control.connect(path)
+            socket.send_fds(control, [json.dumps(request).encode()], [theirs.fileno(), self.log.fileno()])
+            reply = json.loads(control.recv(MAX_MESSAGE) or b'{"error": "it closed the connection"}')
+            if "error" in reply:
+                raise SpawnError(str(reply["error"]))
+            self.pid = int(reply["pid"])
+        except BaseException:
+            control.close()
+            ours.close()
+            self.log.close()
+            self.log = None
+            raise
+        finally:
+            theirs.close()
+        self.standing, self.sock = control, ours
 
     def spawn(
         self,
@@ -270,6 +342,9 @@ class ForkServer:
         if self.sock is not None:
             self.sock.close()
             self.sock = None
+        if self.standing is not None:
+            self._end_standing(self.standing)
+            self.standing = None
         if self.proc is not None:
             deadline = time.monotonic() + STOP_S
             while self.proc.returncode is None:
@@ -287,6 +362,24 @@ class ForkServer:
         if self.log is not None:
             self.log.close()
             self.log = None
+
+    def _end_standing(self, control: socket.socket) -> None:
+        """The exit report of a server the standing one forked (it reaps it), killed if it lingers."""
+        data = b""
+        for _ in range(2):
+            control.settimeout(STOP_S)
+            try:
+                data = control.recv(MAX_MESSAGE)
+                break
+            except OSError:
+                if self.pid is not None:
+                    with contextlib.suppress(OSError):
+                        os.kill(self.pid, signal.SIGKILL)
+        control.close()
+        with contextlib.suppress(ValueError, KeyError, TypeError):
+            cpu_s = float(json.loads(data)["cpu_s"])
+            reaped = sum(c.cpu_s for c in self.children.values() if c.cpu_s is not None)
+            self.cpu_s = max(0.0, cpu_s - reaped)  # wait4 counts the children it reaped too
 
 
 # --- the server -----------------------------------------------------------------------------------
