@@ -15,7 +15,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "configs" / "demo.yaml"
 
-pytestmark = [pytest.mark.integration, pytest.mark.own_fork_server]  # it looks for processes below the experiment
+# it looks for processes below the experiment: its runs start their own fork servers
+pytestmark = [pytest.mark.integration, pytest.mark.own_fork_server]
 
 
 def descendants(pid: int) -> set[int]:
