@@ -2,19 +2,21 @@
 
 A CPU decides more of a run than its speed: numpy dispatches its loops to the CPU's SIMD level when it
 loads, numba compiles for the CPU it runs on, OpenBLAS picks its kernels and glibc's libm its FMA
-variants by CPU. Each can be made to act as an older CPU's would by an environment variable, and under
-each the demo's computations (``tests/demo_steps.py``: the demo's first 40 s, every brain and the world
-in one process, a few seconds) give the digest they give under none; the settings are checked to take
-effect (the SIMD level numpy reports, OpenBLAS's kernel family, libm's results, numba's target CPU).
-numba compiling for the generic x86-64 CPU into an empty cache also shows what every compiled kernel
-calls: no libm function but sqrt and hypot (exact, or not multi-versioned by CPU), and no fast-math
-instruction.
+variants by CPU. Each can be made to act as an older CPU's would by an environment variable. The
+settings are combined as three real machines combine them: one of 2013 (AVX2), one of 2011 (AVX, no
+FMA) and one of 2009 (SSE4.2, numba compiling for the generic x86-64 CPU). Under each, the demo's
+computations (``tests/demo_steps.py``: the demo's first 40 s, every brain and the world in one
+process, a few seconds) give the digest they give under none. Each setting is checked to take effect
+(the SIMD level numpy reports, OpenBLAS's kernel family, libm's results, numba's target CPU); a
+machine that fails says which settings to try one by one. numba compiling for the generic CPU into
+an empty cache also shows what every compiled kernel calls: no libm function but sqrt and hypot
+(exact, or not multi-versioned by CPU), and no fast-math instruction.
 
 The integration tests run real fleets (``fleet run``): every digest the docs quote (README.md's summary
 of ``make run``, docs/two-machines.md's 20 s run) is the one the code gives here, and the demo's first
-20 s as an AVX2 machine and as a machine of 2009 would run it (the settings all at once, numba's kernels
-compiled for the generic CPU into the cache the unit tests filled) give the 20 s run's digest too (the
-first sighting, at 32.9 s, is in the 40 s the in-process steps above cover).
+20 s as an AVX2 machine and as a machine of 2009 would run it (numba's kernels compiled for the
+generic CPU into the cache the unit tests filled) give the 20 s run's digest too (the first sighting,
+at 32.9 s, is in the 40 s the in-process steps above cover).
 """
 
 from __future__ import annotations
@@ -88,65 +90,29 @@ def native() -> dict[str, str]:
 @pytest.fixture(scope="module")
 def generic_cache(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, str]]:
     """An empty numba cache that numba fills compiling for the generic x86-64 CPU, and the report of
-    that run (read with ``--scan``: every kernel is compiled in it)."""
+    that run, made as a machine of 2009 runs it (:func:`old_machine`) and read with ``--scan``: every
+    kernel is compiled in it."""
     cache = tmp_path_factory.mktemp("numba-generic")
-    return cache, demo_steps({"NUMBA_CPU_NAME": "generic", "NUMBA_CACHE_DIR": str(cache)}, scan=True)
+    return cache, demo_steps(old_machine(cache), scan=True)
 
 
-def test_numpy_at_avx2_gives_the_same_steps(native):
-    if not numpy_has("X86_V3") or native["simd"] == "X86_V3":
-        pytest.skip(f"numpy runs at {native['simd']} here: nothing to turn off down to X86_V3")
-    got = demo_steps({"NPY_DISABLE_CPU_FEATURES": numpy_from("X86_V4")})
-    assert got["simd"] == "X86_V3"
-    assert got["digest"] == native["digest"]
+def avx2_machine() -> dict[str, str]:
+    """A machine of 2013 (AVX2 and FMA, no AVX-512): numpy's loops at X86_V3 and OpenBLAS's Haswell
+    kernels, as far as this CPU can act as one (empty where it is one already, or cannot be)."""
+    settings = {"OPENBLAS_CORETYPE": "Haswell"} if "avx2" in cpu_flags() else {}
+    if numpy_has("X86_V3") and numpy_has("X86_V4"):
+        settings["NPY_DISABLE_CPU_FEATURES"] = numpy_from("X86_V4")
+    return settings
 
 
-def test_numpy_at_its_baseline_gives_the_same_steps(native):
-    if native["simd"] == "baseline":
-        pytest.skip("numpy runs at its baseline here already")
-    got = demo_steps({"NPY_DISABLE_CPU_FEATURES": numpy_from("X86_V3")})
-    assert got["simd"] == "baseline"
-    assert got["digest"] == native["digest"]
-
-
-@pytest.mark.parametrize(
-    ("core", "needs"), [("Haswell", "avx2"), ("Sandybridge", "avx"), ("Nehalem", "sse4_2")]
-)
-def test_openblas_kernels_of_older_cpus_give_the_same_steps(native, core, needs):
-    if needs not in cpu_flags():
-        pytest.skip(f"this CPU cannot run OpenBLAS's {core} kernels (no {needs})")
-    got = demo_steps({"OPENBLAS_CORETYPE": core})
-    if native["blas"] != "unknown":
-        assert got["blas"] == core
-    assert got["digest"] == native["digest"]
-
-
-def test_glibc_libm_without_fma_gives_the_same_steps(native):
-    got = demo_steps({"GLIBC_TUNABLES": NO_FMA})
-    if "fma" in cpu_flags():
-        assert got["libm"] != native["libm"], "the tunable did not reach glibc's libm"
-    assert got["digest"] == native["digest"]
-
-
-def test_numba_for_the_generic_cpu_gives_the_same_steps(native, generic_cache):
-    cache, got = generic_cache
-    assert got["numba"] == "generic"
-    assert any(cache.rglob("*.nbi")), "the kernels were not compiled into the empty cache"
-    assert got["digest"] == native["digest"]
-
-
-def test_no_compiled_kernel_calls_a_cpu_dependent_function(generic_cache):
-    _, got = generic_cache
-    assert int(got["kernels"]) > 50  # every kernel of a brain step and a world tick
-    assert set(got["calls"].split()) <= {"sqrt", "hypot", "-"}, got["calls"]
-    assert got["fastmath"] == "0"
-
-
-def test_every_setting_at_once_gives_the_same_steps(native, generic_cache):
-    cache, _ = generic_cache
-    got = demo_steps(old_machine(cache))
-    assert (got["simd"], got["numba"]) == ("baseline", "generic")
-    assert got["digest"] == native["digest"]
+def avx_machine() -> dict[str, str]:
+    """A machine of 2011 (AVX, no AVX2, no FMA): numpy's loops at its baseline, OpenBLAS's Sandy Bridge
+    kernels, glibc's libm without its FMA variants."""
+    return {
+        "NPY_DISABLE_CPU_FEATURES": numpy_from("X86_V3"),
+        "OPENBLAS_CORETYPE": "Sandybridge",
+        "GLIBC_TUNABLES": NO_FMA,
+    }
 
 
 def old_machine(cache: Path) -> dict[str, str]:
@@ -158,6 +124,53 @@ def old_machine(cache: Path) -> dict[str, str]:
         "NUMBA_CPU_NAME": "generic",
         "NUMBA_CACHE_DIR": str(cache),
     }
+
+
+def assert_took_effect(settings: dict[str, str], native: dict[str, str], got: dict[str, str]) -> None:
+    """Each setting changed what it sets: numpy's SIMD level, OpenBLAS's kernels, libm's results."""
+    if "NPY_DISABLE_CPU_FEATURES" in settings:
+        level = "X86_V3" if settings["NPY_DISABLE_CPU_FEATURES"].startswith("X86_V4") else "baseline"
+        assert got["simd"] == level, (got["simd"], level)
+    if "OPENBLAS_CORETYPE" in settings and native["blas"] != "unknown":
+        assert got["blas"] == settings["OPENBLAS_CORETYPE"]
+    if "GLIBC_TUNABLES" in settings and "fma" in cpu_flags():
+        assert got["libm"] != native["libm"], "the tunable did not reach glibc's libm"
+
+
+def test_an_avx2_machine_gives_the_same_steps(native):
+    settings = avx2_machine()
+    if not settings:
+        pytest.skip("this CPU runs as an AVX2 machine already, or cannot act as one")
+    got = demo_steps(settings)
+    assert_took_effect(settings, native, got)
+    assert got["digest"] == native["digest"]
+
+
+def test_an_avx_machine_without_fma_gives_the_same_steps(native):
+    if native["simd"] == "baseline" or "avx" not in cpu_flags():
+        pytest.skip(f"numpy runs at {native['simd']} here, or this CPU cannot run OpenBLAS's AVX kernels")
+    settings = avx_machine()
+    got = demo_steps(settings)
+    assert_took_effect(settings, native, got)
+    assert got["digest"] == native["digest"]
+
+
+def test_a_machine_of_2009_gives_the_same_steps(native, generic_cache):
+    """numba compiles for the generic x86-64 CPU into the empty cache, numpy runs at its baseline,
+    OpenBLAS its Nehalem kernels and libm has no FMA: the same digest."""
+    cache, got = generic_cache
+    assert got["numba"] == "generic"
+    assert any(cache.rglob("*.nbi")), "the kernels were not compiled into the empty cache"
+    if native["simd"] != "baseline" and "sse4_2" in cpu_flags():
+        assert_took_effect(old_machine(cache), native, got)
+    assert got["digest"] == native["digest"]
+
+
+def test_no_compiled_kernel_calls_a_cpu_dependent_function(generic_cache):
+    _, got = generic_cache
+    assert int(got["kernels"]) > 50  # every kernel of a brain step and a world tick
+    assert set(got["calls"].split()) <= {"sqrt", "hypot", "-"}, got["calls"]
+    assert got["fastmath"] == "0"
 
 
 # --------------------------------------------------------------------------------------------------
@@ -207,10 +220,7 @@ TWO_MACHINES = (
 
 @pytest.mark.integration
 def test_a_fleet_as_an_avx2_machine_runs_it_gives_the_same_wire(tmp_path):
-    settings = {"OPENBLAS_CORETYPE": "Haswell"} if "avx2" in cpu_flags() else {}
-    if numpy_has("X86_V3"):
-        settings["NPY_DISABLE_CPU_FEATURES"] = numpy_from("X86_V4")
-    assert fleet_digest(tmp_path, settings, "sim.duration_s=20") == quoted_digest(TWO_MACHINES)
+    assert fleet_digest(tmp_path, avx2_machine(), "sim.duration_s=20") == quoted_digest(TWO_MACHINES)
 
 
 @pytest.mark.integration
