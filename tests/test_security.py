@@ -421,7 +421,9 @@ def test_a_fleet_hands_each_child_its_own_identity_and_leaves_none_to_read(tmp_p
     # every child was handed its identity on a descriptor, and none was left for another to read
     assert len(handed) >= 4 and all(v.startswith("fd:") for v in handed.values()), handed
     # forked by the run's fork server (fleet/tools/run/spawner.py), which has no identity of its own
-    (forks,) = [pid for pid, line in cmdlines.items() if b"fleet.tools.run.spawner" in line]
+    servers = [pid for pid, line in cmdlines.items() if b"fleet.tools.run.spawner" in line]
+    assert len(servers) == 1, (err, {pid: line[:200] for pid, line in cmdlines.items()})
+    (forks,) = servers
     assert forks not in handed and all(parents[pid] == forks for pid in handed), (forks, parents)
     # each child read its pipe to the end and closed it at once: no sibling (the same user as every
     # child, as this test is) finds another's secret there once the child is up
