@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import subprocess
 import sys
 import time
 from collections.abc import Iterator
@@ -157,6 +158,35 @@ def test_a_child_killed_by_a_signal_reports_it(server: ForkServer, null: IO[byte
     os.close(write_fd)
     server.close()  # the server leaves at EOF; its own CPU time comes back, without its child's
     assert server.cpu_s is not None and child.cpu_s is not None
+
+
+def test_a_standing_server_started_by_hand_serves_a_launcher_started_by_hand(tmp_path: Path):
+    """``python -m fleet.tools.run.standing --listen PATH`` from a shell's environment: it starts itself
+    again with the environment a launcher gives its run, so a launcher in that shell is served."""
+    path = tmp_path / "by-hand.sock"
+    env = {k: v for k, v in os.environ.items() if k not in (SWITCH, "PYTHONUNBUFFERED")}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fleet.tools.run.standing", "--listen", str(path), "controller"],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        env=env,
+    )
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().startswith(b"listening")
+        forks = ForkServer(["controller"], {**run_env(env), SWITCH: str(path)}, "by-hand", DEMO)
+        forks.start()
+        try:
+            assert forks.note is None and forks.proc is None and forks.pid is not None
+            pid = forks.pid
+            wait_until(lambda: b"--run-id\0by-hand" in Path(f"/proc/{pid}/cmdline").read_bytes())  # its title
+        finally:
+            forks.close()
+        assert forks.cpu_s is not None
+    finally:
+        assert proc.stdin is not None and proc.stdout is not None
+        proc.stdin.close()
+        proc.stdout.close()
+        assert proc.wait(10) == 0
 
 
 def test_a_standing_server_serves_only_a_launcher_of_its_own_startup_environment(standing: Path):

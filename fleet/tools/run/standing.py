@@ -1,10 +1,11 @@
 """A standing fork server: one process that imports the fleet's heavy modules and loads their kernels
 once, then forks a run's fork server (:mod:`fleet.tools.run.spawner`) for every launcher that asks.
 
-``python -P -m fleet.tools.run.standing --listen PATH [--warm CONFIG] MODULE...`` imports the
-modules, loads the kernels the simulator and a searcher of ``CONFIG`` call (:data:`WARM_UPS`),
+``python -m fleet.tools.run.standing --listen PATH [--warm CONFIG] [MODULE...]`` imports the
+modules (by default those of :data:`~fleet.tools.run.spawner.SERVED`), loads the kernels the simulator and a searcher of ``CONFIG`` call (:data:`WARM_UPS`),
 listens on the Unix socket ``PATH`` and serves until its stdin reads EOF
-(:func:`start_standing` starts one).
+(:func:`start_standing` starts one; one started by hand starts itself again as that does, with the
+environment a launcher gives its run's processes, :func:`fleet.proc.run_env`, so that it serves them).
 
 A launcher whose ``FLEET_FORK_SERVER`` is that path asks it for its run's server instead of starting
 one. The standing server forks a copy of itself that serves the run exactly as a run's own server
@@ -276,14 +277,20 @@ def reap_runs(runs: dict[int, socket.socket]) -> None:
 def main() -> int:
     parser = argparse.ArgumentParser(
         prog="python -m fleet.tools.run.standing",
-        description="A standing fork server (see fleet/tools/run/standing.py); it serves until stdin reads EOF",
+        description=(
+            "A standing fork server (see fleet/tools/run/standing.py): launchers whose FLEET_FORK_SERVER "
+            "is PATH ask it for their runs' servers. It serves until stdin reads EOF."
+        ),
     )
     parser.add_argument("--listen", metavar="PATH", required=True, help="the Unix socket launchers ask on")
     parser.add_argument("--warm", metavar="CONFIG", help="load the kernels of this config's processes")
     parser.add_argument("--room", default="", help="blank room for the children's command lines")
-    parser.add_argument("preload", nargs="*", help="modules to import before the first fork")
+    parser.add_argument("preload", nargs="*", help=f"modules to import (default: {' '.join(SERVED)})")
     args = parser.parse_args()
-    return stand(args.listen, [SERVED.get(m, m) for m in args.preload], args.warm)
+    if ENV_ROOM not in os.environ:  # started by hand: again, as start_standing starts it
+        argv = [*python_module("fleet.tools.run.standing"), *sys.argv[1:], "--room", " " * ROOM]
+        os.execve(argv[0], argv, {**run_env(os.environ), ENV_ROOM: " " * 256})
+    return stand(args.listen, [SERVED.get(m, m) for m in args.preload or SERVED], args.warm)
 
 
 if __name__ == "__main__":
