@@ -53,7 +53,7 @@ import sys
 import tempfile
 import time
 import traceback
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any, NoReturn
 
@@ -415,7 +415,8 @@ def serve(fd: int, preload: Sequence[str]) -> int:
         reap(sock)
 
 
-def reap(sock: socket.socket) -> None:
+def reaped() -> Iterator[dict[str, Any]]:
+    """The exit report (``{"pid", "code", "cpu_s"}``, ``wait4``'s) of each child that has ended."""
     while True:
         try:
             pid, status, usage = os.wait4(-1, os.WNOHANG)
@@ -423,11 +424,15 @@ def reap(sock: socket.socket) -> None:
             return
         if pid == 0:
             return
-        report = {
+        yield {
             "pid": pid,
             "code": os.waitstatus_to_exitcode(status),
             "cpu_s": usage.ru_utime + usage.ru_stime,
         }
+
+
+def reap(sock: socket.socket) -> None:
+    for report in reaped():
         with contextlib.suppress(OSError):
             sock.send(json.dumps(report).encode())
 

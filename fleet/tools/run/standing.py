@@ -55,6 +55,7 @@ from fleet.tools.run.spawner import (
     ROOM,
     SERVED,
     SpawnError,
+    reaped,
     retitle,
     reveal_environ,
     serve,
@@ -255,20 +256,9 @@ def become_server(
 
 def reap_runs(runs: dict[int, socket.socket]) -> None:
     """Reap the runs' servers that have ended, each reported to its launcher: code and CPU time."""
-    while True:
-        try:
-            pid, status, usage = os.wait4(-1, os.WNOHANG)
-        except ChildProcessError:
-            return
-        if pid == 0:
-            return
-        conn = runs.pop(pid, None)
+    for report in reaped():
+        conn = runs.pop(report["pid"], None)
         if conn is not None:
-            report = {
-                "pid": pid,
-                "code": os.waitstatus_to_exitcode(status),
-                "cpu_s": usage.ru_utime + usage.ru_stime,
-            }
             with contextlib.suppress(OSError):
                 conn.send(json.dumps(report).encode())
             conn.close()
