@@ -494,10 +494,15 @@ def become(request: dict[str, Any], fds: list[int], close: list[int]) -> NoRetur
             print(exc.code, file=sys.stderr)
     except BaseException:  # a child reports its own crash on its log, as python would
         traceback.print_exc()
-    finally:
-        with contextlib.suppress(Exception):
-            sys.stdout.flush()
-            sys.stderr.flush()
+    leave(code)
+
+
+def leave(code: int) -> NoReturn:
+    """End a forked process: its output flushed, and no interpreter teardown (nothing of the server's
+    state it inherited is its own to close)."""
+    with contextlib.suppress(Exception):
+        sys.stdout.flush()
+        sys.stderr.flush()
     os._exit(code)
 
 

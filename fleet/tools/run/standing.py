@@ -55,6 +55,7 @@ from fleet.tools.run.spawner import (
     ROOM,
     SERVED,
     SpawnError,
+    leave,
     reaped,
     retitle,
     reveal_environ,
@@ -247,11 +248,7 @@ def become_server(
         code = serve(sock_fd, [])
     except BaseException:
         traceback.print_exc()
-    finally:
-        with contextlib.suppress(Exception):
-            sys.stdout.flush()
-            sys.stderr.flush()
-    os._exit(code)
+    leave(code)
 
 
 def reap_runs(runs: dict[int, socket.socket]) -> None:
