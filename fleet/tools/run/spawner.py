@@ -174,7 +174,7 @@ class ForkServer:
             try:
                 self._start_from(path)
                 return
-            except (OSError, SpawnError, ValueError) as exc:
+            except (OSError, SpawnError, ValueError, KeyError, TypeError) as exc:  # a refusal or a bad reply
                 self.note = f"the standing fork server at {path} did not serve this run ({exc}); starting one"
         ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         self.log = tempfile.TemporaryFile()  # noqa: SIM115 - closed in close(); read by said()
