@@ -93,6 +93,37 @@ def current_umask() -> int:
     return mask
 
 
+def resource_limits() -> dict[str, list[int]]:
+    """This process's :data:`LIMITS`, soft and hard, as they go on the wire."""
+    return {name: list(resource.getrlimit(getattr(resource, name))) for name in LIMITS}
+
+
+def threads() -> int:
+    """How many threads this process runs (a fork copies only the one that forks)."""
+    return len(os.listdir("/proc/self/task")) if os.path.isdir("/proc/self/task") else 1
+
+
+def wake_on_children() -> tuple[int, int]:
+    """A pipe that a child's exit (SIGCHLD) writes a byte to, for a ``select`` loop to wake on."""
+    wake_r, wake_w = os.pipe()
+    os.set_blocking(wake_w, False)
+    signal.set_wakeup_fd(wake_w)
+    signal.signal(signal.SIGCHLD, lambda _s, _f: None)
+    return wake_r, wake_w
+
+
+def woken(wake_r: int) -> None:
+    """Empty the pipe of :func:`wake_on_children` (its bytes say only that some child ended)."""
+    with contextlib.suppress(BlockingIOError, InterruptedError):
+        os.read(wake_r, 512)
+
+
+def unwake() -> None:
+    """In a forked child: SIGCHLD and the wake-up descriptor back to their defaults."""
+    signal.set_wakeup_fd(-1)
+    signal.signal(signal.SIGCHLD, signal.SIG_DFL)
+
+
 class SpawnError(RuntimeError):
     """The fork server could not start a child (it is gone, or its fork failed)."""
 
@@ -206,7 +237,7 @@ class ForkServer:
             "config": str(self.config),
             "env": self.env,
             "umask": current_umask(),
-            "limits": {name: list(resource.getrlimit(getattr(resource, name))) for name in LIMITS},
+            "limits": resource_limits(),
         }
         control = socket.socket(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
@@ -390,15 +421,11 @@ def serve(fd: int, preload: Sequence[str]) -> int:
     sock = socket.socket(fileno=fd)
     for name in preload:
         importlib.import_module(name)
-    wake_r, wake_w = os.pipe()
-    os.set_blocking(wake_w, False)
-    signal.set_wakeup_fd(wake_w)
-    signal.signal(signal.SIGCHLD, lambda _s, _f: None)
+    wake_r, wake_w = wake_on_children()
     while True:
         ready, _, _ = select.select([sock.fileno(), wake_r], [], [])
         if wake_r in ready:
-            with contextlib.suppress(BlockingIOError, InterruptedError):
-                os.read(wake_r, 512)
+            woken(wake_r)
             reap(sock)
         if sock.fileno() in ready:
             try:
@@ -438,9 +465,9 @@ def reap(sock: socket.socket) -> None:
 
 
 def fork_one(sock: socket.socket, request: dict[str, Any], fds: list[int], own: tuple[int, int]) -> None:
-    threads = len(os.listdir("/proc/self/task")) if os.path.isdir("/proc/self/task") else 1
-    if threads != 1:
-        sock.send(json.dumps({"id": request["id"], "error": f"{threads} threads in the server"}).encode())
+    running = threads()
+    if running != 1:
+        sock.send(json.dumps({"id": request["id"], "error": f"{running} threads in the server"}).encode())
         return
     sys.stdout.flush()
     sys.stderr.flush()
@@ -458,8 +485,7 @@ def become(request: dict[str, Any], fds: list[int], close: list[int]) -> NoRetur
     """In the forked child: turn into ``python -P -m MODULE ARGS`` as ``subprocess`` would start it."""
     code = 1
     try:
-        signal.set_wakeup_fd(-1)
-        signal.signal(signal.SIGCHLD, signal.SIG_DFL)
+        unwake()
         os.setsid()
         retitle([sys.executable, "-P", "-m", request["module"], *request["args"]])
         for f in close:

@@ -34,9 +34,7 @@ import contextlib
 import importlib
 import json
 import os
-import resource
 import select
-import signal
 import socket
 import struct
 import subprocess
@@ -49,7 +47,6 @@ from typing import Any, NoReturn
 from fleet.proc import python_module, run_env
 from fleet.tools.run.spawner import (
     ENV_ROOM,
-    LIMITS,
     MAX_MESSAGE,
     REPLY_TIMEOUT_S,
     ROOM,
@@ -57,9 +54,14 @@ from fleet.tools.run.spawner import (
     SpawnError,
     leave,
     reaped,
+    resource_limits,
     retitle,
     reveal_environ,
     serve,
+    threads,
+    unwake,
+    wake_on_children,
+    woken,
 )
 
 STARTUP_ENV = ("PYTHON", "NPY_", "NUMPY_", "NUMBA_", "OPENBLAS_", "OMP_", "MKL_", "GLIBC_", "LD_", "MALLOC_")
@@ -96,10 +98,7 @@ def stand(path: str, preload: Sequence[str], warm: str | None) -> int:
     listener = socket.socket(socket.AF_UNIX, socket.SOCK_SEQPACKET)
     listener.bind(path)
     listener.listen(64)
-    wake_r, wake_w = os.pipe()
-    os.set_blocking(wake_w, False)
-    signal.set_wakeup_fd(wake_w)
-    signal.signal(signal.SIGCHLD, lambda _s, _f: None)
+    wake_r, wake_w = wake_on_children()
     runs: dict[int, socket.socket] = {}  # a run's server: the connection its launcher asked on
     print(f"listening on {path}", flush=True)
     try:
@@ -108,8 +107,7 @@ def stand(path: str, preload: Sequence[str], warm: str | None) -> int:
             if 0 in ready and not os.read(0, 512):
                 return 0  # whoever started it is gone or done
             if wake_r in ready:
-                with contextlib.suppress(BlockingIOError, InterruptedError):
-                    os.read(wake_r, 512)
+                woken(wake_r)
             if listener.fileno() in ready:
                 conn, _ = listener.accept()
                 close = [
@@ -213,11 +211,10 @@ def unlike(
         return "the launcher runs on other CPUs"
     if os.getpriority(os.PRIO_PROCESS, pid) != os.getpriority(os.PRIO_PROCESS, 0):
         return "the launcher runs at another niceness"
-    limits = {name: list(resource.getrlimit(getattr(resource, name))) for name in LIMITS}
-    if request.get("limits") != limits:
+    if request.get("limits") != resource_limits():
         return "the launcher runs with other resource limits"
-    threads = len(os.listdir("/proc/self/task")) if os.path.isdir("/proc/self/task") else 1
-    return f"{threads} threads in the server" if threads != 1 else None
+    running = threads()
+    return f"{running} threads in the server" if running != 1 else None
 
 
 def become_server(
@@ -226,8 +223,7 @@ def become_server(
     """In the forked copy of the standing server: the run's server, as if started for it."""
     code = 1
     try:
-        signal.set_wakeup_fd(-1)
-        signal.signal(signal.SIGCHLD, signal.SIG_DFL)
+        unwake()
         os.setsid()
         os.umask(umask)
         for f in close:
