@@ -75,15 +75,7 @@ REPLY_TIMEOUT_S = 120.0  # a server importing on a cold, loaded machine: seconds
 STOP_S = 5.0
 
 
-LIMITS = (
-    "RLIMIT_AS",
-    "RLIMIT_CORE",
-    "RLIMIT_CPU",
-    "RLIMIT_DATA",
-    "RLIMIT_FSIZE",
-    "RLIMIT_NOFILE",
-    "RLIMIT_STACK",
-)
+LIMITS = tuple(f"RLIMIT_{name}" for name in ("AS", "CORE", "CPU", "DATA", "FSIZE", "NOFILE", "STACK"))
 """The resource limits a run's processes inherit: a standing server serves a launcher with its own."""
 
 
