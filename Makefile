@@ -30,8 +30,9 @@ run: $(STAMP)
 # workers start fleets side by side, which would otherwise each compile the same kernels on a fresh clone.
 # One robot: two controllers would compile the same kernels at once, each on a core; the few that only
 # a teammate's footprint calls compile in the suite's first team. The suite's files go to the workers
-# longest first (tests/conftest.py), and pytest keeps its rewritten test modules' bytecode (each worker
-# would otherwise rewrite every test file again where PYTHONDONTWRITEBYTECODE is set).
+# longest first, and -n auto is one worker per core plus one for the files that mostly wait on the wall
+# clock (tests/conftest.py). pytest keeps its rewritten test modules' bytecode (each worker would
+# otherwise rewrite every test file again where PYTHONDONTWRITEBYTECODE is set).
 test: $(STAMP)
 	$(BYTECODE)
 	$(BIN)/python -m fleet run configs/demo.yaml --no-progress --set sim.duration_s=0.1 \

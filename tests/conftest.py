@@ -9,6 +9,9 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from xdist.remote import Producer
+from xdist.scheduler import LoadFileScheduling
+from xdist.workermanage import WorkerController
 
 from fleet.tools.run.spawner import SWITCH, wanted
 from fleet.tools.run.standing import start_standing
@@ -91,6 +94,39 @@ LONGEST_FIRST = (
     "test_security.py",
     "test_faults.py",
 )
+
+
+# The files whose tests mostly wait on the wall clock (ROS 2 and real-time runs, paused processes):
+# about half a core while they run. ``-n auto`` starts one worker more than there are cores, and that
+# worker takes these files first (then any), the others everything else first, so the waits overlap
+# the suite's CPU-bound files instead of leaving a core idle.
+WALL_CLOCK = (
+    "test_ros_fleet.py",
+    "test_recorder_recovery.py",
+    "test_lockstep_faults.py",
+    "test_realtime.py",
+)
+
+
+class WallClockLane(LoadFileScheduling):
+    """pytest-xdist's ``--dist loadfile``, with the last worker for the :data:`WALL_CLOCK` files."""
+
+    def _assign_work_unit(self, node: WorkerController) -> None:
+        lane = node.workerinput["workerid"] == f"gw{len(self.nodes) - 1}" and len(self.nodes) > 1
+        pick = next(
+            (f for f in self.workqueue if (Path(f).name in WALL_CLOCK) == lane), next(iter(self.workqueue))
+        )
+        self.workqueue.move_to_end(pick, last=False)
+        super()._assign_work_unit(node)
+
+
+def pytest_xdist_make_scheduler(config: pytest.Config, log: Producer) -> WallClockLane | None:
+    return WallClockLane(config, log) if config.getvalue("dist") == "loadfile" else None
+
+
+def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
+    """One worker per core, and one for the :data:`WALL_CLOCK` files."""
+    return len(os.sched_getaffinity(0)) + 1
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:

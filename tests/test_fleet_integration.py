@@ -23,7 +23,7 @@ from procs import processes_of
 from fleet import wire
 from fleet.maps import load_map
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.formats.mcaplog import LogReport, iter_log, read_summary, summarize
+from fleet.tools.formats.mcaplog import LogReport, NotMcapError, iter_log, read_summary, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
 A1 = ROOT / "configs" / "maps" / "a1_figure8.yaml"
@@ -189,8 +189,8 @@ def test_killed_controller_is_reported_and_nothing_is_left(tmp_path):
     mcap = tmp_path / "logs" / f"{run_id}.mcap"
     deadline = time.monotonic() + 120
     victim = None
-    while time.monotonic() < deadline:  # wait until the run is past its first closed chunks
-        if mcap.exists() and mcap.stat().st_size > 20_000 and log.exists() and "fleet up" in log.read_text():
+    while time.monotonic() < deadline:  # wait until the log's closed chunks hold more than 10 commands
+        if log.exists() and "fleet up" in log.read_text() and len(r1_commands(mcap)) > 10:
             victim = next(
                 (
                     pid
@@ -214,10 +214,17 @@ def test_killed_controller_is_reported_and_nothing_is_left(tmp_path):
     assert reported, "".join(line for _, line in lines)
     assert reported[0] - killed_at < 2.0
     assert processes_of(run_id, cfg) == []
-    report = LogReport()
-    msgs = list(iter_log(mcap, report))
-    cmds = [wire.decode(pb.Command, p).tick for ch, p, _ in msgs if ch == "robot/r1/cmd"]
+    cmds = r1_commands(mcap)
     assert len(cmds) > 10 and cmds == list(range(len(cmds)))
+
+
+def r1_commands(mcap: Path) -> list[int]:
+    """The ticks of r1's commands in a run's log, as far as it is written (none before its header is)."""
+    try:
+        messages = list(iter_log(mcap, LogReport()))
+    except (FileNotFoundError, NotMcapError):
+        return []
+    return [wire.decode(pb.Command, p).tick for ch, p, _ in messages if ch == "robot/r1/cmd"]
 
 
 BAD_CONFIGS = {

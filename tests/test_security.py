@@ -398,11 +398,13 @@ def test_a_fleet_hands_each_child_its_own_identity_and_leaves_none_to_read(tmp_p
         children = processes_of(run_id, cfg)
         for pid in children:
             try:
-                cmdlines[pid] = Path(f"/proc/{pid}/cmdline").read_bytes()
+                cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
                 parents[pid] = int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
                 environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
             except OSError:
                 continue
+            if cmdline:  # empty once the process is exiting (its memory gone): keep the last it had
+                cmdlines[pid] = cmdline
             for entry in environ:
                 if entry.startswith(ENV_VAR.encode() + b"="):
                     handed[pid] = value = entry.split(b"=", 1)[1].decode()
