@@ -26,17 +26,15 @@ run: $(STAMP)
 	$(BYTECODE)
 	$(BIN)/fleet run $(CONFIG)
 
-# The kernels compile once (a one-tick demo fleet of one robot fills numba's cache) before the suite's
-# workers start fleets side by side, which would otherwise each compile the same kernels on a fresh clone.
-# One robot: two controllers would compile the same kernels at once, each on a core; the few that only
-# a teammate's footprint calls compile in the suite's first team. The suite's files go to the workers
+# The kernels compile once (the demo's simulator and searcher warm-ups fill numba's cache, side by side)
+# before the suite's workers start fleets side by side, which would otherwise each compile the same
+# kernels on a fresh clone. The suite's files go to the workers
 # longest first, and -n auto is one worker per core plus one for the files that mostly wait on the wall
 # clock (tests/conftest.py). pytest keeps its rewritten test modules' bytecode (each worker would
 # otherwise rewrite every test file again where PYTHONDONTWRITEBYTECODE is set).
 test: $(STAMP)
 	$(BYTECODE)
-	$(BIN)/python -m fleet run configs/demo.yaml --no-progress --set sim.duration_s=0.1 \
-		--set sim.team_size=1 --set logging.dir=$(VENV)/warm-up > /dev/null
+	$(BIN)/python scripts/warm_kernels.py configs/demo.yaml
 	PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest -q -n auto --dist loadfile --no-loadscope-reorder
 
 # unit tests only: no fleet of real processes (about half a minute)
