@@ -28,10 +28,10 @@ run: $(STAMP)
 
 # The kernels compile once (the demo's simulator and searcher warm-ups fill numba's cache, side by side)
 # before the suite's workers start fleets side by side, which would otherwise each compile the same
-# kernels on a fresh clone. The suite's files go to the workers
-# longest first, and -n auto is one worker per core plus one for the files that mostly wait on the wall
-# clock (tests/conftest.py). pytest keeps its rewritten test modules' bytecode (each worker would
-# otherwise rewrite every test file again where PYTHONDONTWRITEBYTECODE is set).
+# kernels on a fresh clone. The suite's files go to the workers longest first, and -n auto is one worker
+# per core plus one for the files that mostly wait on the wall clock (tests/conftest.py). pytest keeps
+# its rewritten test modules' bytecode (each worker would otherwise rewrite every test file again where
+# PYTHONDONTWRITEBYTECODE is set).
 test: $(STAMP)
 	$(BYTECODE)
 	$(BIN)/python scripts/warm_kernels.py configs/demo.yaml

@@ -16,21 +16,24 @@ import importlib
 import subprocess
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from fleet.config import FleetConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 WARM_UPS = ("simserver.build", "controller.warmup")
 
 
-def warm(module: str, config: str) -> int:
+def load(config: str) -> FleetConfig | None:
+    """The config, or None once its error (one line) is said."""
     from fleet.config import ConfigError, load_config
 
     try:
-        cfg = load_config(config)
+        return load_config(config)
     except ConfigError as exc:
         print(exc, file=sys.stderr)
-        return 2
-    importlib.import_module(module).warm_for(cfg)
-    return 0
+        return None
 
 
 def main() -> int:
@@ -38,21 +41,17 @@ def main() -> int:
     parser.add_argument("config", help="the config whose processes' kernels to compile")
     parser.add_argument("--only", choices=WARM_UPS, help="one warm-up, in this process")
     args = parser.parse_args()
-    if args.only:
-        return warm(args.only, args.config)
-    from fleet.config import ConfigError, load_config
-
-    try:
-        load_config(args.config)  # a bad config is one line, not one from each warm-up
-    except ConfigError as exc:
-        print(exc, file=sys.stderr)
+    cfg = load(args.config)  # checked here too: a bad config is one line, not one from each warm-up
+    if cfg is None:
         return 2
+    if args.only:
+        importlib.import_module(args.only).warm_for(cfg)
+        return 0
     procs = [
         subprocess.Popen([sys.executable, __file__, args.config, "--only", module], cwd=ROOT)
         for module in WARM_UPS
     ]
-    codes = [proc.wait() for proc in procs]
-    return max(codes)
+    return max(proc.wait() for proc in procs)
 
 
 if __name__ == "__main__":
