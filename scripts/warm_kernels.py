@@ -18,11 +18,13 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from fleet.tools.run.standing import WARM_UPS as WARM_UP_OF
+
 if TYPE_CHECKING:
     from fleet.config import FleetConfig
 
 ROOT = Path(__file__).resolve().parents[1]
-WARM_UPS = ("simserver.build", "controller.warmup")
+WARM_UPS = tuple(WARM_UP_OF.values())  # the modules whose warm_for a standing fork server runs
 
 
 def load(config: str) -> FleetConfig | None:
