@@ -3,11 +3,15 @@ and field, exit 2, from ``fleet check``, ``fleet map`` and ``fleet run`` alike.
 
 A start whose centre is free but whose body overlaps a wall is refused by the simulator's own footprint
 test (``simserver.world``), run here before any process starts; so are two bodies on one start and a
-robot on a map with no room for its body.
+robot on a map with no room for its body. ``fleet run`` has a child of its fork server make that check
+(and the config's against its map), so that the launcher imports no numba; with ``FLEET_FORK_SERVER=off``
+it checks in its own process; the line is the same.
 """
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -39,6 +43,16 @@ INTO_THE_WALL = "  - {id: r1, start: {x_m: 8.5, y_m: 0.3, theta_deg: 0}}\n  - {i
 ON_ONE_START = "  - {id: r1, start: {x_m: 8.5, y_m: 1.1, theta_deg: 0}}\n  - {id: r2, start: {x_m: 8.6, y_m: 1.1, theta_deg: 0}}\n"
 
 
+@pytest.fixture(params=["forked", "off"])
+def fork_server(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> str:
+    """``fleet run`` with its own fork server (the check a child of it) and without one."""
+    if request.param == "off":
+        monkeypatch.setenv("FLEET_FORK_SERVER", "off")
+    else:
+        monkeypatch.delenv("FLEET_FORK_SERVER", raising=False)
+    return str(request.param)
+
+
 @pytest.mark.parametrize(
     ("robots", "field", "says"),
     [
@@ -47,7 +61,9 @@ ON_ONE_START = "  - {id: r1, start: {x_m: 8.5, y_m: 1.1, theta_deg: 0}}\n  - {id
     ],
     ids=["body-in-wall", "two-on-one-start"],
 )
-def test_a_start_the_simulator_refuses_is_refused_before_any_process(tmp_path, capsys, robots, field, says):
+def test_a_start_the_simulator_refuses_is_refused_before_any_process(
+    tmp_path, capsys, fork_server, robots, field, says
+):
     logs = tmp_path / "logs"
     cfg = config(tmp_path, robots, f"logging: {{dir: {logs}}}\n")
     for argv in (["check", str(cfg)], ["map", str(cfg), "--png", str(tmp_path / "m.png")], ["run", str(cfg)]):
@@ -57,11 +73,30 @@ def test_a_start_the_simulator_refuses_is_refused_before_any_process(tmp_path, c
     assert not (tmp_path / "m.png").exists()
 
 
-def test_with_set_the_line_names_the_users_own_file(capsys):
+def test_with_set_the_line_names_the_users_own_file(capsys, fork_server):
     line = one_line(
         capsys, ["run", str(DEMO), "--set", "robots[0].start.y_m=0.3", "--set", "robots[0].start.theta_deg=0"]
     )
     assert line.startswith(f"{DEMO}: robots[0].start: ") and "overlapping a wall" in line, line
+
+
+def test_a_start_in_a_wall_is_the_line_fleet_check_gives(capsys, fork_server):
+    """The map's check of a start's cell: ``fleet run`` says what ``fleet check`` says, map path and all."""
+    sets = ["--set", "robots[0].start.x_m=0.05"]
+    checked = one_line(capsys, ["check", str(DEMO), *sets])
+    assert "is inside a wall of maps/a1_figure8.yaml" in checked, checked
+    assert one_line(capsys, ["run", str(DEMO), *sets]) == checked
+
+
+def test_the_launcher_refuses_a_start_without_importing_numba():
+    code = (
+        "import sys\nfrom fleet.tools.cli import main\n"
+        f"code = main(['run', {str(DEMO)!r}, '--set', 'robots[0].start.y_m=0.3'])\n"
+        "print(code, 'numba' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert out.stdout.split() == ["2", "False"], out.stdout + out.stderr
+    assert "overlapping a wall" in out.stderr, out.stderr
 
 
 def test_a_map_with_no_room_for_the_body(tmp_path, capsys):

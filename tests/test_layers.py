@@ -127,8 +127,12 @@ def test_a_robot_side_process_loads_no_tool_library():
 
 def test_the_viewer_bridge_the_launcher_and_the_wire_load_no_numba():
     """The bridge only carries maps (fleet.occupancy), and the launcher reads a log's summary
-    (fleet.tools.formats.mcaplog): importing numba would cost each ~0.35 s of CPU a run."""
-    code = "import sys, fleet.wire, fleet.tools.taps.bridge, fleet.tools.run.launcher\nprint('numba' in sys.modules)\n"
+    (fleet.tools.formats.mcaplog) and has a child of the run's fork server check the map and the
+    starts (tests/test_bad_inputs.py): importing numba would cost each ~0.35 s of CPU a run."""
+    code = (
+        "import sys, fleet.wire, fleet.tools.taps.bridge, fleet.tools.cli, fleet.tools.run.launcher\n"
+        "import fleet.tools.formats.mcaplog\nprint('numba' in sys.modules)\n"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
     assert out.stdout.strip() == "False"
 

@@ -39,16 +39,28 @@ if TYPE_CHECKING:
 
 
 def _cmd_run(ns: argparse.Namespace) -> int:
+    from fleet.config import ConfigError, load_config
     from fleet.tools.run.launcher import run_command
     from fleet.tools.run.options import OptionsError, RunOptions
+    from fleet.tools.run.spawner import wanted
 
-    cfg = _load(ns.config, ns.set)
-    if cfg is None:
+    # the run's fork server has numba and the simulator loaded: a child of it checks the config against
+    # its map and places the starts, so that the launcher imports neither (a world served over ROS 2 has
+    # no simulator to fork from, and an own-process run no server: the launcher checks those itself)
+    try:
+        cfg = load_config(ns.config, ns.set or (), check_map=False)
+        checked = not wanted(os.environ) or cfg.sim.world == "ros"
+        if checked:
+            cfg = load_config(ns.config, ns.set or ())
+    except ConfigError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_CONFIG
+    if checked and _checked_starts(cfg) is None:
         return EXIT_CONFIG
 
     def run(config: str) -> int:
         try:
-            options = RunOptions.from_args(ns, cfg, config)
+            options = RunOptions.from_args(ns, cfg, config, starts_checked=checked)
         except OptionsError as exc:
             print(exc, file=sys.stderr)
             return EXIT_CONFIG
@@ -61,10 +73,21 @@ def _load(config: str, sets: list[str] | None) -> FleetConfig | None:
     """The validated config with its overrides, its starts placed as the simulator places them, or
     None after its one line on stderr."""
     from fleet.config import ConfigError, load_config
+
+    try:
+        return _checked_starts(load_config(config, sets or ()))
+    except ConfigError as exc:
+        print(exc, file=sys.stderr)
+        return None
+
+
+def _checked_starts(cfg: FleetConfig) -> FleetConfig | None:
+    """``cfg`` once its starts are placed as the simulator places them, or None after the one line of
+    one that cannot run."""
+    from fleet.config import ConfigError
     from fleet.tools.mapreport import check_starts
 
     try:
-        cfg = load_config(config, sets or ())
         check_starts(cfg)
         return cfg
     except ConfigError as exc:
@@ -501,7 +524,7 @@ TOOL_MODULES = (
 
 
 def main(argv: list[str] | None = None) -> int:
-    from fleet.tools.formats.mcaplog import NotMcapError
+    from fleet.tools.formats import NotMcapError
 
     ns = build_parser().parse_args(argv)
     try:

@@ -7,11 +7,20 @@ cells grey, the outside (``map.exterior: outside``) light blue, and the starts t
 in its viewer colour (:data:`fleet.tools.observe.views.ROBOT_COLORS`) with a heading tick and its id,
 the target red. A strip under the map holds a scale bar (a fifth of the width, rounded) and a legend
 of the cell kinds the map has, the robots and the target.
+
+``python -m fleet.tools.mapreport CONFIG [--set PATH=VALUE ...]`` loads a config as ``fleet run``
+does, checking it against its map, and places its starts (:func:`check_starts`), as a process: exit
+0, or exit 2 with the one line of what cannot run. ``fleet run`` has it forked from the run's fork server
+(:mod:`fleet.tools.run.spawner`), which has the simulator's modules and numba loaded already, so that
+the launcher itself never imports numba.
 """
 
 from __future__ import annotations
 
+import argparse
 import math
+import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -153,3 +162,28 @@ def draw_png(cfg: FleetConfig, out: str | Path, px_per_cell: int = 4) -> Path:
     path = Path(out)
     img.save(path)
     return path
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The check as a process (the module docstring); its exit code."""
+    from fleet.config import load_config
+    from fleet.proc import EXIT_CONFIG, EXIT_OK
+
+    parser = argparse.ArgumentParser(
+        prog="python -m fleet.tools.mapreport",
+        description="Check a config against its map and its starts as the simulator places them "
+        "(fleet run does, before its processes start)",
+    )
+    parser.add_argument("config", help="the config file")
+    parser.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", help="an override")
+    args = parser.parse_args(argv)
+    try:
+        check_starts(load_config(args.config, args.set))
+    except ConfigError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_CONFIG
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

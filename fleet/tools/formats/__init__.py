@@ -3,4 +3,11 @@
 ``mcaplog`` is the only module that imports ``mcap`` (the run's log: every wire message verbatim plus the
 Foxglove view channels); ``rerun_log`` is the only module that imports ``rerun`` (the live viewer and
 ``.rrd`` recordings). Both stand on ``observe`` alone.
+
+:class:`NotMcapError` lives here, not in ``mcaplog``, so that ``fleet`` can catch it without importing
+mcap (and numpy) for a command that reads no log.
 """
+
+
+class NotMcapError(Exception):
+    """The file is not an MCAP log (no MCAP magic at its start)."""

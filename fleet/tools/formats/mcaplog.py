@@ -38,15 +38,12 @@ from mcap_protobuf.schema import build_file_descriptor_set
 
 from fleet import wire
 from fleet.proto import fleet_pb2 as pb
+from fleet.tools.formats import NotMcapError
 from fleet.tools.observe.localization import LocalizationErrors
 from fleet.tools.observe.pinned import PinnedRuns
 from fleet.tools.observe.views import is_view_topic
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"  # the first 8 bytes of every MCAP file (MCAP spec, "Magic")
-
-
-class NotMcapError(Exception):
-    """The file is not an MCAP log (no MCAP magic at its start)."""
 
 
 SUMMARY_METADATA = "fleet.summary"  # the recorder's RunSummary of what it wrote

@@ -7,6 +7,10 @@ with a viewer the rerun bridge before them all (and with ``--foxglove`` the Foxg
 Ctrl-C reaches the launcher alone, and its stdout and stderr go to ``logs/<run_id>/<role>-<id>.log``.
 A pooled run (:mod:`fleet.tools.run.pool`) takes its children from the pool instead, the same commands
 with ``--pool``.
+
+:func:`check_starts` runs the check of a run's config against its map and of its starts
+(:mod:`fleet.tools.mapreport`) as one more child of the run's fork server, before the run's own
+processes start.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -23,7 +28,15 @@ from pathlib import Path
 from typing import IO, TYPE_CHECKING, Protocol
 
 from fleet.keys import BRIDGE, FOXGLOVE, RECORDER, ROS_MIRROR, SIMSERVER, controller_name, describe_process
-from fleet.proc import EXIT_INCOMPLETE, EXIT_NO_SPACE, TrialRequest, python_module
+from fleet.proc import (
+    EXIT_CONFIG,
+    EXIT_FAILED,
+    EXIT_INCOMPLETE,
+    EXIT_NO_SPACE,
+    EXIT_OK,
+    TrialRequest,
+    python_module,
+)
 from fleet.security import ENV_VAR, FD_PREFIX, pipe_with
 from fleet.tools.run.spawner import ForkServer, SpawnedProcess, SpawnError
 
@@ -153,6 +166,45 @@ class Child:
         except OSError:
             return ""
         return "\n".join("    " + line for line in text[-lines:])
+
+
+STARTS_CHECK = "fleet.tools.mapreport"  # python -m it CONFIG --set ...: map and starts, exit 0 or 2
+
+
+class StartsError(Exception):
+    """The run's map or starts cannot run (``code`` 2, the check's one line), or the check failed (1)."""
+
+    def __init__(self, line: str, code: int) -> None:
+        super().__init__(line)
+        self.code = code
+
+
+def check_starts(options: RunOptions, env: dict[str, str], forks: ForkServer | None) -> None:
+    """Check the run's config against its map and place its starts as its simulator will
+    (:mod:`fleet.tools.mapreport` as a process) in a child: forked from ``forks``, which has numba and
+    the simulator's modules loaded, so that the launcher imports neither, else started with
+    :mod:`subprocess`. :class:`StartsError` if the map refuses the config, or a body overlaps a wall,
+    the map's edge or another body."""
+    cfg = options.cfg  # the user's file and overrides, so that the line names what the user gave
+    argv = [*python_module(STARTS_CHECK), cfg.source, *(a for o in cfg.overrides for a in ("--set", o))]
+    with tempfile.TemporaryFile() as out, open(os.devnull, "rb") as null:
+        proc: subprocess.Popen[bytes] | SpawnedProcess | None = None
+        if forks is not None:
+            with contextlib.suppress(SpawnError):
+                proc = forks.spawn(argv, env, (null.fileno(), out.fileno(), out.fileno()))
+        if proc is None:
+            proc = subprocess.Popen(argv, stdin=null, stdout=out, stderr=subprocess.STDOUT, env=env)
+        code = proc.wait()
+        out.seek(0)
+        said = out.read().decode(errors="replace").strip()
+    if code == EXIT_OK:
+        return
+    if code == EXIT_CONFIG and said:
+        raise StartsError(said.splitlines()[-1], EXIT_CONFIG)
+    tail = "\n".join(said.splitlines()[-20:])
+    raise StartsError(
+        f"launcher: the check of the starts failed ({describe_status(code)})\n{tail}", EXIT_FAILED
+    )
 
 
 def describe_status(code: int) -> str:

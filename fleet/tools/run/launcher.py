@@ -1,8 +1,10 @@
 """``fleet run``: one command starts a whole fleet and reports on it.
 
 The launcher validates the config (a bad one exits 2 before any process starts), starts a zenoh
-router inside itself on 127.0.0.1 and a free port (or uses ``--connect ENDPOINT``), then the
-simulator, one controller per robot and the recorder, each its own OS process started with
+router inside itself on 127.0.0.1 and a free port (or uses ``--connect ENDPOINT``), has a child of the
+run's fork server check the config against its map and place the starts as the simulator will (a
+body in a wall exits 2 before the run's processes start; :func:`~fleet.tools.run.children.check_starts`),
+then the simulator, one controller per robot and the recorder, each its own OS process started with
 ``subprocess`` and each a zenoh client of the router. It shows a progress bar over sim time (from
 the ``clock`` key) and, at the end, a summary read back from the MCAP the recorder wrote.
 
@@ -74,8 +76,11 @@ from fleet.proto import fleet_pb2 as pb
 from fleet.tools.access.names import LAUNCHER, common_name
 from fleet.tools.run.children import (
     POLL_S,
+    STARTS_CHECK,
     STOP_GRACE_S,
     Child,
+    StartsError,
+    check_starts,
     describe_status,
     describe_viewer,
     make_children,
@@ -212,6 +217,8 @@ class Launcher:
         """The run's fork server (:mod:`fleet.tools.run.spawner`), importing what the run's simulator,
         controllers and recorder import; None (every child from subprocess) if it cannot start."""
         modules = ["fleet.tools.taps.recorder"]
+        if not self.options.starts_checked:
+            modules.append(STARTS_CHECK)
         if self.options.local_robots:
             modules.append("controller")
         if self.options.cfg.sim.world != "ros":
@@ -240,6 +247,8 @@ class Launcher:
                 self.forks = self._start_fork_server(env)
             connect = self.options.connect
             self.router = start_router(self.options) if connect is None else connected(connect)
+            if not self.options.starts_checked:  # before any process of the run (StartsError)
+                check_starts(self.options, env, self.forks)
             endpoint = self.router.endpoint
             credentials = self.router.credentials
             mine = credentials.of(LAUNCHER) if credentials else FROM_ENV
@@ -546,6 +555,9 @@ def run_command(options: RunOptions) -> int:
     except (BusError, RunIdTakenError) as exc:
         print(exc, file=sys.stderr)
         return EXIT_CONFIG
+    except StartsError as exc:
+        print(exc, file=sys.stderr)
+        return exc.code
     if result.mcap_path.exists():
         try:
             summary = read_summary(result.mcap_path, options.cfg.robot_ids)

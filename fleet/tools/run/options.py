@@ -47,7 +47,9 @@ class RunOptions:
     ``config_path`` is the file every process of the run reads (with ``--set`` a resolved copy of the
     user's file). ``certs`` is the certificates folder, resolved and checked; ``viewer`` is true when
     the rerun bridge runs (``--viewer`` or ``--viewer-url``); ``foxglove`` the port the Foxglove tap
-    serves on (``--foxglove [PORT]``; None: no tap); ``ros`` whether the ROS 2 mirror runs (``--ros``)."""
+    serves on (``--foxglove [PORT]``; None: no tap); ``ros`` whether the ROS 2 mirror runs (``--ros``);
+    ``starts_checked`` whether the starts are placed and checked already (else the launcher has a child
+    check them, :func:`fleet.tools.run.children.check_starts`)."""
 
     cfg: FleetConfig
     config_path: Path
@@ -63,9 +65,12 @@ class RunOptions:
     certs: Path | None = None
     remote_robots: tuple[str, ...] = ()
     join_timeout_s: float = JOIN_TIMEOUT_S
+    starts_checked: bool = True
 
     @classmethod
-    def from_args(cls, ns: argparse.Namespace, cfg: FleetConfig, config_path: str | Path) -> RunOptions:
+    def from_args(
+        cls, ns: argparse.Namespace, cfg: FleetConfig, config_path: str | Path, *, starts_checked: bool = True
+    ) -> RunOptions:
         """The options of a parsed ``fleet run`` command line (:func:`add_arguments`), checked together;
         :class:`OptionsError` names the first flag that cannot run."""
         if ns.zenoh_config is not None and not Path(ns.zenoh_config).is_file():
@@ -117,6 +122,7 @@ class RunOptions:
             certs=certs,
             remote_robots=remote,
             join_timeout_s=ns.join_timeout_s,
+            starts_checked=starts_checked,
         )
 
     @property

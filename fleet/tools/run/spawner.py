@@ -65,10 +65,12 @@ SERVED = {
     "controller": "controller.node",
     "simserver": "simserver.node",
     "fleet.tools.taps.recorder": "fleet.tools.taps.recorder",
+    "fleet.tools.mapreport": "fleet.tools.mapreport",
 }
 """The modules a run's children are started as (``python -P -m KEY``) that the server forks, each with
-the module it imports beforehand: the processes that import numba (the simulator, the searchers, and
-the recorder, for its metrics' distance fields)."""
+the module it imports beforehand: the processes that import numba (the simulator, the searchers, the
+recorder, for its metrics' distance fields, and the check of the run's starts, which builds the
+simulator's world)."""
 MAX_MESSAGE = 1 << 20  # one datagram: a child's whole environment fits with room to spare
 MAX_FDS = 16
 REPLY_TIMEOUT_S = 120.0  # a server importing on a cold, loaded machine: seconds, never minutes
