@@ -9,33 +9,37 @@ CONFIG ?= configs/demo.yaml
 
 # the versions of constraints.txt (the lock the wire digest is made with), within pyproject.toml's ranges
 # (the ros extra too: ROS 2 wheels and rosbags, so the ROS 2 tests run wherever make test does), installed
-# by uv (its version pinned there too): the same packages as pip would take, in seconds instead of a minute,
-# compiled to bytecode as pip does (a process that imports numpy, numba and zenoh from source, where
-# PYTHONDONTWRITEBYTECODE is set, spends a second more starting)
+# by uv (its version pinned there too): the same packages as pip would take, in seconds instead of a minute
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet -c constraints.txt uv
-	$(BIN)/uv pip install --quiet --compile-bytecode --python $(BIN)/python -c constraints.txt -e '.[dev,ros]'
+	$(BIN)/uv pip install --quiet --python $(BIN)/python -c constraints.txt -e '.[dev,ros]'
 	touch $(STAMP)
 
 # The project's own bytecode, brought up to date before the fleet's processes start (each of a run's
-# processes imports the project's modules; compileall skips what is current)
+# processes imports the project's modules; compileall skips what is current). The installed packages'
+# bytecode is written by the first process that imports each module, even where PYTHONDONTWRITEBYTECODE
+# is set (a process that imports numpy, numba and zenoh from source spends a second more starting): of
+# the seven thousand modules installed (mypy's, scipy's, bokeh's...) the fleet imports a third, and
+# compiling them all at install took 25 CPU-s
 BYTECODE := $(BIN)/python -m compileall -q fleet controller simserver > /dev/null
+WRITE_BYTECODE := PYTHONDONTWRITEBYTECODE=
 
 run: $(STAMP)
 	$(BYTECODE)
-	$(BIN)/fleet run $(CONFIG)
+	$(WRITE_BYTECODE) $(BIN)/fleet run $(CONFIG)
 
 # The kernels compile once (the demo's simulator and searcher warm-ups fill numba's cache, side by side)
 # before the suite's workers start fleets side by side, which would otherwise each compile the same
-# kernels on a fresh clone. The suite's files go to the workers longest first, and -n auto is one worker
-# per core plus one for the files that mostly wait on the wall clock (tests/conftest.py). pytest keeps
-# its rewritten test modules' bytecode (each worker would otherwise rewrite every test file again where
-# PYTHONDONTWRITEBYTECODE is set).
+# kernels on a fresh clone; beside them, one collection of the suite writes the bytecode of what the
+# tests import and of pytest's rewritten test modules, which each worker would otherwise write again.
+# The suite's files go to the workers longest first, and -n auto is one worker per core plus one for the
+# files that mostly wait on the wall clock (tests/conftest.py).
 test: $(STAMP)
 	$(BYTECODE)
-	$(BIN)/python scripts/warm_kernels.py configs/demo.yaml
-	PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest -q -n auto --dist loadfile --no-loadscope-reorder
+	$(WRITE_BYTECODE) $(BIN)/python -m pytest -q --collect-only > /dev/null & collecting=$$!; \
+	  $(WRITE_BYTECODE) $(BIN)/python scripts/warm_kernels.py configs/demo.yaml && wait $$collecting
+	$(WRITE_BYTECODE) $(BIN)/python -m pytest -q -n auto --dist loadfile --no-loadscope-reorder
 
 # unit tests only: no fleet of real processes (about half a minute)
 test-fast: $(STAMP)
