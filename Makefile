@@ -20,8 +20,8 @@ $(STAMP): pyproject.toml constraints.txt
 # processes imports the project's modules; compileall skips what is current). The installed packages'
 # bytecode is written by the first process that imports each module, even where PYTHONDONTWRITEBYTECODE
 # is set (a process that imports numpy, numba and zenoh from source spends a second more starting): of
-# the seven thousand modules installed (mypy's, scipy's, bokeh's...) the fleet imports a third, and
-# compiling them all at install took 25 CPU-s
+# the 7,800 modules installed (mypy's, scipy's, bokeh's...) the whole test suite imports 3,500, and
+# compiling them all at install took 25 CPU-s more
 BYTECODE := $(BIN)/python -m compileall -q fleet controller simserver > /dev/null
 WRITE_BYTECODE := PYTHONDONTWRITEBYTECODE=
 
