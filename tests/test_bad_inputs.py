@@ -43,13 +43,19 @@ INTO_THE_WALL = "  - {id: r1, start: {x_m: 8.5, y_m: 0.3, theta_deg: 0}}\n  - {i
 ON_ONE_START = "  - {id: r1, start: {x_m: 8.5, y_m: 1.1, theta_deg: 0}}\n  - {id: r2, start: {x_m: 8.6, y_m: 1.1, theta_deg: 0}}\n"
 
 
+@pytest.fixture(autouse=True)
+def _forked(standing_fork_server: Path | None, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``fleet run``'s check is forked from the worker's standing fork server (the same code as from a
+    run's own server, without its imports)."""
+    if standing_fork_server is not None:
+        monkeypatch.setenv("FLEET_FORK_SERVER", str(standing_fork_server))
+
+
 @pytest.fixture(params=["forked", "off"])
 def fork_server(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> str:
-    """``fleet run`` with its own fork server (the check a child of it) and without one."""
+    """``fleet run`` with a fork server (the check a child of it) and without one."""
     if request.param == "off":
         monkeypatch.setenv("FLEET_FORK_SERVER", "off")
-    else:
-        monkeypatch.delenv("FLEET_FORK_SERVER", raising=False)
     return str(request.param)
 
 

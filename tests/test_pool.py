@@ -3,7 +3,9 @@ a fresh fleet's, byte for byte on the wire; a process lost in a trial comes back
 
 Real processes over real zenoh routers (one per trial), on the demo map, a few seconds of sim time each.
 The pooled processes are forked from the pool's fork server (fleet/tools/run/spawner.py); the fresh
-fleets they are checked against start every process with subprocess (``FLEET_FORK_SERVER=off``).
+fleets they are checked against are ``fleet run``'s, a new fleet each, from the worker's standing fork
+server (that a fleet of processes started with subprocess gives the same wire is
+``tests/test_fleet_integration.py``'s).
 """
 
 from __future__ import annotations
@@ -36,11 +38,11 @@ def digest(log_dir: Path, run_id: str, robots: tuple[str, ...] = ("r1", "r2")) -
     return read_summary(log_dir / f"{run_id}.mcap", list(robots)).digest
 
 
-def fresh(log_dir: Path, run_id: str, *more: str) -> str:
+def fresh(log_dir: Path, run_id: str, forks: Path | None, *more: str) -> str:
     argv = [sys.executable, "-m", "fleet.tools", "run", str(DEMO), "--run-id", run_id, "--no-progress"]
     for s in sets(log_dir, *more):
         argv += ["--set", s]
-    env = {**os.environ, "FLEET_FORK_SERVER": "off"}
+    env = {**os.environ, "FLEET_FORK_SERVER": str(forks)} if forks is not None else None
     proc = subprocess.run(argv, capture_output=True, text=True, timeout=300, cwd=ROOT, env=env)
     assert proc.returncode == EXIT_OK, proc.stderr
     return digest(log_dir, run_id)
@@ -65,9 +67,9 @@ def cmdline(pid: int) -> bytes:
 
 
 @pytest.fixture(scope="module")
-def fresh_digests(tmp_path_factory):
+def fresh_digests(tmp_path_factory, standing_fork_server):
     logs = tmp_path_factory.mktemp("fresh")
-    return {seed: fresh(logs, f"fresh-s{seed}", f"sim.seed={seed}") for seed in (1, 2)}
+    return {seed: fresh(logs, f"fresh-s{seed}", standing_fork_server, f"sim.seed={seed}") for seed in (1, 2)}
 
 
 @pytest.mark.own_fork_server  # the pooled processes are looked for among the pool server's descendants

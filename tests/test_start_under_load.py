@@ -1,8 +1,8 @@
 """Starts that survive load: no wall-clock timeout decides a run (``docs/wall-clock.md``).
 
 Four fleets started at once beside a busy loop (21 runnable processes on a machine of two cores, while
-every fleet process imports, loads its kernels from the cache and asks for the map) all
-exit 0 with the digest the same config gives alone: the map query is retried until
+every fleet process starts, connects and asks for the map; the loop ends once each simulator has its
+whole fleet up) all exit 0 with the digest the same config gives alone: the map query is retried until
 ``sim.stall_abort_s``, the starts wait on liveliness, and lockstep makes the wire independent of the
 timing.
 """
@@ -21,7 +21,14 @@ pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "configs" / "demo.yaml"
 FLEETS = 4
-BUSY = "while True: pass"
+# a busy loop until every fleet's simulator says its fleet is up (the start is what the load is for)
+BUSY = """
+import pathlib, sys
+logs = [pathlib.Path(p) / "simserver.log" for p in sys.argv[1:]]
+while not all(p.is_file() and b"fleet up" in p.read_bytes() for p in logs):
+    for _ in range(200_000):
+        pass
+"""
 
 
 def fleet(tmp_path: Path, run_id: str) -> subprocess.Popen[str]:
@@ -44,9 +51,10 @@ def digest_of(out: str) -> str:
 
 
 def test_four_fleets_started_at_once_beside_a_busy_loop_all_give_the_undisturbed_wire(tmp_path):
-    busy = [subprocess.Popen([sys.executable, "-c", BUSY])]
+    ids = [f"load-{i}" for i in range(FLEETS)]
+    busy = [subprocess.Popen([sys.executable, "-c", BUSY, *(str(tmp_path / i / i) for i in ids)])]
     try:
-        runs = [fleet(tmp_path, f"load-{i}") for i in range(FLEETS)]
+        runs = [fleet(tmp_path, run_id) for run_id in ids]
         results = [(p, *p.communicate(timeout=900)) for p in runs]
     finally:
         for b in busy:
