@@ -195,9 +195,14 @@ def fewer_resamples():
         yield
 
 
+REPORT_SEED = 2024
+
+
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
-    rep = write_report(make_rows(), SPEC, tmp_path_factory.mktemp("report"), np.random.default_rng(2024))
+    rep = write_report(
+        make_rows(), SPEC, tmp_path_factory.mktemp("report"), np.random.default_rng(REPORT_SEED)
+    )
     return rep, rep.report_md.read_text(), read_trials_csv(rep.trials_csv)
 
 
@@ -333,14 +338,14 @@ def test_pngs_exist_and_are_valid(report):
             assert im.format == "PNG" and im.size[0] > 0 and im.size[1] > 0
 
 
-def test_report_is_deterministic_and_independent_of_row_order(tmp_path):
-    rows = make_rows()
-    first = write_report(rows, SPEC, tmp_path / "one", np.random.default_rng(7))
-    shuffled = rows[:]
+def test_report_is_deterministic_and_independent_of_row_order(report, tmp_path):
+    """The rows of the module's report, shuffled, with a generator of the same seed: the same bytes."""
+    first, first_md, _ = report
+    shuffled = make_rows()
     random.Random(3).shuffle(shuffled)
-    second = write_report(shuffled, SPEC, tmp_path / "two", np.random.default_rng(7))
-    assert first.report_md.read_text() == second.report_md.read_text()
-    assert first.trials_csv.read_bytes() == second.trials_csv.read_bytes()
+    second = write_report(shuffled, SPEC, tmp_path, np.random.default_rng(REPORT_SEED))
+    assert second.report_md.read_text() == first_md
+    assert second.trials_csv.read_bytes() == first.trials_csv.read_bytes()
 
 
 def test_invalid_trials_are_excluded_and_listed(tmp_path):
