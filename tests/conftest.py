@@ -57,16 +57,36 @@ def standing_fork_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[P
             proc.wait()
 
 
+def _standing_wanted(node: pytest.Item | pytest.Collector) -> bool:
+    return bool(node.get_closest_marker("integration")) and not node.get_closest_marker("own_fork_server")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _standing_fork_server_of_module(request: pytest.FixtureRequest) -> Iterator[None]:
+    """The same for a module's shared runs (its module-scoped fixtures, which pytest sets up before
+    any fixture of a test): an integration module's runs ask the worker's standing fork server."""
+    path = request.getfixturevalue("standing_fork_server") if _standing_wanted(request.node) else None
+    with pytest.MonkeyPatch.context() as mp:
+        if path is not None:
+            mp.setenv(SWITCH, str(path))
+        yield
+
+
 @pytest.fixture(autouse=True)
 def _standing_fork_server(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> None:
     """An integration test's runs ask the worker's standing fork server for theirs, unless the test is
-    marked ``own_fork_server`` (it checks what a user's run starts)."""
-    if request.node.get_closest_marker("integration") and not request.node.get_closest_marker(
-        "own_fork_server"
-    ):
-        path = request.getfixturevalue("standing_fork_server")
-        if path is not None:
-            monkeypatch.setenv(SWITCH, str(path))
+    marked ``own_fork_server`` (it checks what a user's run starts: its runs start their own)."""
+    path = (
+        request.getfixturevalue("standing_fork_server")
+        if request.node.get_closest_marker("integration")
+        else None
+    )
+    if path is None:
+        return
+    if _standing_wanted(request.node):
+        monkeypatch.setenv(SWITCH, str(path))
+    elif os.environ.get(SWITCH) == str(path):  # set for the module's shared runs
+        monkeypatch.delenv(SWITCH)
 
 
 # The files that take longest (each over 10 s of a worker's time on the 2-core development machine,

@@ -11,7 +11,6 @@ server (that a fleet of processes started with subprocess gives the same wire is
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -38,12 +37,11 @@ def digest(log_dir: Path, run_id: str, robots: tuple[str, ...] = ("r1", "r2")) -
     return read_summary(log_dir / f"{run_id}.mcap", list(robots)).digest
 
 
-def fresh(log_dir: Path, run_id: str, forks: Path | None, *more: str) -> str:
+def fresh(log_dir: Path, run_id: str, *more: str) -> str:
     argv = [sys.executable, "-m", "fleet.tools", "run", str(DEMO), "--run-id", run_id, "--no-progress"]
     for s in sets(log_dir, *more):
         argv += ["--set", s]
-    env = {**os.environ, "FLEET_FORK_SERVER": str(forks)} if forks is not None else None
-    proc = subprocess.run(argv, capture_output=True, text=True, timeout=300, cwd=ROOT, env=env)
+    proc = subprocess.run(argv, capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert proc.returncode == EXIT_OK, proc.stderr
     return digest(log_dir, run_id)
 
@@ -67,9 +65,9 @@ def cmdline(pid: int) -> bytes:
 
 
 @pytest.fixture(scope="module")
-def fresh_digests(tmp_path_factory, standing_fork_server):
+def fresh_digests(tmp_path_factory):
     logs = tmp_path_factory.mktemp("fresh")
-    return {seed: fresh(logs, f"fresh-s{seed}", standing_fork_server, f"sim.seed={seed}") for seed in (1, 2)}
+    return {seed: fresh(logs, f"fresh-s{seed}", f"sim.seed={seed}") for seed in (1, 2)}
 
 
 @pytest.mark.own_fork_server  # the pooled processes are looked for among the pool server's descendants

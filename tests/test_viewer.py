@@ -399,7 +399,8 @@ def test_a_batched_logger_records_the_same_rows_as_one_sent_a_tick_at_a_time(tmp
 
 
 @pytest.fixture(scope="module")
-def viewer_run(tmp_path_factory):
+def viewer_run(tmp_path_factory, standing_fork_server):
+    """The integration tests' shared run with ``--viewer`` (forked from the worker's standing server)."""
     tmp = tmp_path_factory.mktemp("viewer")
     cfg = tmp / "viewer.yaml"
     # the target starts 1.5 m in front of r1, so the run has sightings and a "first observation" event
@@ -416,6 +417,8 @@ logging: {{dir: {tmp / "logs"}, cloud_view: both}}
 """
     )
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    if standing_fork_server is not None:
+        env["FLEET_FORK_SERVER"] = str(standing_fork_server)
     run_id = "it-viewer"
     proc = subprocess.run(
         [

@@ -1,10 +1,10 @@
 """``fleet run``: one command starts a whole fleet and reports on it.
 
-The launcher validates the config (a bad one exits 2 before any process starts), starts a zenoh
-router inside itself on 127.0.0.1 and a free port (or uses ``--connect ENDPOINT``), has a child of the
-run's fork server check the config against its map and place the starts as the simulator will (a
-body in a wall exits 2 before the run's processes start; :func:`~fleet.tools.run.children.check_starts`),
-then the simulator, one controller per robot and the recorder, each its own OS process started with
+The launcher validates the config (a bad one exits 2 before any process starts), has a child of the
+run's fork server check it against its map and place the starts as the simulator will (a body in a
+wall exits 2 before the router and the run's processes start;
+:func:`~fleet.tools.run.children.check_starts`), starts a zenoh router inside itself on 127.0.0.1 and
+a free port (or uses ``--connect ENDPOINT``), then the simulator, one controller per robot and the recorder, each its own OS process started with
 ``subprocess`` and each a zenoh client of the router. It shows a progress bar over sim time (from
 the ``clock`` key) and, at the end, a summary read back from the MCAP the recorder wrote.
 
@@ -243,12 +243,12 @@ class Launcher:
         old_term = signal.signal(signal.SIGTERM, self._on_sigint)
         try:
             env = run_env(os.environ)
-            if self.pool is None and wanted(os.environ):  # it imports while the router starts
+            if self.pool is None and wanted(os.environ):  # first: the check and the processes fork from it
                 self.forks = self._start_fork_server(env)
+            if not self.options.starts_checked:  # before the router and the run's processes (StartsError)
+                check_starts(self.options, env, self.forks)
             connect = self.options.connect
             self.router = start_router(self.options) if connect is None else connected(connect)
-            if not self.options.starts_checked:  # before any process of the run (StartsError)
-                check_starts(self.options, env, self.forks)
             endpoint = self.router.endpoint
             credentials = self.router.credentials
             mine = credentials.of(LAUNCHER) if credentials else FROM_ENV
