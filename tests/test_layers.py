@@ -13,6 +13,7 @@ inside ``fleet/tools/`` each wing imports only the wings below it; and no source
 from __future__ import annotations
 
 import ast
+import functools
 import subprocess
 import sys
 from pathlib import Path
@@ -22,8 +23,10 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def imports_of(path: Path) -> set[str]:
-    """Every module an ``import`` or ``from ... import`` in ``path`` names (inside functions too)."""
+@functools.cache
+def imports_of(path: Path) -> frozenset[str]:
+    """Every module an ``import`` or ``from ... import`` in ``path`` names (inside functions too); each
+    file is parsed once for all the checks below."""
     names: set[str] = set()
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.Import):
@@ -31,7 +34,7 @@ def imports_of(path: Path) -> set[str]:
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
             names.add(node.module)
             names.update(f"{node.module}.{alias.name}" for alias in node.names)
-    return names
+    return frozenset(names)
 
 
 def sources(folder: str) -> list[Path]:

@@ -10,7 +10,6 @@ listen with a plain zenoh subscriber.
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -25,6 +24,7 @@ from fleet.bus import EmbeddedRouter, Inbox, Message, ZenohBus
 from fleet.grid import Grid
 from fleet.keys import Keys
 from fleet.proto import fleet_pb2 as pb
+from fleet.tools.cli import main
 from fleet.tools.formats.mcaplog import LogReport, McapLog, iter_log, summarize
 from fleet.tools.logs.replay import scan_log
 from fleet.tools.observe import views
@@ -232,22 +232,27 @@ def test_replay_into_rerun_uses_the_run_id_and_the_map_of_the_log(tmp_path):
     assert entry.recording_id == "orig-replay" and entry.application_id == "searchfleet"
 
 
-def test_replay_needs_a_screen_or_a_target(tmp_path):
+def refused(capsys: pytest.CaptureFixture[str], *args: str) -> str:
+    """``fleet ARGS`` (in this process: the command's own ``main``) exits 2; its stderr."""
+    assert main(list(args)) == 2
+    return capsys.readouterr().err
+
+
+def test_replay_needs_a_screen_or_a_target(tmp_path, capsys, monkeypatch):
     log = tmp_path / "synth.mcap"
     write_log(log)
-    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    proc = fleet("replay", str(log), env=env)
-    assert proc.returncode == 2 and "--rrd OUT" in proc.stderr
-    assert fleet("replay", str(tmp_path / "nope.mcap")).returncode == 2
-    assert fleet("replay", str(log), "--bus", "--rate", "-1").returncode == 2
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert "--rrd OUT" in refused(capsys, "replay", str(log))
+    assert "no such file" in refused(capsys, "replay", str(tmp_path / "nope.mcap"))
+    assert "--rate -1" in refused(capsys, "replay", str(log), "--bus", "--rate", "-1")
 
 
 @pytest.mark.parametrize("bad", ["a/b", "x*"])
-def test_replay_refuses_a_bad_run_id(tmp_path, bad):
+def test_replay_refuses_a_bad_run_id(tmp_path, capsys, bad):
     log = tmp_path / "synth.mcap"
     write_log(log)
-    proc = fleet("replay", str(log), "--bus", "--run-id", bad)
-    assert proc.returncode == 2 and "--run-id" in proc.stderr
+    assert "--run-id" in refused(capsys, "replay", str(log), "--bus", "--run-id", bad)
 
 
 def _damage_second_chunk(full: Path, out: Path) -> None:
@@ -288,13 +293,11 @@ def test_the_tools_read_a_damaged_log_up_to_the_damage_with_one_warning(tmp_path
     assert "Traceback" not in replay.stderr and "warning" in replay.stderr
 
 
-def test_a_file_that_is_not_mcap_is_one_line_and_exit_2(tmp_path):
+def test_a_file_that_is_not_mcap_is_one_line_and_exit_2(tmp_path, capsys):
     junk = tmp_path / "notes.mcap"
     junk.write_text("these are not the logs you are looking for\n")
     for args in (("info", str(junk)), ("replay", str(junk), "--rrd", str(tmp_path / "x.rrd"))):
-        proc = fleet(*args)
-        assert proc.returncode == 2, proc.stderr
-        lines = proc.stderr.strip().splitlines()
+        lines = refused(capsys, *args).strip().splitlines()
         assert len(lines) == 1 and "not an MCAP file" in lines[0] and str(junk) in lines[0]
 
 
