@@ -56,7 +56,8 @@ def test_fleet_examples_writes_them_and_refuses_to_overwrite(tmp_path):
     cfg = load_config(out / "configs" / "demo.yaml")
     assert cfg.map_path.resolve() == (out / "configs" / "maps" / "a1_figure8.yaml").resolve()
     for exp in sorted((out / "experiments").glob("*.yaml")):
-        assert load_experiment(exp).base == (out / "configs" / f"{load_experiment(exp).base.name}").resolve()
+        base = load_experiment(exp).base
+        assert base == (out / "configs" / base.name).resolve()
 
     (out / "configs" / "demo.yaml").write_text("# mine\n")
     again = fleet("examples", "ex", cwd=tmp_path)

@@ -36,6 +36,7 @@ conditions:
   comms.mode: [none, pose]
 trials: {trials}
 stop: duration
+metrics: [first_seen_s, unobserved_s]
 comparisons:
   - {{table: table1, label: "pose", metric: first_seen_s, a: none, b: pose, test: paired_t, per: robot}}
 {extra}

@@ -55,7 +55,7 @@ def long_experiment(folder: Path) -> Path:
     exp = folder / "long.yaml"
     exp.write_text(
         f"name: long\nbase: {DEMO}\nset: {{sim.duration_s: 600, controller.particles: 300}}\n"
-        "conditions:\n  comms.mode: [none, pose]\ntrials: 1\nstop: duration\n"
+        "conditions:\n  comms.mode: [none, pose]\ntrials: 1\nstop: duration\nmetrics: [first_seen_s]\n"
     )
     return exp
 
