@@ -76,17 +76,14 @@ def _standing_fork_server_of_module(request: pytest.FixtureRequest) -> Iterator[
 def _standing_fork_server(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> None:
     """An integration test's runs ask the worker's standing fork server for theirs, unless the test is
     marked ``own_fork_server`` (it checks what a user's run starts: its runs start their own)."""
-    path = (
-        request.getfixturevalue("standing_fork_server")
-        if request.node.get_closest_marker("integration")
-        else None
-    )
-    if path is None:
-        return
     if _standing_wanted(request.node):
-        monkeypatch.setenv(SWITCH, str(path))
-    elif os.environ.get(SWITCH) == str(path):  # set for the module's shared runs
-        monkeypatch.delenv(SWITCH)
+        path = request.getfixturevalue("standing_fork_server")
+        if path is not None:
+            monkeypatch.setenv(SWITCH, str(path))
+    elif (module := request.node.getparent(pytest.Module)) is not None and _standing_wanted(module):
+        path = request.getfixturevalue("standing_fork_server")  # the module's, set up already
+        if path is not None and os.environ.get(SWITCH) == str(path):  # set for its shared runs
+            monkeypatch.delenv(SWITCH)
 
 
 # The files that take longest (each over 10 s of a worker's time on the 2-core development machine,

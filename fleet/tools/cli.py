@@ -39,7 +39,7 @@ if TYPE_CHECKING:
 
 
 def _cmd_run(ns: argparse.Namespace) -> int:
-    from fleet.config import ConfigError, load_config
+    from fleet.config import ConfigError, check_against_map, load_config
     from fleet.tools.run.launcher import run_command
     from fleet.tools.run.options import OptionsError, RunOptions
     from fleet.tools.run.spawner import wanted
@@ -51,7 +51,7 @@ def _cmd_run(ns: argparse.Namespace) -> int:
         cfg = load_config(ns.config, ns.set or (), check_map=False)
         checked = not wanted(os.environ) or cfg.sim.world == "ros"
         if checked:
-            cfg = load_config(ns.config, ns.set or ())
+            check_against_map(cfg)
     except ConfigError as exc:
         print(exc, file=sys.stderr)
         return EXIT_CONFIG

@@ -4,8 +4,8 @@ The launcher validates the config (a bad one exits 2 before any process starts),
 run's fork server check it against its map and place the starts as the simulator will (a body in a
 wall exits 2 before the router and the run's processes start;
 :func:`~fleet.tools.run.children.check_starts`), starts a zenoh router inside itself on 127.0.0.1 and
-a free port (or uses ``--connect ENDPOINT``), then the simulator, one controller per robot and the recorder, each its own OS process started with
-``subprocess`` and each a zenoh client of the router. It shows a progress bar over sim time (from
+a free port (or uses ``--connect ENDPOINT``), then the simulator, one controller per robot and the
+recorder, each its own OS process started with ``subprocess`` and each a zenoh client of the router. It shows a progress bar over sim time (from
 the ``clock`` key) and, at the end, a summary read back from the MCAP the recorder wrote.
 
 Supervision: children run in their own sessions (process groups) so a Ctrl-C reaches the launcher
