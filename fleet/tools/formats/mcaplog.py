@@ -5,8 +5,11 @@ run (``robot/r1/sense``), with its protobuf schema and log time = the message's 
 Foxglove view channels (``view/...``, :mod:`fleet.tools.observe.views`) and metadata (``fleet.config``,
 ``fleet.run``). This module is the only one that touches the MCAP format:
 
-- :class:`McapLog` writes it, closing a chunk at least every ``chunk_ns`` of log time (mcap's
-  ``Writer.flush``), so a file cut short by SIGKILL stays readable up to its last complete chunk;
+- :class:`McapLog` writes it in chunks that each span less than ``chunk_ns`` of log time (mcap's
+  ``Writer.flush`` closes one), so a file cut short by SIGKILL stays readable up to its last complete
+  chunk. Messages come in the order they arrive, not always in log time (a cloud of tick k can come
+  after the clock of tick k + 1): a chunk is closed before the message that would widen its span to
+  ``chunk_ns``, whichever end it widens;
 - :func:`iter_log` reads it with mcap's streaming reader (no seeking, no summary section needed).
   A truncated file and a damaged chunk (bad CRC, a compressed block that does not decompress, a
   record that does not parse) end the reading there, and the :class:`LogReport` says so: the tools
@@ -65,7 +68,7 @@ class McapLog:
         self.schemas: dict[str, int] = {}
         self.channels: dict[str, int] = {}
         self.chunk_ns = chunk_ns
-        self.chunk_started_ns: int | None = None
+        self.chunk_span_ns: tuple[int, int] | None = None  # the chunk in progress: earliest, latest
         self.sequence = 0
         self.finished = False
 
@@ -88,11 +91,14 @@ class McapLog:
         return cid
 
     def write(self, topic: str, cls: Any, payload: bytes, log_time_ns: int) -> None:
-        if self.chunk_started_ns is None:
-            self.chunk_started_ns = log_time_ns
-        elif log_time_ns - self.chunk_started_ns >= self.chunk_ns:
-            self.close_chunk()
-            self.chunk_started_ns = log_time_ns
+        span = (log_time_ns, log_time_ns)
+        if self.chunk_span_ns is not None:
+            earliest, latest = self.chunk_span_ns
+            span = min(earliest, log_time_ns), max(latest, log_time_ns)
+            if span[1] - span[0] >= self.chunk_ns:
+                self.close_chunk()
+                span = (log_time_ns, log_time_ns)
+        self.chunk_span_ns = span
         cid = self.channel_id(topic, cls)
         self.writer.add_message(
             channel_id=cid,
