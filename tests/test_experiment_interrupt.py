@@ -51,10 +51,12 @@ def alive(pids: set[int]) -> set[int]:
 
 
 def long_experiment(folder: Path) -> Path:
-    """Two 600 s trials (one a condition), far longer than any test waits."""
+    """Two 600 s trials (one a condition), far longer than any test waits, on the wall clock: while the
+    test waits their fleets tick ten times a second instead of as fast as the machine goes."""
     exp = folder / "long.yaml"
     exp.write_text(
-        f"name: long\nbase: {DEMO}\nset: {{sim.duration_s: 600, controller.particles: 300}}\n"
+        f"name: long\nbase: {DEMO}\n"
+        "set: {sim.duration_s: 600, sim.mode: realtime, controller.particles: 300}\n"
         "conditions:\n  comms.mode: [none, pose]\ntrials: 1\nstop: duration\nmetrics: [first_seen_s]\n"
     )
     return exp

@@ -146,6 +146,9 @@ def test_two_searchers_find_the_demo_target_in_a_world_served_over_ros2(tmp_path
     # twice real time (the world and the gateway both tick on the wall clock at sim.realtime_factor), on a
     # shared machine: inputs and commands may come a second late without stopping a robot
     slack = ["--set", "sim.realtime_factor=2", "--set", "sim.realtime_hold_s=4", "--set", "ros.stale_s=2"]
+    # in the left corridor, north of r1's start: seen after about 12 s of sim time (the demo's own start
+    # takes 33 s), so the run is short and still drives both robots over ROS 2 for more than 100 ticks
+    slack += ["--set", "target.start={x_m: 1.0, y_m: 5.0, theta_deg: 90}"]
     sets = ["--set", "sim.world=ros", "--set", "sim.mode=realtime", *slack]
     sets += ["--set", "sim.stop_when=first_observation"]
     with subprocess.Popen(

@@ -62,7 +62,13 @@ def ticks_of(log: Path) -> tuple[int, list[int], list[int], pb.Clock]:
 
 
 def test_first_observation_stops_after_the_tick_of_the_first_sighting_and_repeats(tmp_path):
-    sets = ("sim.stop_when=first_observation", "sim.duration_s=60", "target.min_start_distance_m=8")
+    # seed 4: the first sighting at tick 133 (seed 1's comes at tick 388)
+    sets = (
+        "sim.stop_when=first_observation",
+        "sim.duration_s=60",
+        "target.min_start_distance_m=8",
+        "sim.seed=4",
+    )
     run(B1, "stop-first-a", tmp_path / "a", *sets)
     log = tmp_path / "a" / "stop-first-a.mcap"
     last, seen, _, final = ticks_of(log)
