@@ -31,7 +31,10 @@ DEMO = ROOT / "configs" / "demo.yaml"
 DURATION_S = 10  # a seeded kill: half-way, at tick 50, so 50 ticks show the team going on
 KILL_AT_S = 5
 TICKS = DURATION_S * 10
-UNPLANNED_S = 40  # a kill from outside comes about a second of wall time into the run: well inside it
+# a kill from outside comes about a second of wall time into the run: on the wall clock at four times
+# real time, 4 s of the run's 12, whatever the machine's speed
+UNPLANNED_S = 12
+UNPLANNED_CLOCK = ("sim.mode=realtime", "sim.realtime_factor=4")
 SEEDED_KILL = f"faults.processes=[{{process: controller/r2, at_s: {KILL_AT_S}, action: kill}}]"
 
 pytestmark = pytest.mark.integration
@@ -116,7 +119,12 @@ def test_continue_after_an_unplanned_death_the_run_finishes(tmp_path):
         os.kill(controller_pid(run_id, "r2"), signal.SIGKILL)
 
     proc, log = fleet_run(
-        tmp_path, run_id, "sim.on_controller_failure=continue", during=kill_r2_mid_run, duration_s=UNPLANNED_S
+        tmp_path,
+        run_id,
+        "sim.on_controller_failure=continue",
+        *UNPLANNED_CLOCK,
+        during=kill_r2_mid_run,
+        duration_s=UNPLANNED_S,
     )
     assert proc.returncode == EXIT_DEGRADED, proc.stderr
     assert f"ticks            {UNPLANNED_S * 10}" in proc.stdout
