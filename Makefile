@@ -10,9 +10,12 @@ CONFIG ?= configs/demo.yaml
 # the versions of constraints.txt (the lock the wire digest is made with), within pyproject.toml's ranges
 # (the ros extra too: ROS 2 wheels and rosbags, so the ROS 2 tests run wherever make test does), installed
 # by uv (its version pinned there too): the same packages as pip would take, in seconds instead of a minute
+# (the venv starts without pip, which would take 5 CPU-s to set up: this Python's pip puts uv into it,
+# or, where this Python has no pip, the venv's own; uv then installs pip with the rest)
 $(STAMP): pyproject.toml constraints.txt
-	test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet -c constraints.txt uv
+	test -x $(BIN)/python || $(PY) -m venv --without-pip $(VENV)
+	$(PY) -m pip --python $(BIN)/python install --quiet -c constraints.txt uv 2> /dev/null \
+	  || { $(BIN)/python -m ensurepip --default-pip > /dev/null && $(BIN)/python -m pip install --quiet -c constraints.txt uv; }
 	$(BIN)/uv pip install --quiet --python $(BIN)/python -c constraints.txt -e '.[dev,ros]'
 	touch $(STAMP)
 
@@ -73,7 +76,7 @@ bench: $(STAMP)
 
 # re-pin constraints.txt to what .venv holds (after installing other versions on purpose), header kept
 lock: $(STAMP)
-	{ grep '^#' constraints.txt; $(BIN)/python -m pip freeze --exclude-editable | grep -iv '^searchfleet'; } > constraints.txt.new
+	{ grep '^#' constraints.txt; $(BIN)/python -m pip freeze --all --exclude-editable | grep -iv '^searchfleet'; } > constraints.txt.new
 	mv constraints.txt.new constraints.txt
 
 clean:
