@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-import scipy.stats as st
 
 from fleet.tools.experiments.stats import (
     BOOTSTRAP_RESAMPLES,
@@ -92,6 +91,8 @@ def test_wilcoxon_all_zero_is_nan():
     ],
 )
 def test_paper_rank_sums_follow_our_conventions(neg, pos, n, z, p):
+    import scipy.stats as st  # here: its import is 1.3 CPU-s of every worker's collection
+
     # the paper's rank sums add up to n(n+1)/2 with n <= 50 (zeros dropped); its z is the normal
     # approximation on the smaller sum, never positive; the untied variance n(n+1)(2n+1)/24 gives it to
     # within 0.001, the paper's |z| being at least as large (a tie correction only shrinks the variance);
@@ -109,6 +110,8 @@ def test_wilcoxon_n_rejects_non_triangular():
 
 
 def test_paired_t_four_pairs_by_hand():
+    import scipy.stats as st  # here: its import is 1.3 CPU-s of every worker's collection
+
     a = np.array([1.0, 2.0, 3.0, 4.0])
     b = np.array([2.0, 2.0, 5.0, 7.0])
     # d = a - b = [-1, 0, -2, -3], mean(d) = -6/4 = -1.5
@@ -126,6 +129,8 @@ def test_paired_t_four_pairs_by_hand():
 
 
 def test_welch_unequal_variances_by_hand():
+    import scipy.stats as st  # here: its import is 1.3 CPU-s of every worker's collection
+
     a = np.array([1.0, 2.0, 3.0, 4.0])
     b = np.array([2.0, 4.0, 6.0, 16.0])
     # mean a = 2.5, var a = (2.25 + 0.25 + 0.25 + 2.25)/3 = 5/3
@@ -160,6 +165,8 @@ def test_t_tests_count_censored_and_degenerate_is_nan():
 
 
 def test_describe_small_array():
+    import scipy.stats as st  # here: its import is 1.3 CPU-s of every worker's collection
+
     x = np.array([1.0, 2.0, 3.0, 4.0, 10.0])
     s = describe(x, np.random.default_rng(5), censored=[False, False, False, False, True])
     # mean = 20/5 = 4, median = 3

@@ -12,15 +12,22 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 
 from fleet.tools.experiments.markdown import DASH, fmt, md_table
 from fleet.tools.experiments.paper import PAPER
 from fleet.tools.experiments.trials import CENSORED_AT_LIMIT, TEAM, cell_rng, select, sorted_rows
+
+
+def _pyplot() -> Any:
+    """matplotlib's pyplot on the Agg backend (files, no display), imported at the first figure: its
+    import takes 0.6 CPU-s, which a process that loads the report's tables without drawing need not pay."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def stacked_percentages(
@@ -60,6 +67,7 @@ def figure_stacked(
     if isinstance(paper, str):
         paper = PAPER[paper]["rows"]
     ours = {c: stacked_percentages(rows, c, per) for c in conds}
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(1.6 + 1.5 * len(conds), 4.0))
     x = np.arange(len(conds), dtype=float)
     width = 0.38 if paper else 0.6
@@ -158,6 +166,7 @@ def figure_histogram(
     rvals = sorted({k[0] for k in panels}, key=order)
     cvals = sorted({k[1] for k in panels}, key=order)
     nr, nc = max(1, len(rvals)), max(1, len(cvals))
+    plt = _pyplot()
     fig, axes = plt.subplots(nr, nc, figsize=(3.0 * nc, 2.2 * nr), squeeze=False, sharex=True)
     edges = np.linspace(0.0, hi if hi > 0 else 1.0, bins + 1)
     body = []
@@ -205,6 +214,7 @@ def box_plot(
     base_seed: int,
 ) -> Path:
     """One PNG per metric: a box per condition with the values over it, one panel per robot/team."""
+    plt = _pyplot()
     fig, axes = plt.subplots(
         1, len(pers), figsize=(len(pers) * (1.8 + 1.1 * len(labels)), 3.6), squeeze=False
     )

@@ -56,7 +56,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.stats as st
+
+# scipy.stats is imported by the functions that call it: its import takes 1.3 CPU-s, which a process (or
+# a test module) that imports this module without calling them need not pay
 
 CONFIDENCE = 0.95
 BOOTSTRAP_RESAMPLES = 9999
@@ -154,6 +156,8 @@ def describe(
     than two values the sd and the CI are nan; when all values are equal the CI is that value (the
     bootstrap distribution is a point). No values gives nan everywhere and n = 0.
     """
+    import scipy.stats as st
+
     x = _as_values(values)
     m = _as_mask(censored, x.shape[0])
     n = int(x.shape[0])
@@ -196,6 +200,8 @@ def welch_t(
     ``statistic_t`` is positive when mean(a) > mean(b); ``df`` is the Welch–Satterthwaite df. With fewer
     than two values in a sample, or no variance in either, t, p and df are nan.
     """
+    import scipy.stats as st
+
     x, y = _as_values(a, "a"), _as_values(b, "b")
     mx, my = _as_mask(censored_a, x.shape[0], "censored_a"), _as_mask(censored_b, y.shape[0], "censored_b")
     nan = float("nan")
@@ -247,6 +253,8 @@ def paired_t(
     ``statistic_t`` is positive when a is larger on average; df = n - 1. With fewer than two pairs, or
     all differences equal, t, p and df are nan.
     """
+    import scipy.stats as st
+
     x, y, mx, my = _pair_arrays(a, b, censored_a, censored_b)
     nan = float("nan")
     t = p = df = nan
@@ -283,6 +291,8 @@ def wilcoxon_signed_rank(
     correction=False)`` (normal approximation, tie-corrected variance, z <= 0). With no nonzero
     difference z and p are nan.
     """
+    import scipy.stats as st
+
     x, y, mx, my = _pair_arrays(a, b, censored_a, censored_b)
     d = y - x
     nonzero = d[d != 0.0]
