@@ -295,6 +295,22 @@ def test_the_summary_stored_by_the_recorder_is_the_log_read_back(shared_run):
     assert stored.dropped == every and stored.malformed == every
 
 
+def test_the_launcher_prints_the_stored_summary_without_numpy_or_the_log_reader(tmp_path):
+    """``fleet run`` reads the summary the recorder stored through fleet.tools.formats.runmeta: its
+    launcher loads neither numpy nor the wire code nor mcaplog, a tenth of a CPU-second of every run."""
+    cfg = write_config(tmp_path, duration_s=0.3)
+    heavy = ("numpy", "numba", "fleet.wire", "fleet.tools.formats.mcaplog")
+    code = (
+        "import sys\nfrom fleet.tools.cli import main\n"
+        f"code = main(['run', {str(cfg)!r}, '--no-progress', '--run-id', 'it-light'])\n"
+        f"print(code, *[m for m in {heavy!r} if m in sys.modules])\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=240)
+    assert "wire digest" in out.stdout, out.stdout + out.stderr
+    assert out.stdout.splitlines()[-1] == "0", out.stdout + out.stderr
+    assert processes_of("it-light", cfg) == []
+
+
 @pytest.mark.parametrize(
     ("endpoint", "says"),
     [("tcp/127.0.0.1:1", "no zenoh router answers there"), ("notanendpoint", "not a zenoh endpoint")],

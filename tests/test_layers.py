@@ -3,8 +3,8 @@
 The kernel (``fleet/`` outside ``fleet/tools/``) never imports the tools or the processes;
 ``controller/`` and ``simserver/`` stand side by side on the kernel and never import each other or the
 tools; rerun is reached through ``fleet/tools/formats/rerun_log.py`` alone, MCAP through
-``fleet/tools/formats/mcaplog.py`` alone and foxglove-sdk through ``fleet/tools/formats/foxglove_live.py``
-alone, rclpy through ``fleet/tools/ros/dds.py`` alone and rosbags through
+``fleet/tools/formats/mcaplog.py`` (the messages) and ``runmeta.py`` (the metadata, read without
+them) alone and foxglove-sdk through ``fleet/tools/formats/foxglove_live.py`` alone, rclpy through ``fleet/tools/ros/dds.py`` alone and rosbags through
 ``fleet/tools/formats/rosbag2.py`` alone; a robot-side process never loads mcap, rerun, matplotlib, dask
 or anything of ROS 2;
 inside ``fleet/tools/`` each wing imports only the wings below it; and no source file is over 600 lines.
@@ -103,7 +103,8 @@ def test_the_tools_reach_the_processes_as_processes():
 
 def test_rerun_mcap_and_foxglove_sdk_each_have_one_home():
     assert importers("rerun") == ["fleet/tools/formats/rerun_log.py"]
-    assert importers("mcap") == ["fleet/tools/formats/mcaplog.py"]
+    # mcap's two modules: the log's messages, and its metadata read without them (the launcher's)
+    assert importers("mcap") == ["fleet/tools/formats/mcaplog.py", "fleet/tools/formats/runmeta.py"]
     assert importers("foxglove") == ["fleet/tools/formats/foxglove_live.py"]  # foxglove-sdk
 
 

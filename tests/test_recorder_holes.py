@@ -22,7 +22,7 @@ from fleet.keys import SIMSERVER, Keys, controller_name
 from fleet.memory_bus import MemoryBus, MemoryNetwork
 from fleet.proc import EXIT_INCOMPLETE, EXIT_OK, StopFlag
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.formats.mcaplog import INCOMPLETE_METADATA
+from fleet.tools.formats.runmeta import INCOMPLETE_METADATA
 from fleet.tools.logs.info import read_info
 from fleet.tools.taps.recorder import Recorder
 

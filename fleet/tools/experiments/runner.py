@@ -356,7 +356,7 @@ def run_trial(
     logs there; None puts them in a temporary folder removed afterwards. With ``pool`` the trial runs on
     that reusable fleet's processes, else as ``fleet run`` in a process of its own; the rows are the same.
     """
-    from fleet.tools.formats.mcaplog import METRICS_METADATA, read_metadata
+    from fleet.tools.formats.runmeta import METRICS_METADATA, read_metadata
 
     folder = Path(log_dir) if log_dir is not None else Path(tempfile.mkdtemp(prefix="fleet-trial-"))
     folder.mkdir(parents=True, exist_ok=True)

@@ -3,7 +3,8 @@
 A run's log holds every wire message verbatim, each on a channel named by its key relative to the
 run (``robot/r1/sense``), with its protobuf schema and log time = the message's sim time, plus the
 Foxglove view channels (``view/...``, :mod:`fleet.tools.observe.views`) and metadata (``fleet.config``,
-``fleet.run``). This module is the only one that touches the MCAP format:
+``fleet.run``). This module and :mod:`fleet.tools.formats.runmeta` (the metadata the recorder writes,
+read without the messages) are the only ones that touch the MCAP format:
 
 - :class:`McapLog` writes it in chunks that each span less than ``chunk_ns`` of log time (mcap's
   ``Writer.flush`` closes one), so a file cut short by SIGKILL stays readable up to its last complete
@@ -19,21 +20,20 @@ Foxglove view channels (``view/...``, :mod:`fleet.tools.observe.views`) and meta
   fixed), length-prefixed. Two lockstep runs of the same config and seed give the same digest;
 - :class:`SummaryBuilder` makes a :class:`RunSummary` (digest included) from the messages as they
   come: the recorder feeds it what it writes and stores the result as metadata ``fleet.summary``, so
-  :func:`read_summary` has it at once after a run; :func:`summarize` makes it from a log read back.
+  :func:`read_summary` has it at once after a run (:func:`~fleet.tools.formats.runmeta.stored_summary`);
+  :func:`summarize` makes it from a log read back.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import hashlib
-import json
 import struct
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, Message, Metadata
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
@@ -42,16 +42,13 @@ from mcap_protobuf.schema import build_file_descriptor_set
 from fleet import wire
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools.formats import NotMcapError
+from fleet.tools.formats.runmeta import SUMMARY_METADATA, RunSummary, stored_summary
 from fleet.tools.observe.localization import LocalizationErrors
 from fleet.tools.observe.pinned import PinnedRuns
 from fleet.tools.observe.views import is_view_topic
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"  # the first 8 bytes of every MCAP file (MCAP spec, "Magic")
 
-
-SUMMARY_METADATA = "fleet.summary"  # the recorder's RunSummary of what it wrote
-INCOMPLETE_METADATA = "fleet.incomplete"  # channel -> what of it is missing, when the log is not whole
-METRICS_METADATA = "fleet.metrics"  # the recorder's trial rows (fleet.tools.observe.metrics), as JSON
 
 COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 
@@ -213,44 +210,6 @@ class WireDigest:
         return top.hexdigest()
 
 
-@dataclass
-class RunSummary:
-    ticks: int = 0
-    sim_s: float = 0.0
-    first_seen_s: dict[str, float | None] = field(default_factory=dict)
-    team_first_seen_s: float | None = None
-    missed_commands: int = 0
-    messages: int = 0
-    channels: dict[str, int] = field(default_factory=dict)
-    digest: str = ""
-    truncated: bool = False
-    dropped: dict[str, int] = field(default_factory=dict)  # per process: input it counted and dropped
-    malformed: dict[str, int] = field(default_factory=dict)  # per process: of which did not decode
-    pinned_longest_s: float = 0.0  # the longest unbroken time a searcher held the target up
-    pinned_s: float = 0.0  # all the time a searcher held the target up (Truth.target_held_by)
-    contacts: int = 0  # bodies running into bodies: the simulator's "collided with" lines
-    # every robot's ticks of the position it acts on (its MCL estimate, else its odometry) against the truth
-    localization_median_m: float | None = None
-    localization_p95_m: float | None = None
-    # several intruders (Truth.targets): per target id, its first sighting by anyone (s, None: never),
-    # and the share of the ticks from then on in which someone sees it; empty with one target
-    targets: dict[str, dict[str, float | None]] = field(default_factory=dict)
-
-    @property
-    def all_seen_s(self) -> float | None:
-        """Several intruders: when the last of them was first seen (None: some target never was)."""
-        firsts = [t.get("first_seen_s") for t in self.targets.values()]
-        return None if not firsts or None in firsts else max(v for v in firsts if v is not None)
-
-    def to_metadata(self) -> dict[str, str]:
-        """As MCAP metadata (string to string): what the recorder stores as ``fleet.summary``."""
-        return {"json": json.dumps(dataclasses.asdict(self), sort_keys=True)}
-
-    @classmethod
-    def from_metadata(cls, data: dict[str, str]) -> RunSummary:
-        return cls(**json.loads(data["json"]))
-
-
 class SummaryBuilder:
     """A :class:`RunSummary` fed one wire message at a time, the digest from the same messages.
 
@@ -342,41 +301,8 @@ def summarize(path: str | Path, robot_ids: Sequence[str]) -> RunSummary:
     return out
 
 
-def read_metadata(path: str | Path, name: str) -> dict[str, str] | None:
-    """The metadata record ``name`` through the file's summary section, without reading its messages;
-    None where the file has no summary section (cut short) or no such record."""
-    try:
-        with open(path, "rb") as f:
-            reader = SeekingReader(f)
-            if reader.get_summary() is None:
-                return None
-            for record in reader.iter_metadata():
-                if record.name == name:
-                    return dict(record.metadata)
-    except Exception:
-        return None
-    return None
-
-
 def read_summary(path: str | Path, robot_ids: Sequence[str]) -> RunSummary:
     """The summary the recorder stored (``fleet.summary``), read at once; a log without one (cut short,
     or an older recorder) is read whole."""
-    stored = read_metadata(path, SUMMARY_METADATA)
-    if stored is not None:
-        return RunSummary.from_metadata(stored)
-    return summarize(path, robot_ids)
-
-
-def targets_lines(summary: RunSummary) -> list[str]:
-    """Several intruders: each target's first sighting and tracked share, and when all were seen."""
-    targets = summary.targets
-    if not targets:
-        return []
-    lines = ["  targets (first seen by anyone; share of the time seen after it):"]
-    for tid, m in targets.items():
-        first, share = m.get("first_seen_s"), m.get("tracked_share")
-        seen = "never seen" if first is None else f"{first:.1f} s; tracked {100 * (share or 0.0):.0f} %"
-        lines.append(f"    {tid:<14} {seen}")
-    every = summary.all_seen_s
-    lines.append(f"    {'all seen':<14} {'never' if every is None else f'{every:.1f} s'}")
-    return lines
+    stored = stored_summary(path)
+    return stored if stored is not None else summarize(path, robot_ids)

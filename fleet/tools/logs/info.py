@@ -21,14 +21,8 @@ from foxglove_schemas_protobuf import Log_pb2
 
 from fleet import wire
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.formats.mcaplog import (
-    INCOMPLETE_METADATA,
-    SUMMARY_METADATA,
-    LogReport,
-    RunSummary,
-    iter_log,
-    targets_lines,
-)
+from fleet.tools.formats.mcaplog import LogReport, iter_log
+from fleet.tools.formats.runmeta import INCOMPLETE_METADATA, SUMMARY_METADATA, RunSummary, targets_lines
 from fleet.tools.observe.views import TOPIC_LOG
 
 

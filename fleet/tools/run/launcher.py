@@ -74,6 +74,7 @@ from fleet.proc import (
 )
 from fleet.proto import fleet_pb2 as pb
 from fleet.tools.access.names import LAUNCHER, common_name
+from fleet.tools.formats.runmeta import stored_summary
 from fleet.tools.run.children import (
     POLL_S,
     STARTS_CHECK,
@@ -547,8 +548,6 @@ class Launcher:
 
 def run_command(options: RunOptions) -> int:
     """The body of ``fleet run``: runs the fleet, prints the summary and returns the exit code."""
-    from fleet.tools.formats.mcaplog import read_summary
-
     launcher = Launcher(options)
     try:
         result = launcher.run()
@@ -560,7 +559,11 @@ def run_command(options: RunOptions) -> int:
         return exc.code
     if result.mcap_path.exists():
         try:
-            summary = read_summary(result.mcap_path, options.cfg.robot_ids)
+            summary = stored_summary(result.mcap_path)
+            if summary is None:  # a log cut short, without the recorder's summary: read it whole
+                from fleet.tools.formats.mcaplog import summarize  # numpy and the wire: only here
+
+                summary = summarize(result.mcap_path, options.cfg.robot_ids)
             print(format_summary(options.cfg, result, summary), flush=True)
             print(f"  security         {launcher.security}", flush=True)
             if launcher.rrd_path is not None and launcher.rrd_path.exists():

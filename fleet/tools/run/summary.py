@@ -1,7 +1,7 @@
 """What a run prints: its result, the one-line stall reports, and the summary read back from its log.
 
 :class:`RunResult` is what :meth:`fleet.tools.run.launcher.Launcher.run` returns; :func:`format_summary`
-turns it and the log's summary (:func:`fleet.tools.formats.mcaplog.read_summary`) into the block ``fleet
+turns it and the log's summary (:func:`fleet.tools.formats.runmeta.stored_summary`) into the block ``fleet
 run`` prints at the end; :func:`describe_stall` is one line for a lockstep watchdog report.
 """
 
@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from fleet.config import FleetConfig
-from fleet.tools.formats.mcaplog import targets_lines
+from fleet.tools.formats.runmeta import targets_lines
 from fleet.tools.run.children import person
 
 

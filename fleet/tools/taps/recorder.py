@@ -75,13 +75,8 @@ from fleet.proc import (
     setup_logging,
 )
 from fleet.proto import fleet_pb2 as pb
-from fleet.tools.formats.mcaplog import (
-    INCOMPLETE_METADATA,
-    METRICS_METADATA,
-    SUMMARY_METADATA,
-    McapLog,
-    SummaryBuilder,
-)
+from fleet.tools.formats.mcaplog import McapLog, SummaryBuilder
+from fleet.tools.formats.runmeta import INCOMPLETE_METADATA, METRICS_METADATA, SUMMARY_METADATA
 from fleet.tools.observe.metrics import TrialMetrics
 from fleet.tools.observe.views import ViewBuilder, ViewParams, ViewRecord
 from fleet.tools.taps.tap import DRAIN_TIMEOUT_S, TapProcess
