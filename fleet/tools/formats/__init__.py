@@ -1,4 +1,4 @@
-"""The two file formats a run is written in, each with one home.
+"""The two file formats a run is written in, each with its home in this wing.
 
 ``mcaplog`` and ``runmeta`` are the only modules that import ``mcap`` (the run's log: every wire message
 verbatim plus the Foxglove view channels; ``runmeta`` reads the metadata the recorder writes, without

@@ -1,7 +1,7 @@
 """How long the target was held up by searchers (pinned against a wall or a body), tick by tick.
 
-Its own module so that reading a log's summary (:mod:`fleet.tools.formats.mcaplog`, which the launcher
-uses for every run) does not import the grid kernels that the trial metrics need.
+Its own module so that summarising a log (:class:`fleet.tools.formats.mcaplog.SummaryBuilder`, which
+the recorder feeds every message) does not import the grid kernels that the trial metrics need.
 """
 
 from __future__ import annotations
