@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -144,7 +145,15 @@ def listen_to_replay(
         try:
             while True:
                 item = inbox.get(30.0)
-                assert item is not None, "the replay went quiet"
+                if item is None:  # what came, and what the replay said, for a failure that comes rarely
+                    proc.kill()
+                    _out, said = proc.communicate()
+                    by_channel = Counter(
+                        keys.relative(m.key) if isinstance(m, Message) else type(m).__name__ for m in got
+                    )
+                    raise AssertionError(
+                        f"the replay went quiet after {len(got)} messages {dict(by_channel)}: {said}"
+                    )
                 got.append(item)
                 if len(got) == 1:
                     map_payload = bus.query(keys.map, timeout_s=5.0)  # served while the replay runs
