@@ -1,12 +1,13 @@
 """``fleet run``: one command starts a whole fleet and reports on it.
 
 The launcher validates the config (a bad one exits 2 before any process starts), has a child of the
-run's fork server check it against its map and place the starts as the simulator will (a body in a
-wall exits 2 before the router and the run's processes start;
-:func:`~fleet.tools.run.children.check_starts`), starts a zenoh router inside itself on 127.0.0.1 and
-a free port (or uses ``--connect ENDPOINT``), then the simulator, one controller per robot and the
-recorder, each its own OS process started with ``subprocess`` and each a zenoh client of the router. It shows a progress bar over sim time (from
-the ``clock`` key) and, at the end, a summary read back from the MCAP the recorder wrote.
+run's fork server check it against its map and place the starts as the simulator will (a body in a wall
+exits 2 before the router and the run's processes start;
+:func:`~fleet.tools.run.children.check_starts`), starts a zenoh router inside itself on 127.0.0.1 and a
+free port (or uses ``--connect ENDPOINT``), then the simulator, one controller per robot and the
+recorder, each its own OS process started with ``subprocess`` and each a zenoh client of the router. It
+shows a progress bar over sim time (from the ``clock`` key) and, at the end, the summary the recorder
+stored in its MCAP (read without the log's messages, :mod:`fleet.tools.formats.runmeta`).
 
 Supervision: children run in their own sessions (process groups) so a Ctrl-C reaches the launcher
 alone, which then stops every child (SIGTERM, then SIGKILL) and leaves no process behind. A child
