@@ -1,13 +1,14 @@
 """The package as a new user installs it: a wheel, installed (not editable) into a fresh venv, used from
 an empty folder with nothing of the checkout in reach.
 
-The wheel is built from a copy of the source tree without build isolation (the setuptools of the dev
-extra), and installed with ``--no-deps`` into a venv that finds the other dependencies in this
-environment's site-packages through a ``.pth`` file (pip's own install of them is what a release's
-users do and takes minutes; what this test is about is what the wheel carries). Then, in an empty
-folder and without ``PYTHONPATH``: ``fleet --version``, ``fleet examples ex``, a 10 s run of the demo
-with one robot on the cold numba cache of a fresh install and a second one on the cache it filled, and
-every ``fleet bench`` mode with short options; all exit 0.
+The wheel is built by uv (the dev extra's) from a copy of the source tree without build isolation (the
+dev extra's setuptools), and installed with ``--no-deps`` into a venv that finds the other dependencies
+in this environment's site-packages through a ``.pth`` file (an install of them is what a release's
+users do and takes minutes; what this test is about is what the wheel carries). uv does both in a
+fifth of the CPU pip takes. Then, in an empty folder and without ``PYTHONPATH``: ``fleet --version``,
+``fleet examples ex``, a 10 s run of the demo with one robot on the cold numba cache of a fresh
+install and a second one on the cache it filled, and every ``fleet bench`` mode with short options;
+all exit 0.
 
 A fleet started on an empty numba cache compiles before its first tick, not during it: every process
 warms up (compiles its kernels) before it declares its liveliness token, so the simulator's lockstep
@@ -55,22 +56,9 @@ def venv(tmp_path_factory: pytest.TempPathFactory) -> Path:
     shutil.copytree(ROOT, src, symlinks=True, ignore=NOT_SOURCE)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     wheels = tmp / "wheels"
-    run(
-        [
-            sys.executable,
-            "-m",
-            "pip",
-            "wheel",
-            "--no-deps",
-            "--no-build-isolation",
-            "-q",
-            "-w",
-            str(wheels),
-            str(src),
-        ],
-        tmp,
-        env,
-    )
+    uv = str(Path(sys.executable).with_name("uv"))
+    build = [uv, "build", "--wheel", "--no-build-isolation", "--offline", "-q", "--python", sys.executable]
+    run([*build, "--out-dir", str(wheels), str(src)], tmp, env)
     (wheel,) = wheels.glob("searchfleet-*.whl")
     venv = tmp / "venv"
     run([sys.executable, "-m", "venv", "--without-pip", str(venv)], tmp, env)
@@ -78,21 +66,8 @@ def venv(tmp_path_factory: pytest.TempPathFactory) -> Path:
     purelib = run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], tmp, env)
     here = dict.fromkeys([sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]])
     (Path(purelib.stdout.strip()) / "dependencies.pth").write_text("\n".join(here) + "\n")
-    run(
-        [
-            str(python),
-            "-m",
-            "pip",
-            "install",
-            "-q",
-            "--no-deps",
-            "--no-index",
-            "--ignore-installed",
-            str(wheel),
-        ],
-        tmp,
-        env,
-    )
+    install = [uv, "pip", "install", "-q", "--python", str(python), "--no-deps", "--no-index", "--offline"]
+    run([*install, str(wheel)], tmp, env)
     return venv
 
 

@@ -4,7 +4,9 @@ A recorder paused past its link lease is dropped by the router and comes back on
 sent meanwhile comes back from the publishers' histories (``fleet.bus``). In lockstep, paused 2.5 s at
 three points of the demo (just after the fleet is up, in the middle, and half a second before the last
 tick), the log is the undisturbed one, byte for byte: the digest docs/two-machines.md quotes for the
-20 s demo. In realtime, where the simulator does not wait, a pause that outruns the histories fails
+20 s demo. That run is also the same-bytes check of an AVX2 machine's fleet (``tests/machines.py``;
+``tests/test_same_bytes.py`` holds the others): every process runs numpy at AVX2 and OpenBLAS's
+Haswell kernels, as far as this CPU can act as that machine. In realtime, where the simulator does not wait, a pause that outruns the histories fails
 the run, naming each channel and its missing ticks, and ``fleet info`` says the log is incomplete.
 """
 
@@ -21,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from machines import avx2_machine, clean_env
 
 from fleet.bus import EmbeddedRouter, Inbox, Message, Missed, ZenohBus
 from fleet.zenoh_config import client_config
@@ -39,7 +42,10 @@ def quoted_20s_digest() -> str:
     return found[0]
 
 
-def run(tmp_path: Path, run_id: str, *sets: str) -> subprocess.CompletedProcess[str]:
+def run(
+    tmp_path: Path, run_id: str, *sets: str, machine: dict[str, str] | None = None
+) -> subprocess.CompletedProcess[str]:
+    """``fleet run`` of the demo's first 20 s (``sets`` on top), its processes run as ``machine``."""
     return subprocess.run(
         [sys.executable, "-m", "fleet.tools", "run", str(DEMO), "--no-progress", "--run-id", run_id]
         + [a for s in (f"logging.dir={tmp_path}", "sim.duration_s=20", *sets) for a in ("--set", s)],
@@ -47,6 +53,7 @@ def run(tmp_path: Path, run_id: str, *sets: str) -> subprocess.CompletedProcess[
         text=True,
         timeout=600,
         cwd=ROOT,
+        env=clean_env(machine or {}),
     )
 
 
@@ -157,7 +164,7 @@ def test_a_gap_no_history_holds_is_said_lost():
 
 
 def test_a_recorder_paused_at_three_points_of_a_lockstep_run_logs_it_whole(tmp_path):
-    proc = run(tmp_path, "rr-lockstep", pauses(3, 11, 19.5, for_s=2.5))
+    proc = run(tmp_path, "rr-lockstep", pauses(3, 11, 19.5, for_s=2.5), machine=avx2_machine())
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out[-4000:]
     assert out.count("launcher: fault: stopping recorder") == 3
@@ -167,6 +174,7 @@ def test_a_recorder_paused_at_three_points_of_a_lockstep_run_logs_it_whole(tmp_p
     gone, back = sim_log.count("recorder/rec went away"), sim_log.count("recorder/rec is back")
     assert gone >= 2 and back == gone, sim_log
     assert re.search(r"wire digest\s+([0-9a-f]{64})", proc.stdout).group(1) == quoted_20s_digest()  # type: ignore[union-attr]
+    assert re.search(r"missed commands\s+0\n", proc.stdout), proc.stdout
     assert "messages         2001 on 10 channels" in proc.stdout
     assert "lost for good" not in (tmp_path / "rr-lockstep" / "recorder.log").read_text()
     assert "complete" not in info(tmp_path / "rr-lockstep.mcap")

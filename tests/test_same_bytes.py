@@ -2,9 +2,10 @@
 
 A CPU decides more of a run than its speed: numpy dispatches its loops to the CPU's SIMD level when it
 loads, numba compiles for the CPU it runs on, OpenBLAS picks its kernels and glibc's libm its FMA
-variants by CPU. Each can be made to act as an older CPU's would by an environment variable. The
-settings are combined as three real machines combine them: one of 2013 (AVX2), one of 2011 (AVX, no
-FMA) and one of 2009 (SSE4.2, numba compiling for the generic x86-64 CPU). Under each, the demo's
+variants by CPU. Each can be made to act as an older CPU's would by an environment variable
+(``tests/machines.py``). The settings are combined as three real machines combine them: one of 2013
+(AVX2), one of 2011 (AVX, no FMA) and one of 2009 (SSE4.2, numba compiling for the generic x86-64
+CPU). Under each, the demo's
 computations (``tests/demo_steps.py``: the demo's first 40 s, every brain and the world in one
 process, a few seconds) give the digest they give under none. Each setting is checked to take effect
 (the SIMD level numpy reports, OpenBLAS's kernel family, libm's results, numba's target CPU); a
@@ -12,16 +13,16 @@ machine that fails says which settings to try one by one. numba compiling for th
 an empty cache also shows what every compiled kernel calls: no libm function but sqrt and hypot
 (exact, or not multi-versioned by CPU), and no fast-math instruction.
 
-The integration tests run real fleets (``fleet run``): every digest the docs quote (README.md's summary
-of ``make run``, docs/two-machines.md's 20 s run) is the one the code gives here, and the demo's first
-20 s as an AVX2 machine and as a machine of 2009 would run it (numba's kernels compiled for the
-generic CPU into the cache the unit tests filled) give the 20 s run's digest too (the first sighting,
-at 32.9 s, is in the 40 s the in-process steps above cover).
+The integration tests run real fleets (``fleet run``): README.md's summary of ``make run`` is the one
+the code gives here, and the demo's first 20 s as a machine of 2009 would run it (numba's kernels
+compiled for the generic CPU into the cache the unit tests filled) give the digest docs/two-machines.md
+quotes for its 20 s run (the first sighting, at 32.9 s, is in the 40 s the in-process steps above
+cover). The same 20 s as an AVX2 machine runs them is ``tests/test_recorder_recovery.py``'s
+three-pause run: one fleet for both.
 """
 
 from __future__ import annotations
 
-import os
 import platform
 import re
 import subprocess
@@ -29,42 +30,15 @@ import sys
 from pathlib import Path
 
 import pytest
+from machines import avx2_machine, avx_machine, clean_env, cpu_flags, old_machine
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "configs" / "demo.yaml"
-SETTINGS_VARS = ("NPY_DISABLE_CPU_FEATURES", "OPENBLAS_CORETYPE", "GLIBC_TUNABLES", "NUMBA_CPU_NAME")
-NO_FMA = "glibc.cpu.hwcaps=-AVX2,-FMA,-FMA4"
 
 pytestmark = pytest.mark.skipif(
     platform.machine() not in ("x86_64", "AMD64") or not sys.platform.startswith("linux"),
     reason="the settings are x86-64 Linux's (numpy's x86 groups, OpenBLAS's x86 kernels, glibc's tunables)",
 )
-
-
-def cpu_flags() -> set[str]:
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("flags"):
-            return set(line.split(":", 1)[1].split())
-    return set()
-
-
-def numpy_from(group: str) -> str:
-    """``NPY_DISABLE_CPU_FEATURES`` that turns off numpy's SIMD group ``group`` and every one above it."""
-    from numpy._core._multiarray_umath import __cpu_dispatch__
-
-    return " ".join(__cpu_dispatch__[list(__cpu_dispatch__).index(group) :])
-
-
-def numpy_has(group: str) -> bool:
-    from numpy._core._multiarray_umath import __cpu_features__
-
-    return bool(__cpu_features__.get(group))
-
-
-def clean_env(settings: dict[str, str]) -> dict[str, str]:
-    """This process's environment without any CPU setting of its own, plus ``settings``."""
-    env = {k: v for k, v in os.environ.items() if k not in SETTINGS_VARS}
-    return {**env, **settings}
 
 
 def demo_steps(settings: dict[str, str], *, scan: bool = False) -> dict[str, str]:
@@ -94,36 +68,6 @@ def generic_cache(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[
     kernel is compiled in it."""
     cache = tmp_path_factory.mktemp("numba-generic")
     return cache, demo_steps(old_machine(cache), scan=True)
-
-
-def avx2_machine() -> dict[str, str]:
-    """A machine of 2013 (AVX2 and FMA, no AVX-512): numpy's loops at X86_V3 and OpenBLAS's Haswell
-    kernels, as far as this CPU can act as one (empty where it is one already, or cannot be)."""
-    settings = {"OPENBLAS_CORETYPE": "Haswell"} if "avx2" in cpu_flags() else {}
-    if numpy_has("X86_V3") and numpy_has("X86_V4"):
-        settings["NPY_DISABLE_CPU_FEATURES"] = numpy_from("X86_V4")
-    return settings
-
-
-def avx_machine() -> dict[str, str]:
-    """A machine of 2011 (AVX, no AVX2, no FMA): numpy's loops at its baseline, OpenBLAS's Sandy Bridge
-    kernels, glibc's libm without its FMA variants."""
-    return {
-        "NPY_DISABLE_CPU_FEATURES": numpy_from("X86_V3"),
-        "OPENBLAS_CORETYPE": "Sandybridge",
-        "GLIBC_TUNABLES": NO_FMA,
-    }
-
-
-def old_machine(cache: Path) -> dict[str, str]:
-    """A machine of 2009 (SSE4.2, no AVX, no FMA), as far as numpy, OpenBLAS, glibc and numba go."""
-    return {
-        "NPY_DISABLE_CPU_FEATURES": numpy_from("X86_V3"),
-        "OPENBLAS_CORETYPE": "Nehalem",
-        "GLIBC_TUNABLES": NO_FMA,
-        "NUMBA_CPU_NAME": "generic",
-        "NUMBA_CACHE_DIR": str(cache),
-    }
 
 
 def assert_took_effect(settings: dict[str, str], native: dict[str, str], got: dict[str, str]) -> None:
@@ -213,14 +157,7 @@ def quoted_digest(doc: Path) -> str:
     return found[0]
 
 
-TWO_MACHINES = (
-    ROOT / "docs" / "two-machines.md"
-)  # its 20 s demo's digest (checked below to be this machine's)
-
-
-@pytest.mark.integration
-def test_a_fleet_as_an_avx2_machine_runs_it_gives_the_same_wire(tmp_path):
-    assert fleet_digest(tmp_path, avx2_machine(), "sim.duration_s=20") == quoted_digest(TWO_MACHINES)
+TWO_MACHINES = ROOT / "docs" / "two-machines.md"  # its 20 s demo's digest
 
 
 @pytest.mark.integration
@@ -231,7 +168,7 @@ def test_a_fleet_as_an_old_machine_runs_it_gives_the_same_wire(tmp_path, generic
 
 @pytest.mark.integration
 def test_the_digest_the_readme_quotes_is_the_one_the_demo_gives(tmp_path):
-    """``make run``'s digest. The 20 s one docs/two-machines.md quotes is what the two fleets above give
-    under other machines' settings, and what the demo's first 20 s give natively with the recorder
-    paused three times (tests/test_recorder_recovery.py)."""
+    """``make run``'s digest. The 20 s one docs/two-machines.md quotes is what the fleet above gives as a
+    machine of 2009, and what the demo's first 20 s give as an AVX2 machine with the recorder paused
+    three times (tests/test_recorder_recovery.py)."""
     assert fleet_digest(tmp_path, {}) == quoted_digest(ROOT / "README.md")
