@@ -6,6 +6,8 @@ import pytest
 import yaml
 
 from fleet.config import ConfigError, ConfigLoader, load_config, read_yaml
+from fleet.config.load import dump_yaml, to_dict
+from fleet.config.yamlio import FLOAT_EXPONENT
 
 A1 = str(Path(__file__).resolve().parents[1] / "configs" / "maps" / "a1_figure8.yaml")
 HEAD = f"map: {{path: {A1}}}\nrobots: [{{id: r1, start: {{x_m: 8.5, y_m: 1.1}}}}]\n"
@@ -101,3 +103,22 @@ def test_exponent_floats_in_a_config(tmp_path):
 def test_exponent_float_for_an_integer_field_is_a_type_error(tmp_path):
     err = error_of(write(tmp_path, HEAD + "controller: {particles: 1e3}\n"))
     assert err.field_path == "controller.particles" and "expected an integer, got float 1000.0" in str(err)
+
+
+def test_libyaml_and_pyyaml_read_and_write_every_shipped_file_alike():
+    """Where PyYAML has libyaml, configs are parsed and written by it (``fleet/config``): the same data
+    and the same text as PyYAML's own parser and emitter give, which is what a process without libyaml
+    uses (a log's stored config and the resolved file a run's processes read)."""
+    assert hasattr(yaml, "CSafeLoader") and hasattr(yaml, "CSafeDumper"), "PyYAML without libyaml"
+    root = Path(__file__).resolve().parents[1]
+    shipped = sorted([*(root / "configs").glob("*.yaml"), *(root / "experiments").glob("*.yaml")])
+    assert len(shipped) >= 5
+    pure = type("PureConfigLoader", (yaml.SafeLoader,), {})  # ConfigLoader on PyYAML's own parser
+    pure.add_implicit_resolver("tag:yaml.org,2002:float", FLOAT_EXPONENT, list("-+0123456789."))
+    for path in shipped:
+        text = path.read_text()
+        assert read_yaml(text, path) == yaml.load(text, Loader=pure), path
+    for path in sorted((root / "configs").glob("*.yaml")):
+        data = to_dict(load_config(path))
+        assert dump_yaml(data) == yaml.safe_dump(data, sort_keys=True, default_flow_style=False), path
+    assert yaml.load("v: 1e-3\n", Loader=yaml.CSafeLoader) == {"v": "1e-3"}  # libyaml's own loader untouched

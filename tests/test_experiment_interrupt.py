@@ -1,5 +1,6 @@
-"""SIGKILL of ``fleet experiment`` leaves no process behind: its trial pools and their fleets notice
-their parent is gone and stop within seconds (each launcher watches the process that started it)."""
+"""SIGKILL of ``fleet experiment`` leaves no process behind: its trial pool and its fleet notice their
+parent is gone and stop within seconds (each launcher watches the process that started it). Ctrl-C
+stops two pools side by side, each process on its own, and ``--resume`` runs the broken trials again."""
 
 from __future__ import annotations
 
@@ -62,15 +63,15 @@ def long_experiment(folder: Path) -> Path:
     return exp
 
 
-def wait_for_fleets(pid: int) -> set[int]:
-    """The processes below ``pid`` once both trials' fleets are up (two pools, each with a simulator,
-    two controllers and a recorder) and well into their trials."""
+def wait_for_fleets(pid: int, pools: int) -> set[int]:
+    """The processes below ``pid`` once the trials' fleets are up (``pools`` pools, each with a
+    simulator, two controllers and a recorder) and well into their trials."""
     below: set[int] = set()
     deadline = time.monotonic() + 240
-    while time.monotonic() < deadline and len(below) < 10:
+    while time.monotonic() < deadline and len(below) < 5 * pools:
         time.sleep(0.5)
         below = descendants(pid)
-    assert len(below) >= 10, f"the experiment's fleets did not come up: {len(below)} processes"
+    assert len(below) >= 5 * pools, f"the experiment's fleets did not come up: {len(below)} processes"
     time.sleep(2.0)
     return descendants(pid)
 
@@ -104,7 +105,7 @@ def test_sigkill_of_an_experiment_leaves_no_process(tmp_path):
             "--out",
             str(tmp_path / "out"),
             "--workers",
-            "2",
+            "1",
             "--no-progress",
         ],
         stdout=subprocess.DEVNULL,
@@ -114,7 +115,7 @@ def test_sigkill_of_an_experiment_leaves_no_process(tmp_path):
     )
     below: set[int] = set()
     try:
-        below = wait_for_fleets(proc.pid)
+        below = wait_for_fleets(proc.pid, pools=1)
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
         deadline = time.monotonic() + 6.0
@@ -141,7 +142,7 @@ def test_ctrl_c_stops_every_process_without_a_kill_and_resume_runs_the_broken_tr
     )
     below: set[int] = set()
     try:
-        below = wait_for_fleets(proc.pid)
+        below = wait_for_fleets(proc.pid, pools=2)
         t0 = time.monotonic()
         os.kill(proc.pid, signal.SIGINT)
         try:

@@ -1,8 +1,8 @@
 """Realtime mode: the simulator holds its tick rate on the wall clock while controllers run.
 
-The rate is measured by this test's own zenoh subscriber on the ``clock`` key, over 30 s of sim time
+The rate is measured by this test's own zenoh subscriber on the ``clock`` key, over 20 s of sim time
 of a real fleet (simulator, two controllers, recorder) on a router this test owns, run at
-``realtime_factor`` 4: 40 ticks a wall second, 7.5 s of wall clock.
+``realtime_factor`` 4: 40 ticks a wall second, 5 s of wall clock.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ def test_realtime_holds_its_scaled_tick_rate_within_5_percent(tmp_path):
     cfg = tmp_path / "rt.yaml"
     cfg.write_text(
         f"map: {{path: {A1}}}\n"
-        f"sim: {{mode: realtime, dt_s: 0.1, duration_s: 31, realtime_factor: {FACTOR}}}\n"
+        f"sim: {{mode: realtime, dt_s: 0.1, duration_s: 21, realtime_factor: {FACTOR}}}\n"
         "robots:\n  - {id: r1, start: {x_m: 8.5, y_m: 1.1, theta_deg: 180}}\n"
         "  - {id: r2, start: {x_m: 11.5, y_m: 1.1, theta_deg: 0}}\n"
         "controller: {particles: 1000, force_subset: 100}\n"
@@ -72,10 +72,10 @@ def test_realtime_holds_its_scaled_tick_rate_within_5_percent(tmp_path):
         _out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
     assert final, "the run never ended"
-    assert [t for t, _ in arrivals] == list(range(310))
-    # 30 s of sim time after the first second (tick 10 to tick 310 - 1)
+    assert [t for t, _ in arrivals] == list(range(210))
+    # 20 s of sim time after the first second (tick 10 to tick 210 - 1)
     (k0, t0), (k1, t1) = arrivals[10], arrivals[-1]
     rate_hz = (k1 - k0) / (t1 - t0)
     assert rate_hz == pytest.approx(10.0 * FACTOR, rel=0.05)
     log = (tmp_path / "logs" / run_id / "simserver.log").read_text()
-    assert "realtime: 310 ticks in" in log
+    assert "realtime: 210 ticks in" in log

@@ -64,8 +64,7 @@ def write_resolved(cfg: FleetConfig, folder: str | Path) -> Path:
     data["map"]["path"] = str(cfg.map_path)
     header = [f"# resolved from {cfg.source}"] + [f"#   --set {o}" for o in cfg.overrides]
     out = Path(folder) / f"{Path(cfg.source).stem or 'fleet'}.yaml"
-    body = yaml.safe_dump(data, sort_keys=True, default_flow_style=False)
-    out.write_text("\n".join(header) + "\n" + body, encoding="utf-8")
+    out.write_text("\n".join(header) + "\n" + dump_yaml(data), encoding="utf-8")
     return out
 
 
@@ -82,4 +81,14 @@ def to_dict(cfg: FleetConfig) -> dict[str, Any]:
 
 def dump_resolved(cfg: FleetConfig) -> str:
     """The resolved config as canonical YAML (sorted keys), the form stored in every log."""
-    return yaml.safe_dump(to_dict(cfg), sort_keys=True, default_flow_style=False)
+    return dump_yaml(to_dict(cfg))
+
+
+#: libyaml's emitter where PyYAML has it: the same text as PyYAML's own (tests/test_config_yaml.py
+#: holds them to it for every shipped config), in a fifth of the time
+SafeDumper: type[yaml.SafeDumper] = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
+def dump_yaml(data: dict[str, Any]) -> str:
+    """``data`` as canonical YAML: sorted keys, block style (what ``yaml.safe_dump`` writes)."""
+    return yaml.dump(data, Dumper=SafeDumper, sort_keys=True, default_flow_style=False)

@@ -19,18 +19,27 @@ from fleet.config.schema import join_path
 
 #: YAML 1.2 floats that YAML 1.1 (PyYAML's resolver) reads as strings: an exponent without a dot or without
 #: a sign (1e-3, 1E-3, 5e2, 1.5e3, .5e3). Dotted forms without an exponent (0.5, .5, 5.) it already reads.
-_FLOAT_EXPONENT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
+FLOAT_EXPONENT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
 
 
-class ConfigLoader(yaml.SafeLoader):
+# libyaml's parser where PyYAML was built with it (its wheels are): the same nodes, marks and values as
+# the pure-Python one, several times faster, in every process of a run (each reads the run's config)
+SafeLoader: type[yaml.SafeLoader] = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+#: what libyaml says of a document nested deeper than it follows (the pure-Python parser recurses)
+_TOO_DEEP = "exceeded maximum nesting depth"
+
+
+class ConfigLoader(SafeLoader):  # type: ignore[misc,valid-type]
     """PyYAML's safe loader that also reads YAML 1.2 exponent floats (``1e-3``, ``5E2``) as numbers.
 
     A subclass, so the global ``yaml.SafeLoader`` is untouched. Fleet configs are read with it
-    (see :func:`read_yaml`, which also rejects duplicate keys) and so are ``--set`` values.
+    (see :func:`read_yaml`, which also rejects duplicate keys) and so are ``--set`` values. Its parser
+    is libyaml's where PyYAML has it (:data:`SafeLoader`), the resolver and constructor PyYAML's own.
     """
 
 
-ConfigLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_EXPONENT, list("-+0123456789."))
+ConfigLoader.add_implicit_resolver("tag:yaml.org,2002:float", FLOAT_EXPONENT, list("-+0123456789."))
 
 _MERGE_TAG = "tag:yaml.org,2002:merge"
 
@@ -74,12 +83,17 @@ def read_yaml(text: str, source: str | Path) -> Any:
             return None
         _check_duplicates(node, "", str(source), set())
         return loader.construct_document(node)
+    except yaml.MarkedYAMLError as exc:
+        if exc.problem != _TOO_DEEP:
+            raise
+        raise _too_deep(source) from None
     except RecursionError:
-        raise ConfigError(
-            source,
-            "",
-            "nested deeper than the YAML reader can follow",
-            "write it with fewer levels of nesting",
-        ) from None
+        raise _too_deep(source) from None
     finally:
         loader.dispose()
+
+
+def _too_deep(source: str | Path) -> ConfigError:
+    return ConfigError(
+        source, "", "nested deeper than the YAML reader can follow", "write it with fewer levels of nesting"
+    )
