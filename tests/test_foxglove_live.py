@@ -174,6 +174,7 @@ def test_fleet_run_foxglove_serves_the_live_run(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     argv = [sys.executable, "-m", "fleet", "run", str(cfg), "--set", "sim.duration_s=30",
             "--set", f"logging.dir={tmp_path / 'logs'}", "--run-id", run_id, "--no-progress",
+            "--set", "controller.particles=300", "--set", "controller.force_subset=60",
             "--foxglove", str(port)]  # fmt: skip
     proc = subprocess.Popen(
         argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path, env=env
@@ -206,7 +207,7 @@ def test_fleet_run_foxglove_serves_the_live_run(tmp_path):
     assert tfs[-1][1].child_frame_id == "r1/base_link" and tfs[-1][1].parent_frame_id == "map"
     density = msgs[views.topic_density("r1")][-1][1]
     counts = np.frombuffer(density.data, dtype=[("count", "<u4"), ("rgba", "u1", 4)])["count"]
-    assert counts.sum() == 2000  # every particle of r1's cloud
+    assert counts.sum() == 300  # every particle of r1's cloud (controller.particles)
     assert max(client.times) >= 29 * 10**9  # the server's time followed the run's sim time
     assert "wire digest" in out
 

@@ -14,6 +14,12 @@ from fleet.tools.experiments.report import write_report
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "configs" / "demo.yaml"
+FEWER_PARTICLES = (
+    "--set",
+    "controller.particles=300",
+    "--set",
+    "controller.force_subset=60",
+)  # the bar's the point
 
 
 def fleet(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
@@ -31,7 +37,7 @@ def frames(stderr: str) -> list[str]:
 def test_a_30_s_run_and_its_replay_show_progress_without_a_tqdm_warning(tmp_path):
     run = fleet(
         "run", str(DEMO), "--set", "sim.duration_s=30", "--set", f"logging.dir={tmp_path}", "--run-id", "p30",
-        cwd=tmp_path,
+        *FEWER_PARTICLES, cwd=tmp_path,
     )  # fmt: skip
     assert run.returncode == 0, run.stderr[-3000:]
     assert "TqdmWarning" not in run.stderr and "clamping" not in run.stderr, run.stderr[-3000:]

@@ -183,7 +183,14 @@ def test_a_recorder_paused_at_three_points_of_a_lockstep_run_logs_it_whole(tmp_p
 def test_a_realtime_pause_past_the_histories_fails_the_run_naming_what_is_missing(tmp_path):
     # 50 ticks a second: an 8 s pause is 400 ticks, more than a publisher keeps (fleet.bus.HISTORY_SAMPLES)
     proc = run(
-        tmp_path, "rr-realtime", "sim.mode=realtime", "sim.dt_s=0.02", "sim.duration_s=12", pauses(3, for_s=8)
+        tmp_path,
+        "rr-realtime",
+        "sim.mode=realtime",
+        "sim.dt_s=0.02",
+        "sim.duration_s=12",
+        pauses(3, for_s=8),
+        "controller.particles=300",
+        "controller.force_subset=60",  # what is lost is the point, not the search
     )
     recorder_log = (tmp_path / "rr-realtime" / "recorder.log").read_text()
     out = proc.stdout + proc.stderr + "\nrecorder.log:\n" + recorder_log[-6000:]

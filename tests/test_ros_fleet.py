@@ -90,7 +90,8 @@ def test_fleet_run_ros_mirrors_the_run_and_its_log_exports_to_rosbag2(tmp_path):
         # messages however fast the machine: in lockstep a fast one ran the 30 s in about as long as
         # the match took
         realtime = ["--set", "sim.mode=realtime", "--set", "sim.realtime_factor=5"]
-        done = fleet(env, tmp_path, run_id, "--ros", "--set", "sim.duration_s=30", *realtime)
+        fewer = ["--set", "controller.particles=300", "--set", "controller.force_subset=60"]
+        done = fleet(env, tmp_path, run_id, "--ros", "--set", "sim.duration_s=30", *realtime, *fewer)
         finish(probe, 120)
     assert done.returncode == 0, done.stderr
     assert "launcher: ros: mirroring the run into ROS 2" in done.stderr
