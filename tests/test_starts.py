@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import functools
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,9 +24,17 @@ B2 = CONFIGS / "b2_tasc.yaml"
 B1 = CONFIGS / "b1_office.yaml"
 
 
+@functools.cache
+def grid_of(map_path: Path) -> Grid:
+    """The map's grid, read once for every world built on it (the worlds copy what they change)."""
+    return load_map(map_path).grid
+
+
 def world_of(path, *sets: str) -> tuple[World, object]:
-    cfg = load_config(path, list(sets))
-    grid = load_map(cfg.map_path).grid
+    """The simulator's world for the config with ``sets``; the config is not checked against its map,
+    which the shipped configs pass (``tests/test_config.py``) and which is not what is tested here."""
+    cfg = load_config(path, list(sets), check_map=False)
+    grid = grid_of(cfg.map_path)
     seed = cfg.sim.seed
     return build_world(
         cfg, grid, rng_for(seed, RngPurpose.SIM_WORLD), rng_for(seed, RngPurpose.SIM_STARTS)
