@@ -53,6 +53,16 @@ def load_config(path: str | Path, overrides: Sequence[str] = (), *, check_map: b
     return cfg
 
 
+#: libyaml's emitter where PyYAML has it: the same text as PyYAML's own (tests/test_config_yaml.py
+#: holds them to it for every shipped config), in a fifth of the time
+SafeDumper: type[yaml.SafeDumper] = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
+def dump_yaml(data: dict[str, Any]) -> str:
+    """``data`` as canonical YAML: sorted keys, block style (what ``yaml.safe_dump`` writes)."""
+    return yaml.dump(data, Dumper=SafeDumper, sort_keys=True, default_flow_style=False)
+
+
 def write_resolved(cfg: FleetConfig, folder: str | Path) -> Path:
     """Write the resolved config as a standalone file ``folder/<config stem>.yaml`` and return its path.
 
@@ -82,13 +92,3 @@ def to_dict(cfg: FleetConfig) -> dict[str, Any]:
 def dump_resolved(cfg: FleetConfig) -> str:
     """The resolved config as canonical YAML (sorted keys), the form stored in every log."""
     return dump_yaml(to_dict(cfg))
-
-
-#: libyaml's emitter where PyYAML has it: the same text as PyYAML's own (tests/test_config_yaml.py
-#: holds them to it for every shipped config), in a fifth of the time
-SafeDumper: type[yaml.SafeDumper] = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
-
-
-def dump_yaml(data: dict[str, Any]) -> str:
-    """``data`` as canonical YAML: sorted keys, block style (what ``yaml.safe_dump`` writes)."""
-    return yaml.dump(data, Dumper=SafeDumper, sort_keys=True, default_flow_style=False)

@@ -22,8 +22,8 @@ from fleet.config.schema import join_path
 FLOAT_EXPONENT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
 
 
-# libyaml's parser where PyYAML was built with it (its wheels are): the same nodes, marks and values as
-# the pure-Python one, several times faster, in every process of a run (each reads the run's config)
+#: libyaml's parser where PyYAML was built with it (its wheels are): the same nodes, marks and values as
+#: the pure-Python one, several times faster, in every process of a run (each reads the run's config)
 SafeLoader: type[yaml.SafeLoader] = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 #: what libyaml says of a document nested deeper than it follows (the pure-Python parser recurses)
