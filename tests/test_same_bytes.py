@@ -5,13 +5,13 @@ loads, numba compiles for the CPU it runs on, OpenBLAS picks its kernels and gli
 variants by CPU. Each can be made to act as an older CPU's would by an environment variable
 (``tests/machines.py``). The settings are combined as three real machines combine them: one of 2013
 (AVX2), one of 2011 (AVX, no FMA) and one of 2009 (SSE4.2, numba compiling for the generic x86-64
-CPU). Under each, the demo's
-computations (``tests/demo_steps.py``: the demo's first 40 s, every brain and the world in one
-process, a few seconds) give the digest they give under none. Each setting is checked to take effect
-(the SIMD level numpy reports, OpenBLAS's kernel family, libm's results, numba's target CPU); a
-machine that fails says which settings to try one by one. numba compiling for the generic CPU into
-an empty cache also shows what every compiled kernel calls: no libm function but sqrt and hypot
-(exact, or not multi-versioned by CPU), and no fast-math instruction.
+CPU). Under each, the demo's computations (``tests/demo_steps.py``: the demo's first 40 s, every
+brain and the world in one process, a few seconds) give the digest they give under none. Each
+setting is checked to take effect (the SIMD level numpy reports, OpenBLAS's kernel family, libm's
+results, numba's target CPU); a machine that fails says which settings to try one by one. numba
+compiling for the generic CPU into an empty cache also shows what every compiled kernel calls: no
+libm function but sqrt and hypot (exact, or not multi-versioned by CPU), and no fast-math
+instruction.
 
 The integration tests run real fleets (``fleet run``): README.md's summary of ``make run`` is the one
 the code gives here, and the demo's first 20 s as a machine of 2009 would run it (numba's kernels
