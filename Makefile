@@ -59,10 +59,12 @@ format: $(STAMP)
 typecheck: $(STAMP)
 	$(BIN)/mypy fleet controller simserver tests scripts
 
-# format, lint, types, tests: the one check command
+# format, lint, types, generated code, tests: the one check command. The tests are make test's, where
+# every warning is an error already (pyproject.toml's filterwarnings, which leaves out the deprecation
+# warnings of protobuf's, mcap's and rosidl's parser's imports; -W error on the command line would not)
 check: lint typecheck
 	$(BIN)/python scripts/gen_proto.py --check
-	$(BIN)/python -m pytest -q -W error
+	$(MAKE) test
 
 maps: $(STAMP)
 	$(BIN)/python scripts/draw_maps.py
