@@ -7,7 +7,6 @@ import yaml
 
 from fleet.config import ConfigError, ConfigLoader, load_config, read_yaml
 from fleet.config.load import dump_yaml, to_dict
-from fleet.config.yamlio import FLOAT_EXPONENT
 
 A1 = str(Path(__file__).resolve().parents[1] / "configs" / "maps" / "a1_figure8.yaml")
 HEAD = f"map: {{path: {A1}}}\nrobots: [{{id: r1, start: {{x_m: 8.5, y_m: 1.1}}}}]\n"
@@ -113,8 +112,12 @@ def test_libyaml_and_pyyaml_read_and_write_every_shipped_file_alike():
     root = Path(__file__).resolve().parents[1]
     shipped = sorted([*(root / "configs").glob("*.yaml"), *(root / "experiments").glob("*.yaml")])
     assert len(shipped) >= 5
-    pure = type("PureConfigLoader", (yaml.SafeLoader,), {})  # ConfigLoader on PyYAML's own parser
-    pure.add_implicit_resolver("tag:yaml.org,2002:float", FLOAT_EXPONENT, list("-+0123456789."))
+    # ConfigLoader's resolvers on PyYAML's own parser
+    pure = type(
+        "PureConfigLoader",
+        (yaml.SafeLoader,),
+        {"yaml_implicit_resolvers": ConfigLoader.yaml_implicit_resolvers},
+    )
     for path in shipped:
         text = path.read_text()
         assert read_yaml(text, path) == yaml.load(text, Loader=pure), path

@@ -14,12 +14,8 @@ from fleet.tools.experiments.report import write_report
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "configs" / "demo.yaml"
-FEWER_PARTICLES = (
-    "--set",
-    "controller.particles=300",
-    "--set",
-    "controller.force_subset=60",
-)  # the bar's the point
+# the bar is what is checked, not the search
+FEWER_PARTICLES = ("--set", "controller.particles=300", "--set", "controller.force_subset=60")
 
 
 def fleet(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:

@@ -6,8 +6,9 @@ three points of the demo (just after the fleet is up, in the middle, and half a 
 tick), the log is the undisturbed one, byte for byte: the digest docs/two-machines.md quotes for the
 20 s demo. That run is also the same-bytes check of an AVX2 machine's fleet (``tests/machines.py``;
 ``tests/test_same_bytes.py`` holds the others): every process runs numpy at AVX2 and OpenBLAS's
-Haswell kernels, as far as this CPU can act as that machine. In realtime, where the simulator does not wait, a pause that outruns the histories fails
-the run, naming each channel and its missing ticks, and ``fleet info`` says the log is incomplete.
+Haswell kernels, as far as this CPU can act as that machine. In realtime, where the simulator does not
+wait, a pause that outruns the histories fails the run, naming each channel and its missing ticks, and
+``fleet info`` says the log is incomplete.
 """
 
 from __future__ import annotations

@@ -19,7 +19,7 @@ from fleet.config.schema import join_path
 
 #: YAML 1.2 floats that YAML 1.1 (PyYAML's resolver) reads as strings: an exponent without a dot or without
 #: a sign (1e-3, 1E-3, 5e2, 1.5e3, .5e3). Dotted forms without an exponent (0.5, .5, 5.) it already reads.
-FLOAT_EXPONENT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
+_FLOAT_EXPONENT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
 
 
 #: libyaml's parser where PyYAML was built with it (its wheels are): the same nodes, marks and values as
@@ -39,7 +39,7 @@ class ConfigLoader(SafeLoader):  # type: ignore[misc,valid-type]
     """
 
 
-ConfigLoader.add_implicit_resolver("tag:yaml.org,2002:float", FLOAT_EXPONENT, list("-+0123456789."))
+ConfigLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_EXPONENT, list("-+0123456789."))
 
 _MERGE_TAG = "tag:yaml.org,2002:merge"
 
