@@ -116,10 +116,14 @@ def fleet(
 def listen_to_replay(
     log: Path, run_id: str, *extra: str, expect: int | None = None
 ) -> tuple[list[Message], bytes | None, subprocess.CompletedProcess[str]]:
-    """Run ``fleet replay LOG --bus`` against a router of our own; collect what a plain subscriber gets."""
+    """Run ``fleet replay LOG --bus`` against a router of our own; collect what a plain subscriber gets.
+
+    The subscriber leaves once it has the messages it waits for, and the replay, which stays up while
+    one listens (what zenoh still queues would be lost if it closed at once), then ends."""
     keys = Keys(run_id)
     inbox = Inbox()
-    with EmbeddedRouter() as router, ZenohBus(router.endpoint) as bus:
+    with EmbeddedRouter() as router:
+        bus = ZenohBus(router.endpoint)
         bus.subscribe(keys.everything, inbox)
         proc = subprocess.Popen(
             [
@@ -161,12 +165,15 @@ def listen_to_replay(
                     break
                 if item.key == keys.clock and wire.decode(pb.Clock, item.payload).final:
                     break
+            bus.close()
             out, err = proc.communicate(timeout=60)
         finally:
+            bus.close()
             if proc.poll() is None:
                 proc.kill()
                 proc.wait()
         assert list(inbox.drain()) == []  # nothing after the last message
+    assert f"published {len(got)} messages" in err  # all it published came, and nothing more
     return got, map_payload, subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
 
 
@@ -255,6 +262,8 @@ def test_replay_needs_a_screen_or_a_target(tmp_path, capsys, monkeypatch):
     assert "--rrd OUT" in refused(capsys, "replay", str(log))
     assert "no such file" in refused(capsys, "replay", str(tmp_path / "nope.mcap"))
     assert "--rate -1" in refused(capsys, "replay", str(log), "--bus", "--rate", "-1")
+    assert "--linger-s -1" in refused(capsys, "replay", str(log), "--bus", "--linger-s", "-1")
+    assert "--wait-s nan" in refused(capsys, "replay", str(log), "--bus", "--wait-s", "nan")
 
 
 @pytest.mark.parametrize("bad", ["a/b", "x*"])

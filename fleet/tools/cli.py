@@ -6,7 +6,7 @@
     fleet join CONFIG --connect tls/HOST:PORT --robots r3,r4 --certs DIR --run-id ID [--set PATH=VALUE ...]
     fleet certs DIR (--config CONFIG | --robots r1,r2) [--host ADDR ...] [--viewer]
     fleet replay LOG [--rrd OUT | --viewer-url URL]
-    fleet replay LOG --bus [--rate X] [--run-id ID] [--connect ENDPOINT] [--wait-s S]
+    fleet replay LOG --bus [--rate X] [--run-id ID] [--connect ENDPOINT] [--wait-s S] [--linger-s S]
     fleet info LOG [--config]
     fleet experiment FILE [--trials N] [--workers K] [--out DIR] [--resume] [--keep-logs] [--cluster ADDR] [--fresh-fleets]
     fleet check CONFIG [--set PATH=VALUE ...]
@@ -146,11 +146,17 @@ def _cmd_replay(ns: argparse.Namespace) -> int:
     if ns.rate < 0:
         print(f"--rate {ns.rate:g}: must be >= 0 (0: as fast as possible)", file=sys.stderr)
         return EXIT_CONFIG
+    for flag, value in (("--wait-s", ns.wait_s), ("--linger-s", ns.linger_s)):
+        if not value >= 0:
+            print(f"{flag} {value:g}: must be a number of seconds >= 0", file=sys.stderr)
+            return EXIT_CONFIG
     if ns.bus:
         if ns.rrd is not None or ns.viewer_url is not None:
             print("--bus re-publishes onto zenoh; it takes no --rrd or --viewer-url", file=sys.stderr)
             return EXIT_CONFIG
-        return replay_bus(ns.log, connect=ns.connect, run_id=ns.run_id, rate=ns.rate, wait_s=ns.wait_s)
+        return replay_bus(
+            ns.log, connect=ns.connect, run_id=ns.run_id, rate=ns.rate, wait_s=ns.wait_s, linger_s=ns.linger_s
+        )
     if ns.rrd is not None and ns.viewer_url is not None:
         print("give one of --rrd and --viewer-url", file=sys.stderr)
         return EXIT_CONFIG
@@ -397,6 +403,13 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=10.0,
         help="--bus: wait this long for a subscriber before publishing (default 10)",
+    )
+    replay.add_argument(
+        "--linger-s",
+        type=float,
+        default=5.0,
+        help="--bus: after the last message, stay up at most this long while a subscriber listens, so "
+        "that what zenoh still queues reaches it (default 5)",
     )
     replay.add_argument("--no-progress", action="store_true", help="no progress bar (rerun only)")
     replay.set_defaults(fn=_cmd_replay)

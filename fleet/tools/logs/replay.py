@@ -194,6 +194,7 @@ def replay_bus(
     run_id: str | None = None,
     rate: float = 1.0,
     wait_s: float = 10.0,
+    linger_s: float = 5.0,
     err: Any = None,
 ) -> int:
     """Re-publish a log's wire messages (never its view channels) onto zenoh, in file order.
@@ -203,6 +204,12 @@ def replay_bus(
     here (its endpoint is printed). The recorded map is served on the run's ``map`` key, so a
     controller can run against the log. Before the first message it waits up to ``wait_s`` for a
     subscriber to match any of the log's keys (zenoh matching status, not a sleep).
+
+    After the last message it stays up while a subscriber still matches, for at most ``linger_s``. A
+    put returns once zenoh has queued the sample, not once it is sent, and closing the session (or the
+    router started here) drops what is still queued: on a loaded machine a subscriber was seen to get
+    13 of 120 messages published as fast as possible. A subscriber that has what it wants and leaves
+    ends the wait.
     """
     import sys
     import time
@@ -254,6 +261,9 @@ def replay_bus(
                         time.sleep(ahead_s)  # pacing at the recorded sim rate
                 bus.publish(keys.absolute(channel), payload)
                 count += 1
+            deadline = time.monotonic() + linger_s
+            while any(bus.matched(keys.absolute(c)) for c in head.channels) and time.monotonic() < deadline:
+                time.sleep(0.01)  # polling zenoh's matching status: the queued samples go out meanwhile
     finally:
         if router is not None:
             router.close()
