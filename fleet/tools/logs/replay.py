@@ -233,12 +233,18 @@ def replay_bus(
                 map_payload = head.map_payload
                 bus.serve(keys.map, lambda: map_payload)
             bus.declare_alive(keys.alive("replay", "log"))
-            deadline = time.monotonic() + wait_s
-            while (
-                not any(bus.matched(keys.absolute(c)) for c in head.channels) and time.monotonic() < deadline
-            ):
-                time.sleep(0.01)  # polling zenoh's matching status
-            if not any(bus.matched(keys.absolute(c)) for c in head.channels):
+
+            def listened(want: bool, for_s: float) -> bool:
+                """Whether a subscriber matches any of the log's keys, once that is ``want`` or
+                ``for_s`` has passed (zenoh's matching status, polled)."""
+                deadline = time.monotonic() + for_s
+                while (now := any(bus.matched(keys.absolute(c)) for c in head.channels)) != want:
+                    if time.monotonic() >= deadline:
+                        break
+                    time.sleep(0.01)
+                return now
+
+            if not listened(True, wait_s):
                 print(
                     f"replay: no subscriber on {keys.prefix}/** after {wait_s:g} s; publishing anyway",
                     file=err,
@@ -261,9 +267,7 @@ def replay_bus(
                         time.sleep(ahead_s)  # pacing at the recorded sim rate
                 bus.publish(keys.absolute(channel), payload)
                 count += 1
-            deadline = time.monotonic() + linger_s
-            while any(bus.matched(keys.absolute(c)) for c in head.channels) and time.monotonic() < deadline:
-                time.sleep(0.01)  # polling zenoh's matching status: the queued samples go out meanwhile
+            listened(False, linger_s)  # the samples still queued go out meanwhile
     finally:
         if router is not None:
             router.close()
